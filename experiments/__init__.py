@@ -1,0 +1,1 @@
+"""experiments: the papers' scenarios, controller comparisons, sweeps, figures and the CLI."""

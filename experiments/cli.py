@@ -1,0 +1,69 @@
+"""The ``microflight`` command line.
+
+Each subcommand lives in its own module ``experiments.cmd_<name>`` exposing
+
+* ``HELP``: one line for the subcommand list,
+* ``add_arguments(parser)``: its options,
+* ``run(args) -> int``: the work, returning the exit status.
+
+Errors a user can fix (bad arguments, unreadable files, infeasible problems) are reported as one
+line on stderr with exit status 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+#: Subcommands in the order ``--help`` lists them.
+SUBCOMMANDS: tuple[str, ...] = ("trajectory",)
+
+
+class UserError(Exception):
+    """An error in the user's input, reported as one line without a traceback."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every subcommand registered."""
+    parser = argparse.ArgumentParser(
+        prog="microflight",
+        description="Trajectories, simulation, control and stability of insect-scale "
+        "flapping-wing robots (Bee++ and RoboBee).",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in SUBCOMMANDS:
+        module = importlib.import_module(f"experiments.cmd_{name}")
+        p = sub.add_parser(name, help=module.HELP, description=module.HELP)
+        module.add_arguments(p)
+        p.set_defaults(_run=module.run)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``microflight`` console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if getattr(args, "_run", None) is None:
+        parser.print_help()
+        return 0
+    try:
+        return int(args._run(args) or 0)
+    except (UserError, ValueError, FileNotFoundError, IsADirectoryError, PermissionError) as exc:
+        print(f"microflight {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except Exception as exc:  # a library error a user can act on, e.g. trajgen.InfeasibleError
+        if type(exc).__name__.endswith("Error") and type(exc).__module__.split(".")[0] in {
+            "trajgen",
+            "plant",
+            "controllers",
+            "experiments",
+        }:
+            print(f"microflight {args.command}: error: {exc}", file=sys.stderr)
+            return 2
+        raise
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
