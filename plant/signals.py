@@ -24,6 +24,9 @@ from __future__ import annotations
 
 import casadi as ca
 
+#: Gravitational acceleration (m/s^2); gravity is -GRAVITY n3 (DESIGN.md conventions).
+GRAVITY = 9.81
+
 MEAS_DIM = 16
 CMD_DIM = 4
 REF_DIM = 22
