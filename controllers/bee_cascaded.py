@@ -1,0 +1,241 @@
+"""The Bee++ cascaded controller (Bena et al. 2022, Sec. III-B and IV-A).
+
+One discrete CasADi step is the whole controller::
+
+    step(xc, y, r) -> (xc_next, u)
+
+``xc`` (3,) is the integral of the position error of eq. 4 (m s), ``y`` the measurement and
+``r`` the reference sample (:mod:`plant.signals`), ``u = [f, tau]`` the desired thrust along b3
+and body torque.  The step is built from the one-equation functions of
+:mod:`controllers.attitude` (eqs. 6-8, 18), which are re-exported here
+(:func:`attitude_error`, :func:`attitude_torque`) for the stability tools.
+
+Actuator mapping
+    The controller stops at the desired ``[f, tau]`` of eqs. 5 and 8.  The actuator mapping of
+    eqs. 9-11 (``[f, tau] -> gamma_i``) and its saturation belong to the robot's actuator model
+    in :mod:`plant` (the same command then also drives the RoboBee through *its* actuator
+    model); the plant engineer documents there the priority (thrust first) applied when the
+    four wing amplitudes would leave their range.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from controllers.attitude import (
+    attitude_error,
+    attitude_torque,
+    body_frame_reference,
+    desired_quaternion,
+    shortest_desired_quaternion,
+    yaw_rate_reference,
+)
+from controllers.bee_gains import BeeCascadedGains, default_gains
+from plant import signals as sg
+from plant.quaternion import euler_zyx, rotation_matrix
+
+__all__ = [
+    "BeeCascaded",
+    "attitude_error",
+    "attitude_torque",
+    "position_force",
+]
+
+YAW_MODES = ("track", "off")
+FEEDFORWARD_MODES = ("flatness", "yaw", "none")
+N_STATE = 3
+
+
+def position_force(
+    r_e: Any, v_e: Any, xi: Any, a_d: Any, mass: float, Kp: Any, Ki: Any, Kd: Any
+) -> Any:
+    """Desired force ``f_a`` of the position stage (Bena et al. 2022, eq. 4).
+
+    ``f_a = Kp r_e + Ki xi + Kd v_e + m a_d + m g n3`` with ``r_e = r_d - r``, ``v_e = v_d - v``
+    and ``xi`` the integral of ``r_e`` (the controller state; see :class:`BeeCascaded` for its
+    discretization).  The printed ``m g n3`` term is the weight compensation (gravity is
+    ``-g n3``).
+    """
+    n3 = ca.vertcat(0, 0, 1)
+    return (ca.mtimes(Kp, r_e) + ca.mtimes(Ki, xi) + ca.mtimes(Kd, v_e) + mass * a_d
+            + mass * sg.GRAVITY * n3)
+
+
+def _all_finite(*xs: Any) -> Any:
+    """1 when every entry is finite (``|x| < inf`` is false for NaN and for inf)."""
+    v = ca.vertcat(*xs)
+    ok = 1
+    for i in range(v.shape[0]):
+        ok = ca.logic_and(ok, ca.fabs(v[i]) < ca.inf)
+    return ok
+
+
+class BeeCascaded:
+    """Bee++ cascaded position/attitude controller (Bena et al. 2022, eqs. 4-8 and 18).
+
+    Parameters
+    ----------
+    robot
+        A ``plant`` robot (``.mass``, ``.inertia``, ``.controller_rate``); either robot works,
+        both take the command ``[f, tau]``.
+    gains
+        :class:`~controllers.bee_gains.BeeCascadedGains`, a dict of fields that override the
+        robot's default gains, or ``None`` for :func:`~controllers.bee_gains.default_gains`.
+    yaw
+        ``"track"``: follow the reference yaw (constant, steps, sine, or the pointing yaw of
+        eq. 20 from the measured position, via :func:`plant.signals.resolve_yaw`).  ``"off"``:
+        ``psi_d = psi`` (the measured Z-Y-X yaw) and no yaw feedforward, the open-loop-yaw
+        experiment of Bena et al. 2022, Fig. 7; yaw rate is still damped by ``Kw``.
+    feedforward
+        Source of ``omega_d`` and ``domega_d`` in eq. 8.  ``"flatness"`` (default): the angular
+        velocity and acceleration of the reference trajectory from differential flatness
+        (:func:`plant.flatness.flat_function`, with the yaw of the mode above), expressed in the
+        body frame (:func:`controllers.attitude.body_frame_reference`).  ``"yaw"``: eq. 18 of
+        Sec. IV-A, ``omega_d = R^T n3 dpsi_d`` and ``domega_d`` from ``ddpsi_d``.  ``"none"``:
+        ``omega_d = domega_d = 0`` (feedforward off).  For the real-time pointing yaw the yaw
+        derivatives are zero in every mode (Sec. IV-A: "J w_d is turned off").
+    gyroscopic
+        Keep ``omega x J omega`` in eq. 8 (default); ``False`` is the Sec. IV-A modification.
+    rate
+        Controller rate (Hz); default ``robot.controller_rate`` (2 kHz for the Bee++).
+
+    Notes
+    -----
+    Integral of eq. 4: forward Euler at ``1/rate``, ``xi+ = clip(xi + r_e / rate, -L, L)`` with
+    ``L = gains.integral_limit`` (clamping anti-windup).  Desired attitude: eq. 6 with the
+    singularity-free fallbacks of :func:`controllers.attitude.desired_rotation`, converted with
+    Shepperd's method, then the hemisphere with ``m_e >= 0`` (short-way rotation).  A
+    non-finite measurement, reference or state makes the whole output NaN (never a plausible
+    finite command), which the simulator reports as a crash; :meth:`initial_state` raises.
+    """
+
+    name = "BeeCascaded"
+
+    def __init__(
+        self,
+        robot: Any,
+        *,
+        gains: BeeCascadedGains | dict | None = None,
+        yaw: str = "track",
+        feedforward: str = "flatness",
+        gyroscopic: bool = True,
+        rate: float | None = None,
+    ) -> None:
+        for attr in ("mass", "inertia"):
+            if not hasattr(robot, attr):
+                raise ValueError(f"robot must have .{attr}; got {type(robot).__name__}")
+        if yaw not in YAW_MODES:
+            raise ValueError(f"yaw must be one of {YAW_MODES}, got {yaw!r}")
+        if feedforward not in FEEDFORWARD_MODES:
+            raise ValueError(f"feedforward must be one of {FEEDFORWARD_MODES}, got {feedforward!r}")
+        if not isinstance(gyroscopic, bool):
+            raise ValueError(f"gyroscopic must be a bool, got {gyroscopic!r}")
+        if gains is None:
+            gains = default_gains(robot)
+        elif isinstance(gains, dict):
+            gains = default_gains(robot).replace(**gains)
+        elif not isinstance(gains, BeeCascadedGains):
+            raise ValueError(f"gains must be BeeCascadedGains, a dict or None, got {type(gains)}")
+        if rate is None:
+            rate = getattr(robot, "controller_rate", None)
+        if rate is None or not np.isfinite(rate) or rate <= 0:
+            raise ValueError(f"rate must be a positive number (or robot.controller_rate): {rate}")
+        J = np.asarray(robot.inertia, dtype=float)
+        if J.shape != (3, 3) or not np.all(np.isfinite(J)):
+            raise ValueError(f"robot.inertia must be a finite (3, 3) array, got {J!r}")
+        self.robot = robot
+        self.gains = gains
+        self.yaw = yaw
+        self.feedforward = feedforward
+        self.gyroscopic = gyroscopic
+        self.rate = float(rate)
+        self.mass = float(robot.mass)
+        self.inertia = J
+        self._step: ca.Function | None = None
+
+    @property
+    def n_state(self) -> int:
+        """3: the integral of the position error of eq. 4 (m s)."""
+        return N_STATE
+
+    def __repr__(self) -> str:
+        return (f"BeeCascaded(robot={getattr(self.robot, 'name', '?')!r}, yaw={self.yaw!r}, "
+                f"feedforward={self.feedforward!r}, gyroscopic={self.gyroscopic})")
+
+    def initial_state(self, y0: np.ndarray, r0: np.ndarray) -> np.ndarray:
+        """Zero integral; raises ``ValueError`` for a malformed or non-finite ``y0`` / ``r0``."""
+        for name, arr, dim in (("y0", y0, sg.MEAS_DIM), ("r0", r0, sg.REF_DIM)):
+            a = np.asarray(arr, dtype=float)
+            if a.shape != (dim,):
+                raise ValueError(f"{name} must have shape ({dim},), got {a.shape}")
+            if not np.all(np.isfinite(a)):
+                raise ValueError(f"{name} contains non-finite values: {a}")
+        return np.zeros(N_STATE)
+
+    # -- the controller ------------------------------------------------------------------------
+    def _feedforward_rates(self, q, omega, r, psi_d, dpsi_d, ddpsi_d):
+        """``(omega_d, domega_d)`` in the body frame, per ``self.feedforward``."""
+        if self.feedforward == "none":
+            return ca.SX.zeros(3), ca.SX.zeros(3)
+        if self.feedforward == "yaw":
+            return yaw_rate_reference(q, omega, dpsi_d, ddpsi_d)
+        from plant.flatness import flat_function
+
+        flat = flat_function(self.robot)
+        pos = r[0:15]
+        out = flat(**{flat.name_in(0): pos, flat.name_in(1): ca.vertcat(psi_d, dpsi_d, ddpsi_d)})
+        R_ff = rotation_matrix(out["q"])
+        return body_frame_reference(q, omega, ca.mtimes(R_ff, out["omega"]),
+                                    ca.mtimes(R_ff, out["domega"]))
+
+    def _build(self) -> ca.Function:
+        g = self.gains
+        Kp, Ki, Kd = (ca.DM(np.diag(k)) for k in (g.kp, g.ki, g.kd))
+        Kq, Kw = ca.DM(np.diag(g.kq)), ca.DM(np.diag(g.kw))
+        J = ca.DM(self.inertia)
+        lim = ca.DM(np.asarray(g.integral_limit))
+        dt = 1.0 / self.rate
+
+        xc = ca.SX.sym("xc", N_STATE)
+        y = ca.SX.sym("y", sg.MEAS_DIM)
+        r = ca.SX.sym("r", sg.REF_DIM)
+        p, v = y[sg.MEAS_POS], y[sg.MEAS_VEL]
+        q_raw = y[sg.MEAS_QUAT]
+        q = q_raw / ca.norm_2(q_raw)
+        omega = y[sg.MEAS_OMEGA]
+
+        # Position stage: eqs. 4-5.
+        r_e = r[sg.REF_POS] - p
+        v_e = r[sg.REF_VEL] - v
+        f_a = position_force(r_e, v_e, xc, r[sg.REF_ACC], self.mass, Kp, Ki, Kd)
+        b3 = rotation_matrix(q)[:, 2]
+        f = ca.dot(f_a, b3)
+
+        # Yaw reference.
+        if self.yaw == "track":
+            psi_d, dpsi_d, ddpsi_d = sg.resolve_yaw(r, p)
+        else:
+            psi_d, dpsi_d, ddpsi_d = euler_zyx(q)[2], 0, 0
+
+        # Attitude stage: eqs. 6-8 (and 18).
+        q_d = shortest_desired_quaternion(q, desired_quaternion(f_a, psi_d))
+        omega_d, domega_d = self._feedforward_rates(q, omega, r, psi_d, dpsi_d, ddpsi_d)
+        tau = attitude_torque(q, omega, q_d, omega_d, domega_d, J, Kq, Kw,
+                              gyroscopic=self.gyroscopic)
+
+        xc_next = ca.fmin(ca.fmax(xc + dt * r_e, -lim), lim)
+        u = ca.vertcat(f, tau)
+        ok = _all_finite(xc, y, r)
+        nan = float("nan")
+        xc_next = ca.if_else(ok, xc_next, nan * ca.DM.ones(N_STATE))
+        u = ca.if_else(ok, u, nan * ca.DM.ones(sg.CMD_DIM))
+        return ca.Function("step", [xc, y, r], [xc_next, u], ["xc", "y", "r"], ["xc_next", "u"])
+
+    def step_function(self) -> ca.Function:
+        """CasADi ``Function('step', [xc, y, r], [xc_next, u])``, built once and cached."""
+        if self._step is None:
+            self._step = self._build()
+        return self._step

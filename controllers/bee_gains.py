@@ -1,0 +1,146 @@
+"""Default gains of the Bee++ cascaded controller, designed per robot (python-control).
+
+Neither paper prints gains.  The gains are *designed*, not tuned by hand, from a small set of
+bandwidths per robot (:class:`BeeCascadedDesign`), with :mod:`controllers.design`:
+
+Position loop (eq. 4)
+    With the attitude loop much faster, each inertial axis is ``m e'' = -(kp e + ki ∫e + kd e')``
+    (Bena et al. 2022, Sec. III-D, last paragraph).  The gains place the poles of that
+    integrator-augmented double integrator (``control.place``) at a dominant pair of natural
+    frequency ``position_bandwidth`` / ``altitude_bandwidth`` and damping ``position_damping``,
+    and an integrator pole at ``integral_ratio`` times that frequency.
+Attitude loop (eq. 8)
+    Each body axis is ``J theta'' = -(kq/2) theta - kw theta'`` (``n_e ≈ theta/2``); the pair is
+    placed at ``attitude_bandwidth`` (roll, pitch) and ``yaw_bandwidth`` (yaw).  The attitude
+    bandwidth is ~5 times the position bandwidth (the time-scale separation eq. 4 relies on) and
+    limited from above by the loop latency: the Bee++ set-up has 6 ms latency plus the 500-Hz
+    sample-and-hold and a 40-Hz filtered angular velocity (about 11 ms in all, see
+    ``plant/parameters.py``), and :func:`controllers.design.delayed_loop_check` must report a
+    delay margin of at least 5 ms on top of that.  The yaw bandwidth is chosen so that the
+    peak torque of a 90-deg step is not far above the ~7e-7 N m the Bee++ can spend on yaw while
+    holding its weight (Bena et al. 2022, Sec. IV-D), so the step is fast but not wound up.
+Anti-windup
+    The integral state ``∫e`` (m s) is clamped per axis to ``integral_limit = integral_authority
+    * m g / ki``: the integral term can never ask for more than ``integral_authority`` times the
+    weight (clamping anti-windup).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from controllers import design
+from plant.signals import GRAVITY
+
+Vec3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class BeeCascadedDesign:
+    """Bandwidths (rad/s) and damping ratios from which :class:`BeeCascadedGains` are designed."""
+
+    position_bandwidth: float
+    altitude_bandwidth: float
+    attitude_bandwidth: float
+    yaw_bandwidth: float
+    position_damping: float = 0.8
+    attitude_damping: float = 0.8
+    yaw_damping: float = 0.9
+    integral_ratio: float = 0.3
+    integral_authority: float = 0.2
+
+
+#: Bee++ (95 mg, J = diag(2.5, 2.5, 4) e-9 kg m^2, 6 ms latency).  Attitude 30 rad/s keeps a
+#: delay margin > 5 ms over the ~11 ms effective sensing delay; position 6 rad/s (1/5 of it);
+#: yaw 14 rad/s: a 90-deg step asks 2 J w^2 sin(45 deg) ≈ 1.1e-6 N m at the start, briefly
+#: saturating the ~7e-7 N m available at hover, and reaches 90 % in about 0.2 s.
+BEE_PLUS_PLUS_DESIGN = BeeCascadedDesign(
+    position_bandwidth=6.0, altitude_bandwidth=8.0, attitude_bandwidth=30.0, yaw_bandwidth=14.0
+)
+#: RoboBee (80 mg, J = diag(1.42, 1.34, 0.45) e-9, 12 ms latency): the longer latency lowers the
+#: attitude bandwidth to 20 rad/s and the position bandwidth to 4 rad/s; yaw authority is weak
+#: (0.5 uN m limit) and J_zz small, so yaw is regulated gently at 8 rad/s.
+ROBOBEE_DESIGN = BeeCascadedDesign(
+    position_bandwidth=4.0, altitude_bandwidth=6.0, attitude_bandwidth=20.0, yaw_bandwidth=8.0
+)
+
+
+def _vec3(name: str, value: Any) -> Vec3:
+    arr = np.asarray(value, dtype=float)
+    if arr.shape == ():
+        arr = np.full(3, float(arr))
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+        raise ValueError(f"{name} must be a positive finite scalar or (3,) array, got {value!r}")
+    return (float(arr[0]), float(arr[1]), float(arr[2]))
+
+
+@dataclass(frozen=True)
+class BeeCascadedGains:
+    """Diagonal gains of Bena et al. 2022, eqs. 4 and 8 (SI units), per axis.
+
+    Attributes
+    ----------
+    kp, ki, kd
+        Position PID of eq. 4 (N/m, N/(m s), N s/m), inertial axes n1, n2, n3.
+    kq, kw
+        Attitude gains of eq. 8 (N m per unit quaternion vector part, N m s/rad), body axes.
+    integral_limit
+        Clamp on the eq.-4 integral state, per axis (m s).
+    """
+
+    kp: Vec3
+    ki: Vec3
+    kd: Vec3
+    kq: Vec3
+    kw: Vec3
+    integral_limit: Vec3
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            object.__setattr__(self, f.name, _vec3(f.name, getattr(self, f.name)))
+
+    @classmethod
+    def design(cls, mass: float, inertia: np.ndarray, spec: BeeCascadedDesign) -> BeeCascadedGains:
+        """Gains for a robot of ``mass`` (kg) and ``inertia`` ((3, 3) or (3,)) from ``spec``."""
+        J = np.asarray(inertia, dtype=float)
+        Jd = np.diag(J) if J.ndim == 2 else J
+        if Jd.shape != (3,) or np.any(~np.isfinite(Jd)) or np.any(Jd <= 0):
+            raise ValueError(f"inertia must be (3, 3) or (3,) positive, got {inertia!r}")
+        pid = []
+        for bw in (spec.position_bandwidth, spec.position_bandwidth, spec.altitude_bandwidth):
+            poles = design.pid_poles(bw, spec.position_damping, spec.integral_ratio)
+            pid.append(design.integral_pd_gains_place(mass, poles))
+        kp, ki, kd = (tuple(g[i] for g in pid) for i in range(3))
+        att = [
+            design.quaternion_pd_gains(Jd[0], spec.attitude_bandwidth, spec.attitude_damping),
+            design.quaternion_pd_gains(Jd[1], spec.attitude_bandwidth, spec.attitude_damping),
+            design.quaternion_pd_gains(Jd[2], spec.yaw_bandwidth, spec.yaw_damping),
+        ]
+        kq = tuple(a[0] for a in att)
+        kw = tuple(a[1] for a in att)
+        limit = tuple(spec.integral_authority * mass * GRAVITY / k for k in ki)
+        return cls(kp, ki, kd, kq, kw, limit)
+
+    def replace(self, **changes: Any) -> BeeCascadedGains:
+        """A copy with some fields changed (scalars broadcast to all three axes)."""
+        unknown = set(changes) - {f.name for f in dataclasses.fields(self)}
+        if unknown:
+            raise ValueError(f"gains: unknown field(s) {sorted(unknown)}")
+        return dataclasses.replace(self, **changes)
+
+
+def design_spec(robot: Any) -> BeeCascadedDesign:
+    """The design bandwidths for ``robot`` (by name; Bee++ numbers for an unknown robot)."""
+    name = str(getattr(robot, "name", "")).lower()
+    if "robobee" in name:
+        return ROBOBEE_DESIGN
+    return BEE_PLUS_PLUS_DESIGN
+
+
+def default_gains(robot: Any) -> BeeCascadedGains:
+    """Default :class:`BeeCascadedGains` for ``robot``, designed from :func:`design_spec`."""
+    return BeeCascadedGains.design(robot.mass, robot.inertia, design_spec(robot))
