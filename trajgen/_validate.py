@@ -1,0 +1,145 @@
+"""Input checks shared by the trajgen solvers: every failure is a ValueError naming the argument."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def as_times(times: object, name: str = "times") -> np.ndarray:
+    """(N+1,) float array, finite, strictly increasing, at least two entries."""
+    try:
+        t = np.array(times, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name}: not a numeric array ({exc})") from None
+    if t.ndim != 1:
+        raise ValueError(f"{name}: expected a 1-D array, got shape {t.shape}")
+    if t.size < 2:
+        raise ValueError(f"{name}: need at least 2 entries, got {t.size}")
+    if not np.all(np.isfinite(t)):
+        raise ValueError(f"{name}: contains non-finite values")
+    dt = np.diff(t)
+    if np.any(dt <= 0):
+        i = int(np.argmax(dt <= 0))
+        raise ValueError(
+            f"{name}: must be strictly increasing, but {name}[{i + 1}] = {t[i + 1]!r} "
+            f"<= {name}[{i}] = {t[i]!r}"
+        )
+    return t
+
+
+def as_waypoints(waypoints: object, name: str = "waypoints") -> np.ndarray:
+    """(N+1, D) float array (a 1-D input is D = 1), finite, at least two rows."""
+    try:
+        w = np.array(waypoints, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name}: not a numeric array ({exc})") from None
+    if w.ndim == 1:
+        w = w[:, None]
+    if w.ndim != 2:
+        raise ValueError(f"{name}: expected shape (N+1, D), got shape {w.shape}")
+    if w.shape[0] < 2:
+        raise ValueError(f"{name}: need at least 2 waypoints, got {w.shape[0]}")
+    if w.shape[1] < 1:
+        raise ValueError(f"{name}: needs at least one dimension, got shape {w.shape}")
+    if not np.all(np.isfinite(w)):
+        raise ValueError(f"{name}: contains non-finite values")
+    return w
+
+
+def as_int(value: object, name: str, low: int, high: int | None = None) -> int:
+    """An integer in [low, high]."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise ValueError(f"{name}: must be an integer, got {value!r}")
+    v = int(value)
+    if v < low or (high is not None and v > high):
+        rng = f">= {low}" if high is None else f"in [{low}, {high}]"
+        raise ValueError(f"{name}: must be {rng}, got {v}")
+    return v
+
+
+def as_positive(value: object, name: str) -> float:
+    """A positive finite float."""
+    try:
+        v = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: must be a number, got {value!r}") from None
+    if not np.isfinite(v) or v <= 0:
+        raise ValueError(f"{name}: must be positive and finite, got {value!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class ProblemSpec:
+    """A checked minimum-derivative problem (see :func:`trajgen.minimum_derivative`)."""
+
+    waypoints: np.ndarray  # (N+1, D)
+    times: np.ndarray  # (N+1,)
+    order: int
+    degree: int
+    continuity: int
+    end_derivatives: int
+
+    @property
+    def num_segments(self) -> int:
+        return int(self.times.size - 1)
+
+    @property
+    def dim(self) -> int:
+        return int(self.waypoints.shape[1])
+
+    @property
+    def num_coefficients(self) -> int:
+        return self.num_segments * (self.degree + 1)
+
+    @property
+    def num_constraints(self) -> int:
+        n = self.num_segments
+        return 2 * n + self.continuity * (n - 1) + 2 * self.end_derivatives
+
+    @property
+    def is_hermite(self) -> bool:
+        """Degree 2m-1, continuity >= m-1 and end derivatives <= m-1: the banded fast path."""
+        m = self.order
+        return (
+            self.degree == 2 * m - 1
+            and m - 1 <= self.continuity <= 2 * m - 2
+            and self.end_derivatives <= m - 1
+        )
+
+
+def problem_spec(
+    waypoints: object,
+    times: object,
+    order: object = 4,
+    degree: object = None,
+    continuity: object = None,
+    end_derivatives: object = None,
+) -> ProblemSpec:
+    """Check and complete the arguments of a minimum-derivative problem."""
+    w = as_waypoints(waypoints)
+    t = as_times(times)
+    if t.size != w.shape[0]:
+        raise ValueError(
+            f"times: has {t.size} entries but waypoints has {w.shape[0]} rows (they must agree)"
+        )
+    m = as_int(order, "order", 1, 6)
+    d = 2 * m - 1 if degree is None else as_int(degree, "degree", 0, 20)
+    c = min(2 * m - 2, d - 1) if continuity is None else as_int(continuity, "continuity", 0, d)
+    c = max(c, 0)
+    e = m - 1 if end_derivatives is None else as_int(end_derivatives, "end_derivatives", 0, d)
+    spec = ProblemSpec(w, t, m, d, c, e)
+    if spec.num_coefficients < spec.num_constraints:
+        raise ValueError(
+            f"degree: {spec.num_segments} segments of degree {d} have {spec.num_coefficients} "
+            f"free coefficients per axis but continuity={c} and end_derivatives={e} impose "
+            f"{spec.num_constraints} constraints; raise degree or lower continuity/end_derivatives"
+        )
+    if spec.is_hermite and spec.num_segments + 1 + 2 * e < m:
+        raise ValueError(
+            f"end_derivatives: the problem is not determined (a polynomial of degree < order "
+            f"{m} through {spec.num_segments + 1} waypoints costs nothing); "
+            f"need N+1 + 2*end_derivatives >= order"
+        )
+    return spec

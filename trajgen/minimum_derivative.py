@@ -1,0 +1,139 @@
+"""Minimum-derivative trajectories through waypoints (minimum snap, jerk, acceleration, ...)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+
+from trajgen._validate import as_int, problem_spec
+from trajgen.closed_form import solve_hermite, solve_kkt
+from trajgen.polynomial import PiecewisePolynomial
+
+#: Index of yaw in 4-D waypoints (x, y, z, yaw).
+YAW_AXIS = 3
+
+
+def unwrap_yaw(yaw: np.ndarray) -> np.ndarray:
+    """Yaw angles with every step between consecutive entries mapped into [-pi, pi].
+
+    The unwrapped sequence turns the short way round from one waypoint to the next.
+    """
+    y = np.asarray(yaw, dtype=float)
+    return np.unwrap(y)
+
+
+def _check_bounds(bounds: Mapping, dim: int, degree: int) -> dict[int, np.ndarray]:
+    if not isinstance(bounds, Mapping):
+        raise ValueError(f"bounds: expected a dict {{derivative: max_abs}}, got {bounds!r}")
+    out: dict[int, np.ndarray] = {}
+    for key, value in bounds.items():
+        r = as_int(key, "bounds (derivative key)", 0, degree)
+        try:
+            v = np.array(value, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"bounds[{key}]: must be a number or (D,) array, got {value!r}"
+            ) from None
+        v = np.broadcast_to(v, (dim,)).copy() if v.ndim == 0 else v
+        if v.shape != (dim,):
+            raise ValueError(f"bounds[{key}]: expected a scalar or shape ({dim},), got {v.shape}")
+        if not np.all(np.isfinite(v)) or np.any(v <= 0):
+            raise ValueError(f"bounds[{key}]: must be positive and finite, got {value!r}")
+        out[r] = v
+    return out
+
+
+def minimum_derivative(
+    waypoints: np.ndarray,
+    times: np.ndarray,
+    *,
+    order: int = 4,
+    degree: int | None = None,
+    continuity: int | None = None,
+    end_derivatives: int | None = None,
+    bounds: Mapping[int, float | np.ndarray] | None = None,
+    solver: str = "auto",
+    unwrap: bool = True,
+    bound_subdivisions: int = 1,
+) -> PiecewisePolynomial:
+    """The piecewise polynomial through ``waypoints`` at ``times`` minimizing the squared
+    integral of its ``order``-th derivative, summed over the axes.
+
+    Parameters
+    ----------
+    waypoints : (N+1, D) or (N+1,) array
+        Waypoints; with D = 4 the last column is yaw (rad), unwrapped so that it never turns
+        the long way round (``unwrap=False`` keeps it as given).
+    times : (N+1,) array
+        Strictly increasing waypoint times (s).
+    order : int
+        1..6; 2 acceleration, 3 jerk, 4 snap.
+    degree : int, optional
+        Segment degree, default ``2*order - 1``.
+    continuity : int, optional
+        Derivatives 1..continuity continuous at interior waypoints; default
+        ``min(2*order - 2, degree - 1)``.
+    end_derivatives : int, optional
+        Derivatives 1..end_derivatives zero at the first and last waypoint; default ``order-1``.
+    bounds : dict, optional
+        ``{derivative: max_abs}`` (scalar or per axis) enforced on the whole of every segment
+        (Bernstein convex hull, see :mod:`trajgen.qp`); needs a QP solver.
+    solver : str
+        ``"auto"`` (closed form without bounds, OSQP with), ``"closed_form"``, or a name from
+        ``qpsolvers.available_solvers``.
+    bound_subdivisions : int
+        Sub-intervals per segment for the Bernstein bound rows (more: less conservative).
+
+    Returns
+    -------
+    PiecewisePolynomial
+
+    Raises
+    ------
+    ValueError
+        Bad input (named argument) or a problem that is not determined.
+    trajgen.InfeasibleError
+        The QP solver found no solution.
+    """
+    spec = problem_spec(waypoints, times, order, degree, continuity, end_derivatives)
+    if unwrap and spec.dim == 4:
+        w = spec.waypoints.copy()
+        w[:, YAW_AXIS] = unwrap_yaw(w[:, YAW_AXIS])
+        spec = type(spec)(
+            w, spec.times, spec.order, spec.degree, spec.continuity, spec.end_derivatives
+        )
+    checked = _check_bounds(bounds, spec.dim, spec.degree) if bounds is not None else None
+    if not isinstance(solver, str):
+        raise ValueError(f"solver: must be a string, got {solver!r}")
+    if solver == "auto":
+        solver = "osqp" if checked else "closed_form"
+    if solver == "closed_form":
+        if checked:
+            raise ValueError("solver: 'closed_form' takes no bounds; use a QP solver ('osqp')")
+        if spec.is_hermite:
+            coeffs, _ = solve_hermite(spec)
+        else:
+            coeffs, _ = solve_kkt(spec)
+        return PiecewisePolynomial(spec.times, coeffs)
+    import qpsolvers
+
+    if solver not in qpsolvers.available_solvers:
+        raise ValueError(
+            f"solver: {solver!r} is neither 'auto', 'closed_form' nor an installed QP solver "
+            f"({', '.join(qpsolvers.available_solvers) or 'none installed'})"
+        )
+    subdiv = as_int(bound_subdivisions, "bound_subdivisions", 1, 64)
+    from trajgen.qp import solve_qp
+
+    return PiecewisePolynomial(spec.times, solve_qp(spec, checked, solver, subdiv))
+
+
+def min_snap(waypoints: np.ndarray, times: np.ndarray, **kw) -> PiecewisePolynomial:
+    """:func:`minimum_derivative` with ``order=4`` (minimum snap)."""
+    return minimum_derivative(waypoints, times, order=4, **kw)
+
+
+def min_jerk(waypoints: np.ndarray, times: np.ndarray, **kw) -> PiecewisePolynomial:
+    """:func:`minimum_derivative` with ``order=3`` (minimum jerk)."""
+    return minimum_derivative(waypoints, times, order=3, **kw)

@@ -1,0 +1,153 @@
+"""Time allocation: how long each segment should take.
+
+* :func:`allocate_times` -- an initial guess from a velocity/acceleration (trapezoidal) profile
+  per segment, then minimization of ``cost + time_weight * total time`` (Richter et al. 2016),
+  or of the cost at a fixed total time (Mellinger & Kumar 2011), with the exact gradient of
+  the optimal cost with respect to the durations (:func:`cost_gradient`).
+* :func:`scale_to_limits` -- uniform retiming until speed/acceleration limits hold exactly.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import minimize
+
+from trajgen._validate import as_positive, as_waypoints, problem_spec
+from trajgen.closed_form import hermite_cost_gradient, solve_hermite
+from trajgen.extrema import max_norm_derivative
+from trajgen.polynomial import PiecewisePolynomial
+
+
+def cost_gradient(
+    waypoints: np.ndarray, times: np.ndarray, *, order: int = 4
+) -> tuple[float, np.ndarray]:
+    """Optimal minimum-``order`` cost through ``waypoints`` at ``times`` and its exact gradient
+    (N,) with respect to the segment durations (envelope theorem on the banded problem)."""
+    spec = problem_spec(waypoints, times, order)
+    _, z = solve_hermite(spec)
+    return hermite_cost_gradient(spec, z)
+
+
+def heuristic_durations(
+    waypoints: np.ndarray, v_max: float, a_max: float | None = None
+) -> np.ndarray:
+    """Durations (N,) of rest-to-rest trapezoidal (or triangular) profiles over each segment.
+
+    Distances use x, y, z (the first min(D, 3) columns).  A zero-length segment (a repeated
+    waypoint: hover in place) gets 10 % of the mean non-zero duration (1 s if all are zero).
+    """
+    w = as_waypoints(waypoints)
+    v = as_positive(v_max, "v_max")
+    dist = np.linalg.norm(np.diff(w[:, : min(w.shape[1], 3)], axis=0), axis=1)
+    if a_max is None:
+        h = dist / v
+    else:
+        a = as_positive(a_max, "a_max")
+        long = dist >= v * v / a
+        h = np.where(long, dist / v + v / a, 2.0 * np.sqrt(dist / a))
+    pos = h[h > 0]
+    floor = 0.1 * float(pos.mean()) if pos.size else 1.0
+    return np.maximum(h, floor)
+
+
+def allocate_times(
+    waypoints: np.ndarray,
+    *,
+    v_max: float = 1.0,
+    a_max: float | None = None,
+    order: int = 4,
+    time_weight: float | None = None,
+    total_time: float | None = None,
+    start_time: float = 0.0,
+    optimize: bool = True,
+) -> np.ndarray:
+    """Waypoint times (N+1,) for :func:`trajgen.minimum_derivative`.
+
+    Parameters
+    ----------
+    waypoints : (N+1, D) array
+    v_max, a_max : float
+        Speed and acceleration of the heuristic initial guess (:func:`heuristic_durations`).
+    order : int
+        Derivative of the cost (4: snap).
+    time_weight : float, optional
+        Minimize ``cost + time_weight * total_time`` over all durations (free total time).
+    total_time : float, optional
+        Keep this total time and minimize the cost over its split (Mellinger-style).  With
+        neither, the total time of the heuristic guess is kept.
+    start_time : float
+        Time of the first waypoint.
+    optimize : bool
+        False returns the heuristic guess.
+    """
+    w = as_waypoints(waypoints)
+    if time_weight is not None and total_time is not None:
+        raise ValueError("time_weight: give either time_weight (free total time) or total_time")
+    if not np.isfinite(start_time):
+        raise ValueError(f"start_time: must be finite, got {start_time!r}")
+    h0 = heuristic_durations(w, v_max, a_max)
+    if total_time is not None:
+        h0 = h0 * as_positive(total_time, "total_time") / h0.sum()
+    if time_weight is not None:
+        tw = float(time_weight)
+        if not np.isfinite(tw) or tw <= 0:
+            raise ValueError(f"time_weight: must be positive and finite, got {time_weight!r}")
+    problem_spec(w, np.concatenate([[0.0], np.cumsum(h0)]), order)  # checks order & size
+    if not optimize or h0.size == 1 and time_weight is None:
+        return start_time + np.concatenate([[0.0], np.cumsum(h0)])
+    t_total = float(h0.sum())
+    ref = cost_gradient(w, np.concatenate([[0.0], np.cumsum(h0)]), order=order)[0]
+    ref = ref if ref > 0 else 1.0
+
+    def durations(u: np.ndarray) -> np.ndarray:
+        if time_weight is not None:
+            return np.exp(u)
+        e = np.exp(u - u.max())
+        return t_total * e / e.sum()
+
+    def objective(u: np.ndarray) -> tuple[float, np.ndarray]:
+        h = durations(u)
+        j, g = cost_gradient(w, np.concatenate([[0.0], np.cumsum(h)]), order=order)
+        if time_weight is not None:
+            return (j + tw * h.sum()) / ref, (g + tw) * h / ref
+        return j / ref, h * (g - np.dot(g, h) / t_total) / ref
+
+    u0 = np.log(h0)
+    res = minimize(objective, u0, jac=True, method="L-BFGS-B", options={"maxiter": 500})
+    h = durations(res.x if np.all(np.isfinite(res.x)) else u0)
+    return start_time + np.concatenate([[0.0], np.cumsum(h)])
+
+
+def scale_to_limits(
+    traj: PiecewisePolynomial,
+    v_max: float | None = None,
+    a_max: float | None = None,
+    *,
+    j_max: float | None = None,
+    shrink: bool = False,
+) -> PiecewisePolynomial:
+    """Uniformly retime ``traj`` so that speed, acceleration (and jerk) norms over x, y, z stay
+    within the limits; the peaks are found exactly by root finding and the r-th derivative
+    scales as ``factor**-r``, so the tightest limit is met with equality.
+
+    ``shrink=True`` also speeds up a trajectory that is slower than needed.
+    """
+    if not isinstance(traj, PiecewisePolynomial):
+        raise ValueError(f"traj: expected a PiecewisePolynomial, got {type(traj).__name__}")
+    limits = {1: v_max, 2: a_max, 3: j_max}
+    limits = {
+        r: as_positive(v, name)
+        for (r, v), name in zip(limits.items(), ("v_max", "a_max", "j_max"), strict=True)
+        if v is not None
+    }
+    if not limits:
+        raise ValueError("v_max: give at least one of v_max, a_max, j_max")
+    factor = 0.0
+    for r, lim in limits.items():
+        peak = max_norm_derivative(traj, r)
+        factor = max(factor, (peak / lim) ** (1.0 / r))
+    if factor == 0.0:
+        return traj
+    if not shrink:
+        factor = max(factor, 1.0)
+    return traj.scaled(factor)
