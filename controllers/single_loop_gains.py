@@ -1,0 +1,208 @@
+"""Gains of the single-loop adaptive controller (Chirarattananon et al. 2014), one set per robot.
+
+The paper prints no gains.  They are designed here from bandwidths, with a stated method:
+
+Position loops (``lambda_1..3`` lateral, ``Lambda_1, Lambda_2, K_Gamma`` altitude)
+    On the sliding surfaces ``S^_tau = 0`` and ``S_Gamma = 0`` the position error of each axis
+    obeys a
+    third-order linear ODE driven by its jerk: the lateral surface (eq. 8) makes the jerk error
+    ``e^(3) = -l1 e'' - l2 e' - l3 e``, and the altitude surface with ``S_G' = -K_G S_G`` makes
+    ``(s^2 + L1 s + L2)(s + K_G) e_z = 0``.  Both gains are therefore designed as a state feedback
+    for the linearized translational dynamics of one axis with jerk input, the triple integrator
+    ``[e, e', e'']' = A x + B j``, by LQR (python-control ``lqr``) with ``Q = diag(w^6, 0, 0)``,
+    ``R = 1``: the optimum is the third-order Butterworth polynomial
+    ``s^3 + 2w s^2 + 2w^2 s + w^3 = (s + w)(s^2 + w s + w^2)``, so ``lambda = [2w, 2w^2, w^3]``,
+    and for the altitude ``K_G = w``, ``L1 = w``, ``L2 = w^2`` (the real root and the complex pair).
+Attitude (``K_tau``)
+    ``J S'^_tau = -K_tau S^_tau``: each body axis converges at ``K_tau,i / J_ii`` rad/s, chosen
+    several times the position bandwidth (so the surface is reached before the position moves) and
+    below the sensing limit: with the 12-ms latency ``L`` of the RoboBee set-up the rate loop has a
+    phase lag ``w L`` at crossover, and ``w_att L < 0.5 rad`` keeps about 60 deg of phase margin.
+Adaptation
+    ``tau^_o`` acts as an integrator on ``S^_tau``: ``J s^2 + K s + Psi`` gives ``Psi = J w_i^2``,
+    with ``w_i`` a few times slower than ``K/J``.  On the predictor error ``a^' = -U Delta a~``
+    converges at rate ``U_i Delta_i``; we set that rate (1/s) and ``U`` (the weight of the
+    tracking-error term ``U Y^T S``), normalized per parameter so that ``T_o`` (m/s^2) and
+    ``eps`` (rad) adapt on similar time scales.
+
+``thrust_lag`` is the controller's model of ``gamma`` (1/s): the RoboBee's plant value; the
+Bee++ has no thrust lag, and a fast model lag (200 1/s, 5 ms) is used so the law stays defined.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import control
+import numpy as np
+
+#: Triple integrator of one translational axis, states ``[e, e', e'']``, input jerk.
+_A3 = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 0.0]])
+_B3 = np.array([[0.0], [0.0], [1.0]])
+
+
+def _vec(name: str, value, n: int) -> np.ndarray:
+    arr = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
+    if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+        raise ValueError(f"{name} must be finite and positive, got {value!r}")
+    return arr
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class SingleLoopGains:
+    """Gains of :class:`controllers.SingleLoopAdaptive` (SI units; (3,) arrays are diagonals).
+
+    Attributes
+    ----------
+    lam : (3,) lateral ``[lambda_1, lambda_2, lambda_3]`` of eq. (8) (1/s, 1/s^2, 1/s^3).
+    Lam : (2,) altitude ``[Lambda_1, Lambda_2]`` of eq. (6).
+    k_gamma : altitude sliding gain ``K_Gamma`` (1/s).
+    k_tau : (3,) ``K_tau`` (N m s).
+    thrust_lag : controller's thrust-lag rate ``gamma`` (1/s), also the predictor filter
+    ``f_gamma``.
+    upsilon, delta : (3,) adaptation gains ``Upsilon``, ``Delta`` of eq. (26) for ``[T_o, eps_x,
+    eps_y]``.
+    psi : (3,) torque-offset adaptation gain ``Psi`` (N m / rad).
+    a0, tau_o0 : initial estimates ``[T^_o, eps^_x, eps^_y]`` and ``tau^_o`` (default zero).
+    min_thrust : lower guard on the thrust ``Gamma`` divided by in eqs. (10), (17) (m/s^2).
+    method : how the gains were obtained (text, for reports).
+    """
+
+    lam: np.ndarray
+    Lam: np.ndarray
+    k_gamma: float
+    k_tau: np.ndarray
+    thrust_lag: float
+    upsilon: np.ndarray
+    delta: np.ndarray
+    psi: np.ndarray
+    a0: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
+    tau_o0: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
+    min_thrust: float = 2.0
+    method: str = ""
+
+    def __post_init__(self) -> None:
+        for name, n in (("lam", 3), ("Lam", 2), ("k_tau", 3), ("upsilon", 3), ("delta", 3),
+                        ("psi", 3)):
+            object.__setattr__(self, name, _vec(name, getattr(self, name), n))
+        for name in ("k_gamma", "thrust_lag", "min_thrust"):
+            object.__setattr__(self, name, float(_vec(name, getattr(self, name), 1)[0]))
+        for name in ("a0", "tau_o0"):
+            arr = np.asarray(getattr(self, name), dtype=float)
+            if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+                raise ValueError(f"{name} must be 3 finite numbers, got {getattr(self, name)!r}")
+            object.__setattr__(self, name, arr)
+
+    def replace(self, **changes) -> SingleLoopGains:
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+
+def jerk_feedback_lqr(bandwidth: float) -> np.ndarray:
+    """LQR gain ``[k_0, k_1, k_2]`` of the triple integrator with ``Q = diag(w^6, 0, 0)``, ``R =
+    1``.
+
+    The closed loop is ``s^3 + k_2 s^2 + k_1 s + k_0``; analytically the third-order Butterworth
+    ``[w^3, 2 w^2, 2 w]`` (checked in the tests against python-control's Riccati solution).
+    The problem is solved on the normalized time ``w t`` (so the Riccati equation is O(1)) and
+    scaled back.
+    """
+    w = float(_vec("bandwidth", bandwidth, 1)[0])
+    K, _, _ = control.lqr(_A3, _B3, np.diag([1.0, 0.0, 0.0]), np.array([[1.0]]))
+    return np.asarray(K).ravel() * np.array([w**3, w**2, w])
+
+
+def design_single_loop_gains(
+    inertia: np.ndarray,
+    *,
+    thrust_lag: float,
+    position_bandwidth: float,
+    altitude_bandwidth: float,
+    attitude_bandwidth: float,
+    yaw_bandwidth: float,
+    offset_bandwidth: float,
+    estimation_rate: float,
+    upsilon: np.ndarray,
+    min_thrust: float = 2.0,
+    label: str = "",
+) -> SingleLoopGains:
+    """Gains from bandwidths (rad/s) by the method of the module docstring.
+
+    ``offset_bandwidth`` is ``w_i`` of the torque-offset integrator; ``estimation_rate`` (1/s) the
+    predictor convergence rate ``Upsilon_i Delta_i``; ``upsilon`` (3,) the adaptation gain.
+    """
+    J = np.asarray(inertia, dtype=float)
+    if J.shape != (3, 3) or not np.all(np.isfinite(J)):
+        raise ValueError(f"inertia must be a finite (3, 3) array, got shape {J.shape}")
+    jd = np.diag(J)
+    k_lat = jerk_feedback_lqr(position_bandwidth)
+    k_alt = jerk_feedback_lqr(altitude_bandwidth)
+    # (s + w)(s^2 + w s + w^2): K_G is the real root, (L1, L2) the quadratic factor.
+    roots = np.roots([1.0, k_alt[2], k_alt[1], k_alt[0]])
+    real = roots[np.argmin(np.abs(roots.imag))].real
+    k_gamma = -real
+    quad = np.polydiv([1.0, k_alt[2], k_alt[1], k_alt[0]], [1.0, k_gamma])[0]
+    att = np.array([attitude_bandwidth, attitude_bandwidth, yaw_bandwidth], dtype=float)
+    ups = _vec("upsilon", upsilon, 3)
+    rate = float(_vec("estimation_rate", estimation_rate, 1)[0])
+    wi = float(_vec("offset_bandwidth", offset_bandwidth, 1)[0])
+    method = (
+        f"{label}: lateral and altitude LQR on the jerk-input triple integrator (Butterworth, "
+        f"w_lat = {position_bandwidth:g}, w_alt = {altitude_bandwidth:g} rad/s); K_tau = J "
+        f"[{attitude_bandwidth:g}, {attitude_bandwidth:g}, {yaw_bandwidth:g}] rad/s; "
+        f"Psi = J ({wi:g} rad/s)^2; Upsilon Delta = {rate:g} 1/s"
+    )
+    return SingleLoopGains(
+        lam=k_lat[::-1].copy(), Lam=quad[1:].real.copy(), k_gamma=float(k_gamma),
+        k_tau=jd * att, thrust_lag=thrust_lag, upsilon=ups, delta=rate / ups,
+        psi=jd * wi**2, min_thrust=min_thrust, method=method,
+    )
+
+
+def robobee_gains(robot=None) -> SingleLoopGains:
+    """Default gains for ``plant.robobee()`` (Chirarattananon et al. 2014 set-up).
+
+    ``w_lat = 6`` rad/s and ``w_alt = 8`` rad/s: the fastest the 12-ms latency plus the
+    filtered-derivative lag of the acceleration estimate allow with margin (the lateral loop feeds
+    back the measured acceleration through ``lambda_1 = 2 w_lat``); attitude 40 rad/s
+    (``40 x 12 ms = 0.48 rad``), yaw rate 20 rad/s; torque-offset integrator 8 rad/s; predictor
+    convergence 1 1/s (a few seconds, matching "several 5-second flights", Sec. V-B).
+    """
+    from plant import robobee
+
+    robot = robot if robot is not None else robobee()
+    return design_single_loop_gains(
+        robot.inertia, thrust_lag=float(getattr(robot, "thrust_lag", 100.0)),
+        position_bandwidth=6.0, altitude_bandwidth=8.0, attitude_bandwidth=40.0,
+        yaw_bandwidth=20.0, offset_bandwidth=8.0, estimation_rate=1.0,
+        upsilon=np.array([1e-2, 1e-5, 1e-5]), label="RoboBee",
+    )
+
+
+def bee_plus_plus_gains(robot=None) -> SingleLoopGains:
+    """Default gains for ``plant.bee_plus_plus()`` (the Bee++ flown by the single-loop law).
+
+    Same method; the Bee++ set-up has half the latency (6 ms), so the bandwidths are those of the
+    RoboBee (kept equal so the two robots are compared under the same design).  No thrust lag in
+    that plant: the controller models a 200-1/s lag.
+    """
+    from plant import bee_plus_plus
+
+    robot = robot if robot is not None else bee_plus_plus()
+    return design_single_loop_gains(
+        robot.inertia, thrust_lag=200.0,
+        position_bandwidth=6.0, altitude_bandwidth=8.0, attitude_bandwidth=40.0,
+        yaw_bandwidth=20.0, offset_bandwidth=8.0, estimation_rate=1.0,
+        upsilon=np.array([1e-2, 1e-5, 1e-5]), label="Bee++",
+    )
+
+
+def default_gains(robot) -> SingleLoopGains:
+    """The default gain set for ``robot`` (by its ``name``: RoboBee or Bee++)."""
+    name = str(getattr(robot, "name", "")).lower().replace("+", "p")
+    if "robobee" in name:
+        return robobee_gains(robot)
+    if "bee" in name:
+        return bee_plus_plus_gains(robot)
+    raise ValueError(f"robot: no default single-loop gains for a robot named {robot.name!r}; "
+                     "pass gains=SingleLoopGains(...)")
