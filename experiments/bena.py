@@ -1,0 +1,249 @@
+"""The flight experiments of Bena et al. 2022 (Bee++, Sec. IV), as simulated scenarios.
+
+Each function flies the Bee++ with the cascaded controller (eqs. 4-8 and 18) and returns a
+:class:`~experiments.results.ScenarioResult` whose metrics carry the paper's number. All flights
+use realistic sensing (motion capture at 500 Hz with latency and noise) unless ``sensing="ideal"``.
+Positions are SI: the paper's ``[0, 0, 15] cm`` is ``[0, 0, 0.15] m``.
+
+Choices where the paper is silent
+---------------------------------
+* Yaw steps: set points 0, 90, 0, -90 deg held for 2 s each (Fig. 8(a) shows four consecutive steps
+  without printing their times).
+* Infinity path (eq. 21): 20 s, i.e. about three periods of 2*pi s, the length of the paper's
+  other flights (Sec. IV-C); the paper does not state it.
+* Yaw pointing (eq. 20): 20 s, pointing switched on at t = 2 s as in Sec. IV-E.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+
+import numpy as np
+
+from experiments import metrics as M
+from experiments.flights import fly_seeds, make_controller, make_robot
+from experiments.results import ScenarioResult, make_metrics
+
+#: Hover set point of every Bee++ experiment, Sec. IV-C: [0, 0, 15] cm.
+HOVER_POSITION = np.array([0.0, 0.0, 0.15])
+#: Pointing target of Sec. IV-E: [10, 0, 15] cm.
+POINTING_TARGET = np.array([0.10, 0.0, 0.15])
+#: Yaw-step schedule (s, rad): 0, 90, 0, -90 deg (Fig. 8(a)).
+YAW_STEP_TIMES = (0.0, 2.0, 4.0, 6.0)
+YAW_STEP_ANGLES = (0.0, math.pi / 2, 0.0, -math.pi / 2)
+
+
+def _references():
+    from trajgen import references
+
+    return references
+
+
+def _position_metrics(logs, t0=None, t1=None, desc=""):
+    rows = np.array([log.rms_position_error(t0, t1) for log in logs])
+    return {
+        f"rms_{a}": (list(rows[:, i]), "cm", f"RMS position error along n{i + 1}{desc}")
+        for i, a in enumerate("xyz")
+    }
+
+
+def _result(name, description, logs, values, seeds, sensing, controller, start, extra=None):
+    return ScenarioResult(
+        scenario=name,
+        description=description,
+        robot="bee++",
+        controller=controller.name,
+        sensing=sensing,
+        logs=logs,
+        metrics=make_metrics(name, values),
+        seeds=tuple(int(s) for s in seeds),
+        wall_time=time.perf_counter() - start,
+        extra=extra or {},
+    )
+
+
+def hover(
+    *, duration: float = 20.0, seeds: Sequence[int] = (0, 1, 2, 3, 4), sensing: str = "realistic"
+) -> ScenarioResult:
+    """20-s hover at [0, 0, 15] cm with psi_d = 0 (Bena et al. 2022, Sec. IV-C, Fig. 6).
+
+    Metrics: RMS position error per axis and RMS roll, pitch (about level) and yaw error over the
+    whole flight, averaged over ``seeds`` (the paper averages five 20-s flights).
+    """
+    start = time.perf_counter()
+    robot = make_robot("bee++")
+    ctrl = make_controller("cascaded", robot)
+    ref = _references().hover(HOVER_POSITION, yaw=0.0)
+    logs = fly_seeds(robot, ctrl, ref, duration, seeds, sensing=sensing)
+    values = _position_metrics(logs)
+    rp = np.array([M.rms_roll_pitch(log) for log in logs])
+    values["rms_roll"] = (list(rp[:, 0]), "deg", "RMS roll angle")
+    values["rms_pitch"] = (list(rp[:, 1]), "deg", "RMS pitch angle")
+    values["rms_yaw"] = ([log.rms_yaw_error() for log in logs], "deg", "RMS yaw error")
+    return _result(
+        "bena_hover", "Bee++ hover at [0, 0, 15] cm, psi_d = 0", logs, values, seeds, sensing,
+        ctrl, start,
+    )
+
+
+def yaw_off(
+    *, duration: float = 20.0, seeds: Sequence[int] = (0,), sensing: str = "realistic"
+) -> ScenarioResult:
+    """Hover with yaw control off, psi_d = psi (Bena et al. 2022, Sec. IV-C, Fig. 7).
+
+    The paper shows the yaw angle drifting without reporting a number; we report the yaw drift
+    (final minus initial yaw) and the RMS yaw angle, next to the closed-loop RMS yaw of
+    :func:`hover` flown with the same seeds.
+    """
+    start = time.perf_counter()
+    robot = make_robot("bee++")
+    ref = _references().hover(HOVER_POSITION, yaw=0.0)
+    off = make_controller("cascaded", robot, yaw="off")
+    on = make_controller("cascaded", robot)
+    logs = fly_seeds(robot, off, ref, duration, seeds, sensing=sensing)
+    logs_on = fly_seeds(robot, on, ref, duration, seeds, sensing=sensing)
+    values = {
+        "yaw_drift": (
+            [abs(log.euler[-1, 2] - log.euler[0, 2]) for log in logs],
+            "deg",
+            "|yaw(end) - yaw(0)| with yaw in open loop",
+        ),
+        "rms_yaw_angle_off": (
+            [float(M.rms(log.euler[:, 2])) for log in logs], "deg", "RMS yaw angle, yaw off",
+        ),
+        "rms_yaw_angle_on": (
+            [float(M.rms(log.euler[:, 2])) for log in logs_on], "deg", "RMS yaw angle, yaw on",
+        ),
+    }
+    return _result(
+        "bena_yaw_off", "Bee++ hover, yaw control off (psi_d = psi) vs on", logs, values,
+        seeds, sensing, off, start, extra={"logs_on": logs_on},
+    )
+
+
+def yaw_steps(
+    *, seeds: Sequence[int] = (0,), sensing: str = "realistic", hold: float = 2.0
+) -> ScenarioResult:
+    """Yaw steps 0, 90, 0, -90 deg at [0, 0, 15] cm (Bena et al. 2022, Sec. IV-D, Fig. 8(a)).
+
+    Metrics: mean 10-90 % rise time, mean turn time (step onset to within 10 % of the new set
+    point, the paper's "90° turn in about 200 ms"), mean overshoot, peak yaw rate and peak yaw
+    angular acceleration over the flight, and the RMS yaw error outside the 0.5 s after each step.
+    """
+    start = time.perf_counter()
+    refs = _references()
+    times = tuple(hold * k for k in range(len(YAW_STEP_ANGLES)))
+    duration = hold * len(YAW_STEP_ANGLES)
+    robot = make_robot("bee++")
+    ctrl = make_controller("cascaded", robot)
+    ref = refs.hover(HOVER_POSITION, yaw=refs.yaw_steps(times, YAW_STEP_ANGLES))
+    logs = fly_seeds(robot, ctrl, ref, duration, seeds, sensing=sensing)
+    rise, turn, over, rate, acc, settled = [], [], [], [], [], []
+    for log in logs:
+        steps = M.step_responses(log.t, log.euler[:, 2], times, YAW_STEP_ANGLES, duration)
+        rise.append(float(np.mean([s.rise_time for s in steps])))
+        turn.append(float(np.mean([s.turn_time for s in steps])))
+        over.append(float(np.mean([s.overshoot for s in steps])))
+        r, a = M.peak_yaw_rate_and_acceleration(log)
+        rate.append(r)
+        acc.append(a)
+        keep = np.ones(log.t.shape, dtype=bool)
+        for ts in times[1:]:
+            keep &= ~((log.t >= ts) & (log.t < ts + 0.5))
+        err = M.wrap_angle(log.reference_yaw[keep] - log.euler[keep, 2])
+        settled.append(float(M.rms(err)))
+    values = {
+        "rise_time": (rise, "ms", "mean 10-90 % rise time of the three 90° steps"),
+        "turn_time_90": (turn, "ms", "mean time from the step to within 10 % of the set point"),
+        "overshoot": (over, "%", "mean overshoot of the steps"),
+        "peak_yaw_rate": (rate, "deg/s", "peak |omega_3| over the flight"),
+        "peak_yaw_acc": (acc, "rad/s^2", "peak |d omega_3 / dt| over the flight"),
+        "rms_yaw_settled": (settled, "deg", "RMS yaw error outside 0.5 s after each step"),
+    }
+    return _result(
+        "bena_yaw_steps", "Bee++ yaw steps 0/90/0/-90 deg at [0, 0, 15] cm", logs, values,
+        seeds, sensing, ctrl, start, extra={"step_times": times, "step_angles": YAW_STEP_ANGLES},
+    )
+
+
+def yaw_sine(
+    *, duration: float = 20.0, seeds: Sequence[int] = (0,), sensing: str = "realistic"
+) -> ScenarioResult:
+    """Yaw sine psi_d = (pi/4) sin(4 t) at [0, 0, 15] cm (Bena et al. 2022, eq. 19, Fig. 8(b)).
+
+    Metric: RMS yaw error over the flight (paper: 7.1°).
+    """
+    start = time.perf_counter()
+    refs = _references()
+    robot = make_robot("bee++")
+    ctrl = make_controller("cascaded", robot)
+    ref = refs.hover(HOVER_POSITION, yaw=refs.yaw_sine(amplitude=math.pi / 4, omega=4.0))
+    logs = fly_seeds(robot, ctrl, ref, duration, seeds, sensing=sensing)
+    values = {"rms_yaw": ([log.rms_yaw_error() for log in logs], "deg", "RMS yaw error")}
+    values.update(_position_metrics(logs))
+    return _result(
+        "bena_yaw_sine", "Bee++ yaw sine (pi/4) sin(4t) at [0, 0, 15] cm", logs, values, seeds,
+        sensing, ctrl, start,
+    )
+
+
+def yaw_pointing(
+    *, duration: float = 20.0, t_on: float = 2.0, seeds: Sequence[int] = (0,),
+    sensing: str = "realistic",
+) -> ScenarioResult:
+    """Yaw pointing at [10, 0, 15] cm from t = 2 s (Bena et al. 2022, eq. 20, Sec. IV-E, Fig. 9).
+
+    Metrics (from ``t_on`` on, on the true state): RMS angle between b1 and the direction to the
+    target, RMS focal-point misalignment, and the same angle for plain psi_d = 0 regulation
+    flown with the same seeds (the paper's "13° instead of 11°").
+    """
+    start = time.perf_counter()
+    refs = _references()
+    robot = make_robot("bee++")
+    ctrl = make_controller("cascaded", robot)
+    ref = refs.hover(HOVER_POSITION, yaw=refs.yaw_pointing(POINTING_TARGET, t_on=t_on))
+    logs = fly_seeds(robot, ctrl, ref, duration, seeds, sensing=sensing)
+    reg = fly_seeds(robot, ctrl, refs.hover(HOVER_POSITION, yaw=0.0), duration, seeds,
+                    sensing=sensing)
+    point = [M.pointing_errors(log, POINTING_TARGET, t_on) for log in logs]
+    plain = [M.pointing_errors(log, POINTING_TARGET, t_on) for log in reg]
+    values = {
+        "rms_yaw": ([p[0] for p in point], "deg", "RMS pointing error after t_on"),
+        "rms_focal_misalignment": (
+            [p[1] for p in point], "cm", "RMS distance of the target from b1's heading line",
+        ),
+        "rms_yaw_regulation": (
+            [p[0] for p in plain], "deg", "RMS pointing error of psi_d = 0 regulation",
+        ),
+    }
+    return _result(
+        "bena_yaw_pointing", "Bee++ yaw pointing at [10, 0, 15] cm from t = 2 s", logs, values,
+        seeds, sensing, ctrl, start, extra={"regulation_logs": reg, "point": POINTING_TARGET},
+    )
+
+
+def infinity(
+    *, yaw: str = "track", duration: float = 20.0, seeds: Sequence[int] = (0,),
+    sensing: str = "realistic", omega: float = 1.0,
+) -> ScenarioResult:
+    """The infinity path of eq. (21) with yaw control on or off (Bena et al. 2022, Table II).
+
+    ``yaw="track"`` regulates psi_d = 0, ``yaw="off"`` flies psi_d = psi. Metrics: RMS position
+    error per axis over the flight.
+    """
+    if yaw not in ("track", "off"):
+        raise ValueError(f"yaw: must be 'track' or 'off', not {yaw!r}")
+    start = time.perf_counter()
+    robot = make_robot("bee++")
+    ctrl = make_controller("cascaded", robot, yaw=yaw)
+    ref = _references().infinity(yaw=0.0, omega=omega)
+    logs = fly_seeds(robot, ctrl, ref, duration, seeds, sensing=sensing)
+    values = _position_metrics(logs)
+    values["rms_yaw"] = ([log.rms_yaw_error() for log in logs], "deg", "RMS yaw error")
+    name = "bena_infinity_yaw_" + ("on" if yaw == "track" else "off")
+    return _result(
+        name, f"Bee++ infinity path, eq. (21), yaw control {'on' if yaw == 'track' else 'off'}",
+        logs, values, seeds, sensing, ctrl, start,
+    )

@@ -1,0 +1,91 @@
+"""``microflight compare``: both controllers on each robot over increasingly aggressive paths."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from experiments.cli import UserError
+from experiments.flights import CONTROLLERS, ROBOTS
+from experiments.paths import FAMILIES
+
+HELP = ("compare the controllers on paths made more aggressive step by step "
+        "(table, figure and JSON summary under out/)")
+
+#: Levels of the quick preview (``--quick``): three per family, one seed.
+QUICK_LEVELS = {"waypoints": (2.0, 1.0, 0.5), "infinity": (1.0, 3.0, 6.0),
+                "yaw_sine": (4.0, 12.0, 20.0)}
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Options of ``microflight compare``."""
+    p.add_argument("--robots", nargs="+", choices=list(ROBOTS), default=list(ROBOTS),
+                   help="robots to fly (default: all)")
+    p.add_argument("--controllers", nargs="+", choices=list(CONTROLLERS),
+                   default=list(CONTROLLERS), help="controllers to compare (default: all)")
+    p.add_argument("--families", nargs="+", choices=list(FAMILIES), default=list(FAMILIES),
+                   help="path families (default: all)")
+    p.add_argument("--levels", action="append", default=[], metavar="FAMILY=L1,L2,...",
+                   help="override a family's levels, e.g. waypoints=2,1,0.5 (repeatable)")
+    p.add_argument("--seeds", type=int, default=3, help="seeds per level (default 3)")
+    p.add_argument("--ideal", action="store_true", help="ideal sensing instead of realistic")
+    p.add_argument("--workers", type=int, default=None,
+                   help="worker processes (default: all local cores)")
+    p.add_argument("--quick", action="store_true",
+                   help="three levels per family and one seed (a preview, ~4x faster)")
+    p.add_argument("--out", type=Path, default=Path("out"),
+                   help="folder for compare.png, compare.json, compare.txt (default out/)")
+    p.add_argument("--no-figure", action="store_true", help="skip the figure")
+
+
+def parse_levels(items: list[str]) -> dict[str, tuple[float, ...]]:
+    """``["waypoints=2,1"]`` -> ``{"waypoints": (2.0, 1.0)}``, or a UserError."""
+    out = {}
+    for item in items:
+        name, sep, values = item.partition("=")
+        if not sep or name not in FAMILIES:
+            raise UserError(f"--levels: expected FAMILY=L1,L2,... with FAMILY one of "
+                            f"{', '.join(FAMILIES)}, got {item!r}")
+        try:
+            levels = tuple(float(v) for v in values.split(","))
+        except ValueError:
+            raise UserError(
+                f"--levels: {values!r} is not a comma-separated list of numbers"
+            ) from None
+        if not levels or not all(v > 0 for v in levels):
+            raise UserError(f"--levels: levels must be positive numbers, got {values!r}")
+        out[name] = levels
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the comparison, print the table, write the figure and the JSON summary."""
+    from experiments.batch import stderr_progress
+    from experiments.compare import compare
+
+    if args.seeds < 1:
+        raise UserError(f"--seeds: must be at least 1, got {args.seeds}")
+    if args.workers is not None and args.workers < 1:
+        raise UserError(f"--workers: must be at least 1, got {args.workers}")
+    levels = dict(QUICK_LEVELS) if args.quick else {}
+    levels.update(parse_levels(args.levels))
+    seeds = range(1 if args.quick else args.seeds)
+    args.out.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    result = compare(robots=args.robots, controllers=args.controllers, families=args.families,
+                     levels=levels, seeds=seeds, sensing="ideal" if args.ideal else "realistic",
+                     workers=args.workers, progress=stderr_progress("compare"))
+    table = result.table()
+    print(table)
+    (args.out / "compare.txt").write_text(table + "\n")
+    result.to_json(args.out / "compare.json")
+    written = [args.out / "compare.txt", args.out / "compare.json"]
+    if not args.no_figure:
+        from experiments.figures import plot_compare, save
+
+        written.append(save(plot_compare(result), args.out / "compare.png"))
+    print(f"\n{len(result.summaries)} flights in {time.perf_counter() - start:.1f} s; wrote "
+          + ", ".join(str(w) for w in written), file=sys.stderr)
+    return 0

@@ -1,0 +1,145 @@
+"""``microflight fly``: fly one paper scenario, a built-in path, or a trajectory file."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+from experiments.cli import UserError
+from experiments.flights import CONTROLLERS, ROBOTS
+
+HELP = "fly one scenario of the papers, a built-in path, or a trajectory file, and report errors"
+
+#: Built-in paths flown with --robot/--controller: name -> (help, default duration in s).
+PATHS = {
+    "hover": ("hover at [0, 0, 15] cm, yaw 0", 5.0),
+    "infinity": ("infinity path of Bena et al. eq. 21", 2 * math.pi),
+    "yaw-steps": ("hover with yaw steps 0/90/0/-90 deg every 2 s", 8.0),
+    "yaw-sine": ("hover with yaw (pi/4) sin(4t), Bena et al. eq. 19", 5.0),
+    "yaw-pointing": ("hover pointing b1 at [10, 0, 15] cm from t = 2 s, eq. 20", 6.0),
+    "waypoints": ("three-waypoint minimum-snap path in 1.5 s (Chirarattananon et al.)", 3.5),
+}
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Options of ``microflight fly``."""
+    from experiments.scenarios import SCENARIOS
+
+    p.add_argument("scenario", nargs="?", default=None, metavar="SCENARIO",
+                   help="a paper scenario (" + ", ".join(SCENARIOS) + ") flown exactly as in "
+                   "`reproduce`, or a built-in path (" + ", ".join(PATHS) + ") flown with "
+                   "--robot/--controller")
+    p.add_argument("--trajectory", type=Path, default=None, metavar="FILE",
+                   help="a trajectory JSON file written by `microflight trajectory --out`")
+    p.add_argument("--robot", choices=list(ROBOTS), default=None, help="robot (default bee++)")
+    p.add_argument("--controller", choices=list(CONTROLLERS), default=None,
+                   help="controller (default cascaded)")
+    p.add_argument("--duration", type=float, default=None,
+                   help="flight time in s (default: the path's; trajectories +1 s)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--ideal", action="store_true", help="ideal sensing instead of realistic")
+    p.add_argument("--plot", type=Path, default=None, metavar="FILE",
+                   help="write the 3-D path figure to FILE (and FILE_attitude.png next to it)")
+
+
+def _reference(args):
+    from experiments.bena import HOVER_POSITION, POINTING_TARGET, YAW_STEP_ANGLES, YAW_STEP_TIMES
+    from experiments.chirarattananon import min_snap_trajectory
+    from trajgen import references as R
+
+    name = args.scenario
+    if name == "hover":
+        return R.hover(HOVER_POSITION)
+    if name == "infinity":
+        return R.infinity()
+    if name == "yaw-steps":
+        return R.hover(HOVER_POSITION, yaw=R.yaw_steps(YAW_STEP_TIMES, YAW_STEP_ANGLES))
+    if name == "yaw-sine":
+        return R.hover(HOVER_POSITION, yaw=R.yaw_sine())
+    if name == "yaw-pointing":
+        return R.hover(HOVER_POSITION, yaw=R.yaw_pointing(POINTING_TARGET, t_on=2.0))
+    return min_snap_trajectory(1.5)
+
+
+def _load_trajectory(path: Path):
+    import trajgen
+
+    if not path.is_file():
+        raise UserError(f"--trajectory: no such file {str(path)!r}")
+    try:
+        traj = trajgen.PiecewisePolynomial.load(path)
+    except (ValueError, KeyError, TypeError) as exc:
+        raise UserError(f"--trajectory: {path} is not a trajectory file ({exc})") from None
+    if traj.dim not in (3, 4):
+        raise UserError(f"--trajectory: {path} has dimension {traj.dim}; a flight needs 3 "
+                        "(x, y, z) or 4 (x, y, z, yaw)")
+    return traj
+
+
+def _print_log(log, label: str) -> None:
+    from experiments import metrics as M
+
+    e = log.rms_position_error() * 100
+    print(label)
+    print(f"  flight time      {log.t[-1]:.3f} s")
+    print(f"  RMS error x/y/z  {e[0]:.2f} / {e[1]:.2f} / {e[2]:.2f} cm")
+    print(f"  max pos. error   {100 * M.max_position_error(log):.2f} cm")
+    print(f"  RMS yaw error    {math.degrees(log.rms_yaw_error()):.2f} deg")
+    rp = M.rms_roll_pitch(log)
+    print(f"  RMS roll/pitch   {math.degrees(rp[0]):.2f} / {math.degrees(rp[1]):.2f} deg")
+    for attr in ("saturation_fraction", "control_effort"):
+        v = getattr(log, attr, None)
+        if v is not None:
+            v = v() if callable(v) else v
+            print(f"  {attr.replace('_', ' '):16s} {float(v):.3f}")
+    print(f"  crashed          {'yes: ' + str(log.crash_reason) if log.crashed else 'no'}")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Fly and print the errors; optionally draw the figures."""
+    from experiments.scenarios import SCENARIOS, run_scenario
+
+    if (args.scenario is None) == (args.trajectory is None):
+        raise UserError("give exactly one of SCENARIO or --trajectory FILE")
+    if args.duration is not None and not args.duration > 0:
+        raise UserError(f"--duration: must be positive, got {args.duration}")
+    sensing = "ideal" if args.ideal else "realistic"
+    if args.scenario in SCENARIOS:
+        if args.robot or args.controller or args.duration:
+            raise UserError(f"{args.scenario} is a paper scenario with its own robot, controller "
+                            "and duration; use a built-in path or --trajectory to choose them")
+        result = run_scenario(args.scenario, sensing=sensing)
+        log = result.logs[0]
+        _print_log(log, f"{result.description}: {result.robot} / {result.controller}, "
+                   f"{sensing} sensing, seed {result.seeds[0]}")
+        for m in result.metrics.values():
+            paper = "" if m.paper is None else f"   (paper: {m.paper.value:g} {m.paper.unit})"
+            print(f"  {m.name:22s} {m.ours:8.2f} {m.unit}{paper}")
+    else:
+        import plant
+        from experiments.flights import make_controller, make_robot
+
+        if args.trajectory is not None:
+            ref = _load_trajectory(args.trajectory)
+            duration = args.duration or float(ref.times[-1]) + 1.0
+            label = str(args.trajectory)
+        elif args.scenario in PATHS:
+            ref, duration = _reference(args), args.duration or PATHS[args.scenario][1]
+            label = PATHS[args.scenario][0]
+        else:
+            raise UserError(f"unknown scenario {args.scenario!r}; choose a paper scenario "
+                            f"({', '.join(SCENARIOS)}) or a path ({', '.join(PATHS)})")
+        robot = make_robot(args.robot or "bee++")
+        ctrl = make_controller(args.controller or "cascaded", robot)
+        log = plant.simulate(robot, ctrl, ref, duration, seed=args.seed, sensing=sensing)
+        _print_log(log, f"{label}: {robot.name} / {ctrl.name}, {sensing} sensing, "
+                   f"seed {args.seed}")
+    if args.plot is not None:
+        from experiments.figures import plot_attitude, plot_path_3d, save
+
+        save(plot_path_3d(log), args.plot)
+        att = args.plot.with_name(args.plot.stem + "_attitude" + (args.plot.suffix or ".png"))
+        save(plot_attitude(log), att)
+        print(f"figures: {args.plot}, {att}")
+    return 0

@@ -1,0 +1,67 @@
+"""``microflight reproduce``: every flight experiment of both papers, ours next to the paper's."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from experiments.cli import UserError
+
+HELP = ("fly every experiment of Bena et al. 2022 and Chirarattananon et al. 2014 and print "
+        "our numbers next to the papers'")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Options of ``microflight reproduce``."""
+    from experiments.scenarios import SCENARIOS
+
+    p.add_argument("--json", action="store_true",
+                   help='print a JSON list of rows {"scenario", "robot", "controller", "metric", '
+                        '"unit", "ours", "paper"} instead of the table')
+    p.add_argument("--ideal", action="store_true",
+                   help="ideal sensing (true state) instead of realistic motion capture")
+    p.add_argument("--only", nargs="+", metavar="SCENARIO", default=None,
+                   help="run only these scenarios: " + ", ".join(SCENARIOS))
+    p.add_argument("--quick", action="store_true",
+                   help="shortened flights (a smoke test; numbers not comparable to the papers)")
+    p.add_argument("--figures", type=Path, default=None, metavar="DIR",
+                   help="also draw the papers' figures from the flights into DIR")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the scenarios and print the rows."""
+    from experiments.results import format_rows
+    from experiments.scenarios import SCENARIOS, reproduce_rows, run_scenarios
+
+    names = args.only or list(SCENARIOS)
+    unknown = [n for n in names if n not in SCENARIOS]
+    if unknown:
+        raise UserError(f"--only: unknown scenario {unknown[0]!r}; choose from "
+                        f"{', '.join(SCENARIOS)}")
+    start = time.perf_counter()
+
+    def progress(name: str) -> None:
+        print(f"\rreproduce: {name:28s} {time.perf_counter() - start:6.1f} s", end="",
+              file=sys.stderr, flush=True)
+
+    results = run_scenarios(names, sensing="ideal" if args.ideal else "realistic",
+                            quick=args.quick, progress=progress)
+    print(file=sys.stderr)
+    rows = reproduce_rows(results)
+    if args.json:
+        print(json.dumps(rows, indent=1))
+    else:
+        print(format_rows(rows))
+        print(f"\n{len(results)} scenarios, {'ideal' if args.ideal else 'realistic'} sensing, "
+              f"{time.perf_counter() - start:.1f} s")
+    if args.figures is not None:
+        from experiments.figures import save, scenario_figures
+
+        for r in results:
+            for stem, fig in scenario_figures(r).items():
+                save(fig, args.figures / f"{stem}.png")
+        print(f"figures written to {args.figures}/", file=sys.stderr)
+    return 0

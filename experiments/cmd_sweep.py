@@ -1,0 +1,72 @@
+"""``microflight sweep``: Monte Carlo over seeds and robot-parameter perturbations."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from experiments.cli import UserError
+from experiments.flights import CONTROLLERS, ROBOTS
+from experiments.paths import FAMILIES
+
+HELP = ("Monte Carlo sweep: fly one path many times over seeds and perturbed robot "
+        "parameters on the local cores")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Options of ``microflight sweep``."""
+    p.add_argument("--robot", choices=list(ROBOTS), default="bee++", help="robot (default bee++)")
+    p.add_argument("--controller", choices=list(CONTROLLERS), default="cascaded",
+                   help="controller (default cascaded)")
+    p.add_argument("--family", choices=list(FAMILIES), default="infinity",
+                   help="path family (default infinity)")
+    p.add_argument("--level", type=float, default=None,
+                   help="family level: maneuver time (waypoints) or omega (infinity, yaw_sine); "
+                        "default the family's gentlest")
+    p.add_argument("--samples", type=int, default=16, help="number of flights (default 16)")
+    p.add_argument("--vary", action="append", default=[], metavar="PARAM=SPREAD",
+                   help="perturb a robot parameter by a uniform relative spread, e.g. mass=0.1, "
+                        "inertia=0.2, latency=0.5 (repeatable)")
+    p.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
+    p.add_argument("--ideal", action="store_true", help="ideal sensing instead of realistic")
+    p.add_argument("--workers", type=int, default=None,
+                   help="worker processes (default: all local cores)")
+    p.add_argument("--json", type=Path, default=None, metavar="FILE",
+                   help="write every flight and the statistics to FILE")
+
+
+def parse_vary(items: list[str]) -> dict[str, float]:
+    """``["mass=0.1"]`` -> ``{"mass": 0.1}``, or a UserError."""
+    out = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        try:
+            spread = float(value)
+        except ValueError:
+            spread = None
+        if not sep or not name or spread is None:
+            raise UserError(f"--vary: expected PARAM=SPREAD (e.g. mass=0.1), got {item!r}")
+        out[name] = spread
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the sweep with a progress bar and print the statistics."""
+    from experiments.batch import stderr_progress
+    from experiments.sweep import sweep
+
+    if args.samples < 1:
+        raise UserError(f"--samples: must be at least 1, got {args.samples}")
+    if args.workers is not None and args.workers < 1:
+        raise UserError(f"--workers: must be at least 1, got {args.workers}")
+    result = sweep(robot=args.robot, controller=args.controller, family_name=args.family,
+                   level=args.level, samples=args.samples, vary=parse_vary(args.vary),
+                   seed=args.seed, sensing="ideal" if args.ideal else "realistic",
+                   workers=args.workers, progress=stderr_progress("sweep"))
+    print(result.table())
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(result.to_dict(), indent=1))
+        print(f"wrote {args.json}")
+    return 0

@@ -1,0 +1,162 @@
+"""Flight metrics that the papers report and ``FlightLog`` does not compute itself.
+
+All inputs and outputs are SI (m, rad, s). Position RMS errors come from
+``FlightLog.rms_position_error`` and yaw RMS errors from ``FlightLog.rms_yaw_error``; this module
+adds attitude RMS values, yaw-step response characteristics, the focal-point misalignment of a
+pointing task, and whole-flight summaries used by the comparison.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from plant.signals import pointing_yaw
+
+
+def window(t: np.ndarray, t0: float | None = None, t1: float | None = None) -> np.ndarray:
+    """Boolean mask of the samples with ``t0 <= t <= t1`` (open ends when ``None``)."""
+    m = np.ones(t.shape, dtype=bool)
+    if t0 is not None:
+        m &= t >= t0
+    if t1 is not None:
+        m &= t <= t1
+    if not m.any():
+        raise ValueError(f"window [{t0}, {t1}] contains no sample of a flight of {t[-1]:.3f} s")
+    return m
+
+
+def rms(x: np.ndarray, axis: int = 0) -> np.ndarray:
+    """Root mean square along ``axis``."""
+    return np.sqrt(np.mean(np.square(x), axis=axis))
+
+
+def rms_roll_pitch(log, t0: float | None = None, t1: float | None = None) -> np.ndarray:
+    """RMS of roll and pitch (rad) about level flight, (2,).
+
+    Bena et al. 2022 (Sec. IV-C) report "the RMS value of the control error" of roll and pitch
+    during hover; the desired roll and pitch of a hovering robot are zero up to the small tilt the
+    position loop commands, so we measure the attitude's deviation from level.
+    """
+    m = window(log.t, t0, t1)
+    return rms(log.euler[m, :2])
+
+
+def pointing_yaw_series(position: np.ndarray, point: np.ndarray) -> np.ndarray:
+    """Yaw that points b1 at ``point`` from each row of ``position`` (K, 3) -> (K,).
+
+    Evaluates :func:`plant.signals.pointing_yaw` (Bena et al. 2022, eq. 20), the one definition.
+    """
+    p = ca.SX.sym("p", 3)
+    r = ca.SX.sym("r", 3)
+    f = ca.Function("pointing_yaw", [p, r], [pointing_yaw(p, r)]).map(position.shape[0])
+    return np.asarray(f(position.T, np.asarray(point, float))).ravel()
+
+
+def wrap_angle(a: np.ndarray) -> np.ndarray:
+    """Angles wrapped into [-pi, pi)."""
+    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+
+
+def pointing_errors(log, point: np.ndarray, t0: float | None = None, t1: float | None = None):
+    """RMS pointing yaw error (rad) and RMS focal-point misalignment (m) of a flight.
+
+    The error is the angle between b1's heading and the direction from the robot's true position
+    to ``point`` (eq. 20 on the true state); the misalignment is the distance of ``point`` from
+    the heading line in the horizontal plane, ``|r_p - r| sin(error)`` (Bena et al. 2022,
+    Sec. IV-E: 11° at a 10-cm focal length is 1.9 cm).
+    """
+    m = window(log.t, t0, t1)
+    pos = log.position[m]
+    err = wrap_angle(pointing_yaw_series(pos, point) - log.euler[m, 2])
+    dist = np.linalg.norm((np.asarray(point) - pos)[:, :2], axis=1)
+    return float(rms(err)), float(rms(dist * np.sin(err)))
+
+
+@dataclass(frozen=True)
+class StepResponse:
+    """Characteristics of one yaw step (SI).
+
+    Attributes
+    ----------
+    t_step : float
+        Time of the step (s).
+    size : float
+        Step size (rad).
+    rise_time : float
+        10 % -> 90 % of the step (s); ``nan`` if never reached.
+    turn_time : float
+        Step onset -> first time within 10 % of the new set point (s); ``nan`` if never.
+    overshoot : float
+        Peak beyond the new set point as a fraction of the step size.
+    """
+
+    t_step: float
+    size: float
+    rise_time: float
+    turn_time: float
+    overshoot: float
+
+
+def step_responses(
+    t: np.ndarray, yaw: np.ndarray, step_times, step_values, t_end: float | None = None
+) -> list[StepResponse]:
+    """Rise time, turn time and overshoot of each step of a piecewise-constant yaw reference.
+
+    ``step_values[i]`` is the set point from ``step_times[i]`` on; the response to step ``i`` is
+    measured until the next step (or ``t_end``). Steps of zero size are skipped.
+    """
+    out = []
+    times = list(step_times) + [t_end if t_end is not None else t[-1]]
+    for i in range(1, len(step_values)):
+        size = step_values[i] - step_values[i - 1]
+        if size == 0:
+            continue
+        m = (t >= times[i]) & (t <= times[i + 1])
+        tt, frac = t[m], (yaw[m] - step_values[i - 1]) / size
+        out.append(
+            StepResponse(
+                float(times[i]),
+                float(size),
+                _first(tt, frac >= 0.9) - _first(tt, frac >= 0.1),
+                _first(tt, frac >= 0.9) - float(times[i]),
+                float(max(frac.max() - 1.0, 0.0)) if frac.size else float("nan"),
+            )
+        )
+    return out
+
+
+def _first(t: np.ndarray, mask: np.ndarray) -> float:
+    idx = np.flatnonzero(mask)
+    return float(t[idx[0]]) if idx.size else float("nan")
+
+
+def peak_yaw_rate_and_acceleration(log, t0=None, t1=None) -> tuple[float, float]:
+    """Peak |yaw rate| (rad/s) and peak |yaw angular acceleration| (rad/s^2) of a flight.
+
+    The rate is the body b3 angular velocity; the acceleration its finite-difference derivative
+    (the paper, Sec. IV-D, differentiates motion-capture data the same way).
+    """
+    m = window(log.t, t0, t1)
+    wz = log.angular_velocity[m, 2]
+    acc = np.gradient(wz, log.t[m])
+    return float(np.max(np.abs(wz))), float(np.max(np.abs(acc)))
+
+
+def max_position_error(log, t0=None, t1=None) -> float:
+    """Largest distance (m) between the robot and its reference position."""
+    m = window(log.t, t0, t1)
+    return float(np.max(np.linalg.norm(log.position[m] - log.reference_position[m], axis=1)))
+
+
+def rms_position_norm(log, t0=None, t1=None) -> float:
+    """RMS of the 3-D position error norm (m): the norm of ``rms_position_error``."""
+    return float(np.linalg.norm(log.rms_position_error(t0, t1)))
+
+
+def max_yaw_error(log, t0=None, t1=None) -> float:
+    """Largest |psi_d - psi| (rad, wrapped) of a flight."""
+    m = window(log.t, t0, t1)
+    return float(np.max(np.abs(wrap_angle(log.reference_yaw[m] - log.euler[m, 2]))))

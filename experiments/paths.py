@@ -1,0 +1,142 @@
+"""Families of paths made more aggressive step by step, for the controller comparison.
+
+A family maps one number, its *level*, to a reference, a flight duration and the window the
+errors are measured over; and measures the aggressiveness of that reference as the peak of its
+acceleration (position families, m/s^2) or yaw angular acceleration (yaw family, rad/s^2),
+computed from the reference samples themselves.
+
+* ``waypoints``: the three waypoints of Chirarattananon et al. 2014 (Sec. V-C, see
+  :data:`experiments.chirarattananon.WAYPOINTS`) flown by a minimum-snap trajectory in less and
+  less time; level = maneuver duration (s), smaller is harder.
+* ``infinity``: the infinity path of Bena et al. 2022 (eq. 21) at frequency ``omega`` (rad/s,
+  1 in the paper), one period plus 1 s; level = omega, larger is harder.
+* ``yaw_sine``: hover at the first waypoint while tracking psi_d = (pi/4) sin(omega t) (Bena et al.
+  2022, eq. 19 at omega = 4); level = omega.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from plant.signals import REF_ACC, REF_YAW_ACC
+
+
+@dataclass(frozen=True)
+class Path:
+    """One flight of a family: its reference, duration (s) and measuring window [t0, t1] (s)."""
+
+    reference: Any
+    duration: float
+    t0: float
+    t1: float
+
+
+@dataclass(frozen=True)
+class PathFamily:
+    """A family of paths indexed by one aggressiveness parameter.
+
+    Attributes
+    ----------
+    name : str
+        Key in :data:`FAMILIES`.
+    level_name : str
+        What the level is, with unit, e.g. ``"maneuver time (s)"``.
+    harder : str
+        ``"lower"`` if smaller levels are more aggressive, ``"higher"`` otherwise.
+    default_levels : tuple of float
+        Levels of the built-in comparison, from gentle to aggressive.
+    error : str
+        ``"position"`` or ``"yaw"``: the error that matters for this family.
+    builder : callable
+        ``level -> Path``.
+    """
+
+    name: str
+    level_name: str
+    harder: str
+    default_levels: tuple[float, ...]
+    error: str
+    builder: Callable[[float], Path]
+
+    def build(self, level: float) -> Path:
+        """The path at ``level``."""
+        if not (math.isfinite(level) and level > 0):
+            raise ValueError(f"level: {self.name} levels must be positive, got {level}")
+        return self.builder(float(level))
+
+    def aggressiveness(self, level: float, samples: int = 2000) -> float:
+        """Peak reference acceleration (m/s^2), or yaw acceleration (rad/s^2) for yaw families."""
+        path = self.build(level)
+        t = np.linspace(0.0, path.duration, samples)
+        ref = path.reference
+        if hasattr(ref, "reference_samples"):
+            r = np.asarray(ref.reference_samples(t))
+            acc = r[:, REF_YAW_ACC] if self.error == "yaw" else r[:, REF_ACC]
+        else:  # a PiecewisePolynomial: x, y, z (and yaw)
+            d2 = np.asarray(ref(t, derivative=2))
+            acc = d2[:, 3] if self.error == "yaw" else d2[:, :3]
+        if self.error == "yaw":
+            return float(np.max(np.abs(acc)))
+        return float(np.max(np.linalg.norm(acc, axis=1)))
+
+    @property
+    def aggressiveness_name(self) -> str:
+        """Axis label of :meth:`aggressiveness`."""
+        if self.error == "yaw":
+            return "peak yaw acceleration (rad/s²)"
+        return "peak reference acceleration (m/s²)"
+
+
+def _waypoints(level: float) -> Path:
+    from experiments.chirarattananon import MARGIN, PAD, min_snap_trajectory
+
+    traj = min_snap_trajectory(level)
+    return Path(traj, PAD + level + PAD, PAD - MARGIN, PAD + level + MARGIN)
+
+
+def _infinity(level: float) -> Path:
+    from trajgen import references
+
+    period = 2 * math.pi / level
+    return Path(references.infinity(yaw=0.0, omega=level), period + 1.0, 0.0, period + 1.0)
+
+
+def _yaw_sine(level: float) -> Path:
+    from experiments.chirarattananon import HOVER_POSITION
+    from trajgen import references
+
+    duration = max(2.0, 2 * 2 * math.pi / level)
+    ref = references.hover(
+        HOVER_POSITION, yaw=references.yaw_sine(amplitude=math.pi / 4, omega=level)
+    )
+    return Path(ref, duration, 0.0, duration)
+
+
+#: The built-in families.
+FAMILIES: dict[str, PathFamily] = {
+    "waypoints": PathFamily(
+        "waypoints", "maneuver time (s)", "lower", (2.0, 1.5, 1.0, 0.7, 0.5, 0.35), "position",
+        _waypoints,
+    ),
+    "infinity": PathFamily(
+        "infinity", "infinity frequency omega (rad/s)", "higher", (1.0, 2.0, 3.0, 4.0, 6.0),
+        "position", _infinity,
+    ),
+    "yaw_sine": PathFamily(
+        "yaw_sine", "yaw sine frequency omega (rad/s)", "higher", (2.0, 4.0, 8.0, 12.0, 16.0, 20.0),
+        "yaw", _yaw_sine,
+    ),
+}
+
+
+def family(name: str) -> PathFamily:
+    """The family called ``name``, or a ValueError listing the families."""
+    if name not in FAMILIES:
+        raise ValueError(f"family: unknown path family {name!r}; choose one of "
+                         f"{', '.join(FAMILIES)}")
+    return FAMILIES[name]

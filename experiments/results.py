@@ -1,0 +1,195 @@
+"""Result types of the scenarios: flight logs, metrics, and the paper's number next to ours.
+
+Metrics are stored in SI units (``value``); the paper unit is used only when a metric is shown
+(``Metric.ours`` and the printed tables).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from experiments.paper_values import PaperValue, paper_value
+
+#: Paper unit -> factor that converts the SI value into it.
+UNIT_SCALE: dict[str, float] = {
+    "cm": 100.0,
+    "deg": 180.0 / math.pi,
+    "ms": 1000.0,
+    "deg/s": 180.0 / math.pi,
+    "rad/s^2": 1.0,
+    "%": 100.0,
+    "": 1.0,
+    "N m": 1.0,
+    "s": 1.0,
+}
+
+
+@dataclass(frozen=True)
+class Metric:
+    """One measured number of a scenario.
+
+    Attributes
+    ----------
+    name : str
+        Key, e.g. ``"rms_x"``; the same key as in :data:`experiments.paper_values.PAPER`.
+    value : float
+        Our value in SI units (m, rad, s, rad/s, rad/s^2; fractions for ``%``).
+    unit : str
+        Paper unit used for display (a key of :data:`UNIT_SCALE`).
+    description : str
+        What was measured and over which interval.
+    paper : PaperValue or None
+        The paper's number, if it reports one.
+    """
+
+    name: str
+    value: float
+    unit: str
+    description: str = ""
+    paper: PaperValue | None = None
+
+    @property
+    def ours(self) -> float:
+        """Our value in the paper unit."""
+        return self.value * UNIT_SCALE[self.unit]
+
+
+@dataclass
+class ScenarioResult:
+    """What a scenario returns: its flights, its metrics and the papers' numbers.
+
+    Attributes
+    ----------
+    scenario : str
+        Registry name, e.g. ``"bena_hover"``.
+    description : str
+        One line: what was flown.
+    robot, controller : str
+        Names of the robot and the controller.
+    sensing : str
+        ``"realistic"`` or ``"ideal"``.
+    logs : list
+        One ``plant.FlightLog`` per seed.
+    metrics : dict[str, Metric]
+        Mean over the seeds of each metric.
+    seeds : tuple[int, ...]
+        Seeds flown.
+    wall_time : float
+        Seconds the scenario took to run.
+    extra : dict
+        Scenario-specific data used by figures (e.g. the trajectory flown).
+    """
+
+    scenario: str
+    description: str
+    robot: str
+    controller: str
+    sensing: str
+    logs: list[Any]
+    metrics: dict[str, Metric]
+    seeds: tuple[int, ...]
+    wall_time: float = 0.0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def crashed(self) -> bool:
+        """Whether any of the flights crashed."""
+        return any(log.crashed for log in self.logs)
+
+    def rows(self) -> list[dict[str, Any]]:
+        """Rows ``{"scenario", "robot", "controller", "metric", "unit", "ours", "paper"}``.
+
+        ``ours`` and ``paper`` are in the paper unit; ``paper`` is ``None`` where the paper
+        reports no number.
+        """
+        out = []
+        for m in self.metrics.values():
+            out.append(
+                {
+                    "scenario": self.scenario,
+                    "robot": self.robot,
+                    "controller": self.controller,
+                    "metric": m.name,
+                    "unit": m.unit,
+                    "ours": _finite_or_none(m.ours),
+                    "paper": None if m.paper is None else m.paper.value,
+                }
+            )
+        if self.crashed:
+            reasons = sorted({str(log.crash_reason) for log in self.logs if log.crashed})
+            out.append(
+                {
+                    "scenario": self.scenario,
+                    "robot": self.robot,
+                    "controller": self.controller,
+                    "metric": "crashed: " + "; ".join(reasons),
+                    "unit": "",
+                    "ours": float(sum(log.crashed for log in self.logs)),
+                    "paper": 0.0,
+                }
+            )
+        return out
+
+
+def _finite_or_none(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
+
+
+def make_metrics(
+    scenario: str, values: dict[str, tuple[list[float], str, str]]
+) -> dict[str, Metric]:
+    """Metrics averaged over seeds, each with the paper's number attached.
+
+    Parameters
+    ----------
+    scenario : str
+        Scenario key in :data:`experiments.paper_values.PAPER`.
+    values : dict
+        ``name -> (per-seed SI values, paper unit, description)``.
+    """
+    out = {}
+    for name, (per_seed, unit, desc) in values.items():
+        finite = [v for v in per_seed if math.isfinite(v)]
+        mean = sum(finite) / len(finite) if finite else math.nan
+        out[name] = Metric(name, mean, unit, desc, paper_value(scenario, name))
+    return out
+
+
+def format_rows(rows: list[dict[str, Any]]) -> str:
+    """A plain-text table of reproduce rows, ours next to the paper's."""
+    head = ("scenario", "robot", "controller", "metric", "unit", "ours", "paper")
+    cells = [head]
+    for r in rows:
+        cells.append(
+            (
+                r["scenario"],
+                r["robot"],
+                r["controller"],
+                r["metric"],
+                r["unit"],
+                _fmt(r["ours"]),
+                _fmt(r["paper"]),
+            )
+        )
+    widths = [max(len(c[i]) for c in cells) for i in range(len(head))]
+    lines = []
+    for k, c in enumerate(cells):
+        lines.append(
+            "  ".join(
+                s.rjust(w) if i >= 5 else s.ljust(w)
+                for i, (s, w) in enumerate(zip(c, widths, strict=True))
+            ).rstrip()
+        )
+        if k == 0:
+            lines.append("  ".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+def _fmt(x: float | None) -> str:
+    if x is None:
+        return "-"
+    if abs(x) >= 100:
+        return f"{x:.0f}"
+    return f"{x:.2f}"
