@@ -1,0 +1,201 @@
+"""The Bee++: four wings on inclined stroke planes (Bena et al. 2022, Sec. II and III-C).
+
+Wings are numbered as in the paper (Fig. 2 and eq. (10)): right pair {1, 2}, left pair {3, 4},
+front {2, 4}, back {1, 3}; with b1 forward, b2 left, b3 up the force centres are at
+``(x, y) = (-d2, -d1), (+d2, -d1), (-d2, +d1), (+d2, +d1)`` for wings 1..4.  Each wing's
+cycle-averaged force of magnitude ``F_i`` is normal to its stroke plane, inclined inwards by beta
+(symmetric about the b2-b3 plane, Sec. II-A): the front wings' force leans back, the back wings'
+forward, so each wing has a b3 part ``F_i cos(beta)`` and a b1 part ``+-F_i sin(beta)``.
+
+Actuator variables: eq. (9) ``f_i = k_f gamma_i`` with ``f_i = F_i cos(beta)`` the b3 part (the
+"thrust" of each wing), so eq. (10) is exact for this plant; we scale ``k_f`` so that the drive
+level ``gamma_i`` is 1 at the largest stroke (per-wing force limit).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import casadi as ca
+import numpy as np
+
+from plant import parameters as P
+from plant.robot import Robot
+from plant.sensing import Sensing
+
+#: Sign patterns of eq. (10): roll, pitch and yaw rows (wings 1..4).
+ROLL_SIGNS = (-1.0, -1.0, 1.0, 1.0)
+PITCH_SIGNS = (1.0, -1.0, 1.0, -1.0)
+YAW_SIGNS = (1.0, -1.0, -1.0, 1.0)
+#: b1 direction of each wing's in-plane force part (back wings forward, front wings back).
+ISP_SIGNS = (1.0, -1.0, 1.0, -1.0)
+
+
+def quasi_steady_force(coefficient, frequency, amplitude):
+    """Cycle-averaged wing force ``f = C(alpha) nu^2 a^2 S_w`` (Bena et al. 2022, eq. (1)).
+
+    ``coefficient`` is the lumped ``C(alpha) S_w`` (N s^2 / rad^2).
+    """
+    return coefficient * frequency**2 * amplitude**2
+
+
+def inclined_stroke_wrench(F, beta, d1, d2, d3, parasitic=True):
+    """Body force and torque of four wing-force magnitudes ``F`` (Bena et al. 2022, eq. (2)).
+
+    Yaw: ``tau_3 = (F1 - F2 - F3 + F4) d3 sin(beta)`` (eq. (2)); roll and pitch from the b3 parts
+    ``F_i cos(beta)`` with the lever arms and signs of eq. (10); force ``sum F_i cos(beta)`` along
+    b3 plus the parasitic b1 force ``sin(beta) (F1 - F2 + F3 - F4)`` of Sec. II-B (dropped when
+    ``parasitic`` is False).  ``F`` is a (4,) SX/MX/DM vector.
+    """
+    cb, sb = ca.cos(beta), ca.sin(beta)
+
+    def signed_sum(signs):
+        return sum(s * F[i] for i, s in enumerate(signs))
+
+    fx = sb * signed_sum(ISP_SIGNS) if parasitic else 0 * F[0]
+    force = ca.vertcat(fx, 0 * F[0], cb * (F[0] + F[1] + F[2] + F[3]))
+    torque = ca.vertcat(d1 * cb * signed_sum(ROLL_SIGNS), d2 * cb * signed_sum(PITCH_SIGNS),
+                        d3 * sb * signed_sum(YAW_SIGNS))
+    return force, torque
+
+
+def inverse_actuator_mapping(gamma, k_f, beta, d1, d2, d3):
+    """``[f, tau] = M gamma`` (Bena et al. 2022, eq. (10)), with ``k_s = k_f tan(beta)``."""
+    k_s = k_f * ca.tan(beta)
+    g = gamma
+    return ca.vertcat(
+        k_f * (g[0] + g[1] + g[2] + g[3]),
+        k_f * d1 * (-g[0] - g[1] + g[2] + g[3]),
+        k_f * d2 * (g[0] - g[1] + g[2] - g[3]),
+        k_s * d3 * (g[0] - g[1] - g[2] + g[3]),
+    )
+
+
+def direct_actuator_mapping(u, k_f, beta, d1, d2, d3):
+    """``gamma = M^-1 [f, tau]`` (Bena et al. 2022, eq. (11)), as printed."""
+    k_s = k_f * ca.tan(beta)
+    f, t1, t2, t3 = u[0], u[1], u[2], u[3]
+    a, r, p, y = f / (4 * k_f), t1 / (4 * k_f * d1), t2 / (4 * k_f * d2), t3 / (4 * k_s * d3)
+    return ca.vertcat(a - r + p + y, a - r - p - y, a + r + p - y, a + r - p + y)
+
+
+def _largest_feasible_step(base, direction, upper):
+    """Largest ``s`` in [0, 1] with ``0 <= base + s direction <= upper`` element-wise."""
+    s = 1
+    for i in range(4):
+        d = direction[i]
+        safe = ca.if_else(ca.fabs(d) > 1e-300, d, 1)
+        room = ca.if_else(d > 0, (upper - base[i]) / safe, base[i] / -safe)
+        s = ca.fmin(s, ca.if_else(ca.fabs(d) > 1e-300, room, 1))
+    return ca.fmax(s, 0)
+
+
+def prioritized_allocation(u, k_f, beta, d1, d2, d3, gamma_max=1.0):
+    """Drive levels ``gamma`` (4,) for command ``u`` within ``[0, gamma_max]``, and a flag.
+
+    Priority: thrust first, then the roll/pitch pair, then yaw -- the way an amplitude limit clips
+    a command.  The thrust is clipped to ``[0, 4 k_f gamma_max]`` and split equally; the roll/pitch
+    part of eq. (11) is then scaled (keeping its direction) by the largest factor in [0, 1] that
+    keeps every wing feasible; the yaw part likewise with the room left.  Yaw goes last because
+    Bena et al. (Sec. IV-D) report that authority must be kept for position, roll and pitch
+    stability first.  ``saturated`` is 1 when any of the three was reduced.
+    """
+    f = u[0]
+    f_c = ca.fmin(ca.fmax(f, 0), 4 * k_f * gamma_max)
+    base = ca.repmat(f_c / (4 * k_f), 4, 1)
+    zero = 0 * f
+    rp = direct_actuator_mapping(ca.vertcat(zero, u[1], u[2], zero), k_f, beta, d1, d2, d3)
+    yw = direct_actuator_mapping(ca.vertcat(zero, zero, zero, u[3]), k_f, beta, d1, d2, d3)
+    s1 = _largest_feasible_step(base, rp, gamma_max)
+    mid = base + s1 * rp
+    s2 = _largest_feasible_step(mid, yw, gamma_max)
+    gamma = ca.fmin(ca.fmax(mid + s2 * yw, 0), gamma_max)
+    saturated = ca.logic_or(ca.fabs(f_c - f) > 1e-12 * (ca.fabs(f) + 1e-30),
+                            ca.logic_or(s1 < 1 - 1e-12, s2 < 1 - 1e-12))
+    return gamma, saturated
+
+
+@dataclasses.dataclass(frozen=True, eq=False, kw_only=True)
+class BeePlusPlus(Robot):
+    """Bee++ parameters (Bena et al. 2022); every default is cited in ``plant.parameters``.
+
+    ``max_thrust`` is ``4 F_max cos(beta)``; ``max_torque`` (base class) is the torque each axis
+    reaches alone at hover thrust with the prioritized allocation.
+    """
+
+    beta: float = P.BEE_BETA
+    d1: float = P.BEE_D1
+    d2: float = P.BEE_D2
+    d3: float = P.BEE_D3
+    wing_force_max: float = P.BEE_WING_FORCE_MAX
+    flap_frequency: float = P.BEE_FLAP_FREQUENCY
+    stroke_max: float = P.BEE_STROKE_MAX
+
+    n_actuator_state = 0
+
+    @property
+    def k_f(self) -> float:
+        """Eq. (9) gain: b3 force per unit drive level (gamma = 1 at the per-wing limit)."""
+        return self.wing_force_max * math.cos(self.beta)
+
+    @property
+    def max_thrust(self) -> float:
+        """Largest thrust along b3 (N): all four wings at the force limit."""
+        return 4 * self.k_f
+
+    @property
+    def force_coefficient(self) -> float:
+        """Lumped ``C(alpha) S_w`` of eq. (1) fitted so the largest stroke gives ``F_max``."""
+        return self.wing_force_max / (self.flap_frequency**2 * (self.stroke_max / 2) ** 2)
+
+    def wing_amplitudes(self, wing_forces) -> np.ndarray:
+        """Flapping amplitudes (rad, half the wingstroke angle) giving these forces, eq. (1)."""
+        F = np.asarray(wing_forces, dtype=float)
+        if np.any(F < 0):
+            raise ValueError("wing_forces must be non-negative")
+        return np.sqrt(F / (self.force_coefficient * self.flap_frequency**2))
+
+    def wing_wrench(self, wing_forces) -> tuple[np.ndarray, np.ndarray]:
+        """Body force (3,) and torque (3,) of four wing-force magnitudes (N), eq. (2)."""
+        F = np.asarray(wing_forces, dtype=float)
+        if F.shape != (4,) or not np.all(np.isfinite(F)):
+            raise ValueError(f"wing_forces must be a finite (4,) array, got {wing_forces!r}")
+        force, torque = inclined_stroke_wrench(ca.DM(F), self.beta, self.d1, self.d2, self.d3)
+        return np.array(ca.evalf(force)).ravel(), np.array(ca.evalf(torque)).ravel()
+
+    def wing_forces(self, command) -> tuple[np.ndarray, bool]:
+        """Per-wing force magnitudes (N) the actuator produces for ``[f, tau]``, and the flag."""
+        u = np.asarray(command, dtype=float)
+        if u.shape != (4,):
+            raise ValueError(f"command must be (4,), got {u.shape}")
+        gamma, sat = prioritized_allocation(ca.DM(u), self.k_f, self.beta, self.d1, self.d2,
+                                            self.d3)
+        F = np.array(ca.evalf(gamma)).ravel() * self.k_f / math.cos(self.beta)
+        return F, bool(float(ca.evalf(sat)))
+
+    def actuator_parameters(self) -> np.ndarray:
+        """``theta = [beta, d1, d2, d3, F_max]``."""
+        return np.array([self.beta, self.d1, self.d2, self.d3, self.wing_force_max])
+
+    def actuator_wrench(self, u, xa, theta, mass, parasitic: bool = True):
+        """Command -> eq. (11) with prioritized saturation -> wing forces -> eq. (2) wrench."""
+        beta, d1, d2, d3, fmax = (theta[i] for i in range(5))
+        k_f = fmax * ca.cos(beta)
+        gamma, saturated = prioritized_allocation(u, k_f, beta, d1, d2, d3)
+        F = gamma * fmax
+        force, torque = inclined_stroke_wrench(F, beta, d1, d2, d3, parasitic)
+        return force, torque, ca.SX(0, 1), saturated
+
+
+def bee_plus_plus(**overrides) -> BeePlusPlus:
+    """The Bee++ of Bena et al. 2022 (95 mg, four ISP wings); keyword overrides any field."""
+    fields = dict(
+        name="Bee++",
+        mass=P.BEE_MASS,
+        inertia=np.diag([P.BEE_JXX, P.BEE_JYY, P.BEE_JZZ]),
+        controller_rate=P.BEE_CONTROLLER_RATE,
+        sensing=Sensing(latency=P.BEE_LATENCY),
+    )
+    fields.update(overrides)
+    return BeePlusPlus(**fields)

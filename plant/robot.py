@@ -1,0 +1,126 @@
+"""The ``Robot`` base class: what the simulator needs from a robot model.
+
+A robot is a frozen dataclass of physical parameters plus a CasADi *actuator model* that turns the
+common command ``u = [f, tau_1, tau_2, tau_3]`` (``plant.signals``) and the robot's actuator state
+``xa`` into the body-frame wrench it really produces::
+
+    actuator(u, xa, theta) -> (force_body (3), torque_body (3), dxa (n_actuator_state), saturated)
+
+``theta`` is the robot's actuator-parameter vector (:meth:`Robot.actuator_parameters`), an input of
+the function so that one built simulation serves every robot of the same class (batches over
+parameters, sensitivity Jacobians).  ``saturated`` is 1 when the command could not be produced.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from functools import cached_property
+
+import casadi as ca
+import numpy as np
+
+from plant.rigid_body import rigid_body_parameters
+from plant.sensing import Sensing
+from plant.signals import CMD_DIM
+
+
+@dataclasses.dataclass(frozen=True, eq=False, kw_only=True)
+class Robot:
+    """Common parameters of a flapping-wing robot (SI units).
+
+    Attributes
+    ----------
+    name : str
+        Short name for logs and tables.
+    mass : float
+        Total mass (kg).
+    inertia : numpy.ndarray
+        (3, 3) inertia matrix about the centre of mass, body frame (kg m^2).
+    controller_rate : float
+        Default controller rate of the robot's set-up (Hz).
+    sensing : Sensing
+        The set-up's default (realistic) motion-capture sensing.
+    """
+
+    name: str
+    mass: float
+    inertia: np.ndarray
+    controller_rate: float
+    sensing: Sensing
+
+    #: Number of actuator states (overridden by subclasses).
+    n_actuator_state = 0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "inertia", np.array(self.inertia, dtype=float))
+        rigid_body_parameters(self.mass, self.inertia)  # validates
+        if not self.controller_rate > 0:
+            raise ValueError(f"controller_rate must be positive, got {self.controller_rate}")
+
+    # -- parameters ---------------------------------------------------------------------------
+    def rigid_body_parameters(self) -> np.ndarray:
+        """``[m, J_xx, J_yy, J_zz, J_xy, J_xz, J_yz]`` (``plant.rigid_body`` layout)."""
+        return rigid_body_parameters(self.mass, self.inertia)
+
+    def actuator_parameters(self) -> np.ndarray:
+        """The actuator-parameter vector ``theta`` of :meth:`actuator_wrench`."""
+        raise NotImplementedError
+
+    def key(self) -> tuple:
+        """Hashable identity of every parameter (for caches)."""
+        return (type(self).__name__, self.name, tuple(self.rigid_body_parameters()),
+                tuple(self.actuator_parameters()), self.controller_rate, self.sensing)
+
+    # -- actuator model -------------------------------------------------------------------------
+    def actuator_wrench(self, u, xa, theta, mass, parasitic: bool = True):
+        """Symbolic actuator model: ``(force_body, torque_body, dxa, saturated)``."""
+        raise NotImplementedError
+
+    def actuator_function(self, parasitic: bool = True, parametric: bool = False) -> ca.Function:
+        """``Function('actuator', [u, xa(, theta, mass)], [force, torque, dxa, saturated])``.
+
+        With ``parametric`` the actuator parameters and the mass are inputs; otherwise this
+        robot's values are built in.
+        """
+        u = ca.SX.sym("u", CMD_DIM)
+        xa = ca.SX.sym("xa", self.n_actuator_state)
+        theta = ca.SX.sym("theta", self.actuator_parameters().size)
+        mass = ca.SX.sym("mass")
+        out = self.actuator_wrench(u, xa, theta, mass, parasitic)
+        names_out = ["force", "torque", "dxa", "saturated"]
+        if parametric:
+            return ca.Function("actuator", [u, xa, theta, mass], list(out),
+                               ["u", "xa", "theta", "mass"], names_out)
+        subs = ca.substitute(ca.vertcat(*out), ca.vertcat(theta, mass),
+                             ca.vertcat(ca.DM(self.actuator_parameters()), self.mass))
+        n = self.n_actuator_state
+        parts = [subs[0:3], subs[3:6], subs[6:6 + n], subs[6 + n]]
+        return ca.Function("actuator", [u, xa], parts, ["u", "xa"], names_out)
+
+    def hover_actuator_state(self) -> np.ndarray:
+        """Actuator state in steady hover (the default initial actuator state)."""
+        return np.zeros(self.n_actuator_state)
+
+    @property
+    def hover_thrust(self) -> float:
+        """Weight ``m g`` (N): the thrust of steady hover."""
+        from plant.signals import GRAVITY
+
+        return self.mass * GRAVITY
+
+    @cached_property
+    def max_torque(self) -> np.ndarray:
+        """(3,) largest torque magnitude (N m) each axis reaches alone at hover thrust.
+
+        Computed from the actuator model itself: the torque it produces when commanded hover
+        thrust and a torque far beyond the limit on one axis (the others zero).
+        """
+        act = self.actuator_function(parasitic=False)
+        xa = self.hover_actuator_state()
+        out = np.zeros(3)
+        for i in range(3):
+            u = np.zeros(CMD_DIM)
+            u[0] = self.hover_thrust
+            u[1 + i] = 1.0  # 1 N m: orders of magnitude past any limit
+            out[i] = float(act(u, xa)[1][i])
+        return out
