@@ -1,0 +1,52 @@
+"""Stability tools: the papers' stability claims re-checked numerically from the one definition.
+
+* :func:`attitude_error_dynamics` -- Bena et al. 2022, eq. 12, derived from plant and law;
+* :func:`attitude_equilibria` -- its equilibria (solved for) with CasADi Jacobians (eqs. 13-14);
+* :func:`lyapunov_check` -- eqs. 15-17 on sampled states and trajectories, with counterexamples;
+* :func:`region_of_attraction` -- convergence fraction by simulation, unwinding near q_e = -1.
+"""
+
+from controllers.stability.attitude import (
+    ReferenceDependence,
+    attitude_error_dynamics,
+    attitude_error_dynamics_general,
+    attitude_jacobian,
+    attitude_vector_field,
+    reference_dependence,
+)
+from controllers.stability.equilibria import AttitudeEquilibrium, attitude_equilibria
+from controllers.stability.lyapunov import (
+    LyapunovCheck,
+    bena_lyapunov_assumptions,
+    bena_lyapunov_function,
+    bena_lyapunov_rate_claim,
+    lyapunov_check,
+    lyapunov_rate_function,
+)
+from controllers.stability.region import (
+    AttitudeSimulation,
+    RegionOfAttraction,
+    region_of_attraction,
+    simulate_attitude_error,
+)
+
+__all__ = [
+    "AttitudeEquilibrium",
+    "AttitudeSimulation",
+    "LyapunovCheck",
+    "ReferenceDependence",
+    "RegionOfAttraction",
+    "attitude_equilibria",
+    "attitude_error_dynamics",
+    "attitude_error_dynamics_general",
+    "attitude_jacobian",
+    "attitude_vector_field",
+    "bena_lyapunov_assumptions",
+    "bena_lyapunov_function",
+    "bena_lyapunov_rate_claim",
+    "lyapunov_check",
+    "lyapunov_rate_function",
+    "reference_dependence",
+    "region_of_attraction",
+    "simulate_attitude_error",
+]

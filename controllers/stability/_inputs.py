@@ -1,0 +1,46 @@
+"""Input checking and scaling shared by the stability tools (not public)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def as_matrix(name: str, value: object) -> np.ndarray:
+    """A (3, 3) float matrix from a (3, 3) array or a (3,) diagonal; ValueError naming ``name``."""
+    arr = np.asarray(value, dtype=float)
+    if arr.shape == (3,):
+        arr = np.diag(arr)
+    if arr.shape != (3, 3):
+        raise ValueError(f"{name} must be a (3, 3) array or a (3,) diagonal, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} contains non-finite entries")
+    return arr
+
+
+def check_inertia(J: np.ndarray) -> None:
+    """An inertia must be symmetric positive definite (a physical rigid body)."""
+    if not np.allclose(J, J.T, rtol=1e-9, atol=1e-12 * np.abs(J).max()):
+        raise ValueError("J must be symmetric (an inertia matrix)")
+    if np.linalg.eigvalsh(J).min() <= 0:
+        raise ValueError("J must be positive definite (an inertia matrix)")
+
+
+def check_invertible(name: str, K: np.ndarray) -> None:
+    """``K`` must be invertible (eq. 15 uses K_q^-1)."""
+    if np.linalg.cond(K) > 1e12:
+        raise ValueError(f"{name} must be invertible (condition number {np.linalg.cond(K):.3g})")
+
+
+def rate_scale(J: np.ndarray, Kq: np.ndarray, Kw: np.ndarray) -> float:
+    """Characteristic angular rate (rad/s) of the attitude loop, used to nondimensionalize.
+
+    The larger of sqrt(|eig(J^-1 K_q)|) and |eig(J^-1 K_w)|: the natural frequency of the
+    proportional loop and the bandwidth of the rate loop.  Inertias ~1e-9 kg m^2 and torques
+    ~1e-7 N m give rates of 1e1..1e3 rad/s; residuals are divided by this so that solver
+    tolerances mean the same thing for every robot.
+    """
+    Jinv = np.linalg.inv(J)
+    a = np.sqrt(np.abs(np.linalg.eigvals(Jinv @ Kq)).max())
+    b = np.abs(np.linalg.eigvals(Jinv @ Kw)).max()
+    s = float(max(a, b))
+    return s if s > 0 and np.isfinite(s) else 1.0
