@@ -19,7 +19,7 @@ from controllers.stability._inputs import as_matrix, check_inertia, rate_scale
 from controllers.stability.attitude import attitude_vector_field
 from controllers.stability.equilibria import attitude_equilibria
 
-#: Convergence ball: 2 (1 - m_e) + |ω_e / s|^2 below this.
+#: Convergence ball: 2 (1 - |m_e|) + |ω_e / s|^2 below this (zero *physical* error: q_e = ±1).
 CONVERGED = 1e-6
 
 
@@ -40,14 +40,14 @@ class AttitudeSimulation:
 
 
 def _default_horizon(J, Kq, Kw, x0: np.ndarray, **kwargs) -> tuple[float, float]:
-    """Step and duration: 1/15 of the fastest time scale, 25 slowest time constants."""
+    """Step and duration: 1/15 of the fastest time scale, 25 slowest time constants (of the
+    stable equilibria; 25 fastest ones when none is stable)."""
     eqs = attitude_equilibria(J, Kq, Kw, n_starts=8, **kwargs)
     rates = [np.abs(e.tangent_eigenvalues).max() for e in eqs]
     slow = [(-e.tangent_eigenvalues.real).min() for e in eqs if e.stable]
     fast = max(rates + [np.abs(x0[:, 4:]).max(initial=0.0)])
-    if not slow:
-        raise ValueError("the attitude loop has no asymptotically stable equilibrium; "
-                         "give duration explicitly")
+    if not slow:  # nothing to settle to: a horizon long enough to watch the divergence
+        return 1.0 / (15 * fast), 25.0 / fast
     return 1.0 / (15 * fast), 25.0 / min(slow)
 
 
@@ -83,7 +83,7 @@ def simulate_attitude_error(J, Kq, Kw, x0, *, dt: float | None = None,
     k3 = f(x + dt / 2 * k2)
     k4 = f(x + dt * k3)
     xn = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    dist = 2 * (1 - x[0]) + ca.sumsqr(x[4:] / s)
+    dist = 2 * (1 - ca.fabs(x[0])) + ca.sumsqr(x[4:] / s)
     if lyapunov is not None:
         _, vdot, *_ = lyapunov(x[:4], x[4:], ca.DM.zeros(3), ca.DM.zeros(3))
         vmax = ca.fmax(z[9], vdot)
@@ -103,7 +103,7 @@ def simulate_attitude_error(J, Kq, Kw, x0, *, dt: float | None = None,
         vmax_out = zf[:, 9]
     else:
         v0 = vmax_out = np.full(K, np.nan)
-    dist_f = 2 * (1 - xf[:, 0]) + np.sum((xf[:, 4:] / s) ** 2, axis=1)
+    dist_f = 2 * (1 - np.abs(xf[:, 0])) + np.sum((xf[:, 4:] / s) ** 2, axis=1)
     ok = np.all(np.isfinite(xf), axis=1) & (dist_f < CONVERGED)
     return AttitudeSimulation(x0, xf, zf[:, 7], zf[:, 10] > 0.5, zf[:, 8], vmax_out, v0,
                               float(dt),
@@ -146,7 +146,8 @@ def region_of_attraction(J, Kq, Kw, *, rng: np.random.Generator,
     For each angle θ, ``n_per_angle`` initial errors with random axes and initial rate error
     ``ω_e ~ N(0, (omega_scale s)^2)`` (s the loop's rate scale) are integrated over ``duration``
     (default: 25 slowest time constants).  A sample converges when it ends inside the ball
-    ``2 (1 - m_e) + |ω_e/s|^2 < 1e-6`` around ``q_e = [1, 0, 0, 0]``.  A sample *unwinds* when its
+    ``2 (1 - |m_e|) + |ω_e/s|^2 < 1e-6`` around ``q_e = ±[1, 0, 0, 0]`` (zero physical error; with
+    the printed law only +1 attracts, with ``shortest=True`` both do).  A sample *unwinds* when its
     ``m_e`` changes sign (it turns through the 180°-error attitude).
     """
     angles = np.asarray(angles_deg, float).ravel()
