@@ -19,7 +19,8 @@ Controller state ``xc`` (``adaptive=True``, 31 entries)::
   Because the same ``T_f`` enters ``T_c = T^_o + Gamma^ - ...``, the thrust law is in effect
   ``T_c = T_f - (mu + K_G S_G)/(gamma c^)``: a thrust *rate* command, insensitive to ``T_o``.
 * ``f1, f2``: the two stages of ``f_gamma^2`` applied to the 12 predictor signals
-  ``[q (3), vec(M) (9)]`` of eq. (22) (:func:`~controllers.single_loop_laws.predictor_signals`).
+  ``[q (3), vec(M) (9)]`` of eq. (22) (:func:`~controllers.single_loop_laws.predictor_signals`),
+  with ``Gamma^`` instead of ``T_f`` in ``M`` (removes the paper's ``O(eps T_o)`` bias).
 * With ``adaptive=False`` the state is ``[T_f]`` alone and the estimates are fixed at
   ``gains.a0``, ``gains.tau_o0`` (zero by default): the non-adaptive laws of Sec. III-A/B.
 
@@ -169,7 +170,7 @@ class SingleLoopAdaptive:
         t_f = ca.SX.sym("t_f")
         y = ca.SX.sym("y", MEAS_DIM)
         R = rotation_matrix(self._unit(y[MEAS_QUAT]))
-        q, M = laws.predictor_signals(y[MEAS_ACC], t_f, R)
+        q, M = laws.predictor_signals(y[MEAS_ACC], t_f, R, t_f - self.gains.a0[0])
         return ca.Function("predictor_signals", [t_f, y], [q, M])
 
     def step_function(self) -> ca.Function:
@@ -240,7 +241,7 @@ class SingleLoopAdaptive:
         out = {"S_gamma": s_g, "S_tau": s_t, "a_hat": a_hat, "tau_hat": tau_hat, "R": R}
         if self.adaptive:
             # Predictor (21)-(23) and adaptive laws (26), (27), tau_o law.
-            qv, M = laws.predictor_signals(acc, t_f, R)
+            qv, M = laws.predictor_signals(acc, t_f, R, gam)
             W = ca.reshape(f2[3:], 3, 3)
             epsilon = laws.prediction_error(W, f2[0:3], a_hat)
             y_g = laws.altitude_regressor(gam, R, w, lag, c_hat, mu, g.k_gamma, s_g)

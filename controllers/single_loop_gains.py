@@ -17,12 +17,16 @@ Attitude (``K_tau``)
     ``J S'^_tau = -K_tau S^_tau``: each body axis converges at ``K_tau,i / J_ii`` rad/s, chosen
     several times the position bandwidth (so the surface is reached before the position moves) and
     below the sensing limit: with the 12-ms latency ``L`` of the RoboBee set-up the rate loop has a
-    phase lag ``w L`` at crossover, and ``w_att L < 0.5 rad`` keeps about 60 deg of phase margin.
+    phase lag ``w L`` at crossover, and ``w_att L <= 0.6 rad`` keeps more than 55 deg of phase
+    margin.
 Adaptation
-    ``tau^_o`` acts as an integrator on ``S^_tau``: ``J s^2 + K s + Psi`` gives ``Psi = J w_i^2``,
-    with ``w_i`` a few times slower than ``K/J``.  On the predictor error ``a^' = -U Delta a~``
-    converges at rate ``U_i Delta_i``; we set that rate (1/s) and ``U`` (the weight of the
-    tracking-error term ``U Y^T S``), normalized per parameter so that ``T_o`` (m/s^2) and
+    ``tau^_o`` acts as an integrator on ``S^_tau``: ``J s^2 + K s + Psi``; by default
+    ``Psi = K^2 / (4 J)`` makes that pair critically damped (double root ``-K / 2J``), the fastest
+    offset rejection without overshoot (a slower integrator leaves a slow pole that lets the
+    initial offset push the robot several cm off, measured in simulation).  On the predictor
+    error ``a^' = -U Delta a~`` converges at rate ``U_i Delta_i``; we set that rate (1/s) and
+    ``U`` (the weight of the tracking-error term ``U Y^T S``), normalized per parameter so that
+    ``T_o`` (m/s^2) and
     ``eps`` (rad) adapt on similar time scales.
 
 ``thrust_lag`` is the controller's model of ``gamma`` (1/s): the RoboBee's plant value; the
@@ -120,15 +124,16 @@ def design_single_loop_gains(
     altitude_bandwidth: float,
     attitude_bandwidth: float,
     yaw_bandwidth: float,
-    offset_bandwidth: float,
     estimation_rate: float,
+    offset_bandwidth: float | None = None,
     upsilon: np.ndarray,
     min_thrust: float = 2.0,
     label: str = "",
 ) -> SingleLoopGains:
     """Gains from bandwidths (rad/s) by the method of the module docstring.
 
-    ``offset_bandwidth`` is ``w_i`` of the torque-offset integrator; ``estimation_rate`` (1/s) the
+    ``offset_bandwidth`` is ``w_i`` of the torque-offset integrator, ``Psi = J w_i^2`` (default
+    ``K / 2J``: critically damped); ``estimation_rate`` (1/s) the
     predictor convergence rate ``Upsilon_i Delta_i``; ``upsilon`` (3,) the adaptation gain.
     """
     J = np.asarray(inertia, dtype=float)
@@ -145,36 +150,39 @@ def design_single_loop_gains(
     att = np.array([attitude_bandwidth, attitude_bandwidth, yaw_bandwidth], dtype=float)
     ups = _vec("upsilon", upsilon, 3)
     rate = float(_vec("estimation_rate", estimation_rate, 1)[0])
-    wi = float(_vec("offset_bandwidth", offset_bandwidth, 1)[0])
+    wi = (float(attitude_bandwidth) / 2 if offset_bandwidth is None
+          else float(_vec("offset_bandwidth", offset_bandwidth, 1)[0]))
     method = (
         f"{label}: lateral and altitude LQR on the jerk-input triple integrator (Butterworth, "
         f"w_lat = {position_bandwidth:g}, w_alt = {altitude_bandwidth:g} rad/s); K_tau = J "
         f"[{attitude_bandwidth:g}, {attitude_bandwidth:g}, {yaw_bandwidth:g}] rad/s; "
-        f"Psi = J ({wi:g} rad/s)^2; Upsilon Delta = {rate:g} 1/s"
+        f"Psi = J w_i^2 (w_i = {'K/2J' if offset_bandwidth is None else wi}); "
+        f"Upsilon Delta = {rate:g} 1/s"
     )
     return SingleLoopGains(
         lam=k_lat[::-1].copy(), Lam=quad[1:].real.copy(), k_gamma=float(k_gamma),
         k_tau=jd * att, thrust_lag=thrust_lag, upsilon=ups, delta=rate / ups,
-        psi=jd * wi**2, min_thrust=min_thrust, method=method,
+        psi=jd * (att / 2 if offset_bandwidth is None else np.full(3, wi)) ** 2,
+        min_thrust=min_thrust, method=method,
     )
 
 
 def robobee_gains(robot=None) -> SingleLoopGains:
     """Default gains for ``plant.robobee()`` (Chirarattananon et al. 2014 set-up).
 
-    ``w_lat = 6`` rad/s and ``w_alt = 8`` rad/s: the fastest the 12-ms latency plus the
-    filtered-derivative lag of the acceleration estimate allow with margin (the lateral loop feeds
-    back the measured acceleration through ``lambda_1 = 2 w_lat``); attitude 40 rad/s
-    (``40 x 12 ms = 0.48 rad``), yaw rate 20 rad/s; torque-offset integrator 8 rad/s; predictor
-    convergence 1 1/s (a few seconds, matching "several 5-second flights", Sec. V-B).
+    ``w_lat = 6`` rad/s and ``w_alt = 8`` rad/s, well inside the 12-ms latency plus the
+    filtered-derivative lag of the acceleration estimate (the lateral loop feeds back the measured
+    acceleration through ``lambda_1 = 2 w_lat``); attitude 50 rad/s (``50 x 12 ms = 0.6 rad``),
+    yaw rate 20 rad/s; critically damped torque-offset integrator; predictor convergence rate
+    3 1/s (estimates settle within ~2 s of hover).
     """
     from plant import robobee
 
     robot = robot if robot is not None else robobee()
     return design_single_loop_gains(
         robot.inertia, thrust_lag=float(getattr(robot, "thrust_lag", 100.0)),
-        position_bandwidth=6.0, altitude_bandwidth=8.0, attitude_bandwidth=40.0,
-        yaw_bandwidth=20.0, offset_bandwidth=8.0, estimation_rate=1.0,
+        position_bandwidth=6.0, altitude_bandwidth=8.0, attitude_bandwidth=50.0,
+        yaw_bandwidth=20.0, estimation_rate=3.0,
         upsilon=np.array([1e-2, 1e-5, 1e-5]), label="RoboBee",
     )
 
@@ -191,8 +199,8 @@ def bee_plus_plus_gains(robot=None) -> SingleLoopGains:
     robot = robot if robot is not None else bee_plus_plus()
     return design_single_loop_gains(
         robot.inertia, thrust_lag=200.0,
-        position_bandwidth=6.0, altitude_bandwidth=8.0, attitude_bandwidth=40.0,
-        yaw_bandwidth=20.0, offset_bandwidth=8.0, estimation_rate=1.0,
+        position_bandwidth=6.0, altitude_bandwidth=8.0, attitude_bandwidth=50.0,
+        yaw_bandwidth=20.0, estimation_rate=3.0,
         upsilon=np.array([1e-2, 1e-5, 1e-5]), label="Bee++",
     )
 

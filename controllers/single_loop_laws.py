@@ -258,16 +258,21 @@ def torque_command(
     return -tau_o - ca.cross(v, jw) - J @ v_dot - k_tau * s_tau
 
 
-def predictor_signals(a: Sym, t_f: Sym, R: Sym) -> tuple[Sym, Sym]:
+def predictor_signals(a: Sym, t_f: Sym, R: Sym, gamma_thrust: Sym | None = None) -> tuple[Sym, Sym]:
     """Unfiltered predictor quantities of eqs. (21)-(22).
 
     Returns ``(q, M)`` with ``q = r'' - T_f z - g = r'' + g n3 - T_f z`` (3,) and
-    ``M = [-z, T_f x, -T_f y]`` (3 x 3), so that ``q = M a + O(eps T_o)``.  Filtering both twice
-    with ``f_gamma`` gives ``f^2(q)`` and ``W = f^2(M)`` of eq. (22).
+    ``M = [-z, G x, -G y]`` (3 x 3).  Filtering both twice with ``f_gamma`` gives ``f^2(q)`` and
+    ``W = f^2(M)`` of eq. (22).  The paper uses ``G = T_f`` and neglects the ``O(eps T_o)`` term, so
+    ``q = M a + O(eps T_o)`` and the estimates of ``eps`` converge to ``eps (T_f - T_o) / T_f``
+    (about 5 % low for the RoboBee).  Passing ``gamma_thrust = Gamma^ = T_f - T^_o`` (what the
+    controller does; a deviation) makes ``q = M a`` exact once ``T^_o = T_o``, since
+    ``r'' + g n3 = (T_f - T_o)(z + eps_x x - eps_y y)``.
     """
     x, y, z = R[:, 0], R[:, 1], R[:, 2]
+    g = t_f if gamma_thrust is None else gamma_thrust
     q = a + ca.vertcat(0, 0, GRAVITY) - t_f * z
-    M = ca.horzcat(-z, t_f * x, -t_f * y)
+    M = ca.horzcat(-z, g * x, -g * y)
     return q, M
 
 
