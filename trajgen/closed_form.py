@@ -21,83 +21,101 @@ the length unit does not change the normalized coefficients.
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from scipy.linalg import lapack
 
 from trajgen._basis import hermite_matrices
 from trajgen._validate import ProblemSpec
 from trajgen.constraints import constraints_from_spec, cost_hessian
 
 
-def _hermite_band(alpha: np.ndarray, order: int) -> tuple[np.ndarray, np.ndarray]:
-    """Upper banded storage (2m, (N+1)m) of the knot-derivative Hessian and the exponents."""
-    m = order
-    _, g = hermite_matrices(m)
-    r = np.concatenate([np.arange(m), np.arange(m)])
-    p = 1 - 2 * m + r[:, None] + r[None, :]  # exponent of alpha in each entry
-    n = alpha.size
-    u = 2 * m - 1
-    ab = np.zeros((u + 1, (n + 1) * m))
-    for a in range(2 * m):
-        for b in range(a, 2 * m):
-            ab[u + a - b, b : b + m * n : m] += g[a, b] * alpha ** p[a, b]
-    return ab, p
+def _alpha_powers(alpha: np.ndarray, order: int) -> dict[int, np.ndarray]:
+    """``alpha**p`` for the exponents ``p = 1-2m .. -1`` of the Hermite cost, by products."""
+    inv = 1.0 / alpha
+    out = {-1: inv}
+    for p in range(-2, -2 * order, -1):
+        out[p] = out[p + 1] * inv
+    return out
 
 
-def _band_matvec(ab: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """``y = A x`` for a symmetric matrix in upper banded storage (x is (n, D))."""
-    u = ab.shape[0] - 1
-    y = ab[u][:, None] * x
-    for o in range(1, u + 1):
-        diag = ab[u - o, o:][:, None]
-        y[:-o] += diag * x[o:]
-        y[o:] += diag * x[:-o]
-    return y
-
-
-def _hermite_fixed(spec: ProblemSpec) -> np.ndarray:
-    n, m = spec.num_segments, spec.order
-    fixed = np.zeros((n + 1, m), dtype=bool)
-    fixed[:, 0] = True
-    fixed[0, 1 : spec.end_derivatives + 1] = True
-    fixed[n, 1 : spec.end_derivatives + 1] = True
-    return fixed.ravel()
+def _local_exponents(order: int) -> np.ndarray:
+    r = np.concatenate([np.arange(order), np.arange(order)])
+    return 1 - 2 * order + r[:, None] + r[None, :]
 
 
 def solve_hermite(spec: ProblemSpec) -> tuple[np.ndarray, np.ndarray]:
     """Banded solve of a Hermite-type problem.
 
-    Returns ``(coefficients (N, 2m, D), z ((N+1), m, D))`` where ``z[k, r] = T^r d^r p/dt^r``
-    at knot ``k`` with ``T`` the mean duration.
+    The unknowns are the scaled knot derivatives ``z[k, r] = T^r d^r p/dt^r`` (r = 1..m-1,
+    ``T`` the mean duration), ordered knot after knot; segment ``i`` couples knots ``i`` and
+    ``i+1`` only, so the symmetric positive-definite Hessian has half bandwidth ``2m - 3``.
+    Waypoints move to the right-hand side; zero end derivatives become identity rows.
+
+    Returns ``(coefficients (N, 2m, D), z (N+1, m, D))``.
     """
     n, m, dim = spec.num_segments, spec.order, spec.dim
     h = np.diff(spec.times)
     ts = float(np.mean(h))
     alpha = h / ts
     offset = spec.waypoints.mean(axis=0)
-    ab, _ = _hermite_band(alpha, m)
-    fixed = _hermite_fixed(spec)
-    z0 = np.zeros(((n + 1) * m, dim))
-    z0[0::m] = spec.waypoints - offset
-    rhs = -_band_matvec(ab, z0)
-    u = ab.shape[0] - 1
-    for o in range(0, u + 1):
-        cols = np.arange(o, ab.shape[1])
-        mask = fixed[cols] | fixed[cols - o]
-        ab[u - o, o:][mask] = 0.0
-    ab[u][fixed] = 1.0
-    rhs[fixed] = z0[fixed]
-    # symmetric Jacobi scaling
-    dsc = 1.0 / np.sqrt(ab[u])
-    for o in range(0, u + 1):
-        ab[u - o, o:] *= dsc[: ab.shape[1] - o] * dsc[o:]
-    y = sla.solveh_banded(ab, rhs * dsc[:, None], lower=False, check_finite=False)
-    z = (y * dsc[:, None]).reshape(n + 1, m, dim)
+    w = spec.waypoints - offset
+    z = np.zeros((n + 1, m, dim))
+    z[:, 0, :] = w
+    if m > 1:
+        _, g = hermite_matrices(m)
+        pw = _alpha_powers(alpha, m)
+        expo = _local_exponents(m)
+        free = [a for a in range(2 * m) if a % m != 0]  # local slots of r = 1..m-1
+        k = m - 1  # unknowns per knot
+        u = 2 * k - 1  # half bandwidth
+        nv = (n + 1) * k
+        ab = np.zeros((u + 1, nv))
+        for ia, a in enumerate(free):
+            for ib in range(ia, len(free)):
+                b = free[ib]
+                ab[u + ia - ib, ib : ib + k * n : k] += g[a, b] * pw[expo[a, b]]
+        # right-hand side: -K_FP [w_i, w_{i+1}] per segment, scattered to the knots
+        rhs = np.zeros((n + 1, k, dim))
+        for ia, a in enumerate(free):
+            loc = (g[a, 0] * pw[expo[a, 0]])[:, None] * w[:-1] + (g[a, m] * pw[expo[a, m]])[
+                :, None
+            ] * w[1:]
+            if ia < k:
+                rhs[:-1, ia] -= loc
+            else:
+                rhs[1:, ia - k] -= loc
+        rhs = rhs.reshape(nv, dim)
+        fixed = [r - 1 for r in range(1, spec.end_derivatives + 1)]
+        fixed += [n * k + r - 1 for r in range(1, spec.end_derivatives + 1)]
+        for f in fixed:
+            for o in range(u + 1):
+                if f - o >= 0:
+                    ab[u - o, f] = 0.0
+                if f + o < nv:
+                    ab[u - o, f + o] = 0.0
+            ab[u, f] = 1.0
+            rhs[f] = 0.0
+        dsc = 1.0 / np.sqrt(ab[u])
+        for o in range(u + 1):
+            ab[u - o, o:] *= dsc[: nv - o] * dsc[o:]
+        chol, info = lapack.dpbtrf(ab, lower=0, overwrite_ab=1)
+        if info != 0:
+            raise ValueError(
+                "order: the banded minimum-derivative system is not positive definite "
+                f"(LAPACK dpbtrf info={info}); the problem is not determined"
+            )
+        y, info = lapack.dpbtrs(chol, rhs * dsc[:, None], lower=0, overwrite_b=1)
+        z[:, 1:, :] = (y * dsc[:, None]).reshape(n + 1, k, dim)
     binv, _ = hermite_matrices(m)
-    scale = alpha[:, None] ** np.arange(m)[None, :]  # (N, m)
-    q = np.concatenate([z[:-1] * scale[:, :, None], z[1:] * scale[:, :, None]], axis=1)
-    coeffs = np.einsum("ab,nbd->nad", binv, q)
+    ap = np.empty((n, m))
+    ap[:, 0] = 1.0
+    for r in range(1, m):
+        ap[:, r] = ap[:, r - 1] * alpha
+    q = np.empty((n, 2 * m, dim))
+    np.multiply(z[:-1], ap[:, :, None], out=q[:, :m])
+    np.multiply(z[1:], ap[:, :, None], out=q[:, m:])
+    coeffs = np.einsum("ab,nbd->nad", binv, q, optimize=True)
     coeffs[:, 0, :] += offset
     z[:, 0, :] += offset
     return coeffs, z

@@ -55,7 +55,7 @@ def minimum_derivative(
     bounds: Mapping[int, float | np.ndarray] | None = None,
     solver: str = "auto",
     unwrap: bool = True,
-    bound_subdivisions: int = 1,
+    bound_subdivisions: int = 4,
 ) -> PiecewisePolynomial:
     """The piecewise polynomial through ``waypoints`` at ``times`` minimizing the squared
     integral of its ``order``-th derivative, summed over the axes.
@@ -78,7 +78,10 @@ def minimum_derivative(
         Derivatives 1..end_derivatives zero at the first and last waypoint; default ``order-1``.
     bounds : dict, optional
         ``{derivative: max_abs}`` (scalar or per axis) enforced on the whole of every segment
-        (Bernstein convex hull, see :mod:`trajgen.qp`); needs a QP solver.
+        (Bernstein convex hull, see :mod:`trajgen.qp`); needs a QP solver.  Bounds need
+        freedom beyond the equality constraints: with the default degree ``2*order-1`` and
+        continuity ``2*order-2`` the trajectory is already fixed by them, so pass e.g.
+        ``continuity=order`` (snap continuous for minimum snap) or a higher ``degree``.
     solver : str
         ``"auto"`` (closed form without bounds, OSQP with), ``"closed_form"``, or a name from
         ``qpsolvers.available_solvers``.

@@ -106,9 +106,14 @@ def solve_qp(
                 status = str(info.status)
             elif sol.extras:
                 status = str(sol.extras.get("status", status))
+            hint = "the bounds may be infeasible for these waypoints and times"
+            if spec.num_coefficients == spec.num_constraints:
+                hint = (
+                    f"the equality constraints alone fix the trajectory (degree {d}, continuity "
+                    f"{spec.continuity}); lower continuity or raise degree to leave room for bounds"
+                )
             raise InfeasibleError(
-                f"solver {solver!r} found no solution on axis {j} (status: {status}); "
-                "the bounds may be infeasible for these waypoints and times"
+                f"solver {solver!r} found no solution on axis {j} (status: {status}); {hint}"
             )
         out[:, :, j] = sol.x.reshape(n, d + 1) * length[j]
     out[:, 0, :] += offset
