@@ -59,7 +59,7 @@ from plant.signals import (
     REF_DIM,
 )
 
-__all__ = ["SingleLoopAdaptive", "lyapunov_function", "sliding_variables"]
+__all__ = ["SingleLoopAdaptive", "SingleLoopGains", "lyapunov_function", "sliding_variables"]
 
 _N_PRED = 12
 
