@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from experiments import metrics as M
-from experiments.flights import make_controller, make_robot
+from experiments.flights import make_robot, nominal_controller
 
 
 @dataclass(frozen=True)
@@ -136,7 +136,7 @@ def fly_spec(spec: FlightSpec) -> FlightSummary:
 
     start = time.perf_counter()
     robot = perturbed_robot(spec.robot, spec.perturbation)
-    ctrl = make_controller(spec.controller, robot)
+    ctrl = nominal_controller(spec.robot, spec.controller)
     path = FAMILIES[spec.family].build(spec.level)
     log = plant.simulate(
         robot, ctrl, path.reference, path.duration, seed=spec.seed, sensing=spec.sensing

@@ -23,10 +23,11 @@ from collections.abc import Sequence
 import numpy as np
 
 from experiments import metrics as M
-from experiments.flights import fly_seeds, make_controller, make_robot
+from experiments.flights import fly_seeds, nominal_controller
 from experiments.results import ScenarioResult, make_metrics
 
 #: Hover set point of every Bee++ experiment, Sec. IV-C: [0, 0, 15] cm.
+ROBOT = "bee++"
 HOVER_POSITION = np.array([0.0, 0.0, 0.15])
 #: Pointing target of Sec. IV-E: [10, 0, 15] cm.
 POINTING_TARGET = np.array([0.10, 0.0, 0.15])
@@ -65,7 +66,8 @@ def _result(name, description, logs, values, seeds, sensing, controller, start, 
 
 
 def hover(
-    *, duration: float = 20.0, seeds: Sequence[int] = (0, 1, 2, 3, 4), sensing: str = "realistic"
+    *, duration: float = 20.0, seeds: Sequence[int] = (0, 1, 2, 3, 4), sensing: str = "realistic",
+    disturbances: str = "lab",
 ) -> ScenarioResult:
     """20-s hover at [0, 0, 15] cm with psi_d = 0 (Bena et al. 2022, Sec. IV-C, Fig. 6).
 
@@ -73,10 +75,10 @@ def hover(
     whole flight, averaged over ``seeds`` (the paper averages five 20-s flights).
     """
     start = time.perf_counter()
-    robot = make_robot("bee++")
-    ctrl = make_controller("cascaded", robot)
+    ctrl = nominal_controller(ROBOT, "cascaded")
     ref = _references().hover(HOVER_POSITION, yaw=0.0)
-    logs = fly_seeds(robot, ctrl, ref, duration, seeds, sensing=sensing)
+    logs = fly_seeds(ROBOT, ctrl, ref, duration, seeds, sensing=sensing,
+                     disturbances=disturbances)
     values = _position_metrics(logs)
     rp = np.array([M.rms_roll_pitch(log) for log in logs])
     values["rms_roll"] = (list(rp[:, 0]), "deg", "RMS roll angle")
@@ -89,7 +91,8 @@ def hover(
 
 
 def yaw_off(
-    *, duration: float = 20.0, seeds: Sequence[int] = (0,), sensing: str = "realistic"
+    *, duration: float = 20.0, seeds: Sequence[int] = (0,), sensing: str = "realistic",
+    disturbances: str = "lab",
 ) -> ScenarioResult:
     """Hover with yaw control off, psi_d = psi (Bena et al. 2022, Sec. IV-C, Fig. 7).
 
@@ -98,12 +101,13 @@ def yaw_off(
     :func:`hover` flown with the same seeds.
     """
     start = time.perf_counter()
-    robot = make_robot("bee++")
     ref = _references().hover(HOVER_POSITION, yaw=0.0)
-    off = make_controller("cascaded", robot, yaw="off")
-    on = make_controller("cascaded", robot)
-    logs = fly_seeds(robot, off, ref, duration, seeds, sensing=sensing)
-    logs_on = fly_seeds(robot, on, ref, duration, seeds, sensing=sensing)
+    off = nominal_controller(ROBOT, "cascaded", yaw="off")
+    on = nominal_controller(ROBOT, "cascaded")
+    logs = fly_seeds(ROBOT, off, ref, duration, seeds, sensing=sensing,
+                     disturbances=disturbances)
+    logs_on = fly_seeds(ROBOT, on, ref, duration, seeds, sensing=sensing,
+                     disturbances=disturbances)
     values = {
         "yaw_drift": (
             [abs(log.euler[-1, 2] - log.euler[0, 2]) for log in logs],
@@ -124,7 +128,8 @@ def yaw_off(
 
 
 def yaw_steps(
-    *, seeds: Sequence[int] = (0,), sensing: str = "realistic", hold: float = 2.0
+    *, seeds: Sequence[int] = (0,), sensing: str = "realistic",
+    disturbances: str = "lab", hold: float = 2.0
 ) -> ScenarioResult:
     """Yaw steps 0, 90, 0, -90 deg at [0, 0, 15] cm (Bena et al. 2022, Sec. IV-D, Fig. 8(a)).
 
@@ -136,10 +141,10 @@ def yaw_steps(
     refs = _references()
     times = tuple(hold * k for k in range(len(YAW_STEP_ANGLES)))
     duration = hold * len(YAW_STEP_ANGLES)
-    robot = make_robot("bee++")
-    ctrl = make_controller("cascaded", robot)
+    ctrl = nominal_controller(ROBOT, "cascaded")
     ref = refs.hover(HOVER_POSITION, yaw=refs.yaw_steps(times, YAW_STEP_ANGLES))
-    logs = fly_seeds(robot, ctrl, ref, duration, seeds, sensing=sensing)
+    logs = fly_seeds(ROBOT, ctrl, ref, duration, seeds, sensing=sensing,
+                     disturbances=disturbances)
     rise, turn, over, rate, acc, settled = [], [], [], [], [], []
     for log in logs:
         steps = M.step_responses(log.t, log.euler[:, 2], times, YAW_STEP_ANGLES, duration)
@@ -169,7 +174,8 @@ def yaw_steps(
 
 
 def yaw_sine(
-    *, duration: float = 20.0, seeds: Sequence[int] = (0,), sensing: str = "realistic"
+    *, duration: float = 20.0, seeds: Sequence[int] = (0,), sensing: str = "realistic",
+    disturbances: str = "lab",
 ) -> ScenarioResult:
     """Yaw sine psi_d = (pi/4) sin(4 t) at [0, 0, 15] cm (Bena et al. 2022, eq. 19, Fig. 8(b)).
 
@@ -177,10 +183,10 @@ def yaw_sine(
     """
     start = time.perf_counter()
     refs = _references()
-    robot = make_robot("bee++")
-    ctrl = make_controller("cascaded", robot)
+    ctrl = nominal_controller(ROBOT, "cascaded")
     ref = refs.hover(HOVER_POSITION, yaw=refs.yaw_sine(amplitude=math.pi / 4, omega=4.0))
-    logs = fly_seeds(robot, ctrl, ref, duration, seeds, sensing=sensing)
+    logs = fly_seeds(ROBOT, ctrl, ref, duration, seeds, sensing=sensing,
+                     disturbances=disturbances)
     values = {"rms_yaw": ([log.rms_yaw_error() for log in logs], "deg", "RMS yaw error")}
     values.update(_position_metrics(logs))
     return _result(
@@ -192,6 +198,7 @@ def yaw_sine(
 def yaw_pointing(
     *, duration: float = 20.0, t_on: float = 2.0, seeds: Sequence[int] = (0,),
     sensing: str = "realistic",
+    disturbances: str = "lab",
 ) -> ScenarioResult:
     """Yaw pointing at [10, 0, 15] cm from t = 2 s (Bena et al. 2022, eq. 20, Sec. IV-E, Fig. 9).
 
@@ -201,12 +208,13 @@ def yaw_pointing(
     """
     start = time.perf_counter()
     refs = _references()
-    robot = make_robot("bee++")
-    ctrl = make_controller("cascaded", robot)
+    ctrl = nominal_controller(ROBOT, "cascaded")
     ref = refs.hover(HOVER_POSITION, yaw=refs.yaw_pointing(POINTING_TARGET, t_on=t_on))
-    logs = fly_seeds(robot, ctrl, ref, duration, seeds, sensing=sensing)
-    reg = fly_seeds(robot, ctrl, refs.hover(HOVER_POSITION, yaw=0.0), duration, seeds,
-                    sensing=sensing)
+    logs = fly_seeds(ROBOT, ctrl, ref, duration, seeds, sensing=sensing,
+                     disturbances=disturbances)
+    reg = fly_seeds(ROBOT, ctrl, refs.hover(HOVER_POSITION, yaw=0.0), duration, seeds,
+                    sensing=sensing,
+                     disturbances=disturbances)
     point = [M.pointing_errors(log, POINTING_TARGET, t_on) for log in logs]
     plain = [M.pointing_errors(log, POINTING_TARGET, t_on) for log in reg]
     values = {
@@ -226,7 +234,8 @@ def yaw_pointing(
 
 def infinity(
     *, yaw: str = "track", duration: float = 20.0, seeds: Sequence[int] = (0,),
-    sensing: str = "realistic", omega: float = 1.0,
+    sensing: str = "realistic",
+    disturbances: str = "lab", omega: float = 1.0,
 ) -> ScenarioResult:
     """The infinity path of eq. (21) with yaw control on or off (Bena et al. 2022, Table II).
 
@@ -236,10 +245,10 @@ def infinity(
     if yaw not in ("track", "off"):
         raise ValueError(f"yaw: must be 'track' or 'off', not {yaw!r}")
     start = time.perf_counter()
-    robot = make_robot("bee++")
-    ctrl = make_controller("cascaded", robot, yaw=yaw)
+    ctrl = nominal_controller(ROBOT, "cascaded", yaw=yaw)
     ref = _references().infinity(yaw=0.0, omega=omega)
-    logs = fly_seeds(robot, ctrl, ref, duration, seeds, sensing=sensing)
+    logs = fly_seeds(ROBOT, ctrl, ref, duration, seeds, sensing=sensing,
+                     disturbances=disturbances)
     values = _position_metrics(logs)
     values["rms_yaw"] = ([log.rms_yaw_error() for log in logs], "deg", "RMS yaw error")
     name = "bena_infinity_yaw_" + ("on" if yaw == "track" else "off")

@@ -27,10 +27,11 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from experiments.flights import fly_seeds, make_controller, make_robot
+from experiments.flights import fly_seeds, nominal_controller
 from experiments.results import ScenarioResult, make_metrics
 
 #: The three waypoints (m) of the trajectory-following flights (our choice, see module doc).
+ROBOT = "robobee"
 WAYPOINTS = np.array([[0.0, 0.0, 0.10], [0.05, 0.05, 0.12], [0.10, 0.0, 0.10]])
 #: Hover set point (m): the first waypoint.
 HOVER_POSITION = WAYPOINTS[0]
@@ -79,6 +80,7 @@ def _result(name, description, logs, t0, t1, seeds, sensing, ctrl, start, extra=
 def hover(
     *, flight: int = 1, duration: float = 10.0, settle: float = 5.0, seed: int | None = None,
     sensing: str = "realistic",
+    disturbances: str = "lab",
 ) -> ScenarioResult:
     """Hover at the first waypoint (Chirarattananon et al. 2014, Sec. V-B, Table I rows 1-2).
 
@@ -93,10 +95,10 @@ def hover(
         raise ValueError(f"settle: must lie in [0, duration), got {settle}")
     start = time.perf_counter()
     seeds = (flight - 1 if seed is None else seed,)
-    robot = make_robot("robobee")
-    ctrl = make_controller("adaptive", robot)
-    logs = fly_seeds(robot, ctrl, references.hover(HOVER_POSITION), duration, seeds,
-                     sensing=sensing)
+    ctrl = nominal_controller(ROBOT, "adaptive")
+    logs = fly_seeds(ROBOT, ctrl, references.hover(HOVER_POSITION), duration, seeds,
+                     sensing=sensing,
+                     disturbances=disturbances)
     return _result(
         f"robobee_hover_{flight}", f"RoboBee hover at [0, 0, 10] cm, flight {flight}", logs,
         settle, duration, seeds, sensing, ctrl, start,
@@ -104,7 +106,8 @@ def hover(
 
 
 def trajectory(
-    duration: float, *, seeds: Sequence[int] = (0,), sensing: str = "realistic"
+    duration: float, *, seeds: Sequence[int] = (0,), sensing: str = "realistic",
+    disturbances: str = "lab",
 ) -> ScenarioResult:
     """Three-waypoint minimum-snap flight in ``duration`` s (Chirarattananon et al. 2014, Sec. V-C).
 
@@ -113,10 +116,10 @@ def trajectory(
     """
     start = time.perf_counter()
     traj = min_snap_trajectory(duration)
-    robot = make_robot("robobee")
-    ctrl = make_controller("adaptive", robot)
+    ctrl = nominal_controller(ROBOT, "adaptive")
     total = PAD + duration + PAD
-    logs = fly_seeds(robot, ctrl, traj, total, seeds, sensing=sensing)
+    logs = fly_seeds(ROBOT, ctrl, traj, total, seeds, sensing=sensing,
+                     disturbances=disturbances)
     return _result(
         f"robobee_trajectory_{duration:.1f}s",
         f"RoboBee three-waypoint minimum-snap trajectory in {duration:g} s",

@@ -29,15 +29,29 @@ def make_controller(name: str, robot, **kwargs):
         raise ValueError(
             f"controller: unknown controller {name!r}; choose one of {', '.join(CONTROLLERS)}"
         )
-    return getattr(controllers, CONTROLLERS[name])(robot, **kwargs)
+    cls = getattr(controllers, CONTROLLERS[name], None)
+    if cls is None:  # not re-exported by controllers/__init__ (yet)
+        import controllers.single_loop as single_loop
+
+        cls = getattr(single_loop, CONTROLLERS[name])
+    return cls(robot, **kwargs)
 
 
-def robot_key(robot) -> str:
-    """Short name of a robot object (for tables)."""
-    for key, factory in ROBOTS.items():
-        if getattr(robot, "name", None) == getattr(plant, factory)().name:
-            return key
-    return str(getattr(robot, "name", robot))
+_CONTROLLERS: dict[tuple, object] = {}
+
+
+def nominal_controller(robot_name: str, controller_name: str, **kwargs):
+    """The controller ``controller_name`` designed for the nominal robot ``robot_name``.
+
+    One object per arguments and process: ``plant.simulate`` caches its built flight functions
+    per controller object, so reusing it makes every later flight start at once. Flights of a
+    perturbed robot keep this nominal controller, as a real controller designed for the
+    nominal model would fly a robot that differs from it.
+    """
+    key = (robot_name, controller_name, tuple(sorted(kwargs.items())))
+    if key not in _CONTROLLERS:
+        _CONTROLLERS[key] = make_controller(controller_name, make_robot(robot_name), **kwargs)
+    return _CONTROLLERS[key]
 
 
 def check_sensing(sensing: str) -> str:
@@ -48,26 +62,31 @@ def check_sensing(sensing: str) -> str:
 
 
 def fly_seeds(
-    robot,
+    robot: str,
     controller,
     reference,
     duration: float,
     seeds: Sequence[int],
     *,
     sensing: str = "realistic",
+    disturbances: str = "lab",
     **options: Any,
 ) -> list:
-    """One ``FlightLog`` per seed: ``plant.simulate_batch`` when available, else one by one."""
+    """One ``FlightLog`` per seed of the nominal robot ``robot`` (short name).
+
+    ``disturbances`` is ``"lab"`` (the arena model of :mod:`experiments.lab`) or ``"none"``.
+    Uses ``plant.simulate_batch`` for several seeds.
+    """
+    from experiments.lab import disturbances as arena
+
     check_sensing(sensing)
     seeds = [int(s) for s in seeds]
     if not seeds:
         raise ValueError("seeds: at least one seed is needed")
-    batch = getattr(plant, "simulate_batch", None)
-    if batch is not None and len(seeds) > 1:
-        return list(
-            batch(robot, controller, reference, duration, seeds=seeds, sensing=sensing, **options)
-        )
-    return [
-        plant.simulate(robot, controller, reference, duration, seed=s, sensing=sensing, **options)
-        for s in seeds
-    ]
+    rb = make_robot(robot)
+    dist = arena(robot, disturbances)
+    if len(seeds) > 1:
+        return list(plant.simulate_batch(rb, controller, reference, duration, seeds=seeds,
+                                         sensing=sensing, disturbances=dist, **options))
+    return [plant.simulate(rb, controller, reference, duration, seed=seeds[0], sensing=sensing,
+                           disturbances=dist, **options)]

@@ -1,6 +1,7 @@
 """Registry of every paper experiment the simulator runs, by name.
 
-``SCENARIOS[name](sensing=..., quick=...)`` runs one; :func:`run_scenarios` runs several and
+``SCENARIOS[name](quick=..., sensing=..., disturbances=...)`` runs one (``disturbances``: ``"lab"``,
+the arena model of :mod:`experiments.lab`, or ``"none"``); :func:`run_scenarios` runs several and
 :func:`reproduce_rows` flattens them into the rows ``microflight reproduce`` prints. ``quick=True``
 flies shortened versions (for tests and previews): its numbers are not comparable to the papers'.
 """
@@ -14,40 +15,43 @@ from experiments import bena, chirarattananon
 from experiments.results import ScenarioResult
 
 
-def _bena_hover(sensing: str = "realistic", quick: bool = False) -> ScenarioResult:
-    return bena.hover(sensing=sensing, **({"duration": 3.0, "seeds": (0,)} if quick else {}))
+def _quick(quick: bool, **short):
+    return short if quick else {}
 
 
-def _bena_yaw_off(sensing: str = "realistic", quick: bool = False) -> ScenarioResult:
-    return bena.yaw_off(sensing=sensing, **({"duration": 3.0} if quick else {}))
+def _bena_hover(quick: bool = False, **kw) -> ScenarioResult:
+    return bena.hover(**kw, **_quick(quick, duration=3.0, seeds=(0,)))
 
 
-def _bena_yaw_steps(sensing: str = "realistic", quick: bool = False) -> ScenarioResult:
-    return bena.yaw_steps(sensing=sensing, **({"hold": 1.0} if quick else {}))
+def _bena_yaw_off(quick: bool = False, **kw) -> ScenarioResult:
+    return bena.yaw_off(**kw, **_quick(quick, duration=3.0))
 
 
-def _bena_yaw_sine(sensing: str = "realistic", quick: bool = False) -> ScenarioResult:
-    return bena.yaw_sine(sensing=sensing, **({"duration": 3.0} if quick else {}))
+def _bena_yaw_steps(quick: bool = False, **kw) -> ScenarioResult:
+    return bena.yaw_steps(**kw, **_quick(quick, hold=1.0))
 
 
-def _bena_yaw_pointing(sensing: str = "realistic", quick: bool = False) -> ScenarioResult:
-    return bena.yaw_pointing(sensing=sensing, **({"duration": 4.0} if quick else {}))
+def _bena_yaw_sine(quick: bool = False, **kw) -> ScenarioResult:
+    return bena.yaw_sine(**kw, **_quick(quick, duration=3.0))
 
 
-def _bena_infinity(yaw: str, sensing: str = "realistic", quick: bool = False) -> ScenarioResult:
-    return bena.infinity(yaw=yaw, sensing=sensing, **({"duration": 4.0} if quick else {}))
+def _bena_yaw_pointing(quick: bool = False, **kw) -> ScenarioResult:
+    return bena.yaw_pointing(**kw, **_quick(quick, duration=4.0))
 
 
-def _robobee_hover(flight: int, sensing: str = "realistic", quick: bool = False):
-    kw = {"duration": 3.0, "settle": 1.0} if quick else {}
-    return chirarattananon.hover(flight=flight, sensing=sensing, **kw)
+def _bena_infinity(yaw: str, quick: bool = False, **kw) -> ScenarioResult:
+    return bena.infinity(yaw=yaw, **kw, **_quick(quick, duration=4.0))
 
 
-def _robobee_trajectory(duration: float, sensing: str = "realistic", quick: bool = False):
-    return chirarattananon.trajectory(duration, sensing=sensing)
+def _robobee_hover(flight: int, quick: bool = False, **kw) -> ScenarioResult:
+    return chirarattananon.hover(flight=flight, **kw, **_quick(quick, duration=3.0, settle=1.0))
 
 
-#: Scenario name -> runner ``f(sensing="realistic", quick=False) -> ScenarioResult``.
+def _robobee_trajectory(duration: float, quick: bool = False, **kw) -> ScenarioResult:
+    return chirarattananon.trajectory(duration, **kw)
+
+
+#: Scenario name -> runner ``f(quick=False, sensing=..., disturbances=...) -> ScenarioResult``.
 SCENARIOS: dict[str, Callable[..., ScenarioResult]] = {
     "bena_hover": _bena_hover,
     "bena_yaw_off": _bena_yaw_off,
@@ -64,18 +68,20 @@ SCENARIOS: dict[str, Callable[..., ScenarioResult]] = {
 }
 
 
-def run_scenario(name: str, *, sensing: str = "realistic", quick: bool = False) -> ScenarioResult:
+def run_scenario(
+    name: str, *, sensing: str = "realistic", quick: bool = False, disturbances: str = "lab"
+) -> ScenarioResult:
     """Run the scenario called ``name`` (a key of :data:`SCENARIOS`)."""
     if name not in SCENARIOS:
         raise ValueError(
             f"scenario: unknown scenario {name!r}; choose one of {', '.join(SCENARIOS)}"
         )
-    return SCENARIOS[name](sensing=sensing, quick=quick)
+    return SCENARIOS[name](sensing=sensing, disturbances=disturbances, quick=quick)
 
 
 def run_scenarios(
     names: Iterable[str] | None = None, *, sensing: str = "realistic", quick: bool = False,
-    progress: Callable[[str], None] | None = None,
+    disturbances: str = "lab", progress: Callable[[str], None] | None = None,
 ) -> list[ScenarioResult]:
     """Run several scenarios (all by default) in registry order."""
     names = list(SCENARIOS) if names is None else list(names)
@@ -88,7 +94,7 @@ def run_scenarios(
     for n in names:
         if progress is not None:
             progress(n)
-        out.append(run_scenario(n, sensing=sensing, quick=quick))
+        out.append(run_scenario(n, sensing=sensing, quick=quick, disturbances=disturbances))
     return out
 
 

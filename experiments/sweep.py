@@ -1,7 +1,8 @@
 """Monte Carlo sweeps: one path flown many times over seeds and perturbed robot parameters.
 
-Sample ``i`` flies with seed ``seed + i`` (sensing noise, disturbances) and with every varied
-robot parameter multiplied by ``1 + spread * u``, ``u`` uniform on [-1, 1] drawn from
+The controller is always the one designed for the nominal robot (a model error, as in a real
+set-up). Sample ``i`` flies with seed ``seed + i`` (sensing noise, disturbances) and with every
+varied robot parameter multiplied by ``1 + spread * u``, ``u`` uniform on [-1, 1] drawn from
 ``numpy.random.default_rng(seed + i)``; the same arguments give the same sweep bit for bit.
 Flights run on the local cores (:func:`experiments.batch.run_specs`).
 """

@@ -1,0 +1,44 @@
+"""The flight arena's disturbances: what the papers blame for their errors, sized once.
+
+Both papers fly tethered robots in still air and report errors far larger than sensing noise
+alone produces in simulation (a disturbance-free Bee++ hover errs by ~0.002 cm): Bena et al. 2022
+(Sec. IV-C) attribute the yaw drift of Fig. 7 to "yaw-torque disturbances exerted by the
+surrounding airflow and electrical tether"; Chirarattananon et al. 2014 (Sec. V) note the tether's
+"unpredictable nature" and fabrication torque offsets. Neither gives a magnitude.
+
+We model these as a random body torque (``plant.Disturbances.random_torque_std``: first-order
+Gauss-Markov, 0.2-s correlation time, the plant's default) and size it **once per robot from one
+experiment**, then hold it fixed for every other scenario and the comparison, so that those are
+predictions, not fits:
+
+* Bee++: roll/pitch 3.0e-7 N m, yaw 1.65e-7 N m, chosen so that the 20-s hover of Sec. IV-C has
+  RMS roll/pitch/yaw near the paper's 7.0/4.2/9.6 deg (we get ~6.6/6.6/9.6 deg in 10-s trials of
+  two seeds). That is 3.5 % of the roll torque available at hover and 22 % of the yaw torque.
+* RoboBee: roll/pitch 6.5e-8 N m, yaw 3.25e-8 N m, chosen so that the hover of Table I row 1 has
+  a lateral RMS near 0.7 cm.
+
+Vertical force disturbances are not modelled, so altitude errors come out smaller than reported.
+``disturbances="none"`` flies without them, to show what the controller and sensing alone give.
+"""
+
+from __future__ import annotations
+
+import plant
+
+#: Robot short name -> (roll, pitch, yaw) standard deviation (N m) of the random torque.
+LAB_TORQUE_STD: dict[str, tuple[float, float, float]] = {
+    "bee++": (3.0e-7, 3.0e-7, 1.65e-7),
+    "robobee": (6.5e-8, 6.5e-8, 3.25e-8),
+}
+DISTURBANCE_MODES = ("lab", "none")
+
+
+def disturbances(robot: str, mode: str = "lab") -> plant.Disturbances:
+    """The arena's disturbances for robot ``robot`` (``mode="lab"``) or none (``"none"``)."""
+    if mode not in DISTURBANCE_MODES:
+        raise ValueError(f"disturbances: must be 'lab' or 'none', not {mode!r}")
+    if robot not in LAB_TORQUE_STD:
+        raise ValueError(f"robot: no arena model for {robot!r}")
+    if mode == "none":
+        return plant.Disturbances()
+    return plant.Disturbances(random_torque_std=LAB_TORQUE_STD[robot])

@@ -1,0 +1,109 @@
+"""The paper scenarios fly (shortened where noted) and land within physical and published bounds."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from experiments import bena, chirarattananon
+from experiments.paper_values import PAPER
+from experiments.scenarios import SCENARIOS, reproduce_rows
+
+CM, DEG = 100.0, 180.0 / math.pi
+
+
+@pytest.fixture(scope="module")
+def hover_result():
+    return bena.hover(duration=4.0, seeds=(0, 1))
+
+
+def test_bena_hover_holds_position_and_attitude(hover_result):
+    r = hover_result
+    assert not r.crashed
+    assert len(r.logs) == 2
+    m = r.metrics
+    # Same order as the paper's hover (2.9/2.3/1.1 cm, 7.0/4.2/9.6 deg): within a few cm / deg.
+    for axis in "xyz":
+        assert 0 < m[f"rms_{axis}"].ours < 5.0
+    for angle in ("roll", "pitch", "yaw"):
+        assert 0 < m[f"rms_{angle}"].ours < 15.0
+    # The paper's numbers ride along with ours, in the same unit.
+    assert m["rms_x"].paper.value == 2.9 and m["rms_x"].unit == m["rms_x"].paper.unit == "cm"
+
+
+def test_hover_rows_carry_every_paper_metric(hover_result):
+    rows = reproduce_rows([hover_result])
+    keys = {"scenario", "robot", "controller", "metric", "unit", "ours", "paper"}
+    assert all(set(row) == keys for row in rows)
+    by_metric = {row["metric"]: row for row in rows}
+    for name, value in PAPER["bena_hover"].items():
+        assert by_metric[name]["paper"] == value.value
+        assert by_metric[name]["ours"] == pytest.approx(hover_result.metrics[name].ours)
+
+
+def test_ideal_sensing_flies_closer_than_realistic(hover_result):
+    ideal = bena.hover(duration=4.0, seeds=(0, 1), sensing="ideal")
+    assert ideal.sensing == "ideal"
+    err = lambda r: np.linalg.norm([r.metrics[f"rms_{a}"].value for a in "xyz"])  # noqa: E731
+    assert err(ideal) < err(hover_result)
+
+
+def test_yaw_steps_are_fast_and_within_the_torque_limit():
+    # Without the arena's random torque the physics bound below is exact.
+    r = bena.yaw_steps(hold=1.0, disturbances="none")
+    assert not r.crashed
+    m = r.metrics
+    # Paper: ~200 ms per 90-deg turn. Bound: well under the 1-s hold, slower than instantaneous.
+    assert 30.0 < m["turn_time_90"].ours < 800.0
+    assert m["rise_time"].ours < m["turn_time_90"].ours + 1e-9
+    # A rigid body cannot spin up faster than its largest yaw torque allows: J_zz * psi'' <= tau.
+    from experiments.flights import make_robot
+
+    bee = make_robot("bee++")
+    assert m["peak_yaw_acc"].value * bee.inertia[2, 2] <= 1.2 * bee.max_torque[2]
+    assert r.logs[0].t[-1] == pytest.approx(4.0, abs=1e-3)
+
+
+def test_yaw_sine_tracks():
+    r = bena.yaw_sine(duration=3.0)
+    assert not r.crashed
+    assert 0.0 < r.metrics["rms_yaw"].ours < 30.0  # paper: 7.1 deg
+
+
+def test_yaw_pointing_keeps_the_target_in_view():
+    r = bena.yaw_pointing(duration=4.0)
+    assert not r.crashed
+    m = r.metrics
+    assert m["rms_yaw"].ours < 45.0  # inside a 90-deg field of view (Sec. IV-E)
+    # Misalignment at a ~10-cm focal length is 10 cm * sin(error), never more than 10 cm * error.
+    assert m["rms_focal_misalignment"].value <= 0.1 * 1.2 * m["rms_yaw"].value
+    assert "regulation_logs" in r.extra
+
+
+def test_infinity_yaw_on_and_off_both_fly():
+    on = bena.infinity(yaw="track", duration=3.0)
+    off = bena.infinity(yaw="off", duration=3.0)
+    assert on.scenario == "bena_infinity_yaw_on" and off.scenario == "bena_infinity_yaw_off"
+    for r in (on, off):
+        assert not r.crashed
+        assert r.metrics["rms_y"].ours < 10.0  # the path spans +-10 cm in y
+    with pytest.raises(ValueError, match="yaw"):
+        bena.infinity(yaw="sideways")
+
+
+def test_robobee_hover_and_trajectory():
+    h = chirarattananon.hover(flight=1, duration=3.0, settle=1.0)
+    assert not h.crashed and h.robot == "robobee"
+    assert all(h.metrics[f"rms_{a}"].ours < 5.0 for a in "xyz")
+    t = chirarattananon.trajectory(2.0)
+    assert not t.crashed
+    assert t.scenario == "robobee_trajectory_2.0s"
+    assert all(t.metrics[f"rms_{a}"].ours < 5.0 for a in "xyz")
+    with pytest.raises(ValueError, match="flight"):
+        chirarattananon.hover(flight=3)
+
+
+def test_every_paper_table_has_a_scenario():
+    assert set(PAPER) <= set(SCENARIOS)
