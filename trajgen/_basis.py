@@ -9,6 +9,7 @@ and the monomial-to-Bernstein map used for bounds that hold everywhere on a segm
 
 from __future__ import annotations
 
+from fractions import Fraction
 from functools import lru_cache
 from math import comb, factorial
 
@@ -53,16 +54,51 @@ def boundary_rows(degree: int, count: int, s: float) -> np.ndarray:
     return rows
 
 
+def _exact_inverse(a: list[list[Fraction]]) -> list[list[Fraction]]:
+    """Gauss-Jordan inverse in exact rational arithmetic (small matrices only)."""
+    n = len(a)
+    m = [row[:] + [Fraction(int(i == j)) for j in range(n)] for i, row in enumerate(a)]
+    for col in range(n):
+        piv = next(r for r in range(col, n) if m[r][col] != 0)
+        m[col], m[piv] = m[piv], m[col]
+        pv = m[col][col]
+        m[col] = [v / pv for v in m[col]]
+        for r in range(n):
+            if r != col and m[r][col] != 0:
+                f = m[r][col]
+                m[r] = [v - f * w for v, w in zip(m[r], m[col], strict=True)]
+    return [row[n:] for row in m]
+
+
 @lru_cache(maxsize=16)
 def _hermite(order: int) -> tuple[np.ndarray, np.ndarray]:
     degree = 2 * order - 1
-    b = np.vstack([boundary_rows(degree, order, 0.0), boundary_rows(degree, order, 1.0)])
-    binv = np.linalg.inv(b)
-    g = binv.T @ cost_matrix(degree, order) @ binv
-    g = 0.5 * (g + g.T)
-    binv.setflags(write=False)
-    g.setflags(write=False)
-    return binv, g
+    nc = degree + 1
+    # boundary matrix: s-derivatives 0..m-1 at s = 0, then at s = 1 (integers)
+    b = [[Fraction(0)] * nc for _ in range(2 * order)]
+    for r in range(order):
+        b[r][r] = Fraction(factorial(r))
+        for k in range(r, nc):
+            b[order + r][k] = Fraction(factorial(k), factorial(k - r))
+    binv = _exact_inverse(b)
+    f = [
+        Fraction(factorial(k), factorial(k - order)) if k >= order else Fraction(0)
+        for k in range(nc)
+    ]
+    q = [
+        [
+            f[j] * f[k] / (j + k - 2 * order + 1) if j >= order and k >= order else Fraction(0)
+            for k in range(nc)
+        ]
+        for j in range(nc)
+    ]
+    qb = [[sum(q[i][k] * binv[k][j] for k in range(nc)) for j in range(nc)] for i in range(nc)]
+    g = [[sum(binv[k][i] * qb[k][j] for k in range(nc)) for j in range(nc)] for i in range(nc)]
+    binv_f = np.array([[float(v) for v in row] for row in binv])
+    g_f = np.array([[float(v) for v in row] for row in g])
+    binv_f.setflags(write=False)
+    g_f.setflags(write=False)
+    return binv_f, g_f
 
 
 def hermite_matrices(order: int) -> tuple[np.ndarray, np.ndarray]:

@@ -12,6 +12,9 @@ from trajgen.polynomial import PiecewisePolynomial
 
 #: Index of yaw in 4-D waypoints (x, y, z, yaw).
 YAW_AXIS = 3
+#: Highest order solved on the banded Hermite path; above it the Hermite parametrization loses
+#: digits (measured: 1e-6 relative at order 6 against a dense KKT) and the sparse KKT is used.
+HERMITE_MAX_ORDER = 4
 
 
 def unwrap_yaw(yaw: np.ndarray) -> np.ndarray:
@@ -114,7 +117,7 @@ def minimum_derivative(
     if solver == "closed_form":
         if checked:
             raise ValueError("solver: 'closed_form' takes no bounds; use a QP solver ('osqp')")
-        if spec.is_hermite:
+        if spec.is_hermite and spec.order <= HERMITE_MAX_ORDER:
             coeffs, _ = solve_hermite(spec)
         else:
             coeffs, _ = solve_kkt(spec)

@@ -20,9 +20,9 @@ import warnings
 import numpy as np
 import scipy.sparse as sp
 
-from trajgen._basis import bound_rows
+from trajgen._basis import bound_rows, cost_matrix
 from trajgen._validate import ProblemSpec
-from trajgen.constraints import constraints_from_spec, cost_hessian
+from trajgen.constraints import constraints_from_spec
 from trajgen.errors import InfeasibleError
 
 #: Settings for OSQP: tight tolerances and solution polishing (exact on the active set).
@@ -74,24 +74,36 @@ def solve_qp(
         spec.end_derivatives,
     )
     A, b = constraints_from_spec(scaled)
-    H = cost_hessian(spec.times, spec.order, d).tocsc()
-    hd = H.diagonal().max() if H.nnz else 0.0
-    if hd > 0:
-        H = H / hd
-    # OSQP needs a positive-definite-enough P only for uniqueness; the equality rows fix the rest
+    # variables y with c = sigma_i y on segment i, sigma_i = alpha_i^(order - 1/2): every cost
+    # block becomes the same Q, so segments of very different durations are equally scaled
+    alpha = h / ts
+    sigma = alpha ** (spec.order - 0.5) if d >= spec.order else np.ones(n)
+    svec = np.repeat(sigma, d + 1)
+    q = cost_matrix(d, spec.order)
+    qd = float(q.diagonal().max())
+    H = sp.kron(sp.eye(n), sp.csr_matrix(q / qd if qd > 0 else q), format="csc")
+    A = (A @ sp.diags(svec)).tocsr()
+    rn = np.abs(A).max(axis=1).toarray().ravel()
+    A = (sp.diags(1.0 / rn) @ A).tocsc()
+    b = b / rn[:, None]
     blocks = [(r, *_bound_matrix(spec, r, subdivisions)) for r in sorted(bounds or {})]
+    if blocks:
+        g = sp.vstack([m for _, m, _ in blocks for m in (m, -m)]) @ sp.diags(svec)
+        gn = np.abs(g).max(axis=1).toarray().ravel()
+        g = (sp.diags(1.0 / gn) @ g).tocsc()
     out = np.empty((n, d + 1, dim))
     for j in range(dim):
         if blocks:
-            g = sp.vstack([m for _, m, _ in blocks for m in (m, -m)], format="csc")
-            hvec = np.concatenate(
-                [v * (bounds[r][j] * ts**r / length[j]) for r, _, v in blocks for v in (v, v)]
-            )
+            parts = []
+            for r, _, v in blocks:
+                bj = bounds[r][j] * ts**r
+                shift = offset[j] if r == 0 else 0.0  # position bounds see the centring
+                parts += [v * (bj - shift) / length[j], v * (bj + shift) / length[j]]
+            hvec = np.concatenate(parts) / gn
+            gj = g
         else:
-            g, hvec = None, None
-        problem = qpsolvers.Problem(
-            P=sp.csc_matrix(H), q=np.zeros(A.shape[1]), G=g, h=hvec, A=A.tocsc(), b=b[:, j]
-        )
+            gj, hvec = None, None
+        problem = qpsolvers.Problem(P=H, q=np.zeros(A.shape[1]), G=gj, h=hvec, A=A, b=b[:, j])
         kwargs = dict(OSQP_SETTINGS) if solver == "osqp" else {}
         try:
             with warnings.catch_warnings():
@@ -115,6 +127,6 @@ def solve_qp(
             raise InfeasibleError(
                 f"solver {solver!r} found no solution on axis {j} (status: {status}); {hint}"
             )
-        out[:, :, j] = sol.x.reshape(n, d + 1) * length[j]
+        out[:, :, j] = (svec * sol.x).reshape(n, d + 1) * length[j]
     out[:, 0, :] += offset
     return out

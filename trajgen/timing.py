@@ -113,7 +113,13 @@ def allocate_times(
         return j / ref, h * (g - np.dot(g, h) / t_total) / ref
 
     u0 = np.log(h0)
-    res = minimize(objective, u0, jac=True, method="L-BFGS-B", options={"maxiter": 500})
+    res = minimize(
+        objective,
+        u0,
+        jac=True,
+        method="L-BFGS-B",
+        options={"maxiter": 1000, "ftol": 1e-15, "gtol": 1e-10},
+    )
     h = durations(res.x if np.all(np.isfinite(res.x)) else u0)
     return start_time + np.concatenate([[0.0], np.cumsum(h)])
 
