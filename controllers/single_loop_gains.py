@@ -3,16 +3,15 @@
 The paper prints no gains.  They are designed here from bandwidths, with a stated method:
 
 Position loops (``lambda_1..3`` lateral, ``Lambda_1, Lambda_2, K_Gamma`` altitude)
-    On the sliding surfaces ``S^_tau = 0`` and ``S_Gamma = 0`` the position error of each axis
-    obeys a
-    third-order linear ODE driven by its jerk: the lateral surface (eq. 8) makes the jerk error
+    On the sliding surfaces ``S^_tau = 0`` and ``S_Gamma = 0`` the position error of each axis obeys
+    a third-order linear ODE driven by its jerk: the lateral surface (eq. 8) makes the jerk error
     ``e^(3) = -l1 e'' - l2 e' - l3 e``, and the altitude surface with ``S_G' = -K_G S_G`` makes
     ``(s^2 + L1 s + L2)(s + K_G) e_z = 0``.  Both gains are therefore designed as a state feedback
     for the linearized translational dynamics of one axis with jerk input, the triple integrator
-    ``[e, e', e'']' = A x + B j``, by LQR (python-control ``lqr``) with ``Q = diag(w^6, 0, 0)``,
-    ``R = 1``: the optimum is the third-order Butterworth polynomial
-    ``s^3 + 2w s^2 + 2w^2 s + w^3 = (s + w)(s^2 + w s + w^2)``, so ``lambda = [2w, 2w^2, w^3]``,
-    and for the altitude ``K_G = w``, ``L1 = w``, ``L2 = w^2`` (the real root and the complex pair).
+    ``[e, e', e'']' = A x + B j``, by LQR (python-control ``lqr``) with ``Q = diag(w^6, 0, 0)``, ``R
+    = 1``: the optimum is the third-order Butterworth polynomial ``s^3 + 2w s^2 + 2w^2 s + w^3 = (s
+    + w)(s^2 + w s + w^2)``, so ``lambda = [2w, 2w^2, w^3]``, and for the altitude ``K_G = w``, ``L1
+    = w``, ``L2 = w^2`` (the real root and the complex pair).
 Attitude (``K_tau``)
     ``J S'^_tau = -K_tau S^_tau``: each body axis converges at ``K_tau,i / J_ii`` rad/s, chosen
     several times the position bandwidth (so the surface is reached before the position moves) and
@@ -25,9 +24,9 @@ Adaptation
     offset rejection without overshoot (a slower integrator leaves a slow pole that lets the
     initial offset push the robot several cm off, measured in simulation).  On the predictor
     error ``a^' = -U Delta a~`` converges at rate ``U_i Delta_i``; we set that rate (1/s) and
-    ``U`` (the weight of the tracking-error term ``U Y^T S``), normalized per parameter so that
-    ``T_o`` (m/s^2) and
-    ``eps`` (rad) adapt on similar time scales.
+    ``U`` (the weight of the tracking-error term ``U Y^T S``), scaled per parameter to its units
+    (``T_o`` in m/s^2, ``eps`` in rad).  With the default ``U`` the tracking-error terms are small
+    (``Y_tau`` ~ ``lambda_1 J w_z`` ~ 1e-8) and the predictor drives the estimates.
 
 ``thrust_lag`` is the controller's model of ``gamma`` (1/s): the RoboBee's plant value; the
 Bee++ has no thrust lag, and a fast model lag (200 1/s, 5 ms) is used so the law stays defined.
@@ -62,10 +61,8 @@ class SingleLoopGains:
     Lam : (2,) altitude ``[Lambda_1, Lambda_2]`` of eq. (6).
     k_gamma : altitude sliding gain ``K_Gamma`` (1/s).
     k_tau : (3,) ``K_tau`` (N m s).
-    thrust_lag : controller's thrust-lag rate ``gamma`` (1/s), also the predictor filter
-    ``f_gamma``.
-    upsilon, delta : (3,) adaptation gains ``Upsilon``, ``Delta`` of eq. (26) for ``[T_o, eps_x,
-    eps_y]``.
+    thrust_lag : controller's thrust-lag rate ``gamma`` (1/s), also the filter ``f_gamma``.
+    upsilon, delta : (3,) gains ``Upsilon``, ``Delta`` of eq. (26), for ``[T_o, eps_x, eps_y]``.
     psi : (3,) torque-offset adaptation gain ``Psi`` (N m / rad).
     a0, tau_o0 : initial estimates ``[T^_o, eps^_x, eps^_y]`` and ``tau^_o`` (default zero).
     min_thrust : lower guard on the thrust ``Gamma`` divided by in eqs. (10), (17) (m/s^2).
@@ -103,8 +100,7 @@ class SingleLoopGains:
 
 
 def jerk_feedback_lqr(bandwidth: float) -> np.ndarray:
-    """LQR gain ``[k_0, k_1, k_2]`` of the triple integrator with ``Q = diag(w^6, 0, 0)``, ``R =
-    1``.
+    """LQR gain ``[k_0, k_1, k_2]`` of the triple integrator, ``Q = diag(w^6, 0, 0)``, ``R = 1``.
 
     The closed loop is ``s^3 + k_2 s^2 + k_1 s + k_0``; analytically the third-order Butterworth
     ``[w^3, 2 w^2, 2 w]`` (checked in the tests against python-control's Riccati solution).

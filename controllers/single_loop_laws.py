@@ -19,43 +19,43 @@ with the unknown parameters ``a = [T_o, eps_x, eps_y]`` and ``tau_o``.  Estimati
 Deviations from the printed text (all found by the symbolic checks)
 ------------------------------------------------------------------
 * Eq. (13) prints ``Gamma(zdot + eps_x x - eps_y y)``; the thrust axis is ``z``, not ``zdot``.
-* Torque offset sign: the paper writes ``tau = tau_c + tau_o`` (the plant's convention, kept
-  here) but its law ``tau_c = tau^_o + ...`` then gives ``J S'^_tau = ... + tau^_o + tau_o``, not
-  the
+* Torque offset sign: the paper writes ``tau = tau_c + tau_o`` (the plant's convention, kept here)
+  but its law ``tau_c = tau^_o + ...`` then gives ``J S'^_tau = ... + tau^_o + tau_o``, not the
   claimed ``+ tau~_o`` of eq. (20) (the printed signs fit ``tau = tau_c - tau_o``).  We keep
   ``tau = tau_c + tau_o`` and flip the two printed signs: ``tau_c = -tau^_o + ...`` and
   ``tau^_o' = +Psi S^_tau``, which gives ``J S'^_tau = ... - tau~_o`` and the same ``V'`` (eq. 28).
-* Eq. (14) prints ``Gamma^-1`` where ``gamma^-1`` (the thrust-lag rate) is meant, and a first-order
-  expansion ``R33^-1 (1 - eps_x R31/R33 + eps_y R32/R33)`` of ``1/c^`` with
+* Eq. (14) prints ``Gamma^-1`` where ``gamma^-1`` (the thrust-lag rate) is meant, and a
+  first-order expansion ``R33^-1 (1 - eps_x R31/R33 + eps_y R32/R33)`` of ``1/c^`` with
   ``c^ = R33 + eps^_x R31 - eps^_y R32``; we use the exact ``1/c^`` so eq. (15) holds exactly.
 * Eq. (15): with the exact law the regressor entries of ``eps~_x, eps~_y`` are
   ``+R31 (mu + K_G S_G)/c^ + Gamma (R33 w_y - R32 w_z)`` and
   ``-R32 (mu + K_G S_G)/c^ + Gamma (R33 w_x - R31 w_z)``; the print has ``-R31 mu / R33`` and
   ``-R32 mu / R33`` (wrong sign on the first, ``K_G S_G`` dropped, ``c^`` linearized).
+  Eq. (15) assumes the controller knows ``Gamma``; the symbolic check sets ``Gamma^ = Gamma``.
 * Eq. (18) prints ``+ lambda_1 (r^(3) - r(3))`` in its second line (and ``lambda`` for
-  ``lambda_1`` in the first); differentiating eq. (8) gives ``- lambda_1``, consistent with eq.
-  (19).
+  ``lambda_1`` in the first); differentiating eq. (8) gives ``- lambda_1``, as eq. (19) has.
 * The torque law after eq. (19) prints ``[eps^_x w_z', -eps^_y w_z', 0]`` and the ``eps^'`` term
   without ``J``; both must be multiplied by ``J`` (they come from ``J d/dt S^_tau``).  ``w_z'`` is
-  not
-  measured: we use the model prediction ``w_z'^`` (eq. 1 with ``tau~_o = 0``), which leaves a term
-  ``-B tau~_o`` instead of ``-tau~_o`` in eq. (20), ``B = I + [[0,0,-J_x eps^_x/J_z],
-  [0,0,J_y eps^_y/J_z],[0,0,0]]`` (:func:`torque_offset_input_matrix`); the offset law becomes
-  ``tau^_o' = +Psi B^T S^_tau`` so that eq. (28) still holds exactly.
+  not measured: we use the model prediction ``w_z'^`` (eq. 1 with ``tau~_o = 0``), which leaves
+  ``-B tau~_o`` instead of ``-tau~_o`` in eq. (20), ``B = I + [[0, 0, -J_x eps^_x/J_z],
+  [0, 0, J_y eps^_y/J_z], [0, 0, 0]]`` (:func:`torque_offset_input_matrix`); the offset law
+  becomes ``tau^_o' = +Psi B^T S^_tau`` so that eq. (28) still holds exactly.
 * Eq. (20): the paper's law keeps ``-(S^_tau x J w)`` in ``J S'^_tau``; it drops out of ``V'``
-because
-  ``S^T (S x J w) = 0`` (as in the non-adaptive ``V'_tau`` after eq. 12).  The matrix printed after
-  eq. (20) as ``Y_Gamma`` is ``Y_tau``.
+  because ``S^T (S x J w) = 0`` (as in the non-adaptive ``V'_tau`` after eq. 12).  The matrix
+  printed after eq. (20) as ``Y_Gamma`` is ``Y_tau``.  Like the paper (Sec. III-B) the lateral
+  law neglects ``Gamma'``.
+* Eq. (22): the columns ``T_f x``, ``T_f y`` of ``W`` neglect ``O(eps T_o)``; we use
+  ``Gamma^ = T_f - T^_o`` in their place, which makes the predictor exact (no bias of the
+  ``eps`` estimates), see :func:`predictor_signals`.
 * Eq. (23) prints ``epsilon = f^2(...) + W a^``; with eq. (22) ``f^2(...) = W a`` the prediction
   error ``W a~`` is ``W a^ - f^2(r'' - T_f z - g)``.  Below eq. (21) ``Gamma_f = f(T_c)`` means
   ``T_f``.
-* Eq. (24) prints ``1/2 T a~^T ...`` (a stray transpose ``T``) and ``S^_tau J S^_tau`` without the
-  transpose.
-* Eq. (25) prints the cross term without ``S_Gamma``: it is ``S_Gamma gamma T~_o (-R31 eps~_x +
-  R32 eps~_y)``.  Eq. (27) puts ``R32`` in the ``(eps_x, eps_y)`` slots; to cancel that cross term
-  it
-  must sit in the ``(T_o, eps_y)`` slots and carry ``S_Gamma``:
-  ``Sigma = gamma S_Gamma / 2 [[0, -R31, R32], [-R31, 0, 0], [R32, 0, 0]]``.
+* Eq. (24) prints ``1/2 T a~^T ...`` (a stray transpose ``T``) and ``S^_tau J S^_tau`` without
+  the transpose.
+* Eq. (25) prints the cross term without ``S_Gamma``: it is
+  ``S_Gamma gamma T~_o (-R31 eps~_x + R32 eps~_y)``.  Eq. (27) puts ``R32`` in the
+  ``(eps_x, eps_y)`` slots; to cancel that cross term it must sit in the ``(T_o, eps_y)`` slots
+  and carry ``S_Gamma``: ``Sigma = gamma S_Gamma / 2 [[0, -R31, R32], [-R31, 0, 0], [R32, 0, 0]]``.
 * Eq. (26) prints ``Y_Gamma S_Gamma + Y_tau S_tau``; the transposes ``Y^T`` are meant.
 """
 
@@ -103,8 +103,9 @@ def altitude_sliding_variable(a: Sym, zdd_r: Sym) -> Sym:
 
 
 def lateral_reference_jerk(p: Sym, v: Sym, a: Sym, r: Sym, lam: Sym) -> Sym:
-    """Reference jerk ``r_r^(3) = r_d^(3) - l1 (r'' - r''_d) - l2 (r' - r'_d) - l3 (r - r_d)``, eq.
-    (8).
+    """Reference jerk ``r_r^(3)`` of eq. (8).
+
+    ``r_r^(3) = r_d^(3) - l1 (r'' - r''_d) - l2 (r' - r'_d) - l3 (r - r_d)``.
 
     ``lam = [lambda_1, lambda_2, lambda_3]``; ``e = r^(3) - r_r^(3)``.
     """
@@ -128,8 +129,9 @@ def lateral_reference_jerk_rate(r3_hat: Sym, v: Sym, a: Sym, r: Sym, lam: Sym) -
 
 
 def lateral_sliding_offset(R: Sym, omega: Sym, gamma_thrust: Sym, rho: Sym, eps: Sym) -> Sym:
-    """``v = S^_tau - w`` of eq. (17): ``[-eps^_x w_z + (rho.y)/Gamma, eps^_y w_z - (rho.x)/Gamma,
-    0]``.
+    """``v = S^_tau - w`` of eq. (17).
+
+    ``v = [-eps^_x w_z + (rho.y)/Gamma, eps^_y w_z - (rho.x)/Gamma, 0]``.
 
     ``rho`` is ``r_r^(3)``.  With ``eps^ = 0`` this is eq. (10).
     """
@@ -186,8 +188,9 @@ def altitude_regressor(
     gamma_thrust: Sym, R: Sym, omega: Sym, lag: Sym, c_hat: Sym, mu: Sym, k_gamma: Sym,
     s_gamma: Sym,
 ) -> Sym:
-    """Row ``Y_Gamma`` (1 x 3) of eq. (15): ``S'_G = -K_G S_G + Y_G a~ + gamma T~_o (-R31 eps~_x +
-    R32 eps~_y)``.
+    """Row ``Y_Gamma`` (1 x 3) of eq. (15).
+
+    ``S'_G = -K_G S_G + Y_G a~ + gamma T~_o (-R31 eps~_x + R32 eps~_y)``.
 
     Derived for the exact law :func:`thrust_command`; the printed entries differ (module docstring).
     """
@@ -282,8 +285,9 @@ def prediction_error(W: Sym, q_f: Sym, a_hat: Sym) -> Sym:
 
 
 def composite_cross_term_matrix(lag: Sym, s_gamma: Sym, R: Sym) -> Sym:
-    """``Sigma`` of eq. (27), corrected: ``gamma S_G / 2 [[0, -R31, R32], [-R31, 0, 0], [R32, 0,
-    0]]``.
+    """``Sigma`` of eq. (27), corrected (module docstring).
+
+    ``Sigma = gamma S_G / 2 [[0, -R31, R32], [-R31, 0, 0], [R32, 0, 0]]``.
 
     ``a~^T Sigma a~ = S_G gamma T~_o (-R31 eps~_x + R32 eps~_y)``, the cross term of eq. (25).
     """
@@ -299,8 +303,9 @@ def parameter_rate(
     upsilon: Sym, delta: Sym, y_gamma: Sym, s_gamma: Sym, y_tau: Sym, s_tau: Sym, sigma: Sym,
     W: Sym, epsilon: Sym, reg: float = 0.0,
 ) -> Sym:
-    """Composite adaptive law ``a^' = -U (Y_G^T S_G + Y_tau^T S^_tau) - U (D + S)(W^T W)^-1 W^T
-    eps``, eq. (26).
+    """Composite adaptive law, eq. (26).
+
+    ``a^' = -U (Y_G^T S_G + Y_tau^T S^_tau) - U (D + Sigma)(W^T W)^-1 W^T epsilon``.
 
     ``upsilon``, ``delta`` are (3,) diagonals.  ``(W^T W)^-1 W^T eps`` is solved as
     ``(W^T W + reg I) x = W^T eps``; ``reg`` (0 in the symbolic checks) only guards the numeric
@@ -312,9 +317,10 @@ def parameter_rate(
 
 
 def torque_offset_rate(psi: Sym, B: Sym, s_tau: Sym) -> Sym:
-    """Torque-offset adaptive law ``tau^_o' = Psi B^T S^_tau`` (after eq. 25: printed ``-Psi
-    S^_tau``;
-    the sign follows ``tau = tau_c + tau_o`` and ``B = I`` in the paper, see module docstring)."""
+    """Torque-offset adaptive law ``tau^_o' = Psi B^T S^_tau`` (after eq. 25).
+
+    Printed ``-Psi S^_tau``: the sign follows ``tau = tau_c + tau_o`` and ``B = I`` in the paper
+    (module docstring)."""
     return psi * (B.T @ s_tau)
 
 
