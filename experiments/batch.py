@@ -36,6 +36,8 @@ class FlightSpec:
         Random seed of the flight.
     sensing : str
         ``"realistic"`` or ``"ideal"``.
+    disturbances : str
+        ``"lab"`` (the arena model of :mod:`experiments.lab`) or ``"none"``.
     perturbation : tuple of (name, factor)
         Robot dataclass fields multiplied by a factor (``"latency"`` scales the sensing latency).
     tag : int
@@ -48,6 +50,7 @@ class FlightSpec:
     level: float
     seed: int = 0
     sensing: str = "realistic"
+    disturbances: str = "lab"
     perturbation: tuple[tuple[str, float], ...] = ()
     tag: int = 0
 
@@ -132,6 +135,7 @@ def summarize(log, spec: FlightSpec, t0=None, t1=None, wall_time: float = 0.0) -
 def fly_spec(spec: FlightSpec) -> FlightSummary:
     """Fly one spec (in this process) and summarize it."""
     import plant
+    from experiments.lab import disturbances
     from experiments.paths import FAMILIES
 
     start = time.perf_counter()
@@ -139,7 +143,8 @@ def fly_spec(spec: FlightSpec) -> FlightSummary:
     ctrl = nominal_controller(spec.robot, spec.controller)
     path = FAMILIES[spec.family].build(spec.level)
     log = plant.simulate(
-        robot, ctrl, path.reference, path.duration, seed=spec.seed, sensing=spec.sensing
+        robot, ctrl, path.reference, path.duration, seed=spec.seed, sensing=spec.sensing,
+        disturbances=disturbances(spec.robot, spec.disturbances),
     )
     return summarize(log, spec, path.t0, path.t1, time.perf_counter() - start)
 

@@ -97,8 +97,8 @@ def yaw_off(
     """Hover with yaw control off, psi_d = psi (Bena et al. 2022, Sec. IV-C, Fig. 7).
 
     The paper shows the yaw angle drifting without reporting a number; we report the yaw drift
-    (final minus initial yaw) and the RMS yaw angle, next to the closed-loop RMS yaw of
-    :func:`hover` flown with the same seeds.
+    (largest excursion from the initial yaw) and the RMS yaw angle, next to the closed-loop RMS
+    yaw angle of :func:`hover` flown with the same seeds.
     """
     start = time.perf_counter()
     ref = _references().hover(HOVER_POSITION, yaw=0.0)
@@ -110,9 +110,9 @@ def yaw_off(
                      disturbances=disturbances)
     values = {
         "yaw_drift": (
-            [abs(log.euler[-1, 2] - log.euler[0, 2]) for log in logs],
+            [float(np.max(np.abs(log.euler[:, 2] - log.euler[0, 2]))) for log in logs],
             "deg",
-            "|yaw(end) - yaw(0)| with yaw in open loop",
+            "largest |yaw(t) - yaw(0)| with yaw in open loop",
         ),
         "rms_yaw_angle_off": (
             [float(M.rms(log.euler[:, 2])) for log in logs], "deg", "RMS yaw angle, yaw off",
@@ -128,14 +128,16 @@ def yaw_off(
 
 
 def yaw_steps(
-    *, seeds: Sequence[int] = (0,), sensing: str = "realistic",
+    *, seeds: Sequence[int] = (0, 1, 2), sensing: str = "realistic",
     disturbances: str = "lab", hold: float = 2.0
 ) -> ScenarioResult:
     """Yaw steps 0, 90, 0, -90 deg at [0, 0, 15] cm (Bena et al. 2022, Sec. IV-D, Fig. 8(a)).
 
-    Metrics: mean 10-90 % rise time, mean turn time (step onset to within 10 % of the new set
-    point, the paper's "90° turn in about 200 ms"), mean overshoot, peak yaw rate and peak yaw
-    angular acceleration over the flight, and the RMS yaw error outside the 0.5 s after each step.
+    Metrics: median over the steps of every seed of the 10-90 % rise time, the turn time (step
+    onset to within 10 % of the new set point, the paper's "90° turn in about 200 ms") and the
+    overshoot (medians, because a gust of the arena's random torque can stall a single turn);
+    peak yaw rate and peak yaw angular acceleration over each flight (mean over seeds); and the
+    RMS yaw error outside the 0.5 s after each step.
     """
     start = time.perf_counter()
     refs = _references()
@@ -145,12 +147,9 @@ def yaw_steps(
     ref = refs.hover(HOVER_POSITION, yaw=refs.yaw_steps(times, YAW_STEP_ANGLES))
     logs = fly_seeds(ROBOT, ctrl, ref, duration, seeds, sensing=sensing,
                      disturbances=disturbances)
-    rise, turn, over, rate, acc, settled = [], [], [], [], [], []
+    rate, acc, settled, steps = [], [], [], []
     for log in logs:
-        steps = M.step_responses(log.t, log.euler[:, 2], times, YAW_STEP_ANGLES, duration)
-        rise.append(float(np.mean([s.rise_time for s in steps])))
-        turn.append(float(np.mean([s.turn_time for s in steps])))
-        over.append(float(np.mean([s.overshoot for s in steps])))
+        steps += M.step_responses(log.t, log.euler[:, 2], times, YAW_STEP_ANGLES, duration)
         r, a = M.peak_yaw_rate_and_acceleration(log)
         rate.append(r)
         acc.append(a)
@@ -159,10 +158,14 @@ def yaw_steps(
             keep &= ~((log.t >= ts) & (log.t < ts + 0.5))
         err = M.wrap_angle(log.reference_yaw[keep] - log.euler[keep, 2])
         settled.append(float(M.rms(err)))
+    def median(name):
+        return [float(np.nanmedian([getattr(s, name) for s in steps]))]
+
     values = {
-        "rise_time": (rise, "ms", "mean 10-90 % rise time of the three 90° steps"),
-        "turn_time_90": (turn, "ms", "mean time from the step to within 10 % of the set point"),
-        "overshoot": (over, "%", "mean overshoot of the steps"),
+        "rise_time": (median("rise_time"), "ms", "median 10-90 % rise time of the 90° steps"),
+        "turn_time_90": (median("turn_time"), "ms",
+                         "median time from a step to within 10 % of its set point"),
+        "overshoot": (median("overshoot"), "%", "median overshoot of the steps"),
         "peak_yaw_rate": (rate, "deg/s", "peak |omega_3| over the flight"),
         "peak_yaw_acc": (acc, "rad/s^2", "peak |d omega_3 / dt| over the flight"),
         "rms_yaw_settled": (settled, "deg", "RMS yaw error outside 0.5 s after each step"),
@@ -250,7 +253,9 @@ def infinity(
     logs = fly_seeds(ROBOT, ctrl, ref, duration, seeds, sensing=sensing,
                      disturbances=disturbances)
     values = _position_metrics(logs)
-    values["rms_yaw"] = ([log.rms_yaw_error() for log in logs], "deg", "RMS yaw error")
+    values["rms_yaw_angle"] = (
+        [float(M.rms(log.euler[:, 2])) for log in logs], "deg", "RMS yaw angle (psi_d = 0)",
+    )
     name = "bena_infinity_yaw_" + ("on" if yaw == "track" else "off")
     return _result(
         name, f"Bee++ infinity path, eq. (21), yaw control {'on' if yaw == 'track' else 'off'}",

@@ -16,7 +16,7 @@ HELP = ("compare the controllers on paths made more aggressive step by step "
 
 #: Levels of the quick preview (``--quick``): three per family, one seed.
 QUICK_LEVELS = {"waypoints": (2.0, 1.0, 0.5), "infinity": (1.0, 3.0, 6.0),
-                "yaw_sine": (4.0, 12.0, 20.0)}
+                "yaw_sine": (4.0, 8.0, 16.0)}
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -31,6 +31,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="override a family's levels, e.g. waypoints=2,1,0.5 (repeatable)")
     p.add_argument("--seeds", type=int, default=3, help="seeds per level (default 3)")
     p.add_argument("--ideal", action="store_true", help="ideal sensing instead of realistic")
+    p.add_argument("--disturbances", choices=("lab", "none"), default="lab",
+                   help="lab: the arena's random torque (experiments.lab, default); none: "
+                        "controller and sensing alone")
     p.add_argument("--workers", type=int, default=None,
                    help="worker processes (default: all local cores)")
     p.add_argument("--quick", action="store_true",
@@ -76,7 +79,8 @@ def run(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     result = compare(robots=args.robots, controllers=args.controllers, families=args.families,
                      levels=levels, seeds=seeds, sensing="ideal" if args.ideal else "realistic",
-                     workers=args.workers, progress=stderr_progress("compare"))
+                     disturbances=args.disturbances, workers=args.workers,
+                     progress=stderr_progress("compare"))
     table = result.table()
     print(table)
     (args.out / "compare.txt").write_text(table + "\n")

@@ -39,6 +39,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="flight time in s (default: the path's; trajectories +1 s)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--ideal", action="store_true", help="ideal sensing instead of realistic")
+    p.add_argument("--disturbances", choices=("lab", "none"), default="lab",
+                   help="lab: the arena's random torque (experiments.lab, default); none: "
+                        "controller and sensing alone")
     p.add_argument("--plot", type=Path, default=None, metavar="FILE",
                    help="write the 3-D path figure to FILE (and FILE_attitude.png next to it)")
 
@@ -109,7 +112,7 @@ def run(args: argparse.Namespace) -> int:
         if args.robot or args.controller or args.duration:
             raise UserError(f"{args.scenario} is a paper scenario with its own robot, controller "
                             "and duration; use a built-in path or --trajectory to choose them")
-        result = run_scenario(args.scenario, sensing=sensing)
+        result = run_scenario(args.scenario, sensing=sensing, disturbances=args.disturbances)
         log = result.logs[0]
         _print_log(log, f"{result.description}: {result.robot} / {result.controller}, "
                    f"{sensing} sensing, seed {result.seeds[0]}")
@@ -130,9 +133,13 @@ def run(args: argparse.Namespace) -> int:
         else:
             raise UserError(f"unknown scenario {args.scenario!r}; choose a paper scenario "
                             f"({', '.join(SCENARIOS)}) or a path ({', '.join(PATHS)})")
-        robot = make_robot(args.robot or "bee++")
+        from experiments.lab import disturbances
+
+        robot_key = args.robot or "bee++"
+        robot = make_robot(robot_key)
         ctrl = make_controller(args.controller or "cascaded", robot)
-        log = plant.simulate(robot, ctrl, ref, duration, seed=args.seed, sensing=sensing)
+        log = plant.simulate(robot, ctrl, ref, duration, seed=args.seed, sensing=sensing,
+                             disturbances=disturbances(robot_key, args.disturbances))
         _print_log(log, f"{label}: {robot.name} / {ctrl.name}, {sensing} sensing, "
                    f"seed {args.seed}")
     if args.plot is not None:

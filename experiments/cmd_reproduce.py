@@ -23,6 +23,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         '"unit", "ours", "paper"} instead of the table')
     p.add_argument("--ideal", action="store_true",
                    help="ideal sensing (true state) instead of realistic motion capture")
+    p.add_argument("--disturbances", choices=("lab", "none"), default="lab",
+                   help="lab: the arena's random torque (experiments.lab, default); none: "
+                        "controller and sensing alone")
     p.add_argument("--only", nargs="+", metavar="SCENARIO", default=None,
                    help="run only these scenarios: " + ", ".join(SCENARIOS))
     p.add_argument("--quick", action="store_true",
@@ -48,7 +51,8 @@ def run(args: argparse.Namespace) -> int:
               file=sys.stderr, flush=True)
 
     results = run_scenarios(names, sensing="ideal" if args.ideal else "realistic",
-                            quick=args.quick, progress=progress)
+                            quick=args.quick, disturbances=args.disturbances,
+                            progress=progress)
     print(file=sys.stderr)
     rows = reproduce_rows(results)
     if args.json:
@@ -56,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(format_rows(rows))
         print(f"\n{len(results)} scenarios, {'ideal' if args.ideal else 'realistic'} sensing, "
-              f"{time.perf_counter() - start:.1f} s")
+              f"disturbances: {args.disturbances}, {time.perf_counter() - start:.1f} s")
     if args.figures is not None:
         from experiments.figures import save, scenario_figures
 

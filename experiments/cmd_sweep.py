@@ -30,6 +30,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "inertia=0.2, latency=0.5 (repeatable)")
     p.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
     p.add_argument("--ideal", action="store_true", help="ideal sensing instead of realistic")
+    p.add_argument("--disturbances", choices=("lab", "none"), default="lab",
+                   help="lab: the arena's random torque (experiments.lab, default); none: "
+                        "controller and sensing alone")
     p.add_argument("--workers", type=int, default=None,
                    help="worker processes (default: all local cores)")
     p.add_argument("--json", type=Path, default=None, metavar="FILE",
@@ -63,6 +66,7 @@ def run(args: argparse.Namespace) -> int:
     result = sweep(robot=args.robot, controller=args.controller, family_name=args.family,
                    level=args.level, samples=args.samples, vary=parse_vary(args.vary),
                    seed=args.seed, sensing="ideal" if args.ideal else "realistic",
+                   disturbances=args.disturbances,
                    workers=args.workers, progress=stderr_progress("sweep"))
     print(result.table())
     if args.json is not None:

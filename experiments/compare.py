@@ -23,7 +23,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from experiments.batch import FlightSpec, FlightSummary, run_specs
-from experiments.flights import CONTROLLERS, ROBOTS, check_sensing, make_controller, make_robot
+from experiments.flights import CONTROLLERS, ROBOTS, check_sensing, make_robot, nominal_controller
+from experiments.lab import disturbances as lab_disturbances
 from experiments.paths import FAMILIES, family
 
 DEFAULT_SEEDS = (0, 1, 2)
@@ -141,16 +142,33 @@ def _num(x: float, unit: str) -> str:
     return "-" if not math.isfinite(x) else f"{x:.2f}{unit}"
 
 
-def flyable_pairs(robots: Sequence[str], controllers: Sequence[str]):
-    """Pairs whose controller can be built for the robot, and the others with the reason."""
+#: Controllers that regulate the yaw angle. The single-loop controller drives the yaw *rate* to
+#: zero and leaves the yaw angle free (Chirarattananon et al. 2014, Sec. III), so it is not flown
+#: on the yaw family.
+TRACKS_YAW = {"cascaded": True, "adaptive": False}
+#: Length (s) of the hover that decides whether a controller can fly a robot at all.
+HOVER_CHECK = 1.0
+
+
+def flyable_pairs(robots: Sequence[str], controllers: Sequence[str], sensing: str = "realistic"):
+    """Pairs whose controller holds a 1-s hover of the robot, and the others with the reason."""
+    import plant
+    from trajgen import references
+
     ok, skipped = [], []
     for r in robots:
         robot = make_robot(r)
         for c in controllers:
             try:
-                make_controller(c, robot)
+                ctrl = nominal_controller(r, c)
             except (ValueError, TypeError, NotImplementedError) as exc:
                 skipped.append((r, c, str(exc).splitlines()[0]))
+                continue
+            log = plant.simulate(robot, ctrl, references.hover([0.0, 0.0, 0.15]), HOVER_CHECK,
+                                 sensing=sensing, disturbances=lab_disturbances(r))
+            if log.crashed:
+                skipped.append((r, c, f"crashes in a {HOVER_CHECK:g}-s hover at "
+                                      f"t = {log.t[-1]:.2f} s ({log.crash_reason})"))
             else:
                 ok.append((r, c))
     return ok, skipped
@@ -164,6 +182,7 @@ def compare(
     levels: dict[str, Sequence[float]] | None = None,
     seeds: Sequence[int] = DEFAULT_SEEDS,
     sensing: str = "realistic",
+    disturbances: str = "lab",
     workers: int | None = 1,
     position_threshold: float = 0.03,
     yaw_threshold: float = math.radians(30.0),
@@ -182,6 +201,8 @@ def compare(
     seeds : sequence of int
         Seeds flown at every level.
     sensing : {"realistic", "ideal"}
+    disturbances : {"lab", "none"}
+        The arena's random torque (:mod:`experiments.lab`) or none.
     workers : int or None
         Worker processes (``None``: all local cores).
     position_threshold, yaw_threshold : float
@@ -200,11 +221,17 @@ def compare(
         raise ValueError("seeds: at least one seed is needed")
     if not (position_threshold > 0 and yaw_threshold > 0):
         raise ValueError("position_threshold, yaw_threshold: must be positive")
-    pairs, skipped = flyable_pairs(robots, controllers)
+    lab_disturbances(robots[0] if robots else "bee++", disturbances)  # validates the mode
+    pairs, skipped = flyable_pairs(robots, controllers, sensing)
+    for r, c in pairs:
+        if not TRACKS_YAW.get(c, True) and any(f.error == "yaw" for f in fams):
+            skipped.append((r, c, "yaw family not flown: the controller leaves the yaw angle "
+                                  "free (Chirarattananon et al. 2014, Sec. III)"))
     specs = [
-        FlightSpec(r, c, f.name, float(lv), s, sensing)
+        FlightSpec(r, c, f.name, float(lv), s, sensing, disturbances)
         for r, c in pairs
         for f in fams
+        if TRACKS_YAW.get(c, True) or f.error != "yaw"
         for lv in levels.get(f.name, f.default_levels)
         for s in seeds
     ]
@@ -216,6 +243,8 @@ def compare(
                            sensing, position_threshold, yaw_threshold)
     for r, c in pairs:
         for f in fams:
+            if not result.series(r, c, f.name):
+                continue
             result.breakdowns[(r, c, f.name)] = _breakdown(result.series(r, c, f.name), f,
                                                            position_threshold, yaw_threshold)
     result.wall_time = time.perf_counter() - start

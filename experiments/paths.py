@@ -5,13 +5,16 @@ errors are measured over; and measures the aggressiveness of that reference as t
 acceleration (position families, m/s^2) or yaw angular acceleration (yaw family, rad/s^2),
 computed from the reference samples themselves.
 
+Every flight lasts :data:`FLIGHT_TIME` (4 s) so that one built simulation serves every level:
+
 * ``waypoints``: the three waypoints of Chirarattananon et al. 2014 (Sec. V-C, see
   :data:`experiments.chirarattananon.WAYPOINTS`) flown by a minimum-snap trajectory in less and
-  less time; level = maneuver duration (s), smaller is harder.
+  less time after 1 s of hover; level = maneuver duration (s), smaller is harder; errors over the
+  maneuver ± 0.5 s as in their Table I.
 * ``infinity``: the infinity path of Bena et al. 2022 (eq. 21) at frequency ``omega`` (rad/s,
-  1 in the paper), one period plus 1 s; level = omega, larger is harder.
+  1 in the paper); level = omega, larger is harder; errors from t = 0.5 s on.
 * ``yaw_sine``: hover at the first waypoint while tracking psi_d = (pi/4) sin(omega t) (Bena et al.
-  2022, eq. 19 at omega = 4); level = omega.
+  2022, eq. 19 at omega = 4); level = omega; errors from t = 0.5 s on.
 """
 
 from __future__ import annotations
@@ -24,6 +27,11 @@ from typing import Any
 import numpy as np
 
 from plant.signals import REF_ACC, REF_YAW_ACC
+
+#: Length of every comparison flight (s).
+FLIGHT_TIME = 4.0
+#: Errors are measured from this time on (s) where the family does not say otherwise.
+SETTLE = 0.5
 
 
 @dataclass(frozen=True)
@@ -96,31 +104,30 @@ def _waypoints(level: float) -> Path:
     from experiments.chirarattananon import MARGIN, PAD, min_snap_trajectory
 
     traj = min_snap_trajectory(level)
-    return Path(traj, PAD + level + PAD, PAD - MARGIN, PAD + level + MARGIN)
+    duration = max(FLIGHT_TIME, PAD + level + MARGIN)
+    return Path(traj, duration, PAD - MARGIN, PAD + level + MARGIN)
 
 
 def _infinity(level: float) -> Path:
     from trajgen import references
 
-    period = 2 * math.pi / level
-    return Path(references.infinity(yaw=0.0, omega=level), period + 1.0, 0.0, period + 1.0)
+    return Path(references.infinity(yaw=0.0, omega=level), FLIGHT_TIME, SETTLE, FLIGHT_TIME)
 
 
 def _yaw_sine(level: float) -> Path:
     from experiments.chirarattananon import HOVER_POSITION
     from trajgen import references
 
-    duration = max(2.0, 2 * 2 * math.pi / level)
     ref = references.hover(
         HOVER_POSITION, yaw=references.yaw_sine(amplitude=math.pi / 4, omega=level)
     )
-    return Path(ref, duration, 0.0, duration)
+    return Path(ref, FLIGHT_TIME, SETTLE, FLIGHT_TIME)
 
 
 #: The built-in families.
 FAMILIES: dict[str, PathFamily] = {
     "waypoints": PathFamily(
-        "waypoints", "maneuver time (s)", "lower", (2.0, 1.5, 1.0, 0.7, 0.5, 0.35), "position",
+        "waypoints", "maneuver time (s)", "lower", (2.0, 1.4, 1.0, 0.7, 0.5), "position",
         _waypoints,
     ),
     "infinity": PathFamily(
@@ -128,7 +135,7 @@ FAMILIES: dict[str, PathFamily] = {
         "position", _infinity,
     ),
     "yaw_sine": PathFamily(
-        "yaw_sine", "yaw sine frequency omega (rad/s)", "higher", (2.0, 4.0, 8.0, 12.0, 16.0, 20.0),
+        "yaw_sine", "yaw sine frequency omega (rad/s)", "higher", (2.0, 4.0, 8.0, 12.0, 16.0),
         "yaw", _yaw_sine,
     ),
 }

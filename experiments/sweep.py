@@ -99,6 +99,7 @@ def sweep(
     vary: Mapping[str, float] | None = None,
     seed: int = 0,
     sensing: str = "realistic",
+    disturbances: str = "lab",
     workers: int | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> SweepResult:
@@ -135,7 +136,11 @@ def sweep(
             raise ValueError(f"vary: spread of {k!r} must lie in [0, 1), got {v}")
     perturbed_robot(robot, tuple((k, 1.0) for k in vary))  # validates names
     make_controller(controller, perturbed_robot(robot))
-    specs = [FlightSpec(robot, controller, fam.name, level, seed + i, sensing, pert, i)
+    from experiments.lab import disturbances as lab_disturbances
+
+    lab_disturbances(robot, disturbances)  # validates
+    specs = [FlightSpec(robot, controller, fam.name, level, seed + i, sensing, disturbances,
+                        pert, i)
              for i, pert in enumerate(perturbations(vary, int(samples), seed))]
     summaries = run_specs(specs, workers=workers, progress=progress)
     return SweepResult(summaries, robot, controller, fam.name, level, vary,
