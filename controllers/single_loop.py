@@ -151,6 +151,20 @@ class SingleLoopAdaptive:
             tau = np.broadcast_to(self.gains.tau_o0, xc.shape[:-1] + (3,))
         return {"thrust_offset": a[..., 0], "misalignment": a[..., 1:3], "torque_offset": tau}
 
+    def with_estimates(self, estimates: dict) -> SingleLoopAdaptive:
+        """A controller like this one whose estimates start at ``estimates`` (the dict of
+        :meth:`estimates`, e.g. from the last state of a previous flight's log), as the paper
+        carried its estimates over "several 5-second flights" (Sec. V-B)."""
+        try:
+            a0 = np.concatenate([np.atleast_1d(estimates["thrust_offset"]),
+                                 np.asarray(estimates["misalignment"]).ravel()])
+            tau0 = np.asarray(estimates["torque_offset"], dtype=float).ravel()
+        except (KeyError, TypeError) as err:
+            raise ValueError("estimates must be a dict with thrust_offset, misalignment and "
+                             f"torque_offset, got {estimates!r}") from err
+        gains = self.gains.replace(a0=a0, tau_o0=tau0)
+        return SingleLoopAdaptive(self.robot, gains=gains, adaptive=self.adaptive, rate=self.rate)
+
     def initial_state(self, y0: np.ndarray, r0: np.ndarray) -> np.ndarray:
         """State at t = 0: ``T_f`` at the thrust of the measured acceleration (``|a + g n3|``,
         plus ``T^_o``), estimates at ``gains.a0, tau_o0``, filters at their steady values."""

@@ -76,6 +76,30 @@ def test_three_waypoint_trajectory_table1(robobee, controller, duration):
     assert np.linalg.norm(log.position[k] - WAYPOINTS[1]) < 0.01
 
 
+def test_yaw_rate_driven_to_zero_yaw_angle_not_regulated(controller, robobee):
+    """S_tau,3 = w_z: an initial yaw of 0.5 rad (reference 0) and yaw rate 2 rad/s are not undone;
+    the yaw rate decays and the yaw angle settles wherever the rate reached zero."""
+    log = plant.simulate(robobee, controller, references.hover(WAYPOINTS[0]), 2.0, seed=0,
+                         initial_attitude=(0.0, 0.0, 0.5), initial_angular_velocity=(0, 0, 2.0))
+    assert not log.crashed
+    assert abs(log.angular_velocity[-500:, 2]).max() < 0.1  # from 2 rad/s
+    assert abs(log.angular_velocity[-500:, 2].mean()) < 0.01
+    yaw_end = log.euler[-1, 2]
+    assert yaw_end > 0.5  # it turned further (no yaw-angle feedback) ...
+    assert np.ptp(log.euler[-500:, 2]) < 0.02  # ... and stays there
+    assert np.all(100 * log.rms_position_error(1.0, 2.0) < 1.0)
+
+
+def test_warm_start_from_previous_flight(controller, robobee):
+    log = plant.simulate(robobee, controller, references.hover(WAYPOINTS[0]), 3.0, seed=2)
+    warm = controller.with_estimates(controller.estimates(log.controller_state[-1]))
+    xc0 = warm.initial_state(_hover_measurement(WAYPOINTS[0]), np.zeros(22))
+    assert xc0[1] == pytest.approx(robobee.thrust_offset, rel=0.05)
+    assert xc0[4:7] == pytest.approx(np.array(robobee.torque_offset), rel=0.05)
+    with pytest.raises(ValueError, match="estimates"):
+        controller.with_estimates({"thrust_offset": 0.1})
+
+
 def test_flies_bee_plus_plus():
     bee = plant.bee_plus_plus()
     ctrl = SingleLoopAdaptive(bee)
