@@ -124,6 +124,28 @@ def test_non_adaptive_law_on_an_exact_robot(robobee):
     assert 100 * np.max(log.rms_position_error()) > 1.0
 
 
+def test_lyapunov_decreases_with_ideal_sensing(robobee, controller):
+    """Eq. (24)-(28): along an ideal-sensing flight V (with the true offsets) never increases
+    (sampled every 10 ms), collapses, and the estimates reach the true offsets."""
+    log = plant.simulate(robobee, controller, references.hover(WAYPOINTS[0]), 3.0, seed=0,
+                         sensing="ideal")
+    assert not log.crashed
+    V = controller.lyapunov_function().map(log.t.size)
+    a = np.array([robobee.thrust_offset, *robobee.misalignment])
+    tau = np.array(robobee.torque_offset)
+    v = np.asarray(V(log.controller_state.T, log.measurement.T, log.reference.T, a, tau)).ravel()
+    v = v[::10]
+    assert np.all(np.diff(v) <= 1e-12 * v[0])
+    assert v[-1] < 1e-4 * v[0]
+    est = controller.estimates(log.controller_state[-1])
+    assert est["thrust_offset"] == pytest.approx(robobee.thrust_offset, rel=1e-3)
+    assert est["misalignment"] == pytest.approx(np.array(robobee.misalignment), rel=1e-3)
+    assert est["torque_offset"] == pytest.approx(np.array(robobee.torque_offset), rel=1e-3)
+    s_g, s_t = sliding_variables(controller, log.controller_state, log.measurement, log.reference)
+    assert s_g.shape == (log.t.size,) and s_t.shape == (log.t.size, 3)
+    assert abs(s_g[-1]) < 1e-4 and np.abs(s_t[-1]).max() < 1e-4
+
+
 def test_protocol_and_state(robobee, controller):
     assert isinstance(controller, plant.Controller)
     assert controller.rate == robobee.controller_rate == 10000.0
