@@ -36,8 +36,14 @@ W_TORQUE = slice(3, 6)
 W_EXTERNAL = slice(6, 9)
 
 
-def inertia_matrix(p: ca.SX | ca.MX) -> ca.SX | ca.MX:
-    """Symmetric inertia matrix (3, 3) from the parameter vector ``p``."""
+def inertia_matrix(p: ca.SX | ca.MX, diagonal: bool = False) -> ca.SX | ca.MX:
+    """Symmetric inertia matrix (3, 3) from the parameter vector ``p``.
+
+    With ``diagonal`` the products of inertia are taken as structural zeros (a sparse diagonal
+    matrix, which the simulator uses for robots whose inertia is diagonal: fewer operations).
+    """
+    if diagonal:
+        return ca.diag(p[1:4])
     return ca.vertcat(
         ca.horzcat(p[1], p[4], p[5]),
         ca.horzcat(p[4], p[2], p[6]),
@@ -73,14 +79,20 @@ def angular_acceleration(J, J_inv, omega, torque):
     return J_inv @ (torque - ca.cross(omega, J @ omega))
 
 
-def rigid_body_rhs(x, w, p, J_inv=None):
+def inverse_inertia(p, diagonal: bool = False):
+    """``J^-1`` of the parameter vector (elementwise for a diagonal inertia)."""
+    return ca.diag(1 / p[1:4]) if diagonal else ca.inv(inertia_matrix(p))
+
+
+def rigid_body_rhs(x, w, p, J_inv=None, diagonal: bool = False):
     """Right-hand side ``x' = f(x, w, p)`` of the rigid body (Bena et al. 2022, eq. (3)).
 
-    ``J_inv`` may be passed when it has already been formed (it is shared by RK4 stages).
+    ``J_inv`` may be passed when it has already been formed (it is shared by RK4 stages);
+    ``diagonal`` see :func:`inertia_matrix`.
     """
-    J = inertia_matrix(p)
+    J = inertia_matrix(p, diagonal)
     if J_inv is None:
-        J_inv = ca.inv(J)
+        J_inv = inverse_inertia(p, diagonal)
     q, omega = x[X_QUAT], x[X_OMEGA]
     return ca.vertcat(
         x[X_VEL],

@@ -1,0 +1,199 @@
+"""The one-step closed-loop map: sensing, controller and plant composed into one CasADi function.
+
+One step advances the loop by one controller period ``h = 1 / controller.rate``:
+
+1. motion capture: on a capture tick the true pose (plus noise) enters the delay line and the held
+   measurement is updated (``plant.sensing``); with ideal sensing the measurement is the true
+   state, its acceleration from the dynamics under the currently applied wrench;
+2. the controller step ``(xc, y, r) -> (xc+, u)`` (``plant.protocol``);
+3. the plant -- rigid body (``plant.rigid_body``) driven by the robot's actuator model and the
+   disturbances -- integrated over ``h`` by ``substeps`` fixed RK4 steps with ``u`` held; the
+   quaternion is renormalized after each RK4 step;
+4. the random-torque state takes one Gauss-Markov step.
+
+State ``x`` (``ClosedLoopLayout.n_state``), in this order::
+
+    [x_rb (13: p, v, q, omega), xa (robot.n_actuator_state), d (3: random torque),
+     u_prev (4: the command applied during the previous step), s (sensor state: delay line
+     7 n_d then the held measurement 16; empty for ideal sensing), xc (controller.n_state)]
+
+Inputs ``r`` (22, reference sample), ``tick`` (1: 1 on capture ticks), ``noise`` (9: standard
+normal -- 6 for motion capture, then 3 for the random torque), ``theta`` (rigid-body parameters 7
+then the robot's actuator parameters) and ``delta`` (``plant.disturbances.PARAM_DIM``).
+
+Output ``log`` (``ClosedLoopLayout.n_log``)::
+
+    [x_rb (13), xa, u (4), force (3, body actuator force), torque (3, body actuator torque),
+     disturbance torque (3), saturated (1), y (16, what the controller saw), xc+ (controller state
+     after the step), reference yaw (1, ``resolve_yaw`` at the measured position)]
+
+all at the start of the step (time ``k h``) except ``xc+``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import casadi as ca
+
+from plant import disturbances as dist
+from plant import rigid_body as rb
+from plant import sensing as sen
+from plant.signals import CMD_DIM, MEAS_DIM, REF_DIM, resolve_yaw
+
+NOISE_DIM = sen.NOISE_DIM + 3
+
+
+@dataclasses.dataclass(frozen=True)
+class ClosedLoopLayout:
+    """Sizes and offsets of the closed-loop state and log vectors (module docstring)."""
+
+    n_actuator: int
+    n_sensor: int
+    n_controller: int
+    n_theta: int
+
+    @property
+    def n_state(self) -> int:
+        return rb.STATE_DIM + self.n_actuator + 3 + CMD_DIM + self.n_sensor + self.n_controller
+
+    def state_slices(self) -> dict[str, slice]:
+        sizes = [("rigid_body", rb.STATE_DIM), ("actuator", self.n_actuator),
+                 ("random_torque", 3), ("u_prev", CMD_DIM), ("sensor", self.n_sensor),
+                 ("controller", self.n_controller)]
+        return _slices(sizes)
+
+    def log_slices(self) -> dict[str, slice]:
+        sizes = [("rigid_body", rb.STATE_DIM), ("actuator", self.n_actuator), ("command", CMD_DIM),
+                 ("force", 3), ("torque", 3), ("disturbance_torque", 3), ("saturated", 1),
+                 ("measurement", MEAS_DIM), ("controller", self.n_controller),
+                 ("reference_yaw", 1)]
+        return _slices(sizes)
+
+    @property
+    def n_log(self) -> int:
+        return list(self.log_slices().values())[-1].stop
+
+
+def _slices(sizes):
+    out, k = {}, 0
+    for name, n in sizes:
+        out[name] = slice(k, k + n)
+        k += n
+    return out
+
+
+def _sx_step(controller) -> ca.Function:
+    f = controller.step_function()
+    if not isinstance(f, ca.Function):
+        raise ValueError("controller.step_function() must return a casadi.Function")
+    if f.n_in() != 3 or f.n_out() != 2:
+        raise ValueError("controller step must be Function(xc, y, r) -> (xc_next, u)")
+    if f.size1_in(1) != MEAS_DIM or f.size1_in(2) != REF_DIM or f.size1_out(1) != CMD_DIM:
+        raise ValueError(f"controller step sizes must be y ({MEAS_DIM}), r ({REF_DIM}) -> u "
+                         f"({CMD_DIM}); got {f.size1_in(1)}, {f.size1_in(2)} -> {f.size1_out(1)}")
+    return f if f.is_a("SXFunction") else f.expand()
+
+
+def build_closed_loop_step(robot, controller, sensing, parasitic: bool, substeps: int,
+                           diagonal_inertia: bool = False):
+    """Build the step ``Function('closed_loop_step', [x, r, tick, noise, theta, delta],
+    [x_next, log])`` and its :class:`ClosedLoopLayout` (module docstring).
+
+    ``diagonal_inertia`` builds the cheaper model whose products of inertia are structurally zero
+    (valid for robots with a diagonal inertia; ``theta``'s off-diagonal entries are then unused).
+    """
+    ctrl = _sx_step(controller)
+    n_c = int(controller.n_state)
+    if ctrl.size1_in(0) != n_c:
+        raise ValueError(f"controller.n_state = {n_c} but its step takes xc of size "
+                         f"{ctrl.size1_in(0)}")
+    n_a = robot.n_actuator_state
+    n_ta = robot.actuator_parameters().size
+    layout = ClosedLoopLayout(n_a, sensing.state_dim, n_c, rb.PARAM_DIM + n_ta)
+    h = 1.0 / float(controller.rate)
+
+    X = ca.SX.sym("x", layout.n_state)
+    r = ca.SX.sym("r", REF_DIM)
+    tick = ca.SX.sym("tick")
+    noise = ca.SX.sym("noise", NOISE_DIM)
+    theta = ca.SX.sym("theta", layout.n_theta)
+    delta = ca.SX.sym("delta", dist.PARAM_DIM)
+    S = layout.state_slices()
+    x_rb, xa, d, u_prev, s, xc = (X[S[k]] for k in S)
+    p_rb, th_a = theta[0:rb.PARAM_DIM], theta[rb.PARAM_DIM:]
+    mass = p_rb[0]
+    J_inv = rb.inverse_inertia(p_rb, diagonal_inertia)
+    tau_d = dist.disturbance_torque(d, delta)
+
+    def wrench(u, z_rb, z_a):
+        force, torque, dxa, sat = robot.actuator_wrench(u, z_a, th_a, mass, parasitic)
+        w = ca.vertcat(force, torque + tau_d, dist.external_force(z_rb[rb.X_VEL], delta))
+        return w, dxa, force, torque, sat
+
+    # 1. sensing
+    if sensing.ideal:
+        w_prev = wrench(u_prev, x_rb, xa)[0]
+        acc = rb.rigid_body_rhs(x_rb, w_prev, p_rb, J_inv, diagonal_inertia)[rb.X_VEL]
+        y = ca.vertcat(x_rb[rb.X_POS], x_rb[rb.X_VEL], acc, x_rb[rb.X_QUAT], x_rb[rb.X_OMEGA])
+        s_next = s
+    else:
+        s_next = sen.sensor_update(sensing, s, x_rb[rb.X_POS], x_rb[rb.X_QUAT], tick,
+                                   noise[0:sen.NOISE_DIM])
+        y = sen.sensor_measurement(sensing, s_next)
+    # 2. controller
+    xc_next, u = ctrl(xc, y, r)
+    # 3. plant, command held
+    _, _, force0, torque0, sat0 = wrench(u, x_rb, xa)
+
+    def rhs(z):
+        z_rb, z_a = z[0:rb.STATE_DIM], z[rb.STATE_DIM:]
+        if n_a == 0:  # no actuator dynamics: the held command gives a constant body wrench
+            w = ca.vertcat(force0, torque0 + tau_d,
+                           dist.external_force(z_rb[rb.X_VEL], delta))
+            dxa = ca.SX(0, 1)
+        else:
+            w, dxa, *_ = wrench(u, z_rb, z_a)
+        return ca.vertcat(rb.rigid_body_rhs(z_rb, w, p_rb, J_inv, diagonal_inertia), dxa)
+
+    z = ca.vertcat(x_rb, xa)
+    for _ in range(substeps):
+        z = rb.rk4(rhs, z, h / substeps)
+        z = ca.vertcat(rb.normalize_quaternion(z[0:rb.STATE_DIM]), z[rb.STATE_DIM:])
+    # 4. random torque
+    d_next = dist.random_torque_update(d, delta, noise[sen.NOISE_DIM:])
+    X_next = ca.vertcat(z, d_next, u, s_next, xc_next)
+    log = ca.vertcat(x_rb, xa, u, force0, torque0, tau_d, sat0, y, xc_next,
+                     resolve_yaw(r, y[0:3])[0])
+    f = ca.Function("closed_loop_step", [X, r, tick, noise, theta, delta], [X_next, log],
+                    ["x", "r", "tick", "noise", "theta", "delta"], ["x_next", "log"])
+    return f, layout
+
+
+def build_flight(step: ca.Function, layout: ClosedLoopLayout, n_inner: int, n_log: int):
+    """Whole flight as one function: a two-level mapaccum (inner: the steps between two log
+    samples; outer: the log samples).
+
+    ``Function('flight', [x0, R (22, N), ticks (1, N), noise (9, N), theta, delta],
+    [logs (n_log + 1, n_log), x_end])``, ``N = n_inner n_log``; each log column is the step log at
+    the block's first step plus the fraction of the block's steps that saturated.
+    """
+    X = ca.MX.sym("x", layout.n_state)
+    Rb = ca.MX.sym("r", REF_DIM, n_inner)
+    Tb = ca.MX.sym("tick", 1, n_inner)
+    Nb = ca.MX.sym("noise", NOISE_DIM, n_inner)
+    th = ca.MX.sym("theta", layout.n_theta)
+    de = ca.MX.sym("delta", dist.PARAM_DIM)
+    xs, logs = step.mapaccum("steps", n_inner)(X, Rb, Tb, Nb, th, de)
+    sat_row = layout.log_slices()["saturated"].start
+    sat_frac = ca.sum2(logs[sat_row, :]) / n_inner
+    block = ca.Function("block", [X, Rb, Tb, Nb, th, de],
+                        [xs[:, n_inner - 1], ca.vertcat(logs[:, 0], sat_frac)])
+    outer = block.mapaccum("samples", n_log)
+    X0 = ca.MX.sym("x0", layout.n_state)
+    R = ca.MX.sym("R", REF_DIM, n_inner * n_log)
+    T = ca.MX.sym("ticks", 1, n_inner * n_log)
+    Nz = ca.MX.sym("noise", NOISE_DIM, n_inner * n_log)
+    xe, L = outer(X0, R, T, Nz, th, de)
+    return ca.Function("flight", [X0, R, T, Nz, th, de], [L, xe[:, n_log - 1]],
+                       ["x0", "R", "ticks", "noise", "theta", "delta"], ["logs", "x_end"])

@@ -1,0 +1,89 @@
+"""Disturbances: constant and random torques, a constant force, wind with body drag, ISP force.
+
+Bena et al. 2022 (Sec. IV-C) blame the tether and airflow for the yaw drift of their hover flights;
+both papers leave such effects unmodelled.  Each effect here is switchable and off by default,
+except the Bee++'s parasitic inclined-stroke-plane force (Bena et al. 2022, Sec. II-B), which is
+physics of the robot rather than a disturbance and is on unless ``parasitic=False``.
+
+- constant body torque ``torque`` (N m),
+- random body torque: a first-order Gauss-Markov process per axis with standard deviation
+  ``random_torque_std`` (N m) and correlation time ``random_torque_time`` (s), updated once per
+  controller step from standard-normal inputs ``w``: ``d+ = a d + sqrt(1 - a^2) sigma w``,
+  ``a = exp(-h / T_c)`` (exact discretization, stationary from the first step),
+- constant inertial force ``force`` (N), e.g. a tether pull,
+- wind ``wind`` (m/s, inertial) with linear body drag ``drag`` (N s/m): ``F = drag (wind - v)``
+  (flapping-wing drag is linear in airspeed, see ``plant.parameters.FLAPPING_DRAG``).
+
+The numeric values enter the simulation as a parameter vector (``vector``), so one built flight
+serves every disturbance set and ``simulate_batch`` can sweep them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import casadi as ca
+import numpy as np
+
+from plant import parameters as P
+
+#: Size of :meth:`Disturbances.vector`.
+PARAM_DIM = 14
+
+
+def _vec3(value, name: str) -> tuple[float, float, float]:
+    v = np.broadcast_to(np.asarray(value, dtype=float), (3,))
+    if not np.all(np.isfinite(v)):
+        raise ValueError(f"Disturbances.{name} must be finite (a number or 3 numbers)")
+    return tuple(float(a) for a in v)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Disturbances:
+    """Switchable disturbances (all off by default; the ISP force on)."""
+
+    torque: tuple = (0.0, 0.0, 0.0)
+    random_torque_std: tuple = (0.0, 0.0, 0.0)
+    random_torque_time: float = P.RANDOM_TORQUE_CORRELATION_TIME
+    force: tuple = (0.0, 0.0, 0.0)
+    wind: tuple = (0.0, 0.0, 0.0)
+    drag: float = 0.0
+    parasitic: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("torque", "random_torque_std", "force", "wind"):
+            object.__setattr__(self, name, _vec3(getattr(self, name), name))
+        if min(self.random_torque_std) < 0:
+            raise ValueError("Disturbances.random_torque_std must be >= 0")
+        if not self.random_torque_time > 0:
+            raise ValueError("Disturbances.random_torque_time must be positive")
+        if not (self.drag >= 0 and math.isfinite(self.drag)):
+            raise ValueError("Disturbances.drag must be finite and >= 0")
+
+    @classmethod
+    def none(cls) -> Disturbances:
+        """No disturbance at all, not even the parasitic ISP force (ideal conditions)."""
+        return cls(parasitic=False)
+
+    def vector(self, step: float) -> np.ndarray:
+        """``[torque (3), sigma (3), force (3), wind (3), drag, a]`` for controller step ``h``."""
+        a = math.exp(-step / self.random_torque_time)
+        return np.array([*self.torque, *self.random_torque_std, *self.force, *self.wind,
+                         self.drag, a])
+
+
+def random_torque_update(d, delta, w):
+    """One Gauss-Markov step ``d+ = a d + sqrt(1 - a^2) sigma w`` (module docstring)."""
+    a = delta[13]
+    return a * d + ca.sqrt(1 - a**2) * delta[3:6] * w
+
+
+def disturbance_torque(d, delta):
+    """Total body disturbance torque: constant plus the random state ``d``."""
+    return delta[0:3] + d
+
+
+def external_force(velocity, delta):
+    """Inertial force: constant plus linear drag in the relative wind, ``drag (wind - v)``."""
+    return delta[6:9] + delta[12] * (delta[9:12] - velocity)

@@ -1,0 +1,237 @@
+"""``FlightLog``: the result of a flight, with metrics, export and plots.
+
+Arrays are samples along axis 0 at the log rate.  Metrics take an optional time window
+``[t0, t1]`` (inclusive; ``None`` = the start / the end of the log).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from functools import lru_cache
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from plant.quaternion import euler_zyx
+
+_ARRAYS = ("t", "position", "velocity", "quaternion", "angular_velocity", "reference",
+           "reference_yaw", "command", "force", "torque", "disturbance_torque", "saturated",
+           "saturation", "measurement", "controller_state", "actuator_state")
+
+
+@lru_cache(maxsize=1)
+def _euler_function() -> ca.Function:
+    q = ca.SX.sym("q", 4)
+    return ca.Function("euler", [q], [euler_zyx(q)])
+
+
+def wrap_angle(a: np.ndarray) -> np.ndarray:
+    """Angles wrapped to (-pi, pi]."""
+    return np.angle(np.exp(1j * np.asarray(a, float)))
+
+
+@dataclasses.dataclass(eq=False)
+class FlightLog:
+    """One flight (``plant.simulate``).
+
+    Attributes
+    ----------
+    t : (K,) s.  position, velocity : (K, 3) inertial.  quaternion : (K, 4) ``[w, x, y, z]``.
+    angular_velocity : (K, 3) body frame.  reference : (K, 22) reference samples.
+    reference_yaw : (K,) desired yaw (for pointing: eq. (20) at the measured position).
+    command : (K, 4) controller output ``[f, tau]``.  force, torque : (K, 3) body wrench the
+    actuators produced.  disturbance_torque : (K, 3).  saturated : (K,) bool at the log sample;
+    saturation : (K,) fraction of controller steps since the previous sample that saturated.
+    measurement : (K, 16) what the controller saw.  controller_state : (K, n) after each step
+    (adaptive estimates).  actuator_state : (K, n_a).  crashed, crash_reason : outcome.
+    """
+
+    t: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    quaternion: np.ndarray
+    angular_velocity: np.ndarray
+    reference: np.ndarray
+    reference_yaw: np.ndarray
+    command: np.ndarray
+    force: np.ndarray
+    torque: np.ndarray
+    disturbance_torque: np.ndarray
+    saturated: np.ndarray
+    saturation: np.ndarray
+    measurement: np.ndarray
+    controller_state: np.ndarray
+    actuator_state: np.ndarray
+    crashed: bool = False
+    crash_reason: str | None = None
+    robot_name: str = ""
+    controller_name: str = ""
+    info: dict = dataclasses.field(default_factory=dict)
+
+    # -- derived signals ------------------------------------------------------------------------
+    @property
+    def reference_position(self) -> np.ndarray:
+        """(K, 3) desired position."""
+        return self.reference[:, 0:3]
+
+    @property
+    def euler(self) -> np.ndarray:
+        """(K, 3) Z-Y-X ``[roll, pitch, yaw]`` (rad), yaw unwrapped."""
+        if self.t.size == 0:
+            return np.zeros((0, 3))
+        e = np.array(_euler_function().map(self.t.size)(self.quaternion.T)).T
+        e[:, 2] = np.unwrap(e[:, 2])
+        return e
+
+    @property
+    def position_error(self) -> np.ndarray:
+        """(K, 3) ``position - reference_position`` (m)."""
+        return self.position - self.reference_position
+
+    @property
+    def yaw_error(self) -> np.ndarray:
+        """(K,) wrapped ``yaw - reference_yaw`` (rad)."""
+        return wrap_angle(self.euler[:, 2] - self.reference_yaw)
+
+    @property
+    def crash_time(self) -> float | None:
+        """Time of the last logged sample of a crashed flight, else None."""
+        return float(self.t[-1]) if self.crashed and self.t.size else None
+
+    def _window(self, t0: float | None, t1: float | None) -> np.ndarray:
+        lo = -np.inf if t0 is None else t0
+        hi = np.inf if t1 is None else t1
+        m = (self.t >= lo - 1e-12) & (self.t <= hi + 1e-12)
+        if not np.any(m):
+            raise ValueError(f"no log samples in the window [{t0}, {t1}] (log covers "
+                             f"{self.t[:1]}..{self.t[-1:]} s)")
+        return m
+
+    # -- metrics --------------------------------------------------------------------------------
+    def rms_position_error(self, t0: float | None = None, t1: float | None = None) -> np.ndarray:
+        """(3,) RMS position error per axis (m) over ``[t0, t1]``."""
+        m = self._window(t0, t1)
+        return np.sqrt(np.mean(self.position_error[m] ** 2, axis=0))
+
+    def max_position_error(self, t0: float | None = None, t1: float | None = None) -> float:
+        """Largest Euclidean position error (m) over ``[t0, t1]``."""
+        m = self._window(t0, t1)
+        return float(np.max(np.linalg.norm(self.position_error[m], axis=1)))
+
+    def rms_yaw_error(self, t0: float | None = None, t1: float | None = None) -> float:
+        """RMS of the wrapped yaw error (rad) over ``[t0, t1]``."""
+        m = self._window(t0, t1)
+        return float(np.sqrt(np.mean(self.yaw_error[m] ** 2)))
+
+    def rms_attitude(self, t0: float | None = None, t1: float | None = None) -> np.ndarray:
+        """(3,) RMS roll, pitch and wrapped yaw error (rad), as Bena et al. report for hover."""
+        m = self._window(t0, t1)
+        e = self.euler[m]
+        e[:, 2] = self.yaw_error[m]
+        return np.sqrt(np.mean(e**2, axis=0))
+
+    def saturation_fraction(self, t0: float | None = None, t1: float | None = None) -> float:
+        """Fraction of controller steps whose command the actuators could not produce."""
+        return float(np.mean(self.saturation[self._window(t0, t1)]))
+
+    def control_effort(self, t0: float | None = None, t1: float | None = None) -> np.ndarray:
+        """(4,) RMS of the command ``[f (N), tau (N m)]`` over ``[t0, t1]``."""
+        m = self._window(t0, t1)
+        return np.sqrt(np.mean(self.command[m] ** 2, axis=0))
+
+    def metrics(self, t0: float | None = None, t1: float | None = None) -> dict:
+        """All metrics over ``[t0, t1]`` as a flat dict (SI units)."""
+        rms = self.rms_position_error(t0, t1)
+        att = self.rms_attitude(t0, t1)
+        eff = self.control_effort(t0, t1)
+        return {
+            "rms_x": rms[0], "rms_y": rms[1], "rms_z": rms[2],
+            "max_position_error": self.max_position_error(t0, t1),
+            "rms_roll": att[0], "rms_pitch": att[1], "rms_yaw_error": att[2],
+            "saturation_fraction": self.saturation_fraction(t0, t1),
+            "rms_thrust": eff[0], "rms_torque_1": eff[1], "rms_torque_2": eff[2],
+            "rms_torque_3": eff[3], "crashed": self.crashed, "crash_reason": self.crash_reason,
+        }
+
+    # -- export ---------------------------------------------------------------------------------
+    def to_csv(self, path: str | Path) -> Path:
+        """Write one row per sample (time, state, Euler angles, reference, command, wrench)."""
+        path = Path(path)
+        cols = [("t", self.t[:, None])]
+        for name, arr, labels in (
+            ("p", self.position, "xyz"), ("v", self.velocity, "xyz"),
+            ("q", self.quaternion, "wxyz"), ("omega", self.angular_velocity, "123"),
+            ("euler", self.euler, ("roll", "pitch", "yaw")),
+            ("p_ref", self.reference_position, "xyz"),
+            ("yaw_ref", self.reference_yaw[:, None], [""]),
+            ("u", self.command, ("f", "tau1", "tau2", "tau3")), ("force", self.force, "123"),
+            ("torque", self.torque, "123"), ("saturation", self.saturation[:, None], [""]),
+        ):
+            cols.append(([f"{name}_{s}".rstrip("_") for s in labels], arr))
+        header = ",".join(c[0] if isinstance(c[0], str) else ",".join(c[0]) for c in cols)
+        np.savetxt(path, np.hstack([c[1] for c in cols]), delimiter=",", header=header,
+                   comments="")
+        return path
+
+    def to_npz(self, path: str | Path) -> Path:
+        """Save every array and the outcome to a ``.npz`` file (see :meth:`load`)."""
+        path = Path(path)
+        meta = np.array([repr(dict(crashed=self.crashed, crash_reason=self.crash_reason,
+                                   robot_name=self.robot_name,
+                                   controller_name=self.controller_name, info=self.info))])
+        np.savez_compressed(path, meta=meta, **{k: getattr(self, k) for k in _ARRAYS})
+        return path if path.suffix == ".npz" else path.with_suffix(path.suffix + ".npz")
+
+    @classmethod
+    def load(cls, path: str | Path) -> FlightLog:
+        """Read a log written by :meth:`to_npz`."""
+        import ast
+
+        with np.load(Path(path), allow_pickle=False) as z:
+            arrays = {k: z[k] for k in _ARRAYS}
+            meta = ast.literal_eval(str(z["meta"][0]))
+        return cls(**arrays, **meta)
+
+    def plot(self, path: str | Path | None = None):
+        """Figure in the style of Bena et al. Figs. 6-9: 3-D path with the reference, position
+        against time, and roll/pitch/yaw against time (with the yaw reference).  Saved to
+        ``path`` when given; the matplotlib Figure is returned."""
+        import matplotlib
+
+        if path is not None:
+            matplotlib.use("Agg", force=False)
+        import matplotlib.pyplot as plt
+
+        fig = plt.figure(figsize=(12, 6.5))
+        ax3 = fig.add_subplot(1, 2, 1, projection="3d")
+        cm = 100.0
+        P, R = self.position * cm, self.reference_position * cm
+        ax3.plot(R[:, 0], R[:, 1], R[:, 2], "r-", lw=1, label="reference")
+        ax3.plot(P[:, 0], P[:, 1], P[:, 2], "b-", lw=1, label="flight")
+        ax3.set_xlabel("x (cm)"), ax3.set_ylabel("y (cm)"), ax3.set_zlabel("z (cm)")
+        ax3.legend(loc="upper left")
+        title = f"{self.robot_name} / {self.controller_name}"
+        if self.crashed:
+            title += f" -- crashed: {self.crash_reason}"
+        ax3.set_title(title, fontsize=9)
+        e = np.degrees(self.euler)
+        for i, lab in enumerate("xyz"):
+            ax = fig.add_subplot(6, 2, 2 * i + 2)
+            ax.plot(self.t, R[:, i], "r-", lw=1)
+            ax.plot(self.t, P[:, i], "b-", lw=1)
+            ax.set_ylabel(f"{lab} (cm)")
+            ax.tick_params(labelbottom=False)
+        for i, lab in enumerate(("roll", "pitch", "yaw")):
+            ax = fig.add_subplot(6, 2, 2 * i + 8)
+            if i == 2:
+                ax.plot(self.t, np.degrees(np.unwrap(self.reference_yaw)), "r-", lw=1)
+            ax.plot(self.t, e[:, i], "b-", lw=1)
+            ax.set_ylabel(f"{lab} (deg)")
+            if i < 2:
+                ax.tick_params(labelbottom=False)
+        ax.set_xlabel("t (s)")
+        fig.tight_layout()
+        if path is not None:
+            fig.savefig(path, dpi=120)
+        return fig

@@ -1,0 +1,377 @@
+"""``plant.simulate``: a whole closed-loop flight as one CasADi call.
+
+Multi-rate: the controller runs at ``controller.rate`` (2 kHz Bee++, 10 kHz RoboBee) with its
+command held over each period; motion capture samples at ``sensing.rate`` (500 Hz) with
+sample-and-hold and a delay line; the plant is integrated by fixed-step RK4 at the controller period
+(``plant_substeps`` = 1 by default).  That step is justified by the fastest plant time constants:
+the RoboBee thrust lag (gamma h = 0.01 at 10 kHz) and closed-loop attitude modes of at most a few
+hundred rad/s (lambda h < 0.1 at 2 kHz), where RK4's local error ~ (lambda h)^5 / 120 is below
+1e-7 -- far under the motion-capture noise; the test suite checks that 4 substeps change a flight by
+less than 1e-6 m.
+
+The per-step inputs (reference samples, capture ticks, noise) are precomputed arrays; the flight is
+a two-level ``mapaccum`` (``plant.closed_loop.build_flight``) evaluated in one call; built
+functions are cached on (robot class, controller step, sensing, options), so a second flight with
+the same robot type and controller starts at once.  Robot and disturbance parameters are inputs of
+the built function: other parameter values reuse it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import shutil
+import tempfile
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from plant import closed_loop as cl
+from plant import sensing as sen
+from plant.crash import Arena, detect_crash
+from plant.disturbances import Disturbances
+from plant.flightlog import FlightLog
+from plant.quaternion import quat_from_euler_zyx
+from plant.rigid_body import state_vector
+from plant.robot import Robot
+from plant.signals import CMD_DIM, REF_DIM
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class SimOptions:
+    """Options of :func:`simulate` (all keyword arguments after ``seed``).
+
+    Attributes
+    ----------
+    sensing : "realistic" | "ideal" | Sensing
+        ``"realistic"``: the robot's default motion capture; ``"ideal"``: the true state.
+    disturbances : Disturbances
+        Default: none except the Bee++'s parasitic ISP force.
+    position_offset : (3,)
+        Added to the reference's initial position (m).
+    initial_attitude : None | (3,) | (4,)
+        Z-Y-X Euler angles ``[roll, pitch, yaw]`` (rad) or a quaternion; default: level at the
+        reference's initial yaw.
+    initial_velocity, initial_angular_velocity : (3,)
+        Inertial velocity (m/s), body angular velocity (rad/s); default at rest.
+    log_rate : float
+        Log sample rate (Hz), a divisor of the controller rate; default 1 kHz.
+    arena : Arena | float
+        Crash box; a number is the edge of a cube centred above the origin on the floor.
+    plant_substeps : int
+        RK4 steps per controller period.
+    compile : bool | None
+        Compile the built flight to machine code with CasADi's JIT (C code generation and the
+        system C compiler): several times faster per flight, a few seconds more for the first
+        build.  ``None`` (default): compile when a C compiler (``cc``/``gcc``) is on the PATH.
+        Results are identical to the interpreted function up to floating-point round-off.
+    """
+
+    sensing: Any = "realistic"
+    disturbances: Disturbances = dataclasses.field(default_factory=Disturbances)
+    position_offset: tuple = (0.0, 0.0, 0.0)
+    initial_attitude: Any = None
+    initial_velocity: tuple = (0.0, 0.0, 0.0)
+    initial_angular_velocity: tuple = (0.0, 0.0, 0.0)
+    log_rate: float = 1000.0
+    arena: Any = dataclasses.field(default_factory=Arena)
+    plant_substeps: int = 1
+    compile: bool | None = None
+
+
+def make_options(options: dict) -> SimOptions:
+    """Validate keyword options into :class:`SimOptions` (unknown names raise ValueError)."""
+    names = {f.name for f in dataclasses.fields(SimOptions)}
+    bad = sorted(set(options) - names)
+    if bad:
+        raise ValueError(f"unknown simulate option(s) {bad}; known: {sorted(names)}")
+    opts = SimOptions(**options)
+    if not isinstance(opts.disturbances, Disturbances):
+        raise ValueError("disturbances must be a plant.Disturbances")
+    if not (isinstance(opts.plant_substeps, int) and opts.plant_substeps >= 1):
+        raise ValueError(f"plant_substeps must be an integer >= 1, got {opts.plant_substeps!r}")
+    if not opts.log_rate > 0:
+        raise ValueError(f"log_rate must be positive, got {opts.log_rate}")
+    return opts
+
+
+_STEP_CACHE: dict = {}
+_FLIGHT_CACHE: dict = {}
+
+
+def _check_controller(controller) -> None:
+    for attr in ("step_function", "initial_state", "rate", "n_state"):
+        if not hasattr(controller, attr):
+            raise ValueError(f"controller lacks '{attr}' (see plant.protocol.Controller)")
+    if not float(controller.rate) > 0:
+        raise ValueError(f"controller.rate must be positive, got {controller.rate}")
+
+
+def _step_and_layout(robot: Robot, controller, sensing, opts: SimOptions):
+    step_fn = controller.step_function()
+    J = np.asarray(robot.inertia)
+    diagonal = bool(np.all(J == np.diag(np.diag(J))))
+    key = (type(robot), id(step_fn), float(controller.rate), int(controller.n_state), sensing,
+           opts.disturbances.parasitic, opts.plant_substeps, diagonal)
+    if key not in _STEP_CACHE:
+        f, layout = cl.build_closed_loop_step(robot, controller, sensing,
+                                              opts.disturbances.parasitic, opts.plant_substeps,
+                                              diagonal)
+        _STEP_CACHE[key] = (f, layout, step_fn)  # keep step_fn alive so its id stays unique
+    f, layout, _ = _STEP_CACHE[key]
+    return key, f, layout
+
+
+def closed_loop_step(robot: Robot, controller, options: SimOptions | None = None,
+                     **kw) -> ca.Function:
+    """The one-step closed-loop map that :func:`simulate` iterates (``plant.closed_loop``).
+
+    ``Function('closed_loop_step', [x, r, tick, noise, theta, delta], [x_next, log])``; see
+    :func:`closed_loop_layout` for the slices and :func:`initial_closed_loop_state` for a state.
+    """
+    opts = options if options is not None else make_options(kw)
+    _check_controller(controller)
+    sensing = sen.resolve_sensing(opts.sensing, robot.sensing)
+    return _step_and_layout(robot, controller, sensing, opts)[1]
+
+
+def closed_loop_layout(robot: Robot, controller, options: SimOptions | None = None,
+                       **kw) -> cl.ClosedLoopLayout:
+    """The :class:`plant.closed_loop.ClosedLoopLayout` of :func:`closed_loop_step`."""
+    opts = options if options is not None else make_options(kw)
+    sensing = sen.resolve_sensing(opts.sensing, robot.sensing)
+    return _step_and_layout(robot, controller, sensing, opts)[2]
+
+
+def _rates(controller, sensing, opts: SimOptions, duration: float):
+    rate = float(controller.rate)
+    ratio = rate / sensing.rate
+    if not sensing.ideal and abs(ratio - round(ratio)) > 1e-9:
+        raise ValueError(f"controller rate {rate} Hz is not a multiple of the capture rate "
+                         f"{sensing.rate} Hz")
+    n_inner = rate / opts.log_rate
+    if abs(n_inner - round(n_inner)) > 1e-9:
+        raise ValueError(f"log_rate {opts.log_rate} Hz must divide the controller rate {rate} Hz")
+    n_inner = int(round(n_inner))
+    if not (duration > 0 and math.isfinite(duration)):
+        raise ValueError(f"duration must be positive and finite, got {duration}")
+    n_log = max(1, int(math.ceil(duration * opts.log_rate - 1e-9)))
+    return rate, max(1, int(round(ratio))), n_inner, n_log
+
+
+def _reference_samples(reference, t: np.ndarray) -> np.ndarray:
+    for attr in ("reference_samples", "initial_position", "initial_yaw"):
+        if not hasattr(reference, attr):
+            raise ValueError(f"reference lacks '{attr}()' (needs reference_samples(t), "
+                             "initial_position(), initial_yaw())")
+    R = np.asarray(reference.reference_samples(t), dtype=float)
+    if R.shape != (t.size, REF_DIM):
+        raise ValueError(f"reference.reference_samples(t) must be ({t.size}, {REF_DIM}), "
+                         f"got {R.shape}")
+    if not np.all(np.isfinite(R)):
+        raise ValueError("reference.reference_samples(t) returned non-finite values")
+    return R
+
+
+def _initial_rigid_body(reference, opts: SimOptions) -> np.ndarray:
+    p0 = np.asarray(reference.initial_position(), float).reshape(3)
+    p0 = p0 + np.asarray(opts.position_offset, float)
+    att = opts.initial_attitude
+    if att is None:
+        att = (0.0, 0.0, float(reference.initial_yaw()))
+    att = np.asarray(att, float)
+    if att.shape == (3,):
+        q0 = np.array(ca.evalf(quat_from_euler_zyx(*att))).ravel()
+    elif att.shape == (4,):
+        q0 = att
+    else:
+        raise ValueError(f"initial_attitude must be (3,) Euler angles or a (4,) quaternion, "
+                         f"got shape {att.shape}")
+    return state_vector(p0, opts.initial_velocity, q0, opts.initial_angular_velocity)
+
+
+def initial_closed_loop_state(robot: Robot, controller, x_rb: np.ndarray, r0: np.ndarray,
+                              sensing, rng: np.random.Generator | None = None,
+                              disturbances: Disturbances | None = None) -> np.ndarray:
+    """Closed-loop state at t = 0: actuator at hover, hover command, sensor filled with the
+    initial pose, controller from ``controller.initial_state(y0, r0)``; the random torque is
+    drawn from its stationary distribution when ``rng`` is given."""
+    d0 = np.zeros(3)
+    if rng is not None and disturbances is not None:
+        d0 = np.asarray(disturbances.random_torque_std) * rng.standard_normal(3)
+    u0 = np.zeros(CMD_DIM)
+    u0[0] = robot.hover_thrust
+    p, v, q, w = x_rb[0:3], x_rb[3:6], x_rb[6:10], x_rb[10:13]
+    if sensing.ideal:
+        s0 = np.zeros(0)
+        y0 = np.concatenate([p, v, np.zeros(3), q, w])
+    else:
+        s0 = sen.initial_sensor_state(sensing, p, q)
+        y0 = s0[sen.POSE_DIM * sensing.delay_samples:]
+    xc0 = np.asarray(controller.initial_state(y0, r0), float).reshape(-1)
+    if xc0.size != int(controller.n_state):
+        raise ValueError(f"controller.initial_state returned {xc0.size} values, n_state is "
+                         f"{controller.n_state}")
+    return np.concatenate([x_rb, robot.hover_actuator_state(), d0, u0, s0, xc0])
+
+
+def _compiler_available() -> bool:
+    return shutil.which("gcc") is not None or shutil.which("cc") is not None
+
+
+_JIT_DIR: list[str] = []
+
+
+def _jit(f: ca.Function) -> ca.Function:
+    """``f`` compiled by CasADi's JIT (generated C, system compiler, -O1)."""
+    if not _compiler_available():
+        raise ValueError("compile=True needs a C compiler (gcc or cc) on the PATH")
+    if not _JIT_DIR:
+        _JIT_DIR.append(tempfile.mkdtemp(prefix="microflight_jit_"))
+    compiler = "gcc" if shutil.which("gcc") else "cc"
+    opts = {"jit": True, "compiler": "shell",
+            "jit_options": {"flags": ["-O1"], "verbose": False, "compiler": compiler,
+                            "directory": _JIT_DIR[0]}}
+    return ca.Function(f.name() + "_jit", f.mx_in(), f.call(f.mx_in()), f.name_in(),
+                       f.name_out(), opts)
+
+
+def _prepare(robot, controller, reference, duration, seed, opts: SimOptions):
+    if not isinstance(robot, Robot):
+        raise ValueError(f"robot must be a plant.Robot, got {type(robot).__name__}")
+    _check_controller(controller)
+    sensing = sen.resolve_sensing(opts.sensing, robot.sensing)
+    rate, ratio, n_inner, n_log = _rates(controller, sensing, opts, float(duration))
+    key, step, layout = _step_and_layout(robot, controller, sensing, opts)
+    N = n_inner * n_log
+    t = np.arange(N) / rate
+    R = _reference_samples(reference, t)
+    rng = np.random.default_rng(seed)
+    x0 = initial_closed_loop_state(robot, controller, _initial_rigid_body(reference, opts), R[0],
+                                   sensing, rng, opts.disturbances)
+    noise = rng.standard_normal((cl.NOISE_DIM, N))
+    ticks = (np.arange(N) % ratio == 0).astype(float)[None, :]
+    theta = np.concatenate([robot.rigid_body_parameters(), robot.actuator_parameters()])
+    delta = opts.disturbances.vector(1.0 / rate)
+    use_jit = _compiler_available() if opts.compile is None else bool(opts.compile)
+    fkey = (key, n_inner, n_log, use_jit)
+    if fkey not in _FLIGHT_CACHE:
+        flight = cl.build_flight(step, layout, n_inner, n_log)
+        _FLIGHT_CACHE[fkey] = _jit(flight) if use_jit else flight
+    args = (x0, R.T, ticks, noise, theta, delta)
+    meta = dict(t=t[::n_inner], R=R[::n_inner], layout=layout, sensing=sensing, opts=opts,
+                robot=robot, controller=controller, rate=rate, duration=float(duration))
+    return fkey, args, meta
+
+
+def _to_log(L: np.ndarray, meta: dict) -> FlightLog:
+    layout = meta["layout"]
+    S = layout.log_slices()
+    L = np.asarray(L).T  # (K, n_log + 1)
+    cols = {name: L[:, s] for name, s in S.items()}
+    sat_frac = L[:, layout.n_log]
+    t = meta["t"]
+    opts = meta["opts"]
+    arena = opts.arena if isinstance(opts.arena, Arena) else Arena.cube(float(opts.arena))
+    x = cols["rigid_body"]
+    k_end, reason = detect_crash(t, x, arena)
+    k = slice(0, k_end)
+    return FlightLog(
+        t=t[k], position=x[k, 0:3], velocity=x[k, 3:6], quaternion=x[k, 6:10],
+        angular_velocity=x[k, 10:13], reference=meta["R"][k],
+        reference_yaw=cols["reference_yaw"][k, 0], command=cols["command"][k],
+        force=cols["force"][k], torque=cols["torque"][k],
+        disturbance_torque=cols["disturbance_torque"][k], saturated=cols["saturated"][k, 0] > 0,
+        saturation=sat_frac[k], measurement=cols["measurement"][k],
+        controller_state=cols["controller"][k], actuator_state=cols["actuator"][k],
+        crashed=reason is not None, crash_reason=reason,
+        robot_name=meta["robot"].name, controller_name=str(getattr(meta["controller"], "name",
+                                                                   "controller")),
+        info=dict(duration=meta["duration"], controller_rate=meta["rate"],
+                  sensing=repr(meta["sensing"]), disturbances=repr(opts.disturbances),
+                  log_rate=opts.log_rate),
+    )
+
+
+def simulate(robot: Robot, controller, reference, duration: float, *, seed: int = 0,
+             **options) -> FlightLog:
+    """Fly ``controller`` on ``robot`` along ``reference`` for ``duration`` seconds.
+
+    Parameters
+    ----------
+    robot : Robot
+        ``plant.bee_plus_plus()``, ``plant.robobee()`` or a variant.
+    controller : plant.protocol.Controller
+        A CasADi step at ``controller.rate``.
+    reference
+        Any object with ``reference_samples(t) -> (K, 22)``, ``initial_position()`` and
+        ``initial_yaw()``.
+    duration : float
+        Flight time (s), rounded up to whole log samples.
+    seed : int
+        Seed of the ``numpy.random.Generator`` that draws every noise input: same seed, same log.
+    **options
+        See :class:`SimOptions`.
+
+    Returns
+    -------
+    FlightLog
+        Stopped at the first crash sample, with ``crashed`` and ``crash_reason`` set.
+    """
+    opts = make_options(options)
+    fkey, args, meta = _prepare(robot, controller, reference, duration, seed, opts)
+    L, _ = _FLIGHT_CACHE[fkey](*args)
+    return _to_log(np.array(L), meta)
+
+
+def _as_list(value, n: int, name: str) -> list:
+    if isinstance(value, list | tuple):
+        if len(value) not in (1, n):
+            raise ValueError(f"{name} has {len(value)} entries, expected 1 or {n}")
+        return list(value) * (n if len(value) == 1 else 1)
+    return [value] * n
+
+
+def simulate_batch(robot, controller, reference, duration: float, *, seeds=None,
+                   parallelization: str = "serial", **options) -> list[FlightLog]:
+    """Many flights at once: one ``map`` over the built flight function.
+
+    ``robot``, ``reference``, ``seeds`` and the ``disturbances`` option may each be a list (all
+    lists of one length B, or length 1); every robot must be of one class and the other options
+    are shared.  ``parallelization`` is CasADi's map mode (``"serial"``, ``"thread"``,
+    ``"openmp"``).  Returns B logs, each identical to the one :func:`simulate` gives.
+    """
+    lists = {"robot": robot, "reference": reference, "seeds": seeds,
+             "disturbances": options.get("disturbances")}
+    B = max([len(v) for v in lists.values() if isinstance(v, list | tuple)] or [1])
+    robots = _as_list(robot, B, "robot")
+    refs = _as_list(reference, B, "reference")
+    seed_list = _as_list(list(range(B)) if seeds is None else seeds, B, "seeds")
+    dists = _as_list(options.pop("disturbances", Disturbances()), B, "disturbances")
+    if len({type(r) for r in robots}) != 1:
+        raise ValueError("simulate_batch needs robots of one class")
+    if len({d.parasitic for d in dists}) != 1:
+        raise ValueError("simulate_batch needs one value of Disturbances.parasitic")
+    preps = [_prepare(r, controller, ref, duration, s, make_options({**options,
+                                                                      "disturbances": d}))
+             for r, ref, s, d in zip(robots, refs, seed_list, dists, strict=True)]
+    fkey = preps[0][0]
+    if any(p[0] != fkey for p in preps):
+        raise ValueError("simulate_batch flights must share controller, sensing and duration")
+    mkey = (fkey, "map", B, parallelization)
+    if mkey not in _FLIGHT_CACHE:
+        _FLIGHT_CACHE[mkey] = _FLIGHT_CACHE[fkey].map(B, parallelization)
+    def col(a):
+        a = np.asarray(a, float)
+        return a.reshape(-1, 1) if a.ndim == 1 else a
+
+    args = [np.hstack([col(p[1][i]) for p in preps]) for i in range(6)]
+    L, _ = _FLIGHT_CACHE[mkey](*args)
+    L = np.array(L)
+    K = L.shape[1] // B
+    return [_to_log(L[:, b * K:(b + 1) * K], p[2]) for b, p in enumerate(preps)]
+
+
+__all__ = ["SimOptions", "closed_loop_layout", "closed_loop_step", "initial_closed_loop_state",
+           "simulate", "simulate_batch"]

@@ -1,0 +1,317 @@
+"""plant.simulate with a simple hover controller of our own (quaternion PD + position PID)."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import plant
+from plant.quaternion import (
+    quat_conjugate,
+    quat_from_rotation_matrix,
+    quat_multiply,
+    rotation_matrix,
+)
+from plant.signals import GRAVITY, REF_DIM, resolve_yaw
+
+
+class HoverRef:
+    """Tiny duck-typed reference: hover at ``position`` with yaw ``yaw`` (optionally a step)."""
+
+    def __init__(self, position=(0.0, 0.0, 0.15), yaw=0.0, step_time=None, step_yaw=0.0,
+                 velocity=(0.0, 0.0, 0.0)):
+        self.p = np.asarray(position, float)
+        self.v = np.asarray(velocity, float)
+        self.yaw, self.step_time, self.step_yaw = yaw, step_time, step_yaw
+
+    def reference_samples(self, t):
+        t = np.asarray(t, float)
+        r = np.zeros((t.size, REF_DIM))
+        r[:, 0:3] = self.p + t[:, None] * self.v
+        r[:, 3:6] = self.v
+        r[:, 15] = self.yaw
+        if self.step_time is not None:
+            r[t >= self.step_time, 15] = self.step_yaw
+        return r
+
+    def initial_position(self):
+        return self.p.copy()
+
+    def initial_yaw(self):
+        return self.yaw
+
+
+class HoverController:
+    """Position PID -> desired attitude (Bena eq. 6 construction) -> quaternion PD torque.
+
+    Gains from natural frequencies: attitude w_a, position w_p (rad/s), damping 0.8.
+    """
+
+    name = "TestHover"
+
+    def __init__(self, robot, rate=None, w_att=40.0, w_pos=5.0):
+        self.robot, self.rate = robot, float(rate or robot.controller_rate)
+        self.w_att, self.w_pos = w_att, w_pos
+        self._f = None
+
+    @property
+    def n_state(self):
+        return 3
+
+    def initial_state(self, y0, r0):
+        return np.zeros(3)
+
+    def step_function(self):
+        if self._f is None:
+            m, J = self.robot.mass, np.diag(self.robot.inertia)
+            xc, y, r = ca.SX.sym("xc", 3), ca.SX.sym("y", 16), ca.SX.sym("r", REF_DIM)
+            p, v, q, w = y[0:3], y[3:6], y[9:13], y[13:16]
+            e, de = r[0:3] - p, r[3:6] - v
+            wp = self.w_pos
+            fa = m * (wp**2 * e + 1.6 * wp * de + 0.3 * wp**2 * xc + r[6:9]
+                      + ca.vertcat(0, 0, GRAVITY))
+            R = rotation_matrix(q)
+            f = ca.dot(fa, R[:, 2])
+            psi = resolve_yaw(r, p)[0]
+            b3 = fa / ca.norm_2(fa)
+            b1 = ca.cross(ca.vertcat(-ca.sin(psi), ca.cos(psi), 0), b3)
+            b1 = b1 / ca.norm_2(b1)
+            qd = quat_from_rotation_matrix(ca.horzcat(b1, ca.cross(b3, b1), b3))
+            qe = quat_multiply(quat_conjugate(q), qd)
+            ne = ca.if_else(qe[0] < 0, -qe[1:4], qe[1:4])
+            wa = self.w_att
+            Jm = ca.DM(np.diag(J))
+            tau = 2 * wa**2 * (Jm @ ne) - 1.6 * wa * (Jm @ w) + ca.cross(w, Jm @ w)
+            xc_next = xc + e / self.rate
+            self._f = ca.Function("step", [xc, y, r], [xc_next, ca.vertcat(f, tau)])
+        return self._f
+
+
+BEE = plant.bee_plus_plus()
+RB = plant.robobee()
+
+
+def test_hover_ideal_sensing_holds_position():
+    log = plant.simulate(BEE, HoverController(BEE), HoverRef(), 2.0, sensing="ideal")
+    assert not log.crashed
+    assert log.t.size == 2000 and log.t[1] == pytest.approx(1e-3)
+    assert np.all(log.rms_position_error(1.0) < 1e-3)
+
+
+class ConstantController:
+    """Outputs a fixed command (or NaN): open loop."""
+
+    n_state = 0
+
+    def __init__(self, command, rate=2000.0, name="Constant"):
+        self.command, self.rate, self.name = np.asarray(command, float), rate, name
+        y, r, xc = ca.SX.sym("y", 16), ca.SX.sym("r", REF_DIM), ca.SX.sym("xc", 0)
+        self._f = ca.Function("step", [xc, y, r], [xc, ca.DM(self.command)])
+
+    def step_function(self):
+        return self._f
+
+    def initial_state(self, y0, r0):
+        return np.zeros(0)
+
+
+class FlatFeedforward:
+    """Open loop: the command is the flat thrust and torque of the reference sample."""
+
+    n_state = 0
+    name = "FlatFeedforward"
+
+    def __init__(self, robot):
+        self.rate = robot.controller_rate
+        flat = plant.flatness.flat_function(robot)
+        y, r, xc = ca.SX.sym("y", 16), ca.SX.sym("r", REF_DIM), ca.SX.sym("xc", 0)
+        out = flat(r[0:15], ca.vertcat(*resolve_yaw(r, r[0:3])))
+        self._f = ca.Function("step", [xc, y, r], [xc, ca.vertcat(out[3], out[4])])
+
+    def step_function(self):
+        return self._f
+
+    def initial_state(self, y0, r0):
+        return np.zeros(0)
+
+
+HOVER_BEE = HoverController(BEE)
+ZERO = ConstantController([0.0, 0, 0, 0])
+NOISELESS = plant.Sensing(latency=6e-3, position_noise=0.0, attitude_noise=0.0)
+
+
+def test_same_seed_same_log_and_noise_matters():
+    a = plant.simulate(BEE, HOVER_BEE, HoverRef(), 0.5, seed=3, compile=False)
+    b = plant.simulate(BEE, HOVER_BEE, HoverRef(), 0.5, seed=3, compile=False)
+    c = plant.simulate(BEE, HOVER_BEE, HoverRef(), 0.5, seed=4, compile=False)
+    assert np.array_equal(a.position, b.position) and np.array_equal(a.measurement, b.measurement)
+    assert not np.array_equal(a.measurement, c.measurement)
+    assert not a.crashed and np.all(a.rms_position_error() < 2e-3)
+
+
+def test_delay_line_sample_and_hold_and_filtered_derivatives_in_free_fall():
+    """Zero command: x(t) = x0 + vx t, z(t) = z0 - g t^2 / 2 exactly; the measurement is that
+    motion sampled at 500 Hz, held, and delayed by the latency (3 samples)."""
+    vx, z0 = 0.2, 0.9
+    log = plant.simulate(BEE, ZERO, HoverRef((0, 0, z0)), 0.3, sensing=NOISELESS,
+                         initial_velocity=(vx, 0, 0), compile=False)
+    assert not log.crashed
+    t = log.t
+    t_cap = np.floor(t * 500 + 1e-9) / 500 - 6e-3  # last capture tick, minus the latency
+    t_cap = np.maximum(t_cap, 0)  # before that the line holds the initial pose
+    y = log.measurement
+    assert np.allclose(y[:, 0], vx * t_cap, atol=1e-12)
+    assert np.allclose(y[:, 2], z0 - 0.5 * GRAVITY * t_cap**2, atol=1e-10)
+    assert np.allclose(log.position[:, 2], z0 - 0.5 * GRAVITY * t**2, atol=1e-10)
+    late = t > 0.2  # filters settled: the difference of a line is exact, of a parabola linear
+    assert np.allclose(y[late, 3], vx, atol=1e-6)
+    assert np.allclose(y[late, 8], -GRAVITY, atol=1e-3)
+
+
+def test_crash_ground_contact_truncates_log():
+    log = plant.simulate(BEE, ZERO, HoverRef((0, 0, 0.15)), 1.0, compile=False)
+    assert log.crashed and log.crash_reason.startswith("ground contact")
+    t_hit = np.sqrt(2 * 0.15 / GRAVITY)
+    assert log.t[-1] == pytest.approx(t_hit, abs=2e-3)
+    assert log.position[-1, 2] < 0 <= log.position[-2, 2]
+    assert np.all(np.isfinite(log.position))
+
+
+def test_crash_attitude_arena_and_non_finite():
+    hov = ConstantController([BEE.hover_thrust, 0, 0, 0])
+    log = plant.simulate(BEE, hov, HoverRef(), 1.0, initial_angular_velocity=(20.0, 0, 0),
+                         sensing="ideal", compile=False)
+    assert log.crashed and "attitude" in log.crash_reason
+    assert log.t[-1] == pytest.approx(np.pi / 2 / 20.0, abs=2e-3)
+    log = plant.simulate(BEE, hov, HoverRef(), 1.0, initial_velocity=(3.0, 0, 0),
+                         sensing="ideal", compile=False)
+    assert log.crashed and "arena" in log.crash_reason
+    assert log.t[-1] == pytest.approx(0.5 / 3.0, abs=3e-3)
+    # a NaN command is clipped by the actuator model; an overflowing state is not
+    log = plant.simulate(BEE, hov, HoverRef(), 1.0, sensing="ideal", compile=False,
+                         initial_angular_velocity=(1e200, 0, 1e200))
+    assert log.crashed and "non-finite" in log.crash_reason
+    assert np.all(np.isfinite(log.position)) and np.all(np.isfinite(log.quaternion))
+
+
+def test_disturbance_force_and_drag_in_free_fall():
+    m = BEE.mass
+    d = plant.Disturbances(force=(m * 1.0, 0, 0))
+    log = plant.simulate(BEE, ZERO, HoverRef((0, 0, 0.9)), 0.3, sensing="ideal",
+                         disturbances=d, compile=False)
+    assert np.allclose(log.position[:, 0], 0.5 * log.t**2, atol=1e-10)
+    b, w = 2e-4, 0.5
+    d = plant.Disturbances(drag=b, wind=(0, w, 0))
+    log = plant.simulate(BEE, ZERO, HoverRef((0, 0, 0.9)), 0.3, sensing="ideal",
+                         disturbances=d, compile=False)
+    assert np.allclose(log.velocity[:, 1], w * (1 - np.exp(-b / m * log.t)), atol=1e-8)
+
+
+def test_random_torque_statistics():
+    sd, tc = 2e-8, 0.05
+    d = plant.Disturbances(random_torque_std=(sd, 0, sd), random_torque_time=tc)
+    hold = ConstantController([BEE.hover_thrust, 0, 0, 0])
+    log = plant.simulate(BEE, hold, HoverRef(), 1.0, sensing="ideal", disturbances=d,
+                         arena=1e6, seed=5, compile=False, initial_attitude=(0, 0, 0))
+    tau = log.disturbance_torque
+    assert np.all(tau[:, 1] == 0)
+    s = tau[:, [0, 2]]
+    assert np.std(s) == pytest.approx(sd, rel=0.3)
+    lag = int(tc * 1000)
+    rho = np.mean([np.corrcoef(s[:-lag, i], s[lag:, i])[0, 1] for i in range(2)])
+    assert rho == pytest.approx(np.exp(-1), abs=0.2)
+
+
+def test_parasitic_isp_force_switch():
+    cmd = ConstantController([BEE.hover_thrust, 0, 2e-7, 0])
+    on = plant.simulate(BEE, cmd, HoverRef(), 0.01, sensing="ideal", compile=False)
+    off = plant.simulate(BEE, cmd, HoverRef(), 0.01, sensing="ideal", compile=False,
+                         disturbances=plant.Disturbances(parasitic=False))
+    assert on.force[0, 0] == pytest.approx(np.tan(BEE.beta) * 2e-7 / BEE.d2, rel=1e-9)
+    assert off.force[0, 0] == 0
+    assert np.allclose(on.torque[0], [0, 2e-7, 0], atol=1e-16)
+
+
+def test_substeps_do_not_change_the_flight():
+    a = plant.simulate(BEE, HOVER_BEE, HoverRef(), 1.0, position_offset=(0.01, -0.01, 0.005),
+                       compile=False)
+    b = plant.simulate(BEE, HOVER_BEE, HoverRef(), 1.0, position_offset=(0.01, -0.01, 0.005),
+                       plant_substeps=4, compile=False)
+    assert np.max(np.abs(a.position - b.position)) < 1e-6
+
+
+def test_flat_inputs_flown_open_loop_follow_the_trajectory():
+    from test_plant_flatness import figure_eight
+
+    half = 0.5 / BEE.controller_rate
+
+    class Eight:
+        """Samples taken mid-period: the held command is then second-order accurate."""
+
+        def reference_samples(self, t):
+            return figure_eight(np.asarray(t) + half)
+
+        def initial_position(self):
+            return figure_eight(0.0)[0, 0:3]
+
+        def initial_yaw(self):
+            return figure_eight(0.0)[0, 15]
+
+    r0 = figure_eight(0.0)[0]
+    fi = plant.flatness.flat_inputs(BEE, r0[None])
+    log = plant.simulate(BEE, FlatFeedforward(BEE), Eight(), 1.5, sensing="ideal",
+                         disturbances=plant.Disturbances.none(), compile=False,
+                         initial_velocity=r0[3:6], initial_attitude=fi.quaternion[0],
+                         initial_angular_velocity=fi.angular_velocity[0])
+    assert not log.crashed
+    truth = figure_eight(log.t)
+    assert np.max(np.abs(log.position - truth[:, 0:3])) < 1e-4
+    assert np.max(np.abs(log.euler[:, 2] - truth[:, 15])) < 1e-4
+    assert log.saturation_fraction() == 0
+
+
+def test_batch_equals_single_flights():
+    refs = [HoverRef(), HoverRef((0.05, 0, 0.2), yaw=0.5)]
+    logs = plant.simulate_batch(BEE, HOVER_BEE, refs, 0.3, seeds=[1, 2], compile=False)
+    for ref, seed, log in zip(refs, [1, 2], logs, strict=True):
+        one = plant.simulate(BEE, HOVER_BEE, ref, 0.3, seed=seed, compile=False)
+        assert np.allclose(log.position, one.position, rtol=0, atol=1e-14)
+        assert np.allclose(log.controller_state, one.controller_state, rtol=0, atol=1e-14)
+
+
+def test_built_flight_is_cached():
+    from plant import simulator
+
+    plant.simulate(BEE, HOVER_BEE, HoverRef(), 0.2, compile=False)
+    n = len(simulator._FLIGHT_CACHE)
+    plant.simulate(BEE, HOVER_BEE, HoverRef((0.1, 0, 0.1)), 0.2, seed=9, compile=False)
+    plant.simulate(plant.bee_plus_plus(mass=100e-6), HOVER_BEE, HoverRef(), 0.2, compile=False)
+    assert len(simulator._FLIGHT_CACHE) == n
+
+
+def test_robobee_hover_with_thrust_lag_and_offsets():
+    """Without the unknowns our plain PID hovers tightly; the true offsets of the default
+    RoboBee push it away (what the adaptive controller is for), in the predicted direction."""
+    ctrl = HoverController(RB, w_att=30.0, w_pos=4.0)
+    clean = plant.robobee(torque_offset=(0, 0, 0), misalignment=(0, 0), thrust_offset=0.0)
+    log = plant.simulate(clean, ctrl, HoverRef(), 1.0, compile=False)
+    assert not log.crashed and log.actuator_state.shape[1] == 1
+    assert np.all(np.abs(log.position_error[-200:]) < 2e-3)
+    log = plant.simulate(RB, ctrl, HoverRef(), 1.0, compile=False)
+    assert not log.crashed
+    # roll offset tau_x > 0 tilts b3 towards -n2; pitch offset tau_y < 0 tilts it towards -n1
+    assert log.position_error[-1, 1] < -5e-3 and log.position_error[-1, 0] < -5e-3
+
+
+def test_bad_options_raise():
+    with pytest.raises(ValueError, match="unknown simulate option"):
+        plant.simulate(BEE, HOVER_BEE, HoverRef(), 0.1, no_such=1)
+    with pytest.raises(ValueError, match="log_rate"):
+        plant.simulate(BEE, HOVER_BEE, HoverRef(), 0.1, log_rate=300.0)
+    with pytest.raises(ValueError, match="reference"):
+        plant.simulate(BEE, HOVER_BEE, object(), 0.1)
+    with pytest.raises(ValueError, match="duration"):
+        plant.simulate(BEE, HOVER_BEE, HoverRef(), -1.0)
+    with pytest.raises(ValueError, match="sensing"):
+        plant.simulate(BEE, HOVER_BEE, HoverRef(), 0.1, sensing="perfect")
