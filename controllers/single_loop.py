@@ -29,11 +29,13 @@ exactly for an input held over the step (``x+ = x + (1 - exp(-gamma dt)) (u - x)
 estimates ``a^``, ``tau^_o`` by forward Euler of eqs. (26) and the offset law.
 
 Guards (documented deviations needed for a real loop, inactive in normal flight): ``Gamma^`` is
-bounded below by ``gains.min_thrust`` and ``c^`` by 0.1 before dividing; the command is clipped to
-the robot's thrust and torque limits, and ``T_f`` is driven by the clipped command (so the model
-stays the actuator's).  A non-finite measurement or reference makes the whole command and next
-state NaN (never silently clipped to a finite value); :meth:`SingleLoopAdaptive.step` and
-:meth:`SingleLoopAdaptive.initial_state` raise ``ValueError`` instead.
+bounded below by ``gains.min_thrust`` and ``c^`` by 0.1 before dividing.  The command is sent
+unclipped (the robot's actuator model clips it and flags saturation in the log), while ``T_f`` is
+driven by the thrust the actuator will produce, ``clip(T_c - T^_o, 0, T_max / m) + T^_o``, so the
+thrust model stays the actuator's in saturation.  A non-finite measurement or reference makes
+the whole command and next state NaN (never silently clipped to a finite value);
+:meth:`SingleLoopAdaptive.step` and :meth:`SingleLoopAdaptive.initial_state` raise ``ValueError``
+instead.
 """
 
 from __future__ import annotations
@@ -116,7 +118,6 @@ class SingleLoopAdaptive:
         self.mass = float(robot.mass)
         self.inertia = J
         self.max_thrust = float(getattr(robot, "max_thrust", 2.0 * self.mass * GRAVITY))
-        self.max_torque = np.asarray(getattr(robot, "max_torque", np.full(3, np.inf)), float)
 
     # -- protocol --------------------------------------------------------------------------------
     @property
@@ -285,11 +286,12 @@ class SingleLoopAdaptive:
         d = self._laws(xc, y, r)
         dt = 1.0 / self.rate
         alpha = 1.0 - math.exp(-self.gains.thrust_lag * dt)
-        t_sat = ca.fmin(ca.fmax(d["T_c"], 0.0), self.max_thrust / self.mass)
-        tmax = ca.DM(self.max_torque)
-        tau_sat = ca.fmin(ca.fmax(d["tau_c"], -tmax), tmax)
-        u = ca.vertcat(self.mass * t_sat, tau_sat)
-        t_f_next = d["t_f"] + alpha * (t_sat - d["t_f"])
+        # The actuator produces clip(T_c - T_o, 0, T_max): T_f follows the predicted produced
+        # thrust (plus T^_o), so Gamma^ = T_f - T^_o stays the actuator's even in saturation.
+        t_o = d["a_hat"][0]
+        t_prod = ca.fmin(ca.fmax(d["T_c"] - t_o, 0.0), self.max_thrust / self.mass) + t_o
+        u = ca.vertcat(self.mass * d["T_c"], d["tau_c"])
+        t_f_next = d["t_f"] + alpha * (t_prod - d["t_f"])
         if self.adaptive:
             f1n = d["f1"] + alpha * (d["pred_signal"] - d["f1"])
             f2n = d["f2"] + alpha * (d["f1"] - d["f2"])
