@@ -108,9 +108,14 @@ def resolve_sensing(sensing, default: Sensing) -> Sensing:
 
 
 def small_rotation(rotvec):
-    """Unit quaternion of a rotation vector (exact exponential map)."""
-    angle = ca.sqrt(ca.sumsqr(rotvec) + 1e-300)
-    return ca.vertcat(ca.cos(angle / 2), ca.sin(angle / 2) / angle * rotvec)
+    """Unit quaternion ``[1, v/2] / |[1, v/2]|`` of a small rotation vector ``v``.
+
+    Its angle ``2 atan(|v|/2)`` equals ``|v|`` to third order (relative error |v|^2/12, 1e-7 for
+    1e-3 rad noise); unlike the exponential map it is smooth at ``v = 0``, so Jacobians of the
+    closed loop through the noise input stay finite.
+    """
+    qv = ca.vertcat(1, rotvec / 2)
+    return qv / ca.sqrt(1 + ca.sumsqr(rotvec) / 4)
 
 
 def noisy_pose(sensing: Sensing, position, quaternion, noise):
