@@ -3,7 +3,9 @@
 * :func:`attitude_error_dynamics` -- Bena et al. 2022, eq. 12, derived from plant and law;
 * :func:`attitude_equilibria` -- its equilibria (solved for) with CasADi Jacobians (eqs. 13-14);
 * :func:`lyapunov_check` -- eqs. 15-17 on sampled states and trajectories, with counterexamples;
-* :func:`region_of_attraction` -- convergence fraction by simulation, unwinding near q_e = -1.
+* :func:`region_of_attraction` -- convergence fraction by simulation, unwinding near q_e = -1;
+* :func:`linearize_hover` -- plant + sensing + controller linearized about hover as a discrete
+  ``control.StateSpace`` with poles and loop margins; :func:`latency_sweep` for margins vs latency.
 """
 
 from controllers.stability.attitude import (
@@ -15,6 +17,16 @@ from controllers.stability.attitude import (
     reference_dependence,
 )
 from controllers.stability.equilibria import AttitudeEquilibrium, attitude_equilibria
+from controllers.stability.linear import (
+    ClosedLoopLinearization,
+    LoopMargins,
+    latency_sweep,
+    linearize_hover,
+    loop_gain,
+    loop_margins,
+    plot_latency_sweep,
+    sensitivity_response,
+)
 from controllers.stability.lyapunov import (
     LyapunovCheck,
     bena_lyapunov_assumptions,
@@ -32,6 +44,14 @@ from controllers.stability.region import (
 
 __all__ = [
     "AttitudeEquilibrium",
+    "ClosedLoopLinearization",
+    "LoopMargins",
+    "latency_sweep",
+    "linearize_hover",
+    "loop_gain",
+    "loop_margins",
+    "plot_latency_sweep",
+    "sensitivity_response",
     "AttitudeSimulation",
     "LyapunovCheck",
     "ReferenceDependence",

@@ -1,0 +1,360 @@
+"""Full closed-loop linearization about hover: plant + sensing + controller, with margins.
+
+The closed loop is the plant's one-step CasADi map (``plant.closed_loop``: rigid body, actuator
+model, motion capture with its delay line and filters, the controller's step).  The controller
+runs ``n = controller.rate / sensing.rate`` times per motion-capture period, so the loop is
+periodic; composing ``n`` steps (capture tick on the first) gives the exact *lifted* map
+``x+ = Φ(x, d)`` at the capture rate, linear time invariant after linearization.  ``Φ`` is
+composed in CasADi MX and its Jacobians are CasADi's (automatic differentiation), never finite
+differences.
+
+Where the loops are broken.  At the *measurement*: ``d`` (6) is an additive error on the pose the
+motion capture samples (position, m; attitude, small body rotation, rad) -- it enters the delay
+line, so the latency is inside the loop.  With ``e = C x + d`` the sampled pose (``C`` picks the
+true position and attitude rotation vector ``2 vec(q)``), the closed loop gives the sensitivity
+``S = T_{d->e} = I + C (zI - A)^-1 B`` exactly, and the loop gain of axis ``i`` with the other
+loops closed is ``L_i = 1/S_ii - 1``, in state space ``(A - B_i C_i, B_i, -C_i, 0)`` (exact, since
+``D = 1``).  ``control.margin`` of ``L_i`` gives the gain and phase margins; the delay margin is
+``PM / ω_c``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import casadi as ca
+import control
+import numpy as np
+
+from plant import signals as sg
+
+AXES = ("x", "y", "z", "roll", "pitch", "yaw")
+#: Default hover point (m): Bena et al. 2022 hover at [0, 0, 15] cm.
+HOVER_POSITION = (0.0, 0.0, 0.15)
+
+
+@dataclass(frozen=True)
+class LoopMargins:
+    """Margins of one loop broken at its measurement (see module docstring).
+
+    ``gain_margin`` is ``control.margin``'s (the crossing nearest 0 dB; inf when the phase never
+    crosses -180°); ``gain_margin_up`` / ``gain_margin_down`` the smallest increase and decrease
+    factors (a conditionally stable loop has both), ``phase_margin`` in degrees at the gain
+    crossover ``crossover`` (rad/s), ``delay_margin`` (s) the extra latency that destabilizes the
+    loop (``PM / ω_c``, smallest over all gain crossovers), ``stability_margin`` the smallest
+    distance of ``L`` to -1 (``1 / max |S|``).  ``open_loop_unstable`` counts the poles of ``L``
+    outside the unit circle: when it is not 0 (roll/pitch with the position loop closed: the
+    broken attitude loop leaves the position loop unstable), the Nyquist criterion needs that
+    many encirclements and a negative phase margin does not mean instability.
+    """
+
+    axis: str
+    gain_margin: float
+    gain_margin_up: float
+    gain_margin_down: float
+    phase_margin: float
+    crossover: float
+    phase_crossover: float
+    delay_margin: float
+    stability_margin: float
+    open_loop_unstable: int = 0
+
+    @property
+    def gain_margin_db(self) -> float:
+        """``gain_margin`` in dB."""
+        return 20 * math.log10(self.gain_margin) if self.gain_margin > 0 else -math.inf
+
+
+@dataclass(frozen=True)
+class ClosedLoopLinearization:
+    """Linearized closed loop at hover, sampled at the motion-capture rate.
+
+    Attributes
+    ----------
+    system
+        ``control.StateSpace`` (discrete, ``dt`` = capture period): input the measurement error
+        ``d`` (6: x, y, z, roll, pitch, yaw), output the sampled pose ``e = C x + d`` (the
+        sensitivity ``S``).
+    poles
+        (n,) eigenvalues of ``A`` (z-plane); ``stable`` when all are inside the unit circle by
+        more than 1e-9; ``verdict`` says ``"asymptotically stable"``, ``"marginal (...)"`` (a pole
+        on the circle: e.g. adaptive estimates hover does not excite, a continuum of hover
+        states) or ``"unstable"``.
+    spectral_radius
+        ``max |z|``.
+    dominant
+        The slowest poles as continuous equivalents ``ln(z)/dt`` (rad/s) with damping ratios,
+        rows ``(real, imag, wn, zeta)``.
+    margins
+        Per axis :class:`LoopMargins`.
+    fixed_point_residual
+        ``|Φ(x*) - x*|`` of the hover state used (relative).
+    """
+
+    robot: str
+    controller: str
+    latency: float
+    dt: float
+    system: control.StateSpace
+    poles: np.ndarray
+    spectral_radius: float
+    stable: bool
+    dominant: np.ndarray
+    margins: dict[str, LoopMargins]
+    x_hover: np.ndarray
+    fixed_point_residual: float
+    verdict: str = ""
+
+
+def hover_reference(position=HOVER_POSITION) -> np.ndarray:
+    """Reference sample (``plant.signals`` layout) for hover at ``position``, yaw 0."""
+    r = np.zeros(sg.REF_DIM)
+    r[sg.REF_POS] = position
+    # Pointing is off (flag 0), but eq. 20's atan2 is still differentiated: a look-at point equal
+    # to the position would give 0 * NaN in the Jacobian.  Any other point leaves r unchanged.
+    r[sg.REF_POINT] = np.asarray(position, float) + np.array([1.0, 0.0, 0.0])
+    return r
+
+
+@dataclass(frozen=True)
+class _LiftedLoop:
+    """The closed-loop step split into its capture-tick and in-between versions (SX)."""
+
+    tick: ca.Function  # (x, d) -> (x+, ∂x+/∂x, ∂x+/∂d)
+    free: ca.Function  # (x) -> (x+, ∂x+/∂x)
+    lifted: ca.Function  # (x) -> Φ(x, 0): n steps, tick on the first
+    n: int
+    layout: object
+    sensing: object
+
+
+def _lifted_loop(robot, controller, sensing, substeps: int) -> _LiftedLoop:
+    from plant import disturbances as dist
+    from plant.closed_loop import NOISE_DIM, build_closed_loop_step
+
+    if not sensing.ideal:
+        ratio = controller.rate / sensing.rate
+        if abs(ratio - round(ratio)) > 1e-9 or ratio < 1:
+            raise ValueError(f"controller rate {controller.rate} Hz must be a whole multiple of "
+                             f"the capture rate {sensing.rate} Hz")
+        n = int(round(ratio))
+    else:
+        n = 1
+    # Unit noise scales: the noise inputs become the additive measurement error d.
+    sens = dataclasses.replace(sensing, position_noise=1.0, attitude_noise=1.0)
+    step, layout = build_closed_loop_step(robot, controller, sens, True, substeps)
+    theta = np.concatenate([robot.rigid_body_parameters(), robot.actuator_parameters()])
+    delta = dist.Disturbances().vector(1.0 / controller.rate)
+    r = ca.DM(hover_reference())
+    X = ca.SX.sym("x", layout.n_state)
+    d = ca.SX.sym("d", 6)
+    xt = step(X, r, 1.0, ca.vertcat(d, ca.DM.zeros(NOISE_DIM - 6)), theta, delta)[0]
+    xf = step(X, r, 0.0, ca.DM.zeros(NOISE_DIM), theta, delta)[0]
+    tick = ca.Function("tick_step", [X, d], [xt, ca.jacobian(xt, X), ca.jacobian(xt, d)])
+    free = ca.Function("free_step", [X], [xf, ca.jacobian(xf, X)])
+    f_tick = ca.Function("tick_only", [X], [ca.substitute(xt, d, ca.DM.zeros(6))])
+    f_free = ca.Function("free_only", [X], [xf])
+    Xm = ca.MX.sym("x", layout.n_state)
+    xm = f_tick(Xm)
+    if n > 1:
+        xm = f_free.fold(n - 1)(xm)
+    lifted = ca.Function("lifted", [Xm], [xm])
+    return _LiftedLoop(tick, free, lifted, n, layout, sens)
+
+
+def _lifted_jacobians(loop: _LiftedLoop, x: np.ndarray) -> tuple[np.ndarray, np.ndarray,
+                                                                 np.ndarray]:
+    """``Φ(x)``, ``∂Φ/∂x`` and ``∂Φ/∂d`` by the chain rule over the ``n`` steps of one capture
+    period (each factor CasADi's symbolic Jacobian of one step; ``n`` <= 20 matrix products)."""
+    xk, A, B = (np.array(m.full()) for m in loop.tick(x, np.zeros(6)))
+    xk = xk.ravel()
+    for _ in range(loop.n - 1):
+        xk, Ak = (np.array(m.full()) for m in loop.free(xk))
+        xk = xk.ravel()
+        A, B = Ak @ A, Ak @ B
+    return xk, A, B
+
+
+def _hover_guess(robot, controller, sensing, layout) -> np.ndarray:
+    from plant.rigid_body import state_vector
+    from plant.sensing import initial_sensor_state
+
+    p0 = np.asarray(HOVER_POSITION)
+    q0 = np.array([1.0, 0, 0, 0])
+    S = layout.state_slices()
+    x = np.zeros(layout.n_state)
+    x[S["rigid_body"]] = state_vector(position=p0)
+    x[S["actuator"]] = robot.hover_actuator_state()
+    x[S["u_prev"]] = [robot.hover_thrust, 0, 0, 0]
+    if layout.n_sensor:
+        x[S["sensor"]] = initial_sensor_state(sensing, p0, q0)
+    y0 = np.concatenate([p0, np.zeros(6), q0, np.zeros(3)])
+    x[S["controller"]] = controller.initial_state(y0, hover_reference())
+    return x
+
+
+def loop_gain(sys: control.StateSpace, i: int) -> control.StateSpace:
+    """``L_i = 1/S_ii - 1`` of loop ``i`` broken at its measurement, as a ``control.StateSpace``
+    (exact since ``D = 1``: ``(A - B_i C_i, B_i, -C_i, 0)``, module docstring)."""
+    A, B, C = sys.A, sys.B[:, [i]], sys.C[[i], :]
+    return control.StateSpace(A - B @ C, B, -C, 0, sys.dt)
+
+
+def sensitivity_response(sys: control.StateSpace, omega: np.ndarray) -> np.ndarray:
+    """``S(e^{jωT})`` (F, 6, 6) of the closed loop on a frequency grid.
+
+    One complex Schur form ``A = Z T Z^H`` (backward stable even for the delay line's Jordan
+    blocks at z = 0), then one triangular solve per frequency for all six inputs.
+    """
+    from scipy.linalg import schur, solve_triangular
+
+    T, Z = schur(sys.A.astype(complex), output="complex")
+    ZB = Z.conj().T @ sys.B
+    CZ = sys.C @ Z
+    z = np.exp(1j * omega * sys.dt)
+    eye = np.eye(sys.nstates)
+    out = np.empty((omega.size, sys.noutputs, sys.ninputs), complex)
+    for k, zk in enumerate(z):
+        out[k] = CZ @ solve_triangular(zk * eye - T, ZB) + sys.D
+    return out
+
+
+def _margins(axis: str, i: int, sys: control.StateSpace, omega: np.ndarray,
+             S: np.ndarray) -> LoopMargins:
+    resp = 1.0 / S[:, i, i] - 1.0  # L_i on the grid (= the frequency response of loop_gain)
+    # Frequency-response margins: the polynomial method is ill-conditioned for these loops
+    # (most poles at z = 0: the delay line); a dense grid up to Nyquist is not.
+    data = (np.abs(resp), np.degrees(np.unwrap(np.angle(resp))), omega)
+    gm, pm, wg, wp = control.margin(data)
+    gms, pms, _, wgs, wps, _ = control.stability_margins(data, returnall=True)
+    gms, pms, wps = (np.atleast_1d(np.asarray(v, float)) for v in (gms, pms, wps))
+    up = gms[gms > 1].min() if np.any(gms > 1) else math.inf
+    down = gms[gms < 1].max() if np.any(gms < 1) else 0.0
+    ok = wps > 0
+    dm = float(np.min(np.radians(pms[ok]) / wps[ok])) if np.any(ok) else math.nan
+    sm = float(np.min(np.abs(1 + resp)))
+    unstable = int(np.sum(np.abs(np.linalg.eigvals(loop_gain(sys, i).A)) > 1 + 1e-9))
+    return LoopMargins(axis, float(gm) if np.isfinite(gm) else math.inf, float(up), float(down),
+                       float(pm), float(wp), float(wg), dm, sm, unstable)
+
+
+def loop_margins(sys: control.StateSpace, n_freq: int = 400) -> dict[str, LoopMargins]:
+    """Margins of the six loops of a :func:`linearize_hover` system (module docstring)."""
+    omega = np.logspace(-2, np.log10(0.999 * np.pi / sys.dt), n_freq)
+    S = sensitivity_response(sys, omega)
+    return {a: _margins(a, i, sys, omega, S) for i, a in enumerate(AXES)}
+
+
+def linearize_hover(robot, controller, *, sensing=None, substeps: int = 1,
+                    settle_time: float = 3.0) -> ClosedLoopLinearization:
+    """Linearize the full closed loop (plant + sensing + controller) about hover.
+
+    Parameters
+    ----------
+    robot
+        A ``plant.Robot`` (``plant.bee_plus_plus()``, ``plant.robobee()``).
+    controller
+        Anything satisfying ``plant.Controller`` (``controllers.BeeCascaded(robot)``, ...).
+    sensing
+        A ``plant.Sensing``; default the robot's (realistic: 500 Hz, its latency, filters).
+    substeps
+        RK4 steps per controller step in the plant.
+    settle_time
+        Noise-free hover flown first (s) to reach the hover state from the nominal guess
+        (integrators and adaptive estimates settle), then polished by Newton's method on
+        ``Φ(x) = x`` (least-squares steps where ``I - ∂Φ/∂x`` is singular).
+
+    Returns
+    -------
+    ClosedLoopLinearization
+    """
+    sensing = robot.sensing if sensing is None else sensing
+    loop = _lifted_loop(robot, controller, sensing, substeps)
+    layout, sens, n = loop.layout, loop.sensing, loop.n
+    dt = n / controller.rate
+    x = _hover_guess(robot, controller, sens, layout)
+    n_settle = max(1, int(round(settle_time / dt)))
+    x = np.array(loop.lifted.fold(n_settle)(x).full()).ravel()
+    # Newton on Φ(x) = x; least squares when I - ∂Φ/∂x is singular (a continuum of hover
+    # states, e.g. adaptive estimates that hover does not excite): the minimum-norm step.
+    for _ in range(8):
+        fx, A, _ = _lifted_jacobians(loop, x)
+        r = fx - x
+        if np.linalg.norm(r) <= 1e-14 * max(1.0, np.linalg.norm(x)):
+            break
+        x = x - np.linalg.lstsq(A - np.eye(x.size), r, rcond=1e-12)[0]
+    fx, A, B = _lifted_jacobians(loop, x)
+    res = float(np.linalg.norm(fx - x) / max(1.0, np.linalg.norm(x)))
+    S = layout.state_slices()
+    rb0 = S["rigid_body"].start
+    C = np.zeros((6, layout.n_state))
+    C[0:3, rb0:rb0 + 3] = np.eye(3)
+    # Attitude rotation vector 2 vec(q) about the hover attitude (q ≈ [1, 0, 0, 0]).
+    C[3:6, rb0 + 7:rb0 + 10] = 2 * np.eye(3)
+    sys = control.StateSpace(A, B, C, np.eye(6), dt)
+    poles = np.linalg.eigvals(A)
+    nz = poles[np.abs(poles) > 1e-12]
+    s = np.log(nz.astype(complex)) / dt
+    order = np.argsort(np.abs(s.real))
+    s = s[order][:8]
+    wn = np.abs(s)
+    zeta = np.where(wn > 0, -s.real / np.where(wn > 0, wn, 1), 1.0)
+    dominant = np.column_stack([s.real, s.imag, wn, zeta])
+    margins = loop_margins(sys)
+    rho = float(np.abs(poles).max())
+    if rho < 1 - 1e-9:
+        verdict = "asymptotically stable"
+    elif rho <= 1 + 1e-9:
+        n_marg = int(np.sum(np.abs(np.abs(poles) - 1) <= 1e-9))
+        verdict = f"marginal ({n_marg} pole(s) on the unit circle)"
+    else:
+        verdict = "unstable"
+    return ClosedLoopLinearization(
+        robot=robot.name, controller=getattr(controller, "name", type(controller).__name__),
+        latency=0.0 if sensing.ideal else sens.delay_samples / sens.rate, dt=dt, system=sys,
+        poles=poles, spectral_radius=rho, stable=verdict == "asymptotically stable",
+        dominant=dominant, margins=margins, x_hover=x, fixed_point_residual=res, verdict=verdict)
+
+
+def latency_sweep(robot, make_controller, latencies, *, substeps: int = 1
+                  ) -> list[ClosedLoopLinearization]:
+    """:func:`linearize_hover` for each latency (s) of the robot's sensing.
+
+    ``make_controller(robot)`` builds the controller (a fresh one per point is not needed; the
+    same object is reused).  Latencies are rounded to whole capture periods by ``plant.Sensing``.
+    """
+    ctrl = make_controller(robot)
+    out = []
+    for lat in latencies:
+        if not (lat >= 0 and math.isfinite(lat)):
+            raise ValueError(f"latencies must be finite and >= 0, got {lat}")
+        sens = dataclasses.replace(robot.sensing, latency=float(lat))
+        out.append(linearize_hover(robot, ctrl, sensing=sens, substeps=substeps))
+    return out
+
+
+def plot_latency_sweep(sweep: list[ClosedLoopLinearization], path, axes=("x", "z", "roll", "yaw")
+                       ) -> None:
+    """Phase and delay margins against latency (one line per loop), written to ``path``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    lat = np.array([s.latency for s in sweep]) * 1e3
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.5))
+    for ax in axes:
+        a1.plot(lat, [s.margins[ax].phase_margin for s in sweep], "o-", label=ax)
+        a2.plot(lat, [s.margins[ax].delay_margin * 1e3 for s in sweep], "o-", label=ax)
+    a1.set(xlabel="latency (ms)", ylabel="phase margin (deg)")
+    a2.set(xlabel="latency (ms)", ylabel="delay margin (ms)")
+    a1.axhline(0, color="k", lw=0.5)
+    a2.axhline(0, color="k", lw=0.5)
+    a1.legend()
+    fig.suptitle(f"{sweep[0].robot} / {sweep[0].controller}: margins vs latency "
+                 "(loops broken at the measurement)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
