@@ -104,28 +104,35 @@ def perturbed_robot(name: str, perturbation: Sequence[tuple[str, float]] = ()):
     return dataclasses.replace(robot, **changes) if changes else robot
 
 
-def _log_number(log, names: Sequence[str], default: float = math.nan) -> float:
-    """A scalar metric of a FlightLog under one of several possible names (method or attr)."""
-    for n in names:
-        v = getattr(log, n, None)
-        if v is None:
-            continue
-        v = v() if callable(v) else v
-        return float(np.mean(v))
-    return default
+def normalized_effort(log, robot, t0=None, t1=None) -> float:
+    """RMS torque command over ``[t0, t1]``, each axis divided by ``robot``'s torque limit at
+    hover, then the norm over the axes divided by sqrt(3): 1 means every axis at its limit."""
+    rms_tau = np.asarray(log.control_effort(t0, t1))[1:4]
+    return float(np.linalg.norm(rms_tau / robot.max_torque) / math.sqrt(3.0))
 
 
-def summarize(log, spec: FlightSpec, t0=None, t1=None, wall_time: float = 0.0) -> FlightSummary:
-    """A :class:`FlightSummary` of ``log`` over ``[t0, t1]``."""
-    t1 = None if t1 is None else min(t1, float(log.t[-1]))
+def summarize(
+    log, spec: FlightSpec, robot, t0=None, t1=None, wall_time: float = 0.0
+) -> FlightSummary:
+    """A :class:`FlightSummary` of ``log`` (flown by ``robot``) over ``[t0, t1]``.
+
+    A flight that crashed before ``t0`` has no errors to measure: they are ``nan`` and the crash
+    is what counts.
+    """
+    t_end = float(log.t[-1])
+    if t0 is not None and t_end < t0:
+        nan = math.nan
+        return FlightSummary(spec, nan, nan, nan, nan, log.saturation_fraction(), nan,
+                             bool(log.crashed), log.crash_reason, wall_time)
+    t1 = None if t1 is None else min(t1, t_end)
     return FlightSummary(
         spec=spec,
         rms_position=M.rms_position_norm(log, t0, t1),
         max_position=M.max_position_error(log, t0, t1),
         rms_yaw=float(log.rms_yaw_error(t0, t1)),
         max_yaw=M.max_yaw_error(log, t0, t1),
-        saturation=_log_number(log, ("saturation_fraction", "saturation")),
-        effort=_log_number(log, ("control_effort", "effort")),
+        saturation=log.saturation_fraction(t0, t1),
+        effort=normalized_effort(log, robot, t0, t1),
         crashed=bool(log.crashed),
         crash_reason=log.crash_reason,
         wall_time=wall_time,
@@ -146,7 +153,7 @@ def fly_spec(spec: FlightSpec) -> FlightSummary:
         robot, ctrl, path.reference, path.duration, seed=spec.seed, sensing=spec.sensing,
         disturbances=disturbances(spec.robot, spec.disturbances),
     )
-    return summarize(log, spec, path.t0, path.t1, time.perf_counter() - start)
+    return summarize(log, spec, robot, path.t0, path.t1, time.perf_counter() - start)
 
 
 def run_specs(

@@ -15,9 +15,14 @@ Choices where the paper is silent
   four derivatives zero at both ends (Sec. IV), degree 9 so that the 18 constraints leave freedom.
 * Timing: 1 s of hover before the maneuver and 1 s after; the RMS error is taken over the
   maneuver ± 0.5 s as in Table I.
+* Trimming: the paper tuned the adaptive estimates over "several 5-second flights" before
+  recording (Sec. V-B); every scenario here first flies one 5-s hover (seed 1000) with the nominal
+  controller and starts its flights from the estimates that flight ended with
+  (:func:`trimmed_controller`).
 * Hover: Table I rows 1-2 are two hovering flights; we fly the same 10-s hover with two seeds and
-  measure from t = 5 s on, after the adaptive estimates have converged (the paper tuned them over
-  "several 5-second flights" before recording, Sec. V-B).
+  measure from t = 2 s on.
+* Flight length: every trajectory flight lasts 4 s (1 s hover, the maneuver, hover to 4 s), so
+  that one built simulation serves all three.
 """
 
 from __future__ import annotations
@@ -39,6 +44,32 @@ HOVER_POSITION = WAYPOINTS[0]
 PAD = 1.0
 #: Table I measures over the maneuver ± 0.5 s.
 MARGIN = 0.5
+#: Length (s) of every trajectory flight.
+FLIGHT_TIME = 4.0
+#: Length (s) and seed of the trimming flight.
+TRIM_TIME = 5.0
+TRIM_SEED = 1000
+
+_TRIMMED: dict[tuple[str, str], object] = {}
+
+
+def trimmed_controller(sensing: str = "realistic", disturbances: str = "lab"):
+    """The adaptive controller warm-started from a 5-s trimming hover (Chirarattananon Sec. V-B).
+
+    One trimming flight per (sensing, disturbances) and process; the controller it returns is
+    reused (its built simulation too).
+    """
+    key = (sensing, disturbances)
+    if key not in _TRIMMED:
+        from trajgen import references
+
+        ctrl = nominal_controller(ROBOT, "adaptive")
+        (log,) = fly_seeds(ROBOT, ctrl, references.hover(HOVER_POSITION), TRIM_TIME,
+                           (TRIM_SEED,), sensing=sensing, disturbances=disturbances)
+        if log.crashed:
+            raise RuntimeError(f"the RoboBee trimming hover crashed: {log.crash_reason}")
+        _TRIMMED[key] = ctrl.with_estimates(ctrl.estimates(log.controller_state[-1]))
+    return _TRIMMED[key]
 
 
 def min_snap_trajectory(duration: float, waypoints: np.ndarray = WAYPOINTS, t_start: float = PAD):
@@ -78,7 +109,7 @@ def _result(name, description, logs, t0, t1, seeds, sensing, ctrl, start, extra=
 
 
 def hover(
-    *, flight: int = 1, duration: float = 10.0, settle: float = 5.0, seed: int | None = None,
+    *, flight: int = 1, duration: float = 10.0, settle: float = 2.0, seed: int | None = None,
     sensing: str = "realistic",
     disturbances: str = "lab",
 ) -> ScenarioResult:
@@ -95,7 +126,7 @@ def hover(
         raise ValueError(f"settle: must lie in [0, duration), got {settle}")
     start = time.perf_counter()
     seeds = (flight - 1 if seed is None else seed,)
-    ctrl = nominal_controller(ROBOT, "adaptive")
+    ctrl = trimmed_controller(sensing, disturbances)
     logs = fly_seeds(ROBOT, ctrl, references.hover(HOVER_POSITION), duration, seeds,
                      sensing=sensing,
                      disturbances=disturbances)
@@ -116,8 +147,8 @@ def trajectory(
     """
     start = time.perf_counter()
     traj = min_snap_trajectory(duration)
-    ctrl = nominal_controller(ROBOT, "adaptive")
-    total = PAD + duration + PAD
+    ctrl = trimmed_controller(sensing, disturbances)
+    total = max(FLIGHT_TIME, PAD + duration + PAD)
     logs = fly_seeds(ROBOT, ctrl, traj, total, seeds, sensing=sensing,
                      disturbances=disturbances)
     return _result(

@@ -14,9 +14,8 @@ from experiments.paths import FAMILIES
 HELP = ("compare the controllers on paths made more aggressive step by step "
         "(table, figure and JSON summary under out/)")
 
-#: Levels of the quick preview (``--quick``): three per family, one seed.
-QUICK_LEVELS = {"waypoints": (2.0, 1.0, 0.5), "infinity": (1.0, 3.0, 6.0),
-                "yaw_sine": (4.0, 8.0, 16.0)}
+#: Levels of the quick preview (``--quick``): the gentlest and the hardest, one seed.
+QUICK_LEVELS = {"waypoints": (2.0, 0.5), "infinity": (1.0, 6.0), "yaw_sine": (4.0, 24.0)}
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -37,7 +36,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--workers", type=int, default=None,
                    help="worker processes (default: all local cores)")
     p.add_argument("--quick", action="store_true",
-                   help="three levels per family and one seed (a preview, ~4x faster)")
+                   help="two levels per family and one seed (a preview)")
     p.add_argument("--out", type=Path, default=Path("out"),
                    help="folder for compare.png, compare.json, compare.txt (default out/)")
     p.add_argument("--no-figure", action="store_true", help="skip the figure")

@@ -6,10 +6,12 @@ mean RMS and the largest error, the saturation fraction, the control effort and 
 against the reference's peak acceleration; and where each controller breaks down.
 
 A pair *breaks down* at the first level (from gentle to aggressive) where at least half of its
-flights crash, or where the mean RMS error exceeds the threshold: ``position_threshold``
-(default 3 cm, about one body length of either robot, the bound Chirarattananon et al. 2014,
-Sec. V-B, use for a good hover) for position families, ``yaw_threshold`` (default 30 deg, a third
-of the field of view Bena et al. 2022, Sec. IV-E, use for pointing) for the yaw family.
+flights crash, or where its mean RMS error exceeds ``factor`` (default 2) times its own error in a
+plain hover of the same length, sensing and disturbances (the hover check that also decides
+whether the pair can fly at all), but never less than 0.5 cm / 5 deg. A relative threshold is
+needed because the arena's disturbances alone give the Bee++ ~3 cm of hover error and the
+RoboBee ~1 cm (as in the papers' hover experiments): "breaking down" means the path, not the
+arena, now dominates the error.
 """
 
 from __future__ import annotations
@@ -63,10 +65,18 @@ class CompareResult:
     families: tuple[str, ...]
     seeds: tuple[int, ...]
     sensing: str
-    position_threshold: float
-    yaw_threshold: float
+    disturbances: str
+    factor: float
+    baselines: dict[tuple[str, str], tuple[float, float]] = field(default_factory=dict)
     wall_time: float = 0.0
     breakdowns: dict[tuple[str, str, str], float | None] = field(default_factory=dict)
+
+    def threshold(self, robot: str, controller: str, family_name: str) -> float:
+        """Breakdown threshold (m or rad) of a pair on a family: ``factor`` x its hover error."""
+        pos, yaw = self.baselines[(robot, controller)]
+        if FAMILIES[family_name].error == "yaw":
+            return max(self.factor * yaw, MIN_YAW_THRESHOLD)
+        return max(self.factor * pos, MIN_POSITION_THRESHOLD)
 
     def series(self, robot: str, controller: str, family_name: str) -> list[ComparePoint]:
         """The points of one pair on one family, from gentle to aggressive."""
@@ -86,13 +96,17 @@ class CompareResult:
                          for n in self.families},
             "seeds": list(self.seeds),
             "sensing": self.sensing,
-            "thresholds": {"position": self.position_threshold, "yaw": self.yaw_threshold},
+            "disturbances": self.disturbances,
+            "breakdown_factor": self.factor,
+            "hover_baselines": [{"robot": r, "controller": c, "rms_position": p, "rms_yaw": y}
+                                for (r, c), (p, y) in self.baselines.items()],
             "pairs": [list(p) for p in self.pairs],
             "skipped": [list(s) for s in self.skipped],
             "points": [{k: clean(v) for k, v in p.__dict__.items()} for p in self.points],
             "breakdowns": [
                 {"robot": r, "controller": c, "family": f, "level": lv,
-                 "aggressiveness": None if lv is None else self._agg(f, lv)}
+                 "aggressiveness": None if lv is None else self._agg(f, lv),
+                 "threshold": self.threshold(r, c, f)}
                 for (r, c, f), lv in self.breakdowns.items()
             ],
             "flights": [s.as_dict() for s in self.summaries],
@@ -125,16 +139,18 @@ class CompareResult:
                            for i, c in enumerate(r)).rstrip() for r in rows]
         lines.insert(1, "  ".join("-" * x for x in w))
         lines.append("")
-        lines.append("breakdown (first level with >= 50 % crashes or mean RMS error above "
-                     f"{100 * self.position_threshold:g} cm / "
-                     f"{math.degrees(self.yaw_threshold):g}°):")
+        lines.append(f"breakdown: first level with >= 50 % crashes or a mean RMS error above "
+                     f"{self.factor:g} x the pair's hover error ({self.sensing} sensing, "
+                     f"disturbances: {self.disturbances}):")
         for (r, c, f), lv in self.breakdowns.items():
             fam = FAMILIES[f]
+            thr = self.threshold(r, c, f)
+            thr_s = f"{math.degrees(thr):.1f}°" if fam.error == "yaw" else f"{100 * thr:.2f} cm"
             where = ("none up to the hardest level" if lv is None else
                      f"{fam.level_name} = {lv:g} (peak acc {self._agg(f, lv):.3g})")
-            lines.append(f"  {r:8s} {c:9s} {f:10s} {where}")
+            lines.append(f"  {r:8s} {c:9s} {f:10s} [> {thr_s}] {where}")
         for r, c, why in self.skipped:
-            lines.append(f"  {r:8s} {c:9s} not flown: {why}")
+            lines.append(f"  {r:8s} {c:9s} {why}")
         return "\n".join(lines)
 
 
@@ -146,32 +162,43 @@ def _num(x: float, unit: str) -> str:
 #: zero and leaves the yaw angle free (Chirarattananon et al. 2014, Sec. III), so it is not flown
 #: on the yaw family.
 TRACKS_YAW = {"cascaded": True, "adaptive": False}
-#: Length (s) of the hover that decides whether a controller can fly a robot at all.
-HOVER_CHECK = 1.0
+#: Floors of the breakdown thresholds (m, rad).
+MIN_POSITION_THRESHOLD = 0.005
+MIN_YAW_THRESHOLD = math.radians(5.0)
 
 
-def flyable_pairs(robots: Sequence[str], controllers: Sequence[str], sensing: str = "realistic"):
-    """Pairs whose controller holds a 1-s hover of the robot, and the others with the reason."""
+def flyable_pairs(robots: Sequence[str], controllers: Sequence[str], sensing: str = "realistic",
+                  disturbances: str = "lab", seed: int = 0):
+    """Hover check of every pair: ``(flyable, skipped, baselines)``.
+
+    Each pair hovers at [0, 0, 15] cm for ``experiments.paths.FLIGHT_TIME`` s; pairs that crash
+    are skipped with the reason, the others get their hover RMS position-error norm (m) and yaw
+    error (rad) from t = 0.5 s as the baseline of the breakdown threshold.
+    """
     import plant
+    from experiments.paths import FLIGHT_TIME, SETTLE
     from trajgen import references
 
-    ok, skipped = [], []
+    ok, skipped, baselines = [], [], {}
     for r in robots:
         robot = make_robot(r)
         for c in controllers:
             try:
                 ctrl = nominal_controller(r, c)
             except (ValueError, TypeError, NotImplementedError) as exc:
-                skipped.append((r, c, str(exc).splitlines()[0]))
+                skipped.append((r, c, "cannot be built: " + str(exc).splitlines()[0]))
                 continue
-            log = plant.simulate(robot, ctrl, references.hover([0.0, 0.0, 0.15]), HOVER_CHECK,
-                                 sensing=sensing, disturbances=lab_disturbances(r))
+            log = plant.simulate(robot, ctrl, references.hover([0.0, 0.0, 0.15]), FLIGHT_TIME,
+                                 seed=seed, sensing=sensing,
+                                 disturbances=lab_disturbances(r, disturbances))
             if log.crashed:
-                skipped.append((r, c, f"crashes in a {HOVER_CHECK:g}-s hover at "
+                skipped.append((r, c, f"not flown: crashes in a {FLIGHT_TIME:g}-s hover at "
                                       f"t = {log.t[-1]:.2f} s ({log.crash_reason})"))
-            else:
-                ok.append((r, c))
-    return ok, skipped
+                continue
+            ok.append((r, c))
+            baselines[(r, c)] = (float(np.linalg.norm(log.rms_position_error(SETTLE))),
+                                 float(log.rms_yaw_error(SETTLE)))
+    return ok, skipped, baselines
 
 
 def compare(
@@ -184,8 +211,7 @@ def compare(
     sensing: str = "realistic",
     disturbances: str = "lab",
     workers: int | None = 1,
-    position_threshold: float = 0.03,
-    yaw_threshold: float = math.radians(30.0),
+    factor: float = 2.0,
     progress: Callable[[int, int], None] | None = None,
 ) -> CompareResult:
     """Fly both controllers on each robot over families of increasingly aggressive paths.
@@ -205,8 +231,8 @@ def compare(
         The arena's random torque (:mod:`experiments.lab`) or none.
     workers : int or None
         Worker processes (``None``: all local cores).
-    position_threshold, yaw_threshold : float
-        Breakdown thresholds on the mean RMS error (m, rad).
+    factor : float
+        A pair breaks down where its mean RMS error exceeds ``factor`` times its hover error.
     progress : callable, optional
         ``progress(done, total)`` after each flight.
     """
@@ -219,10 +245,10 @@ def compare(
     seeds = tuple(int(s) for s in seeds)
     if not seeds:
         raise ValueError("seeds: at least one seed is needed")
-    if not (position_threshold > 0 and yaw_threshold > 0):
-        raise ValueError("position_threshold, yaw_threshold: must be positive")
-    lab_disturbances(robots[0] if robots else "bee++", disturbances)  # validates the mode
-    pairs, skipped = flyable_pairs(robots, controllers, sensing)
+    if not (math.isfinite(factor) and factor > 1):
+        raise ValueError(f"factor: must be a number above 1, got {factor}")
+    lab_disturbances("bee++", disturbances)  # validates the mode
+    pairs, skipped, baselines = flyable_pairs(robots, controllers, sensing, disturbances)
     for r, c in pairs:
         if not TRACKS_YAW.get(c, True) and any(f.error == "yaw" for f in fams):
             skipped.append((r, c, "yaw family not flown: the controller leaves the yaw angle "
@@ -240,13 +266,13 @@ def compare(
            for f in fams for lv in levels.get(f.name, f.default_levels)}
     points = _aggregate(summaries, agg)
     result = CompareResult(points, summaries, pairs, skipped, tuple(f.name for f in fams), seeds,
-                           sensing, position_threshold, yaw_threshold)
+                           sensing, disturbances, factor, baselines)
     for r, c in pairs:
         for f in fams:
             if not result.series(r, c, f.name):
                 continue
-            result.breakdowns[(r, c, f.name)] = _breakdown(result.series(r, c, f.name), f,
-                                                           position_threshold, yaw_threshold)
+            result.breakdowns[(r, c, f.name)] = _breakdown(result.series(r, c, f.name),
+                                                           result.threshold(r, c, f.name))
     result.wall_time = time.perf_counter() - start
     return result
 
@@ -266,17 +292,22 @@ def _aggregate(summaries: list[FlightSummary], agg: dict) -> list[ComparePoint]:
             r, c, f, lv, agg[(f, lv)],
             float(np.mean(err)) if err else math.nan,
             float(np.max(mx)) if mx else math.nan,
-            float(np.nanmean([s.saturation for s in ss])) if ss else math.nan,
-            float(np.nanmean([s.effort for s in ss])) if ss else math.nan,
+            _nanmean([s.saturation for s in ss]),
+            _nanmean([s.effort for s in ss]),
             sum(s.crashed for s in ss) / len(ss), len(ss),
             tuple(sorted({str(s.crash_reason) for s in ss if s.crashed})),
         ))
     return points
 
 
-def _breakdown(series: list[ComparePoint], fam, pos_thr: float, yaw_thr: float) -> float | None:
-    thr = yaw_thr if fam.error == "yaw" else pos_thr
+def _nanmean(x: list[float]) -> float:
+    x = [v for v in x if math.isfinite(v)]
+    return float(np.mean(x)) if x else math.nan
+
+
+def _breakdown(series: list[ComparePoint], threshold: float) -> float | None:
+    """Level of the first point with >= 50 % crashes or an RMS error above ``threshold``."""
     for p in series:
-        if p.crash_rate >= 0.5 or not (p.rms_error <= thr):
+        if p.crash_rate >= 0.5 or not (p.rms_error <= threshold):
             return p.level
     return None

@@ -110,8 +110,8 @@ def plot_compare(result):
     """Errors, saturation and crash rate against aggressiveness, one column per path family.
 
     Rows: mean RMS error (solid) and largest error (dotted), saturation fraction, control effort,
-    crash rate; one colour per (robot, controller) pair; a vertical line marks each pair's
-    breakdown level.
+    crash rate; one colour per (robot, controller) pair; a dash-dotted line is each pair's
+    breakdown threshold and a dashed vertical line its breakdown level.
     """
     from experiments.paths import FAMILIES
 
@@ -134,13 +134,13 @@ def plot_compare(result):
             axes[1, j].plot(x, [100 * p.saturation for p in pts], "o-", color=col)
             axes[2, j].plot(x, [p.effort for p in pts], "o-", color=col)
             axes[3, j].plot(x, [100 * p.crash_rate for p in pts], "o-", color=col)
+            thr = result.threshold(r, c, f) * scale
+            axes[0, j].axhline(thr, color=col, ls="-.", lw=0.8, alpha=0.7)
             lv = result.breakdowns.get((r, c, f))
             if lv is not None:
                 xb = next(p.aggressiveness for p in pts if p.level == lv)
                 for i in range(4):
                     axes[i, j].axvline(xb, color=col, ls="--", lw=0.8, alpha=0.7)
-        thr = result.yaw_threshold * DEG if fam.error == "yaw" else result.position_threshold * CM
-        axes[0, j].axhline(thr, color="0.4", ls="-.", lw=0.8)
         axes[0, j].set_title(f"{f} ({fam.level_name.split(' (')[0]})")
         axes[0, j].set_ylabel(f"RMS / max error ({unit})")
         axes[0, j].set_yscale("log")
@@ -153,7 +153,8 @@ def plot_compare(result):
             axes[i, j].grid(alpha=0.3)
     axes[0, 0].legend(fontsize=8, loc="upper left")
     fig.suptitle("Controllers on increasingly aggressive paths "
-                 f"({len(result.seeds)} seeds, {result.sensing} sensing; dashed: breakdown)")
+                 f"({len(result.seeds)} seeds, {result.sensing} sensing, disturbances: "
+                 f"{result.disturbances}; dash-dot: breakdown threshold, dashed: breakdown)")
     fig.tight_layout()
     return fig
 

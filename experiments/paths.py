@@ -127,15 +127,15 @@ def _yaw_sine(level: float) -> Path:
 #: The built-in families.
 FAMILIES: dict[str, PathFamily] = {
     "waypoints": PathFamily(
-        "waypoints", "maneuver time (s)", "lower", (2.0, 1.4, 1.0, 0.7, 0.5), "position",
+        "waypoints", "maneuver time (s)", "lower", (2.0, 1.0, 0.5, 0.35, 0.25), "position",
         _waypoints,
     ),
     "infinity": PathFamily(
-        "infinity", "infinity frequency omega (rad/s)", "higher", (1.0, 2.0, 3.0, 4.0, 6.0),
+        "infinity", "infinity frequency omega (rad/s)", "higher", (1.0, 2.0, 4.0, 6.0, 8.0),
         "position", _infinity,
     ),
     "yaw_sine": PathFamily(
-        "yaw_sine", "yaw sine frequency omega (rad/s)", "higher", (2.0, 4.0, 8.0, 12.0, 16.0),
+        "yaw_sine", "yaw sine frequency omega (rad/s)", "higher", (4.0, 8.0, 16.0, 24.0),
         "yaw", _yaw_sine,
     ),
 }

@@ -105,12 +105,11 @@ def _pt(level, agg, err, crash):
 
 
 def test_breakdown_is_first_level_over_threshold_or_crashing():
-    fam = FAMILIES["infinity"]
     series = [_pt(1, 0.2, 0.005, 0.0), _pt(2, 0.8, 0.01, 0.0), _pt(3, 1.9, 0.04, 0.0)]
-    assert _breakdown(series, fam, 0.03, 0.5) == 3
+    assert _breakdown(series, 0.03) == 3
     series[1] = _pt(2, 0.8, float("nan"), 2 / 3)
-    assert _breakdown(series, fam, 0.03, 0.5) == 2
-    assert _breakdown(series[:1], fam, 0.03, 0.5) is None
+    assert _breakdown(series, 0.03) == 2
+    assert _breakdown(series[:1], 0.03) is None
 
 
 def test_paper_values_have_units_and_sources():
