@@ -18,7 +18,7 @@ import sys
 from collections.abc import Sequence
 
 #: Subcommands in the order ``--help`` lists them.
-SUBCOMMANDS: tuple[str, ...] = ("trajectory", "compare", "reproduce", "fly", "sweep")
+SUBCOMMANDS: tuple[str, ...] = ("trajectory", "compare", "reproduce", "fly", "stability", "sweep")
 
 
 class UserError(Exception):
