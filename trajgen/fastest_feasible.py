@@ -1,0 +1,195 @@
+"""The shortest flight time through waypoints that a robot's actuators allow.
+
+For a fixed split of the total time ``T`` over the segments, let ``m*(T)`` be the largest
+achievable smallest normalized actuator margin (phase 1 of :mod:`trajgen.minimum_torque`: thrust,
+thrust floor, torques and, for the Bee++, per-wing forces; 0 means "on a limit").  A trajectory
+within the limits exists iff ``m*(T) >= 0``.  ``m*`` grows with ``T`` (slower flights need smaller
+derivatives), so the shortest feasible time is the root of ``m*(T) = 0``, found by bracketing and
+Brent's method on ``log T``; one IPOPT solver, with ``T`` as a parameter, serves every
+evaluation.  The trajectory returned is the minimum-torque one at the feasible end of the final
+bracket, where the binding limit is active.
+
+The segment split is not optimized: it is taken from ``times`` when given, else from
+:func:`trajgen.allocate_times` (the minimum-snap-optimal split).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import brentq
+
+from trajgen._torque_nlp import uniform_nodes
+from trajgen._validate import as_positive, as_waypoints
+from trajgen.errors import InfeasibleError
+from trajgen.minimum_torque import (
+    _binding,
+    _min_snap,
+    _with_yaw,
+    build_problem,
+    dense_signals,
+    solve_transcription,
+)
+from trajgen.polynomial import PiecewisePolynomial
+from trajgen.timing import allocate_times
+
+__all__ = ["FastestFeasibleResult", "fastest_feasible"]
+
+
+@dataclass(frozen=True)
+class FastestFeasibleResult:
+    """Outcome of :func:`fastest_feasible`.
+
+    Attributes
+    ----------
+    duration : float
+        Shortest feasible total time found (s), the feasible end of the final bracket.
+    infeasible_duration : float
+        The infeasible end of the final bracket (s): ``duration`` is within ``rtol`` of it.
+    times : (N+1,) waypoint times of the result.
+    trajectory : PiecewisePolynomial
+        Minimum-torque trajectory at ``duration`` (within every limit).
+    binding_limit : str
+        The limit that prevents a faster flight (smallest margin at the optimum of phase 1).
+    margin : float
+        Smallest normalized margin of ``trajectory`` on the dense check grid (~0: active).
+    evaluations : int
+        Phase-1 solves.
+    solve_time : float
+        Wall-clock time of the call (s).
+    """
+
+    duration: float
+    infeasible_duration: float
+    times: np.ndarray
+    trajectory: PiecewisePolynomial
+    binding_limit: str
+    margin: float
+    evaluations: int
+    solve_time: float
+
+
+def fastest_feasible(
+    waypoints: np.ndarray, robot: object, *, times: np.ndarray | None = None,
+    yaw: float | np.ndarray | None = None, degree: int = 9, end_derivatives: int = 4,
+    continuity: int | None = None, min_thrust: float | None = None, rtol: float = 1e-3,
+    initial_duration: float | None = None, solver_options: dict | None = None,
+    quadrature: int = 16, constraint_points: int = 16,
+) -> FastestFeasibleResult:
+    """Shortest total time (and its trajectory) for which ``robot`` can fly ``waypoints``.
+
+    Parameters
+    ----------
+    waypoints : (N+1, 3) or (N+1, 4) array
+        As in :func:`trajgen.minimum_torque`.
+    robot : plant Robot
+    times : (N+1,) array, optional
+        Fixes the split of the total time over the segments (only the proportions are used);
+        default :func:`trajgen.allocate_times`.
+    rtol : float
+        Relative width of the final bracket ``[infeasible_duration, duration]``.
+    initial_duration : float, optional
+        First guess of the total time (default: that of ``times``, else 1 s).
+    Other arguments as in :func:`trajgen.minimum_torque` (limits are always on).
+
+    Raises
+    ------
+    ValueError
+        Bad input, naming the argument; or no feasible time within a factor 2**12 of the guess.
+    """
+    tic = time.perf_counter()
+    w = as_waypoints(waypoints)
+    tol = as_positive(rtol, "rtol")
+    if tol >= 0.5:
+        raise ValueError(f"rtol: must be below 0.5, got {rtol!r}")
+    if times is None:
+        split = allocate_times(w[:, :3], total_time=1.0)
+        t_guess = 1.0
+    else:
+        split = np.asarray(times, dtype=float)
+        if split.shape != (w.shape[0],):
+            raise ValueError(f"times: expected shape ({w.shape[0]},), got {split.shape}")
+        t_guess = float(split[-1] - split[0]) if np.all(np.isfinite(split)) else 1.0
+    if initial_duration is not None:
+        t_guess = as_positive(initial_duration, "initial_duration")
+    prob, const_col = build_problem(w, split, robot, yaw=yaw, degree=degree,
+                                    end_derivatives=end_derivatives, continuity=continuity,
+                                    weights=None, limits=True, min_thrust=min_thrust)
+    cons = uniform_nodes(prob.num_segments, constraint_points)
+    solver = prob.margin_solver(cons, solver_options) if prob.nfree else None
+    ev = prob.evaluator(uniform_nodes(prob.num_segments, 1), cons)
+    lbg, ubg = prob.phase_one_bounds(cons.size)
+    count = [0]
+    memo: dict[float, tuple[float, np.ndarray]] = {}
+
+    def best(T: float) -> tuple[float, np.ndarray]:
+        """Phase 1 at duration T from minimum snap: (dense-grid smallest margin, z)."""
+        if T not in memo:
+            count[0] += 1
+            z = prob.free_from(_min_snap(prob, T))
+            m_snap = _binding(prob, dense_signals(prob, z, T, 100)[1])[1]
+            if solver is not None:
+                m0 = _binding(prob, np.array(ev(z, T)[1]).ravel())[1]
+                sol = solver(x0=np.append(z.ravel(order="F"), m0), p=T, lbg=lbg, ubg=ubg)
+                z1 = np.array(sol["x"])[:-1, 0].reshape(prob.nfree, prob.dim, order="F")
+                m1 = _binding(prob, dense_signals(prob, z1, T, 100)[1])[1]
+                if m1 > m_snap:
+                    z, m_snap = z1, m1
+            memo[T] = (m_snap, z)
+        return memo[T]
+
+    def best_margin(T: float) -> float:
+        return best(T)[0]
+
+    lo, hi = _bracket(best_margin, t_guess)
+    if hi - lo > tol * hi:
+        f_lo, f_hi = best_margin(lo), best_margin(hi)
+        if f_lo < 0 <= f_hi:
+            root = brentq(lambda u: best_margin(float(np.exp(u))), np.log(lo), np.log(hi),
+                          xtol=tol / 4, maxiter=60)
+            r = float(np.exp(root))
+            # a certified bracket around the root: m*(lo) < 0 <= m*(hi)
+            hi_c, lo_c = r * (1 + tol / 2), r * (1 - tol / 2)
+            while best_margin(hi_c) < 0:
+                hi_c *= 1 + tol / 2
+            while best_margin(lo_c) >= 0:
+                lo_c *= 1 - tol / 2
+            lo, hi = max(lo, lo_c), min(hi, hi_c)
+    try:
+        z, _ = solve_transcription(prob, hi, quadrature=quadrature,
+                                   constraint_points=constraint_points,
+                                   solver_options=solver_options, z0=best(hi)[1])
+    except InfeasibleError:
+        z = best(hi)[1]  # phase 1 at hi is within the limits on the dense grid
+    _, g = dense_signals(prob, z, hi, 200)
+    _, margin = _binding(prob, g)
+    if margin < best(hi)[0]:
+        z = best(hi)[1]
+        margin = _binding(prob, dense_signals(prob, z, hi, 200)[1])[1]
+    traj = prob.trajectory(z, hi)
+    # the binding limit: the worst one of the best trajectory when the flight is a bit too fast
+    binding, _ = _binding(prob, dense_signals(prob, best(lo)[1], lo, 100)[1])
+    if const_col:
+        traj = _with_yaw(traj, prob.yaw_const)
+    return FastestFeasibleResult(float(hi), float(lo), traj.times.copy(), traj, binding,
+                                 float(margin), count[0], time.perf_counter() - tic)
+
+
+def _bracket(fun, t0: float) -> tuple[float, float]:
+    """``(lo, hi)`` with ``fun(lo) < 0 <= fun(hi)``, by halving or doubling from ``t0``."""
+    t = float(t0)
+    if fun(t) >= 0:
+        for _ in range(12):
+            if fun(t / 2) < 0:
+                return t / 2, t
+            t /= 2
+        raise ValueError(f"initial_duration: still feasible at {t:.3g} s (2**-12 of the guess); "
+                         "the limits do not bind for these waypoints")
+    for _ in range(12):
+        if fun(2 * t) >= 0:
+            return t, 2 * t
+        t *= 2
+    raise ValueError(f"waypoints: no feasible duration up to {t:.3g} s (2**12 times the guess); "
+                     "a hover at the waypoints already violates a limit?")

@@ -1,0 +1,386 @@
+"""Minimum-torque trajectories: the feedforward torque of the robot itself, within its limits.
+
+Chirarattananon et al. (2014), Sec. IV, generate the RoboBee trajectories by "minimizing
+feedforward torque inputs while keeping the first four order derivatives of the position at the
+starting and ending points zero", the derivatives at intermediate waypoints free.  Here the
+feedforward torque is the exact one of differential flatness, ``tau = J domega + omega x J omega``
+from :func:`plant.flatness.flat_function`, so the objective depends on snap, jerk and thrust
+through the flat map, not on snap alone.  The NLP (see :mod:`trajgen._torque_nlp`) is solved by
+IPOPT from the minimum-snap solution of the same constraints.
+
+The paper gives neither the polynomial degree nor the continuity order; we use degree 9 (as the
+issue asks) and continuity of derivatives 1..4 at interior waypoints (so snap, hence the
+feedforward torque, is continuous and the reference can be flown by a controller that uses snap),
+all higher derivatives free.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from plant.signals import GRAVITY
+from trajgen._torque_nlp import NodeSet, TorqueTranscription, gauss_nodes, uniform_nodes
+from trajgen._validate import as_int, as_times, as_waypoints
+from trajgen.errors import InfeasibleError
+from trajgen.feedforward import feedforward
+from trajgen.minimum_derivative import minimum_derivative, unwrap_yaw
+from trajgen.polynomial import PiecewisePolynomial
+
+__all__ = ["MinimumTorqueResult", "minimum_torque", "minimum_torque_solve"]
+
+_ACCEPTED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+#: Default thrust floor as a fraction of the weight (see :func:`minimum_torque`, ``min_thrust``).
+MIN_THRUST_FRACTION = 0.5
+#: Margin (fraction of a limit's range) below which a dense-grid sample counts as a violation.
+LIMIT_TOL = 1e-5
+
+
+@dataclass(frozen=True)
+class MinimumTorqueResult:
+    """Outcome of :func:`minimum_torque_solve`.
+
+    Attributes
+    ----------
+    trajectory : PiecewisePolynomial
+        The optimum (3-D, or 4-D with yaw).
+    objective, initial_objective : float
+        ``(1/T) int sum_i w_i (tau_i/tau_max_i)^2 dt`` (+ thrust-rate term) at the optimum and at
+        the minimum-snap start (quadrature of the NLP).
+    status : str
+        IPOPT's return status of the last solve.
+    iterations : int
+        IPOPT iterations, all solves together.
+    solve_time : float
+        Wall-clock time of the whole call (s), building included.
+    min_margin : float
+        Smallest normalized actuator margin on the dense check grid (negative: violated).
+    binding_limit : str
+        Limit with the smallest margin.
+    refinements : int
+        Times constraint points were added after the dense check.
+    """
+
+    trajectory: PiecewisePolynomial
+    objective: float
+    initial_objective: float
+    status: str
+    iterations: int
+    solve_time: float
+    min_margin: float
+    binding_limit: str
+    refinements: int
+
+
+def _weights(weights: object) -> tuple[np.ndarray, float]:
+    if weights is None:
+        return np.ones(3), 0.0
+    if not isinstance(weights, dict) or not set(weights) <= {"torque", "thrust_rate"}:
+        raise ValueError(
+            f"weights: expected a dict with keys 'torque', 'thrust_rate', got {weights!r}")
+    w = np.broadcast_to(np.asarray(weights.get("torque", 1.0), dtype=float), (3,)).copy()
+    wf = float(weights.get("thrust_rate", 0.0))
+    if not (np.all(np.isfinite(w)) and np.all(w >= 0) and np.isfinite(wf) and wf >= 0):
+        raise ValueError(f"weights: must be finite and >= 0, got {weights!r}")
+    if not np.any(w > 0) and wf == 0:
+        raise ValueError("weights: at least one weight must be positive")
+    return w, wf
+
+
+def build_problem(waypoints: object, times: object, robot: object, *, yaw: object, degree: object,
+                  end_derivatives: object, continuity: object, weights: object,
+                  limits: object = True, min_thrust: object = None
+                  ) -> tuple[TorqueTranscription, bool]:
+    """Checked :class:`TorqueTranscription` and whether the result gets a constant yaw column."""
+    w = as_waypoints(waypoints)
+    t = as_times(times)
+    if t.size != w.shape[0]:
+        raise ValueError(f"times: has {t.size} entries but waypoints has {w.shape[0]} rows")
+    if w.shape[1] not in (3, 4):
+        raise ValueError(f"waypoints: need 3 (x, y, z) or 4 (with yaw) columns, got {w.shape[1]}")
+    deg = as_int(degree, "degree", 1, 20)
+    e = as_int(end_derivatives, "end_derivatives", 0, deg)
+    c = min(4, deg - 1) if continuity is None else as_int(continuity, "continuity", 0, deg - 1)
+    yaw_const, const_col = 0.0, False
+    if yaw is not None:
+        if w.shape[1] == 4:
+            raise ValueError("yaw: waypoints already have a yaw column; pass one or the other")
+        y = np.asarray(yaw, dtype=float)
+        if y.ndim == 0 and np.isfinite(y):
+            yaw_const, const_col = float(y), True
+        elif y.shape == (w.shape[0],) and np.all(np.isfinite(y)):
+            w = np.column_stack([w, y])
+        else:
+            raise ValueError(f"yaw: expected a finite number or ({w.shape[0]},) array, got {yaw!r}")
+    if w.shape[1] == 4:
+        w = w.copy()
+        w[:, 3] = unwrap_yaw(w[:, 3])
+    tw, wf = _weights(weights)
+    n = t.size - 1
+    need = 2 * n + c * (n - 1) + 2 * e
+    if n * (deg + 1) < need:
+        raise ValueError(f"degree: {n} segments of degree {deg} cannot meet the {need} "
+                         f"constraints of continuity={c}, end_derivatives={e}")
+    if not all(hasattr(robot, a) for a in ("mass", "inertia", "max_thrust", "max_torque")):
+        raise ValueError(f"robot: expected a plant Robot (mass, inertia, max_thrust, max_torque), "
+                         f"got {robot!r}")
+    if not isinstance(limits, bool):
+        raise ValueError(f"limits: must be True or False, got {limits!r}")
+    weight = float(robot.mass) * GRAVITY  # type: ignore[attr-defined]
+    fmin = MIN_THRUST_FRACTION * weight if min_thrust is None else min_thrust
+    try:
+        fmin = float(fmin)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise ValueError(f"min_thrust: must be a number (N), got {min_thrust!r}") from None
+    if not (np.isfinite(fmin) and 0 <= fmin < float(robot.max_thrust)):  # type: ignore[attr-defined]
+        raise ValueError(f"min_thrust: must be in [0, robot.max_thrust), got {min_thrust!r}")
+    prob = TorqueTranscription(w, t, robot, degree=deg, continuity=c, end_derivatives=e,
+                               yaw_const=yaw_const, torque_weights=tw, thrust_rate_weight=wf,
+                               limits=limits, min_thrust=fmin)
+    return prob, const_col
+
+
+def _with_yaw(traj: PiecewisePolynomial, yaw: float) -> PiecewisePolynomial:
+    c = np.zeros((traj.num_segments, traj.degree + 1, 1))
+    c[:, 0, 0] = yaw
+    return PiecewisePolynomial(traj.times, np.concatenate([traj.coefficients, c], axis=2))
+
+
+def _binding(prob: TorqueTranscription, g: np.ndarray) -> tuple[str, float]:
+    """Name and margin of the worst limit of normalized signals ``g`` (m*K node-major)."""
+    m = prob.margins(g).min(axis=0)
+    j = int(np.argmin(m))
+    return prob.limits.names[j], float(m[j])
+
+
+def _infeasible(status: str, binding: str, margin: float, duration: float) -> InfeasibleError:
+    err = InfeasibleError(
+        f"minimum_torque: no trajectory of duration {duration:.6g} s satisfies the actuator "
+        f"limits (IPOPT status {status}); binding limit {binding} (best margin {margin:.3g} of "
+        "its range). Give more time or relax the limit.")
+    err.status = status  # type: ignore[attr-defined]
+    err.binding_limit = binding  # type: ignore[attr-defined]
+    err.margin = margin  # type: ignore[attr-defined]
+    return err
+
+
+def _phase_one(prob, cons, z, marg, duration, options, info):
+    """Maximize the smallest margin from ``z``; returns ``(z, t*, status)``."""
+    ms = prob.margin_solver(cons, options)
+    lbg, ubg = prob.phase_one_bounds(cons.size)
+    sol = ms(x0=np.append(z.ravel(order="F"), marg), p=duration, lbg=lbg, ubg=ubg)
+    st = ms.stats()
+    info["iterations"] += int(st.get("iter_count", 0))
+    x = np.array(sol["x"]).ravel()
+    return x[:-1].reshape(prob.nfree, prob.dim, order="F"), float(x[-1]), st["return_status"]
+
+
+def dense_signals(prob: TorqueTranscription, z: np.ndarray, duration: float,
+                  per_segment: int) -> tuple[np.ndarray, np.ndarray]:
+    """Sample times (K,) and normalized limit signals (K, m) on a uniform dense grid."""
+    ff = feedforward(prob.trajectory(z, duration), prob.robot, samples_per_segment=per_segment,
+                     quadrature_nodes=2)
+    return ff.t, (ff.limit_values - prob.limits.lower) / prob.limits.width
+
+
+def solve_transcription(prob: TorqueTranscription, duration: float, *, quadrature: int,
+                        constraint_points: int, solver_options: dict | None,
+                        z0: np.ndarray | None = None, max_refinements: int = 3,
+                        check_points: int = 200) -> tuple[np.ndarray, dict]:
+    """Solve ``prob`` for total ``duration``; returns ``(z, info)`` or raises InfeasibleError.
+
+    Phase 1 (only when the start violates a limit) maximizes the smallest margin; if that stays
+    negative the problem is infeasible.  Phase 2 minimizes the objective within the limits.
+    Afterwards the limits are checked on a dense grid; violated samples become constraint
+    points and phase 2 is solved again (at most ``max_refinements`` times).
+    """
+    quad = gauss_nodes(prob.fractions, quadrature)
+    cons = uniform_nodes(prob.num_segments, constraint_points)
+    if z0 is None:
+        z0 = prob.free_from(_min_snap(prob, duration))
+    z = np.asarray(z0, dtype=float).reshape(prob.nfree, prob.dim)
+    info = {"iterations": 0, "refinements": 0, "status": "no_free_variables"}
+    ev = prob.evaluator(quad, cons)
+    info["initial_objective"] = float(ev(z, duration)[0])
+    fallback = None  # last iterate within the limits on the dense grid
+    for rnd in range(max_refinements + 1):
+        if prob.nfree == 0:
+            bind, marg = _binding(prob, np.array(ev(z, duration)[1]).ravel())
+            if marg < -LIMIT_TOL:
+                raise _infeasible(info["status"], bind, marg, duration)
+            break
+        solver = prob.solver(quad, cons, solver_options)
+        lbg, ubg = prob.bounds(cons.size)
+        zn, ok = _phase_two(prob, solver, ev, z, duration, lbg, ubg, info)
+        if not ok:  # phase 1: the largest smallest margin decides feasibility
+            bind, marg = _binding(prob, np.array(ev(z, duration)[1]).ravel())
+            z1, marg, stat = _phase_one(prob, cons, z, marg, duration, solver_options, info)
+            if marg < -1e-7:
+                if fallback is not None:
+                    z = fallback
+                    break
+                bind, _ = _binding(prob, np.array(ev(z1, duration)[1]).ravel())
+                raise _infeasible(f"{info['status']} / phase 1 {stat}", bind, marg, duration)
+            zn, ok = _phase_two(prob, solver, ev, z1, duration, lbg, ubg, info)
+            if not ok:
+                zn = z1  # feasible, if not optimal
+        z = zn
+        t, g = dense_signals(prob, z, duration, check_points)
+        mg = prob.margins(g)
+        if mg.min() >= -LIMIT_TOL or rnd == max_refinements:
+            break
+        if fallback is None and z0_dense_ok(prob, z0, duration, check_points):
+            fallback = np.asarray(z0, dtype=float).reshape(prob.nfree, prob.dim)
+        cons = _refine(cons, t, mg, prob, duration)
+        ev = prob.evaluator(quad, cons)
+        info["refinements"] += 1
+    info["objective"] = float(ev(z, duration)[0])
+    return z, info
+
+
+def z0_dense_ok(prob: TorqueTranscription, z0: np.ndarray, duration: float, k: int) -> bool:
+    """Whether the start ``z0`` is within the limits on the dense grid."""
+    return _binding(prob, dense_signals(prob, z0, duration, k)[1])[1] >= -LIMIT_TOL
+
+
+def _phase_two(prob, solver, ev, z, duration, lbg, ubg, info) -> tuple[np.ndarray, bool]:
+    """Minimize the objective from ``z``; returns ``(z*, converged to a feasible optimum)``."""
+    scale = 1.0 / max(float(ev(z, duration)[0]), 1e-12)
+    sol = solver(x0=z.ravel(order="F"), p=[duration, scale], lbg=lbg, ubg=ubg)
+    st = solver.stats()
+    info["iterations"] += int(st.get("iter_count", 0))
+    info["status"] = st["return_status"]
+    zn = np.array(sol["x"]).reshape(prob.nfree, prob.dim, order="F")
+    _, marg = _binding(prob, np.array(ev(zn, duration)[1]).ravel())
+    return zn, info["status"] in _ACCEPTED and marg >= -LIMIT_TOL
+
+
+def _refine(cons: NodeSet, t: np.ndarray, margins: np.ndarray, prob: TorqueTranscription,
+            duration: float) -> NodeSet:
+    """Add the dense-grid samples where a limit is violated (worst per segment and limit)."""
+    edges = np.concatenate([[0.0], np.cumsum(prob.fractions)])
+    u = (t - prob.times[0]) / duration
+    seg = np.clip(np.searchsorted(edges, u, side="right") - 1, 0, prob.num_segments - 1)
+    s = np.clip((u - edges[seg]) / prob.fractions[seg], 0.0, 1.0)
+    add_seg, add_s = [], []
+    for i in range(prob.num_segments):
+        m = np.flatnonzero(seg == i)
+        for j in range(margins.shape[1]):
+            k = m[np.argmin(margins[m, j])]
+            if margins[k, j] < -LIMIT_TOL:
+                add_seg.append(i)
+                add_s.append(s[k])
+    return NodeSet(np.concatenate([cons.segment, add_seg]).astype(int),
+                   np.concatenate([cons.s, add_s]), np.zeros(cons.size + len(add_s)))
+
+
+def _min_snap(prob: TorqueTranscription, duration: float) -> PiecewisePolynomial:
+    times = prob.times[0] + duration * np.concatenate([[0.0], np.cumsum(prob.fractions)])
+    return minimum_derivative(prob.waypoints, times, order=4, degree=prob.degree,
+                              continuity=prob.continuity, end_derivatives=prob.end_derivatives,
+                              unwrap=False)
+
+
+def minimum_torque_solve(
+    waypoints: np.ndarray, times: np.ndarray, robot: object, *,
+    yaw: float | np.ndarray | None = None, degree: int = 9, end_derivatives: int = 4,
+    limits: bool = True, weights: dict | None = None,
+    solver_options: dict | None = None, continuity: int | None = None, quadrature: int = 16,
+    constraint_points: int = 16, min_thrust: float | None = None,
+) -> MinimumTorqueResult:
+    """:func:`minimum_torque` with the solver's figures (objective, status, time, margins)."""
+    tic = time.perf_counter()
+    prob, const_col = build_problem(waypoints, times, robot, yaw=yaw, degree=degree,
+                                    end_derivatives=end_derivatives, continuity=continuity,
+                                    weights=weights, limits=limits, min_thrust=min_thrust)
+    if solver_options is not None and not isinstance(solver_options, dict):
+        raise ValueError(
+            f"solver_options: expected a dict of IPOPT options, got {solver_options!r}")
+    q = as_int(quadrature, "quadrature", 2, 200)
+    cp = as_int(constraint_points, "constraint_points", 1, 1000)
+    z, info = solve_transcription(prob, prob.duration, quadrature=q,
+                                  constraint_points=cp, solver_options=solver_options)
+    traj = prob.trajectory(z, prob.duration)
+    t, g = dense_signals(prob, z, prob.duration, 200)
+    bind, marg = _binding(prob, g)
+    if const_col:
+        traj = _with_yaw(traj, prob.yaw_const)
+    return MinimumTorqueResult(traj, info["objective"], info["initial_objective"], info["status"],
+                               info["iterations"], time.perf_counter() - tic, marg, bind,
+                               info["refinements"])
+
+
+def minimum_torque(
+    waypoints: np.ndarray, times: np.ndarray, robot: object, *,
+    yaw: float | np.ndarray | None = None, degree: int = 9, end_derivatives: int = 4,
+    limits: bool = True, weights: dict | None = None,
+    solver_options: dict | None = None, continuity: int | None = None, quadrature: int = 16,
+    constraint_points: int = 16, min_thrust: float | None = None,
+) -> PiecewisePolynomial:
+    """The trajectory through ``waypoints`` that minimizes the robot's feedforward torque.
+
+    Minimizes ``(1/T) int sum_i w_i (tau_i(t) / tau_max_i)^2 dt`` (plus, optionally,
+    ``w_f (1/T) int (T df/dt / f_max)^2 dt``) over piecewise polynomials with the constraints of
+    :func:`trajgen.minimum_derivative` (waypoints, derivatives 1..``end_derivatives`` zero at the
+    ends, derivatives 1..``continuity`` continuous at interior waypoints), where ``tau`` and the
+    thrust ``f`` are the exact feedforward of the robot's flat map (Chirarattananon et al. 2014,
+    Sec. IV).
+
+    Parameters
+    ----------
+    waypoints : (N+1, 3) or (N+1, 4) array
+        Positions (m), optionally with yaw (rad) as a 4th column.
+    times : (N+1,) array
+        Strictly increasing waypoint times (s).
+    robot : plant Robot
+        E.g. ``plant.robobee()`` or ``plant.bee_plus_plus()``.
+    yaw : float or (N+1,) array, optional
+        Constant yaw (the result gets a constant yaw column, 4-D) or yaw waypoints (optimized with
+        the position, 4-D).  Default: yaw 0 and a 3-D result.
+    degree : int
+        Segment degree (default 9).
+    end_derivatives : int
+        Derivatives 1..end_derivatives are zero at both ends (default 4, as in the paper).
+    limits : bool
+        Impose the thrust, torque and (Bee++) per-wing force limits at ``constraint_points + 1``
+        points per segment, then check them on a 200-per-segment grid and add the violated
+        points (up to 3 times).
+    weights : dict, optional
+        ``{"torque": scalar or (3,), "thrust_rate": float}``; default torque 1, thrust rate 0.
+    solver_options : dict, optional
+        IPOPT options (override the defaults: ``print_level`` 0, ``tol`` 1e-9, ...).
+    continuity : int, optional
+        Continuous derivatives at interior waypoints, default ``min(4, degree - 1)``.
+    quadrature : int
+        Gauss-Legendre nodes per segment for the objective (default 16).
+    constraint_points : int
+        Intervals per segment of the uniform grid of limit constraints (default 16).
+    min_thrust : float, optional
+        Thrust floor (N), imposed with and without ``limits``; default half the weight.  The
+        flat map is singular at zero thrust (free fall: the attitude is undetermined) and the
+        exact torque objective rewards thrust dips (the optimum sits on the floor), so without
+        a floor the optimizer drives the thrust towards zero, where the attitude turns over in
+        intervals shorter than any quadrature resolves.  Physically, both robots need flapping,
+        hence thrust, for attitude authority (Bena et al. 2022, Sec. II-B: ISP yaw torque is
+        proportional to the wing forces).  The papers give no value; half the weight (at most
+        g/2 of sink acceleration) keeps the objective resolved by the quadrature (checked to
+        1e-4 against a 2000-point grid).
+
+    Returns
+    -------
+    PiecewisePolynomial
+
+    Raises
+    ------
+    ValueError
+        Bad input, naming the argument.
+    trajgen.InfeasibleError
+        No trajectory within the limits (``.status``, ``.binding_limit``, ``.margin``).
+    """
+    return minimum_torque_solve(
+        waypoints, times, robot, yaw=yaw, degree=degree, end_derivatives=end_derivatives,
+        limits=limits, weights=weights, solver_options=solver_options, continuity=continuity,
+        quadrature=quadrature, constraint_points=constraint_points,
+        min_thrust=min_thrust).trajectory
