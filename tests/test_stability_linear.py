@@ -90,7 +90,7 @@ def test_single_loop_has_marginal_estimate_direction():
     """Unexcited adaptive estimates at hover: a pole on the unit circle (a continuum of
     hover states), reported as marginal rather than stable."""
     robot = robobee()
-    lin = linear.linearize_hover(robot, controllers.SingleLoopAdaptive(robot))
+    lin = linear.linearize_hover(robot, controllers.SingleLoopAdaptive(robot), margins=False)
     assert abs(lin.spectral_radius - 1) < 1e-9
     assert lin.verdict.startswith("marginal")
     assert not lin.stable

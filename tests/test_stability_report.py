@@ -31,7 +31,7 @@ def robobee_loop():
 def test_adaptive_vdot_vanishes_at_the_hover_fixed_point(robobee_loop):
     """At a fixed point of the closed loop every state derivative is 0, so V̇ = ∇V · 0 = 0."""
     robot, ctrl = robobee_loop
-    lin = linear.linearize_hover(robot, ctrl, sensing=plant.Sensing.perfect())
+    lin = linear.linearize_hover(robot, ctrl, sensing=plant.Sensing.perfect(), margins=False)
     from controllers.stability.linear import _lifted_loop
 
     layout = _lifted_loop(robot, ctrl, plant.Sensing.perfect(), 1).layout

@@ -248,7 +248,7 @@ def loop_margins(sys: control.StateSpace, n_freq: int = 400) -> dict[str, LoopMa
 
 
 def linearize_hover(robot, controller, *, sensing=None, substeps: int = 1,
-                    settle_time: float = 3.0) -> ClosedLoopLinearization:
+                    settle_time: float = 3.0, margins: bool = True) -> ClosedLoopLinearization:
     """Linearize the full closed loop (plant + sensing + controller) about hover.
 
     Parameters
@@ -265,6 +265,9 @@ def linearize_hover(robot, controller, *, sensing=None, substeps: int = 1,
         Noise-free hover flown first (s) to reach the hover state from the nominal guess
         (integrators and adaptive estimates settle), then polished by Newton's method on
         ``Φ(x) = x`` (least-squares steps where ``I - ∂Φ/∂x`` is singular).
+    margins
+        Compute the six loops' margins (:func:`loop_margins`); ``False`` leaves ``margins``
+        empty (poles only, faster).
 
     Returns
     -------
@@ -302,7 +305,7 @@ def linearize_hover(robot, controller, *, sensing=None, substeps: int = 1,
     wn = np.abs(s)
     zeta = np.where(wn > 0, -s.real / np.where(wn > 0, wn, 1), 1.0)
     dominant = np.column_stack([s.real, s.imag, wn, zeta])
-    margins = loop_margins(sys)
+    margins = loop_margins(sys) if margins else {}
     rho = float(np.abs(poles).max())
     if rho < 1 - 1e-9:
         verdict = "asymptotically stable"
