@@ -236,6 +236,13 @@ def solve_transcription(prob: TorqueTranscription, duration: float, *, quadratur
         cons = _refine(cons, t, mg, prob, duration)
         ev = prob.evaluator(quad, cons)
         info["refinements"] += 1
+    t, g = dense_signals(prob, z, duration, check_points)
+    bind, marg = _binding(prob, g)
+    if marg < -LIMIT_TOL:
+        if fallback is None:
+            raise _infeasible(f"{info['status']} (limit violated between constraint points)",
+                              bind, marg, duration)
+        z = fallback
     info["objective"] = float(ev(z, duration)[0])
     return z, info
 
