@@ -156,6 +156,15 @@ def _print_report(rep) -> None:
                              f"{1e3 * lin.margins[a].delay_margin:6.1f}" for a in axes)
             print(f"    {1e3 * lin.latency:10.0f} {cells}  {lin.verdict}")
 
+    for name, lim in rep.latency_limits.items():
+        if math.isinf(lim.latency):
+            print(f"  {name}: still stable at {1e3 * lim.searched_up_to:.0f} ms latency")
+        else:
+            print(f"  {name}: the hover loop loses stability between {1e3 * lim.last_stable:.0f} "
+                  f"and {1e3 * lim.latency:.0f} ms of latency (nominal "
+                  f"{1e3 * lim.nominal:.0f} ms; bisection, {lim.n_linearizations} "
+                  "linearizations)")
+
     a = rep.adaptive
     print("\nSingle-loop adaptive Lyapunov function eq. 24 (V' by CasADi along plant + controller,"
           " true parameters; eq. 28 claims V' = -K S_G^2 - S^T K S - a~^T D a~)")

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 import controllers
+import plant
 from controllers.stability import linear
 from plant import bee_plus_plus, robobee
 
@@ -94,3 +95,27 @@ def test_single_loop_has_marginal_estimate_direction():
     assert abs(lin.spectral_radius - 1) < 1e-9
     assert lin.verdict.startswith("marginal")
     assert not lin.stable
+
+
+def test_latency_limit_agrees_with_nonlinear_flights():
+    """Second method: the full nonlinear simulator hovers just below the linear latency limit
+    and loses the hover just above it."""
+    import dataclasses
+
+    from trajgen import references
+
+    robot = bee_plus_plus()
+    lim = linear.latency_limit(robot, controllers.BeeCascaded, max_latency=0.03)
+    assert lim.last_stable < lim.latency <= 0.03
+    T = 1 / robot.sensing.rate
+
+    def fly(latency):
+        r = dataclasses.replace(robot, sensing=dataclasses.replace(robot.sensing,
+                                                                   latency=latency))
+        return plant.simulate(r, controllers.BeeCascaded(r), references.hover((0, 0, 0.15)), 4.0,
+                              seed=0, compile=False)
+
+    ok, bad = fly(lim.last_stable - T), fly(lim.latency + 2 * T)
+    assert not ok.crashed and np.linalg.norm(ok.rms_position_error(t0=2.0)) < 0.05
+    assert bad.crashed or np.linalg.norm(bad.rms_position_error(t0=2.0)) > \
+        5 * np.linalg.norm(ok.rms_position_error(t0=2.0))

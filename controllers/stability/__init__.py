@@ -19,7 +19,9 @@ from controllers.stability.attitude import (
 from controllers.stability.equilibria import AttitudeEquilibrium, attitude_equilibria
 from controllers.stability.linear import (
     ClosedLoopLinearization,
+    LatencyLimit,
     LoopMargins,
+    latency_limit,
     latency_sweep,
     linearize_hover,
     loop_gain,
@@ -45,7 +47,9 @@ from controllers.stability.region import (
 __all__ = [
     "AttitudeEquilibrium",
     "ClosedLoopLinearization",
+    "LatencyLimit",
     "LoopMargins",
+    "latency_limit",
     "latency_sweep",
     "linearize_hover",
     "loop_gain",

@@ -338,7 +338,50 @@ def latency_sweep(robot, make_controller, latencies, *, substeps: int = 1
     return out
 
 
-def plot_latency_sweep(sweep: list[ClosedLoopLinearization], path, axes=("x", "z", "roll", "yaw")
+@dataclass(frozen=True)
+class LatencyLimit:
+    """Smallest latency (s, whole capture periods) at which the hover loop is no longer
+    asymptotically stable (``math.inf`` when still stable at ``searched_up_to``)."""
+
+    latency: float
+    last_stable: float
+    searched_up_to: float
+    nominal: float
+    n_linearizations: int
+
+
+def latency_limit(robot, make_controller, *, max_latency: float = 0.06, substeps: int = 1
+                  ) -> LatencyLimit:
+    """Bisection over whole capture periods on the spectral radius of :func:`linearize_hover`.
+
+    Assumes one stability boundary between zero latency and ``max_latency`` (s).
+    """
+    ctrl = make_controller(robot)
+    T = 1.0 / robot.sensing.rate
+    count = 0
+
+    def stable(k: int) -> bool:
+        nonlocal count
+        count += 1
+        sens = dataclasses.replace(robot.sensing, latency=k * T)
+        return linearize_hover(robot, ctrl, sensing=sens, substeps=substeps,
+                               margins=False).stable
+
+    lo, hi = 0, int(math.floor(max_latency / T + 1e-9))
+    if not stable(lo):
+        return LatencyLimit(0.0, math.nan, hi * T, robot.sensing.latency, count)
+    if stable(hi):
+        return LatencyLimit(math.inf, hi * T, hi * T, robot.sensing.latency, count)
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if stable(mid):
+            lo = mid
+        else:
+            hi = mid
+    return LatencyLimit(hi * T, lo * T, max_latency, robot.sensing.latency, count)
+
+
+def plot_latency_sweep(sweep: list[ClosedLoopLinearization], path, axes=("x", "y", "z", "yaw")
                        ) -> None:
     """Phase and delay margins against latency (one line per loop), written to ``path``."""
     import matplotlib

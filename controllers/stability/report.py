@@ -19,7 +19,13 @@ import numpy as np
 from controllers.stability.adaptive import AdaptiveLyapunovCheck, adaptive_lyapunov_check
 from controllers.stability.attitude import ReferenceDependence, reference_dependence
 from controllers.stability.equilibria import AttitudeEquilibrium, attitude_equilibria
-from controllers.stability.linear import ClosedLoopLinearization, latency_sweep, linearize_hover
+from controllers.stability.linear import (
+    ClosedLoopLinearization,
+    LatencyLimit,
+    latency_limit,
+    latency_sweep,
+    linearize_hover,
+)
 from controllers.stability.lyapunov import LyapunovCheck, lyapunov_check
 from controllers.stability.region import RegionOfAttraction, region_of_attraction
 
@@ -46,6 +52,7 @@ class StabilityReport:
     latency: dict[str, list[ClosedLoopLinearization]]
     adaptive: AdaptiveLyapunovCheck | str | None
     timings: dict[str, float] = field(default_factory=dict)
+    latency_limits: dict[str, LatencyLimit] = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         """JSON-ready nested dictionaries (complex numbers as ``[re, im]``)."""
@@ -60,6 +67,7 @@ class StabilityReport:
             "linearization": {k: _lin_dict(v) for k, v in self.linear.items()},
             "latency_sweep": {k: [_lin_dict(s, margins_only=True) for s in v]
                               for k, v in self.latency.items()},
+            "latency_limit": {k: dataclasses.asdict(v) for k, v in self.latency_limits.items()},
             "single_loop_lyapunov_eq24_28": _maybe_asdict(self.adaptive),
             "timings_s": self.timings,
         })
@@ -113,7 +121,7 @@ def _jsonable(x):
 def stability_report(robot, *, Kq=None, Kw=None, bee_gains=None, single_loop_gains=None,
                      seed: int = 0, n_samples: int = 2000, roa_per_angle: int = 12,
                      linear: bool = True, latencies=None, adaptive_logs=(),
-                     shortest: bool = True) -> StabilityReport:
+                     shortest: bool = True, latency_search: bool = True) -> StabilityReport:
     """Run every stability check for ``robot``.
 
     Parameters
@@ -132,6 +140,8 @@ def stability_report(robot, *, Kq=None, Kw=None, bee_gains=None, single_loop_gai
     latencies
         Latencies (s) of the sweep for the cascaded controller; default ``(0, L, 2 L)`` with L
         the robot's latency; ``()`` skips it.
+    latency_search
+        Bisect the latency at which the cascaded loop loses stability (:func:`latency_limit`).
     adaptive_logs
         FlightLogs of ``SingleLoopAdaptive`` on this robot for the eq. 24-28 check along flights.
     """
@@ -167,6 +177,7 @@ def stability_report(robot, *, Kq=None, Kw=None, bee_gains=None, single_loop_gai
     t["region_of_attraction"] = time.perf_counter() - t0
 
     lin: dict[str, ClosedLoopLinearization | str] = {}
+    limits: dict[str, LatencyLimit] = {}
     sweep: dict[str, list[ClosedLoopLinearization]] = {}
     diagonal = np.allclose(Kq, np.diag(np.diag(Kq))) and np.allclose(Kw, np.diag(np.diag(Kw)))
     if linear:
@@ -187,6 +198,11 @@ def stability_report(robot, *, Kq=None, Kw=None, bee_gains=None, single_loop_gai
             sweep["BeeCascaded"] = latency_sweep(robot, lambda r: BeeCascaded(r, gains=gl),
                                                  lats)
             t["latency_sweep"] = time.perf_counter() - t0
+        if latency_search and diagonal:
+            t0 = time.perf_counter()
+            gl = g.replace(kq=tuple(np.diag(Kq)), kw=tuple(np.diag(Kw)))
+            limits["BeeCascaded"] = latency_limit(robot, lambda r: BeeCascaded(r, gains=gl))
+            t["latency_limit"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
     if robot.n_actuator_state == 0:
@@ -198,4 +214,4 @@ def stability_report(robot, *, Kq=None, Kw=None, bee_gains=None, single_loop_gai
                                            rng=rng, logs=adaptive_logs, n_samples=n_samples)
     t["single_loop_lyapunov"] = time.perf_counter() - t0
     return StabilityReport(robot.name, J, Kq, Kw, eqs, eqs_short, lyap, ref, region,
-                           region_short, lin, sweep, adaptive, t)
+                           region_short, lin, sweep, adaptive, t, limits)
