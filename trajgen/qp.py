@@ -19,16 +19,22 @@ import warnings
 
 import numpy as np
 import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 
 from trajgen._basis import bound_rows, cost_matrix
 from trajgen._validate import ProblemSpec
 from trajgen.constraints import constraints_from_spec
 from trajgen.errors import InfeasibleError
+from trajgen.qp_hermite import coefficients_from_knots, hermite_qp_matrices
 
-#: Settings for OSQP: tight tolerances and solution polishing (exact on the active set).
+#: Tolerance of the second, warm-started OSQP pass (used when the first answer's active set
+#: does not pass the exactness check of :func:`_refine`).
+OSQP_TIGHT = 1e-9
+
+#: Settings for OSQP: moderate tolerances, then our exact active-set refinement.
 OSQP_SETTINGS = {
-    "eps_abs": 1e-9,
-    "eps_rel": 1e-9,
+    "eps_abs": 1e-6,
+    "eps_rel": 1e-6,
     "max_iter": 200_000,
     "polish": True,
     "verbose": False,
@@ -65,6 +71,8 @@ def solve_qp(
     span = hi - lo
     unit = float(span.max()) if span.max() > 0 else 1.0
     length = np.where(span > 0, span, unit)  # a standing axis borrows the others' unit
+    if spec.is_hermite and spec.order >= 2:
+        return _solve_hermite_qp(spec, bounds, solver, subdivisions, ts, offset, length)
     scaled = ProblemSpec(
         (spec.waypoints - offset) / length,
         spec.times,
@@ -104,29 +112,181 @@ def solve_qp(
         else:
             gj, hvec = None, None
         problem = qpsolvers.Problem(P=H, q=np.zeros(A.shape[1]), G=gj, h=hvec, A=A, b=b[:, j])
-        kwargs = dict(OSQP_SETTINGS) if solver == "osqp" else {}
-        try:
+        x = _run(problem, solver, j, spec)
+        out[:, :, j] = (svec * x).reshape(n, d + 1) * length[j]
+    out[:, 0, :] += offset
+    return out
+
+
+def _run(problem, solver: str, axis: int, spec: ProblemSpec, two_sided=None) -> np.ndarray:
+    """Solve one axis; an unsolved problem raises InfeasibleError with solver and status.
+
+    OSQP runs first at moderate tolerance; the answer is then made exact on its active set
+    (:func:`_refine`).  If that check fails, OSQP is run again, warm started, at tight
+    tolerance, and refined once more.
+    """
+    x, duals, refined = _solve_once(problem, solver, axis, spec, OSQP_SETTINGS, None, two_sided)
+    if refined or solver != "osqp":
+        return x
+    tight = dict(OSQP_SETTINGS, eps_abs=OSQP_TIGHT, eps_rel=OSQP_TIGHT)
+    return _solve_once(problem, solver, axis, spec, tight, x, two_sided)[0]
+
+
+def _osqp_two_sided(problem, two_sided, settings, initvals):
+    """OSQP on ``l <= [G1; A] x <= u`` (half the rows of the stacked ``[G1; -G1]`` form).
+
+    Returns ``(found, status, x, duals)`` with duals in the stacked form of ``problem.G``.
+    """
+    import osqp
+
+    g1, hu, hl = two_sided
+    mats, lo, up = [g1], [-hl], [hu]
+    if problem.A is not None:
+        mats.append(problem.A)
+        lo.append(problem.b)
+        up.append(problem.b)
+    solver = osqp.OSQP()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        solver.setup(
+            P=sp.triu(problem.P, format="csc"),
+            q=problem.q,
+            A=sp.vstack(mats, format="csc"),
+            l=np.concatenate(lo),
+            u=np.concatenate(up),
+            **settings,
+        )
+        if initvals is not None:
+            solver.warm_start(x=initvals)
+        res = solver.solve()
+    found = res.info.status_val == osqp.SolverStatus.OSQP_SOLVED
+    y = np.asarray(res.y[: g1.shape[0]]) if res.y is not None else np.zeros(g1.shape[0])
+    duals = np.concatenate([np.maximum(y, 0.0), np.maximum(-y, 0.0)])
+    return found, str(res.info.status), None if res.x is None else np.asarray(res.x), duals
+
+
+def _solve_once(problem, solver, axis, spec, settings, initvals, two_sided=None):
+    import qpsolvers
+
+    status, duals = "not found", None
+    try:
+        if solver == "osqp" and two_sided is not None:
+            found, status, x, duals = _osqp_two_sided(problem, two_sided, settings, initvals)
+        else:
+            kwargs = dict(settings) if solver == "osqp" else {}
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                sol = qpsolvers.solve_problem(problem, solver=solver, **kwargs)
-        except Exception as exc:  # a backend's own failure report
-            raise InfeasibleError(f"solver {solver!r} failed on axis {j}: {exc}") from exc
-        if not sol.found or sol.x is None or not np.all(np.isfinite(sol.x)):
-            status = "not found"
-            info = (sol.extras or {}).get("info") if hasattr(sol, "extras") else None
+                sol = qpsolvers.solve_problem(problem, solver=solver, initvals=initvals, **kwargs)
+            found, x = bool(sol.found), sol.x
+            duals = sol.z if problem.G is not None else None
+            info = (sol.extras or {}).get("info")
             if info is not None and hasattr(info, "status"):
                 status = str(info.status)
             elif sol.extras:
                 status = str(sol.extras.get("status", status))
-            hint = "the bounds may be infeasible for these waypoints and times"
-            if spec.num_coefficients == spec.num_constraints:
-                hint = (
-                    f"the equality constraints alone fix the trajectory (degree {d}, continuity "
-                    f"{spec.continuity}); lower continuity or raise degree to leave room for bounds"
-                )
-            raise InfeasibleError(
-                f"solver {solver!r} found no solution on axis {j} (status: {status}); {hint}"
+    except Exception as exc:  # a backend's own failure report
+        raise InfeasibleError(f"solver {solver!r} failed on axis {axis}: {exc}") from exc
+    if not found or x is None or not np.all(np.isfinite(x)):
+        hint = "the bounds may be infeasible for these waypoints and times"
+        if spec.num_coefficients == spec.num_constraints:
+            hint = (
+                f"the equality constraints alone fix the trajectory (degree {spec.degree}, "
+                f"continuity {spec.continuity}); lower continuity or raise degree to leave room "
+                "for bounds"
             )
-        out[:, :, j] = (svec * sol.x).reshape(n, d + 1) * length[j]
-    out[:, 0, :] += offset
-    return out
+        raise InfeasibleError(
+            f"solver {solver!r} found no solution on axis {axis} (status: {status}); {hint}"
+        )
+    x = np.asarray(x)
+    xr = _refine(problem, x, duals)
+    return xr, duals, xr is not x
+
+
+def _refine(problem, x: np.ndarray, duals: np.ndarray | None) -> np.ndarray:
+    """Exact solve on the solver's active set (our own "polish").
+
+    The inequality rows with a positive dual are taken as equalities and the KKT system of the
+    resulting equality-constrained QP is solved by sparse LU.  The refined point is kept only
+    if it satisfies every inequality (to 1e-9 relative) with non-negative multipliers;
+    otherwise the solver's answer stands.
+    """
+    P = sp.csc_matrix(problem.P)
+    rows, rhs = [], []
+    if problem.A is not None:
+        rows.append(sp.csr_matrix(problem.A))
+        rhs.append(np.asarray(problem.b))
+    n_eq = sum(r.shape[0] for r in rows)
+    active = np.zeros(0, dtype=int)
+    if duals is not None and duals.size:
+        zmax = float(np.max(np.abs(duals))) if duals.size else 0.0
+        active = np.flatnonzero(duals > 1e-7 * max(zmax, 1e-12))
+        if active.size:
+            rows.append(sp.csr_matrix(problem.G)[active])
+            rhs.append(np.asarray(problem.h)[active])
+    if not rows:
+        return x
+    C = sp.vstack(rows, format="csc")
+    d = np.concatenate(rhs)
+    kkt = sp.bmat([[P, C.T], [C, None]], format="csc")
+    try:
+        sol = spla.splu(kkt).solve(np.concatenate([-np.asarray(problem.q), d]))
+    except RuntimeError:
+        return x
+    xr, lam = sol[: x.size], sol[x.size :]
+    if not np.all(np.isfinite(sol)):
+        return x
+    if problem.G is not None:
+        h = np.asarray(problem.h)
+        if np.any(problem.G @ xr - h > 1e-9 * (1.0 + np.abs(h))):
+            return x
+        # P x + q + C^T lam = 0: the multipliers of the active inequality rows must be >= 0
+        mult = lam[n_eq:]
+        if mult.size and np.any(mult < -1e-9 * max(1.0, float(np.abs(mult).max()))):
+            return x
+    return xr
+
+
+def _row_normalize(m: sp.spmatrix) -> tuple[sp.csr_matrix, np.ndarray]:
+    m = sp.csr_matrix(m)
+    rn = np.abs(m).max(axis=1).toarray().ravel()
+    rn[rn == 0] = 1.0
+    return sp.csr_matrix(sp.diags(1.0 / rn) @ m), rn
+
+
+def _solve_hermite_qp(spec, bounds, solver, subdivisions, ts, offset, length) -> np.ndarray:
+    """Knot-derivative QP (see :mod:`trajgen.qp_hermite`), one axis at a time."""
+    import qpsolvers
+
+    n, m, dim = spec.num_segments, spec.order, spec.dim
+    k = m - 1
+    alpha = np.diff(spec.times) / ts
+    z = np.zeros((n + 1, m, dim))
+    for j in range(dim):
+        w = (spec.waypoints[:, j] - offset[j]) / length[j]
+        bj = {r: float(v[j]) for r, v in (bounds or {}).items()}
+        P, q, G, hu, hl, A, b, keep = hermite_qp_matrices(
+            spec, w, bj, subdivisions, ts, float(offset[j]), float(length[j])
+        )
+        P = P.tocsc()[keep][:, keep]
+        dsc = 1.0 / np.sqrt(P.diagonal())
+        D = sp.diags(dsc)
+        P = sp.csc_matrix(D @ P @ D)
+        q = dsc * q[keep]
+        gmat, hvec, two = None, None, None
+        if G.shape[0]:
+            g1, gn = _row_normalize(G.tocsc()[:, keep] @ D)
+            gmat = sp.vstack([g1, -g1], format="csc")
+            hvec = np.concatenate([hu / gn, hl / gn])
+            two = (g1.tocsc(), hu / gn, hl / gn)
+        amat, bvec = None, None
+        if A is not None:
+            amat, an = _row_normalize(A.tocsc()[:, keep] @ D)
+            amat, bvec = amat.tocsc(), b / an
+        problem = qpsolvers.Problem(P=P, q=q, G=gmat, h=hvec, A=amat, b=bvec)
+        x = np.zeros((n + 1) * k)
+        x[keep] = dsc * _run(problem, solver, j, spec, two)
+        z[:, 1:, j] = x.reshape(n + 1, k) * length[j]
+        z[:, 0, j] = spec.waypoints[:, j] - offset[j]
+    coeffs = coefficients_from_knots(z, alpha, m)
+    coeffs[:, 0, :] += offset
+    return coeffs
