@@ -111,6 +111,11 @@ def _print_report(rep) -> None:
             print(f"    counterexample: q_e={_fmt_vec(ce['q_e'])} "
                   f"omega_e={_fmt_vec(ce['omega_e'], 2)} V={ce['V']:.3g} "
                   f"Vdot={ce['Vdot']:.3g} (eq. 17: {ce['Vdot_eq17']:.3g})")
+    for label, f in rep.flights.items():
+        print(f"  yaw-sine flight (eq. 19, 60 deg initial error) [{label}]: Vdot<=0 "
+              f"{_yn(f['holds'])}, eq. 17 {_yn(f['identity_holds'])} (max rel. error "
+              f"{f['max_identity_error']:.2g} at t = {f['worst_t']:.3f} s), V {f['V0']:.3g} -> "
+              f"{f['V_end']:.2g}")
     for label, d in rep.reference.items():
         print(f"  eq. 12 independent of (q, w_d, dw_d) [{label}]: {_yn(d.autonomous)}"
               f" (max sensitivity {d.max_sensitivity:.2g})")

@@ -145,3 +145,25 @@ def test_region_bad_angles():
     J, Kq, Kw = robot_loop("Bee++")
     with pytest.raises(ValueError, match="angles_deg"):
         stab.region_of_attraction(J, Kq, Kw, rng=np.random.default_rng(0), angles_deg=[400.0])
+
+
+def test_yaw_sine_flight_eq17_needs_the_gyroscopic_term():
+    """Along a real rigid-body flight with the moving yaw reference of eq. 19, V̇ equals eq. 17
+    with ω × Jω cancelled and not without it; V decays to zero in both (tracking)."""
+    J, Kq, Kw = robot_loop("RoboBee")
+    on = stab.attitude_flight(J, Kq, Kw, duration=1.5)
+    off = stab.attitude_flight(J, Kq, Kw, duration=1.5, gyroscopic=False)
+    assert on.identity_holds and on.holds
+    assert not off.identity_holds
+    assert on.V[-1] < 1e-6 * on.V[0] and off.V[-1] < 1e-6 * off.V[0]
+    # The flight follows the rigid body: the final attitude is the yaw reference.
+    psi = np.pi / 4 * np.sin(4.0 * on.t[-1])
+    np.testing.assert_allclose(on.q[-1], [np.cos(psi / 2), 0, 0, np.sin(psi / 2)], atol=1e-5)
+
+
+def test_yaw_sine_flight_non_commuting_gain_breaks_eq17():
+    J = np.diag([1.4e-9, 2.0e-9, 4e-9])
+    Kq = np.array([[2e-6, 0, 6e-7], [0, 2e-6, 0], [6e-7, 0, 1e-6]])
+    fl = stab.attitude_flight(J, Kq, np.array([4e-8, 4e-8, 5e-8]), duration=1.0,
+                              initial_error_deg=120.0)
+    assert not fl.identity_holds

@@ -16,6 +16,7 @@ from controllers.stability.attitude import (
     attitude_vector_field,
     reference_dependence,
 )
+from controllers.stability.attitude_flight import AttitudeFlight, attitude_flight
 from controllers.stability.equilibria import AttitudeEquilibrium, attitude_equilibria
 from controllers.stability.linear import (
     ClosedLoopLinearization,
@@ -46,6 +47,7 @@ from controllers.stability.region import (
 
 __all__ = [
     "AttitudeEquilibrium",
+    "AttitudeFlight",
     "ClosedLoopLinearization",
     "LatencyLimit",
     "LoopMargins",
@@ -61,6 +63,7 @@ __all__ = [
     "ReferenceDependence",
     "RegionOfAttraction",
     "attitude_equilibria",
+    "attitude_flight",
     "attitude_error_dynamics",
     "attitude_error_dynamics_general",
     "attitude_jacobian",

@@ -18,6 +18,7 @@ import numpy as np
 
 from controllers.stability.adaptive import AdaptiveLyapunovCheck, adaptive_lyapunov_check
 from controllers.stability.attitude import ReferenceDependence, reference_dependence
+from controllers.stability.attitude_flight import attitude_flight
 from controllers.stability.equilibria import AttitudeEquilibrium, attitude_equilibria
 from controllers.stability.linear import (
     ClosedLoopLinearization,
@@ -53,6 +54,7 @@ class StabilityReport:
     adaptive: AdaptiveLyapunovCheck | str | None
     timings: dict[str, float] = field(default_factory=dict)
     latency_limits: dict[str, LatencyLimit] = field(default_factory=dict)
+    flights: dict[str, dict] = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         """JSON-ready nested dictionaries (complex numbers as ``[re, im]``)."""
@@ -62,6 +64,7 @@ class StabilityReport:
             "equilibria_shortest_way_law": [_eq_dict(e) for e in self.equilibria_shortest],
             "lyapunov_eq15_17": {k: dataclasses.asdict(v) for k, v in self.lyapunov.items()},
             "reference_dependence": {k: dataclasses.asdict(v) for k, v in self.reference.items()},
+            "lyapunov_eq15_17_yaw_sine_flight": self.flights,
             "region_of_attraction": _maybe_asdict(self.region),
             "region_of_attraction_shortest_way_law": _maybe_asdict(self.region_shortest),
             "linearization": {k: _lin_dict(v) for k, v in self.linear.items()},
@@ -166,6 +169,15 @@ def stability_report(robot, *, Kq=None, Kw=None, bee_gains=None, single_loop_gai
     t0 = time.perf_counter()
     ref = {k: reference_dependence(J, Kq, Kw, rng=rng, **kw) for k, kw in LAW_VARIANTS.items()}
     t["reference_dependence"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    flights = {}
+    for k, kw in LAW_VARIANTS.items():
+        fl = attitude_flight(J, Kq, Kw, **kw)
+        flights[k] = {"holds": fl.holds, "identity_holds": fl.identity_holds,
+                      "max_vdot": fl.max_vdot, "max_identity_error": fl.max_identity_error,
+                      "V0": float(fl.V[0]), "V_end": float(fl.V[-1]),
+                      "worst_t": float(fl.t[fl.worst]), "n_samples": int(fl.t.size)}
+    t["attitude_flights"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
     region = region_short = None
@@ -214,4 +226,4 @@ def stability_report(robot, *, Kq=None, Kw=None, bee_gains=None, single_loop_gai
                                            rng=rng, logs=adaptive_logs, n_samples=n_samples)
     t["single_loop_lyapunov"] = time.perf_counter() - t0
     return StabilityReport(robot.name, J, Kq, Kw, eqs, eqs_short, lyap, ref, region,
-                           region_short, lin, sweep, adaptive, t, limits)
+                           region_short, lin, sweep, adaptive, t, limits, flights)
