@@ -91,11 +91,10 @@ def _print_log(log, label: str) -> None:
     print(f"  RMS yaw error    {math.degrees(log.rms_yaw_error()):.2f} deg")
     rp = M.rms_roll_pitch(log)
     print(f"  RMS roll/pitch   {math.degrees(rp[0]):.2f} / {math.degrees(rp[1]):.2f} deg")
-    for attr in ("saturation_fraction", "control_effort"):
-        v = getattr(log, attr, None)
-        if v is not None:
-            v = v() if callable(v) else v
-            print(f"  {attr.replace('_', ' '):16s} {float(v):.3f}")
+    print(f"  saturated        {100 * log.saturation_fraction():.1f} % of the steps")
+    eff = log.control_effort()
+    print(f"  RMS command      thrust {1e3 * eff[0]:.3f} mN, torque "
+          + " / ".join(f"{1e6 * x:.3f}" for x in eff[1:]) + " uN m")
     print(f"  crashed          {'yes: ' + str(log.crash_reason) if log.crashed else 'no'}")
 
 

@@ -43,11 +43,14 @@ def test_hover_rows_carry_every_paper_metric(hover_result):
         assert by_metric[name]["ours"] == pytest.approx(hover_result.metrics[name].ours)
 
 
-def test_ideal_sensing_flies_closer_than_realistic(hover_result):
-    ideal = bena.hover(duration=4.0, seeds=(0, 1), sensing="ideal")
+def test_without_disturbances_the_error_is_sensing_alone(hover_result):
+    quiet = bena.hover(duration=2.0, seeds=(0,), disturbances="none")
+    ideal = bena.hover(duration=2.0, seeds=(0,), sensing="ideal", disturbances="none")
     assert ideal.sensing == "ideal"
     err = lambda r: np.linalg.norm([r.metrics[f"rms_{a}"].value for a in "xyz"])  # noqa: E731
-    assert err(ideal) < err(hover_result)
+    # Starting at rest on the set point, a perfect measurement leaves nothing to correct.
+    assert err(ideal) < 1e-6
+    assert err(ideal) < err(quiet) < 0.1 * err(hover_result)
 
 
 def test_yaw_steps_are_fast_and_within_the_torque_limit():
