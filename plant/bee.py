@@ -94,12 +94,14 @@ def _largest_feasible_step(base, direction, upper):
 def prioritized_allocation(u, k_f, beta, d1, d2, d3, gamma_max=1.0):
     """Drive levels ``gamma`` (4,) for command ``u`` within ``[0, gamma_max]``, and a flag.
 
-    Priority: thrust first, then the roll/pitch pair, then yaw -- the way an amplitude limit clips
-    a command.  The thrust is clipped to ``[0, 4 k_f gamma_max]`` and split equally; the roll/pitch
-    part of eq. (11) is then scaled (keeping its direction) by the largest factor in [0, 1] that
-    keeps every wing feasible; the yaw part likewise with the room left.  Yaw goes last because
-    Bena et al. (Sec. IV-D) report that authority must be kept for position, roll and pitch
-    stability first.  ``saturated`` is 1 when any of the three was reduced.
+    A command whose eq. (11) drive levels all lie in ``[0, gamma_max]`` is produced exactly.
+    Otherwise the priority is thrust first, then the roll/pitch pair, then yaw -- the way an
+    amplitude limit clips a command.  The thrust is clipped to ``[0, 4 k_f gamma_max]`` and
+    split equally; the roll/pitch part of eq. (11) is then scaled (keeping its direction) by
+    the largest factor in [0, 1] that keeps every wing feasible; the yaw part likewise with the
+    room left.  Yaw goes last because Bena et al. (Sec. IV-D) report that authority must be
+    kept for position, roll and pitch stability first.  ``saturated`` is 1 when the command
+    was not produced exactly.
     """
     f = u[0]
     f_c = ca.fmin(ca.fmax(f, 0), 4 * k_f * gamma_max)
@@ -107,12 +109,15 @@ def prioritized_allocation(u, k_f, beta, d1, d2, d3, gamma_max=1.0):
     zero = 0 * f
     rp = direct_actuator_mapping(ca.vertcat(zero, u[1], u[2], zero), k_f, beta, d1, d2, d3)
     yw = direct_actuator_mapping(ca.vertcat(zero, zero, zero, u[3]), k_f, beta, d1, d2, d3)
+    full = base + rp + yw
+    feasible = ca.logic_and(ca.mmin(full) >= 0, ca.mmax(full) <= gamma_max)
     s1 = _largest_feasible_step(base, rp, gamma_max)
     mid = base + s1 * rp
     s2 = _largest_feasible_step(mid, yw, gamma_max)
-    gamma = ca.fmin(ca.fmax(mid + s2 * yw, 0), gamma_max)
-    saturated = ca.logic_or(ca.fabs(f_c - f) > 1e-12 * (ca.fabs(f) + 1e-30),
-                            ca.logic_or(s1 < 1 - 1e-12, s2 < 1 - 1e-12))
+    prioritized = mid + s2 * yw
+    gamma = ca.fmin(ca.fmax(ca.if_else(feasible, full, prioritized), 0), gamma_max)
+    thrust_clipped = ca.fabs(f_c - f) > 1e-12 * (ca.fabs(f) + 1e-30)
+    saturated = ca.logic_or(thrust_clipped, ca.logic_not(feasible))
     return gamma, saturated
 
 

@@ -170,30 +170,65 @@ def build_closed_loop_step(robot, controller, sensing, parasitic: bool, substeps
     return f, layout
 
 
+#: Largest number of controller steps inlined into one SX block (bigger blocks build slower).
+MAX_UNROLL = 20
+
+
+def _unrolled_block(step: ca.Function, layout: ClosedLoopLayout, m: int) -> ca.Function:
+    """``m`` steps inlined into one SX function: ``(x, R, T, N, theta, delta) ->
+    (x_end, log at the first step, number of saturated steps)``.
+
+    Inlining removes the per-call overhead and the copy of every intermediate state and log,
+    which dominate the cost of a mapaccum over single steps.
+    """
+    X = ca.SX.sym("x", layout.n_state)
+    R = ca.SX.sym("r", REF_DIM, m)
+    T = ca.SX.sym("tick", 1, m)
+    Nz = ca.SX.sym("noise", NOISE_DIM, m)
+    th = ca.SX.sym("theta", layout.n_theta)
+    de = ca.SX.sym("delta", dist.PARAM_DIM)
+    sat_row = layout.log_slices()["saturated"].start
+    x, first, nsat = X, None, 0
+    for k in range(m):
+        x, log = step(x, R[:, k], T[:, k], Nz[:, k], th, de)
+        first = log if first is None else first
+        nsat = nsat + log[sat_row]
+    return ca.Function(f"steps{m}", [X, R, T, Nz, th, de], [x, first, nsat])
+
+
 def build_flight(step: ca.Function, layout: ClosedLoopLayout, n_inner: int, n_log: int):
     """Whole flight as one function: a two-level mapaccum (inner: the steps between two log
     samples; outer: the log samples).
 
     ``Function('flight', [x0, R (22, N), ticks (1, N), noise (9, N), theta, delta],
     [logs (n_log + 1, n_log), x_end])``, ``N = n_inner n_log``; each log column is the step log at
-    the block's first step plus the fraction of the block's steps that saturated.
+    the block's first step plus the fraction of the block's steps that saturated.  The inner level
+    is inlined SX (up to ``MAX_UNROLL`` steps; longer log periods map over such chunks).
     """
-    X = ca.MX.sym("x", layout.n_state)
-    Rb = ca.MX.sym("r", REF_DIM, n_inner)
-    Tb = ca.MX.sym("tick", 1, n_inner)
-    Nb = ca.MX.sym("noise", NOISE_DIM, n_inner)
-    th = ca.MX.sym("theta", layout.n_theta)
-    de = ca.MX.sym("delta", dist.PARAM_DIM)
-    xs, logs = step.mapaccum("steps", n_inner)(X, Rb, Tb, Nb, th, de)
-    sat_row = layout.log_slices()["saturated"].start
-    sat_frac = ca.sum2(logs[sat_row, :]) / n_inner
-    block = ca.Function("block", [X, Rb, Tb, Nb, th, de],
-                        [xs[:, n_inner - 1], ca.vertcat(logs[:, 0], sat_frac)])
+    m = max(d for d in range(1, min(n_inner, MAX_UNROLL) + 1) if n_inner % d == 0)
+    chunk = _unrolled_block(step, layout, m)
+    if m == n_inner:
+        X, R, T, Nz, th, de = chunk.sx_in()
+        x_end, first, nsat = chunk(X, R, T, Nz, th, de)
+        block = ca.Function("block", [X, R, T, Nz, th, de],
+                            [x_end, ca.vertcat(first, nsat / n_inner)])
+    else:
+        X = ca.MX.sym("x", layout.n_state)
+        R = ca.MX.sym("r", REF_DIM, n_inner)
+        T = ca.MX.sym("tick", 1, n_inner)
+        Nz = ca.MX.sym("noise", NOISE_DIM, n_inner)
+        th = ca.MX.sym("theta", layout.n_theta)
+        de = ca.MX.sym("delta", dist.PARAM_DIM)
+        xs, firsts, nsats = chunk.mapaccum("chunks", n_inner // m)(X, R, T, Nz, th, de)
+        block = ca.Function("block", [X, R, T, Nz, th, de],
+                            [xs[:, -1], ca.vertcat(firsts[:, 0], ca.sum2(nsats) / n_inner)])
     outer = block.mapaccum("samples", n_log)
     X0 = ca.MX.sym("x0", layout.n_state)
     R = ca.MX.sym("R", REF_DIM, n_inner * n_log)
     T = ca.MX.sym("ticks", 1, n_inner * n_log)
     Nz = ca.MX.sym("noise", NOISE_DIM, n_inner * n_log)
+    th = ca.MX.sym("theta", layout.n_theta)
+    de = ca.MX.sym("delta", dist.PARAM_DIM)
     xe, L = outer(X0, R, T, Nz, th, de)
     return ca.Function("flight", [X0, R, T, Nz, th, de], [L, xe[:, n_log - 1]],
                        ["x0", "R", "ticks", "noise", "theta", "delta"], ["logs", "x_end"])

@@ -237,6 +237,29 @@ def _jit(f: ca.Function) -> ca.Function:
                        f.name_out(), opts)
 
 
+def evaluate(f: ca.Function, args) -> list[np.ndarray]:
+    """Evaluate ``f`` on NumPy arrays through a CasADi ``FunctionBuffer``: the arguments and
+    results are shared with NumPy memory, no conversion to and from ``DM`` (which costs more
+    than the flight itself for long flights).  Returns the results as (rows, cols) arrays."""
+    buf, trigger = f.buffer()
+    keep = []
+    for i, a in enumerate(args):
+        a = np.asarray(a, dtype=float)
+        if a.ndim == 1:
+            a = a[:, None]
+        if a.shape != (f.size1_in(i), f.size2_in(i)):
+            raise ValueError(f"argument {f.name_in(i)} has shape {a.shape}, expected "
+                             f"{(f.size1_in(i), f.size2_in(i))}")
+        a = np.ascontiguousarray(a.T)  # C order of the transpose = CasADi's column-major
+        keep.append(a)
+        buf.set_arg(i, memoryview(a))
+    outs = [np.zeros((f.size2_out(i), f.size1_out(i))) for i in range(f.n_out())]
+    for i, o in enumerate(outs):
+        buf.set_res(i, memoryview(o))
+    trigger()
+    return [o.T for o in outs]
+
+
 def _prepare(robot, controller, reference, duration, seed, opts: SimOptions):
     if not isinstance(robot, Robot):
         raise ValueError(f"robot must be a plant.Robot, got {type(robot).__name__}")
@@ -321,8 +344,8 @@ def simulate(robot: Robot, controller, reference, duration: float, *, seed: int 
     """
     opts = make_options(options)
     fkey, args, meta = _prepare(robot, controller, reference, duration, seed, opts)
-    L, _ = _FLIGHT_CACHE[fkey](*args)
-    return _to_log(np.array(L), meta)
+    L, _ = evaluate(_FLIGHT_CACHE[fkey], args)
+    return _to_log(L, meta)
 
 
 def _as_list(value, n: int, name: str) -> list:
@@ -367,8 +390,7 @@ def simulate_batch(robot, controller, reference, duration: float, *, seeds=None,
         return a.reshape(-1, 1) if a.ndim == 1 else a
 
     args = [np.hstack([col(p[1][i]) for p in preps]) for i in range(6)]
-    L, _ = _FLIGHT_CACHE[mkey](*args)
-    L = np.array(L)
+    L, _ = evaluate(_FLIGHT_CACHE[mkey], args)
     K = L.shape[1] // B
     return [_to_log(L[:, b * K:(b + 1) * K], p[2]) for b, p in enumerate(preps)]
 

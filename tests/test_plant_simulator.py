@@ -315,3 +315,11 @@ def test_bad_options_raise():
         plant.simulate(BEE, HOVER_BEE, HoverRef(), -1.0)
     with pytest.raises(ValueError, match="sensing"):
         plant.simulate(BEE, HOVER_BEE, HoverRef(), 0.1, sensing="perfect")
+
+
+@pytest.mark.skipif(not plant.simulator._compiler_available(), reason="no C compiler")
+def test_compiled_flight_equals_interpreted():
+    a = plant.simulate(BEE, HOVER_BEE, HoverRef(), 0.2, seed=2, compile=False)
+    b = plant.simulate(BEE, HOVER_BEE, HoverRef(), 0.2, seed=2, compile=True)
+    assert np.allclose(a.position, b.position, rtol=0, atol=1e-12)
+    assert np.allclose(a.measurement, b.measurement, rtol=0, atol=1e-9)
