@@ -367,11 +367,17 @@ def latency_limit(robot, make_controller, *, max_latency: float = 0.06, substeps
         return linearize_hover(robot, ctrl, sensing=sens, substeps=substeps,
                                margins=False).stable
 
-    lo, hi = 0, int(math.floor(max_latency / T + 1e-9))
-    if not stable(lo):
-        return LatencyLimit(0.0, math.nan, hi * T, robot.sensing.latency, count)
-    if stable(hi):
-        return LatencyLimit(math.inf, hi * T, hi * T, robot.sensing.latency, count)
+    top = int(math.floor(max_latency / T + 1e-9))
+    nominal = min(int(round(robot.sensing.latency / T)), top)
+    # Bracket from the nominal latency: [nominal, top] if it is stable, else [0, nominal].
+    if stable(nominal):
+        lo, hi = nominal, top
+        if stable(hi):
+            return LatencyLimit(math.inf, hi * T, hi * T, robot.sensing.latency, count)
+    else:
+        lo, hi = 0, nominal
+        if not stable(lo):
+            return LatencyLimit(0.0, math.nan, top * T, robot.sensing.latency, count)
     while hi - lo > 1:
         mid = (lo + hi) // 2
         if stable(mid):
