@@ -14,11 +14,22 @@ from trajgen import references
 from trajgen.constraints import cost_hessian, equality_constraints
 from trajgen.errors import InfeasibleError
 from trajgen.extrema import max_abs_derivative, max_norm_derivative
+from trajgen.fastest_feasible import FastestFeasibleResult, fastest_feasible
+from trajgen.feedforward import Feedforward, actuator_limits, feedforward
 from trajgen.minimum_derivative import min_jerk, min_snap, minimum_derivative, unwrap_yaw
+from trajgen.minimum_torque import MinimumTorqueResult, minimum_torque, minimum_torque_solve
 from trajgen.polynomial import PiecewisePolynomial
 from trajgen.timing import allocate_times, cost_gradient, heuristic_durations, scale_to_limits
 
 __all__ = [
+    "FastestFeasibleResult",
+    "Feedforward",
+    "MinimumTorqueResult",
+    "actuator_limits",
+    "fastest_feasible",
+    "feedforward",
+    "minimum_torque",
+    "minimum_torque_solve",
     "InfeasibleError",
     "PiecewisePolynomial",
     "allocate_times",

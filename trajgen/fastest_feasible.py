@@ -5,8 +5,11 @@ achievable smallest normalized actuator margin (phase 1 of :mod:`trajgen.minimum
 thrust floor, torques and, for the Bee++, per-wing forces; 0 means "on a limit").  A trajectory
 within the limits exists iff ``m*(T) >= 0``.  ``m*`` grows with ``T`` (slower flights need smaller
 derivatives), so the shortest feasible time is the root of ``m*(T) = 0``, found by bracketing and
-Brent's method on ``log T``; one IPOPT solver, with ``T`` as a parameter, serves every
-evaluation.  The trajectory returned is the minimum-torque one at the feasible end of the final
+bisection on ``log T``; one IPOPT solver, with ``T`` as a parameter, serves every evaluation, and
+each is warm-started from the solution at the feasible end of the bracket (in normalized time the
+constraints do not depend on ``T``).  ``m*`` is evaluated as the dense-grid margin of the phase-1
+solution, so the feasible end is certified between constraint points too.
+The trajectory returned is the minimum-torque one at the feasible end of the final
 bracket, where the binding limit is active.
 
 The segment split is not optimized: it is taken from ``times`` when given, else from
@@ -19,7 +22,6 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq
 
 from trajgen._torque_nlp import uniform_nodes
 from trajgen._validate import as_positive, as_waypoints
@@ -124,39 +126,40 @@ def fastest_feasible(
     count = [0]
     memo: dict[float, tuple[float, np.ndarray]] = {}
 
-    def best(T: float) -> tuple[float, np.ndarray]:
-        """Phase 1 at duration T from minimum snap: (dense-grid smallest margin, z)."""
+    def phase_one(T: float, z: np.ndarray) -> tuple[float, np.ndarray]:
+        """Phase 1 at duration T from z: (dense-grid smallest margin, z*)."""
+        count[0] += 1
+        m_start = _binding(prob, dense_signals(prob, z, T, 100)[1])[1]
+        if solver is None:
+            return m_start, z
+        m0 = _binding(prob, np.array(ev(z, T)[1]).ravel())[1]
+        sol = solver(x0=np.append(z.ravel(order="F"), m0), p=T, lbg=lbg, ubg=ubg)
+        z1 = np.array(sol["x"])[:-1, 0].reshape(prob.nfree, prob.dim, order="F")
+        m1 = _binding(prob, dense_signals(prob, z1, T, 100)[1])[1]
+        return (m1, z1) if m1 > m_start else (m_start, z)
+
+    def best(T: float, warm: np.ndarray | None = None) -> tuple[float, np.ndarray]:
+        """Best margin at T from the warm start (the solution at a longer time), else from the
+        minimum-snap trajectory of duration T."""
         if T not in memo:
-            count[0] += 1
-            z = prob.free_from(_min_snap(prob, T))
-            m_snap = _binding(prob, dense_signals(prob, z, T, 100)[1])[1]
-            if solver is not None:
-                m0 = _binding(prob, np.array(ev(z, T)[1]).ravel())[1]
-                sol = solver(x0=np.append(z.ravel(order="F"), m0), p=T, lbg=lbg, ubg=ubg)
-                z1 = np.array(sol["x"])[:-1, 0].reshape(prob.nfree, prob.dim, order="F")
-                m1 = _binding(prob, dense_signals(prob, z1, T, 100)[1])[1]
-                if m1 > m_snap:
-                    z, m_snap = z1, m1
-            memo[T] = (m_snap, z)
+            res = phase_one(T, warm) if warm is not None else (-np.inf, None)
+            if res[0] < 0:
+                other = phase_one(T, prob.free_from(_min_snap(prob, T)))
+                res = other if other[0] > res[0] else res
+            memo[T] = res
         return memo[T]
 
     def best_margin(T: float) -> float:
         return best(T)[0]
 
     lo, hi = _bracket(best_margin, t_guess)
-    if hi - lo > tol * hi:
-        f_lo, f_hi = best_margin(lo), best_margin(hi)
-        if f_lo < 0 <= f_hi:
-            root = brentq(lambda u: best_margin(float(np.exp(u))), np.log(lo), np.log(hi),
-                          xtol=tol / 4, maxiter=60)
-            r = float(np.exp(root))
-            # a certified bracket around the root: m*(lo) < 0 <= m*(hi)
-            hi_c, lo_c = r * (1 + tol / 2), r * (1 - tol / 2)
-            while best_margin(hi_c) < 0:
-                hi_c *= 1 + tol / 2
-            while best_margin(lo_c) >= 0:
-                lo_c *= 1 - tol / 2
-            lo, hi = max(lo, lo_c), min(hi, hi_c)
+    # bisection on log T, warm-started from the feasible end (the constraints do not depend on T)
+    while hi > lo * (1 + tol):
+        mid = float(np.sqrt(lo * hi))
+        if best(mid, warm=best(hi)[1])[0] >= 0:
+            hi = mid
+        else:
+            lo = mid
     try:
         z, _ = solve_transcription(prob, hi, quadrature=quadrature,
                                    constraint_points=constraint_points,
