@@ -64,8 +64,10 @@ class SimOptions:
     compile : bool | None
         Compile the built flight to machine code with CasADi's JIT (C code generation and the
         system C compiler): several times faster per flight, a few seconds more for the first
-        build.  ``None`` (default): compile when a C compiler (``cc``/``gcc``) is on the PATH.
-        Results are identical to the interpreted function up to floating-point round-off.
+        build.  ``None`` (default): compile flights of at least ``AUTO_COMPILE_STEPS`` controller
+        steps (10 s of Bee++, 2 s of RoboBee) when a C compiler (``gcc``/``cc``) is on the PATH;
+        shorter flights run interpreted (their build is cheaper than a compile).  Results equal
+        the interpreted function's up to floating-point round-off.
     """
 
     sensing: Any = "realistic"
@@ -95,6 +97,9 @@ def make_options(options: dict) -> SimOptions:
         raise ValueError(f"log_rate must be positive, got {opts.log_rate}")
     return opts
 
+
+#: Flights of at least this many controller steps are compiled by default (``compile=None``).
+AUTO_COMPILE_STEPS = 20000
 
 _STEP_CACHE: dict = {}
 _FLIGHT_CACHE: dict = {}
@@ -277,7 +282,10 @@ def _prepare(robot, controller, reference, duration, seed, opts: SimOptions):
     ticks = (np.arange(N) % ratio == 0).astype(float)[None, :]
     theta = np.concatenate([robot.rigid_body_parameters(), robot.actuator_parameters()])
     delta = opts.disturbances.vector(1.0 / rate)
-    use_jit = _compiler_available() if opts.compile is None else bool(opts.compile)
+    if opts.compile is None:
+        use_jit = N >= AUTO_COMPILE_STEPS and _compiler_available()
+    else:
+        use_jit = bool(opts.compile)
     fkey = (key, n_inner, n_log, use_jit)
     if fkey not in _FLIGHT_CACHE:
         flight = cl.build_flight(step, layout, n_inner, n_log)
@@ -357,13 +365,16 @@ def _as_list(value, n: int, name: str) -> list:
 
 
 def simulate_batch(robot, controller, reference, duration: float, *, seeds=None,
-                   parallelization: str = "serial", **options) -> list[FlightLog]:
-    """Many flights at once: one ``map`` over the built flight function.
+                   parallelization: str = "serial", chunk: int = 16,
+                   **options) -> list[FlightLog]:
+    """Many flights at once: ``map`` over the built flight function.
 
     ``robot``, ``reference``, ``seeds`` and the ``disturbances`` option may each be a list (all
     lists of one length B, or length 1); every robot must be of one class and the other options
     are shared.  ``parallelization`` is CasADi's map mode (``"serial"``, ``"thread"``,
-    ``"openmp"``).  Returns B logs, each identical to the one :func:`simulate` gives.
+    ``"openmp"``).  Flights go ``chunk`` at a time through one mapped call (the per-step inputs
+    of a 20-s Bee++ flight take ~10 MB, so 100 at once would need a GB).  Returns B logs, each
+    identical to the one :func:`simulate` gives.
     """
     lists = {"robot": robot, "reference": reference, "seeds": seeds,
              "disturbances": options.get("disturbances")}
@@ -376,23 +387,27 @@ def simulate_batch(robot, controller, reference, duration: float, *, seeds=None,
         raise ValueError("simulate_batch needs robots of one class")
     if len({d.parasitic for d in dists}) != 1:
         raise ValueError("simulate_batch needs one value of Disturbances.parasitic")
-    preps = [_prepare(r, controller, ref, duration, s, make_options({**options,
-                                                                      "disturbances": d}))
-             for r, ref, s, d in zip(robots, refs, seed_list, dists, strict=True)]
-    fkey = preps[0][0]
-    if any(p[0] != fkey for p in preps):
-        raise ValueError("simulate_batch flights must share controller, sensing and duration")
-    mkey = (fkey, "map", B, parallelization)
-    if mkey not in _FLIGHT_CACHE:
-        _FLIGHT_CACHE[mkey] = _FLIGHT_CACHE[fkey].map(B, parallelization)
-    def col(a):
-        a = np.asarray(a, float)
-        return a.reshape(-1, 1) if a.ndim == 1 else a
-
-    args = [np.hstack([col(p[1][i]) for p in preps]) for i in range(6)]
-    L, _ = evaluate(_FLIGHT_CACHE[mkey], args)
-    K = L.shape[1] // B
-    return [_to_log(L[:, b * K:(b + 1) * K], p[2]) for b, p in enumerate(preps)]
+    if not (isinstance(chunk, int) and chunk >= 1):
+        raise ValueError(f"chunk must be an integer >= 1, got {chunk!r}")
+    jobs = list(zip(robots, refs, seed_list, dists, strict=True))
+    logs: list[FlightLog] = []
+    for start in range(0, B, chunk):
+        preps = [_prepare(r, controller, ref, duration, s,
+                          make_options({**options, "disturbances": d}))
+                 for r, ref, s, d in jobs[start:start + chunk]]
+        fkey = preps[0][0]
+        if any(p[0] != fkey for p in preps):
+            raise ValueError("simulate_batch flights must share controller, sensing, duration")
+        n = len(preps)
+        mkey = (fkey, "map", n, parallelization)
+        if mkey not in _FLIGHT_CACHE:
+            _FLIGHT_CACHE[mkey] = _FLIGHT_CACHE[fkey].map(n, parallelization)
+        args = [np.hstack([np.reshape(p[1][i], (np.shape(p[1][i])[0], -1)) for p in preps])
+                for i in range(6)]
+        L, _ = evaluate(_FLIGHT_CACHE[mkey], args)
+        K = L.shape[1] // n
+        logs += [_to_log(L[:, b * K:(b + 1) * K], p[2]) for b, p in enumerate(preps)]
+    return logs
 
 
 __all__ = ["SimOptions", "closed_loop_layout", "closed_loop_step", "initial_closed_loop_state",
