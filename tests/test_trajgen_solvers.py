@@ -126,12 +126,16 @@ def test_closed_form_matches_independent_dense_kkt(order, degree, continuity, en
     np.testing.assert_allclose(traj(tt), evaluate(tt), atol=1e-7 * np.abs(w).max())
 
 
-def test_closed_form_matches_qp_path():
+@pytest.mark.parametrize(
+    "order,degree,continuity", [(4, None, 4), (4, None, 3), (3, None, 2), (2, None, 1), (4, 8, 4)]
+)
+def test_closed_form_matches_qp_path(order, degree, continuity):
     rng = np.random.default_rng(3)
     w, t = random_problem(rng, 8, 3)
-    a = trajgen.min_snap(w, t, continuity=4)  # same optimum, leaves the QP room
-    b = trajgen.min_snap(w, t, continuity=4, solver="osqp")
-    assert b.cost(4) == pytest.approx(a.cost(4), rel=1e-6)
+    kw = {"order": order, "degree": degree, "continuity": continuity}
+    a = trajgen.minimum_derivative(w, t, **kw)  # the same optimum as the default continuity
+    b = trajgen.minimum_derivative(w, t, solver="osqp", **kw)
+    assert b.cost(order) == pytest.approx(a.cost(order), rel=1e-8)
     tt = np.linspace(t[0], t[-1], 101)
     np.testing.assert_allclose(b(tt), a(tt), atol=1e-6)
 

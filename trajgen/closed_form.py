@@ -29,6 +29,10 @@ from trajgen._basis import hermite_matrices
 from trajgen._validate import ProblemSpec
 from trajgen.constraints import constraints_from_spec, cost_hessian
 
+#: Highest order solved on the banded Hermite path; above it the Hermite parametrization loses
+#: digits (measured: 1e-6 relative at order 6 against a dense KKT) and the sparse KKT is used.
+HERMITE_MAX_ORDER = 4
+
 
 def _alpha_powers(alpha: np.ndarray, order: int) -> dict[int, np.ndarray]:
     """``alpha**p`` for the exponents ``p = 1-2m .. -1`` of the Hermite cost, by products."""

@@ -7,14 +7,11 @@ from collections.abc import Mapping
 import numpy as np
 
 from trajgen._validate import as_int, problem_spec
-from trajgen.closed_form import solve_hermite, solve_kkt
+from trajgen.closed_form import HERMITE_MAX_ORDER, solve_hermite, solve_kkt
 from trajgen.polynomial import PiecewisePolynomial
 
 #: Index of yaw in 4-D waypoints (x, y, z, yaw).
 YAW_AXIS = 3
-#: Highest order solved on the banded Hermite path; above it the Hermite parametrization loses
-#: digits (measured: 1e-6 relative at order 6 against a dense KKT) and the sparse KKT is used.
-HERMITE_MAX_ORDER = 4
 
 
 def unwrap_yaw(yaw: np.ndarray) -> np.ndarray:

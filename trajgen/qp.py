@@ -23,6 +23,7 @@ import scipy.sparse.linalg as spla
 
 from trajgen._basis import bound_rows, cost_matrix
 from trajgen._validate import ProblemSpec
+from trajgen.closed_form import HERMITE_MAX_ORDER
 from trajgen.constraints import constraints_from_spec
 from trajgen.errors import InfeasibleError
 from trajgen.qp_hermite import coefficients_from_knots, hermite_qp_matrices
@@ -71,7 +72,7 @@ def solve_qp(
     span = hi - lo
     unit = float(span.max()) if span.max() > 0 else 1.0
     length = np.where(span > 0, span, unit)  # a standing axis borrows the others' unit
-    if spec.is_hermite and spec.order >= 2:
+    if spec.is_hermite and 2 <= spec.order <= HERMITE_MAX_ORDER:
         return _solve_hermite_qp(spec, bounds, solver, subdivisions, ts, offset, length)
     scaled = ProblemSpec(
         (spec.waypoints - offset) / length,
