@@ -13,20 +13,26 @@ Position loops (``lambda_1..3`` lateral, ``Lambda_1, Lambda_2, K_Gamma`` altitud
     + w)(s^2 + w s + w^2)``, so ``lambda = [2w, 2w^2, w^3]``, and for the altitude ``K_G = w``, ``L1
     = w``, ``L2 = w^2`` (the real root and the complex pair).
 Attitude (``K_tau``)
-    ``J S'^_tau = -K_tau S^_tau``: each body axis converges at ``K_tau,i / J_ii`` rad/s, chosen
-    several times the position bandwidth (so the surface is reached before the position moves) and
-    below the sensing limit: with the 12-ms latency ``L`` of the RoboBee set-up the rate loop has a
-    phase lag ``w L`` at crossover, and ``w_att L <= 0.6 rad`` keeps more than 55 deg of phase
-    margin.
+    ``J S'^_tau = -K_tau S^_tau``: each body axis converges at ``w_att = K_tau,i / J_ii`` rad/s,
+    several times the position bandwidth, and below the sensing limit: the loop sees the attitude
+    ``L_eff`` = latency + angular-velocity filter lag (~4 ms) + half a capture period late, i.e. a
+    phase lag ``w_att L_eff`` at crossover.
 Adaptation
-    ``tau^_o`` acts as an integrator on ``S^_tau``: ``J s^2 + K s + Psi``; by default
-    ``Psi = K^2 / (4 J)`` makes that pair critically damped (double root ``-K / 2J``), the fastest
-    offset rejection without overshoot (a slower integrator leaves a slow pole that lets the
-    initial offset push the robot several cm off, measured in simulation).  On the predictor
-    error ``a^' = -U Delta a~`` converges at rate ``U_i Delta_i``; we set that rate (1/s) and
-    ``U`` (the weight of the tracking-error term ``U Y^T S``), scaled per parameter to its units
-    (``T_o`` in m/s^2, ``eps`` in rad).  With the default ``U`` the tracking-error terms are small
-    (``Y_tau`` ~ ``lambda_1 J w_z`` ~ 1e-8) and the predictor drives the estimates.
+    ``tau^_o`` acts as an integrator on ``S^_tau``: ``J s^2 + K s + Psi``; ``Psi = K^2/(4 zeta^2
+    J)`` gives that pair damping ``zeta = 0.7`` (natural frequency ``w_att / 1.4``): fast rejection
+    of the offsets (a slow integrator lets the initial offset push the robot several cm away,
+    measured in simulation).  On the predictor error ``a^' = -U Delta a~`` converges at rate ``U_i
+    Delta_i`` (3 1/s); ``U`` (the weight of the tracking-error term ``U Y^T S``) is scaled per
+    parameter to its units (``T_o`` in m/s^2, ``eps`` in rad).  With the default ``U`` the
+    tracking-error terms are small (``Y_tau`` ~ ``lambda_1 J w_z`` ~ 1e-8) and the predictor drives
+    the estimates.
+Choosing the bandwidths
+    Latency, not actuation, limits them (no saturation in any Table I flight).  We took the fastest
+    ``(w_lat, w_att)`` on a coarse grid whose closed loop (default realistic sensing plus the arena
+    torque disturbance of ``experiments.lab``) still flies with the latency raised by 50 %: RoboBee
+    ``(8, 35)`` rad/s is stable at 18 ms and loses stability near 20 ms (``(6, 50)`` fails at 20
+    ms, ``(10, 40)`` at 18 ms); the Bee++ (6-ms latency) takes the same design scaled by the
+    latency ratio, ``(12, 52)`` rad/s, stable at 12 ms.  Altitude ``w_alt = w_lat``.
 
 ``thrust_lag`` is the controller's model of ``gamma`` (1/s): the RoboBee's plant value; the
 Bee++ has no thrust lag, and a fast model lag (200 1/s, 5 ms) is used so the law stays defined.
@@ -121,16 +127,16 @@ def design_single_loop_gains(
     attitude_bandwidth: float,
     yaw_bandwidth: float,
     estimation_rate: float,
-    offset_bandwidth: float | None = None,
     upsilon: np.ndarray,
+    offset_damping: float = 0.7,
     min_thrust: float = 2.0,
     label: str = "",
 ) -> SingleLoopGains:
     """Gains from bandwidths (rad/s) by the method of the module docstring.
 
-    ``offset_bandwidth`` is ``w_i`` of the torque-offset integrator, ``Psi = J w_i^2`` (default
-    ``K / 2J``: critically damped); ``estimation_rate`` (1/s) the
-    predictor convergence rate ``Upsilon_i Delta_i``; ``upsilon`` (3,) the adaptation gain.
+    ``offset_damping`` is the damping ratio ``zeta`` of the torque-offset pair
+    ``J s^2 + K s + Psi`` (``Psi = K^2 / (4 zeta^2 J)``); ``estimation_rate`` (1/s) the predictor
+    convergence rate ``Upsilon_i Delta_i``; ``upsilon`` (3,) the adaptation gain.
     """
     J = np.asarray(inertia, dtype=float)
     if J.shape != (3, 3) or not np.all(np.isfinite(J)):
@@ -146,19 +152,18 @@ def design_single_loop_gains(
     att = np.array([attitude_bandwidth, attitude_bandwidth, yaw_bandwidth], dtype=float)
     ups = _vec("upsilon", upsilon, 3)
     rate = float(_vec("estimation_rate", estimation_rate, 1)[0])
-    wi = (float(attitude_bandwidth) / 2 if offset_bandwidth is None
-          else float(_vec("offset_bandwidth", offset_bandwidth, 1)[0]))
+    zeta = float(_vec("offset_damping", offset_damping, 1)[0])
     method = (
         f"{label}: lateral and altitude LQR on the jerk-input triple integrator (Butterworth, "
         f"w_lat = {position_bandwidth:g}, w_alt = {altitude_bandwidth:g} rad/s); K_tau = J "
         f"[{attitude_bandwidth:g}, {attitude_bandwidth:g}, {yaw_bandwidth:g}] rad/s; "
-        f"Psi = J w_i^2 (w_i = {'K/2J' if offset_bandwidth is None else wi}); "
+        f"Psi = K^2 / (4 zeta^2 J), zeta = {zeta:g}; "
         f"Upsilon Delta = {rate:g} 1/s"
     )
     return SingleLoopGains(
         lam=k_lat[::-1].copy(), Lam=quad[1:].real.copy(), k_gamma=float(k_gamma),
         k_tau=jd * att, thrust_lag=thrust_lag, upsilon=ups, delta=rate / ups,
-        psi=jd * (att / 2 if offset_bandwidth is None else np.full(3, wi)) ** 2,
+        psi=jd * (att / (2 * zeta)) ** 2,
         min_thrust=min_thrust, method=method,
     )
 
@@ -166,18 +171,16 @@ def design_single_loop_gains(
 def robobee_gains(robot=None) -> SingleLoopGains:
     """Default gains for ``plant.robobee()`` (Chirarattananon et al. 2014 set-up).
 
-    ``w_lat = 6`` rad/s and ``w_alt = 8`` rad/s, well inside the 12-ms latency plus the
-    filtered-derivative lag of the acceleration estimate (the lateral loop feeds back the measured
-    acceleration through ``lambda_1 = 2 w_lat``); attitude 50 rad/s (``50 x 12 ms = 0.6 rad``),
-    yaw rate 20 rad/s; critically damped torque-offset integrator; predictor convergence rate
-    3 1/s (estimates settle within ~2 s of hover).
+    ``w_lat = w_alt = 8`` rad/s, attitude 35 rad/s, yaw rate 20 rad/s (module docstring: stable
+    with the 12-ms latency raised to 18 ms); torque-offset pair damping 0.7; predictor convergence
+    rate 3 1/s (estimates settle within ~2 s of hover).
     """
     from plant import robobee
 
     robot = robot if robot is not None else robobee()
     return design_single_loop_gains(
         robot.inertia, thrust_lag=float(getattr(robot, "thrust_lag", 100.0)),
-        position_bandwidth=6.0, altitude_bandwidth=8.0, attitude_bandwidth=50.0,
+        position_bandwidth=8.0, altitude_bandwidth=8.0, attitude_bandwidth=35.0,
         yaw_bandwidth=20.0, estimation_rate=3.0,
         upsilon=np.array([1e-2, 1e-5, 1e-5]), label="RoboBee",
     )
@@ -186,16 +189,16 @@ def robobee_gains(robot=None) -> SingleLoopGains:
 def bee_plus_plus_gains(robot=None) -> SingleLoopGains:
     """Default gains for ``plant.bee_plus_plus()`` (the Bee++ flown by the single-loop law).
 
-    Same method; the Bee++ set-up has half the latency (6 ms), so the bandwidths are those of the
-    RoboBee (kept equal so the two robots are compared under the same design).  No thrust lag in
-    that plant: the controller models a 200-1/s lag.
+    Same method; the Bee++ set-up has half the latency (6 ms): the RoboBee bandwidths scaled by the
+    effective-latency ratio (~1.5), ``w_lat = w_alt = 12``, attitude 52 rad/s (stable with the
+    latency doubled to 12 ms).  No thrust lag in that plant: the controller models a 200-1/s lag.
     """
     from plant import bee_plus_plus
 
     robot = robot if robot is not None else bee_plus_plus()
     return design_single_loop_gains(
         robot.inertia, thrust_lag=200.0,
-        position_bandwidth=6.0, altitude_bandwidth=8.0, attitude_bandwidth=50.0,
+        position_bandwidth=12.0, altitude_bandwidth=12.0, attitude_bandwidth=52.0,
         yaw_bandwidth=20.0, estimation_rate=3.0,
         upsilon=np.array([1e-2, 1e-5, 1e-5]), label="Bee++",
     )

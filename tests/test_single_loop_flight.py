@@ -42,6 +42,12 @@ def controller(robobee):
     return SingleLoopAdaptive(robobee)
 
 
+def _simulate(*args, **kw):
+    """``plant.simulate`` interpreted: each flight length here is flown once, so a JIT compile
+    (``compile=None`` compiles flights of 2 s and more) would cost more than it saves."""
+    return plant.simulate(*args, compile=False, **kw)
+
+
 def _min_snap(duration):
     times = PAD + duration * np.linspace(0.0, 1.0, 3)
     return trajgen.min_snap(WAYPOINTS, times, end_derivatives=4, degree=9)
@@ -55,11 +61,12 @@ def _min_snap(duration):
 )
 def test_hover_table1_and_estimates_converge(controller, offsets):
     robot = plant.robobee(**(offsets or {}))
-    log = plant.simulate(robot, controller, references.hover(WAYPOINTS[0]), 6.0, seed=1)
+    log = _simulate(robot, controller, references.hover(WAYPOINTS[0]), 6.0, seed=1)
     assert not log.crashed, log.crash_reason
     rms = 100 * log.rms_position_error()  # whole flight, cold-start transient included
     assert np.all(rms <= TABLE_I["hover"]), rms
-    est = controller.estimates(log.controller_state[-1])
+    # estimates averaged over the last 2 s (with realistic sensing they wander by a few %)
+    est = controller.estimates(log.controller_state[log.t >= 4.0].mean(axis=0))
     assert est["thrust_offset"] == pytest.approx(robot.thrust_offset, rel=0.05)
     assert est["misalignment"] == pytest.approx(np.array(robot.misalignment), rel=0.05)
     assert est["torque_offset"] == pytest.approx(np.array(robot.torque_offset), rel=0.05)
@@ -67,7 +74,7 @@ def test_hover_table1_and_estimates_converge(controller, offsets):
 
 @pytest.mark.parametrize("duration", [2.0, 1.5, 1.0])
 def test_three_waypoint_trajectory_table1(robobee, controller, duration):
-    log = plant.simulate(robobee, controller, _min_snap(duration), duration + 2 * PAD, seed=0)
+    log = _simulate(robobee, controller, _min_snap(duration), duration + 2 * PAD, seed=0)
     assert not log.crashed, log.crash_reason
     rms = 100 * log.rms_position_error(PAD - 0.5, PAD + duration + 0.5)
     assert np.all(rms <= TABLE_I[duration]), rms
@@ -79,7 +86,7 @@ def test_three_waypoint_trajectory_table1(robobee, controller, duration):
 def test_yaw_rate_driven_to_zero_yaw_angle_not_regulated(controller, robobee):
     """S_tau,3 = w_z: an initial yaw of 0.5 rad (reference 0) and yaw rate 2 rad/s are not undone;
     the yaw rate decays and the yaw angle settles wherever the rate reached zero."""
-    log = plant.simulate(robobee, controller, references.hover(WAYPOINTS[0]), 2.0, seed=0,
+    log = _simulate(robobee, controller, references.hover(WAYPOINTS[0]), 2.0, seed=0,
                          initial_attitude=(0.0, 0.0, 0.5), initial_angular_velocity=(0, 0, 2.0))
     assert not log.crashed
     assert abs(log.angular_velocity[-500:, 2]).max() < 0.1  # from 2 rad/s
@@ -91,7 +98,7 @@ def test_yaw_rate_driven_to_zero_yaw_angle_not_regulated(controller, robobee):
 
 
 def test_warm_start_from_previous_flight(controller, robobee):
-    log = plant.simulate(robobee, controller, references.hover(WAYPOINTS[0]), 3.0, seed=2)
+    log = _simulate(robobee, controller, references.hover(WAYPOINTS[0]), 3.0, seed=2)
     warm = controller.with_estimates(controller.estimates(log.controller_state[-1]))
     xc0 = warm.initial_state(_hover_measurement(WAYPOINTS[0]), np.zeros(22))
     assert xc0[1] == pytest.approx(robobee.thrust_offset, rel=0.05)
@@ -100,11 +107,22 @@ def test_warm_start_from_previous_flight(controller, robobee):
         controller.with_estimates({"thrust_offset": 0.1})
 
 
+def test_delay_margin_of_default_gains():
+    """The design claim of controllers.single_loop_gains: the RoboBee loop still flies with the
+    12-ms latency raised by 50 % (arena torque disturbance of experiments.lab included)."""
+    robot = plant.robobee(sensing=plant.Sensing(latency=0.018))
+    dist = plant.Disturbances(random_torque_std=(6.5e-8, 6.5e-8, 3.25e-8))
+    log = _simulate(robot, SingleLoopAdaptive(robot), references.hover(WAYPOINTS[0]), 3.0,
+                         seed=0, disturbances=dist)
+    assert not log.crashed, log.crash_reason
+    assert np.all(100 * log.rms_position_error(1.0, 3.0) < 1.5)
+
+
 def test_flies_bee_plus_plus():
     bee = plant.bee_plus_plus()
     ctrl = SingleLoopAdaptive(bee)
     assert ctrl.rate == bee.controller_rate
-    log = plant.simulate(bee, ctrl, _min_snap(1.5), 3.5, seed=0)
+    log = _simulate(bee, ctrl, _min_snap(1.5), 3.5, seed=0)
     assert not log.crashed, log.crash_reason
     assert np.all(100 * log.rms_position_error() < 1.0)
 
@@ -116,10 +134,10 @@ def test_non_adaptive_law_on_an_exact_robot(robobee):
     assert ctrl.n_state == 1
     exact = plant.robobee(torque_offset=(0.0, 0.0, 0.0), misalignment=(0.0, 0.0),
                           thrust_offset=0.0)
-    log = plant.simulate(exact, ctrl, references.hover(WAYPOINTS[0]), 3.0, seed=0)
+    log = _simulate(exact, ctrl, references.hover(WAYPOINTS[0]), 3.0, seed=0)
     assert not log.crashed
     assert np.all(100 * log.rms_position_error() < 0.05)
-    log = plant.simulate(robobee, ctrl, references.hover(WAYPOINTS[0]), 3.0, seed=0)
+    log = _simulate(robobee, ctrl, references.hover(WAYPOINTS[0]), 3.0, seed=0)
     assert not log.crashed
     assert 100 * np.max(log.rms_position_error()) > 1.0
 
@@ -127,7 +145,7 @@ def test_non_adaptive_law_on_an_exact_robot(robobee):
 def test_lyapunov_decreases_with_ideal_sensing(robobee, controller):
     """Eq. (24)-(28): along an ideal-sensing flight V (with the true offsets) never increases
     (sampled every 10 ms), collapses, and the estimates reach the true offsets."""
-    log = plant.simulate(robobee, controller, references.hover(WAYPOINTS[0]), 3.0, seed=0,
+    log = _simulate(robobee, controller, references.hover(WAYPOINTS[0]), 3.0, seed=0,
                          sensing="ideal")
     assert not log.crashed
     V = controller.lyapunov_function().map(log.t.size)

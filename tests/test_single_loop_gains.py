@@ -44,10 +44,13 @@ def test_design_closed_loop_poles():
     # altitude: (s^2 + L1 s + L2)(s + K_G) is the same Butterworth at 7 rad/s
     alt = np.polymul([1.0, *g.Lam], [1.0, g.k_gamma])
     assert alt == pytest.approx([1.0, 14.0, 98.0, 343.0], rel=1e-9)
-    # attitude rates K/J; critically damped offset integrator J s^2 + K s + Psi
+    # attitude rates K/J; offset pair J s^2 + K s + Psi with damping 0.7
     J = np.array([1.4e-9, 1.3e-9, 0.45e-9])
     assert g.k_tau / J == pytest.approx([45.0, 45.0, 15.0])
-    assert g.k_tau**2 - 4 * J * g.psi == pytest.approx(np.zeros(3), abs=1e-30)
+    for i in range(3):
+        roots = np.roots([J[i], g.k_tau[i], g.psi[i]])
+        zeta = -roots.real[0] / abs(roots[0])
+        assert zeta == pytest.approx(0.7)
     assert g.upsilon * g.delta == pytest.approx(np.full(3, 2.0))
 
 
@@ -57,12 +60,10 @@ def test_default_gains_per_robot():
     assert g_rb.thrust_lag == rb.thrust_lag
     assert np.allclose(g_rb.k_tau, robobee_gains(rb).k_tau)
     assert np.allclose(g_bee.k_tau, bee_plus_plus_gains(bee).k_tau)
-    # attitude bandwidth * loop latency <= 0.6 rad (phase margin > 55 deg), Sec. V-A latency
     for robot, g in ((rb, g_rb), (bee, g_bee)):
         w_att = g.k_tau[0] / robot.inertia[0, 0]
-        assert w_att * robot.sensing.latency <= 0.6 + 1e-12
-        # several times the position loop (lambda_1 = 2 w_lat)
-        assert w_att >= 4 * g.lam[0] / 2
+        assert w_att * robot.sensing.latency < 0.5  # phase lag of the latency alone at w_att
+        assert w_att >= 4 * g.lam[0] / 2  # several times the position loop (lambda_1 = 2 w_lat)
 
 
 def test_gain_validation():
