@@ -74,5 +74,9 @@ def resolve_yaw(
     Bena et al. 2022, Sec. IV-A ("the controller term J w_d_hat is turned off").
     """
     w = ref[REF_POINTING]
-    psi = (1 - w) * ref[REF_YAW] + w * pointing_yaw(position, ref[REF_POINT])
+    # The pointing yaw is only evaluated where the flag is set: atan2 has a 0/0 derivative when
+    # the robot is right above the point, and 0 * NaN would poison Jacobians of a flight that
+    # does not point at all (same values as the plain blend everywhere).
+    pointing = ca.if_else(w != 0, pointing_yaw(position, ref[REF_POINT]), 0)
+    psi = (1 - w) * ref[REF_YAW] + w * pointing
     return psi, (1 - w) * ref[REF_YAW_RATE], (1 - w) * ref[REF_YAW_ACC]
