@@ -282,12 +282,18 @@ def linearize_hover(robot, controller, *, sensing=None, substeps: int = 1,
     x = np.array(loop.lifted.fold(n_settle)(x).full()).ravel()
     # Newton on Φ(x) = x; least squares when I - ∂Φ/∂x is singular (a continuum of hover
     # states, e.g. adaptive estimates that hover does not excite): the minimum-norm step.
+    last, best = np.inf, x
     for _ in range(8):
         fx, A, _ = _lifted_jacobians(loop, x)
-        r = fx - x
-        if np.linalg.norm(r) <= 1e-14 * max(1.0, np.linalg.norm(x)):
+        r = np.linalg.norm(fx - x)
+        if r < last:
+            best = x
+        # Converged, or stalled at the rounding level of the map.
+        if r <= 1e-13 * max(1.0, np.linalg.norm(x)) or r > 0.1 * last:
             break
-        x = x - np.linalg.lstsq(A - np.eye(x.size), r, rcond=1e-12)[0]
+        last = r
+        x = x - np.linalg.lstsq(A - np.eye(x.size), fx - x, rcond=1e-12)[0]
+    x = best
     fx, A, B = _lifted_jacobians(loop, x)
     res = float(np.linalg.norm(fx - x) / max(1.0, np.linalg.norm(x)))
     S = layout.state_slices()
