@@ -20,8 +20,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import shutil
-import tempfile
 from typing import Any
 
 import casadi as ca
@@ -29,6 +27,7 @@ import numpy as np
 
 from plant import closed_loop as cl
 from plant import sensing as sen
+from plant.compiled import compiler_available, evaluate, jit
 from plant.crash import Arena, detect_crash
 from plant.disturbances import Disturbances
 from plant.flightlog import FlightLog
@@ -221,50 +220,6 @@ def initial_closed_loop_state(robot: Robot, controller, x_rb: np.ndarray, r0: np
     return np.concatenate([x_rb, robot.hover_actuator_state(), d0, u0, s0, xc0])
 
 
-def _compiler_available() -> bool:
-    return shutil.which("gcc") is not None or shutil.which("cc") is not None
-
-
-_JIT_DIR: list[str] = []
-
-
-def _jit(f: ca.Function) -> ca.Function:
-    """``f`` compiled by CasADi's JIT (generated C, system compiler, -O1)."""
-    if not _compiler_available():
-        raise ValueError("compile=True needs a C compiler (gcc or cc) on the PATH")
-    if not _JIT_DIR:
-        _JIT_DIR.append(tempfile.mkdtemp(prefix="microflight_jit_"))
-    compiler = "gcc" if shutil.which("gcc") else "cc"
-    opts = {"jit": True, "compiler": "shell",
-            "jit_options": {"flags": ["-O1"], "verbose": False, "compiler": compiler,
-                            "directory": _JIT_DIR[0]}}
-    return ca.Function(f.name() + "_jit", f.mx_in(), f.call(f.mx_in()), f.name_in(),
-                       f.name_out(), opts)
-
-
-def evaluate(f: ca.Function, args) -> list[np.ndarray]:
-    """Evaluate ``f`` on NumPy arrays through a CasADi ``FunctionBuffer``: the arguments and
-    results are shared with NumPy memory, no conversion to and from ``DM`` (which costs more
-    than the flight itself for long flights).  Returns the results as (rows, cols) arrays."""
-    buf, trigger = f.buffer()
-    keep = []
-    for i, a in enumerate(args):
-        a = np.asarray(a, dtype=float)
-        if a.ndim == 1:
-            a = a[:, None]
-        if a.shape != (f.size1_in(i), f.size2_in(i)):
-            raise ValueError(f"argument {f.name_in(i)} has shape {a.shape}, expected "
-                             f"{(f.size1_in(i), f.size2_in(i))}")
-        a = np.ascontiguousarray(a.T)  # C order of the transpose = CasADi's column-major
-        keep.append(a)
-        buf.set_arg(i, memoryview(a))
-    outs = [np.zeros((f.size2_out(i), f.size1_out(i))) for i in range(f.n_out())]
-    for i, o in enumerate(outs):
-        buf.set_res(i, memoryview(o))
-    trigger()
-    return [o.T for o in outs]
-
-
 def _prepare(robot, controller, reference, duration, seed, opts: SimOptions):
     if not isinstance(robot, Robot):
         raise ValueError(f"robot must be a plant.Robot, got {type(robot).__name__}")
@@ -283,13 +238,13 @@ def _prepare(robot, controller, reference, duration, seed, opts: SimOptions):
     theta = np.concatenate([robot.rigid_body_parameters(), robot.actuator_parameters()])
     delta = opts.disturbances.vector(1.0 / rate)
     if opts.compile is None:
-        use_jit = N >= AUTO_COMPILE_STEPS and _compiler_available()
+        use_jit = N >= AUTO_COMPILE_STEPS and compiler_available()
     else:
         use_jit = bool(opts.compile)
     fkey = (key, n_inner, n_log, use_jit)
     if fkey not in _FLIGHT_CACHE:
         flight = cl.build_flight(step, layout, n_inner, n_log)
-        _FLIGHT_CACHE[fkey] = _jit(flight) if use_jit else flight
+        _FLIGHT_CACHE[fkey] = jit(flight) if use_jit else flight
     args = (x0, R.T, ticks, noise, theta, delta)
     meta = dict(t=t[::n_inner], R=R[::n_inner], layout=layout, sensing=sensing, opts=opts,
                 robot=robot, controller=controller, rate=rate, duration=float(duration))

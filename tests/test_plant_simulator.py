@@ -320,7 +320,7 @@ def test_bad_options_raise():
         plant.simulate(BEE, HOVER_BEE, HoverRef(), 0.1, sensing="perfect")
 
 
-@pytest.mark.skipif(not plant.simulator._compiler_available(), reason="no C compiler")
+@pytest.mark.skipif(not plant.compiled.compiler_available(), reason="no C compiler")
 def test_compiled_flight_equals_interpreted():
     a = plant.simulate(BEE, HOVER_BEE, HoverRef(), 0.2, seed=2, compile=False)
     b = plant.simulate(BEE, HOVER_BEE, HoverRef(), 0.2, seed=2, compile=True)
