@@ -220,3 +220,18 @@ def test_bad_input(kwargs, match):
     args.update(kwargs)
     with pytest.raises(ValueError, match=match):
         stab.attitude_equilibria(**args)
+
+
+@settings(max_examples=10, deadline=None)
+@given(st.integers(min_value=0, max_value=2**31 - 1))
+def test_derived_field_is_eq12_for_random_full_gains(seed):
+    """Eq. 12 holds for any inertia and full (non-diagonal, non-symmetric) gain matrices."""
+    rng = np.random.default_rng(seed)
+    M = rng.normal(size=(3, 3))
+    J = 1e-9 * (M @ M.T + np.eye(3))
+    Kq, Kw = 1e-6 * rng.normal(size=(3, 3)), 1e-7 * rng.normal(size=(3, 3))
+    f = stab.attitude_vector_field(J, Kq, Kw)
+    qe, we = random_state(rng)
+    got = np.array(f(np.r_[qe, we]).full()).ravel()
+    want = eq12_by_hand(qe, we, J, Kq, Kw)
+    np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9 * np.abs(want).max())
