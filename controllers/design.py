@@ -107,7 +107,8 @@ class DelayedLoopCheck:
     spectral_radius: float
     #: The same loop without delay, for comparison.
     spectral_radius_no_delay: float
-    #: Largest extra delay (s, in whole samples) that keeps the loop stable (search up to 0.1 s).
+    #: Largest extra delay (s, whole samples) keeping the loop stable (bisection, up to max_margin;
+    #: assumes stability is lost once and for all as the delay grows).
     delay_margin: float
 
     @property
@@ -128,13 +129,16 @@ def _delayed_radius(Ad: np.ndarray, Bd: np.ndarray, K: np.ndarray, n_delay: int)
 
 
 def delayed_loop_check(
-    A: np.ndarray, B: np.ndarray, K: np.ndarray, dt: float, delay: float
+    A: np.ndarray, B: np.ndarray, K: np.ndarray, dt: float, delay: float, *,
+    max_margin: float = 0.05,
 ) -> DelayedLoopCheck:
     """Stability of ``x' = A x + B u`` under ``u_k = -K x(t_k - delay)``, zero-order hold ``dt``.
 
     The plant is discretized exactly with ``control.c2d(..., "zoh")``; ``delay`` is rounded up to
     whole samples of ``dt`` (sample-and-hold of a slower sensor is a delay of up to one sensor
-    period: pass half of it, the mean, or all of it, the worst case).
+    period: pass half of it, the mean, or all of it, the worst case).  The delay margin is
+    searched up to ``max_margin`` (s).  The cost grows with ``(delay + max_margin) / dt``
+    cubed: ``dt`` need not be the controller period (a 30-rad/s loop is checked well at 1 ms).
     """
     A = np.atleast_2d(np.asarray(A, dtype=float))
     B = np.asarray(B, dtype=float).reshape(A.shape[0], -1)
@@ -147,10 +151,19 @@ def delayed_loop_check(
     n_delay = int(np.ceil(delay / dt - 1e-9))
     rho = _delayed_radius(Ad, Bd, K, n_delay)
     rho0 = _delayed_radius(Ad, Bd, K, 0)
-    extra = 0
-    while extra * dt < 0.1 and _delayed_radius(Ad, Bd, K, n_delay + extra + 1) < 1.0:
-        extra += 1
-    return DelayedLoopCheck(rho, rho0, extra * dt)
+    # Bisection on the number of extra samples (the first unstable one), up to max_margin.
+    lo, hi = 0, int(np.ceil(max_margin / dt))
+    if rho >= 1.0:
+        return DelayedLoopCheck(rho, rho0, 0.0)
+    if _delayed_radius(Ad, Bd, K, n_delay + hi) < 1.0:
+        return DelayedLoopCheck(rho, rho0, hi * dt)
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if _delayed_radius(Ad, Bd, K, n_delay + mid) < 1.0:
+            lo = mid
+        else:
+            hi = mid
+    return DelayedLoopCheck(rho, rho0, lo * dt)
 
 
 def attitude_loop_matrices(inertia: float, kq: float, kw: float) -> tuple[np.ndarray, ...]:
