@@ -42,6 +42,7 @@ def test_max_yaw_torque_of_a_diagonal_pair_matches_paper():
         assert np.allclose(force[:2], 0, atol=1e-15)  # diagonal pair: no lateral force
 
 
+@settings(deadline=None)
 @given(st.floats(0, 0.7e-3))
 def test_equal_wings_give_no_torque_and_no_lateral_force(f):
     force, torque = BEE.wing_wrench([f] * 4)

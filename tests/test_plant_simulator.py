@@ -326,3 +326,19 @@ def test_compiled_flight_equals_interpreted():
     b = plant.simulate(BEE, HOVER_BEE, HoverRef(), 0.2, seed=2, compile=True)
     assert np.allclose(a.position, b.position, rtol=0, atol=1e-12)
     assert np.allclose(a.measurement, b.measurement, rtol=0, atol=1e-9)
+
+
+def test_default_start_at_rest_and_ideal_measurement_is_the_true_state():
+    ref = HoverRef((0.05, -0.02, 0.2), yaw=0.7)
+    log = plant.simulate(BEE, HOVER_BEE, ref, 0.3, sensing="ideal", compile=False,
+                         position_offset=(0.01, 0, 0))
+    assert np.allclose(log.position[0], [0.06, -0.02, 0.2])
+    assert np.allclose(log.velocity[0], 0) and np.allclose(log.angular_velocity[0], 0)
+    assert log.euler[0, 2] == pytest.approx(0.7) and np.allclose(log.euler[0, :2], 0)
+    y = log.measurement
+    assert np.array_equal(y[:, 0:3], log.position) and np.array_equal(y[:, 3:6], log.velocity)
+    assert np.array_equal(y[:, 9:13], log.quaternion)
+    assert np.array_equal(y[:, 13:16], log.angular_velocity)
+    # acceleration: finite difference of the logged velocity (1 kHz) vs the measured one
+    acc_fd = np.gradient(log.velocity, log.t, axis=0)
+    assert np.max(np.abs(acc_fd[5:-5] - y[5:-5, 6:9])) < 0.05 * np.max(np.abs(y[:, 6:9]))
