@@ -7,7 +7,7 @@ Arrays are samples along axis 0 at the log rate.  Metrics take an optional time 
 from __future__ import annotations
 
 import dataclasses
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from pathlib import Path
 
 import casadi as ca
@@ -75,7 +75,7 @@ class FlightLog:
         """(K, 3) desired position."""
         return self.reference[:, 0:3]
 
-    @property
+    @cached_property
     def euler(self) -> np.ndarray:
         """(K, 3) Z-Y-X ``[roll, pitch, yaw]`` (rad), yaw unwrapped."""
         if self.t.size == 0:
@@ -127,7 +127,7 @@ class FlightLog:
     def rms_attitude(self, t0: float | None = None, t1: float | None = None) -> np.ndarray:
         """(3,) RMS roll, pitch and wrapped yaw error (rad), as Bena et al. report for hover."""
         m = self._window(t0, t1)
-        e = self.euler[m]
+        e = self.euler[m].copy()
         e[:, 2] = self.yaw_error[m]
         return np.sqrt(np.mean(e**2, axis=0))
 
