@@ -159,15 +159,19 @@ def test_infeasible_raises_with_binding_limit(robobee):
 
 
 def test_fastest_feasible_is_on_the_limit(robobee):
+    """Single segment of degree 11: two free coefficients per axis."""
     wp = np.array([[0.0, 0.0, 0.1], [0.06, 0.0, 0.1]])
-    res = fastest_feasible(wp, robobee, rtol=2e-3, initial_duration=0.5)
+    res = fastest_feasible(wp, robobee, rtol=2e-3, initial_duration=0.5, degree=11)
     assert res.infeasible_duration < res.duration <= res.infeasible_duration * 1.003
     ff = feedforward(res.trajectory, robobee, samples_per_segment=2000)
     assert ff.min_margin >= -1e-4
     assert res.margin < 5e-3  # the binding limit is active
     assert res.binding_limit in actuator_limits(robobee).names
     with pytest.raises(InfeasibleError):
-        minimum_torque(wp, np.array([0.0, 0.98 * res.duration]), robobee)
+        minimum_torque(wp, np.array([0.0, 0.98 * res.duration]), robobee, degree=11)
+    # minimum snap of the same constraints is not within the limits at T* (the optimizer helps)
+    snap = minimum_derivative(wp, res.times, order=4, degree=11, continuity=4, end_derivatives=4)
+    assert feedforward(snap, robobee).min_margin < 0
 
 
 def test_bee_per_wing_limits_match_eq2(bee):
@@ -236,3 +240,15 @@ def test_bad_input_names_argument(robobee, kwargs, name):
     args.update(kwargs)
     with pytest.raises(ValueError, match=name):
         minimum_torque(args.pop("waypoints"), args.pop("times"), args.pop("robot"), **args)
+
+
+def test_thrust_rate_weight_trades_torque_for_thrust_rate(robobee, three_waypoints):
+    t, plain, _ = three_waypoints
+    weighted = minimum_torque(WP3, t, robobee, limits=False, weights={"thrust_rate": 1e-4})
+
+    def thrust_rate_integral(traj):
+        ff = feedforward(traj, robobee, samples_per_segment=2000, quadrature_nodes=2)
+        return np.trapezoid(np.gradient(ff.thrust, ff.t) ** 2, ff.t)
+
+    assert thrust_rate_integral(weighted) < thrust_rate_integral(plain.trajectory)
+    assert _dense_objective(plain.trajectory, robobee) < _dense_objective(weighted, robobee)
