@@ -164,11 +164,11 @@ def competitor_rows(python: str | None) -> list[dict]:
     with tempfile.TemporaryDirectory() as tmp:
         script = Path(tmp) / "competitor.py"
         script.write_text(COMPETITOR)
-        for n in (10, 100, 1000):
+        for n in (10, 100, 300):  # theirs grows much faster than linearly
             w, t = problem(n, seed=2)
             ts = np.linspace(t[0], t[-1], 997)
             np.savez(Path(tmp) / "p.npz", w=w, t=t, ts=ts)
-            repeats = 5 if n <= 100 else 1
+            repeats = 3 if n <= 100 else 1
             res = subprocess.run(
                 [python, str(script), str(Path(tmp) / "p.npz"), str(repeats)],
                 capture_output=True,

@@ -110,19 +110,38 @@ def solve_hermite(spec: ProblemSpec) -> tuple[np.ndarray, np.ndarray]:
                 f"(LAPACK dpbtrf info={info}); the problem is not determined"
             )
         y, info = lapack.dpbtrs(chol, rhs * dsc[:, None], lower=0, overwrite_b=1)
+        if info != 0 or not np.isfinite(y).all():
+            raise ValueError(
+                "waypoints/times: the banded solve produced non-finite values (durations too "
+                "disparate for double precision?)"
+            )
         z[:, 1:, :] = (y * dsc[:, None]).reshape(n + 1, k, dim)
+    coeffs = hermite_coefficients(z, alpha, m)
+    coeffs[:, 0, :] += offset
+    z[:, 0, :] += offset
+    return coeffs, z
+
+
+def hermite_coefficients(z: np.ndarray, alpha: np.ndarray, order: int) -> np.ndarray:
+    """Normalized-time coefficients (N, 2m, D) from scaled knot derivatives z (N+1, m, D).
+
+    ``c_i = Binv [S_i z_i; S_i z_{i+1}]`` with ``S_i = diag(alpha_i^r)``, computed as one
+    matrix product of shape (N*D, 2m) x (2m, 2m); the result is returned as a transposed view
+    (no copy of the largest array).
+    """
+    m = order
     binv, _ = hermite_matrices(m)
+    n, dim = alpha.size, z.shape[2]
     ap = np.empty((n, m))
     ap[:, 0] = 1.0
     for r in range(1, m):
         ap[:, r] = ap[:, r - 1] * alpha
-    q = np.empty((n, 2 * m, dim))
-    np.multiply(z[:-1], ap[:, :, None], out=q[:, :m])
-    np.multiply(z[1:], ap[:, :, None], out=q[:, m:])
-    coeffs = np.einsum("ab,nbd->nad", binv, q, optimize=True)
-    coeffs[:, 0, :] += offset
-    z[:, 0, :] += offset
-    return coeffs, z
+    zt = z.transpose(0, 2, 1)  # (N+1, D, m) view
+    qt = np.empty((n, dim, 2 * m))
+    np.multiply(zt[:-1], ap[:, None, :], out=qt[:, :, :m])
+    np.multiply(zt[1:], ap[:, None, :], out=qt[:, :, m:])
+    ct = qt.reshape(n * dim, 2 * m) @ binv.T
+    return ct.reshape(n, dim, 2 * m).transpose(0, 2, 1)
 
 
 def hermite_cost_gradient(spec: ProblemSpec, z: np.ndarray) -> tuple[float, np.ndarray]:

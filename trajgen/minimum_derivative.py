@@ -118,7 +118,7 @@ def minimum_derivative(
             coeffs, _ = solve_hermite(spec)
         else:
             coeffs, _ = solve_kkt(spec)
-        return PiecewisePolynomial(spec.times, coeffs)
+        return PiecewisePolynomial._from_solver(spec.times, coeffs)
     import qpsolvers
 
     if solver not in qpsolvers.available_solvers:

@@ -64,6 +64,16 @@ class PiecewisePolynomial:
         self._times.setflags(write=False)
         self._c.setflags(write=False)
 
+    @classmethod
+    def _from_solver(cls, times: np.ndarray, coefficients: np.ndarray) -> PiecewisePolynomial:
+        """Wrap arrays a solver has already checked (no copy, no validation; internal)."""
+        obj = cls.__new__(cls)
+        obj._times = np.array(times, dtype=float)
+        obj._c = coefficients
+        obj._times.setflags(write=False)
+        obj._c.setflags(write=False)
+        return obj
+
     # ------------------------------------------------------------------ properties
     @property
     def times(self) -> np.ndarray:

@@ -131,14 +131,6 @@ def hermite_qp_matrices(
 
 def coefficients_from_knots(z: np.ndarray, alpha: np.ndarray, order: int) -> np.ndarray:
     """Normalized coefficients (N, 2m, D) from scaled knot derivatives ``z`` (N+1, m, D)."""
-    m = order
-    binv, _ = hermite_matrices(m)
-    n, dim = alpha.size, z.shape[2]
-    ap = np.empty((n, m))
-    ap[:, 0] = 1.0
-    for r in range(1, m):
-        ap[:, r] = ap[:, r - 1] * alpha
-    q = np.empty((n, 2 * m, dim))
-    np.multiply(z[:-1], ap[:, :, None], out=q[:, :m])
-    np.multiply(z[1:], ap[:, :, None], out=q[:, m:])
-    return np.einsum("ab,nbd->nad", binv, q, optimize=True)
+    from trajgen.closed_form import hermite_coefficients
+
+    return np.ascontiguousarray(hermite_coefficients(z, alpha, order))
