@@ -145,11 +145,11 @@ def _print_report(rep) -> None:
                   f"{1e3 * lin.latency:.0f} ms, {lin.verdict}, max|z| = {lin.spectral_radius:.6f}")
             dom = "; ".join(f"{p[2]:.2f} rad/s z={p[3]:.2f}" for p in lin.dominant[:4:2])
             print(f"    slowest poles (wn, damping): {dom}")
-            print(f"    {'loop':6s} {'GM up':>7s} {'GM down':>8s} {'PM deg':>7s} {'wc rad/s':>9s} "
+            print(f"    {'loop':13s} {'GM up':>7s} {'GM down':>8s} {'PM deg':>7s} {'wc rad/s':>9s} "
                   f"{'delay margin ms':>16s} {'OL unstable':>11s}")
             for ax, m in lin.margins.items():
                 down = f"{m.gain_margin_down:8.3f}" if m.gain_margin_down > 0 else f"{'-':>8s}"
-                print(f"    {ax:6s} {m.gain_margin_up:7.2f} {down} "
+                print(f"    {ax:13s} {m.gain_margin_up:7.2f} {down} "
                       f"{m.phase_margin:7.1f} {m.crossover:9.2f} {1e3 * m.delay_margin:16.1f} "
                       f"{m.open_loop_unstable:11d}")
     for name, sw in rep.latency.items():

@@ -97,9 +97,10 @@ def test_single_loop_has_marginal_estimate_direction():
     assert not lin.stable
 
 
-def test_latency_limit_agrees_with_nonlinear_flights():
+def test_latency_limit_agrees_with_nonlinear_flights(bee_lin):
     """Second method: the full nonlinear simulator hovers just below the linear latency limit
-    and loses the hover just above it."""
+    and loses the hover just above it.  Third: the inner attitude loop's delay margin (position
+    loops open) plus the nominal latency lands on the same limit for the Bee++."""
     import dataclasses
 
     from trajgen import references
@@ -108,6 +109,8 @@ def test_latency_limit_agrees_with_nonlinear_flights():
     lim = linear.latency_limit(robot, controllers.BeeCascaded, max_latency=0.03)
     assert lim.last_stable < lim.latency <= 0.03
     T = 1 / robot.sensing.rate
+    inner = bee_lin[1].margins["roll|xy open"].delay_margin + robot.sensing.latency
+    assert lim.last_stable - T <= inner <= lim.latency + T
 
     def fly(latency):
         r = dataclasses.replace(robot, sensing=dataclasses.replace(robot.sensing,

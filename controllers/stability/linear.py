@@ -15,7 +15,12 @@ true position and attitude rotation vector ``2 vec(q)``), the closed loop gives 
 ``S = T_{d->e} = I + C (zI - A)^-1 B`` exactly, and the loop gain of axis ``i`` with the other
 loops closed is ``L_i = 1/S_ii - 1``, in state space ``(A - B_i C_i, B_i, -C_i, 0)`` (exact, since
 ``D = 1``).  ``control.margin`` of ``L_i`` gives the gain and phase margins; the delay margin is
-``PM / ω_c``.
+``PM / ω_c``.  Breaking roll/pitch with the position loops closed leaves an open loop with
+unstable poles (counted in ``open_loop_unstable``; its phase margin is then not a stability
+margin), so the inner attitude loops are also reported with the lateral position loops open
+(``L = [S_sub^-1 - I]_00`` over the broken channels).  For the Bee++ that inner delay margin plus
+the nominal latency equals the latency at which the whole loop loses stability
+(:func:`latency_limit`; checked in the tests).
 """
 
 from __future__ import annotations
@@ -221,9 +226,15 @@ def sensitivity_response(sys: control.StateSpace, omega: np.ndarray) -> np.ndarr
     return out
 
 
-def _margins(axis: str, i: int, sys: control.StateSpace, omega: np.ndarray,
-             S: np.ndarray) -> LoopMargins:
-    resp = 1.0 / S[:, i, i] - 1.0  # L_i on the grid (= the frequency response of loop_gain)
+def _margins(axis: str, i: int, sys: control.StateSpace, omega: np.ndarray, S: np.ndarray,
+             opened: tuple[int, ...] = ()) -> LoopMargins:
+    idx = [i, *opened]
+    if opened:
+        # Loops ``opened`` broken too (their measurement frozen): L = S_sub^-1 - I, entry (0, 0).
+        Sub = S[:, idx][:, :, idx]
+        resp = np.linalg.inv(Sub)[:, 0, 0] - 1.0
+    else:
+        resp = 1.0 / S[:, i, i] - 1.0  # L_i on the grid (= the frequency response of loop_gain)
     # Frequency-response margins: the polynomial method is ill-conditioned for these loops
     # (most poles at z = 0: the delay line); a dense grid up to Nyquist is not.
     data = (np.abs(resp), np.degrees(np.unwrap(np.angle(resp))), omega)
@@ -235,16 +246,26 @@ def _margins(axis: str, i: int, sys: control.StateSpace, omega: np.ndarray,
     ok = wps > 0
     dm = float(np.min(np.radians(pms[ok]) / wps[ok])) if np.any(ok) else math.nan
     sm = float(np.min(np.abs(1 + resp)))
-    unstable = int(np.sum(np.abs(np.linalg.eigvals(loop_gain(sys, i).A)) > 1 + 1e-9))
+    A_open = sys.A - sys.B[:, idx] @ sys.C[idx, :]
+    unstable = int(np.sum(np.abs(np.linalg.eigvals(A_open)) > 1 + 1e-9))
     return LoopMargins(axis, float(gm) if np.isfinite(gm) else math.inf, float(up), float(down),
                        float(pm), float(wp), float(wg), dm, sm, unstable)
 
 
+#: Inner attitude loops: roll and pitch broken with the position loops (x, y) open as well.
+INNER_LOOPS = {"roll|xy open": (3, (0, 1)), "pitch|xy open": (4, (0, 1))}
+
+
 def loop_margins(sys: control.StateSpace, n_freq: int = 400) -> dict[str, LoopMargins]:
-    """Margins of the six loops of a :func:`linearize_hover` system (module docstring)."""
+    """Margins of the six loops of a :func:`linearize_hover` system (module docstring), each
+    with the other five closed, and of the inner roll/pitch loops with the lateral position loops
+    open (``"roll|xy open"``, ``"pitch|xy open"``: the attitude loop's own margins)."""
     omega = np.logspace(-2, np.log10(0.999 * np.pi / sys.dt), n_freq)
     S = sensitivity_response(sys, omega)
-    return {a: _margins(a, i, sys, omega, S) for i, a in enumerate(AXES)}
+    out = {a: _margins(a, i, sys, omega, S) for i, a in enumerate(AXES)}
+    for name, (i, opened) in INNER_LOOPS.items():
+        out[name] = _margins(name, i, sys, omega, S, opened)
+    return out
 
 
 def linearize_hover(robot, controller, *, sensing=None, substeps: int = 1,
