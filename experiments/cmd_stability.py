@@ -154,7 +154,7 @@ def _print_report(rep) -> None:
                       f"{m.open_loop_unstable:11d}")
     for name, sw in rep.latency.items():
         print(f"\n  Margins vs latency ({name}): phase margin deg / delay margin ms")
-        axes = ("x", "y", "z", "yaw")
+        axes = ("x", "y", "z", "yaw", "roll|xy open")
         print(f"    {'latency ms':>10s} " + " ".join(f"{a:>15s}" for a in axes) + "  verdict")
         for lin in sw:
             cells = " ".join(f"{lin.margins[a].phase_margin:6.1f} / "

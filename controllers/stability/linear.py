@@ -414,8 +414,8 @@ def latency_limit(robot, make_controller, *, max_latency: float = 0.06, substeps
     return LatencyLimit(hi * T, lo * T, max_latency, robot.sensing.latency, count)
 
 
-def plot_latency_sweep(sweep: list[ClosedLoopLinearization], path, axes=("x", "y", "z", "yaw")
-                       ) -> None:
+def plot_latency_sweep(sweep: list[ClosedLoopLinearization], path,
+                       axes=("x", "y", "z", "yaw", "roll|xy open")) -> None:
     """Phase and delay margins against latency (one line per loop), written to ``path``."""
     import matplotlib
 
