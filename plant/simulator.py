@@ -63,10 +63,10 @@ class SimOptions:
     compile : bool | None
         Compile the built flight to machine code with CasADi's JIT (C code generation and the
         system C compiler): several times faster per flight, a few seconds more for the first
-        build.  ``None`` (default): compile flights of at least ``AUTO_COMPILE_STEPS`` controller
-        steps (10 s of Bee++, 2 s of RoboBee) when a C compiler (``gcc``/``cc``) is on the PATH;
-        shorter flights run interpreted (their build is cheaper than a compile).  Results equal
-        the interpreted function's up to floating-point round-off.
+        build.  ``None`` (default): interpreted for the first ``AUTO_COMPILE_AFTER`` flights of a
+        built function, compiled from then on when a C compiler (``gcc``/``cc``) is on the PATH
+        (a batch counts all its flights).  Results equal the interpreted function's up to
+        floating-point round-off.
     """
 
     sensing: Any = "realistic"
@@ -97,8 +97,11 @@ def make_options(options: dict) -> SimOptions:
     return opts
 
 
-#: Flights of at least this many controller steps are compiled by default (``compile=None``).
-AUTO_COMPILE_STEPS = 20000
+#: With ``compile=None`` a built flight is compiled once it has flown this many times (a
+#: compile costs about as much as five interpreted 20-s Bee++ flights, so one-off flights stay
+#: interpreted and repeated ones -- seeds, sweeps, batches -- get fast).
+AUTO_COMPILE_AFTER = 2
+_USES: dict = {}
 
 _STEP_CACHE: dict = {}
 _FLIGHT_CACHE: dict = {}
@@ -220,7 +223,8 @@ def initial_closed_loop_state(robot: Robot, controller, x_rb: np.ndarray, r0: np
     return np.concatenate([x_rb, robot.hover_actuator_state(), d0, u0, s0, xc0])
 
 
-def _prepare(robot, controller, reference, duration, seed, opts: SimOptions):
+def _prepare(robot, controller, reference, duration, seed, opts: SimOptions,
+             n_flights: int = 1):
     if not isinstance(robot, Robot):
         raise ValueError(f"robot must be a plant.Robot, got {type(robot).__name__}")
     _check_controller(controller)
@@ -237,13 +241,16 @@ def _prepare(robot, controller, reference, duration, seed, opts: SimOptions):
     ticks = (np.arange(N) % ratio == 0).astype(float)[None, :]
     theta = np.concatenate([robot.rigid_body_parameters(), robot.actuator_parameters()])
     delta = opts.disturbances.vector(1.0 / rate)
+    base = (key, n_inner, n_log)
     if opts.compile is None:
-        use_jit = N >= AUTO_COMPILE_STEPS and compiler_available()
+        _USES[base] = _USES.get(base, 0) + n_flights
+        use_jit = _USES[base] > AUTO_COMPILE_AFTER and compiler_available()
     else:
         use_jit = bool(opts.compile)
-    fkey = (key, n_inner, n_log, use_jit)
+    fkey = (*base, use_jit)
     if fkey not in _FLIGHT_CACHE:
-        flight = cl.build_flight(step, layout, n_inner, n_log)
+        flight = _FLIGHT_CACHE.get((*base, False)) or cl.build_flight(step, layout, n_inner,
+                                                                       n_log)
         _FLIGHT_CACHE[fkey] = jit(flight) if use_jit else flight
     args = (x0, R.T, ticks, noise, theta, delta)
     meta = dict(t=t[::n_inner], R=R[::n_inner], layout=layout, sensing=sensing, opts=opts,
@@ -347,9 +354,13 @@ def simulate_batch(robot, controller, reference, duration: float, *, seeds=None,
     jobs = list(zip(robots, refs, seed_list, dists, strict=True))
     logs: list[FlightLog] = []
     for start in range(0, B, chunk):
-        preps = [_prepare(r, controller, ref, duration, s,
-                          make_options({**options, "disturbances": d}))
-                 for r, ref, s, d in jobs[start:start + chunk]]
+        part = jobs[start:start + chunk]
+        first = _prepare(part[0][0], controller, part[0][1], duration, part[0][2],
+                         make_options({**options, "disturbances": part[0][3]}),
+                         n_flights=B if start == 0 else 0)
+        preps = [first] + [_prepare(r, controller, ref, duration, s,
+                                    make_options({**options, "disturbances": d}), n_flights=0)
+                           for r, ref, s, d in part[1:]]
         fkey = preps[0][0]
         if any(p[0] != fkey for p in preps):
             raise ValueError("simulate_batch flights must share controller, sensing, duration")

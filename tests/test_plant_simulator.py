@@ -342,3 +342,17 @@ def test_default_start_at_rest_and_ideal_measurement_is_the_true_state():
     # acceleration: finite difference of the logged velocity (1 kHz) vs the measured one
     acc_fd = np.gradient(log.velocity, log.t, axis=0)
     assert np.max(np.abs(acc_fd[5:-5] - y[5:-5, 6:9])) < 0.05 * np.max(np.abs(y[:, 6:9]))
+
+
+@pytest.mark.skipif(not plant.compiled.compiler_available(), reason="no C compiler")
+def test_auto_compile_after_repeated_flights():
+    from plant import simulator
+
+    ref = HoverRef((0, 0, 0.12))
+    ctrl = HoverController(BEE, w_pos=4.0)
+    logs = [plant.simulate(BEE, ctrl, ref, 0.05, seed=s) for s in range(4)]
+    kinds = {k[-1] for k in simulator._FLIGHT_CACHE if len(k) == 4 and k[0][1] ==
+             id(ctrl.step_function())}
+    assert kinds == {False, True}  # interpreted first, compiled once it was reused
+    again = plant.simulate(BEE, ctrl, ref, 0.05, seed=0, compile=False)
+    assert np.allclose(again.position, logs[0].position, rtol=0, atol=1e-12)
