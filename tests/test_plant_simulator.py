@@ -356,3 +356,18 @@ def test_auto_compile_after_repeated_flights():
     assert kinds == {False, True}  # interpreted first, compiled once it was reused
     again = plant.simulate(BEE, ctrl, ref, 0.05, seed=0, compile=False)
     assert np.allclose(again.position, logs[0].position, rtol=0, atol=1e-12)
+
+
+def test_robobee_thrust_lag_response_and_saturation_log():
+    """Gamma(t) = (T_c - T_o) + (g - (T_c - T_o)) exp(-gamma t) from the hover start."""
+    Tc = GRAVITY + 2.0
+    cmd = ConstantController([RB.mass * Tc, 0, 0, 0], rate=RB.controller_rate)
+    log = plant.simulate(RB, cmd, HoverRef(), 0.05, sensing="ideal", compile=False)
+    target = Tc - RB.thrust_offset
+    expected = target + (GRAVITY - target) * np.exp(-RB.thrust_lag * log.t)
+    assert np.allclose(log.actuator_state[:, 0], expected, rtol=0, atol=1e-8)
+    assert not log.saturated.any()
+    big = ConstantController([1.0, 0, 0, 0], rate=RB.controller_rate)
+    log = plant.simulate(RB, big, HoverRef(), 0.01, sensing="ideal", compile=False)
+    assert log.saturated.all() and log.saturation_fraction() == 1.0
+    assert log.actuator_state[-1, 0] < RB.max_thrust / RB.mass
