@@ -28,9 +28,9 @@ from trajgen.constraints import constraints_from_spec
 from trajgen.errors import InfeasibleError
 from trajgen.qp_hermite import coefficients_from_knots, hermite_qp_matrices
 
-#: Tolerance of the second, warm-started OSQP pass (used when the first answer's active set
-#: does not pass the exactness check of :func:`_refine`).
-OSQP_TIGHT = 1e-9
+#: OSQP tolerances tried in turn, each pass warm started from the previous one, until the
+#: active set of the answer passes the exactness check of :func:`_refine`.
+OSQP_LADDER = (1e-4, 1e-6, 1e-9)
 
 #: Settings for OSQP: moderate tolerances, then our exact active-set refinement.
 OSQP_SETTINGS = {
@@ -122,15 +122,17 @@ def solve_qp(
 def _run(problem, solver: str, axis: int, spec: ProblemSpec, two_sided=None) -> np.ndarray:
     """Solve one axis; an unsolved problem raises InfeasibleError with solver and status.
 
-    OSQP runs first at moderate tolerance; the answer is then made exact on its active set
-    (:func:`_refine`).  If that check fails, OSQP is run again, warm started, at tight
-    tolerance, and refined once more.
+    OSQP runs first at a loose tolerance; the answer is then made exact on its active set
+    (:func:`_refine`).  If that check fails, OSQP is run again, warm started, at the next
+    tolerance of :data:`OSQP_LADDER`, and refined again.
     """
-    x, duals, refined = _solve_once(problem, solver, axis, spec, OSQP_SETTINGS, None, two_sided)
-    if refined or solver != "osqp":
-        return x
-    tight = dict(OSQP_SETTINGS, eps_abs=OSQP_TIGHT, eps_rel=OSQP_TIGHT)
-    return _solve_once(problem, solver, axis, spec, tight, x, two_sided)[0]
+    x, refined = None, False
+    for eps in OSQP_LADDER if solver == "osqp" else (None,):
+        settings = dict(OSQP_SETTINGS, eps_abs=eps, eps_rel=eps) if eps else OSQP_SETTINGS
+        x, _, refined = _solve_once(problem, solver, axis, spec, settings, x, two_sided)
+        if refined:
+            break
+    return x
 
 
 def _osqp_two_sided(problem, two_sided, settings, initvals):
