@@ -36,8 +36,9 @@ def references(robot, duration: float) -> dict:
     for name, kw in VARIANTS.items():
         tic = time.perf_counter()
         if kw is None:
-            traj = trajgen.min_snap(chir.WAYPOINTS, times, degree=9, continuity=4,
-                                    end_derivatives=4)
+            traj = trajgen.min_snap(
+                chir.WAYPOINTS, times, degree=9, continuity=4, end_derivatives=4
+            )
             out[name] = (traj, time.perf_counter() - tic, None)
         else:
             res = trajgen.minimum_torque_solve(chir.WAYPOINTS, times, robot, **kw)
@@ -54,18 +55,24 @@ def main() -> int:
     seeds = tuple(range(args.seeds))
     for rname, robot in robots.items():
         print(f"\n== {rname}: three waypoints {chir.WAYPOINTS.tolist()} m")
-        print(f"{'T (s)':>5} {'reference':<31} {'objective':>10} {'peak |tau| (nN m) x/y/z':>26} "
-              f"{'thrust/mg':>11} {'margin':>7} {'solve (s)':>9} {'iters':>5}")
+        print(
+            f"{'T (s)':>5} {'reference':<31} {'objective':>10} {'peak |tau| (nN m) x/y/z':>26} "
+            f"{'thrust/mg':>11} {'margin':>7} {'solve (s)':>9} {'iters':>5}"
+        )
         for duration in (1.0, 1.5, 2.0):
             refs = references(robot, duration)
             for name, (traj, solve, res) in refs.items():
                 ff = trajgen.feedforward(traj, robot, samples_per_segment=1000)
                 peak = " / ".join(f"{v * 1e9:6.1f}" for v in ff.peak_torque)
-                th = f"{ff.thrust.min() / robot.hover_thrust:.2f}-" \
-                     f"{ff.thrust.max() / robot.hover_thrust:.2f}"
+                th = (
+                    f"{ff.thrust.min() / robot.hover_thrust:.2f}-"
+                    f"{ff.thrust.max() / robot.hover_thrust:.2f}"
+                )
                 it = "-" if res is None else str(res.iterations)
-                print(f"{duration:5.1f} {name:<31} {ff.torque_objective:10.3e} {peak:>26} "
-                      f"{th:>11} {ff.min_margin:7.3f} {solve:9.3f} {it:>5}")
+                print(
+                    f"{duration:5.1f} {name:<31} {ff.torque_objective:10.3e} {peak:>26} "
+                    f"{th:>11} {ff.min_margin:7.3f} {solve:9.3f} {it:>5}"
+                )
             if rname == "RoboBee" and not args.no_flight:
                 ctrl = chir.trimmed_controller()
                 total = max(chir.FLIGHT_TIME, 2 * chir.PAD + duration)
@@ -75,17 +82,21 @@ def main() -> int:
                     logs = chir.fly_seeds("robobee", ctrl, traj, total, seeds)
                     rms = np.array([log.rms_position_error(t0, t1) for log in logs]) * 100
                     crashed = sum(log.crashed for log in logs)
-                    print(f"      flight {name:<24} RMS x/y/z (cm) "
-                          f"{' / '.join(f'{v:.2f}' for v in rms.mean(axis=0))}  "
-                          f"(mean of {len(logs)} seeds, {crashed} crashed, "
-                          f"{time.perf_counter() - tic:.1f} s)")
+                    print(
+                        f"      flight {name:<24} RMS x/y/z (cm) "
+                        f"{' / '.join(f'{v:.2f}' for v in rms.mean(axis=0))}  "
+                        f"(mean of {len(logs)} seeds, {crashed} crashed, "
+                        f"{time.perf_counter() - tic:.1f} s)"
+                    )
     wp = chir.WAYPOINTS
     print("\n== fastest_feasible (split 1:1 as in the paper)")
     for rname, robot in robots.items():
         r = trajgen.fastest_feasible(wp, robot, times=np.array([0.0, 0.5, 1.0]))
-        print(f"{rname:8} T* = {r.duration:.4f} s (infeasible at {r.infeasible_duration:.4f} s), "
-              f"binding {r.binding_limit}, margin {r.margin:.2e}, {r.evaluations} phase-1 "
-              f"solves, {r.solve_time:.1f} s")
+        print(
+            f"{rname:8} T* = {r.duration:.4f} s (infeasible at {r.infeasible_duration:.4f} s), "
+            f"binding {r.binding_limit}, margin {r.margin:.2e}, {r.evaluations} phase-1 "
+            f"solves, {r.solve_time:.1f} s"
+        )
     return 0
 
 

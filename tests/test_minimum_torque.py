@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from numpy.polynomial import polynomial as npoly
 from scipy.optimize import minimize
 
@@ -38,8 +40,15 @@ def _segment_derivative(traj, i: int, s: float, r: int) -> np.ndarray:
     """r-th time derivative of segment i at normalized time s, by numpy polynomial algebra."""
     c = traj.coefficients[i]
     h = traj.times[i + 1] - traj.times[i]
-    return np.array([npoly.polyval(s, npoly.polyder(c[:, d], r)) if r else
-                     npoly.polyval(s, c[:, d]) for d in range(c.shape[1])]) / h**r
+    return (
+        np.array(
+            [
+                npoly.polyval(s, npoly.polyder(c[:, d], r)) if r else npoly.polyval(s, c[:, d])
+                for d in range(c.shape[1])
+            ]
+        )
+        / h**r
+    )
 
 
 def _dense_objective(traj, robot) -> float:
@@ -114,9 +123,16 @@ def test_single_segment_matches_planar_discretization(robobee):
         return (robobee.mass * np.hypot(ax, az) - fmin)[::10] / fmin
 
     def solve(p0):
-        return minimize(lambda q: objective(q * L) * 1e6, p0 / L, method="SLSQP",
-                        constraints=[{"type": "ineq", "fun": lambda q: thrust_margin(q * L)}],
-                        options={"ftol": 1e-15, "maxiter": 500}).x * L
+        return (
+            minimize(
+                lambda q: objective(q * L) * 1e6,
+                p0 / L,
+                method="SLSQP",
+                constraints=[{"type": "ineq", "fun": lambda q: thrust_margin(q * L)}],
+                options={"ftol": 1e-15, "maxiter": 500},
+            ).x
+            * L
+        )
 
     # our optimum in the independent parametrization (exact polynomial division)
     c = res.trajectory.coefficients[0]
@@ -252,3 +268,33 @@ def test_thrust_rate_weight_trades_torque_for_thrust_rate(robobee, three_waypoin
 
     assert thrust_rate_integral(weighted) < thrust_rate_integral(plain.trajectory)
     assert _dense_objective(plain.trajectory, robobee) < _dense_objective(weighted, robobee)
+
+
+@settings(max_examples=15, deadline=None)
+@given(st.lists(st.floats(-1.0, 1.0), min_size=6, max_size=6))
+def test_feedforward_pitch_torque_matches_planar_closed_form(coef):
+    """x-z motion with yaw 0 is pure pitch: tau_y = J_y theta'', theta = atan2(x'', z'' + g).
+
+    theta'' by exact polynomial derivatives and the quotient rule, independent of the flat map.
+    """
+    robot = plant.robobee()
+    from trajgen.polynomial import PiecewisePolynomial
+
+    c = np.zeros((1, 6, 3))
+    c[0, :, 0] = np.array(coef) * 0.02
+    c[0, :3, 2] = [0.1, 0.0, 0.0]
+    c[0, 3:, 2] = np.array(coef[:3]) * 0.01
+    traj = PiecewisePolynomial(np.array([0.0, 0.5]), c)
+    t = np.linspace(0.0, 0.5, 11)
+    ff = feedforward(traj, robot, t=t)
+    d = [traj(t, r) for r in range(5)]
+    ax, az = d[2][:, 0], d[2][:, 2] + GRAVITY
+    jx, jz, sx, sz = d[3][:, 0], d[3][:, 2], d[4][:, 0], d[4][:, 2]
+    num, den = jx * az - ax * jz, ax**2 + az**2
+    dnum, dden = sx * az - ax * sz, 2 * (ax * jx + az * jz)
+    theta_dd = (dnum * den - num * dden) / den**2
+    np.testing.assert_allclose(
+        ff.torque[:, 1], robot.inertia[1, 1] * theta_dd, rtol=1e-7, atol=1e-16
+    )
+    np.testing.assert_allclose(ff.torque[:, [0, 2]], 0.0, atol=1e-16)
+    np.testing.assert_allclose(ff.thrust, robot.mass * np.hypot(ax, az), rtol=1e-12)

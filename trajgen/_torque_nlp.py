@@ -275,8 +275,12 @@ class TorqueTranscription:
         T = ca.MX.sym("T")
         gn = self.normalized_limits(z, T, cons)
         g = ca.vertcat(gn - t, gn + t)
-        return ca.nlpsol("max_margin", "ipopt", {"x": ca.vertcat(ca.vec(z), t), "p": T,
-                                                 "f": -t, "g": g}, _ipopt_options(options))
+        return ca.nlpsol(
+            "max_margin",
+            "ipopt",
+            {"x": ca.vertcat(ca.vec(z), t), "p": T, "f": -t, "g": g},
+            _ipopt_options(options),
+        )
 
     def phase_one_bounds(self, k: int) -> tuple[np.ndarray, np.ndarray]:
         """``(lbg, ubg)`` of :meth:`margin_solver` at ``k`` nodes."""

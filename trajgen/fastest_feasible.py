@@ -24,16 +24,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from trajgen._torque_nlp import uniform_nodes
+from trajgen._torque_solve import _binding, _min_snap, dense_signals, solve_transcription
 from trajgen._validate import as_positive, as_waypoints
 from trajgen.errors import InfeasibleError
-from trajgen.minimum_torque import (
-    _binding,
-    _min_snap,
-    _with_yaw,
-    build_problem,
-    dense_signals,
-    solve_transcription,
-)
+from trajgen.minimum_torque import _with_yaw, build_problem
 from trajgen.polynomial import PiecewisePolynomial
 from trajgen.timing import allocate_times
 
@@ -74,11 +68,20 @@ class FastestFeasibleResult:
 
 
 def fastest_feasible(
-    waypoints: np.ndarray, robot: object, *, times: np.ndarray | None = None,
-    yaw: float | np.ndarray | None = None, degree: int = 9, end_derivatives: int = 4,
-    continuity: int | None = None, min_thrust: float | None = None, rtol: float = 1e-3,
-    initial_duration: float | None = None, solver_options: dict | None = None,
-    quadrature: int = 16, constraint_points: int = 16,
+    waypoints: np.ndarray,
+    robot: object,
+    *,
+    times: np.ndarray | None = None,
+    yaw: float | np.ndarray | None = None,
+    degree: int = 9,
+    end_derivatives: int = 4,
+    continuity: int | None = None,
+    min_thrust: float | None = None,
+    rtol: float = 1e-3,
+    initial_duration: float | None = None,
+    solver_options: dict | None = None,
+    quadrature: int = 16,
+    constraint_points: int = 16,
 ) -> FastestFeasibleResult:
     """Shortest total time (and its trajectory) for which ``robot`` can fly ``waypoints``.
 
@@ -116,9 +119,18 @@ def fastest_feasible(
         t_guess = float(split[-1] - split[0]) if np.all(np.isfinite(split)) else 1.0
     if initial_duration is not None:
         t_guess = as_positive(initial_duration, "initial_duration")
-    prob, const_col = build_problem(w, split, robot, yaw=yaw, degree=degree,
-                                    end_derivatives=end_derivatives, continuity=continuity,
-                                    weights=None, limits=True, min_thrust=min_thrust)
+    prob, const_col = build_problem(
+        w,
+        split,
+        robot,
+        yaw=yaw,
+        degree=degree,
+        end_derivatives=end_derivatives,
+        continuity=continuity,
+        weights=None,
+        limits=True,
+        min_thrust=min_thrust,
+    )
     cons = uniform_nodes(prob.num_segments, constraint_points)
     solver = prob.margin_solver(cons, solver_options) if prob.nfree else None
     ev = prob.evaluator(uniform_nodes(prob.num_segments, 1), cons)
@@ -161,9 +173,14 @@ def fastest_feasible(
         else:
             lo = mid
     try:
-        z, _ = solve_transcription(prob, hi, quadrature=quadrature,
-                                   constraint_points=constraint_points,
-                                   solver_options=solver_options, z0=best(hi)[1])
+        z, _ = solve_transcription(
+            prob,
+            hi,
+            quadrature=quadrature,
+            constraint_points=constraint_points,
+            solver_options=solver_options,
+            z0=best(hi)[1],
+        )
     except InfeasibleError:
         z = best(hi)[1]  # phase 1 at hi is within the limits on the dense grid
     _, g = dense_signals(prob, z, hi, 200)
@@ -176,8 +193,16 @@ def fastest_feasible(
     binding, _ = _binding(prob, dense_signals(prob, best(lo)[1], lo, 100)[1])
     if const_col:
         traj = _with_yaw(traj, prob.yaw_const)
-    return FastestFeasibleResult(float(hi), float(lo), traj.times.copy(), traj, binding,
-                                 float(margin), count[0], time.perf_counter() - tic)
+    return FastestFeasibleResult(
+        float(hi),
+        float(lo),
+        traj.times.copy(),
+        traj,
+        binding,
+        float(margin),
+        count[0],
+        time.perf_counter() - tic,
+    )
 
 
 def _bracket(fun, t0: float) -> tuple[float, float]:
@@ -188,11 +213,15 @@ def _bracket(fun, t0: float) -> tuple[float, float]:
             if fun(t / 2) < 0:
                 return t / 2, t
             t /= 2
-        raise ValueError(f"initial_duration: still feasible at {t:.3g} s (2**-12 of the guess); "
-                         "the limits do not bind for these waypoints")
+        raise ValueError(
+            f"initial_duration: still feasible at {t:.3g} s (2**-12 of the guess); "
+            "the limits do not bind for these waypoints"
+        )
     for _ in range(12):
         if fun(2 * t) >= 0:
             return t, 2 * t
         t *= 2
-    raise ValueError(f"waypoints: no feasible duration up to {t:.3g} s (2**12 times the guess); "
-                     "a hover at the waypoints already violates a limit?")
+    raise ValueError(
+        f"waypoints: no feasible duration up to {t:.3g} s (2**12 times the guess); "
+        "a hover at the waypoints already violates a limit?"
+    )
