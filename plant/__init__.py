@@ -13,6 +13,7 @@ from plant.signals import GRAVITY
 from plant.simulator import (
     SimOptions,
     closed_loop_layout,
+    closed_loop_parameters,
     closed_loop_step,
     initial_closed_loop_state,
     simulate,
@@ -26,6 +27,7 @@ __all__ = [
     "FlightLog",
     "SimOptions",
     "closed_loop_layout",
+    "closed_loop_parameters",
     "closed_loop_step",
     "initial_closed_loop_state",
     "simulate",

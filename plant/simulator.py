@@ -151,6 +151,16 @@ def closed_loop_layout(robot: Robot, controller, options: SimOptions | None = No
     return _step_and_layout(robot, controller, sensing, opts)[2]
 
 
+def closed_loop_parameters(robot: Robot, controller,
+                           disturbances: Disturbances | None = None) -> tuple[np.ndarray,
+                                                                              np.ndarray]:
+    """The constant inputs ``(theta, delta)`` of :func:`closed_loop_step` for this robot and
+    disturbance set (default: none but the ISP force)."""
+    d = Disturbances() if disturbances is None else disturbances
+    theta = np.concatenate([robot.rigid_body_parameters(), robot.actuator_parameters()])
+    return theta, d.vector(1.0 / float(controller.rate))
+
+
 def _rates(controller, sensing, opts: SimOptions, duration: float):
     rate = float(controller.rate)
     ratio = rate / sensing.rate
@@ -239,8 +249,7 @@ def _prepare(robot, controller, reference, duration, seed, opts: SimOptions,
                                    sensing, rng, opts.disturbances)
     noise = rng.standard_normal((cl.NOISE_DIM, N))
     ticks = (np.arange(N) % ratio == 0).astype(float)[None, :]
-    theta = np.concatenate([robot.rigid_body_parameters(), robot.actuator_parameters()])
-    delta = opts.disturbances.vector(1.0 / rate)
+    theta, delta = closed_loop_parameters(robot, controller, opts.disturbances)
     base = (key, n_inner, n_log)
     if opts.compile is None:
         _USES[base] = _USES.get(base, 0) + n_flights
@@ -376,5 +385,5 @@ def simulate_batch(robot, controller, reference, duration: float, *, seeds=None,
     return logs
 
 
-__all__ = ["SimOptions", "closed_loop_layout", "closed_loop_step", "initial_closed_loop_state",
-           "simulate", "simulate_batch"]
+__all__ = ["SimOptions", "closed_loop_layout", "closed_loop_parameters", "closed_loop_step",
+           "initial_closed_loop_state", "simulate", "simulate_batch"]

@@ -95,8 +95,7 @@ def test_closed_loop_step_fixed_point_and_stable_linearization():
     loop with a 10x slower capture-rate latency is unstable."""
     ref = HoverRef()
     r = ref.reference_samples(np.zeros(1))[0]
-    theta = np.r_[BEE.rigid_body_parameters(), BEE.actuator_parameters()]
-    delta = plant.Disturbances().vector(1 / BEE.controller_rate)
+    theta, delta = plant.closed_loop_parameters(BEE, HOVER_BEE)
     radii = []
     for latency in (6e-3, 60e-3):
         sens = plant.Sensing(latency=latency)
