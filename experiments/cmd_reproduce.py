@@ -30,6 +30,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="run only these scenarios: " + ", ".join(SCENARIOS))
     p.add_argument("--quick", action="store_true",
                    help="shortened flights (a smoke test; numbers not comparable to the papers)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="worker processes sharing the scenarios (default: all local cores)")
     p.add_argument("--figures", type=Path, default=None, metavar="DIR",
                    help="also draw the papers' figures from the flights into DIR")
 
@@ -44,6 +46,8 @@ def run(args: argparse.Namespace) -> int:
     if unknown:
         raise UserError(f"--only: unknown scenario {unknown[0]!r}; choose from "
                         f"{', '.join(SCENARIOS)}")
+    if args.workers is not None and args.workers < 1:
+        raise UserError(f"--workers: must be at least 1, got {args.workers}")
     start = time.perf_counter()
 
     def progress(name: str) -> None:
@@ -52,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
 
     results = run_scenarios(names, sensing="ideal" if args.ideal else "realistic",
                             quick=args.quick, disturbances=args.disturbances,
-                            progress=progress)
+                            progress=progress, workers=args.workers)
     print(file=sys.stderr)
     rows = reproduce_rows(results)
     if args.json:

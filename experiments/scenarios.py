@@ -8,7 +8,9 @@ flies shortened versions (for tests and previews): its numbers are not comparabl
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Iterable
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from functools import partial
 
 from experiments import bena, chirarattananon
@@ -82,20 +84,41 @@ def run_scenario(
 def run_scenarios(
     names: Iterable[str] | None = None, *, sensing: str = "realistic", quick: bool = False,
     disturbances: str = "lab", progress: Callable[[str], None] | None = None,
+    workers: int | None = 1,
 ) -> list[ScenarioResult]:
-    """Run several scenarios (all by default) in registry order."""
+    """Run several scenarios (all by default), returned in registry order.
+
+    ``workers`` processes share the scenarios (``None``: all local cores); ``progress(name)`` is
+    called as each one starts (``workers == 1``) or finishes.
+    """
     names = list(SCENARIOS) if names is None else list(names)
     for n in names:
         if n not in SCENARIOS:
             raise ValueError(
                 f"scenario: unknown scenario {n!r}; choose one of {', '.join(SCENARIOS)}"
             )
-    out = []
-    for n in names:
-        if progress is not None:
-            progress(n)
-        out.append(run_scenario(n, sensing=sensing, quick=quick, disturbances=disturbances))
-    return out
+    workers = (os.cpu_count() or 1) if workers is None else int(workers)
+    if workers < 1:
+        raise ValueError(f"workers: must be at least 1, got {workers}")
+    kw = {"sensing": sensing, "quick": quick, "disturbances": disturbances}
+    if workers == 1 or len(names) <= 1:
+        out = []
+        for n in names:
+            if progress is not None:
+                progress(n)
+            out.append(run_scenario(n, **kw))
+        return out
+    # The RoboBee scenarios share one trimming flight per process: give them to one worker by
+    # submitting them last, after the Bee++ ones (the pool hands out work in order).
+    order = sorted(range(len(names)), key=lambda i: names[i].startswith("robobee"))
+    done: dict[int, ScenarioResult] = {}
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        futures = {pool.submit(partial(run_scenario, names[i], **kw)): i for i in order}
+        for fut in as_completed(futures):
+            done[futures[fut]] = fut.result()
+            if progress is not None:
+                progress(names[futures[fut]])
+    return [done[i] for i in range(len(names))]
 
 
 def reproduce_rows(results: Iterable[ScenarioResult]) -> list[dict]:
