@@ -26,7 +26,7 @@ test: $(VENV)/.dev-installed
 	$(BIN)/python -m pytest
 
 demo: $(VENV)/.installed
-	$(BIN)/microflight trajectory --plot out/trajectory.png --out out/trajectory.json
+	$(BIN)/microflight compare
 
 lint: $(VENV)/.dev-installed
 	$(BIN)/ruff check .
