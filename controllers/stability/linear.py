@@ -4,9 +4,9 @@ The closed loop is the plant's one-step CasADi map (``plant.closed_loop``: rigid
 model, motion capture with its delay line and filters, the controller's step).  The controller
 runs ``n = controller.rate / sensing.rate`` times per motion-capture period, so the loop is
 periodic; composing ``n`` steps (capture tick on the first) gives the exact *lifted* map
-``x+ = Φ(x, d)`` at the capture rate, linear time invariant after linearization.  ``Φ`` is
-composed in CasADi MX and its Jacobians are CasADi's (automatic differentiation), never finite
-differences.
+``x+ = Φ(x, d)`` at the capture rate, linear time invariant after linearization.  Its Jacobians
+are products of the per-step Jacobians CasADi takes symbolically of the tick and the in-between
+step (chain rule), never finite differences.
 
 Where the loops are broken.  At the *measurement*: ``d`` (6) is an additive error on the pose the
 motion capture samples (position, m; attitude, small body rotation, rad) -- it enters the delay
@@ -15,12 +15,12 @@ true position and attitude rotation vector ``2 vec(q)``), the closed loop gives 
 ``S = T_{d->e} = I + C (zI - A)^-1 B`` exactly, and the loop gain of axis ``i`` with the other
 loops closed is ``L_i = 1/S_ii - 1``, in state space ``(A - B_i C_i, B_i, -C_i, 0)`` (exact, since
 ``D = 1``).  ``control.margin`` of ``L_i`` gives the gain and phase margins; the delay margin is
-``PM / ω_c``.  Breaking roll/pitch with the position loops closed leaves an open loop with
-unstable poles (counted in ``open_loop_unstable``; its phase margin is then not a stability
-margin), so the inner attitude loops are also reported with the lateral position loops open
-(``L = [S_sub^-1 - I]_00`` over the broken channels).  For the Bee++ that inner delay margin plus
-the nominal latency equals the latency at which the whole loop loses stability
-(:func:`latency_limit`; checked in the tests).
+``(PM mod 360°) / ω_c`` (smallest over the gain crossovers).  Breaking roll/pitch with the
+position loops closed leaves an open loop with unstable poles (``open_loop_unstable``; its
+phase margin is then not a stability margin), so the inner attitude loops are also reported
+with the lateral position loops open (``L = [S_sub^-1 - I]_00`` over the broken channels).
+For the Bee++ that inner delay margin plus the nominal latency equals the latency at which the
+whole loop loses stability (:func:`latency_limit`; checked in the tests).
 """
 
 from __future__ import annotations
@@ -47,8 +47,9 @@ class LoopMargins:
     ``gain_margin`` is ``control.margin``'s (the crossing nearest 0 dB; inf when the phase never
     crosses -180°); ``gain_margin_up`` / ``gain_margin_down`` the smallest increase and decrease
     factors (a conditionally stable loop has both), ``phase_margin`` in degrees at the gain
-    crossover ``crossover`` (rad/s), ``delay_margin`` (s) the extra latency that destabilizes the
-    loop (``PM / ω_c``, smallest over all gain crossovers), ``stability_margin`` the smallest
+    crossover ``crossover`` (rad/s), ``delay_margin`` (s) the extra latency in this loop alone
+    that destabilizes it (``(PM mod 360°) / ω_c``, smallest over all gain crossovers),
+    ``stability_margin`` the smallest
     distance of ``L`` to -1 (``1 / max |S|``).  ``open_loop_unstable`` counts the poles of ``L``
     outside the unit circle: when it is not 0 (roll/pitch with the position loop closed: the
     broken attitude loop leaves the position loop unstable), the Nyquist criterion needs that
@@ -243,8 +244,10 @@ def _margins(axis: str, i: int, sys: control.StateSpace, omega: np.ndarray, S: n
     gms, pms, wps = (np.atleast_1d(np.asarray(v, float)) for v in (gms, pms, wps))
     up = gms[gms > 1].min() if np.any(gms > 1) else math.inf
     down = gms[gms < 1].max() if np.any(gms < 1) else 0.0
-    ok = wps > 0
-    dm = float(np.min(np.radians(pms[ok]) / wps[ok])) if np.any(ok) else math.nan
+    ok = (wps > 0) & np.isfinite(pms)
+    # Extra delay that first drags a gain crossover through -1: (PM mod 360°) / ω_c, smallest
+    # over all crossovers (valid for open-loop unstable loops too, given a stable closed loop).
+    dm = float(np.min(np.radians(np.mod(pms[ok], 360.0)) / wps[ok])) if np.any(ok) else math.inf
     sm = float(np.min(np.abs(1 + resp)))
     A_open = sys.A - sys.B[:, idx] @ sys.C[idx, :]
     unstable = int(np.sum(np.abs(np.linalg.eigvals(A_open)) > 1 + 1e-9))
