@@ -298,3 +298,25 @@ def test_bad_input_raises_value_error_naming_the_argument(kwargs, match):
     args.update(kwargs)
     with pytest.raises(ValueError, match=match):
         trajgen.minimum_derivative(args.pop("waypoints"), args.pop("times"), **args)
+
+
+@pytest.mark.parametrize("degree", [None, 9])
+def test_position_bound_stops_overshoot_far_from_the_origin(degree):
+    """Position bounds see the centring of the QP (waypoints around 5 m); both QP paths."""
+    w = 5.0 + np.array([0.0, 1.0, 0.0, 1.0, 1.0, 0.0])
+    t = np.array([0.0, 1.0, 1.3, 2.3, 2.6, 3.6])
+    free = trajgen.min_snap(w, t, degree=degree, continuity=4)
+    assert trajgen.max_abs_derivative(free, 0)[0] > 6.0 + 1e-3  # overshoots above 6 m
+    capped = trajgen.min_snap(w, t, degree=degree, continuity=4, bounds={0: 6.05})
+    tt = np.linspace(t[0], t[-1], 20001)
+    assert capped(tt).max() <= 6.05 * (1 + 1e-9)
+    assert trajgen.max_abs_derivative(capped, 0)[0] <= 6.05 * (1 + 1e-9)
+    np.testing.assert_allclose(capped(t)[:, 0], w, atol=1e-7)
+
+
+def test_qp_with_free_end_derivatives_matches_closed_form():
+    rng = np.random.default_rng(12)
+    w, t = random_problem(rng, 5, 2)
+    a = trajgen.min_jerk(w, t, end_derivatives=1)
+    b = trajgen.min_jerk(w, t, end_derivatives=1, solver="osqp")
+    assert b.cost(3) == pytest.approx(a.cost(3), rel=1e-8)

@@ -36,7 +36,7 @@ OSQP_LADDER = (1e-4, 1e-6, 1e-9)
 OSQP_SETTINGS = {
     "eps_abs": 1e-6,
     "eps_rel": 1e-6,
-    "max_iter": 200_000,
+    "max_iter": 50_000,
     "polish": True,
     "verbose": False,
 }
@@ -97,23 +97,23 @@ def solve_qp(
     b = b / rn[:, None]
     blocks = [(r, *_bound_matrix(spec, r, subdivisions)) for r in sorted(bounds or {})]
     if blocks:
-        g = sp.vstack([m for _, m, _ in blocks for m in (m, -m)]) @ sp.diags(svec)
-        gn = np.abs(g).max(axis=1).toarray().ravel()
-        g = (sp.diags(1.0 / gn) @ g).tocsc()
+        g1, gn = _row_normalize(sp.vstack([m for _, m, _ in blocks]) @ sp.diags(svec))
+        g1 = g1.tocsc()
+        gmat = sp.vstack([g1, -g1], format="csc")
     out = np.empty((n, d + 1, dim))
     for j in range(dim):
+        gj, hvec, two = None, None, None
         if blocks:
-            parts = []
+            up, lo = [], []
             for r, _, v in blocks:
                 bj = bounds[r][j] * ts**r
                 shift = offset[j] if r == 0 else 0.0  # position bounds see the centring
-                parts += [v * (bj - shift) / length[j], v * (bj + shift) / length[j]]
-            hvec = np.concatenate(parts) / gn
-            gj = g
-        else:
-            gj, hvec = None, None
+                up.append(v * (bj - shift) / length[j])
+                lo.append(v * (bj + shift) / length[j])
+            hu, hl = np.concatenate(up) / gn, np.concatenate(lo) / gn
+            gj, hvec, two = gmat, np.concatenate([hu, hl]), (g1, hu, hl)
         problem = qpsolvers.Problem(P=H, q=np.zeros(A.shape[1]), G=gj, h=hvec, A=A, b=b[:, j])
-        x = _run(problem, solver, j, spec)
+        x = _run(problem, solver, j, spec, two)
         out[:, :, j] = (svec * x).reshape(n, d + 1) * length[j]
     out[:, 0, :] += offset
     return out
@@ -127,9 +127,12 @@ def _run(problem, solver: str, axis: int, spec: ProblemSpec, two_sided=None) -> 
     tolerance of :data:`OSQP_LADDER`, and refined again.
     """
     x, refined = None, False
-    for eps in OSQP_LADDER if solver == "osqp" else (None,):
+    ladder = OSQP_LADDER if solver == "osqp" else (None,)
+    for k, eps in enumerate(ladder):
         settings = dict(OSQP_SETTINGS, eps_abs=eps, eps_rel=eps) if eps else OSQP_SETTINGS
-        x, _, refined = _solve_once(problem, solver, axis, spec, settings, x, two_sided)
+        last = k == len(ladder) - 1
+        xk, _, refined = _solve_once(problem, solver, axis, spec, settings, x, two_sided, last)
+        x = xk if xk is not None else x
         if refined:
             break
     return x
@@ -168,7 +171,11 @@ def _osqp_two_sided(problem, two_sided, settings, initvals):
     return found, str(res.info.status), None if res.x is None else np.asarray(res.x), duals
 
 
-def _solve_once(problem, solver, axis, spec, settings, initvals, two_sided=None):
+#: Statuses whose (inexact) iterate may still be made exact by :func:`_refine`.
+_RECOVERABLE = ("solved inaccurate", "maximum iterations reached", "run time limit reached")
+
+
+def _solve_once(problem, solver, axis, spec, settings, initvals, two_sided=None, last=True):
     import qpsolvers
 
     status, duals = "not found", None
@@ -189,7 +196,15 @@ def _solve_once(problem, solver, axis, spec, settings, initvals, two_sided=None)
                 status = str(sol.extras.get("status", status))
     except Exception as exc:  # a backend's own failure report
         raise InfeasibleError(f"solver {solver!r} failed on axis {axis}: {exc}") from exc
-    if not found or x is None or not np.all(np.isfinite(x)):
+    usable = x is not None and np.all(np.isfinite(x))
+    if not found and usable and status in _RECOVERABLE:
+        x = np.asarray(x)
+        xr = _refine(problem, x, duals)
+        if xr is not x:
+            return xr, duals, True
+        if not last:
+            return x, duals, False
+    if not found or not usable:
         hint = "the bounds may be infeasible for these waypoints and times"
         if spec.num_coefficients == spec.num_constraints:
             hint = (
