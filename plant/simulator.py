@@ -63,9 +63,9 @@ class SimOptions:
     compile : bool | None
         Compile the built flight to machine code with CasADi's JIT (C code generation and the
         system C compiler): several times faster per flight, a few seconds more for the first
-        build.  ``None`` (default): interpreted for the first ``AUTO_COMPILE_AFTER`` flights of a
-        built function, compiled from then on when a C compiler (``gcc``/``cc``) is on the PATH
-        (a batch counts all its flights).  Results equal the interpreted function's up to
+        build.  ``None`` (default): interpreted until the flights of a built function total
+        ``AUTO_COMPILE_STEPS`` controller steps, compiled from then on when a C compiler
+        (``gcc``/``cc``) is on the PATH.  Results equal the interpreted function's up to
         floating-point round-off.
     """
 
@@ -97,10 +97,11 @@ def make_options(options: dict) -> SimOptions:
     return opts
 
 
-#: With ``compile=None`` a built flight is compiled once it has flown this many times (a
-#: compile costs about as much as five interpreted 20-s Bee++ flights, so one-off flights stay
-#: interpreted and repeated ones -- seeds, sweeps, batches -- get fast).
-AUTO_COMPILE_AFTER = 2
+#: With ``compile=None`` a built flight is compiled once the controller steps it has flown
+#: (summed over its flights, a batch counting all of its own) pass this number.  A compile costs
+#: ~5 s, what the interpreter loses (~15 us per step) over ~3e5 steps: one-off and short flights
+#: stay interpreted, repeated long ones (seeds, sweeps, batches) get compiled.
+AUTO_COMPILE_STEPS = 400_000
 _USES: dict = {}
 
 _STEP_CACHE: dict = {}
@@ -252,8 +253,8 @@ def _prepare(robot, controller, reference, duration, seed, opts: SimOptions,
     theta, delta = closed_loop_parameters(robot, controller, opts.disturbances)
     base = (key, n_inner, n_log)
     if opts.compile is None:
-        _USES[base] = _USES.get(base, 0) + n_flights
-        use_jit = _USES[base] > AUTO_COMPILE_AFTER and compiler_available()
+        _USES[base] = _USES.get(base, 0) + n_flights * N
+        use_jit = _USES[base] > AUTO_COMPILE_STEPS and compiler_available()
     else:
         use_jit = bool(opts.compile)
     fkey = (*base, use_jit)

@@ -345,9 +345,10 @@ def test_default_start_at_rest_and_ideal_measurement_is_the_true_state():
 
 
 @pytest.mark.skipif(not plant.compiled.compiler_available(), reason="no C compiler")
-def test_auto_compile_after_repeated_flights():
+def test_auto_compile_after_repeated_flights(monkeypatch):
     from plant import simulator
 
+    monkeypatch.setattr(simulator, "AUTO_COMPILE_STEPS", 250)  # a 0.05-s flight: 100 steps
     ref = HoverRef((0, 0, 0.12))
     ctrl = HoverController(BEE, w_pos=4.0)
     logs = [plant.simulate(BEE, ctrl, ref, 0.05, seed=s) for s in range(4)]
