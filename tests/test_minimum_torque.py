@@ -298,3 +298,10 @@ def test_feedforward_pitch_torque_matches_planar_closed_form(coef):
     )
     np.testing.assert_allclose(ff.torque[:, [0, 2]], 0.0, atol=1e-16)
     np.testing.assert_allclose(ff.thrust, robot.mass * np.hypot(ax, az), rtol=1e-12)
+
+
+def test_hover_waypoints_give_exact_hover(robobee):
+    wp = np.array([[0.0, 0.0, 0.1]] * 3)
+    res = minimum_torque_solve(wp, np.array([0.0, 1.0, 2.0]), robobee)
+    np.testing.assert_allclose(res.trajectory(np.linspace(0, 2, 11)), np.tile(wp[0], (11, 1)))
+    assert res.objective == 0.0

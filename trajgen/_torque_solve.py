@@ -139,7 +139,11 @@ def z0_dense_ok(prob: TorqueTranscription, z0: np.ndarray, duration: float, k: i
 
 def _phase_two(prob, solver, ev, z, duration, lbg, ubg, info) -> tuple[np.ndarray, bool]:
     """Minimize the objective from ``z``; returns ``(z*, converged to a feasible optimum)``."""
-    scale = 1.0 / max(float(ev(z, duration)[0]), 1e-12)
+    j0, g0 = ev(z, duration)
+    if float(j0) <= 1e-24 and _binding(prob, np.array(g0).ravel())[1] >= 0:
+        info["status"] = "Solve_Succeeded"  # zero torque (a hover): the objective's minimum
+        return z, True
+    scale = 1.0 / max(float(j0), 1e-12)
     sol = solver(x0=z.ravel(order="F"), p=[duration, scale], lbg=lbg, ubg=ubg)
     st = solver.stats()
     info["iterations"] += int(st.get("iter_count", 0))
