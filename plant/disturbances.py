@@ -62,6 +62,13 @@ class Disturbances:
             raise ValueError("Disturbances.drag must be finite and >= 0")
 
     @classmethod
+    def laboratory(cls) -> Disturbances:
+        """Random tether/airflow torques calibrated to the order of Bena et al.'s hover errors
+        (``plant.parameters.LAB_RANDOM_TORQUE_STD``: a fitted stand-in, not a measured model)."""
+        return cls(random_torque_std=P.LAB_RANDOM_TORQUE_STD,
+                   random_torque_time=P.RANDOM_TORQUE_CORRELATION_TIME)
+
+    @classmethod
     def none(cls) -> Disturbances:
         """No disturbance at all, not even the parasitic ISP force (ideal conditions)."""
         return cls(parasitic=False)

@@ -117,6 +117,13 @@ FLAPPING_DRAG = 2e-4
 #: Correlation time of the random (tether, airflow) torque: a first-order Gauss-Markov process
 #: with 0.2 s correlation gives the slow drifts of Bena et al. Fig. 6 (yaw wander over seconds).
 RANDOM_TORQUE_CORRELATION_TIME = 0.2
+#: ``Disturbances.laboratory()``: random torque standard deviations (roll, pitch, yaw; N m) that
+#: stand in for the tether and airflow of the experiments.  Not measured anywhere: calibrated so
+#: that the Bee++ cascaded controller (controllers.BeeCascaded, default gains) hovering at 15 cm
+#: for 20 s gives the order of Bena et al. 2022, Sec. IV-C: we get RMS x/y 1.3-1.7 / 1.7-2.5 cm,
+#: roll/pitch/yaw 6.4-7.5 / 4.4-5.3 / 8.6-16 deg over four seeds (paper: 2.9/2.3/1.1 cm,
+#: 7.0/4.2/9.6 deg).  Altitude stays ~0.13 cm (paper 1.1 cm): thrust variations are not modelled.
+LAB_RANDOM_TORQUE_STD = (3e-7, 2e-7, 2.5e-7)
 
 # ---------------------------------------------------------------------------------------------
 # Arena (crash detection)
