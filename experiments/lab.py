@@ -12,10 +12,12 @@ experiment**, then hold it fixed for every other scenario and the comparison, so
 predictions, not fits:
 
 * Bee++: roll/pitch 3.0e-7 N m, yaw 1.65e-7 N m, chosen so that the 20-s hover of Sec. IV-C has
-  RMS roll/pitch/yaw near the paper's 7.0/4.2/9.6 deg (we get ~6.6/6.6/9.6 deg in 10-s trials of
-  two seeds). That is 3.5 % of the roll torque available at hover and 22 % of the yaw torque.
-* RoboBee: roll/pitch 6.5e-8 N m, yaw 3.25e-8 N m, chosen so that the hover of Table I row 1 has
-  a lateral RMS near 0.7 cm.
+  RMS roll/pitch/yaw near the paper's 7.0/4.2/9.6 deg (we get ~6.6/6.6/10.3 deg; roll and
+  pitch come out alike because the model is symmetric, the paper's differ). That is 3.5 % of the
+  roll torque available at hover and 22 % of the yaw torque.
+* RoboBee: roll/pitch 1.0e-7 N m, yaw 5.0e-8 N m, chosen so that the hover of Table I row 1
+  (after the trimming flight, :func:`experiments.chirarattananon.trimmed_controller`) has a
+  lateral RMS near its 0.72/0.70 cm (we get 0.73/0.69 cm). That is 10 % of the roll torque limit.
 
 Vertical force disturbances are not modelled, so altitude errors come out smaller than reported.
 ``disturbances="none"`` flies without them, to show what the controller and sensing alone give.
@@ -28,7 +30,7 @@ import plant
 #: Robot short name -> (roll, pitch, yaw) standard deviation (N m) of the random torque.
 LAB_TORQUE_STD: dict[str, tuple[float, float, float]] = {
     "bee++": (3.0e-7, 3.0e-7, 1.65e-7),
-    "robobee": (6.5e-8, 6.5e-8, 3.25e-8),
+    "robobee": (1.0e-7, 1.0e-7, 5.0e-8),
 }
 DISTURBANCE_MODES = ("lab", "none")
 
