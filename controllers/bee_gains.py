@@ -55,17 +55,26 @@ class BeeCascadedDesign:
 
 
 #: Bee++ (95 mg, J = diag(2.5, 2.5, 4) e-9 kg m^2, 6 ms latency).  Attitude 30 rad/s keeps a
-#: delay margin > 5 ms over the ~11 ms effective sensing delay; position 6 rad/s (1/5 of it);
-#: yaw 14 rad/s: a 90-deg step asks 2 J w^2 sin(45 deg) ≈ 1.1e-6 N m at the start, briefly
-#: saturating the ~7e-7 N m available at hover, and reaches 90 % in about 0.2 s.
+#: delay margin > 5 ms over the ~11 ms effective sensing delay; position 6 rad/s (1/5 of it),
+#: altitude 8 rad/s.  Yaw 18 rad/s, damping 0.9: a 90-deg step asks 2 J w^2 sin(45 deg) ≈ 1.8e-6
+#: N m at the start, saturating for ~0.1 s at the ~7.6e-7 N m the prioritized allocation leaves
+#: for yaw at hover, and reaches 90 % in 0.21 s with < 1 % overshoot in simulation (swept 14-24
+#: rad/s, damping 0.8-1: 0.16-0.29 s; 18/0.9 matches the paper's ≈ 0.2 s without pushing the
+#: yaw loop closer to the latency limit).
 BEE_PLUS_PLUS_DESIGN = BeeCascadedDesign(
-    position_bandwidth=6.0, altitude_bandwidth=8.0, attitude_bandwidth=30.0, yaw_bandwidth=14.0
+    position_bandwidth=6.0, altitude_bandwidth=8.0, attitude_bandwidth=30.0, yaw_bandwidth=18.0
 )
-#: RoboBee (80 mg, J = diag(1.42, 1.34, 0.45) e-9, 12 ms latency): the longer latency lowers the
-#: attitude bandwidth to 20 rad/s and the position bandwidth to 4 rad/s; yaw authority is weak
-#: (0.5 uN m limit) and J_zz small, so yaw is regulated gently at 8 rad/s.
+#: RoboBee (80 mg, J = diag(1.42, 1.34, 0.45) e-9, 12 ms latency, ~17 ms effective).  The
+#: simulated RoboBee carries the unknown torque offsets and thrust misalignment of Chirarattananon
+#: et al. 2014 (``plant/parameters.py``), which eq. 8 has no integral to cancel: the offset is
+#: held by the proportional term, ``n_e = Kq^-1 tau_o``.  So the loops are as stiff as the
+#: latency allows: attitude 25 rad/s (delay margin 11 ms), yaw 27 rad/s (J_zz is small; margin
+#: 7 ms; the 3e-8 N m yaw offset leaves ≈ 6 deg of yaw error), position 5 rad/s, altitude 6 rad/s,
+#: and an integral authority of 0.5 m g so that the position integral can absorb the lateral
+#: force of the offset-induced tilt (at 0.2 m g it saturated: 4.8 cm lateral hover error).
 ROBOBEE_DESIGN = BeeCascadedDesign(
-    position_bandwidth=4.0, altitude_bandwidth=6.0, attitude_bandwidth=20.0, yaw_bandwidth=8.0
+    position_bandwidth=5.0, altitude_bandwidth=6.0, attitude_bandwidth=25.0, yaw_bandwidth=27.0,
+    integral_authority=0.5,
 )
 
 
