@@ -4,6 +4,8 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 # MPLBACKEND=Agg: no screen on CI machines; figures are written to files.
 export MPLBACKEND := Agg
+# One BLAS thread: the matrices here are small, and threaded OpenBLAS on 2 busy cores is far slower.
+export OPENBLAS_NUM_THREADS := 1
 
 .PHONY: test demo lint bench clean
 
