@@ -1,16 +1,26 @@
-"""The minimum-derivative problem as a QP (qpsolvers), with bounds that hold everywhere.
+"""The minimum-derivative problem as a QP (qpsolvers / OSQP), with bounds that hold everywhere.
 
 A bound ``|d^r p/dt^r| <= B`` on segment ``i`` is ``|d^r p/ds^r| <= B h_i^r``.  We impose it on
-the Bernstein coefficients of ``d^r p/ds^r`` (on ``subdivisions`` equal sub-intervals of each
-segment): by the convex-hull property of the Bernstein basis the polynomial lies between its
+the Bernstein coefficients of ``d^r p/ds^r`` on ``subdivisions`` equal sub-intervals of each
+segment: by the convex-hull property of the Bernstein basis a polynomial lies between its
 smallest and largest Bernstein coefficient, so the bound then holds on the whole segment, not
-only at samples.  The formulation is slightly conservative; more subdivisions tighten it (the
-Bernstein coefficients converge to the polynomial as the interval shrinks).
+only at samples.  The formulation is conservative by a margin that shrinks quadratically with
+the sub-interval length (measured: peaks reach 99.9 % of the bound with 4 sub-intervals).
+
+Two formulations:
+
+* degree ``2m-1`` with continuity ``m-1..2m-2`` (order <= 4): unknowns are the knot derivatives
+  (:mod:`trajgen.qp_hermite`), with a banded, Jacobi-scaled cost and equality rows only for
+  continuity above ``m-1``;
+* otherwise: the normalized coefficients of :mod:`trajgen.constraints`, each segment's block
+  scaled by ``alpha_i^(order - 1/2)`` so that every cost block is the same matrix.
 
 Scaling: time in units of the mean duration, each axis centred and divided by its waypoint
-range, cost divided by its largest diagonal entry, every constraint row by its largest entry.
-The scaled problem is the same whatever the length and time units (cm, ms), so OSQP meets the
-same tolerances and returns the same answer.
+range, every constraint row divided by its largest entry, so units (cm, ms) do not change the
+scaled problem.  OSQP gets two-sided rows ``l <= G x <= u``; its answer is then made exact on
+its active set by a sparse KKT solve (:func:`_refine`, checked for feasibility and dual signs),
+trying looser-to-tighter tolerances (:data:`OSQP_LADDER`) until that check passes.  Other
+qpsolvers backends receive the same problem with the rows stacked as ``[G; -G] x <= h``.
 """
 
 from __future__ import annotations
