@@ -89,14 +89,19 @@ def main() -> int:
                         f"{time.perf_counter() - tic:.1f} s)"
                     )
     wp = chir.WAYPOINTS
-    print("\n== fastest_feasible (split 1:1 as in the paper)")
+    print("\n== fastest_feasible (split 1:1 as in the paper, then optimized)")
     for rname, robot in robots.items():
-        r = trajgen.fastest_feasible(wp, robot, times=np.array([0.0, 0.5, 1.0]))
-        print(
-            f"{rname:8} T* = {r.duration:.4f} s (infeasible at {r.infeasible_duration:.4f} s), "
-            f"binding {r.binding_limit}, margin {r.margin:.2e}, {r.evaluations} phase-1 "
-            f"solves, {r.solve_time:.1f} s"
-        )
+        for opt in (False, True):
+            r = trajgen.fastest_feasible(
+                wp, robot, times=np.array([0.0, 0.5, 1.0]), optimize_split=opt
+            )
+            split = (r.times[1] - r.times[0]) / r.duration
+            print(
+                f"{rname:8} optimize_split={opt!s:5} T* = {r.duration:.4f} s (infeasible at "
+                f"{r.infeasible_duration:.4f} s), first segment {split:.3f} of T, binding "
+                f"{r.binding_limit}, margin {r.margin:.2e}, {r.evaluations} phase-1 solves, "
+                f"{r.solve_time:.1f} s"
+            )
     return 0
 
 

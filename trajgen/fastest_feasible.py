@@ -12,8 +12,8 @@ solution, so the feasible end is certified between constraint points too.
 The trajectory returned is the minimum-torque one at the feasible end of the final
 bracket, where the binding limit is active.
 
-The segment split is not optimized: it is taken from ``times`` when given, else from
-:func:`trajgen.allocate_times` (the minimum-snap-optimal split).
+The segment split is taken from ``times`` when given, else from :func:`trajgen.allocate_times`
+(the minimum-snap-optimal split); ``optimize_split=True`` then optimizes it too.
 """
 
 from __future__ import annotations
@@ -82,6 +82,7 @@ def fastest_feasible(
     solver_options: dict | None = None,
     quadrature: int = 16,
     constraint_points: int = 16,
+    optimize_split: bool = False,
 ) -> FastestFeasibleResult:
     """Shortest total time (and its trajectory) for which ``robot`` can fly ``waypoints``.
 
@@ -95,6 +96,10 @@ def fastest_feasible(
         default :func:`trajgen.allocate_times`.
     rtol : float
         Relative width of the final bracket ``[infeasible_duration, duration]``.
+    optimize_split : bool
+        Also optimize the split (:mod:`trajgen._split_nlp`, one NLP in coefficients, fractions
+        and time started from the fixed-split answer); the split it finds is then certified by
+        the fixed-split bisection, and kept only if that is faster.
     initial_duration : float, optional
         First guess of the total time (default: that of ``times``, else 1 s).
     Other arguments as in :func:`trajgen.minimum_torque` (limits are always on).
@@ -141,13 +146,13 @@ def fastest_feasible(
     def phase_one(T: float, z: np.ndarray) -> tuple[float, np.ndarray]:
         """Phase 1 at duration T from z: (dense-grid smallest margin, z*)."""
         count[0] += 1
-        m_start = _binding(prob, dense_signals(prob, z, T, 100)[1])[1]
+        m_start = _binding(prob, dense_signals(prob, z, T, 200)[1])[1]
         if solver is None:
             return m_start, z
         m0 = _binding(prob, np.array(ev(z, T)[1]).ravel())[1]
         sol = solver(x0=np.append(z.ravel(order="F"), m0), p=T, lbg=lbg, ubg=ubg)
         z1 = np.array(sol["x"])[:-1, 0].reshape(prob.nfree, prob.dim, order="F")
-        m1 = _binding(prob, dense_signals(prob, z1, T, 100)[1])[1]
+        m1 = _binding(prob, dense_signals(prob, z1, T, 200)[1])[1]
         return (m1, z1) if m1 > m_start else (m_start, z)
 
     def best(T: float, warm: np.ndarray | None = None) -> tuple[float, np.ndarray]:
@@ -193,7 +198,7 @@ def fastest_feasible(
     binding, _ = _binding(prob, dense_signals(prob, best(lo)[1], lo, 100)[1])
     if const_col:
         traj = _with_yaw(traj, prob.yaw_const)
-    return FastestFeasibleResult(
+    result = FastestFeasibleResult(
         float(hi),
         float(lo),
         traj.times.copy(),
@@ -203,6 +208,47 @@ def fastest_feasible(
         count[0],
         time.perf_counter() - tic,
     )
+    if not isinstance(optimize_split, bool):
+        raise ValueError(f"optimize_split: must be True or False, got {optimize_split!r}")
+    if optimize_split and prob.num_segments > 1:
+        from trajgen._split_nlp import optimize_split as split_nlp
+
+        fr, t_new, _ = split_nlp(prob, best(hi)[1], hi, cons, solver_options)
+        if np.all(np.isfinite(fr)) and t_new < hi * (1 - tol):
+            split_times = np.concatenate([[0.0], np.cumsum(fr)])
+            other = fastest_feasible(
+                w,
+                robot,
+                times=split_times,
+                yaw=yaw,
+                degree=degree,
+                end_derivatives=end_derivatives,
+                continuity=continuity,
+                min_thrust=min_thrust,
+                rtol=rtol,
+                initial_duration=t_new * (1 + 2 * tol),
+                solver_options=solver_options,
+                quadrature=quadrature,
+                constraint_points=constraint_points,
+            )
+            if other.duration < result.duration:
+                result = other
+        result = FastestFeasibleResult(
+            *[
+                getattr(result, f)
+                for f in (
+                    "duration",
+                    "infeasible_duration",
+                    "times",
+                    "trajectory",
+                    "binding_limit",
+                    "margin",
+                )
+            ],
+            evaluations=count[0] + (result.evaluations if result.duration < hi else 0),
+            solve_time=time.perf_counter() - tic,
+        )
+    return result
 
 
 def _bracket(fun, t0: float) -> tuple[float, float]:
