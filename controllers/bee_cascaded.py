@@ -13,9 +13,14 @@ and body torque.  The step is built from the one-equation functions of
 Actuator mapping
     The controller stops at the desired ``[f, tau]`` of eqs. 5 and 8.  The actuator mapping of
     eqs. 9-11 (``[f, tau] -> gamma_i``) and its saturation belong to the robot's actuator model
-    in :mod:`plant` (the same command then also drives the RoboBee through *its* actuator
-    model); the plant engineer documents there the priority (thrust first) applied when the
-    four wing amplitudes would leave their range.
+    in :mod:`plant` (so the same command also drives the RoboBee through *its* actuator model).
+    For the Bee++ that is :func:`plant.bee.prioritized_allocation`: thrust first (clipped to
+    ``[0, 4 k_f]`` and split equally), then the roll/pitch torque scaled down along its direction
+    until every wing is feasible, then yaw with the room left.  This priority is the one the
+    controller is designed for: position and tilt (which carry the position loop) are never
+    traded for yaw, as Bena et al. 2022 (Sec. IV-D) observe in flight; a large yaw step
+    therefore saturates its torque at ≈ 7.6e-7 N m at hover (``robot.max_torque``) instead of
+    tilting the robot.
 """
 
 from __future__ import annotations
@@ -107,7 +112,8 @@ class BeeCascaded:
     Integral of eq. 4: forward Euler at ``1/rate``, ``xi+ = clip(xi + r_e / rate, -L, L)`` with
     ``L = gains.integral_limit`` (clamping anti-windup).  Desired attitude: eq. 6 with the
     singularity-free fallbacks of :func:`controllers.attitude.desired_rotation`, converted with
-    Shepperd's method, then the hemisphere with ``m_e >= 0`` (short-way rotation).  A
+    Shepperd's method, then the hemisphere with ``m_e >= 0`` (short-way rotation).  The measured
+    quaternion is normalized before use (a zero quaternion is garbage and yields NaN).  A
     non-finite measurement, reference or state makes the whole output NaN (never a plausible
     finite command), which the simulator reports as a crash; :meth:`initial_state` raises.
     """
