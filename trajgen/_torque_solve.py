@@ -75,10 +75,14 @@ def solve_transcription(
 ) -> tuple[np.ndarray, dict]:
     """Solve ``prob`` for total ``duration``; returns ``(z, info)`` or raises InfeasibleError.
 
-    Phase 1 (only when the start violates a limit) maximizes the smallest margin; if that stays
-    negative the problem is infeasible.  Phase 2 minimizes the objective within the limits.
-    Afterwards the limits are checked on a dense grid; violated samples become constraint
-    points and phase 2 is solved again (at most ``max_refinements`` times).
+    Phase 2 (IPOPT on the objective within the limits) starts from ``z0`` (default: minimum
+    snap), feasible or not.  Only if it fails, phase 1 maximizes the smallest normalized margin
+    from ``z0``: a negative maximum proves (locally) that no trajectory fits, and the limit that
+    has it is the binding one; otherwise phase 2 restarts from the phase-1 point.  Afterwards the
+    limits are checked on a dense grid (``check_points`` per segment); violated samples become
+    constraint points and phase 2 is solved again (at most ``max_refinements`` times).  The
+    answer is within the limits on the dense grid (to ``LIMIT_TOL``) or InfeasibleError is
+    raised.
     """
     quad = gauss_nodes(prob.fractions, quadrature)
     cons = uniform_nodes(prob.num_segments, constraint_points)
