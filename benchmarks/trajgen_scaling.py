@@ -7,6 +7,8 @@ Run:  .venv/bin/python benchmarks/trajgen_scaling.py [--max-pieces 1000000]
   time, time per piece, interpolation residual, the largest relative jump of derivatives 1..6 at
   the knots (the optimum is C^6), and, up to 10^4 pieces, the relative cost difference to the
   independent sparse-KKT path;
+* sparse-KKT path (degree 9, any continuity), 1000 -> 100,000 pieces, against the degree-7
+  optimum (equal by the natural-spline property);
 * QP path (OSQP) with speed and acceleration bounds enforced on whole segments, 10 -> 1000
   pieces: time, exact peak / bound (root finding), cost relative to the unbounded optimum;
 * minsnap-trajectories 0.3.0 (Bry & Roy closed form) on the same problems, side by side, when
@@ -117,6 +119,26 @@ def closed_form_rows(max_pieces: int) -> list[dict]:
     return rows
 
 
+def general_rows(max_pieces: int = 100_000) -> list[dict]:
+    """Sparse-KKT path (degree 9): its optimum must equal the degree-7 spline's (the natural
+    spline is optimal among all C^3 functions), an independent check of both paths."""
+    rows = []
+    n = 1000
+    while n <= max_pieces:
+        w, t = problem(n)
+        traj, wall, cpu = timed(lambda w=w, t=t: trajgen.min_snap(w, t, degree=9), 1)
+        ref = trajgen.min_snap(w, t)
+        rel = abs(traj.cost(4) / ref.cost(4) - 1.0)
+        rows.append({"pieces": n, "wall_s": wall, "cpu_s": cpu, "cost_vs_degree7_rel": rel})
+        print(
+            f"sparse KKT   N={n:>8d}  wall {wall:9.4f} s  cpu {cpu:9.4f} s  "
+            f"{1e6 * cpu / n:7.2f} us/piece (cpu)  degree 9 vs 7 cost {rel:.1e}",
+            flush=True,
+        )
+        n *= 10
+    return rows
+
+
 def qp_rows(max_pieces: int = 1000) -> list[dict]:
     rows = []
     for n in (10, 100, 1000):
@@ -204,6 +226,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     out = {
         "closed_form": closed_form_rows(args.max_pieces),
+        "sparse_kkt": general_rows(min(args.max_pieces, 100_000)),
         "qp": qp_rows(),
         "competitor": competitor_rows(args.competitor_python),
     }
