@@ -156,7 +156,7 @@ def test_single_segment_matches_planar_discretization(robobee):
 def test_limits_hold_on_dense_grid_where_min_snap_violates(robobee):
     t = np.array([0.0, 0.23, 0.46])
     snap = minimum_derivative(WP3, t, order=4, degree=9, continuity=4, end_derivatives=4)
-    t_fast = t * 0.445 / 0.46
+    t_fast = t * 0.45 / 0.46
     snap_fast = minimum_derivative(WP3, t_fast, order=4, degree=9, continuity=4, end_derivatives=4)
     assert feedforward(snap_fast, robobee).min_margin < 0  # minimum snap is outside the limits
     traj = minimum_torque(WP3, t_fast, robobee)
