@@ -149,6 +149,7 @@ def plot_compare(result):
         axes[3, j].set_ylabel("crash rate (%)")
         axes[3, j].set_ylim(-5, 105)
         axes[3, j].set_xlabel(fam.aggressiveness_name)
+        axes[3, j].set_xscale("log")
         for i in range(4):
             axes[i, j].grid(alpha=0.3)
     axes[0, 0].legend(fontsize=8, loc="upper left")
