@@ -93,3 +93,16 @@ def test_yaw_pointing_sets_flag_and_point_and_initial_yaw_from_eq20():
 def test_bad_input(call, match):
     with pytest.raises(ValueError, match=match):
         call()
+
+
+def test_any_object_with_yaw_samples_is_a_yaw_reference():
+    class Ramp:
+        def yaw_samples(self, t):
+            t = np.asarray(t, float)
+            return np.stack([0.5 * t, 0.5 + 0 * t, 0 * t], axis=1)
+
+    ref = R.hover([0, 0, 0.15], yaw=Ramp())
+    out = ref.reference_samples(np.array([0.0, 2.0]))
+    np.testing.assert_allclose(out[:, signals.REF_YAW], [0.0, 1.0])
+    np.testing.assert_allclose(out[:, signals.REF_YAW_RATE], [0.5, 0.5])
+    assert np.all(out[:, signals.REF_POINTING] == 0.0) and ref.initial_yaw() == 0.0

@@ -196,10 +196,30 @@ def yaw_pointing(point: np.ndarray, t_on: float = 0.0, yaw_before: float = 0.0) 
     return YawPointing(p, _finite(t_on, "t_on"), _finite(yaw_before, "yaw_before"))
 
 
+@dataclass(frozen=True)
+class _DuckYaw:
+    """Adapter for an object with only ``yaw_samples(t)``: no pointing, yaw at t0 first."""
+
+    inner: object
+
+    def yaw_samples(self, t: np.ndarray) -> np.ndarray:
+        return np.asarray(self.inner.yaw_samples(_times(t)), dtype=float).reshape(-1, 3)
+
+    def pointing_samples(self, t: np.ndarray) -> np.ndarray:
+        if hasattr(self.inner, "pointing_samples"):
+            return np.asarray(self.inner.pointing_samples(_times(t)), float).reshape(-1, 4)
+        return np.zeros((_times(t).size, 4))
+
+    def initial_yaw(self, position: np.ndarray, t0: float = 0.0) -> float:
+        return float(self.yaw_samples(np.array([t0]))[0, 0])
+
+
 def as_yaw_reference(yaw: object) -> YawReference:
     """A number (rad) becomes :class:`YawConstant`; a yaw reference passes through."""
-    if hasattr(yaw, "yaw_samples") and hasattr(yaw, "pointing_samples"):
-        return yaw  # type: ignore[return-value]
+    if hasattr(yaw, "yaw_samples"):
+        if hasattr(yaw, "pointing_samples") and hasattr(yaw, "initial_yaw"):
+            return yaw  # type: ignore[return-value]
+        return _DuckYaw(yaw)
     if isinstance(yaw, bool):
         raise ValueError(f"yaw: must be a number (rad) or a yaw reference, got {yaw!r}")
     try:
