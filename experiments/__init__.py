@@ -1,1 +1,54 @@
-"""experiments: the papers' scenarios, controller comparisons, sweeps, figures and the CLI."""
+"""experiments: the papers' scenarios, controller comparisons, sweeps, figures and the CLI.
+
+Public API::
+
+    run_scenario, run_scenarios, reproduce_rows, SCENARIOS   # every paper experiment by name
+    bena, chirarattananon                                    # the scenarios as functions
+    ScenarioResult, Metric, PAPER, PaperValue                # results; the papers' numbers
+    compare, CompareResult, FAMILIES, PathFamily             # controllers on aggressive paths
+    sweep, SweepResult                                       # Monte Carlo over seeds/parameters
+    lab, metrics, figures                                    # arena model, metrics, figures
+
+``figures`` (matplotlib) is imported on first use.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from experiments import bena, chirarattananon, lab, metrics
+from experiments.compare import CompareResult, compare
+from experiments.paper_values import PAPER, PaperValue
+from experiments.paths import FAMILIES, PathFamily
+from experiments.results import Metric, ScenarioResult
+from experiments.scenarios import SCENARIOS, reproduce_rows, run_scenario, run_scenarios
+from experiments.sweep import SweepResult, sweep
+
+__all__ = [
+    "FAMILIES",
+    "PAPER",
+    "SCENARIOS",
+    "CompareResult",
+    "Metric",
+    "PaperValue",
+    "PathFamily",
+    "ScenarioResult",
+    "SweepResult",
+    "bena",
+    "chirarattananon",
+    "compare",
+    "figures",
+    "lab",
+    "metrics",
+    "reproduce_rows",
+    "run_scenario",
+    "run_scenarios",
+    "sweep",
+]
+
+
+def __getattr__(name: str) -> Any:
+    if name == "figures":
+        return importlib.import_module("experiments.figures")
+    raise AttributeError(f"module 'experiments' has no attribute {name!r}")

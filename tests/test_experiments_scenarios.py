@@ -110,3 +110,34 @@ def test_robobee_hover_and_trajectory():
 
 def test_every_paper_table_has_a_scenario():
     assert set(PAPER) <= set(SCENARIOS)
+
+
+def test_compare_api_reports_breakdowns_and_skips_untracked_yaw():
+    from experiments.compare import compare
+
+    r = compare(robots=["bee++"], families=["infinity", "yaw_sine"],
+                levels={"infinity": (1.0, 8.0), "yaw_sine": (4.0,)}, seeds=(0,))
+    assert {p for p in r.pairs} == {("bee++", "cascaded"), ("bee++", "adaptive")}
+    # The single-loop controller leaves yaw free: flown on infinity only.
+    assert not r.series("bee++", "adaptive", "yaw_sine")
+    assert any("yaw" in why for _, c, why in r.skipped if c == "adaptive")
+    gentle, hard = r.series("bee++", "cascaded", "infinity")
+    assert gentle.aggressiveness < hard.aggressiveness
+    assert gentle.crash_rate == 0.0 and gentle.rms_error < r.threshold("bee++", "cascaded",
+                                                                         "infinity")
+    d = r.to_dict()
+    assert len(d["flights"]) == 5 and d["units"]["position_error"] == "m"
+
+
+def test_sweep_is_reproducible_and_perturbs_the_robot():
+    from experiments.sweep import sweep
+
+    kw = dict(robot="bee++", controller="cascaded", family_name="infinity", level=2.0,
+              samples=2, vary={"mass": 0.1}, seed=3, workers=1)
+    a, b = sweep(**kw), sweep(**kw)
+    assert [s.rms_position for s in a.summaries] == [s.rms_position for s in b.summaries]
+    factors = [dict(s.spec.perturbation)["mass"] for s in a.summaries]
+    assert factors[0] != factors[1] and all(0.9 <= f <= 1.1 for f in factors)
+    assert a.statistics()["n"] == 2
+    with pytest.raises(ValueError, match="vary"):
+        sweep(vary={"mass": 1.5}, samples=1)
