@@ -15,23 +15,33 @@ Run:  .venv/bin/python benchmarks/trajgen_scaling.py [--max-pieces 1000000]
   that package is importable here or a Python that has it is given (never a dependency:
   install it in a throw-away venv, e.g. ``python -m venv /tmp/msvenv &&
   /tmp/msvenv/bin/pip install minsnap-trajectories==0.3.0``).
+
+Both sides run with one BLAS thread (set below unless the environment says otherwise). Wall
+and CPU times are printed: on a shared machine the CPU time is the stable figure.
 """
 
 from __future__ import annotations
 
-import argparse
-import json
-import subprocess
-import sys
-import tempfile
-import time
-from pathlib import Path
+import os
 
-import numpy as np
+# One BLAS thread: the tiny (N*D, 8) x (8, 8) products gain nothing from threads, and on a
+# shared 2-core machine the extra thread only adds contention (set before numpy is imported).
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
-import trajgen
-from trajgen._validate import problem_spec
-from trajgen.closed_form import solve_kkt
+import argparse  # noqa: E402
+import json  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+import trajgen  # noqa: E402
+from trajgen._validate import problem_spec  # noqa: E402
+from trajgen.closed_form import solve_kkt  # noqa: E402
 
 COMPETITOR = r"""
 import json, sys, time
