@@ -55,14 +55,15 @@ class BeeCascadedDesign:
 
 
 #: Bee++ (95 mg, J = diag(2.5, 2.5, 4) e-9 kg m^2, 6 ms latency).  Attitude 30 rad/s keeps a
-#: delay margin > 5 ms over the ~11 ms effective sensing delay; position 6 rad/s (1/5 of it),
-#: altitude 8 rad/s.  Yaw 18 rad/s, damping 0.9: a 90-deg step asks 2 J w^2 sin(45 deg) ≈ 1.8e-6
-#: N m at the start, saturating for ~0.1 s at the ~7.6e-7 N m the prioritized allocation leaves
-#: for yaw at hover, and reaches 90 % in 0.21 s with < 1 % overshoot in simulation (swept 14-24
-#: rad/s, damping 0.8-1: 0.16-0.29 s; 18/0.9 matches the paper's ≈ 0.2 s without pushing the
-#: yaw loop closer to the latency limit).
+#: delay margin of 12 ms over the ~11 ms effective sensing delay; position 6 rad/s (1/5 of it),
+#: altitude 8 rad/s.  Yaw 24 rad/s, damping 0.9 (delay margin 16 ms): a 90-deg step asks
+#: 2 J w^2 sin(45 deg) ≈ 3.3e-6 N m at the start and rides the ~7.6e-7 N m the prioritized
+#: allocation leaves for yaw at hover, reaching 90 % in 0.18 s with < 1 % overshoot in simulation.
+#: Swept 14-30 rad/s (damping 0.8-1): 90 % in 0.15-0.29 s; the yaw stiffness kq_z sets the
+#: static yaw error under a torque disturbance (2 tau / kq_z), so yaw is made as stiff as a
+#: delay margin >= 15 ms allows (30 rad/s would leave 11 ms).
 BEE_PLUS_PLUS_DESIGN = BeeCascadedDesign(
-    position_bandwidth=6.0, altitude_bandwidth=8.0, attitude_bandwidth=30.0, yaw_bandwidth=18.0
+    position_bandwidth=6.0, altitude_bandwidth=8.0, attitude_bandwidth=30.0, yaw_bandwidth=24.0
 )
 #: RoboBee (80 mg, J = diag(1.42, 1.34, 0.45) e-9, 12 ms latency, ~17 ms effective).  The
 #: simulated RoboBee carries the unknown torque offsets and thrust misalignment of Chirarattananon

@@ -108,7 +108,7 @@ def test_yaw_off_drifts_under_torque_while_track_holds(bee, track, off):
 
     A constant 5e-8 N m yaw torque (7 % of the yaw authority at hover): in "off" mode only the
     rate damping resists, so yaw runs at ≈ tau / kw_z (0.4 rad/s); "track" holds it within
-    tau / kq_z ≈ 1 deg.
+    2 tau / kq_z < 1 deg.
     """
     dist = Disturbances(torque=(0.0, 0.0, 5e-8))
     log_off = simulate(bee, off, R.hover(HOVER), 5.0, seed=6, disturbances=dist)
