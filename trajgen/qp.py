@@ -19,7 +19,10 @@ Scaling: time in units of the mean duration, each axis centred and divided by it
 range, every constraint row divided by its largest entry, so units (cm, ms) do not change the
 scaled problem.  OSQP gets two-sided rows ``l <= G x <= u``; its answer is then made exact on
 its active set by a sparse KKT solve (:func:`_refine`, checked for feasibility and dual signs),
-trying looser-to-tighter tolerances (:data:`OSQP_LADDER`) until that check passes.  Other
+trying looser-to-tighter tolerances (:data:`OSQP_LADDER`) until that check passes.  Bound rows
+are added lazily (cutting planes, :func:`_run`): of the thousands of Bernstein rows only the
+few that the answer violates or nearly reaches enter the QP, and the loop ends when every row
+holds, which makes the answer the optimum of the full problem.  Other
 qpsolvers backends receive the same problem with the rows stacked as ``[G; -G] x <= h``.
 """
 
@@ -41,6 +44,11 @@ from trajgen.qp_hermite import coefficients_from_knots, hermite_qp_matrices
 #: OSQP tolerances tried in turn, each pass warm started from the previous one, until the
 #: active set of the answer passes the exactness check of :func:`_refine`.
 OSQP_LADDER = (1e-4, 1e-6, 1e-9)
+
+#: Rounds of lazily added bound rows before falling back to all rows at once.
+CUT_ROUNDS = 30
+#: Rows whose slack is below this (relative) are added with the violated ones.
+CUT_MARGIN = 0.02
 
 #: Settings for OSQP: moderate tolerances, then our exact active-set refinement.
 OSQP_SETTINGS = {
@@ -132,10 +140,46 @@ def solve_qp(
 def _run(problem, solver: str, axis: int, spec: ProblemSpec, two_sided=None) -> np.ndarray:
     """Solve one axis; an unsolved problem raises InfeasibleError with solver and status.
 
-    OSQP runs first at a loose tolerance; the answer is then made exact on its active set
-    (:func:`_refine`).  If that check fails, OSQP is run again, warm started, at the next
-    tolerance of :data:`OSQP_LADDER`, and refined again.
+    With bound rows ``two_sided = (G1, hu, hl)`` (``-hl <= G1 x <= hu``) the rows are added
+    lazily (cutting planes): solve with the rows found so far, add every row the answer violates
+    or nearly reaches, repeat.  Each sub-problem is a relaxation of the full QP, so an answer
+    that satisfies all rows is the optimum of the full QP, and an infeasible sub-problem proves
+    the full one infeasible.  Only a few of the many Bernstein rows are ever active.
     """
+    if two_sided is None:
+        return _ladder(problem, solver, axis, spec, None)
+    import qpsolvers
+
+    g1, hu, hl = two_sided
+    g1 = sp.csr_matrix(g1)
+    scale = 1.0 + np.abs(hu) + np.abs(hl)
+    sel = np.zeros(g1.shape[0], dtype=bool)
+    for _ in range(CUT_ROUNDS):
+        if sel.any():
+            gs = g1[sel]
+            sub = qpsolvers.Problem(
+                P=problem.P,
+                q=problem.q,
+                G=sp.vstack([gs, -gs], format="csc"),
+                h=np.concatenate([hu[sel], hl[sel]]),
+                A=problem.A,
+                b=problem.b,
+            )
+            x = _ladder(sub, solver, axis, spec, (gs.tocsc(), hu[sel], hl[sel]))
+        else:
+            sub = qpsolvers.Problem(P=problem.P, q=problem.q, A=problem.A, b=problem.b)
+            x = _ladder(sub, solver, axis, spec, None)
+        v = g1 @ x
+        up, lo = hu - v, hl + v  # slacks, >= 0 when feasible
+        violated = ~sel & ((up < -1e-9 * scale) | (lo < -1e-9 * scale))
+        if not violated.any():
+            return x
+        sel |= violated | (up < CUT_MARGIN * scale) | (lo < CUT_MARGIN * scale)
+    return _ladder(problem, solver, axis, spec, two_sided)  # did not settle: all rows at once
+
+
+def _ladder(problem, solver: str, axis: int, spec: ProblemSpec, two_sided) -> np.ndarray:
+    """OSQP at loose, then tighter tolerances until the answer refines exactly."""
     x, refined = None, False
     ladder = OSQP_LADDER if solver == "osqp" else (None,)
     for k, eps in enumerate(ladder):
