@@ -72,6 +72,31 @@ def trimmed_controller(sensing: str = "realistic", disturbances: str = "lab"):
     return _TRIMMED[key]
 
 
+TRAJECTORY_METHODS = ("min_snap", "min_torque")
+
+
+def paper_trajectory(duration: float, method: str = "min_snap", waypoints: np.ndarray = WAYPOINTS,
+                     t_start: float = PAD):
+    """The Sec. IV trajectory through ``waypoints`` in ``duration`` s.
+
+    ``method="min_snap"`` (:func:`min_snap_trajectory`) or ``"min_torque"``: the RoboBee's
+    feedforward torque minimized (``trajgen.minimum_torque``, what the paper's routine does;
+    same end conditions).
+    """
+    if method == "min_snap":
+        return min_snap_trajectory(duration, waypoints, t_start)
+    if method != "min_torque":
+        raise ValueError(f"method: must be one of {TRAJECTORY_METHODS}, not {method!r}")
+    import plant
+    import trajgen
+
+    if not duration > 0:
+        raise ValueError(f"duration: must be positive, got {duration}")
+    times = t_start + duration * np.linspace(0.0, 1.0, len(waypoints))
+    return trajgen.minimum_torque(np.asarray(waypoints, float), times, plant.robobee(),
+                                  end_derivatives=4)
+
+
 def min_snap_trajectory(duration: float, waypoints: np.ndarray = WAYPOINTS, t_start: float = PAD):
     """Minimum-snap trajectory through ``waypoints`` in ``duration`` s (Chirarattananon Sec. IV).
 
@@ -137,23 +162,26 @@ def hover(
 
 
 def trajectory(
-    duration: float, *, seeds: Sequence[int] = (0,), sensing: str = "realistic",
-    disturbances: str = "lab",
+    duration: float, *, method: str = "min_snap", seeds: Sequence[int] = (0,),
+    sensing: str = "realistic", disturbances: str = "lab",
 ) -> ScenarioResult:
-    """Three-waypoint minimum-snap flight in ``duration`` s (Chirarattananon et al. 2014, Sec. V-C).
+    """Three-waypoint flight in ``duration`` s (Chirarattananon et al. 2014, Sec. V-C).
 
-    Table I rows 3-5 fly it in 1.0, 1.5 and 2.0 s. RMS position error per axis over the maneuver
+    Table I rows 3-5 fly it in 1.0, 1.5 and 2.0 s. ``method``: ``"min_snap"`` or
+    ``"min_torque"`` (:func:`paper_trajectory`). RMS position error per axis over the maneuver
     ± 0.5 s.
     """
     start = time.perf_counter()
-    traj = min_snap_trajectory(duration)
+    traj = paper_trajectory(duration, method)
     ctrl = trimmed_controller(sensing, disturbances)
     total = max(FLIGHT_TIME, PAD + duration + PAD)
     logs = fly_seeds(ROBOT, ctrl, traj, total, seeds, sensing=sensing,
                      disturbances=disturbances)
+    suffix = "" if method == "min_snap" else "_" + method
+    label = "minimum-snap" if method == "min_snap" else "minimum-torque"
     return _result(
-        f"robobee_trajectory_{duration:.1f}s",
-        f"RoboBee three-waypoint minimum-snap trajectory in {duration:g} s",
+        f"robobee_trajectory_{duration:.1f}s{suffix}",
+        f"RoboBee three-waypoint {label} trajectory in {duration:g} s",
         logs, PAD - MARGIN, PAD + duration + MARGIN, seeds, sensing, ctrl, start,
         extra={"trajectory": traj},
     )

@@ -123,6 +123,12 @@ PAPER: dict[str, dict[str, PaperValue]] = {
 }
 
 
+# The paper's routine minimizes feedforward torque (Sec. IV): Table I rows 3-5 are the numbers of
+# those trajectories, so our minimum-torque flights are compared with the same rows.
+for _T in ("1.0", "1.5", "2.0"):
+    PAPER[f"robobee_trajectory_{_T}s_min_torque"] = PAPER[f"robobee_trajectory_{_T}s"]
+
+
 def paper_value(scenario: str, metric: str) -> PaperValue | None:
     """The paper's number for ``metric`` of ``scenario``, or ``None`` if the paper gives none."""
     return PAPER.get(scenario, {}).get(metric)

@@ -49,8 +49,9 @@ def _robobee_hover(flight: int, quick: bool = False, **kw) -> ScenarioResult:
     return chirarattananon.hover(flight=flight, **kw, **_quick(quick, duration=3.0, settle=1.0))
 
 
-def _robobee_trajectory(duration: float, quick: bool = False, **kw) -> ScenarioResult:
-    return chirarattananon.trajectory(duration, **kw)
+def _robobee_trajectory(duration: float, method: str = "min_snap", quick: bool = False,
+                        **kw) -> ScenarioResult:
+    return chirarattananon.trajectory(duration, method=method, **kw)
 
 
 #: Scenario name -> runner ``f(quick=False, sensing=..., disturbances=...) -> ScenarioResult``.
@@ -67,6 +68,9 @@ SCENARIOS: dict[str, Callable[..., ScenarioResult]] = {
     "robobee_trajectory_2.0s": partial(_robobee_trajectory, 2.0),
     "robobee_trajectory_1.5s": partial(_robobee_trajectory, 1.5),
     "robobee_trajectory_1.0s": partial(_robobee_trajectory, 1.0),
+    "robobee_trajectory_2.0s_min_torque": partial(_robobee_trajectory, 2.0, "min_torque"),
+    "robobee_trajectory_1.5s_min_torque": partial(_robobee_trajectory, 1.5, "min_torque"),
+    "robobee_trajectory_1.0s_min_torque": partial(_robobee_trajectory, 1.0, "min_torque"),
 }
 
 

@@ -108,6 +108,18 @@ def test_robobee_hover_and_trajectory():
         chirarattananon.hover(flight=3)
 
 
+def test_robobee_minimum_torque_trajectory_meets_the_end_conditions_and_flies():
+    traj = chirarattananon.paper_trajectory(1.5, "min_torque")
+    np.testing.assert_allclose(traj(traj.times), chirarattananon.WAYPOINTS, atol=1e-6)
+    for d in range(1, 5):  # Sec. IV: first four derivatives zero at both ends
+        np.testing.assert_allclose(traj(traj.times[[0, -1]], derivative=d), 0.0, atol=1e-5)
+    r = chirarattananon.trajectory(1.5, method="min_torque")
+    assert r.scenario == "robobee_trajectory_1.5s_min_torque" and not r.crashed
+    assert r.metrics["rms_x"].paper.value == 0.84  # Table I row 4
+    with pytest.raises(ValueError, match="method"):
+        chirarattananon.paper_trajectory(1.0, "min_fuel")
+
+
 def test_every_paper_table_has_a_scenario():
     assert set(PAPER) <= set(SCENARIOS)
 
