@@ -102,6 +102,17 @@ def test_bad_arguments_give_one_line_and_status_2(argv, needle, capsys):
     assert len(lines) == 1 and needle in lines[0] and "Traceback" not in err
 
 
+@pytest.mark.parametrize(
+    "argv", [["compare", "--robots", "foo"], ["fly", "--seed", "x"], ["sweep", "--samples"],
+             ["reproduce", "--bogus"]],
+)
+def test_argparse_errors_are_one_line_too(argv, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and len(err.strip().splitlines()) == 1 and "error:" in err
+
+
 def test_bad_trajectory_file_is_one_line(capsys, tmp_path):
     bad = tmp_path / "bad.json"
     bad.write_text("{not json")
