@@ -104,7 +104,7 @@ def test_bad_arguments_give_one_line_and_status_2(argv, needle, capsys):
 
 @pytest.mark.parametrize(
     "argv", [["compare", "--robots", "foo"], ["fly", "--seed", "x"], ["sweep", "--samples"],
-             ["reproduce", "--bogus"]],
+             ["reproduce", "--only"]],
 )
 def test_argparse_errors_are_one_line_too(argv, capsys):
     with pytest.raises(SystemExit) as exc:
