@@ -50,13 +50,15 @@ def _position_metrics(logs, t0=None, t1=None, desc=""):
     }
 
 
-def _result(name, description, logs, values, seeds, sensing, controller, start, extra=None):
+def _result(name, description, logs, values, seeds, sensing, controller, start, disturbances,
+            extra=None):
     return ScenarioResult(
         scenario=name,
         description=description,
         robot="bee++",
         controller=controller.name,
         sensing=sensing,
+        disturbances=disturbances,
         logs=logs,
         metrics=make_metrics(name, values),
         seeds=tuple(int(s) for s in seeds),
@@ -86,7 +88,7 @@ def hover(
     values["rms_yaw"] = ([log.rms_yaw_error() for log in logs], "deg", "RMS yaw error")
     return _result(
         "bena_hover", "Bee++ hover at [0, 0, 15] cm, psi_d = 0", logs, values, seeds, sensing,
-        ctrl, start,
+        ctrl, start, disturbances,
     )
 
 
@@ -123,7 +125,8 @@ def yaw_off(
     }
     return _result(
         "bena_yaw_off", "Bee++ hover, yaw control off (psi_d = psi) vs on", logs, values,
-        seeds, sensing, off, start, extra={"logs_on": logs_on},
+        seeds, sensing, off, start,
+        disturbances, extra={"logs_on": logs_on},
     )
 
 
@@ -172,7 +175,8 @@ def yaw_steps(
     }
     return _result(
         "bena_yaw_steps", "Bee++ yaw steps 0/90/0/-90 deg at [0, 0, 15] cm", logs, values,
-        seeds, sensing, ctrl, start, extra={"step_times": times, "step_angles": YAW_STEP_ANGLES},
+        seeds, sensing, ctrl, start,
+        disturbances, extra={"step_times": times, "step_angles": YAW_STEP_ANGLES},
     )
 
 
@@ -195,6 +199,7 @@ def yaw_sine(
     return _result(
         "bena_yaw_sine", "Bee++ yaw sine (pi/4) sin(4t) at [0, 0, 15] cm", logs, values, seeds,
         sensing, ctrl, start,
+        disturbances,
     )
 
 
@@ -231,7 +236,8 @@ def yaw_pointing(
     }
     return _result(
         "bena_yaw_pointing", "Bee++ yaw pointing at [10, 0, 15] cm from t = 2 s", logs, values,
-        seeds, sensing, ctrl, start, extra={"regulation_logs": reg, "point": POINTING_TARGET},
+        seeds, sensing, ctrl, start,
+        disturbances, extra={"regulation_logs": reg, "point": POINTING_TARGET},
     )
 
 
@@ -260,4 +266,5 @@ def infinity(
     return _result(
         name, f"Bee++ infinity path, eq. (21), yaw control {'on' if yaw == 'track' else 'off'}",
         logs, values, seeds, sensing, ctrl, start,
+        disturbances,
     )

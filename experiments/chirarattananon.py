@@ -112,7 +112,8 @@ def min_snap_trajectory(duration: float, waypoints: np.ndarray = WAYPOINTS, t_st
     return trajgen.min_snap(np.asarray(waypoints, float), times, end_derivatives=4, degree=9)
 
 
-def _result(name, description, logs, t0, t1, seeds, sensing, ctrl, start, extra=None):
+def _result(name, description, logs, t0, t1, seeds, sensing, ctrl, start,
+        disturbances, extra=None):
     rows = np.array([log.rms_position_error(t0, t1) for log in logs])
     values = {
         f"rms_{a}": (list(rows[:, i]), "cm", f"RMS position error along n{i + 1}, t in "
@@ -125,6 +126,7 @@ def _result(name, description, logs, t0, t1, seeds, sensing, ctrl, start, extra=
         robot="robobee",
         controller=ctrl.name,
         sensing=sensing,
+        disturbances=disturbances,
         logs=logs,
         metrics=make_metrics(name, values),
         seeds=tuple(int(s) for s in seeds),
@@ -158,6 +160,7 @@ def hover(
     return _result(
         f"robobee_hover_{flight}", f"RoboBee hover at [0, 0, 10] cm, flight {flight}", logs,
         settle, duration, seeds, sensing, ctrl, start,
+        disturbances,
     )
 
 
@@ -183,5 +186,6 @@ def trajectory(
         f"robobee_trajectory_{duration:.1f}s{suffix}",
         f"RoboBee three-waypoint {label} trajectory in {duration:g} s",
         logs, PAD - MARGIN, PAD + duration + MARGIN, seeds, sensing, ctrl, start,
+        disturbances,
         extra={"trajectory": traj},
     )

@@ -70,6 +70,8 @@ class ScenarioResult:
         Names of the robot and the controller.
     sensing : str
         ``"realistic"`` or ``"ideal"``.
+    disturbances : str
+        ``"lab"`` (the arena model of :mod:`experiments.lab`) or ``"none"``.
     logs : list
         One ``plant.FlightLog`` per seed.
     metrics : dict[str, Metric]
@@ -87,6 +89,7 @@ class ScenarioResult:
     robot: str
     controller: str
     sensing: str
+    disturbances: str
     logs: list[Any]
     metrics: dict[str, Metric]
     seeds: tuple[int, ...]
