@@ -63,8 +63,15 @@ def test_non_commuting_gain_breaks_eq17():
 
 
 def test_gyroscopic_term_off_breaks_eq17_for_robobee():
-    """Sec. IV-A (ω × Jω off): V̇ gains ω_e^T K_q^-1 (ω × J ω); RoboBee's unequal K_q exposes it."""
-    J, Kq, Kw = robot_loop("RoboBee")
+    """Sec. IV-A (ω × Jω off): V̇ gains ω_e^T K_q^-1 (ω × J ω); an unequal K_q exposes it.
+
+    RoboBee inertia with a slow yaw loop (K_q⁻¹J far from a multiple of I).  The gains are fixed
+    here rather than taken from the defaults: whether the defaults expose the term depends on how
+    close their per-axis bandwidths are, which is a tuning choice, not what this test is about.
+    """
+    J = ROBOTS["RoboBee"].inertia
+    Kq = np.diag([1.136e-6, 1.072e-6, 5.76e-8])
+    Kw = np.diag([4.544e-8, 4.288e-8, 6.48e-9])
     c = stab.lyapunov_check(J, Kq, Kw, rng=np.random.default_rng(2), n_samples=4000,
                             n_trajectories=0, gyroscopic=False)
     assert not c.assumptions["omega x J omega cancelled by the law"]
