@@ -5,13 +5,15 @@
 mean RMS and the largest error, the saturation fraction, the control effort and the crash rate,
 against the reference's peak acceleration; and where each controller breaks down.
 
-A pair *breaks down* at the first level (from gentle to aggressive) where at least half of its
-flights crash, or where its mean RMS error exceeds ``factor`` (default 2) times its own error in a
-plain hover of the same length, sensing and disturbances (the hover check that also decides
-whether the pair can fly at all), but never less than 0.5 cm / 5 deg. A relative threshold is
-needed because the arena's disturbances alone give the Bee++ ~3 cm of hover error and the
-RoboBee ~1 cm (as in the papers' hover experiments): "breaking down" means the path, not the
-arena, now dominates the error.
+Two levels are reported per pair and family, from gentle to aggressive:
+
+* it *degrades* at the first level where its mean RMS error exceeds ``factor`` (default 2) times
+  its own error in a plain hover of the same length, sensing and disturbances (the hover check
+  that also decides whether the pair can fly at all; never less than 0.5 cm / 5 deg), or where
+  half of its flights crash. The threshold is relative because the arena's disturbances alone
+  give each pair a different hover error (the Bee++ cascaded ~3 cm, the adaptive ~0.3 cm): past
+  it the path, not the arena, dominates the error;
+* it *breaks down* at the first level where at least half of its flights crash.
 """
 
 from __future__ import annotations
@@ -70,6 +72,7 @@ class CompareResult:
     baselines: dict[tuple[str, str], tuple[float, float]] = field(default_factory=dict)
     wall_time: float = 0.0
     breakdowns: dict[tuple[str, str, str], float | None] = field(default_factory=dict)
+    degradations: dict[tuple[str, str, str], float | None] = field(default_factory=dict)
 
     def threshold(self, robot: str, controller: str, family_name: str) -> float:
         """Breakdown threshold (m or rad) of a pair on a family: ``factor`` x its hover error."""
@@ -104,14 +107,21 @@ class CompareResult:
             "skipped": [list(s) for s in self.skipped],
             "points": [{k: clean(v) for k, v in p.__dict__.items()} for p in self.points],
             "breakdowns": [
-                {"robot": r, "controller": c, "family": f, "level": lv,
-                 "aggressiveness": None if lv is None else self._agg(f, lv),
-                 "threshold": self.threshold(r, c, f)}
+                {"robot": r, "controller": c, "family": f,
+                 "breaks_down_at": lv,
+                 "breaks_down_at_aggressiveness": None if lv is None else self._agg(f, lv),
+                 "degrades_at": self.degradations[(r, c, f)],
+                 "degrades_at_aggressiveness": None if self.degradations[(r, c, f)] is None
+                 else self._agg(f, self.degradations[(r, c, f)]),
+                 "degradation_threshold": self.threshold(r, c, f)}
                 for (r, c, f), lv in self.breakdowns.items()
             ],
             "flights": [s.as_dict() for s in self.summaries],
             "wall_time_s": self.wall_time,
         }
+
+    def _at(self, fam: str, level: float | None) -> str:
+        return "-" if level is None else f"{level:g} ({self._agg(fam, level):.3g})"
 
     def _agg(self, fam: str, level: float) -> float:
         return next(p.aggressiveness for p in self.points if p.family == fam and p.level == level)
@@ -139,16 +149,18 @@ class CompareResult:
                            for i, c in enumerate(r)).rstrip() for r in rows]
         lines.insert(1, "  ".join("-" * x for x in w))
         lines.append("")
-        lines.append(f"breakdown: first level with >= 50 % crashes or a mean RMS error above "
-                     f"{self.factor:g} x the pair's hover error ({self.sensing} sensing, "
-                     f"disturbances: {self.disturbances}):")
+        lines.append(f"degrades: first level whose mean RMS error exceeds {self.factor:g} x the "
+                     "pair's hover error [threshold]; breaks down: first level with >= 50 % "
+                     f"crashes ({self.sensing} sensing, disturbances: {self.disturbances}); "
+                     "levels with the peak reference acceleration:")
         for (r, c, f), lv in self.breakdowns.items():
             fam = FAMILIES[f]
             thr = self.threshold(r, c, f)
             thr_s = f"{math.degrees(thr):.1f}°" if fam.error == "yaw" else f"{100 * thr:.2f} cm"
-            where = ("none up to the hardest level" if lv is None else
-                     f"{fam.level_name} = {lv:g} (peak acc {self._agg(f, lv):.3g})")
-            lines.append(f"  {r:8s} {c:9s} {f:10s} [> {thr_s}] {where}")
+
+            lines.append(f"  {r:8s} {c:9s} {f:10s} [{thr_s:>8s}] degrades at "
+                         f"{self._at(f, self.degradations[(r, c, f)]):13s} breaks down at "
+                         f"{self._at(f, lv)}")
         for r, c, why in self.skipped:
             lines.append(f"  {r:8s} {c:9s} {why}")
         return "\n".join(lines)
@@ -271,8 +283,10 @@ def compare(
         for f in fams:
             if not result.series(r, c, f.name):
                 continue
-            result.breakdowns[(r, c, f.name)] = _breakdown(result.series(r, c, f.name),
-                                                           result.threshold(r, c, f.name))
+            series = result.series(r, c, f.name)
+            result.degradations[(r, c, f.name)] = _first_level(series,
+                                                               result.threshold(r, c, f.name))
+            result.breakdowns[(r, c, f.name)] = _first_level(series, math.inf)
     result.wall_time = time.perf_counter() - start
     return result
 
@@ -305,7 +319,7 @@ def _nanmean(x: list[float]) -> float:
     return float(np.mean(x)) if x else math.nan
 
 
-def _breakdown(series: list[ComparePoint], threshold: float) -> float | None:
+def _first_level(series: list[ComparePoint], threshold: float) -> float | None:
     """Level of the first point with >= 50 % crashes or an RMS error above ``threshold``."""
     for p in series:
         if p.crash_rate >= 0.5 or not (p.rms_error <= threshold):

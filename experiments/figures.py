@@ -111,7 +111,8 @@ def plot_compare(result):
 
     Rows: mean RMS error (solid) and largest error (dotted), saturation fraction, control effort,
     crash rate; one colour per (robot, controller) pair; a dash-dotted line is each pair's
-    breakdown threshold and a dashed vertical line its breakdown level.
+    degradation threshold, dotted and dashed vertical lines the levels where it degrades and
+    breaks down.
     """
     from experiments.paths import FAMILIES
 
@@ -136,11 +137,12 @@ def plot_compare(result):
             axes[3, j].plot(x, [100 * p.crash_rate for p in pts], "o-", color=col)
             thr = result.threshold(r, c, f) * scale
             axes[0, j].axhline(thr, color=col, ls="-.", lw=0.8, alpha=0.7)
-            lv = result.breakdowns.get((r, c, f))
-            if lv is not None:
-                xb = next(p.aggressiveness for p in pts if p.level == lv)
-                for i in range(4):
-                    axes[i, j].axvline(xb, color=col, ls="--", lw=0.8, alpha=0.7)
+            for marks, style in ((result.breakdowns, "--"), (result.degradations, ":")):
+                lv = marks.get((r, c, f))
+                if lv is not None:
+                    xb = next(p.aggressiveness for p in pts if p.level == lv)
+                    for i in range(4):
+                        axes[i, j].axvline(xb, color=col, ls=style, lw=0.9, alpha=0.7)
         axes[0, j].set_title(f"{f} ({fam.level_name.split(' (')[0]})")
         axes[0, j].set_ylabel(f"RMS / max error ({unit})")
         axes[0, j].set_yscale("log")
@@ -155,7 +157,8 @@ def plot_compare(result):
     axes[0, 0].legend(fontsize=8, loc="upper left")
     fig.suptitle("Controllers on increasingly aggressive paths "
                  f"({len(result.seeds)} seeds, {result.sensing} sensing, disturbances: "
-                 f"{result.disturbances}; dash-dot: breakdown threshold, dashed: breakdown)")
+                 f"{result.disturbances})\ndash-dot: degradation threshold, dotted: degrades, "
+                 "dashed: breaks down (>= 50 % crashes)")
     fig.tight_layout()
     return fig
 

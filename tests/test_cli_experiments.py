@@ -46,7 +46,7 @@ def test_compare_tiny(capsys, tmp_path):
                         "--families", "infinity", "--levels", "infinity=2,6", "--seeds", "1",
                         "--workers", "1", "--out", str(tmp_path))
     assert code == 0
-    assert "breakdown" in out and "infinity" in out
+    assert "breaks down at" in out and "degrades at" in out and "infinity" in out
     summary = json.loads((tmp_path / "compare.json").read_text())
     assert len(summary["points"]) == 2 and len(summary["flights"]) == 2
     assert (tmp_path / "compare.png").stat().st_size > 0

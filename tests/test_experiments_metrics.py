@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from experiments import metrics as M
-from experiments.compare import ComparePoint, _breakdown
+from experiments.compare import ComparePoint, _first_level
 from experiments.paper_values import PAPER
 from experiments.paths import FAMILIES
 
@@ -104,12 +104,13 @@ def _pt(level, agg, err, crash):
     return ComparePoint("bee++", "cascaded", "infinity", level, agg, err, err, 0.0, 0.0, crash, 3)
 
 
-def test_breakdown_is_first_level_over_threshold_or_crashing():
+def test_first_level_is_first_level_over_threshold_or_crashing():
     series = [_pt(1, 0.2, 0.005, 0.0), _pt(2, 0.8, 0.01, 0.0), _pt(3, 1.9, 0.04, 0.0)]
-    assert _breakdown(series, 0.03) == 3
+    assert _first_level(series, 0.03) == 3
     series[1] = _pt(2, 0.8, float("nan"), 2 / 3)
-    assert _breakdown(series, 0.03) == 2
-    assert _breakdown(series[:1], 0.03) is None
+    assert _first_level(series, 0.03) == 2
+    assert _first_level(series[:1], 0.03) is None
+    assert _first_level(series, math.inf) == 2  # crashes only
 
 
 def test_paper_values_have_units_and_sources():
