@@ -69,6 +69,15 @@ def test_yaw_steps_are_fast_and_within_the_torque_limit():
     assert r.logs[0].t[-1] == pytest.approx(4.0, abs=1e-3)
 
 
+def test_yaw_drifts_without_yaw_control():
+    r = bena.yaw_off(duration=4.0)
+    m = r.metrics
+    # Fig. 7: with psi_d = psi nothing pulls the yaw back against the arena's random yaw torque.
+    assert m["rms_yaw_angle_off"].value > 2 * m["rms_yaw_angle_on"].value
+    assert m["yaw_drift"].value >= m["rms_yaw_angle_off"].value * 0.99
+    assert len(r.extra["logs_on"]) == len(r.logs) == 1
+
+
 def test_yaw_sine_tracks():
     r = bena.yaw_sine(duration=3.0)
     assert not r.crashed
