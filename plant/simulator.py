@@ -94,7 +94,34 @@ def make_options(options: dict) -> SimOptions:
         raise ValueError(f"plant_substeps must be an integer >= 1, got {opts.plant_substeps!r}")
     if not opts.log_rate > 0:
         raise ValueError(f"log_rate must be positive, got {opts.log_rate}")
+    _arena(opts.arena)
     return opts
+
+
+def _arena(value: object) -> Arena:
+    """The crash box of the ``arena`` option (an Arena or a cube edge in m)."""
+    if isinstance(value, Arena):
+        return value
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise ValueError(f"arena must be a plant.Arena or a cube edge (m), got {value!r}")
+    return Arena.cube(float(value))
+
+
+def _generator(seed: object) -> np.random.Generator:
+    """``numpy.random.default_rng(seed)`` for a non-negative integer seed; ValueError else."""
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    return np.random.default_rng(int(seed))
+
+
+def _duration(value: object) -> float:
+    try:
+        d = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise ValueError(f"duration must be a number of seconds, got {value!r}") from None
+    if not (d > 0 and math.isfinite(d)):
+        raise ValueError(f"duration must be positive and finite, got {value!r}")
+    return d
 
 
 #: With ``compile=None`` a built flight is compiled once the controller steps it has flown
@@ -192,21 +219,40 @@ def _reference_samples(reference, t: np.ndarray) -> np.ndarray:
     return R
 
 
+def _option_vector(name: str, value: object, size: int) -> np.ndarray:
+    """A finite (size,) float vector from a simulate option; ValueError naming the option."""
+    try:
+        v = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be {size} numbers, got {value!r}") from None
+    if v.shape != (size,):
+        raise ValueError(f"{name} must have shape ({size},), got {v.shape}")
+    if not np.all(np.isfinite(v)):
+        raise ValueError(f"{name} contains non-finite values: {value!r}")
+    return v
+
+
 def _initial_rigid_body(reference, opts: SimOptions) -> np.ndarray:
     p0 = np.asarray(reference.initial_position(), float).reshape(3)
-    p0 = p0 + np.asarray(opts.position_offset, float)
+    p0 = p0 + _option_vector("position_offset", opts.position_offset, 3)
+    v0 = _option_vector("initial_velocity", opts.initial_velocity, 3)
+    w0 = _option_vector("initial_angular_velocity", opts.initial_angular_velocity, 3)
     att = opts.initial_attitude
     if att is None:
         att = (0.0, 0.0, float(reference.initial_yaw()))
-    att = np.asarray(att, float)
-    if att.shape == (3,):
-        q0 = np.array(ca.evalf(quat_from_euler_zyx(*att))).ravel()
-    elif att.shape == (4,):
-        q0 = att
-    else:
+    size = np.size(att) if np.ndim(att) == 1 else 0
+    if size not in (3, 4):
         raise ValueError(f"initial_attitude must be (3,) Euler angles or a (4,) quaternion, "
-                         f"got shape {att.shape}")
-    return state_vector(p0, opts.initial_velocity, q0, opts.initial_angular_velocity)
+                         f"got shape {np.shape(att)}")
+    att = _option_vector("initial_attitude", att, size)
+    if size == 3:
+        q0 = np.array(ca.evalf(quat_from_euler_zyx(*att))).ravel()
+    else:
+        if abs(np.linalg.norm(att) - 1.0) > 1e-6:
+            raise ValueError(f"initial_attitude: a quaternion must have unit norm, got norm "
+                             f"{np.linalg.norm(att):.6g}")
+        q0 = att
+    return state_vector(p0, v0, q0, w0)
 
 
 def initial_closed_loop_state(robot: Robot, controller, x_rb: np.ndarray, r0: np.ndarray,
@@ -240,12 +286,13 @@ def _prepare(robot, controller, reference, duration, seed, opts: SimOptions,
         raise ValueError(f"robot must be a plant.Robot, got {type(robot).__name__}")
     _check_controller(controller)
     sensing = sen.resolve_sensing(opts.sensing, robot.sensing)
-    rate, ratio, n_inner, n_log = _rates(controller, sensing, opts, float(duration))
+    duration = _duration(duration)
+    rate, ratio, n_inner, n_log = _rates(controller, sensing, opts, duration)
     key, step, layout = _step_and_layout(robot, controller, sensing, opts)
     N = n_inner * n_log
     t = np.arange(N) / rate
     R = _reference_samples(reference, t)
-    rng = np.random.default_rng(seed)
+    rng = _generator(seed)
     x0 = initial_closed_loop_state(robot, controller, _initial_rigid_body(reference, opts), R[0],
                                    sensing, rng, opts.disturbances)
     noise = rng.standard_normal((cl.NOISE_DIM, N))
@@ -276,7 +323,7 @@ def _to_log(L: np.ndarray, meta: dict) -> FlightLog:
     sat_frac = L[:, layout.n_log]
     t = meta["t"]
     opts = meta["opts"]
-    arena = opts.arena if isinstance(opts.arena, Arena) else Arena.cube(float(opts.arena))
+    arena = _arena(opts.arena)
     x = cols["rigid_body"]
     k_end, reason = detect_crash(t, x, arena)
     k = slice(0, k_end)

@@ -320,6 +320,30 @@ def test_bad_options_raise():
         plant.simulate(BEE, HOVER_BEE, HoverRef(), 0.1, sensing="perfect")
 
 
+@pytest.mark.parametrize("options, name", [
+    (dict(initial_velocity=(1.0, 2.0)), "initial_velocity"),
+    (dict(initial_velocity=(np.nan, 0.0, 0.0)), "initial_velocity"),
+    (dict(initial_angular_velocity=(np.inf, 0.0, 0.0)), "initial_angular_velocity"),
+    (dict(position_offset=(0.0, 0.0)), "position_offset"),
+    (dict(position_offset=(np.nan, 0.0, 0.0)), "position_offset"),
+    (dict(initial_attitude=(np.nan, 0.0, 0.0)), "initial_attitude"),
+    (dict(initial_attitude=(2.0, 0.0, 0.0, 0.0)), "initial_attitude"),  # not a unit quaternion
+    (dict(initial_attitude=(0.0, 0.0)), "initial_attitude"),
+    (dict(arena="big"), "arena"),
+    (dict(seed=-1), "seed"),
+    (dict(seed="a"), "seed"),
+    (dict(seed=1.5), "seed"),
+])
+def test_bad_initial_state_options_name_the_option(options, name):
+    with pytest.raises(ValueError, match=name):
+        plant.simulate(BEE, HOVER_BEE, HoverRef(), 0.01, **options)
+
+
+def test_duration_that_is_not_a_number_names_duration():
+    with pytest.raises(ValueError, match="duration"):
+        plant.simulate(BEE, HOVER_BEE, HoverRef(), "long")
+
+
 @pytest.mark.skipif(not plant.compiled.compiler_available(), reason="no C compiler")
 def test_compiled_flight_equals_interpreted():
     a = plant.simulate(BEE, HOVER_BEE, HoverRef(), 0.2, seed=2, compile=False)
