@@ -162,10 +162,24 @@ class BeePlusPlus(Robot):
         return np.sqrt(F / (self.force_coefficient * self.flap_frequency**2))
 
     def wing_wrench(self, wing_forces) -> tuple[np.ndarray, np.ndarray]:
-        """Body force (3,) and torque (3,) of four wing-force magnitudes (N), eq. (2)."""
+        """Body force and torque of four wing-force magnitudes (Bena et al. 2022, eq. (2)).
+
+        Parameters
+        ----------
+        wing_forces : (4,) array_like
+            Cycle-averaged force magnitudes (N) of wings 1..4, each normal to its stroke plane
+            inclined by ``beta``; non-negative.
+
+        Returns
+        -------
+        force, torque : (3,) ndarray
+            Body-frame force (N, with the parasitic b1 part) and torque (N m).
+        """
         F = np.asarray(wing_forces, dtype=float)
         if F.shape != (4,) or not np.all(np.isfinite(F)):
             raise ValueError(f"wing_forces must be a finite (4,) array, got {wing_forces!r}")
+        if np.any(F < 0):
+            raise ValueError(f"wing_forces are magnitudes and must be >= 0, got {wing_forces!r}")
         force, torque = inclined_stroke_wrench(ca.DM(F), self.beta, self.d1, self.d2, self.d3)
         return np.array(ca.evalf(force)).ravel(), np.array(ca.evalf(torque)).ravel()
 

@@ -180,6 +180,8 @@ def test_parametric_actuator_function_matches_built_in():
 def test_bad_input_raises():
     with pytest.raises(ValueError, match="wing_forces"):
         BEE.wing_wrench([1, 2, 3])
+    with pytest.raises(ValueError, match="wing_forces"):
+        BEE.wing_wrench([1e-4, -1e-4, 1e-4, 1e-4])  # a magnitude cannot be negative
     with pytest.raises(ValueError, match="mass"):
         plant.bee_plus_plus(mass=-1.0)
     with pytest.raises(ValueError, match="torque_offset"):
