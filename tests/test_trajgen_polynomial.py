@@ -152,8 +152,10 @@ def test_bad_evaluation_arguments():
     traj = random_traj(5)
     with pytest.raises(ValueError, match="derivative"):
         traj(0.5, -1)
-    with pytest.raises(ValueError, match="t"):
+    with pytest.raises(ValueError, match="t: contains non-finite"):
         traj(np.nan)
+    with pytest.raises(ValueError, match="t: must be a number"):
+        traj("soon")
     with pytest.raises(ValueError, match="factor"):
         traj.scaled(0.0)
     with pytest.raises(ValueError, match="dt"):

@@ -272,6 +272,12 @@ def test_yaw_is_unwrapped_the_short_way_round():
     )
 
 
+@pytest.mark.parametrize("fn", [trajgen.min_snap, trajgen.min_jerk])
+def test_fixed_order_wrappers_reject_an_order(fn):
+    with pytest.raises(ValueError, match="order"):
+        fn([[0, 0], [1, 1], [2, 0]], [0.0, 1.0, 2.0], order=2)
+
+
 @pytest.mark.parametrize(
     "kwargs,match",
     [

@@ -132,11 +132,43 @@ def minimum_derivative(
     return PiecewisePolynomial(spec.times, solve_qp(spec, checked, solver, subdiv))
 
 
+def _fixed_order(name: str, order: int, kw: dict) -> None:
+    if "order" in kw:
+        raise ValueError(f"order: {name} fixes order={order}; call minimum_derivative(..., "
+                         f"order={kw['order']!r}) for another order")
+
+
 def min_snap(waypoints: np.ndarray, times: np.ndarray, **kw) -> PiecewisePolynomial:
-    """:func:`minimum_derivative` with ``order=4`` (minimum snap)."""
+    """:func:`minimum_derivative` with ``order=4`` (minimum snap).
+
+    Parameters
+    ----------
+    waypoints, times
+        As for :func:`minimum_derivative`.
+    **kw
+        Any other keyword of :func:`minimum_derivative` except ``order``.
+
+    Returns
+    -------
+    PiecewisePolynomial
+    """
+    _fixed_order("min_snap", 4, kw)
     return minimum_derivative(waypoints, times, order=4, **kw)
 
 
 def min_jerk(waypoints: np.ndarray, times: np.ndarray, **kw) -> PiecewisePolynomial:
-    """:func:`minimum_derivative` with ``order=3`` (minimum jerk)."""
+    """:func:`minimum_derivative` with ``order=3`` (minimum jerk).
+
+    Parameters
+    ----------
+    waypoints, times
+        As for :func:`minimum_derivative`.
+    **kw
+        Any other keyword of :func:`minimum_derivative` except ``order``.
+
+    Returns
+    -------
+    PiecewisePolynomial
+    """
+    _fixed_order("min_jerk", 3, kw)
     return minimum_derivative(waypoints, times, order=3, **kw)

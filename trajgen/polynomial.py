@@ -123,7 +123,10 @@ class PiecewisePolynomial:
             raise ValueError(f"derivative: must be an integer >= 0, got {derivative!r}")
         derivative = int(derivative)
         scalar = np.ndim(t) == 0
-        tt = np.atleast_1d(np.asarray(t, dtype=float)).ravel()
+        try:
+            tt = np.atleast_1d(np.asarray(t, dtype=float)).ravel()
+        except (TypeError, ValueError):
+            raise ValueError(f"t: must be a number or an array of times, got {t!r}") from None
         if not np.all(np.isfinite(tt)):
             raise ValueError("t: contains non-finite values")
         out = self._evaluate(tt, derivative)
