@@ -210,6 +210,7 @@ def test_reference_dependence(gyroscopic, autonomous):
     "kwargs,match",
     [
         ({"J": np.ones((2, 2))}, "J must be"),
+        ({"Kw": "stiff"}, "Kw must be"),
         ({"Kq": [1.0, np.nan, 1.0]}, "Kq contains non-finite"),
         ({"J": -np.eye(3)}, "J must be positive definite"),
         ({"n_starts": 0}, "n_starts"),

@@ -7,7 +7,11 @@ import numpy as np
 
 def as_matrix(name: str, value: object) -> np.ndarray:
     """A (3, 3) float matrix from a (3, 3) array or a (3,) diagonal; ValueError naming ``name``."""
-    arr = np.asarray(value, dtype=float)
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a (3, 3) array or a (3,) diagonal of numbers, "
+                         f"got {value!r}") from None
     if arr.shape == (3,):
         arr = np.diag(arr)
     if arr.shape != (3, 3):
