@@ -25,14 +25,21 @@ class UserError(Exception):
     """An error in the user's input, reported as one line without a traceback."""
 
 
+class _OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line (no usage block), exit status 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand registered."""
-    parser = argparse.ArgumentParser(
+    parser = _OneLineParser(
         prog="microflight",
         description="Trajectories, simulation, control and stability of insect-scale "
         "flapping-wing robots (Bee++ and RoboBee).",
     )
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_OneLineParser)
     for name in SUBCOMMANDS:
         module = importlib.import_module(f"experiments.cmd_{name}")
         p = sub.add_parser(name, help=module.HELP, description=module.HELP)

@@ -7,7 +7,6 @@ import sys
 import time
 from pathlib import Path
 
-from experiments._argparse import one_line_errors
 from experiments.cli import UserError
 from experiments.flights import CONTROLLERS, ROBOTS
 from experiments.paths import FAMILIES
@@ -21,7 +20,6 @@ QUICK_LEVELS = {"waypoints": (2.0, 0.5), "infinity": (1.0, 6.0), "yaw_sine": (4.
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Options of ``microflight compare``."""
-    one_line_errors(p)
     p.add_argument("--robots", nargs="+", choices=list(ROBOTS), default=list(ROBOTS),
                    help="robots to fly (default: all)")
     p.add_argument("--controllers", nargs="+", choices=list(CONTROLLERS),

@@ -6,7 +6,6 @@ import argparse
 import math
 from pathlib import Path
 
-from experiments._argparse import one_line_errors
 from experiments.cli import UserError
 from experiments.flights import CONTROLLERS, ROBOTS
 
@@ -25,7 +24,6 @@ PATHS = {
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Options of ``microflight fly``."""
-    one_line_errors(p)
     from experiments.scenarios import SCENARIOS
 
     p.add_argument("scenario", nargs="?", default=None, metavar="SCENARIO",

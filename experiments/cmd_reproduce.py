@@ -8,7 +8,6 @@ import sys
 import time
 from pathlib import Path
 
-from experiments._argparse import one_line_errors
 from experiments.cli import UserError
 
 HELP = ("fly every experiment of Bena et al. 2022 and Chirarattananon et al. 2014 and print "
@@ -17,7 +16,6 @@ HELP = ("fly every experiment of Bena et al. 2022 and Chirarattananon et al. 201
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Options of ``microflight reproduce``."""
-    one_line_errors(p)
     from experiments.scenarios import SCENARIOS
 
     p.add_argument("--json", action="store_true",

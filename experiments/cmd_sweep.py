@@ -6,7 +6,6 @@ import argparse
 import json
 from pathlib import Path
 
-from experiments._argparse import one_line_errors
 from experiments.cli import UserError
 from experiments.flights import CONTROLLERS, ROBOTS
 from experiments.paths import FAMILIES
@@ -17,7 +16,6 @@ HELP = ("Monte Carlo sweep: fly one path many times over seeds and perturbed rob
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Options of ``microflight sweep``."""
-    one_line_errors(p)
     p.add_argument("--robot", choices=list(ROBOTS), default="bee++", help="robot (default bee++)")
     p.add_argument("--controller", choices=list(CONTROLLERS), default="cascaded",
                    help="controller (default cascaded)")

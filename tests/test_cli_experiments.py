@@ -104,7 +104,8 @@ def test_bad_arguments_give_one_line_and_status_2(argv, needle, capsys):
 
 @pytest.mark.parametrize(
     "argv", [["compare", "--robots", "foo"], ["fly", "--seed", "x"], ["sweep", "--samples"],
-             ["reproduce", "--only"]],
+             ["reproduce", "--only"], ["reproduce", "--bogus"], ["bogus"],
+             ["trajectory", "--degree", "x"], ["stability", "--robot", "nope"]],
 )
 def test_argparse_errors_are_one_line_too(argv, capsys):
     with pytest.raises(SystemExit) as exc:
