@@ -11,6 +11,12 @@ from __future__ import annotations
 
 import casadi as ca
 
+from plant.flatness import (  # noqa: F401  (constants re-exported for the controller's users)
+    FORCE_DIRECTION_EPS,
+    HEADING_CROSS_EPS,
+    heading_frame,
+    thrust_axis,
+)
 from plant.quaternion import (
     quat_conjugate,
     quat_from_rotation_matrix,
@@ -20,49 +26,28 @@ from plant.quaternion import (
 
 Sym = ca.SX | ca.MX | ca.DM
 
-#: Below this norm (N) the commanded force f_a carries no direction; b3d falls back to n3.
-FORCE_DIRECTION_EPS = 1e-9
-#: Below this norm of y_psi x b3d (i.e. b3d within ~5.7 deg of the horizontal heading-normal
-#: axis) eq. 6 is ill-conditioned; the desired frame is then built from x_psi instead.
-HEADING_CROSS_EPS = 0.1
-
-
 def desired_thrust_axis(f_a: Sym) -> Sym:
     """``b3d = f_a / ||f_a||`` (Bena et al. 2022, eq. 6, first line), with a safe fallback.
 
-    Deviation from the printed equation: when ``||f_a|| < FORCE_DIRECTION_EPS`` (a commanded free
-    fall) the direction is undefined and the printed formula divides by zero; we return ``n3``
-    instead (level attitude), so the expression is finite for every input.
+    The one definition is :func:`plant.flatness.thrust_axis` (shared with the flatness map);
+    deviation from the printed equation: below ``FORCE_DIRECTION_EPS`` (a commanded free fall)
+    it returns ``n3`` (level attitude) instead of dividing by zero.
     """
-    norm = ca.norm_2(f_a)
-    safe = ca.fmax(norm, FORCE_DIRECTION_EPS)
-    return ca.if_else(norm > FORCE_DIRECTION_EPS, f_a / safe, ca.vertcat(0, 0, 1))
+    return thrust_axis(f_a)
 
 
 def desired_rotation(f_a: Sym, psi_d: Sym) -> Sym:
     """Desired attitude ``R_d = [b1d b2d b3d]`` from ``f_a`` and ``psi_d`` (Bena 2022, eq. 6).
 
-    ``b1d = (y_psi x b3d) / ||y_psi x b3d||`` with ``y_psi = [-sin psi_d, cos psi_d, 0]`` and
-    ``b2d = b3d x b1d``, as printed.  Deviation: eq. 6 divides by zero when ``b3d`` is parallel to
-    ``y_psi`` (the robot rolled by 90 deg).  When ``||y_psi x b3d|| < HEADING_CROSS_EPS`` we
-    build the frame from the heading axis ``x_psi = [cos psi_d, sin psi_d, 0]`` instead:
-    ``b2d = (b3d x x_psi) / ||b3d x x_psi||``, ``b1d = b2d x b3d``.  In that region
-    ``||b3d x x_psi|| >= sqrt(1 - 0.1**2)``, so no division by a small number happens anywhere
-    on SO(3), and both constructions agree on which way b1d points (towards +x_psi).
+    The one definition is :func:`plant.flatness.heading_frame`, which the flatness feedforward
+    differentiates, so the controller's ``q_d`` and the feedforward ``omega_d`` come from the
+    same frame.  ``b1d = (y_psi x b3d) / ||y_psi x b3d||`` with ``y_psi = [-sin psi_d, cos psi_d,
+    0]`` and ``b2d = b3d x b1d``, as printed.  Deviation: eq. 6 divides by zero when ``b3d`` is
+    parallel to ``y_psi`` (the robot rolled by 90 deg).  When ``||y_psi x b3d|| <
+    HEADING_CROSS_EPS`` the frame is built from ``x_psi = [cos psi_d, sin psi_d, 0]`` instead:
+    ``b2d = (b3d x x_psi) / ||b3d x x_psi||``, ``b1d = b2d x b3d`` (see ``heading_frame``).
     """
-    b3d = desired_thrust_axis(f_a)
-    c, s = ca.cos(psi_d), ca.sin(psi_d)
-    y_psi = ca.vertcat(-s, c, 0)
-    x_psi = ca.vertcat(c, s, 0)
-    a = ca.cross(y_psi, b3d)
-    na = ca.norm_2(a)
-    b1_main = a / ca.fmax(na, HEADING_CROSS_EPS)
-    b = ca.cross(b3d, x_psi)
-    b2_alt = b / ca.fmax(ca.norm_2(b), HEADING_CROSS_EPS)
-    b1_alt = ca.cross(b2_alt, b3d)
-    b1d = ca.if_else(na >= HEADING_CROSS_EPS, b1_main, b1_alt)
-    b2d = ca.cross(b3d, b1d)
-    return ca.horzcat(b1d, b2d, b3d)
+    return heading_frame(f_a, psi_d)
 
 
 def desired_quaternion(f_a: Sym, psi_d: Sym) -> Sym:

@@ -6,14 +6,15 @@ derivatives:
 
 - ``t = a + g n3``, thrust ``f = m |t|``, ``b3 = t / |t|``;
 - ``b1 = (y_c x b3) / |y_c x b3|`` with ``y_c = [-sin psi, cos psi, 0]``, ``b2 = b3 x b1``
-  (the same construction as the desired attitude of Bena et al. 2022, eq. (6), which makes ``psi``
-  exactly the Z-Y-X yaw of the attitude);
+  (:func:`heading_frame`, the one definition of the desired attitude of Bena et al. 2022,
+  eq. (6), which the controller uses too; it makes ``psi`` exactly the Z-Y-X yaw);
 - ``omega = vee(R^T R')`` and its derivative, where the time derivatives are taken
   symbolically by CasADi along the jet ``(a, psi) -> (j, psi')`` and
   ``(a, j, psi, psi') -> (j, s, psi', psi'')`` -- no hand-derived rate formula;
 - torque ``tau = J omega' + omega x J omega`` (Euler's equation, eq. (3) line 4, solved for tau).
 
-The map is singular only in free fall (``t = 0``) or when b3 is horizontal along y_c.
+The printed map is singular in free fall (``t = 0``) and when b3 is horizontal along y_c;
+:func:`heading_frame` replaces both by finite fallbacks (far outside any flyable trajectory).
 """
 
 from __future__ import annotations
@@ -31,15 +32,58 @@ FLAT_DIM = 15
 YAW_DIM = 3
 
 
+#: Below this norm the thrust vector carries no direction; ``b3`` falls back to ``n3``.
+FORCE_DIRECTION_EPS = 1e-9
+#: Below this norm of ``y_psi x b3`` (b3 within ~5.7 deg of the horizontal heading-normal axis)
+#: eq. (6) is ill-conditioned; the frame is then built from ``x_psi`` instead.
+HEADING_CROSS_EPS = 0.1
+
+
+def thrust_axis(t):
+    """``b3 = t / ||t||`` (Bena et al. 2022, eq. (6), first line), with a safe fallback.
+
+    Deviation from the printed equation: when ``||t|| < FORCE_DIRECTION_EPS`` (free fall) the
+    direction is undefined and the printed formula divides by zero; ``n3`` is returned instead
+    (level attitude), so the expression is finite for every input.  ``t`` may be the commanded
+    force ``f_a`` (controller) or ``a + g n3`` (flatness): only its direction matters.
+    """
+    n2 = ca.sumsqr(t)  # squared norms, so that derivatives stay finite at t = 0
+    safe = ca.sqrt(ca.fmax(n2, FORCE_DIRECTION_EPS**2))
+    return ca.if_else(n2 > FORCE_DIRECTION_EPS**2, t / safe, ca.vertcat(0, 0, 1))
+
+
+def heading_frame(t, psi):
+    """Attitude ``R = [b1 b2 b3]`` of thrust direction ``t`` and yaw ``psi`` (Bena et al. 2022,
+    eq. (6)); the one definition used by the controller's desired attitude and by flatness.
+
+    ``b1 = (y_psi x b3) / ||y_psi x b3||`` with ``y_psi = [-sin psi, cos psi, 0]`` and
+    ``b2 = b3 x b1``, as printed (``psi`` is then exactly the Z-Y-X yaw of ``R``).  Deviation:
+    eq. (6) divides by zero when ``b3`` is parallel to ``y_psi`` (rolled by 90 deg).  When
+    ``||y_psi x b3|| < HEADING_CROSS_EPS`` the frame is built from the heading axis
+    ``x_psi = [cos psi, sin psi, 0]`` instead: ``b2 = (b3 x x_psi) / ||b3 x x_psi||``,
+    ``b1 = b2 x b3``.  In that region ``||b3 x x_psi|| >= sqrt(1 - 0.1**2)``, so no division by
+    a small number happens anywhere on SO(3), and both constructions agree on which way b1
+    points (towards +x_psi).
+    """
+    b3 = thrust_axis(t)
+    c, s = ca.cos(psi), ca.sin(psi)
+    y_psi = ca.vertcat(-s, c, 0)
+    x_psi = ca.vertcat(c, s, 0)
+    eps2 = HEADING_CROSS_EPS**2
+    a = ca.cross(y_psi, b3)
+    na2 = ca.sumsqr(a)  # squared norms: finite derivatives of both branches everywhere
+    b1_main = a / ca.sqrt(ca.fmax(na2, eps2))
+    b = ca.cross(b3, x_psi)
+    b2_alt = b / ca.sqrt(ca.fmax(ca.sumsqr(b), eps2))
+    b1_alt = ca.cross(b2_alt, b3)
+    b1 = ca.if_else(na2 >= eps2, b1_main, b1_alt)
+    return ca.horzcat(b1, ca.cross(b3, b1), b3)
+
+
 def flat_rotation(a, psi):
-    """Attitude ``R = [b1 b2 b3]`` of acceleration ``a`` and yaw ``psi`` (Bena eq. (6) form)."""
-    t = a + ca.vertcat(0, 0, GRAVITY)
-    b3 = t / ca.sqrt(ca.sumsqr(t) + 1e-300)
-    yc = ca.vertcat(-ca.sin(psi), ca.cos(psi), 0)
-    b1 = ca.cross(yc, b3)
-    b1 = b1 / ca.sqrt(ca.sumsqr(b1) + 1e-300)
-    b2 = ca.cross(b3, b1)
-    return ca.horzcat(b1, b2, b3)
+    """Attitude ``R = [b1 b2 b3]`` of acceleration ``a`` and yaw ``psi``: :func:`heading_frame`
+    of ``t = a + g n3`` (Bena et al. 2022, eq. (6) form)."""
+    return heading_frame(a + ca.vertcat(0, 0, GRAVITY), psi)
 
 
 def _time_derivative(expr, z, dz):

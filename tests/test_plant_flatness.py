@@ -94,3 +94,30 @@ def test_open_loop_flat_inputs_follow_the_trajectory():
 def test_bad_reference_raises():
     with pytest.raises(ValueError, match="ref_samples"):
         flat_inputs(BEE, np.zeros((3, 5)))
+
+
+def test_flatness_frame_is_the_controllers_eq6_frame():
+    """The feedforward differentiates the attitude the controller targets (one eq. (6))."""
+    from controllers.attitude import desired_rotation
+    from plant.flatness import flat_rotation
+
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        a, psi = rng.normal(scale=5.0, size=3), rng.uniform(-np.pi, np.pi)
+        f_a = BEE.mass * (a + np.array([0.0, 0.0, plant.GRAVITY]))
+        R_flat = np.array(ca.evalf(flat_rotation(ca.DM(a), psi)))
+        R_ctrl = np.array(ca.evalf(desired_rotation(ca.DM(f_a), psi)))
+        assert np.allclose(R_flat, R_ctrl, atol=1e-12)
+
+
+def test_flatness_finite_where_printed_eq6_is_singular():
+    """b3 horizontal along y_c: eq. (6) divides by zero; the map stays finite and proper."""
+    f = flat_function(BEE)
+    flat = np.zeros(15)
+    flat[6:9] = [0.0, 5.0, -plant.GRAVITY]  # a + g n3 = [0, 5, 0]: b3 = y_c for psi = 0
+    flat[9:12] = [0.1, 0.2, 0.3]
+    q, w, dw, thrust, tau = (np.array(o).ravel() for o in f(flat, np.array([0.0, 0.1, 0.0])))
+    for v in (q, w, dw, thrust, tau):
+        assert np.all(np.isfinite(v)) and np.all(np.abs(v) < 1e3)
+    assert np.linalg.norm(q) == pytest.approx(1.0, abs=1e-12)
+    assert thrust[0] == pytest.approx(BEE.mass * 5.0)
