@@ -236,3 +236,19 @@ def test_derived_field_is_eq12_for_random_full_gains(seed):
     got = np.array(f(np.r_[qe, we]).full()).ravel()
     want = eq12_by_hand(qe, we, J, Kq, Kw)
     np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9 * np.abs(want).max())
+
+
+def test_sampled_axis_angle_quaternions_match_scipy():
+    from scipy.spatial.transform import Rotation
+
+    from controllers.stability._inputs import axis_angle_quaternions
+
+    rng = np.random.default_rng(3)
+    axis = rng.normal(size=(50, 3))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    angle = rng.uniform(0, 2 * np.pi, 50)
+    q = axis_angle_quaternions(axis, angle)
+    xyzw = Rotation.from_rotvec(axis * angle[:, None]).as_quat()
+    truth = np.column_stack([xyzw[:, 3], xyzw[:, :3]])
+    sign = np.sign(np.sum(q * truth, axis=1))[:, None]  # q and -q are the same rotation
+    assert np.allclose(q, sign * truth, atol=1e-12)

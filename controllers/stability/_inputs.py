@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+from functools import lru_cache
+
+import casadi as ca
 import numpy as np
+
+from plant.quaternion import quat_from_axis_angle
 
 
 def as_matrix(name: str, value: object) -> np.ndarray:
@@ -48,3 +53,17 @@ def rate_scale(J: np.ndarray, Kq: np.ndarray, Kw: np.ndarray) -> float:
     b = np.abs(np.linalg.eigvals(Jinv @ Kw)).max()
     s = float(max(a, b))
     return s if s > 0 and np.isfinite(s) else 1.0
+
+
+@lru_cache(maxsize=1)
+def _axis_angle_function() -> ca.Function:
+    axis, angle = ca.SX.sym("axis", 3), ca.SX.sym("angle")
+    return ca.Function("axis_angle", [axis, angle], [quat_from_axis_angle(axis, angle)])
+
+
+def axis_angle_quaternions(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """Quaternions (K, 4) of rotations by ``angle`` (K,) about unit ``axis`` (K, 3), by
+    :func:`plant.quaternion.quat_from_axis_angle` mapped over the samples (one CasADi call)."""
+    axis = np.asarray(axis, float).reshape(-1, 3)
+    angle = np.asarray(angle, float).reshape(1, -1)
+    return np.array(_axis_angle_function().map(axis.shape[0])(axis.T, angle).full()).T

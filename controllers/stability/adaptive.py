@@ -129,7 +129,7 @@ def adaptive_lyapunov_check(robot, controller, *, rng: np.random.Generator, logs
         rad/s, thrust ``g (1 + N(0, 0.05^2))``, estimates ``N(0, (2 x true)^2)``, predictor
         filters from a logged state when one is given (else the controller's initial state).
     """
-    from plant.quaternion import quat_from_axis_angle
+    from controllers.stability._inputs import axis_angle_quaternions
     from plant.signals import GRAVITY
 
     F = adaptive_lyapunov_rate_function(robot, controller)
@@ -148,8 +148,7 @@ def adaptive_lyapunov_check(robot, controller, *, rng: np.random.Generator, logs
     axis = rng.normal(size=(K, 3))
     axis /= np.linalg.norm(axis, axis=1, keepdims=True)
     ang = rng.normal(scale=0.1, size=K)
-    q = np.array([np.asarray(quat_from_axis_angle(ca.DM(a), t)).ravel()
-                  for a, t in zip(axis, ang, strict=True)])
+    q = axis_angle_quaternions(axis, ang)
     x_rb = np.hstack([p0 + rng.normal(scale=position_scale, size=(K, 3)),
                       rng.normal(scale=5 * position_scale, size=(K, 3)), q,
                       rng.normal(scale=2.0, size=(K, 3))])

@@ -15,7 +15,12 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from controllers.stability._inputs import as_matrix, check_inertia, rate_scale
+from controllers.stability._inputs import (
+    as_matrix,
+    axis_angle_quaternions,
+    check_inertia,
+    rate_scale,
+)
 from controllers.stability.attitude import attitude_vector_field
 from controllers.stability.equilibria import attitude_equilibria
 
@@ -160,7 +165,7 @@ def region_of_attraction(J, Kq, Kw, *, rng: np.random.Generator,
     th = np.repeat(np.deg2rad(angles), n_per_angle)
     axis = rng.normal(size=(th.size, 3))
     axis /= np.linalg.norm(axis, axis=1, keepdims=True)
-    q0 = np.column_stack([np.cos(th / 2), np.sin(th / 2)[:, None] * axis])
+    q0 = axis_angle_quaternions(axis, th)
     w0 = rng.normal(scale=omega_scale * s, size=(th.size, 3))
     sim = simulate_attitude_error(J_, Kq_, Kw_, np.hstack([q0, w0]), dt=dt, duration=duration,
                                   **kwargs)
