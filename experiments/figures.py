@@ -18,6 +18,7 @@ from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.ticker import NullFormatter
 
 REF_COLOR = "tab:red"
 FLIGHT_COLOR = "tab:blue"
@@ -152,11 +153,14 @@ def plot_compare(result):
         axes[3, j].set_ylim(-5, 105)
         axes[3, j].set_xlabel(fam.aggressiveness_name)
         axes[3, j].set_xscale("log")
+        # Label only the decades: on a short log span matplotlib labels the minor ticks too, and
+        # those labels run into one another.
+        axes[3, j].xaxis.set_minor_formatter(NullFormatter())
         for i in range(4):
             axes[i, j].grid(alpha=0.3)
     axes[0, 0].legend(fontsize=8, loc="upper left")
     fig.suptitle("Controllers on increasingly aggressive paths "
-                 f"({len(result.seeds)} seeds, {result.sensing} sensing, disturbances: "
+                 f"({len(result.seeds)} seed{"s" if len(result.seeds) != 1 else ""}, {result.sensing} sensing, disturbances: "
                  f"{result.disturbances})\ndash-dot: degradation threshold, dotted: degrades, "
                  "dashed: breaks down (>= 50 % crashes)")
     fig.tight_layout()
