@@ -160,7 +160,8 @@ def plot_compare(result):
             axes[i, j].grid(alpha=0.3)
     axes[0, 0].legend(fontsize=8, loc="upper left")
     fig.suptitle("Controllers on increasingly aggressive paths "
-                 f"({len(result.seeds)} seed{"s" if len(result.seeds) != 1 else ""}, {result.sensing} sensing, disturbances: "
+                 f"({len(result.seeds)} seed{'s' if len(result.seeds) != 1 else ''}, "
+                 f"{result.sensing} sensing, disturbances: "
                  f"{result.disturbances})\ndash-dot: degradation threshold, dotted: degrades, "
                  "dashed: breaks down (>= 50 % crashes)")
     fig.tight_layout()
