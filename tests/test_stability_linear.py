@@ -122,3 +122,15 @@ def test_latency_limit_agrees_with_nonlinear_flights(bee_lin):
     assert not ok.crashed and np.linalg.norm(ok.rms_position_error(t0=2.0)) < 0.05
     assert bad.crashed or np.linalg.norm(bad.rms_position_error(t0=2.0)) > \
         5 * np.linalg.norm(ok.rms_position_error(t0=2.0))
+
+
+def test_split_modules_keep_every_public_name_importable_from_linear():
+    import controllers.stability as stab
+    from controllers.stability import latency, margins
+
+    for name in ("LatencyLimit", "latency_limit", "latency_sweep", "plot_latency_sweep"):
+        assert getattr(linear, name) is getattr(latency, name) is getattr(stab, name)
+    for name in ("LoopMargins", "loop_gain", "loop_margins", "sensitivity_response"):
+        assert getattr(linear, name) is getattr(margins, name) is getattr(stab, name)
+    with pytest.raises(AttributeError):
+        _ = linear.no_such_name

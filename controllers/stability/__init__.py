@@ -18,18 +18,13 @@ from controllers.stability.attitude import (
 )
 from controllers.stability.attitude_flight import AttitudeFlight, attitude_flight
 from controllers.stability.equilibria import AttitudeEquilibrium, attitude_equilibria
-from controllers.stability.linear import (
-    ClosedLoopLinearization,
+from controllers.stability.latency import (
     LatencyLimit,
-    LoopMargins,
     latency_limit,
     latency_sweep,
-    linearize_hover,
-    loop_gain,
-    loop_margins,
     plot_latency_sweep,
-    sensitivity_response,
 )
+from controllers.stability.linear import ClosedLoopLinearization, linearize_hover
 from controllers.stability.lyapunov import (
     LyapunovCheck,
     bena_lyapunov_assumptions,
@@ -37,6 +32,12 @@ from controllers.stability.lyapunov import (
     bena_lyapunov_rate_claim,
     lyapunov_check,
     lyapunov_rate_function,
+)
+from controllers.stability.margins import (
+    LoopMargins,
+    loop_gain,
+    loop_margins,
+    sensitivity_response,
 )
 from controllers.stability.region import (
     AttitudeSimulation,

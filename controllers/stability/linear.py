@@ -21,56 +21,32 @@ phase margin is then not a stability margin), so the inner attitude loops are al
 with the lateral position loops open (``L = [S_sub^-1 - I]_00`` over the broken channels).
 For the Bee++ that inner delay margin plus the nominal latency equals the latency at which the
 whole loop loses stability (:func:`latency_limit`; checked in the tests).
+
+The margins live in :mod:`controllers.stability.margins` and the latency sweep and limit in
+:mod:`controllers.stability.latency`; every name is still importable from here.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 
 import casadi as ca
 import control
 import numpy as np
 
+from controllers.stability.margins import (  # noqa: F401  (re-exported: the names stay here)
+    AXES,
+    INNER_LOOPS,
+    LoopMargins,
+    loop_gain,
+    loop_margins,
+    sensitivity_response,
+)
 from plant import signals as sg
 
-AXES = ("x", "y", "z", "roll", "pitch", "yaw")
 #: Default hover point (m): Bena et al. 2022 hover at [0, 0, 15] cm.
 HOVER_POSITION = (0.0, 0.0, 0.15)
-
-
-@dataclass(frozen=True)
-class LoopMargins:
-    """Margins of one loop broken at its measurement (see module docstring).
-
-    ``gain_margin`` is ``control.margin``'s (the crossing nearest 0 dB; inf when the phase never
-    crosses -180°); ``gain_margin_up`` / ``gain_margin_down`` the smallest increase and decrease
-    factors (a conditionally stable loop has both), ``phase_margin`` in degrees at the gain
-    crossover ``crossover`` (rad/s), ``delay_margin`` (s) the extra latency in this loop alone
-    that destabilizes it (``(PM mod 360°) / ω_c``, smallest over all gain crossovers),
-    ``stability_margin`` the smallest
-    distance of ``L`` to -1 (``1 / max |S|``).  ``open_loop_unstable`` counts the poles of ``L``
-    outside the unit circle: when it is not 0 (roll/pitch with the position loop closed: the
-    broken attitude loop leaves the position loop unstable), the Nyquist criterion needs that
-    many encirclements and a negative phase margin does not mean instability.
-    """
-
-    axis: str
-    gain_margin: float
-    gain_margin_up: float
-    gain_margin_down: float
-    phase_margin: float
-    crossover: float
-    phase_crossover: float
-    delay_margin: float
-    stability_margin: float
-    open_loop_unstable: int = 0
-
-    @property
-    def gain_margin_db(self) -> float:
-        """``gain_margin`` in dB."""
-        return 20 * math.log10(self.gain_margin) if self.gain_margin > 0 else -math.inf
 
 
 @dataclass(frozen=True)
@@ -201,76 +177,6 @@ def _hover_guess(robot, controller, sensing, layout) -> np.ndarray:
     return x
 
 
-def loop_gain(sys: control.StateSpace, i: int) -> control.StateSpace:
-    """``L_i = 1/S_ii - 1`` of loop ``i`` broken at its measurement, as a ``control.StateSpace``
-    (exact since ``D = 1``: ``(A - B_i C_i, B_i, -C_i, 0)``, module docstring)."""
-    A, B, C = sys.A, sys.B[:, [i]], sys.C[[i], :]
-    return control.StateSpace(A - B @ C, B, -C, 0, sys.dt)
-
-
-def sensitivity_response(sys: control.StateSpace, omega: np.ndarray) -> np.ndarray:
-    """``S(e^{jωT})`` (F, 6, 6) of the closed loop on a frequency grid.
-
-    One complex Schur form ``A = Z T Z^H`` (backward stable even for the delay line's Jordan
-    blocks at z = 0), then one triangular solve per frequency for all six inputs.
-    """
-    from scipy.linalg import schur, solve_triangular
-
-    T, Z = schur(sys.A.astype(complex), output="complex")
-    ZB = Z.conj().T @ sys.B
-    CZ = sys.C @ Z
-    z = np.exp(1j * omega * sys.dt)
-    eye = np.eye(sys.nstates)
-    out = np.empty((omega.size, sys.noutputs, sys.ninputs), complex)
-    for k, zk in enumerate(z):
-        out[k] = CZ @ solve_triangular(zk * eye - T, ZB) + sys.D
-    return out
-
-
-def _margins(axis: str, i: int, sys: control.StateSpace, omega: np.ndarray, S: np.ndarray,
-             opened: tuple[int, ...] = ()) -> LoopMargins:
-    idx = [i, *opened]
-    if opened:
-        # Loops ``opened`` broken too (their measurement frozen): L = S_sub^-1 - I, entry (0, 0).
-        Sub = S[:, idx][:, :, idx]
-        resp = np.linalg.inv(Sub)[:, 0, 0] - 1.0
-    else:
-        resp = 1.0 / S[:, i, i] - 1.0  # L_i on the grid (= the frequency response of loop_gain)
-    # Frequency-response margins: the polynomial method is ill-conditioned for these loops
-    # (most poles at z = 0: the delay line); a dense grid up to Nyquist is not.
-    data = (np.abs(resp), np.degrees(np.unwrap(np.angle(resp))), omega)
-    gm, pm, wg, wp = control.margin(data)
-    gms, pms, _, wgs, wps, _ = control.stability_margins(data, returnall=True)
-    gms, pms, wps = (np.atleast_1d(np.asarray(v, float)) for v in (gms, pms, wps))
-    up = gms[gms > 1].min() if np.any(gms > 1) else math.inf
-    down = gms[gms < 1].max() if np.any(gms < 1) else 0.0
-    ok = (wps > 0) & np.isfinite(pms)
-    # Extra delay that first drags a gain crossover through -1: (PM mod 360°) / ω_c, smallest
-    # over all crossovers (valid for open-loop unstable loops too, given a stable closed loop).
-    dm = float(np.min(np.radians(np.mod(pms[ok], 360.0)) / wps[ok])) if np.any(ok) else math.inf
-    sm = float(np.min(np.abs(1 + resp)))
-    A_open = sys.A - sys.B[:, idx] @ sys.C[idx, :]
-    unstable = int(np.sum(np.abs(np.linalg.eigvals(A_open)) > 1 + 1e-9))
-    return LoopMargins(axis, float(gm) if np.isfinite(gm) else math.inf, float(up), float(down),
-                       float(pm), float(wp), float(wg), dm, sm, unstable)
-
-
-#: Inner attitude loops: roll and pitch broken with the position loops (x, y) open as well.
-INNER_LOOPS = {"roll|xy open": (3, (0, 1)), "pitch|xy open": (4, (0, 1))}
-
-
-def loop_margins(sys: control.StateSpace, n_freq: int = 400) -> dict[str, LoopMargins]:
-    """Margins of the six loops of a :func:`linearize_hover` system (module docstring), each
-    with the other five closed, and of the inner roll/pitch loops with the lateral position loops
-    open (``"roll|xy open"``, ``"pitch|xy open"``: the attitude loop's own margins)."""
-    omega = np.logspace(-2, np.log10(0.999 * np.pi / sys.dt), n_freq)
-    S = sensitivity_response(sys, omega)
-    out = {a: _margins(a, i, sys, omega, S) for i, a in enumerate(AXES)}
-    for name, (i, opened) in INNER_LOOPS.items():
-        out[name] = _margins(name, i, sys, omega, S, opened)
-    return out
-
-
 def linearize_hover(robot, controller, *, sensing=None, substeps: int = 1,
                     settle_time: float = 3.0, margins: bool = True) -> ClosedLoopLinearization:
     """Linearize the full closed loop (plant + sensing + controller) about hover.
@@ -351,92 +257,13 @@ def linearize_hover(robot, controller, *, sensing=None, substeps: int = 1,
         dominant=dominant, margins=margins, x_hover=x, fixed_point_residual=res, verdict=verdict)
 
 
-def latency_sweep(robot, make_controller, latencies, *, substeps: int = 1
-                  ) -> list[ClosedLoopLinearization]:
-    """:func:`linearize_hover` for each latency (s) of the robot's sensing.
-
-    ``make_controller(robot)`` builds the controller (a fresh one per point is not needed; the
-    same object is reused).  Latencies are rounded to whole capture periods by ``plant.Sensing``.
-    """
-    ctrl = make_controller(robot)
-    out = []
-    for lat in latencies:
-        if not (lat >= 0 and math.isfinite(lat)):
-            raise ValueError(f"latencies must be finite and >= 0, got {lat}")
-        sens = dataclasses.replace(robot.sensing, latency=float(lat))
-        out.append(linearize_hover(robot, ctrl, sensing=sens, substeps=substeps))
-    return out
+_LATENCY_NAMES = ("LatencyLimit", "latency_limit", "latency_sweep", "plot_latency_sweep")
 
 
-@dataclass(frozen=True)
-class LatencyLimit:
-    """Smallest latency (s, whole capture periods) at which the hover loop is no longer
-    asymptotically stable (``math.inf`` when still stable at ``searched_up_to``)."""
+def __getattr__(name: str):
+    """The latency tools moved to :mod:`controllers.stability.latency`; still importable here."""
+    if name in _LATENCY_NAMES:
+        from controllers.stability import latency
 
-    latency: float
-    last_stable: float
-    searched_up_to: float
-    nominal: float
-    n_linearizations: int
-
-
-def latency_limit(robot, make_controller, *, max_latency: float = 0.06, substeps: int = 1
-                  ) -> LatencyLimit:
-    """Bisection over whole capture periods on the spectral radius of :func:`linearize_hover`.
-
-    Assumes one stability boundary between zero latency and ``max_latency`` (s).
-    """
-    ctrl = make_controller(robot)
-    T = 1.0 / robot.sensing.rate
-    count = 0
-
-    def stable(k: int) -> bool:
-        nonlocal count
-        count += 1
-        sens = dataclasses.replace(robot.sensing, latency=k * T)
-        return linearize_hover(robot, ctrl, sensing=sens, substeps=substeps,
-                               margins=False).stable
-
-    top = int(math.floor(max_latency / T + 1e-9))
-    nominal = min(int(round(robot.sensing.latency / T)), top)
-    # Bracket from the nominal latency: [nominal, top] if it is stable, else [0, nominal].
-    if stable(nominal):
-        lo, hi = nominal, top
-        if stable(hi):
-            return LatencyLimit(math.inf, hi * T, hi * T, robot.sensing.latency, count)
-    else:
-        lo, hi = 0, nominal
-        if not stable(lo):
-            return LatencyLimit(0.0, math.nan, top * T, robot.sensing.latency, count)
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        if stable(mid):
-            lo = mid
-        else:
-            hi = mid
-    return LatencyLimit(hi * T, lo * T, max_latency, robot.sensing.latency, count)
-
-
-def plot_latency_sweep(sweep: list[ClosedLoopLinearization], path,
-                       axes=("x", "y", "z", "yaw", "roll|xy open")) -> None:
-    """Phase and delay margins against latency (one line per loop), written to ``path``."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    lat = np.array([s.latency for s in sweep]) * 1e3
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.5))
-    for ax in axes:
-        a1.plot(lat, [s.margins[ax].phase_margin for s in sweep], "o-", label=ax)
-        a2.plot(lat, [s.margins[ax].delay_margin * 1e3 for s in sweep], "o-", label=ax)
-    a1.set(xlabel="latency (ms)", ylabel="phase margin (deg)")
-    a2.set(xlabel="latency (ms)", ylabel="delay margin (ms)")
-    a1.axhline(0, color="k", lw=0.5)
-    a2.axhline(0, color="k", lw=0.5)
-    a1.legend()
-    fig.suptitle(f"{sweep[0].robot} / {sweep[0].controller}: margins vs latency "
-                 "(loops broken at the measurement)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+        return getattr(latency, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

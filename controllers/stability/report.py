@@ -20,13 +20,8 @@ from controllers.stability.adaptive import AdaptiveLyapunovCheck, adaptive_lyapu
 from controllers.stability.attitude import ReferenceDependence, reference_dependence
 from controllers.stability.attitude_flight import attitude_flight
 from controllers.stability.equilibria import AttitudeEquilibrium, attitude_equilibria
-from controllers.stability.linear import (
-    ClosedLoopLinearization,
-    LatencyLimit,
-    latency_limit,
-    latency_sweep,
-    linearize_hover,
-)
+from controllers.stability.latency import LatencyLimit, latency_limit, latency_sweep
+from controllers.stability.linear import ClosedLoopLinearization, linearize_hover
 from controllers.stability.lyapunov import LyapunovCheck, lyapunov_check
 from controllers.stability.region import RegionOfAttraction, region_of_attraction
 
