@@ -18,9 +18,7 @@ the built function: other parameter values reuse it.
 
 from __future__ import annotations
 
-import dataclasses
 import math
-from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -28,101 +26,21 @@ import numpy as np
 from plant import closed_loop as cl
 from plant import sensing as sen
 from plant.compiled import compiler_available, evaluate, jit
-from plant.crash import Arena, detect_crash
+from plant.crash import detect_crash
 from plant.disturbances import Disturbances
 from plant.flightlog import FlightLog
 from plant.quaternion import quat_from_euler_zyx
 from plant.rigid_body import state_vector
 from plant.robot import Robot
 from plant.signals import CMD_DIM, REF_DIM
-
-
-@dataclasses.dataclass(frozen=True, kw_only=True)
-class SimOptions:
-    """Options of :func:`simulate` (all keyword arguments after ``seed``).
-
-    Attributes
-    ----------
-    sensing : "realistic" | "ideal" | Sensing
-        ``"realistic"``: the robot's default motion capture; ``"ideal"``: the true state.
-    disturbances : Disturbances
-        Default: none except the Bee++'s parasitic ISP force.
-    position_offset : (3,)
-        Added to the reference's initial position (m).
-    initial_attitude : None | (3,) | (4,)
-        Z-Y-X Euler angles ``[roll, pitch, yaw]`` (rad) or a quaternion; default: level at the
-        reference's initial yaw.
-    initial_velocity, initial_angular_velocity : (3,)
-        Inertial velocity (m/s), body angular velocity (rad/s); default at rest.
-    log_rate : float
-        Log sample rate (Hz), a divisor of the controller rate; default 1 kHz.
-    arena : Arena | float
-        Crash box; a number is the edge of a cube centred above the origin on the floor.
-    plant_substeps : int
-        RK4 steps per controller period.
-    compile : bool | None
-        Compile the built flight to machine code with CasADi's JIT (C code generation and the
-        system C compiler): several times faster per flight, a few seconds more for the first
-        build.  ``None`` (default): interpreted until the flights of a built function total
-        ``AUTO_COMPILE_STEPS`` controller steps, compiled from then on when a C compiler
-        (``gcc``/``cc``) is on the PATH.  Results equal the interpreted function's up to
-        floating-point round-off.
-    """
-
-    sensing: Any = "realistic"
-    disturbances: Disturbances = dataclasses.field(default_factory=Disturbances)
-    position_offset: tuple = (0.0, 0.0, 0.0)
-    initial_attitude: Any = None
-    initial_velocity: tuple = (0.0, 0.0, 0.0)
-    initial_angular_velocity: tuple = (0.0, 0.0, 0.0)
-    log_rate: float = 1000.0
-    arena: Any = dataclasses.field(default_factory=Arena)
-    plant_substeps: int = 1
-    compile: bool | None = None
-
-
-def make_options(options: dict) -> SimOptions:
-    """Validate keyword options into :class:`SimOptions` (unknown names raise ValueError)."""
-    names = {f.name for f in dataclasses.fields(SimOptions)}
-    bad = sorted(set(options) - names)
-    if bad:
-        raise ValueError(f"unknown simulate option(s) {bad}; known: {sorted(names)}")
-    opts = SimOptions(**options)
-    if not isinstance(opts.disturbances, Disturbances):
-        raise ValueError("disturbances must be a plant.Disturbances")
-    if not (isinstance(opts.plant_substeps, int) and opts.plant_substeps >= 1):
-        raise ValueError(f"plant_substeps must be an integer >= 1, got {opts.plant_substeps!r}")
-    if not opts.log_rate > 0:
-        raise ValueError(f"log_rate must be positive, got {opts.log_rate}")
-    _arena(opts.arena)
-    return opts
-
-
-def _arena(value: object) -> Arena:
-    """The crash box of the ``arena`` option (an Arena or a cube edge in m)."""
-    if isinstance(value, Arena):
-        return value
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-        raise ValueError(f"arena must be a plant.Arena or a cube edge (m), got {value!r}")
-    return Arena.cube(float(value))
-
-
-def _generator(seed: object) -> np.random.Generator:
-    """``numpy.random.default_rng(seed)`` for a non-negative integer seed; ValueError else."""
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
-    return np.random.default_rng(int(seed))
-
-
-def _duration(value: object) -> float:
-    try:
-        d = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ValueError(f"duration must be a number of seconds, got {value!r}") from None
-    if not (d > 0 and math.isfinite(d)):
-        raise ValueError(f"duration must be positive and finite, got {value!r}")
-    return d
-
+from plant.sim_options import (
+    SimOptions,
+    check_duration,
+    make_options,
+    option_vector,
+    resolve_arena,
+    seeded_generator,
+)
 
 #: With ``compile=None`` a built flight is compiled once the controller steps it has flown
 #: (summed over its flights, a batch counting all of its own) pass this number.  A compile costs
@@ -219,24 +137,11 @@ def _reference_samples(reference, t: np.ndarray) -> np.ndarray:
     return R
 
 
-def _option_vector(name: str, value: object, size: int) -> np.ndarray:
-    """A finite (size,) float vector from a simulate option; ValueError naming the option."""
-    try:
-        v = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be {size} numbers, got {value!r}") from None
-    if v.shape != (size,):
-        raise ValueError(f"{name} must have shape ({size},), got {v.shape}")
-    if not np.all(np.isfinite(v)):
-        raise ValueError(f"{name} contains non-finite values: {value!r}")
-    return v
-
-
 def _initial_rigid_body(reference, opts: SimOptions) -> np.ndarray:
     p0 = np.asarray(reference.initial_position(), float).reshape(3)
-    p0 = p0 + _option_vector("position_offset", opts.position_offset, 3)
-    v0 = _option_vector("initial_velocity", opts.initial_velocity, 3)
-    w0 = _option_vector("initial_angular_velocity", opts.initial_angular_velocity, 3)
+    p0 = p0 + option_vector("position_offset", opts.position_offset, 3)
+    v0 = option_vector("initial_velocity", opts.initial_velocity, 3)
+    w0 = option_vector("initial_angular_velocity", opts.initial_angular_velocity, 3)
     att = opts.initial_attitude
     if att is None:
         att = (0.0, 0.0, float(reference.initial_yaw()))
@@ -244,7 +149,7 @@ def _initial_rigid_body(reference, opts: SimOptions) -> np.ndarray:
     if size not in (3, 4):
         raise ValueError(f"initial_attitude must be (3,) Euler angles or a (4,) quaternion, "
                          f"got shape {np.shape(att)}")
-    att = _option_vector("initial_attitude", att, size)
+    att = option_vector("initial_attitude", att, size)
     if size == 3:
         q0 = np.array(ca.evalf(quat_from_euler_zyx(*att))).ravel()
     else:
@@ -286,13 +191,13 @@ def _prepare(robot, controller, reference, duration, seed, opts: SimOptions,
         raise ValueError(f"robot must be a plant.Robot, got {type(robot).__name__}")
     _check_controller(controller)
     sensing = sen.resolve_sensing(opts.sensing, robot.sensing)
-    duration = _duration(duration)
+    duration = check_duration(duration)
     rate, ratio, n_inner, n_log = _rates(controller, sensing, opts, duration)
     key, step, layout = _step_and_layout(robot, controller, sensing, opts)
     N = n_inner * n_log
     t = np.arange(N) / rate
     R = _reference_samples(reference, t)
-    rng = _generator(seed)
+    rng = seeded_generator(seed)
     x0 = initial_closed_loop_state(robot, controller, _initial_rigid_body(reference, opts), R[0],
                                    sensing, rng, opts.disturbances)
     noise = rng.standard_normal((cl.NOISE_DIM, N))
@@ -323,7 +228,7 @@ def _to_log(L: np.ndarray, meta: dict) -> FlightLog:
     sat_frac = L[:, layout.n_log]
     t = meta["t"]
     opts = meta["opts"]
-    arena = _arena(opts.arena)
+    arena = resolve_arena(opts.arena)
     x = cols["rigid_body"]
     k_end, reason = detect_crash(t, x, arena)
     k = slice(0, k_end)
