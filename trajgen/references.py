@@ -10,222 +10,33 @@ dimension 3 or 4, offers
 * ``initial_position() -> (3,)`` and ``initial_yaw() -> float``,
 
 which is all the simulator needs (duck typing: the simulator never imports trajgen).
+The yaw references live in :mod:`trajgen.yaw_references` and are re-exported here.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Protocol
 
-import casadi as ca
 import numpy as np
 
 from plant import signals
-from trajgen._validate import as_times
+from trajgen.yaw_references import (  # noqa: F401  (re-exported: the public yaw references)
+    YawConstant,
+    YawPointing,
+    YawReference,
+    YawSine,
+    YawSteps,
+    _finite,
+    _times,
+    _vector3,
+    as_yaw_reference,
+    yaw_pointing,
+    yaw_sine,
+    yaw_steps,
+)
 
 #: Number of position derivatives carried (position .. snap).
 POSITION_DERIVATIVES = 5
-
-
-class YawReference(Protocol):
-    """What a yaw reference offers."""
-
-    def yaw_samples(self, t: np.ndarray) -> np.ndarray:  # (K, 3): psi, dpsi, ddpsi
-        ...
-
-    def pointing_samples(self, t: np.ndarray) -> np.ndarray:  # (K, 4): flag, r_p
-        ...
-
-    def initial_yaw(self, position: np.ndarray, t0: float = 0.0) -> float: ...
-
-
-def _times(t: np.ndarray | float) -> np.ndarray:
-    tt = np.atleast_1d(np.asarray(t, dtype=float)).ravel()
-    if not np.all(np.isfinite(tt)):
-        raise ValueError("t: contains non-finite values")
-    return tt
-
-
-def _vector3(value: object, name: str) -> np.ndarray:
-    try:
-        v = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: must be a 3-vector of numbers, got {value!r}") from None
-    if v.shape != (3,):
-        raise ValueError(f"{name}: expected shape (3,), got {v.shape}")
-    if not np.all(np.isfinite(v)):
-        raise ValueError(f"{name}: contains non-finite values")
-    return v
-
-
-def _finite(value: object, name: str) -> float:
-    try:
-        v = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: must be a number, got {value!r}") from None
-    if not np.isfinite(v):
-        raise ValueError(f"{name}: must be finite, got {value!r}")
-    return v
-
-
-# ---------------------------------------------------------------------- yaw references
-@dataclass(frozen=True)
-class YawConstant:
-    """Constant yaw ``angle`` (rad)."""
-
-    angle: float = 0.0
-
-    def yaw_samples(self, t: np.ndarray) -> np.ndarray:
-        tt = _times(t)
-        out = np.zeros((tt.size, 3))
-        out[:, 0] = self.angle
-        return out
-
-    def pointing_samples(self, t: np.ndarray) -> np.ndarray:
-        return np.zeros((_times(t).size, 4))
-
-    def initial_yaw(self, position: np.ndarray, t0: float = 0.0) -> float:
-        return float(self.angle)
-
-
-@dataclass(frozen=True)
-class YawSteps:
-    """Piecewise-constant yaw: ``angles[i]`` from ``times[i]`` on (``angles[0]`` before)."""
-
-    times: np.ndarray
-    angles: np.ndarray
-
-    def yaw_samples(self, t: np.ndarray) -> np.ndarray:
-        tt = _times(t)
-        i = np.clip(np.searchsorted(self.times, tt, side="right") - 1, 0, self.times.size - 1)
-        out = np.zeros((tt.size, 3))
-        out[:, 0] = self.angles[i]
-        return out
-
-    def pointing_samples(self, t: np.ndarray) -> np.ndarray:
-        return np.zeros((_times(t).size, 4))
-
-    def initial_yaw(self, position: np.ndarray, t0: float = 0.0) -> float:
-        return float(self.yaw_samples(np.array([t0]))[0, 0])
-
-
-@dataclass(frozen=True)
-class YawSine:
-    """``psi_d(t) = A sin(omega t)`` (Bena et al. 2022, eq. 19, with A = pi/4, omega = 4 rad/s)."""
-
-    amplitude: float = np.pi / 4
-    omega: float = 4.0
-
-    def yaw_derivatives(self, t: np.ndarray, count: int = 5) -> np.ndarray:
-        """Exact derivatives 0..count-1 of eq. 19, shape (K, count)."""
-        tt = _times(t)
-        k = np.arange(count)
-        return self.amplitude * self.omega**k * np.sin(self.omega * tt[:, None] + k * np.pi / 2)
-
-    def yaw_samples(self, t: np.ndarray) -> np.ndarray:
-        return self.yaw_derivatives(t, 3)
-
-    def pointing_samples(self, t: np.ndarray) -> np.ndarray:
-        return np.zeros((_times(t).size, 4))
-
-    def initial_yaw(self, position: np.ndarray, t0: float = 0.0) -> float:
-        return float(self.yaw_samples(np.array([t0]))[0, 0])
-
-
-@dataclass(frozen=True)
-class YawPointing:
-    """Point b1 at ``point`` from ``t_on`` on (Bena et al. 2022, eq. 20).
-
-    The yaw itself is computed by the controller from the *measured* position with
-    :func:`plant.signals.pointing_yaw` (via ``resolve_yaw``); this reference sets the pointing
-    flag (1.0 from ``t_on``, 0.0 before) and carries the point.  Its yaw channel holds
-    ``yaw_before`` with zero derivatives (used before ``t_on``).
-    """
-
-    point: np.ndarray
-    t_on: float = 0.0
-    yaw_before: float = 0.0
-
-    def yaw_samples(self, t: np.ndarray) -> np.ndarray:
-        tt = _times(t)
-        out = np.zeros((tt.size, 3))
-        out[:, 0] = self.yaw_before
-        return out
-
-    def pointing_samples(self, t: np.ndarray) -> np.ndarray:
-        tt = _times(t)
-        out = np.zeros((tt.size, 4))
-        out[:, 0] = (tt >= self.t_on).astype(float)
-        out[:, 1:] = self.point
-        return out
-
-    def initial_yaw(self, position: np.ndarray, t0: float = 0.0) -> float:
-        if t0 < self.t_on:
-            return float(self.yaw_before)
-        p = np.asarray(position, dtype=float)
-        if np.allclose(p[:2], self.point[:2]):
-            return float(self.yaw_before)  # eq. 20 undefined above the point: keep yaw_before
-        return float(signals.pointing_yaw(ca.DM(p), ca.DM(self.point)))
-
-
-def yaw_steps(times: np.ndarray, angles: np.ndarray) -> YawSteps:
-    """Piecewise-constant yaw reference: ``angles[i]`` (rad) from ``times[i]`` (s) on."""
-    t = as_times(times, "times")
-    try:
-        a = np.array(angles, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"angles: must be numbers, got {angles!r}") from None
-    if a.shape != t.shape:
-        raise ValueError(f"angles: has shape {a.shape} but times has shape {t.shape}")
-    if not np.all(np.isfinite(a)):
-        raise ValueError("angles: contains non-finite values")
-    t.setflags(write=False)
-    a.setflags(write=False)
-    return YawSteps(t, a)
-
-
-def yaw_sine(amplitude: float = np.pi / 4, omega: float = 4.0) -> YawSine:
-    """``psi_d = amplitude * sin(omega t)`` (Bena et al. 2022, eq. 19)."""
-    return YawSine(_finite(amplitude, "amplitude"), _finite(omega, "omega"))
-
-
-def yaw_pointing(point: np.ndarray, t_on: float = 0.0, yaw_before: float = 0.0) -> YawPointing:
-    """Yaw pointing at ``point`` (m) from ``t_on`` (s) on (Bena et al. 2022, eq. 20)."""
-    p = _vector3(point, "point")
-    p.setflags(write=False)
-    return YawPointing(p, _finite(t_on, "t_on"), _finite(yaw_before, "yaw_before"))
-
-
-@dataclass(frozen=True)
-class _DuckYaw:
-    """Adapter for an object with only ``yaw_samples(t)``: no pointing, yaw at t0 first."""
-
-    inner: object
-
-    def yaw_samples(self, t: np.ndarray) -> np.ndarray:
-        return np.asarray(self.inner.yaw_samples(_times(t)), dtype=float).reshape(-1, 3)
-
-    def pointing_samples(self, t: np.ndarray) -> np.ndarray:
-        if hasattr(self.inner, "pointing_samples"):
-            return np.asarray(self.inner.pointing_samples(_times(t)), float).reshape(-1, 4)
-        return np.zeros((_times(t).size, 4))
-
-    def initial_yaw(self, position: np.ndarray, t0: float = 0.0) -> float:
-        return float(self.yaw_samples(np.array([t0]))[0, 0])
-
-
-def as_yaw_reference(yaw: object) -> YawReference:
-    """A number (rad) becomes :class:`YawConstant`; a yaw reference passes through."""
-    if hasattr(yaw, "yaw_samples"):
-        if hasattr(yaw, "pointing_samples") and hasattr(yaw, "initial_yaw"):
-            return yaw  # type: ignore[return-value]
-        return _DuckYaw(yaw)
-    if isinstance(yaw, bool):
-        raise ValueError(f"yaw: must be a number (rad) or a yaw reference, got {yaw!r}")
-    try:
-        return YawConstant(_finite(yaw, "yaw"))
-    except ValueError:
-        raise ValueError(f"yaw: must be a number (rad) or a yaw reference, got {yaw!r}") from None
 
 
 # ---------------------------------------------------------------------- assembly
@@ -248,7 +59,8 @@ def assemble(t: np.ndarray, position: np.ndarray, yaw: YawReference) -> np.ndarr
 class _PositionReference:
     yaw: YawReference = field(default_factory=YawConstant)
 
-    def position_derivatives(self, t: np.ndarray) -> np.ndarray:  # (5, K, 3)
+    def position_derivatives(self, t: np.ndarray) -> np.ndarray:
+        """Desired position and its derivatives up to snap at times ``t``: (5, K, 3)."""
         raise NotImplementedError
 
     def reference_samples(self, t: np.ndarray) -> np.ndarray:
@@ -257,9 +69,11 @@ class _PositionReference:
         return assemble(tt, self.position_derivatives(tt), self.yaw)
 
     def initial_position(self) -> np.ndarray:
+        """Desired position (3,) at t = 0 (the simulator's default start)."""
         return self.position_derivatives(np.zeros(1))[0, 0].copy()
 
     def initial_yaw(self) -> float:
+        """Desired yaw (rad) at t = 0 at the initial position (the simulator's default start)."""
         return float(self.yaw.initial_yaw(self.initial_position(), 0.0))
 
 
@@ -299,8 +113,21 @@ class Infinity(_PositionReference):
 
 
 def hover(position: np.ndarray = (0.0, 0.0, 0.15), yaw: object = 0.0) -> Hover:
-    """Hover at ``position`` (m; Bena et al. hover at [0, 0, 15] cm) with ``yaw`` (rad or a yaw
-    reference)."""
+    """Hover at ``position`` (m; Bena et al. hover at [0, 0, 15] cm) with ``yaw``.
+
+    Parameters
+    ----------
+    position : (3,) array_like
+        Hover point (m).
+    yaw : float or yaw reference
+        A constant yaw (rad) or :func:`yaw_steps`, :func:`yaw_sine`, :func:`yaw_pointing` (or
+        any object with ``yaw_samples(t)``).
+
+    Returns
+    -------
+    Hover
+        A reference for ``plant.simulate``.
+    """
     p = _vector3(position, "position")
     p.setflags(write=False)
     return Hover(yaw=as_yaw_reference(yaw), position=p)
@@ -313,8 +140,24 @@ def infinity(
     center: np.ndarray = (0.0, 0.0, 0.15),
     amplitudes: tuple[float, float] = (0.1, 0.05),
 ) -> Infinity:
-    """Infinity path of Bena et al. 2022, eq. 21, ``r_d = [0, 0.1 sin(wt), 0.05 sin(2wt)+0.15]``
-    m; ``omega`` (rad/s, 1 in the paper) makes it more aggressive."""
+    """Infinity path of Bena et al. 2022, eq. 21, ``r_d = [0, 0.1 sin(wt), 0.05 sin(2wt)+0.15]`` m.
+
+    Parameters
+    ----------
+    yaw : float or yaw reference
+        As for :func:`hover`.
+    omega : float
+        Angular frequency (rad/s, 1 in the paper); larger makes the path more aggressive.
+    center : (3,) array_like
+        Centre of the figure (m).
+    amplitudes : (a_y, a_z)
+        Lateral and vertical amplitudes (m).
+
+    Returns
+    -------
+    Infinity
+        A reference for ``plant.simulate`` with exact derivatives up to snap.
+    """
     w = _finite(omega, "omega")
     if w <= 0:
         raise ValueError(f"omega: must be positive, got {omega!r}")
