@@ -63,12 +63,15 @@ def inclined_stroke_wrench(F, beta, d1, d2, d3, parasitic=True):
 def inverse_actuator_mapping(gamma, k_f, beta, d1, d2, d3):
     """``[f, tau] = M gamma`` (Bena et al. 2022, eq. (10)), with ``k_s = k_f tan(beta)``."""
     k_s = k_f * ca.tan(beta)
-    g = gamma
+
+    def signed_sum(signs):  # the sign rows of eq. (10), shared with eq. (2)
+        return sum(s * gamma[i] for i, s in enumerate(signs))
+
     return ca.vertcat(
-        k_f * (g[0] + g[1] + g[2] + g[3]),
-        k_f * d1 * (-g[0] - g[1] + g[2] + g[3]),
-        k_f * d2 * (g[0] - g[1] + g[2] - g[3]),
-        k_s * d3 * (g[0] - g[1] - g[2] + g[3]),
+        k_f * signed_sum((1.0, 1.0, 1.0, 1.0)),
+        k_f * d1 * signed_sum(ROLL_SIGNS),
+        k_f * d2 * signed_sum(PITCH_SIGNS),
+        k_s * d3 * signed_sum(YAW_SIGNS),
     )
 
 
