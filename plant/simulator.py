@@ -295,10 +295,32 @@ def simulate_batch(robot, controller, reference, duration: float, *, seeds=None,
 
     ``robot``, ``reference``, ``seeds`` and the ``disturbances`` option may each be a list (all
     lists of one length B, or length 1); every robot must be of one class and the other options
-    are shared.  ``parallelization`` is CasADi's map mode (``"serial"``, ``"thread"``,
-    ``"openmp"``).  Flights go ``chunk`` at a time through one mapped call (the per-step inputs
-    of a 20-s Bee++ flight take ~10 MB, so 100 at once would need a GB).  Returns B logs, each
-    identical to the one :func:`simulate` gives.
+    are shared.  Flights go ``chunk`` at a time through one mapped call (the per-step inputs
+    of a 20-s Bee++ flight take ~10 MB, so 100 at once would need a GB).
+
+    Parameters
+    ----------
+    robot : Robot or list of Robot
+        One robot class for all flights (parameter values may differ).
+    controller : plant.protocol.Controller
+        Shared by all flights.
+    reference : reference or list of references
+        As for :func:`simulate`.
+    duration : float
+        Flight time (s), shared.
+    seeds : list of int, optional
+        One seed per flight; default ``0..B-1``.
+    parallelization : str
+        CasADi's map mode: ``"serial"``, ``"thread"`` or ``"openmp"``.
+    chunk : int
+        Flights per mapped call.
+    **options
+        As for :func:`simulate` (``disturbances`` may be a list).
+
+    Returns
+    -------
+    list of FlightLog
+        B logs, each identical to the one :func:`simulate` gives for that flight.
     """
     lists = {"robot": robot, "reference": reference, "seeds": seeds,
              "disturbances": options.get("disturbances")}

@@ -19,8 +19,21 @@ def latency_sweep(robot, make_controller, latencies, *, substeps: int = 1
                   ) -> list[ClosedLoopLinearization]:
     """:func:`linearize_hover` for each latency (s) of the robot's sensing.
 
-    ``make_controller(robot)`` builds the controller (a fresh one per point is not needed; the
-    same object is reused).  Latencies are rounded to whole capture periods by ``plant.Sensing``.
+    Parameters
+    ----------
+    robot : plant.Robot
+        The robot; its ``sensing`` is copied with each latency.
+    make_controller : callable
+        ``make_controller(robot)`` builds the controller (once: the same object is reused).
+    latencies : iterable of float
+        Motion-capture latencies (s), rounded to whole capture periods by ``plant.Sensing``.
+    substeps : int
+        RK4 steps per controller period.
+
+    Returns
+    -------
+    list of ClosedLoopLinearization
+        One per latency, with margins.
     """
     ctrl = make_controller(robot)
     out = []
@@ -49,6 +62,21 @@ def latency_limit(robot, make_controller, *, max_latency: float = 0.06, substeps
     """Bisection over whole capture periods on the spectral radius of :func:`linearize_hover`.
 
     Assumes one stability boundary between zero latency and ``max_latency`` (s).
+
+    Parameters
+    ----------
+    robot : plant.Robot
+        The robot; its sensing latency is the starting bracket point.
+    make_controller : callable
+        ``make_controller(robot)`` builds the controller (once).
+    max_latency : float
+        Largest latency searched (s).
+    substeps : int
+        RK4 steps per controller period.
+
+    Returns
+    -------
+    LatencyLimit
     """
     ctrl = make_controller(robot)
     T = 1.0 / robot.sensing.rate
