@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-HELP = "Generate a minimum-snap (or -jerk, ...) trajectory through waypoints; plot and save it."
+HELP = "generate a minimum-snap (or -jerk, ...) trajectory through waypoints; plot and save it"
 
 #: Built-in default waypoints (m): take off to 15 cm, two lateral legs, back above the start.
 DEFAULT_WAYPOINTS = np.array(
