@@ -69,6 +69,14 @@ def position_force(
             + mass * sg.GRAVITY * n3)
 
 
+def thrust_command(f_a: Any, q: Any) -> Any:
+    """Thrust ``f = f_a^T b3`` along the measured body axis b3 (Bena et al. 2022, eq. 5).
+
+    ``b3`` is the third column of ``R(q)`` for the (unit) measured attitude ``q``.
+    """
+    return ca.dot(f_a, rotation_matrix(q)[:, 2])
+
+
 def _all_finite(*xs: Any) -> Any:
     """1 when every entry is finite (``|x| < inf`` is false for NaN and for inf)."""
     v = ca.vertcat(*xs)
@@ -217,8 +225,7 @@ class BeeCascaded:
         r_e = r[sg.REF_POS] - p
         v_e = r[sg.REF_VEL] - v
         f_a = position_force(r_e, v_e, xc, r[sg.REF_ACC], self.mass, Kp, Ki, Kd)
-        b3 = rotation_matrix(q)[:, 2]
-        f = ca.dot(f_a, b3)
+        f = thrust_command(f_a, q)
 
         # Yaw reference.
         if self.yaw == "track":

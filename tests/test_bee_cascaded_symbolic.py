@@ -176,3 +176,18 @@ def test_shortest_quaternion_gives_nonnegative_scalar_part():
         qs = np.asarray(shortest_desired_quaternion(ca.DM(q), ca.DM(qd))).ravel()
         assert np.allclose(qs, qd) or np.allclose(qs, -qd)
         assert float(attitude_error(ca.DM(q), ca.DM(qs))[0]) >= 0
+
+
+def test_thrust_command_is_eq5_projection_on_body_z():
+    """Eq. 5: ``f = f_a . b3`` with b3 the body z axis (truth: scipy's rotation of e3)."""
+    from scipy.spatial.transform import Rotation
+
+    from controllers.bee_cascaded import thrust_command
+
+    rng = np.random.default_rng(11)
+    for _ in range(10):
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        f_a = rng.normal(scale=1e-3, size=3)
+        b3 = Rotation.from_quat([q[1], q[2], q[3], q[0]]).apply([0.0, 0.0, 1.0])
+        assert float(thrust_command(ca.DM(f_a), ca.DM(q))) == pytest.approx(f_a @ b3, rel=1e-12)
