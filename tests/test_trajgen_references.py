@@ -58,6 +58,10 @@ def test_hover_and_yaw_steps():
     ref2 = R.hover([0, 0, 0.1], yaw=0.7)
     assert np.all(ref2.reference_samples(T)[:, signals.REF_YAW] == 0.7)
     assert ref2.initial_yaw() == 0.7
+    one = R.yaw_steps([1.0], [0.4])  # a single entry: that yaw before and after
+    assert np.all(one.yaw_samples(np.array([0.0, 1.0, 5.0]))[:, 0] == 0.4)
+    with pytest.raises(ValueError, match="times"):
+        R.yaw_steps([], [])
 
 
 def test_yaw_pointing_sets_flag_and_point_and_initial_yaw_from_eq20():

@@ -7,16 +7,16 @@ from dataclasses import dataclass
 import numpy as np
 
 
-def as_times(times: object, name: str = "times") -> np.ndarray:
-    """(N+1,) float array, finite, strictly increasing, at least two entries."""
+def as_times(times: object, name: str = "times", min_size: int = 2) -> np.ndarray:
+    """(N+1,) float array, finite, strictly increasing, at least ``min_size`` entries."""
     try:
         t = np.array(times, dtype=float)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{name}: not a numeric array ({exc})") from None
     if t.ndim != 1:
         raise ValueError(f"{name}: expected a 1-D array, got shape {t.shape}")
-    if t.size < 2:
-        raise ValueError(f"{name}: need at least 2 entries, got {t.size}")
+    if t.size < min_size:
+        raise ValueError(f"{name}: need at least {min_size} entries, got {t.size}")
     if not np.all(np.isfinite(t)):
         raise ValueError(f"{name}: contains non-finite values")
     dt = np.diff(t)

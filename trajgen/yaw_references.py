@@ -175,7 +175,7 @@ def yaw_steps(times: np.ndarray, angles: np.ndarray) -> YawSteps:
     YawSteps
         A yaw reference for :func:`hover` or :func:`infinity`.
     """
-    t = as_times(times, "times")
+    t = as_times(times, "times", min_size=1)  # one entry: a constant yaw
     try:
         a = np.array(angles, dtype=float)
     except (TypeError, ValueError):
