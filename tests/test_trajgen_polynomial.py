@@ -134,6 +134,22 @@ def test_reference_samples_layout_dim3_and_dim4():
         trajgen.min_snap([0.0, 1.0, 2.0], [0, 1, 2]).reference_samples(t)
 
 
+def test_flight_starts_where_the_reference_is_at_t0_even_for_negative_times():
+    """A flight starts at t = 0: a trajectory that began earlier starts the robot mid-path."""
+    import controllers
+    import plant
+
+    w = np.array([[0, 0, 0.1, 0.0], [0.1, 0.0, 0.15, 1.0], [0.2, 0.1, 0.15, 0.5]])
+    traj = trajgen.min_snap(w, [-1.0, 0.5, 2.0])
+    np.testing.assert_allclose(traj.initial_position(), traj(0.0)[:3])
+    assert traj.initial_yaw() == pytest.approx(traj(0.0)[3])
+    assert not np.allclose(traj(0.0)[:3], w[0, :3])
+    bee = plant.bee_plus_plus()
+    log = plant.simulate(bee, controllers.BeeCascaded(bee), traj, 0.01, sensing="ideal")
+    np.testing.assert_allclose(log.position[0], traj(0.0)[:3], atol=1e-6)
+    np.testing.assert_allclose(log.reference_position[0], traj(0.0)[:3])
+
+
 @pytest.mark.parametrize(
     "times,coeffs,match",
     [

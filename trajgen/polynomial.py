@@ -257,14 +257,17 @@ class PiecewisePolynomial:
         return reference_from_polynomial(self, t)
 
     def initial_position(self) -> np.ndarray:
-        """Position (3,) at ``times[0]`` (dimension 3 or 4 only)."""
+        """Position (3,) at t = 0, where a flight starts (dimension 3 or 4 only).
+
+        That is the first point when ``times[0] >= 0`` (held before ``times[0]``).
+        """
         self._check_reference_dim()
-        return np.array(self(self._times[0])[:3])
+        return np.array(self(0.0)[:3])
 
     def initial_yaw(self) -> float:
-        """Yaw at ``times[0]`` (0 for dimension 3)."""
+        """Yaw at t = 0, where a flight starts (0 for dimension 3)."""
         self._check_reference_dim()
-        return float(self(self._times[0])[3]) if self.dim == 4 else 0.0
+        return float(self(0.0)[3]) if self.dim == 4 else 0.0
 
     def _check_reference_dim(self) -> None:
         if self.dim not in (3, 4):
