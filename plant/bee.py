@@ -142,6 +142,15 @@ class BeePlusPlus(Robot):
 
     n_actuator_state = 0
 
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for name in ("d1", "d2", "d3", "wing_force_max", "flap_frequency", "stroke_max"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a positive finite number, got {v!r}")
+        if not (isinstance(self.beta, int | float) and 0 < self.beta < math.pi / 2):
+            raise ValueError(f"beta must be an angle in (0, pi/2) rad, got {self.beta!r}")
+
     @property
     def k_f(self) -> float:
         """Eq. (9) gain: b3 force per unit drive level (gamma = 1 at the per-wing limit)."""

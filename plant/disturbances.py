@@ -33,7 +33,11 @@ PARAM_DIM = 14
 
 
 def _vec3(value, name: str) -> tuple[float, float, float]:
-    v = np.broadcast_to(np.asarray(value, dtype=float), (3,))
+    try:
+        v = np.broadcast_to(np.asarray(value, dtype=float), (3,))
+    except (TypeError, ValueError):
+        raise ValueError(f"Disturbances.{name} must be a number or 3 numbers, got "
+                         f"{value!r}") from None
     if not np.all(np.isfinite(v)):
         raise ValueError(f"Disturbances.{name} must be finite (a number or 3 numbers)")
     return tuple(float(a) for a in v)

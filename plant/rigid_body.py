@@ -54,10 +54,16 @@ def inertia_matrix(p: ca.SX | ca.MX, diagonal: bool = False) -> ca.SX | ca.MX:
 def rigid_body_parameters(mass: float, inertia: np.ndarray) -> np.ndarray:
     """Parameter vector ``[m, J_xx, J_yy, J_zz, J_xy, J_xz, J_yz]`` of a mass and inertia matrix."""
     J = np.asarray(inertia, dtype=float)
-    if J.shape != (3, 3) or not np.allclose(J, J.T):
-        raise ValueError(f"inertia must be a symmetric (3, 3) array, got {J.shape}")
-    if mass <= 0:
-        raise ValueError(f"mass must be positive, got {mass}")
+    if J.shape != (3, 3) or not np.all(np.isfinite(J)):
+        raise ValueError(f"inertia must be a finite (3, 3) array, got shape {J.shape}")
+    scale = float(np.abs(J).max())
+    # Relative tolerance: inertias are ~1e-9 kg m^2, far below allclose's default atol.
+    if not np.allclose(J, J.T, rtol=1e-9, atol=1e-12 * scale):
+        raise ValueError("inertia must be symmetric")
+    if scale == 0 or np.linalg.eigvalsh(J).min() <= 0:
+        raise ValueError("inertia must be positive definite")
+    if not (mass > 0 and np.isfinite(mass)):
+        raise ValueError(f"mass must be positive and finite, got {mass}")
     return np.array([mass, J[0, 0], J[1, 1], J[2, 2], J[0, 1], J[0, 2], J[1, 2]])
 
 

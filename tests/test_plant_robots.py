@@ -184,6 +184,16 @@ def test_bad_input_raises():
         BEE.wing_wrench([1e-4, -1e-4, 1e-4, 1e-4])  # a magnitude cannot be negative
     with pytest.raises(ValueError, match="mass"):
         plant.bee_plus_plus(mass=-1.0)
+    with pytest.raises(ValueError, match="inertia must be positive definite"):
+        plant.bee_plus_plus(inertia=-np.diag([1.0, 1.0, 4.0]) * 1e-9)
+    with pytest.raises(ValueError, match="inertia must be symmetric"):
+        plant.bee_plus_plus(inertia=np.array([[1.0, 0.5, 0], [0, 1.0, 0], [0, 0, 4.0]]) * 1e-9)
+    with pytest.raises(ValueError, match="beta"):
+        plant.bee_plus_plus(beta=float("nan"))
+    with pytest.raises(ValueError, match="d3"):
+        plant.bee_plus_plus(d3=0.0)
+    with pytest.raises(ValueError, match="random_torque_std"):
+        plant.Disturbances(random_torque_std=(1e-7, 0.0))
     with pytest.raises(ValueError, match="torque_offset"):
         plant.robobee(torque_offset=(1.0, 2.0))
     with pytest.raises(TypeError):
