@@ -220,7 +220,18 @@ class BeePlusPlus(Robot):
 
 
 def bee_plus_plus(**overrides) -> BeePlusPlus:
-    """The Bee++ of Bena et al. 2022 (95 mg, four ISP wings); keyword overrides any field."""
+    """The Bee++ of Bena et al. 2022 (95 mg, four ISP wings); keyword overrides any field.
+
+    Parameters
+    ----------
+    **overrides
+        Any :class:`BeePlusPlus` field (SI units), e.g. ``mass``, ``inertia``, ``beta``.
+
+    Returns
+    -------
+    BeePlusPlus
+        Defaults cited in :mod:`plant.parameters`.
+    """
     fields = dict(
         name="Bee++",
         mass=P.BEE_MASS,

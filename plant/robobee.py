@@ -108,7 +108,18 @@ class RoboBee(Robot):
 
 
 def robobee(**overrides) -> RoboBee:
-    """The 80-mg RoboBee of Chirarattananon et al. 2014; keyword overrides any field."""
+    """The 80-mg RoboBee of Chirarattananon et al. 2014; keyword overrides any field.
+
+    Parameters
+    ----------
+    **overrides
+        Any :class:`RoboBee` field (SI units), e.g. ``mass``, ``torque_offset``.
+
+    Returns
+    -------
+    RoboBee
+        Defaults cited in :mod:`plant.parameters`.
+    """
     fields = dict(
         name="RoboBee",
         mass=P.ROBOBEE_MASS,

@@ -118,7 +118,20 @@ class PiecewisePolynomial:
 
     # ------------------------------------------------------------------ evaluation
     def __call__(self, t: float | np.ndarray, derivative: int = 0) -> np.ndarray:
-        """Value or ``derivative``-th time derivative: (D,) for a scalar ``t``, (K, D) else."""
+        """Value or ``derivative``-th time derivative of the trajectory.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Time(s) (s); outside ``[times[0], times[-1]]`` the end points are held at rest.
+        derivative : int
+            Order of the time derivative (0: position).
+
+        Returns
+        -------
+        ndarray
+            (D,) for a scalar ``t``, (K, D) for K times.
+        """
         if isinstance(derivative, bool) or int(derivative) != derivative or derivative < 0:
             raise ValueError(f"derivative: must be an integer >= 0, got {derivative!r}")
         derivative = int(derivative)
@@ -174,7 +187,18 @@ class PiecewisePolynomial:
 
     # ------------------------------------------------------------------ cost
     def cost(self, order: int) -> float:
-        """Exact sum over axes of ``int (d^order p/dt^order)^2 dt`` over the whole trajectory."""
+        """Exact sum over axes of ``int (d^order p/dt^order)^2 dt`` over the whole trajectory.
+
+        Parameters
+        ----------
+        order : int
+            Derivative order (2 acceleration, 3 jerk, 4 snap).
+
+        Returns
+        -------
+        float
+            Computed from the coefficients (no quadrature).
+        """
         if isinstance(order, bool) or int(order) != order or order < 0:
             raise ValueError(f"order: must be an integer >= 0, got {order!r}")
         return float(np.sum(self.segment_costs(int(order))))
