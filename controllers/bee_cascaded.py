@@ -30,6 +30,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from controllers._guards import all_finite, nan_unless
 from controllers.attitude import (
     attitude_error,
     attitude_torque,
@@ -75,15 +76,6 @@ def thrust_command(f_a: Any, q: Any) -> Any:
     ``b3`` is the third column of ``R(q)`` for the (unit) measured attitude ``q``.
     """
     return ca.dot(f_a, rotation_matrix(q)[:, 2])
-
-
-def _all_finite(*xs: Any) -> Any:
-    """1 when every entry is finite (``|x| < inf`` is false for NaN and for inf)."""
-    v = ca.vertcat(*xs)
-    ok = 1
-    for i in range(v.shape[0]):
-        ok = ca.logic_and(ok, ca.fabs(v[i]) < ca.inf)
-    return ok
 
 
 class BeeCascaded:
@@ -241,10 +233,9 @@ class BeeCascaded:
 
         xc_next = ca.fmin(ca.fmax(xc + dt * r_e, -lim), lim)
         u = ca.vertcat(f, tau)
-        ok = _all_finite(xc, y, r)
-        nan = float("nan")
-        xc_next = ca.if_else(ok, xc_next, nan * ca.DM.ones(N_STATE))
-        u = ca.if_else(ok, u, nan * ca.DM.ones(sg.CMD_DIM))
+        ok = all_finite(xc, y, r)
+        xc_next = nan_unless(ok, xc_next)
+        u = nan_unless(ok, u)
         return ca.Function("step", [xc, y, r], [xc_next, u], ["xc", "y", "r"], ["xc_next", "u"])
 
     def step_function(self) -> ca.Function:

@@ -47,6 +47,7 @@ import casadi as ca
 import numpy as np
 
 from controllers import single_loop_laws as laws
+from controllers._guards import all_finite, nan_unless
 from controllers.single_loop_gains import SingleLoopGains, default_gains
 from controllers.single_loop_laws import lyapunov_function
 from plant.quaternion import rotation_matrix
@@ -64,11 +65,6 @@ from plant.signals import (
 __all__ = ["SingleLoopAdaptive", "SingleLoopGains", "lyapunov_function", "sliding_variables"]
 
 _N_PRED = 12
-
-
-def _nan_if_nonfinite(flag: ca.SX, expr: ca.SX) -> ca.SX:
-    """``expr`` where ``flag`` is 1, NaN where it is 0 (``sqrt(-1)``; no ``if_else`` masking)."""
-    return expr + ca.sqrt(flag - 1)
 
 
 class SingleLoopAdaptive:
@@ -299,12 +295,9 @@ class SingleLoopAdaptive:
                             d["tau_hat"] + dt * d["tau_dot"], f1n, f2n)
         else:
             xn = ca.vertcat(t_f_next)
-        ok = 1
-        for vec in (xc, y, r):
-            for i in range(vec.numel()):
-                ok = ca.logic_and(ok, ca.fabs(vec[i]) < ca.inf)
-        u = _nan_if_nonfinite(ok, u)
-        xn = _nan_if_nonfinite(ok, xn)
+        ok = all_finite(xc, y, r)
+        u = nan_unless(ok, u)
+        xn = nan_unless(ok, xn)
         return ca.Function("step", [xc, y, r], [xn, u], ["xc", "y", "r"], ["xc_next", "u"])
 
     @cached_property
