@@ -24,7 +24,7 @@ import numpy as np
 
 from experiments import metrics as M
 from experiments.flights import fly_seeds, nominal_controller
-from experiments.results import ScenarioResult, make_metrics
+from experiments.results import ScenarioResult, scenario_result
 
 #: Hover set point of every Bee++ experiment, Sec. IV-C: [0, 0, 15] cm.
 ROBOT = "bee++"
@@ -52,19 +52,9 @@ def _position_metrics(logs, t0=None, t1=None, desc=""):
 
 def _result(name, description, logs, values, seeds, sensing, controller, start, disturbances,
             extra=None):
-    return ScenarioResult(
-        scenario=name,
-        description=description,
-        robot="bee++",
-        controller=controller.name,
-        sensing=sensing,
-        disturbances=disturbances,
-        logs=logs,
-        metrics=make_metrics(name, values),
-        seeds=tuple(int(s) for s in seeds),
-        wall_time=time.perf_counter() - start,
-        extra=extra or {},
-    )
+    return scenario_result(name, description, robot="bee++", controller=controller.name,
+                           logs=logs, values=values, seeds=seeds, sensing=sensing,
+                           disturbances=disturbances, start=start, extra=extra)
 
 
 def hover(

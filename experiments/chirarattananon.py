@@ -33,7 +33,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from experiments.flights import fly_seeds, nominal_controller
-from experiments.results import ScenarioResult, make_metrics
+from experiments.results import ScenarioResult, scenario_result
 
 #: The three waypoints (m) of the trajectory-following flights (our choice, see module doc).
 ROBOT = "robobee"
@@ -120,19 +120,9 @@ def _result(name, description, logs, t0, t1, seeds, sensing, ctrl, start,
                      f"[{t0:g}, {t1:g}] s")
         for i, a in enumerate("xyz")
     }
-    return ScenarioResult(
-        scenario=name,
-        description=description,
-        robot="robobee",
-        controller=ctrl.name,
-        sensing=sensing,
-        disturbances=disturbances,
-        logs=logs,
-        metrics=make_metrics(name, values),
-        seeds=tuple(int(s) for s in seeds),
-        wall_time=time.perf_counter() - start,
-        extra=extra or {},
-    )
+    return scenario_result(name, description, robot="robobee", controller=ctrl.name, logs=logs,
+                           values=values, seeds=seeds, sensing=sensing,
+                           disturbances=disturbances, start=start, extra=extra)
 
 
 def hover(

@@ -7,6 +7,8 @@ Metrics are stored in SI units (``value``); the paper unit is used only when a m
 from __future__ import annotations
 
 import math
+import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -158,6 +160,40 @@ def make_metrics(
         mean = sum(finite) / len(finite) if finite else math.nan
         out[name] = Metric(name, mean, unit, desc, paper_value(scenario, name))
     return out
+
+
+def scenario_result(
+    name: str,
+    description: str,
+    *,
+    robot: str,
+    controller: str,
+    logs: list,
+    values: dict[str, tuple[list[float], str, str]],
+    seeds: Sequence[int],
+    sensing: str,
+    disturbances: str,
+    start: float,
+    extra: dict | None = None,
+) -> ScenarioResult:
+    """A :class:`ScenarioResult` from a scenario's flights and per-seed values.
+
+    ``values`` is as for :func:`make_metrics`; ``start`` is the ``time.perf_counter()`` reading
+    taken when the scenario started (its wall time is measured up to now).
+    """
+    return ScenarioResult(
+        scenario=name,
+        description=description,
+        robot=robot,
+        controller=controller,
+        sensing=sensing,
+        disturbances=disturbances,
+        logs=logs,
+        metrics=make_metrics(name, values),
+        seeds=tuple(int(s) for s in seeds),
+        wall_time=time.perf_counter() - start,
+        extra=extra or {},
+    )
 
 
 def format_rows(rows: list[dict[str, Any]]) -> str:
