@@ -172,6 +172,9 @@ def build_closed_loop_step(robot, controller, sensing, parasitic: bool, substeps
 
 #: Largest number of controller steps inlined into one SX block (bigger blocks build slower).
 MAX_UNROLL = 20
+#: Largest inlined chunk (SX instructions) of a compiled block: gcc -O1 takes ~0.3 ms per
+#: instruction, so a compiled block inlines fewer steps and loops over them (a C loop) instead.
+MAX_COMPILED_INSTRUCTIONS = 6_000
 
 
 def _unrolled_block(step: ca.Function, layout: ClosedLoopLayout, m: int) -> ca.Function:
@@ -196,17 +199,24 @@ def _unrolled_block(step: ca.Function, layout: ClosedLoopLayout, m: int) -> ca.F
     return ca.Function(f"steps{m}", [X, R, T, Nz, th, de], [x, first, nsat])
 
 
-def build_flight(step: ca.Function, layout: ClosedLoopLayout, n_inner: int, n_log: int):
-    """Whole flight as one function: a two-level mapaccum (inner: the steps between two log
-    samples; outer: the log samples).
+def build_block(step: ca.Function, layout: ClosedLoopLayout, n_inner: int,
+                compile_block=None) -> ca.Function:
+    """The duration-independent block that advances the loop by one log sample (``n_inner``
+    steps): ``Function('block', [x, R (22, n_inner), ticks (1, n_inner), noise (9, n_inner),
+    theta, delta], [x_end, log (n_log + 1)])``, the log being the step log at the block's first
+    step plus the fraction of the block's steps that saturated.
 
-    ``Function('flight', [x0, R (22, N), ticks (1, N), noise (9, N), theta, delta],
-    [logs (n_log + 1, n_log), x_end])``, ``N = n_inner n_log``; each log column is the step log at
-    the block's first step plus the fraction of the block's steps that saturated.  The inner level
-    is inlined SX (up to ``MAX_UNROLL`` steps; longer log periods map over such chunks).
+    The steps are inlined SX (up to ``MAX_UNROLL`` of them; longer log periods loop over such
+    chunks with a mapaccum).  ``compile_block`` (e.g. ``plant.compiled.cached_external``) turns
+    the block into compiled code; its chunks then inline at most ``MAX_COMPILED_INSTRUCTIONS``
+    (the C loop over chunks costs nothing measurable, the compile time grows with the chunk).
     """
     m = max(d for d in range(1, min(n_inner, MAX_UNROLL) + 1) if n_inner % d == 0)
     chunk = _unrolled_block(step, layout, m)
+    if compile_block is not None:
+        while m > 1 and chunk.n_instructions() > MAX_COMPILED_INSTRUCTIONS:
+            m = max(d for d in range(1, m) if n_inner % d == 0)
+            chunk = _unrolled_block(step, layout, m)
     if m == n_inner:
         X, R, T, Nz, th, de = chunk.sx_in()
         x_end, first, nsat = chunk(X, R, T, Nz, th, de)
@@ -222,6 +232,17 @@ def build_flight(step: ca.Function, layout: ClosedLoopLayout, n_inner: int, n_lo
         xs, firsts, nsats = chunk.mapaccum("chunks", n_inner // m)(X, R, T, Nz, th, de)
         block = ca.Function("block", [X, R, T, Nz, th, de],
                             [xs[:, -1], ca.vertcat(firsts[:, 0], ca.sum2(nsats) / n_inner)])
+    return block if compile_block is None else compile_block(block)
+
+
+def build_flight(block: ca.Function, layout: ClosedLoopLayout, n_inner: int, n_log: int):
+    """Whole flight as one function: CasADi's ``mapaccum`` of :func:`build_block` over the
+    ``n_log`` log samples.
+
+    ``Function('flight', [x0, R (22, N), ticks (1, N), noise (9, N), theta, delta],
+    [logs (n_log + 1, n_log), x_end])``, ``N = n_inner n_log``.  Only this outer level depends on
+    the duration; it costs ~1 us per log sample around a compiled block.
+    """
     outer = block.mapaccum("samples", n_log)
     X0 = ca.MX.sym("x0", layout.n_state)
     R = ca.MX.sym("R", REF_DIM, n_inner * n_log)

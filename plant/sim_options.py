@@ -36,12 +36,18 @@ class SimOptions:
     plant_substeps : int
         RK4 steps per controller period.
     compile : bool | None
-        Compile the built flight to machine code with CasADi's JIT (C code generation and the
-        system C compiler): several times faster per flight, a few seconds more for the first
-        build.  ``None`` (default): interpreted until the flights of a built function total
-        ``AUTO_COMPILE_STEPS`` controller steps, compiled from then on when a C compiler
-        (``gcc``/``cc``) is on the PATH.  Results equal the interpreted function's up to
-        floating-point round-off.
+        Evaluate the flight through a compiled block: the duration-independent function that
+        advances one log sample (sensing, controller and plant over the steps between two log
+        samples) is generated as C, compiled once with the system C compiler (``gcc``/``cc``,
+        -O1) into an on-disk cache (``$MICROFLIGHT_CACHE_DIR``, else
+        ``$XDG_CACHE_HOME/microflight``, else ``~/.cache/microflight``) keyed by a hash of the
+        source, and loaded from there by every later build in any process; CasADi's outer
+        ``mapaccum`` over the log samples wraps it, so one compile serves every duration.  About
+        ten times faster per flight than interpreted; a cold-cache compile costs ~1-2 s once.
+        ``None`` (default): compiled when a C compiler is on the PATH (and the cache directory
+        is writable), interpreted otherwise, silently.
+        ``True``: compiled (ValueError without a compiler); ``False``: interpreted.  Results equal
+        the interpreted function's up to floating-point round-off.
     """
 
     sensing: Any = "realistic"

@@ -10,10 +10,12 @@ hundred rad/s (lambda h < 0.1 at 2 kHz), where RK4's local error ~ (lambda h)^5 
 less than 1e-6 m.
 
 The per-step inputs (reference samples, capture ticks, noise) are precomputed arrays; the flight is
-a two-level ``mapaccum`` (``plant.closed_loop.build_flight``) evaluated in one call; built
-functions are cached on (robot class, controller step, sensing, options), so a second flight with
-the same robot type and controller starts at once.  Robot and disturbance parameters are inputs of
-the built function: other parameter values reuse it.
+the duration-independent one-log-sample block (``plant.closed_loop.build_block``) iterated by an
+outer ``mapaccum`` (``build_flight``) in one call.  With a C compiler the block is compiled code
+from an on-disk cache shared by all processes (``plant.compiled.cached_external``; the ``compile``
+option).  Built functions are cached on (robot class, controller step, sensing, options), so a
+second flight with the same robot type and controller -- of any duration -- starts at once.  Robot
+and disturbance parameters are inputs of the built function: other parameter values reuse it.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ import numpy as np
 
 from plant import closed_loop as cl
 from plant import sensing as sen
-from plant.compiled import compiler_available, evaluate, jit
+from plant.compiled import cached_external, compiler_available, evaluate
 from plant.crash import detect_crash
 from plant.disturbances import Disturbances
 from plant.flightlog import FlightLog
@@ -42,14 +44,8 @@ from plant.sim_options import (
     seeded_generator,
 )
 
-#: With ``compile=None`` a built flight is compiled once the controller steps it has flown
-#: (summed over its flights, a batch counting all of its own) pass this number.  A compile costs
-#: ~5 s, what the interpreter loses (~15 us per step) over ~3e5 steps: one-off and short flights
-#: stay interpreted, repeated long ones (seeds, sweeps, batches) get compiled.
-AUTO_COMPILE_STEPS = 400_000
-_USES: dict = {}
-
 _STEP_CACHE: dict = {}
+_BLOCK_CACHE: dict = {}
 _FLIGHT_CACHE: dict = {}
 
 
@@ -185,8 +181,34 @@ def initial_closed_loop_state(robot: Robot, controller, x_rb: np.ndarray, r0: np
     return np.concatenate([x_rb, robot.hover_actuator_state(), d0, u0, s0, xc0])
 
 
-def _prepare(robot, controller, reference, duration, seed, opts: SimOptions,
-             n_flights: int = 1):
+def _use_compiled(compile_option) -> bool:
+    """The ``compile`` option resolved: ``None`` means compiled when a C compiler is present."""
+    if compile_option is None:
+        return compiler_available()
+    if compile_option and not compiler_available():
+        raise ValueError("compile=True needs a C compiler (gcc or cc) on the PATH; "
+                         "use compile=False or compile=None")
+    return bool(compile_option)
+
+
+def _block(key, step, layout, n_inner: int, use_c: bool, strict: bool) -> ca.Function | None:
+    """The one-log-sample block (``plant.closed_loop.build_block``), cached in memory; compiled
+    blocks come from the on-disk cache of ``plant.compiled.cached_external``.  A compiled block
+    that cannot be built (unwritable cache directory, compiler error) raises when ``strict``,
+    else gives None (remembered: the caller falls back to the interpreted block)."""
+    bkey = (key, n_inner, use_c)
+    if bkey not in _BLOCK_CACHE:
+        try:
+            _BLOCK_CACHE[bkey] = cl.build_block(step, layout, n_inner,
+                                                cached_external if use_c else None)
+        except (OSError, RuntimeError):
+            if strict or not use_c:
+                raise
+            _BLOCK_CACHE[bkey] = None
+    return _BLOCK_CACHE[bkey]
+
+
+def _prepare(robot, controller, reference, duration, seed, opts: SimOptions):
     if not isinstance(robot, Robot):
         raise ValueError(f"robot must be a plant.Robot, got {type(robot).__name__}")
     _check_controller(controller)
@@ -203,17 +225,14 @@ def _prepare(robot, controller, reference, duration, seed, opts: SimOptions,
     noise = rng.standard_normal((cl.NOISE_DIM, N))
     ticks = (np.arange(N) % ratio == 0).astype(float)[None, :]
     theta, delta = closed_loop_parameters(robot, controller, opts.disturbances)
-    base = (key, n_inner, n_log)
-    if opts.compile is None:
-        _USES[base] = _USES.get(base, 0) + n_flights * N
-        use_jit = _USES[base] > AUTO_COMPILE_STEPS and compiler_available()
-    else:
-        use_jit = bool(opts.compile)
-    fkey = (*base, use_jit)
+    use_c = _use_compiled(opts.compile)
+    block = _block(key, step, layout, n_inner, use_c, strict=opts.compile is not None)
+    if block is None:  # compile=None and the compiled block failed: interpreted
+        use_c = False
+        block = _block(key, step, layout, n_inner, False, strict=True)
+    fkey = (key, n_inner, n_log, use_c)
     if fkey not in _FLIGHT_CACHE:
-        flight = _FLIGHT_CACHE.get((*base, False)) or cl.build_flight(step, layout, n_inner,
-                                                                       n_log)
-        _FLIGHT_CACHE[fkey] = jit(flight) if use_jit else flight
+        _FLIGHT_CACHE[fkey] = cl.build_flight(block, layout, n_inner, n_log)
     args = (x0, R.T, ticks, noise, theta, delta)
     meta = dict(t=t[::n_inner], R=R[::n_inner], layout=layout, sensing=sensing, opts=opts,
                 robot=robot, controller=controller, rate=rate, duration=float(duration))
@@ -339,12 +358,9 @@ def simulate_batch(robot, controller, reference, duration: float, *, seeds=None,
     logs: list[FlightLog] = []
     for start in range(0, B, chunk):
         part = jobs[start:start + chunk]
-        first = _prepare(part[0][0], controller, part[0][1], duration, part[0][2],
-                         make_options({**options, "disturbances": part[0][3]}),
-                         n_flights=B if start == 0 else 0)
-        preps = [first] + [_prepare(r, controller, ref, duration, s,
-                                    make_options({**options, "disturbances": d}), n_flights=0)
-                           for r, ref, s, d in part[1:]]
+        preps = [_prepare(r, controller, ref, duration, s,
+                          make_options({**options, "disturbances": d}))
+                 for r, ref, s, d in part]
         fkey = preps[0][0]
         if any(p[0] != fkey for p in preps):
             raise ValueError("simulate_batch flights must share controller, sensing, duration")

@@ -344,12 +344,24 @@ def test_duration_that_is_not_a_number_names_duration():
         plant.simulate(BEE, HOVER_BEE, HoverRef(), "long")
 
 
-@pytest.mark.skipif(not plant.compiled.compiler_available(), reason="no C compiler")
-def test_compiled_flight_equals_interpreted():
-    a = plant.simulate(BEE, HOVER_BEE, HoverRef(), 0.2, seed=2, compile=False)
-    b = plant.simulate(BEE, HOVER_BEE, HoverRef(), 0.2, seed=2, compile=True)
-    assert np.allclose(a.position, b.position, rtol=0, atol=1e-12)
-    assert np.allclose(a.measurement, b.measurement, rtol=0, atol=1e-9)
+NEEDS_CC = pytest.mark.skipif(not plant.compiled.compiler_available(), reason="no C compiler")
+_LOGGED = ("position", "velocity", "quaternion", "angular_velocity", "command", "force", "torque",
+           "measurement", "controller_state", "saturation")
+
+
+@NEEDS_CC
+def test_compiled_flight_equals_interpreted(tmp_path, monkeypatch):
+    """The compiled block and CasADi's interpreter evaluate the same expression graph."""
+    monkeypatch.setenv("MICROFLIGHT_CACHE_DIR", str(tmp_path))
+    a = plant.simulate(BEE, HOVER_BEE, HoverRef((0.02, 0, 0.12), yaw=0.3), 0.2, seed=2,
+                       compile=False)
+    b = plant.simulate(BEE, HOVER_BEE, HoverRef((0.02, 0, 0.12), yaw=0.3), 0.2, seed=2,
+                       compile=True)
+    assert a.t.size == b.t.size == 200 and not a.crashed
+    for name in _LOGGED:
+        x, y = getattr(a, name), getattr(b, name)
+        scale = max(float(np.max(np.abs(x))), 1e-300)
+        assert np.allclose(y, x, rtol=1e-12, atol=1e-12 * scale), name
 
 
 def test_default_start_at_rest_and_ideal_measurement_is_the_true_state():
@@ -368,19 +380,65 @@ def test_default_start_at_rest_and_ideal_measurement_is_the_true_state():
     assert np.max(np.abs(acc_fd[5:-5] - y[5:-5, 6:9])) < 0.05 * np.max(np.abs(y[:, 6:9]))
 
 
-@pytest.mark.skipif(not plant.compiled.compiler_available(), reason="no C compiler")
-def test_auto_compile_after_repeated_flights(monkeypatch):
+@NEEDS_CC
+def test_default_is_compiled_and_falls_back_silently(tmp_path, monkeypatch):
     from plant import simulator
 
-    monkeypatch.setattr(simulator, "AUTO_COMPILE_STEPS", 250)  # a 0.05-s flight: 100 steps
+    monkeypatch.setenv("MICROFLIGHT_CACHE_DIR", str(tmp_path / "cache"))
     ref = HoverRef((0, 0, 0.12))
     ctrl = HoverController(BEE, w_pos=4.0)
-    logs = [plant.simulate(BEE, ctrl, ref, 0.05, seed=s) for s in range(4)]
+    log = plant.simulate(BEE, ctrl, ref, 0.05)
     kinds = {k[-1] for k in simulator._FLIGHT_CACHE if len(k) == 4 and k[0][1] ==
              id(ctrl.step_function())}
-    assert kinds == {False, True}  # interpreted first, compiled once it was reused
-    again = plant.simulate(BEE, ctrl, ref, 0.05, seed=0, compile=False)
-    assert np.allclose(again.position, logs[0].position, rtol=0, atol=1e-12)
+    assert kinds == {True}
+    assert list((tmp_path / "cache").glob("*.so"))  # the compiled block went to the cache
+    again = plant.simulate(BEE, ctrl, ref, 0.05, compile=False)
+    assert np.allclose(again.position, log.position, rtol=0, atol=1e-12)
+    # a cache directory that cannot be created: the default flies interpreted, True raises
+    (tmp_path / "file").write_text("")
+    monkeypatch.setenv("MICROFLIGHT_CACHE_DIR", str(tmp_path / "file" / "cache"))
+    other = HoverController(BEE, w_pos=5.0)
+    assert plant.simulate(BEE, other, ref, 0.02).t.size == 20
+    with pytest.raises(OSError):
+        plant.simulate(BEE, HoverController(BEE, w_pos=6.0), ref, 0.02, compile=True)
+
+
+@NEEDS_CC
+def test_compiled_block_is_loaded_from_the_disk_cache(tmp_path, monkeypatch):
+    """A second build (in-memory caches cleared, as in a new process) compiles nothing and
+    reuses the library; another duration reuses the same duration-independent block."""
+    from plant import compiled, simulator
+
+    monkeypatch.setenv("MICROFLIGHT_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(compiled, "_LOADED", {})
+    monkeypatch.setattr(simulator, "_FLIGHT_CACHE", {})
+    monkeypatch.setattr(simulator, "_BLOCK_CACHE", {})
+    monkeypatch.setattr(simulator, "_STEP_CACHE", {})
+    ctrl, ref = HoverController(BEE, w_pos=3.0), HoverRef((0, 0, 0.1))
+    n0 = compiled.COMPILES[0]
+    a = plant.simulate(BEE, ctrl, ref, 0.05, seed=1, compile=True)
+    (lib,) = tmp_path.glob("*.so")
+    stamp = lib.stat().st_mtime_ns
+    assert compiled.COMPILES[0] == n0 + 1
+    compiled._LOADED.clear()  # what a new process starts with
+    simulator._FLIGHT_CACHE.clear()
+    simulator._BLOCK_CACHE.clear()
+    simulator._STEP_CACHE.clear()
+    b = plant.simulate(BEE, ctrl, ref, 0.05, seed=1, compile=True)
+    c = plant.simulate(BEE, ctrl, ref, 0.08, seed=1, compile=True)
+    assert compiled.COMPILES[0] == n0 + 1 and lib.stat().st_mtime_ns == stamp
+    assert list(tmp_path.glob("*.so")) == [lib] and not list(tmp_path.glob(".build_*"))
+    assert np.array_equal(a.position, b.position) and c.t.size == 80
+
+
+def test_compile_true_without_a_compiler_names_compile(monkeypatch):
+    from plant import simulator
+
+    monkeypatch.setattr(simulator, "compiler_available", lambda: False)
+    with pytest.raises(ValueError, match="compile"):
+        plant.simulate(BEE, HOVER_BEE, HoverRef(), 0.01, compile=True)
+    log = plant.simulate(BEE, HOVER_BEE, HoverRef(), 0.01)  # default: interpreted, silently
+    assert log.t.size == 10
 
 
 def test_robobee_thrust_lag_response_and_saturation_log():
