@@ -1,18 +1,23 @@
 """Benchmark of plant.simulate: build time, per-flight time, batch throughput, log memory.
 
-Run:  .venv/bin/python benchmarks/plant_simulate.py [--flights 100] [--robobee]
+Run:  .venv/bin/python benchmarks/plant_simulate.py [--flights 100] [--robobee] [--cache-dir D]
 
 A 20-s Bee++ flight at 2 kHz control (40 000 steps) with realistic sensing (500 Hz motion
 capture, 6 ms latency, noise, filtered derivatives), flown by controllers.BeeCascaded when that
 package is importable (else a plain PD hover controller defined here).  Prints wall-clock and CPU
 seconds (the CPU figure is what one core spends; on a shared machine wall time is larger).
+For the default path (``compile=None``: the compiled one-log-sample block from the on-disk cache)
+it prints the first call with an empty cache (compile), with a warm cache after clearing every
+in-memory cache, in a new Python process, and the built flight.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import subprocess
 import sys
+import tempfile
 import time
 
 import casadi as ca
@@ -94,20 +99,60 @@ def log_bytes(log) -> int:
     return sum(getattr(log, k).nbytes for k in plant.flightlog._ARRAYS)
 
 
+def clear_memory_caches() -> None:
+    """What a new process starts with: no built or loaded function in memory."""
+    from plant import compiled, simulator
+
+    for cache in (simulator._STEP_CACHE, simulator._BLOCK_CACHE, simulator._FLIGHT_CACHE):
+        cache.clear()
+    compiled.clear_loaded()
+
+
+def new_process_flight(robot_flag: str, T: float) -> str:
+    """One default flight in a fresh Python process (same cache directory): its first-call time
+    and the number of C compilations it ran."""
+    code = ("import sys, time; sys.path.insert(0, 'benchmarks'); import plant_simulate as b; "
+            "from plant import compiled; t = time.perf_counter(); "
+            f"b.one_flight('{robot_flag}', {T!r}); "
+            "print(f'{time.perf_counter() - t:.2f} s, {compiled.COMPILES[0]} compiles')")
+    root = os.path.join(os.path.dirname(__file__), "..")
+    out = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True)
+    return out.stdout.strip().splitlines()[-1] if out.returncode == 0 else out.stderr[-500:]
+
+
+def one_flight(robot_flag: str, T: float):
+    robot = plant.robobee() if robot_flag == "robobee" else plant.bee_plus_plus()
+    return plant.simulate(robot, controller_for(robot), Hover(), T)
+
+
 def bench_robot(robot, T: float, flights: int, batch: bool) -> None:
+    from plant import compiled
+
     ctrl = controller_for(robot)
     ref = Hover()
     steps = int(T * ctrl.rate)
     print(f"\n{robot.name} / {ctrl.name}: {T:g} s at {ctrl.rate:g} Hz = {steps} steps, "
           "realistic sensing")
 
-    def fly(seed=0, comp=True):
+    def fly(seed=0, comp=None):
         return plant.simulate(robot, ctrl, ref, T, seed=seed, compile=comp)
 
-    for comp in (False, True):
-        label = "compiled" if comp else "interpreted"
+    for comp in (False, None):
+        label = "default" if comp is None else "interpreted"
+        clear_memory_caches()
+        n0 = compiled.COMPILES[0]
         log, wall, cpu = timed(lambda c=comp: fly(0, c))
-        print(f"  {label:11s} first call (build + flight): {wall:6.2f} s wall, {cpu:5.2f} s CPU")
+        cold = f"empty cache, {compiled.COMPILES[0] - n0} compiles" if comp is None else "build"
+        print(f"  {label:11s} first call ({cold} + flight): {wall:6.2f} s wall, {cpu:5.2f} s CPU")
+        if comp is None:
+            clear_memory_caches()
+            n0 = compiled.COMPILES[0]
+            log, wall, cpu = timed(lambda c=comp: fly(0, c))
+            print(f"  {label:11s} first call (warm disk cache, {compiled.COMPILES[0] - n0} "
+                  f"compiles, memory cleared): {wall:.2f} s wall, {cpu:.2f} s CPU")
+            flag = "robobee" if isinstance(robot, plant.RoboBee) else "bee"
+            print(f"  {label:11s} first call in a new process (warm disk cache): "
+                  f"{new_process_flight(flag, T)}")
         runs = [timed(lambda c=comp, s=seed: fly(s, c)) for seed in range(1, 4)]
         log = runs[-1][0]
         wall, cpu = min(r[1] for r in runs), min(r[2] for r in runs)
@@ -118,10 +163,10 @@ def bench_robot(robot, T: float, flights: int, batch: bool) -> None:
     if not batch:
         return
     seeds = list(range(flights))
-    timed(lambda: plant.simulate_batch(robot, ctrl, ref, T, seeds=seeds[:2], compile=True))
+    timed(lambda: plant.simulate_batch(robot, ctrl, ref, T, seeds=seeds[:2]))
     for par in ("serial", "thread"):
         logs, wall, cpu = timed(lambda p=par: plant.simulate_batch(
-            robot, ctrl, ref, T, seeds=seeds, compile=True, parallelization=p))
+            robot, ctrl, ref, T, seeds=seeds, parallelization=p))
         print(f"  batch of {flights} ({par} map, built): {wall:.2f} s wall, {cpu:.2f} s CPU = "
               f"{flights / wall:.1f} flights/s; crashed {sum(g.crashed for g in logs)}")
 
@@ -131,7 +176,11 @@ def main() -> int:
     ap.add_argument("--flights", type=int, default=100, help="batch size (default 100)")
     ap.add_argument("--duration", type=float, default=20.0)
     ap.add_argument("--robobee", action="store_true", help="also time a RoboBee flight")
+    ap.add_argument("--cache-dir", default=None,
+                    help="compiled-block cache (default: a new empty temporary directory)")
     args = ap.parse_args()
+    os.environ["MICROFLIGHT_CACHE_DIR"] = args.cache_dir or tempfile.mkdtemp(prefix="mf_bench_")
+    print(f"cache directory {os.environ['MICROFLIGHT_CACHE_DIR']}")
     print(f"casadi {ca.__version__}, load average {os.getloadavg()[0]:.1f} "
           f"on {os.cpu_count()} cores")
     bench_robot(plant.bee_plus_plus(), args.duration, args.flights, batch=True)
