@@ -235,21 +235,43 @@ def build_block(step: ca.Function, layout: ClosedLoopLayout, n_inner: int,
     return block if compile_block is None else compile_block(block)
 
 
+#: Log samples per outer ``mapaccum``: CasADi 3.8 builds ``mapaccum(N)`` in ~0.2 s for
+#: N < 10 000 but in ~2-3 s from N = 10 000 on (measured, benchmarks/plant_simulate.py), so
+#: longer flights chain pieces of this many samples in one MX graph.
+OUTER_PIECE = 5000
+_PIECES: dict[tuple[int, int], tuple[ca.Function, ca.Function]] = {}
+
+
+def _piece(block: ca.Function, n: int) -> ca.Function:
+    """``block.mapaccum`` over ``n`` samples; the full ``OUTER_PIECE`` is cached per block."""
+    if n != OUTER_PIECE:
+        return block.mapaccum("samples", n)
+    key = (id(block), n)
+    if key not in _PIECES:  # the entry keeps block alive, so its id stays unique
+        _PIECES[key] = (block, block.mapaccum("samples", n))
+    return _PIECES[key][1]
+
+
 def build_flight(block: ca.Function, layout: ClosedLoopLayout, n_inner: int, n_log: int):
     """Whole flight as one function: CasADi's ``mapaccum`` of :func:`build_block` over the
-    ``n_log`` log samples.
+    ``n_log`` log samples (pieces of at most ``OUTER_PIECE`` samples chained).
 
     ``Function('flight', [x0, R (22, N), ticks (1, N), noise (9, N), theta, delta],
     [logs (n_log + 1, n_log), x_end])``, ``N = n_inner n_log``.  Only this outer level depends on
     the duration; it costs ~1 us per log sample around a compiled block.
     """
-    outer = block.mapaccum("samples", n_log)
     X0 = ca.MX.sym("x0", layout.n_state)
     R = ca.MX.sym("R", REF_DIM, n_inner * n_log)
     T = ca.MX.sym("ticks", 1, n_inner * n_log)
     Nz = ca.MX.sym("noise", NOISE_DIM, n_inner * n_log)
     th = ca.MX.sym("theta", layout.n_theta)
     de = ca.MX.sym("delta", dist.PARAM_DIM)
-    xe, L = outer(X0, R, T, Nz, th, de)
-    return ca.Function("flight", [X0, R, T, Nz, th, de], [L, xe[:, n_log - 1]],
+    q, rest = divmod(n_log, OUTER_PIECE)
+    x, logs, k = X0, [], 0
+    for n in [OUTER_PIECE] * q + ([rest] if rest else []):
+        cols = slice(k * n_inner, (k + n) * n_inner)
+        xe, L = _piece(block, n)(x, R[:, cols], T[:, cols], Nz[:, cols], th, de)
+        x, k = xe[:, n - 1], k + n
+        logs.append(L)
+    return ca.Function("flight", [X0, R, T, Nz, th, de], [ca.horzcat(*logs), x],
                        ["x0", "R", "ticks", "noise", "theta", "delta"], ["logs", "x_end"])

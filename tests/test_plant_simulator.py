@@ -431,6 +431,19 @@ def test_compiled_block_is_loaded_from_the_disk_cache(tmp_path, monkeypatch):
     assert np.array_equal(a.position, b.position) and c.t.size == 80
 
 
+def test_long_flights_chain_outer_pieces_exactly(monkeypatch):
+    """A flight longer than ``OUTER_PIECE`` log samples (here 7 + 7 + 6) is the same flight."""
+    from plant import closed_loop, simulator
+
+    whole = plant.simulate(BEE, HOVER_BEE, HoverRef(), 0.02, seed=4, compile=False)
+    monkeypatch.setattr(simulator, "_FLIGHT_CACHE", {})
+    monkeypatch.setattr(closed_loop, "OUTER_PIECE", 7)
+    pieces = plant.simulate(BEE, HOVER_BEE, HoverRef(), 0.02, seed=4, compile=False)
+    assert pieces.t.size == whole.t.size == 20
+    for name in _LOGGED:
+        assert np.array_equal(getattr(pieces, name), getattr(whole, name)), name
+
+
 def test_compile_true_without_a_compiler_names_compile(monkeypatch):
     from plant import simulator
 
