@@ -25,6 +25,17 @@ class UserError(Exception):
     """An error in the user's input, reported as one line without a traceback."""
 
 
+def positive_int(text: str) -> int:
+    """``argparse`` type for counts (seeds, samples, workers): a whole number >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
 class _OneLineParser(argparse.ArgumentParser):
     """An argument parser whose errors are one line (no usage block), exit status 2."""
 

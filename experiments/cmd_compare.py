@@ -7,7 +7,7 @@ import sys
 import time
 from pathlib import Path
 
-from experiments.cli import UserError
+from experiments.cli import UserError, positive_int
 from experiments.flights import CONTROLLERS, ROBOTS
 from experiments.paths import FAMILIES
 
@@ -28,12 +28,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="path families (default: all)")
     p.add_argument("--levels", action="append", default=[], metavar="FAMILY=L1,L2,...",
                    help="override a family's levels, e.g. waypoints=2,1,0.5 (repeatable)")
-    p.add_argument("--seeds", type=int, default=3, help="seeds per level (default 3)")
+    p.add_argument("--seeds", type=positive_int, default=3, help="seeds per level (default 3)")
     p.add_argument("--ideal", action="store_true", help="ideal sensing instead of realistic")
     p.add_argument("--disturbances", choices=("lab", "none"), default="lab",
                    help="lab: the arena's random torque (experiments.lab, default); none: "
                         "controller and sensing alone")
-    p.add_argument("--workers", type=int, default=None,
+    p.add_argument("--workers", type=positive_int, default=None,
                    help="worker processes (default: all local cores)")
     p.add_argument("--quick", action="store_true",
                    help="two levels per family and one seed (a preview)")
@@ -67,10 +67,6 @@ def run(args: argparse.Namespace) -> int:
     from experiments.batch import stderr_progress
     from experiments.compare import compare
 
-    if args.seeds < 1:
-        raise UserError(f"--seeds: must be at least 1, got {args.seeds}")
-    if args.workers is not None and args.workers < 1:
-        raise UserError(f"--workers: must be at least 1, got {args.workers}")
     levels = dict(QUICK_LEVELS) if args.quick else {}
     levels.update(parse_levels(args.levels))
     seeds = range(1 if args.quick else args.seeds)

@@ -8,7 +8,7 @@ import sys
 import time
 from pathlib import Path
 
-from experiments.cli import UserError
+from experiments.cli import UserError, positive_int
 
 HELP = ("fly every experiment of Bena et al. 2022 and Chirarattananon et al. 2014 and print "
         "our numbers next to the papers'")
@@ -30,7 +30,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="run only these scenarios: " + ", ".join(SCENARIOS))
     p.add_argument("--quick", action="store_true",
                    help="shortened flights (a smoke test; numbers not comparable to the papers)")
-    p.add_argument("--workers", type=int, default=None,
+    p.add_argument("--workers", type=positive_int, default=None,
                    help="worker processes sharing the scenarios (default: all local cores)")
     p.add_argument("--figures", type=Path, default=None, metavar="DIR",
                    help="also draw the papers' figures from the flights into DIR")
@@ -46,8 +46,6 @@ def run(args: argparse.Namespace) -> int:
     if unknown:
         raise UserError(f"--only: unknown scenario {unknown[0]!r}; choose from "
                         f"{', '.join(SCENARIOS)}")
-    if args.workers is not None and args.workers < 1:
-        raise UserError(f"--workers: must be at least 1, got {args.workers}")
     start = time.perf_counter()
 
     def progress(name: str) -> None:

@@ -6,7 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
-from experiments.cli import UserError
+from experiments.cli import UserError, positive_int
 from experiments.flights import CONTROLLERS, ROBOTS
 from experiments.paths import FAMILIES
 
@@ -24,7 +24,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--level", type=float, default=None,
                    help="family level: maneuver time (waypoints) or omega (infinity, yaw_sine); "
                         "default the family's gentlest")
-    p.add_argument("--samples", type=int, default=16, help="number of flights (default 16)")
+    p.add_argument("--samples", type=positive_int, default=16,
+                   help="number of flights (default 16)")
     p.add_argument("--vary", action="append", default=[], metavar="PARAM=SPREAD",
                    help="perturb a robot parameter by a uniform relative spread, e.g. mass=0.1, "
                         "inertia=0.2, latency=0.5 (repeatable)")
@@ -33,7 +34,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--disturbances", choices=("lab", "none"), default="lab",
                    help="lab: the arena's random torque (experiments.lab, default); none: "
                         "controller and sensing alone")
-    p.add_argument("--workers", type=int, default=None,
+    p.add_argument("--workers", type=positive_int, default=None,
                    help="worker processes (default: all local cores)")
     p.add_argument("--json", type=Path, default=None, metavar="FILE",
                    help="write every flight and the statistics to FILE")
@@ -59,10 +60,6 @@ def run(args: argparse.Namespace) -> int:
     from experiments.batch import stderr_progress
     from experiments.sweep import sweep
 
-    if args.samples < 1:
-        raise UserError(f"--samples: must be at least 1, got {args.samples}")
-    if args.workers is not None and args.workers < 1:
-        raise UserError(f"--workers: must be at least 1, got {args.workers}")
     result = sweep(robot=args.robot, controller=args.controller, family_name=args.family,
                    level=args.level, samples=args.samples, vary=parse_vary(args.vary),
                    seed=args.seed, sensing="ideal" if args.ideal else "realistic",

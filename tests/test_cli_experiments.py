@@ -10,7 +10,10 @@ from experiments.cli import main
 
 
 def _run(capsys, *argv):
-    code = main(list(argv))
+    try:
+        code = main(list(argv))
+    except SystemExit as exc:  # argparse's own errors (bad types, bad choices)
+        code = exc.code
     out, err = capsys.readouterr()
     return code, out, err
 
