@@ -59,14 +59,22 @@ def as_int(value: object, name: str, low: int, high: int | None = None) -> int:
     return v
 
 
-def as_positive(value: object, name: str) -> float:
-    """A positive finite float."""
+def as_finite(value: object, name: str) -> float:
+    """A finite float; ``ValueError`` naming ``name`` otherwise."""
     try:
         v = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError):
         raise ValueError(f"{name}: must be a number, got {value!r}") from None
-    if not np.isfinite(v) or v <= 0:
-        raise ValueError(f"{name}: must be positive and finite, got {value!r}")
+    if not np.isfinite(v):
+        raise ValueError(f"{name}: must be finite, got {value!r}")
+    return v
+
+
+def as_positive(value: object, name: str) -> float:
+    """A positive finite float."""
+    v = as_finite(value, name)
+    if v <= 0:
+        raise ValueError(f"{name}: must be positive, got {value!r}")
     return v
 
 

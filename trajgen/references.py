@@ -20,13 +20,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from plant import signals
+from trajgen._validate import as_finite
 from trajgen.yaw_references import (  # noqa: F401  (re-exported: the public yaw references)
     YawConstant,
     YawPointing,
     YawReference,
     YawSine,
     YawSteps,
-    _finite,
     _times,
     _vector3,
     as_yaw_reference,
@@ -158,12 +158,12 @@ def infinity(
     Infinity
         A reference for ``plant.simulate`` with exact derivatives up to snap.
     """
-    w = _finite(omega, "omega")
+    w = as_finite(omega, "omega")
     if w <= 0:
         raise ValueError(f"omega: must be positive, got {omega!r}")
     c = _vector3(center, "center")
     c.setflags(write=False)
-    a = tuple(_finite(v, "amplitudes") for v in amplitudes)
+    a = tuple(as_finite(v, "amplitudes") for v in amplitudes)
     if len(a) != 2:
         raise ValueError(f"amplitudes: expected (a_y, a_z), got {amplitudes!r}")
     return Infinity(yaw=as_yaw_reference(yaw), omega=w, center=c, amplitudes=a)  # type: ignore

@@ -12,7 +12,7 @@ import casadi as ca
 import numpy as np
 
 from plant import signals
-from trajgen._validate import as_times
+from trajgen._validate import as_finite, as_times
 
 
 class YawReference(Protocol):
@@ -47,16 +47,6 @@ def _vector3(value: object, name: str) -> np.ndarray:
         raise ValueError(f"{name}: expected shape (3,), got {v.shape}")
     if not np.all(np.isfinite(v)):
         raise ValueError(f"{name}: contains non-finite values")
-    return v
-
-
-def _finite(value: object, name: str) -> float:
-    try:
-        v = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: must be a number, got {value!r}") from None
-    if not np.isfinite(v):
-        raise ValueError(f"{name}: must be finite, got {value!r}")
     return v
 
 
@@ -204,7 +194,7 @@ def yaw_sine(amplitude: float = np.pi / 4, omega: float = 4.0) -> YawSine:
     YawSine
         A yaw reference with its exact derivatives.
     """
-    return YawSine(_finite(amplitude, "amplitude"), _finite(omega, "omega"))
+    return YawSine(as_finite(amplitude, "amplitude"), as_finite(omega, "omega"))
 
 
 def yaw_pointing(point: np.ndarray, t_on: float = 0.0, yaw_before: float = 0.0) -> YawPointing:
@@ -225,7 +215,7 @@ def yaw_pointing(point: np.ndarray, t_on: float = 0.0, yaw_before: float = 0.0) 
     """
     p = _vector3(point, "point")
     p.setflags(write=False)
-    return YawPointing(p, _finite(t_on, "t_on"), _finite(yaw_before, "yaw_before"))
+    return YawPointing(p, as_finite(t_on, "t_on"), as_finite(yaw_before, "yaw_before"))
 
 
 @dataclass(frozen=True)
@@ -255,6 +245,6 @@ def as_yaw_reference(yaw: object) -> YawReference:
     if isinstance(yaw, bool):
         raise ValueError(f"yaw: must be a number (rad) or a yaw reference, got {yaw!r}")
     try:
-        return YawConstant(_finite(yaw, "yaw"))
+        return YawConstant(as_finite(yaw, "yaw"))
     except ValueError:
         raise ValueError(f"yaw: must be a number (rad) or a yaw reference, got {yaw!r}") from None
