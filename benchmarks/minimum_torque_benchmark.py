@@ -7,7 +7,7 @@ Reproduce with::
 
 The three RoboBee waypoints and the flight protocol (1 s hover, the maneuver, hover; RMS over the
 maneuver +- 0.5 s; adaptive controller trimmed by a 5-s hover; realistic sensing and the lab
-disturbances) are those of :mod:`experiments.chirarattananon` (Chirarattananon et al. 2014,
+disturbances) are those of :mod:`experiments.papers.chirarattananon` (Chirarattananon et al. 2014,
 Sec. V-C, Table I).  Each reference is flown with the same seeds.
 """
 
@@ -20,7 +20,7 @@ import numpy as np
 
 import plant
 import trajgen
-from experiments import chirarattananon as chir
+from experiments.papers import chirarattananon as chir
 
 VARIANTS = {
     "min snap": None,

@@ -96,12 +96,13 @@ def timed(fn):
 
 
 def log_bytes(log) -> int:
-    return sum(getattr(log, k).nbytes for k in plant.flightlog._ARRAYS)
+    return sum(getattr(log, k).nbytes for k in plant._flightlog._ARRAYS)
 
 
 def clear_memory_caches() -> None:
     """What a new process starts with: no built or loaded function in memory."""
-    from plant import compiled, simulator
+    from plant import _compiled as compiled
+    from plant import _simulator as simulator
 
     for cache in (simulator._STEP_CACHE, simulator._BLOCK_CACHE, simulator._FLIGHT_CACHE):
         cache.clear()
@@ -112,7 +113,7 @@ def new_process_flight(robot_flag: str, T: float) -> str:
     """One default flight in a fresh Python process (same cache directory): its first-call time
     and the number of C compilations it ran."""
     code = ("import sys, time; sys.path.insert(0, 'benchmarks'); import plant_simulate as b; "
-            "from plant import compiled; t = time.perf_counter(); "
+            "from plant import _compiled as compiled; t = time.perf_counter(); "
             f"b.one_flight('{robot_flag}', {T!r}); "
             "print(f'{time.perf_counter() - t:.2f} s, {compiled.COMPILES[0]} compiles')")
     root = os.path.join(os.path.dirname(__file__), "..")
@@ -126,7 +127,7 @@ def one_flight(robot_flag: str, T: float):
 
 
 def bench_robot(robot, T: float, flights: int, batch: bool) -> None:
-    from plant import compiled
+    from plant import _compiled as compiled
 
     ctrl = controller_for(robot)
     ref = Hover()

@@ -17,12 +17,13 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-from experiments import bena, chirarattananon, lab, metrics
+from experiments import lab, metrics
 from experiments.compare import CompareResult, compare
-from experiments.paper_values import PAPER, PaperValue
+from experiments.papers import bena, chirarattananon
+from experiments.papers.paper_values import PAPER, PaperValue
+from experiments.papers.scenarios import SCENARIOS, reproduce_rows, run_scenario, run_scenarios
 from experiments.paths import FAMILIES, PathFamily
 from experiments.results import Metric, ScenarioResult
-from experiments.scenarios import SCENARIOS, reproduce_rows, run_scenario, run_scenarios
 from experiments.sweep import SweepResult, sweep
 
 __all__ = [

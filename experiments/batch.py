@@ -17,7 +17,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from experiments import metrics as M
-from experiments.flights import make_robot, nominal_controller
+from experiments.flights import nominal_controller
+from experiments.registry import make_robot
 
 
 @dataclass(frozen=True)
@@ -27,7 +28,7 @@ class FlightSpec:
     Attributes
     ----------
     robot, controller : str
-        Short names (``experiments.flights.ROBOTS``, ``CONTROLLERS``).
+        Short names registered in :mod:`experiments.registry`.
     family : str
         Path family (a key of :data:`experiments.paths.FAMILIES`).
     level : float

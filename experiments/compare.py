@@ -26,10 +26,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from experiments import registry
 from experiments.batch import FlightSpec, FlightSummary, run_specs
-from experiments.flights import CONTROLLERS, ROBOTS, check_sensing, make_robot, nominal_controller
+from experiments.flights import check_sensing, nominal_controller
 from experiments.lab import disturbances as lab_disturbances
 from experiments.paths import FAMILIES, family
+from experiments.registry import controller_names, make_robot, robot_names
 
 DEFAULT_SEEDS = (0, 1, 2)
 
@@ -170,10 +172,6 @@ def _num(x: float, unit: str) -> str:
     return "-" if not math.isfinite(x) else f"{x:.2f}{unit}"
 
 
-#: Controllers that regulate the yaw angle. The single-loop controller drives the yaw *rate* to
-#: zero and leaves the yaw angle free (Chirarattananon et al. 2014, Sec. III), so it is not flown
-#: on the yaw family.
-TRACKS_YAW = {"cascaded": True, "adaptive": False}
 #: Floors of the breakdown thresholds (m, rad).
 MIN_POSITION_THRESHOLD = 0.005
 MIN_YAW_THRESHOLD = math.radians(5.0)
@@ -215,8 +213,8 @@ def flyable_pairs(robots: Sequence[str], controllers: Sequence[str], sensing: st
 
 def compare(
     *,
-    robots: Sequence[str] = tuple(ROBOTS),
-    controllers: Sequence[str] = tuple(CONTROLLERS),
+    robots: Sequence[str] = tuple(robot_names()),
+    controllers: Sequence[str] = tuple(controller_names()),
     families: Sequence[str] = tuple(FAMILIES),
     levels: dict[str, Sequence[float]] | None = None,
     seeds: Sequence[int] = DEFAULT_SEEDS,
@@ -262,14 +260,14 @@ def compare(
     lab_disturbances("bee++", disturbances)  # validates the mode
     pairs, skipped, baselines = flyable_pairs(robots, controllers, sensing, disturbances)
     for r, c in pairs:
-        if not TRACKS_YAW.get(c, True) and any(f.error == "yaw" for f in fams):
+        if not registry.controller(c).tracks_yaw and any(f.error == "yaw" for f in fams):
             skipped.append((r, c, "yaw family not flown: the controller leaves the yaw angle "
                                   "free (Chirarattananon et al. 2014, Sec. III)"))
     specs = [
         FlightSpec(r, c, f.name, float(lv), s, sensing, disturbances)
         for r, c in pairs
         for f in fams
-        if TRACKS_YAW.get(c, True) or f.error != "yaw"
+        if registry.controller(c).tracks_yaw or f.error != "yaw"
         for lv in levels.get(f.name, f.default_levels)
         for s in seeds
     ]

@@ -1,4 +1,4 @@
-"""Small helpers shared by the scenarios: build robots and controllers by name, fly many seeds."""
+"""Small helpers shared by the scenarios: nominal controllers by name, fly many seeds."""
 
 from __future__ import annotations
 
@@ -6,35 +6,9 @@ from collections.abc import Sequence
 from typing import Any
 
 import plant
+from experiments.registry import make_controller, make_robot
 
-#: Command-line / table names of the robots -> factory names in ``plant``.
-ROBOTS: dict[str, str] = {"bee++": "bee_plus_plus", "robobee": "robobee"}
-#: Names of the controllers -> class names in ``controllers``.
-CONTROLLERS: dict[str, str] = {"cascaded": "BeeCascaded", "adaptive": "SingleLoopAdaptive"}
 SENSING = ("realistic", "ideal")
-
-
-def make_robot(name: str):
-    """A robot by its short name (``"bee++"`` or ``"robobee"``)."""
-    if name not in ROBOTS:
-        raise ValueError(f"robot: unknown robot {name!r}; choose one of {', '.join(ROBOTS)}")
-    return getattr(plant, ROBOTS[name])()
-
-
-def make_controller(name: str, robot, **kwargs):
-    """A controller by its short name (``"cascaded"`` or ``"adaptive"``) for ``robot``."""
-    import controllers
-
-    if name not in CONTROLLERS:
-        raise ValueError(
-            f"controller: unknown controller {name!r}; choose one of {', '.join(CONTROLLERS)}"
-        )
-    cls = getattr(controllers, CONTROLLERS[name], None)
-    if cls is None:  # not re-exported by controllers/__init__ (yet)
-        import controllers.single_loop as single_loop
-
-        cls = getattr(single_loop, CONTROLLERS[name])
-    return cls(robot, **kwargs)
 
 
 _CONTROLLERS: dict[tuple, object] = {}

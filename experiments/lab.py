@@ -15,11 +15,11 @@ predictions, not fits:
   near the paper's 7.0/4.2 deg (we get ~7.0/7.0 deg: the model is symmetric, the prototype is
   not); 3.5 % of the roll torque available at hover. Yaw 1.65e-7 N m, 22 % of the yaw torque
   available at hover: it gave the paper's 9.6 deg of hover yaw error with the first, 14-rad/s
-  yaw loop; the stiffer yaw loop the controller now uses (``controllers.bee_gains``) holds it
+  yaw loop; the stiffer yaw loop the controller now uses (``controllers.cascaded.gains``) holds it
   to ~5 deg, and matching 9.6 deg again would take ~60 % of the yaw authority as random torque,
   which we do not consider plausible, so we keep 1.65e-7 and report the difference.
 * RoboBee: roll/pitch 1.0e-7 N m, yaw 5.0e-8 N m, chosen so that the hover of Table I row 1
-  (after the trimming flight, :func:`experiments.chirarattananon.trimmed_controller`) has a
+  (after the trimming flight, :func:`experiments.papers.chirarattananon.trimmed_controller`) has a
   lateral RMS near its 0.72/0.70 cm (we get 0.73/0.69 cm). That is 10 % of the roll torque limit.
 
 Vertical force disturbances are not modelled, so altitude errors come out smaller than reported.

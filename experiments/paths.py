@@ -8,7 +8,8 @@ computed from the reference samples themselves.
 Every flight lasts :data:`FLIGHT_TIME` (4 s) so that one built simulation serves every level:
 
 * ``waypoints``: the three waypoints of Chirarattananon et al. 2014 (Sec. V-C, see
-  :data:`experiments.chirarattananon.WAYPOINTS`) flown by a minimum-snap trajectory in less and
+  :data:`experiments.papers.chirarattananon.WAYPOINTS`) flown by a minimum-snap trajectory in less
+  and
   less time after 1 s of hover; level = maneuver duration (s), smaller is harder; errors over the
   maneuver ± 0.5 s as in their Table I.
 * ``infinity``: the infinity path of Bena et al. 2022 (eq. 21) at frequency ``omega`` (rad/s,
@@ -101,7 +102,7 @@ class PathFamily:
 
 
 def _waypoints(level: float) -> Path:
-    from experiments.chirarattananon import MARGIN, PAD, min_snap_trajectory
+    from experiments.papers.chirarattananon import MARGIN, PAD, min_snap_trajectory
 
     traj = min_snap_trajectory(level)
     duration = max(FLIGHT_TIME, PAD + level + MARGIN)
@@ -115,7 +116,7 @@ def _infinity(level: float) -> Path:
 
 
 def _yaw_sine(level: float) -> Path:
-    from experiments.chirarattananon import HOVER_POSITION
+    from experiments.papers.chirarattananon import HOVER_POSITION
     from trajgen import references
 
     ref = references.hover(

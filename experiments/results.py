@@ -12,7 +12,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from experiments.paper_values import PaperValue, paper_value
+from experiments.papers.paper_values import PaperValue, paper_value
 
 #: Paper unit -> factor that converts the SI value into it.
 UNIT_SCALE: dict[str, float] = {
@@ -35,7 +35,7 @@ class Metric:
     Attributes
     ----------
     name : str
-        Key, e.g. ``"rms_x"``; the same key as in :data:`experiments.paper_values.PAPER`.
+        Key, e.g. ``"rms_x"``; the same key as in :data:`experiments.papers.paper_values.PAPER`.
     value : float
         Our value in SI units (m, rad, s, rad/s, rad/s^2; fractions for ``%``).
     unit : str
@@ -150,7 +150,7 @@ def make_metrics(
     Parameters
     ----------
     scenario : str
-        Scenario key in :data:`experiments.paper_values.PAPER`.
+        Scenario key in :data:`experiments.papers.paper_values.PAPER`.
     values : dict
         ``name -> (per-seed SI values, paper unit, description)``.
     """

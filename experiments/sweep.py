@@ -17,8 +17,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from experiments.batch import FlightSpec, FlightSummary, perturbed_robot, run_specs
-from experiments.flights import check_sensing, make_controller
+from experiments.flights import check_sensing
 from experiments.paths import FAMILIES, family
+from experiments.registry import make_controller
 
 
 @dataclass

@@ -1,16 +1,12 @@
 """plant: the Bee++ and RoboBee models, sensing, disturbances and the closed-loop simulator."""
 
 from plant import flatness, parameters, rigid_body, signals
-from plant.bee import BeePlusPlus, bee_plus_plus
-from plant.crash import Arena
-from plant.disturbances import Disturbances
-from plant.flightlog import FlightLog
-from plant.protocol import Controller
-from plant.robobee import RoboBee, robobee
-from plant.robot import Robot
-from plant.sensing import Sensing
-from plant.signals import GRAVITY
-from plant.simulator import (
+from plant._crash import Arena
+from plant._disturbances import Disturbances
+from plant._flightlog import FlightLog
+from plant._robot import Robot
+from plant._sensing import Sensing
+from plant._simulator import (
     SimOptions,
     closed_loop_layout,
     closed_loop_parameters,
@@ -19,6 +15,10 @@ from plant.simulator import (
     simulate,
     simulate_batch,
 )
+from plant.bee import BeePlusPlus, bee_plus_plus
+from plant.protocol import Controller
+from plant.robobee import RoboBee, robobee
+from plant.signals import GRAVITY
 
 __all__ = [
     "GRAVITY",

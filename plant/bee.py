@@ -21,8 +21,8 @@ import casadi as ca
 import numpy as np
 
 from plant import parameters as P
-from plant.robot import Robot
-from plant.sensing import Sensing
+from plant._robot import Robot
+from plant._sensing import Sensing
 
 #: Sign patterns of eq. (10): roll, pitch and yaw rows (wings 1..4).
 ROLL_SIGNS = (-1.0, -1.0, 1.0, 1.0)

@@ -22,8 +22,8 @@ import casadi as ca
 import numpy as np
 
 from plant import parameters as P
-from plant.robot import Robot
-from plant.sensing import Sensing
+from plant._robot import Robot
+from plant._sensing import Sensing
 from plant.signals import GRAVITY
 
 

@@ -13,8 +13,8 @@ import pytest
 
 import plant
 from controllers import BeeCascaded
-from plant.disturbances import Disturbances
-from plant.simulator import simulate
+from plant._disturbances import Disturbances
+from plant._simulator import simulate
 from trajgen import references as R
 
 HOVER = (0.0, 0.0, 0.15)

@@ -1,4 +1,4 @@
-"""Gain design (controllers.design, controllers.bee_gains) and the BeeCascaded step interface."""
+"""Gain design (controllers.design, controllers.cascaded.gains) and the BeeCascaded step."""
 
 from __future__ import annotations
 

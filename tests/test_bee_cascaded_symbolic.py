@@ -13,7 +13,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from controllers.attitude import (
+from controllers.cascaded.attitude import (
     attitude_error,
     attitude_torque,
     body_frame_reference,
@@ -182,7 +182,7 @@ def test_thrust_command_is_eq5_projection_on_body_z():
     """Eq. 5: ``f = f_a . b3`` with b3 the body z axis (truth: scipy's rotation of e3)."""
     from scipy.spatial.transform import Rotation
 
-    from controllers.bee_cascaded import thrust_command
+    from controllers.cascaded.controller import thrust_command
 
     rng = np.random.default_rng(11)
     for _ in range(10):

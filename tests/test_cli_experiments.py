@@ -64,7 +64,7 @@ def test_fly_path_and_plot(capsys, tmp_path):
 
 
 def test_fly_trajectory_file(capsys, tmp_path):
-    from experiments.chirarattananon import min_snap_trajectory
+    from experiments.papers.chirarattananon import min_snap_trajectory
 
     path = tmp_path / "traj.json"
     min_snap_trajectory(1.5).save(path)

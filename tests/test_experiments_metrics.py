@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from experiments import metrics as M
 from experiments.compare import ComparePoint, _first_level
-from experiments.paper_values import PAPER
+from experiments.papers.paper_values import PAPER
 from experiments.paths import FAMILIES
 
 
@@ -92,7 +92,7 @@ def test_waypoint_family_grows_as_the_inverse_square_of_time():
 
 
 def test_min_snap_trajectory_meets_the_papers_end_conditions():
-    from experiments.chirarattananon import WAYPOINTS, min_snap_trajectory
+    from experiments.papers.chirarattananon import WAYPOINTS, min_snap_trajectory
 
     traj = min_snap_trajectory(1.5)
     np.testing.assert_allclose(traj(traj.times), WAYPOINTS, atol=1e-9)

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from experiments import bena, chirarattananon
-from experiments.paper_values import PAPER
-from experiments.scenarios import SCENARIOS, reproduce_rows
+from experiments.papers import bena, chirarattananon
+from experiments.papers.paper_values import PAPER
+from experiments.papers.scenarios import SCENARIOS, reproduce_rows
 
 CM, DEG = 100.0, 180.0 / math.pi
 

@@ -98,7 +98,7 @@ def test_bad_reference_raises():
 
 def test_flatness_frame_is_the_controllers_eq6_frame():
     """The feedforward differentiates the attitude the controller targets (one eq. (6))."""
-    from controllers.attitude import desired_rotation
+    from controllers.cascaded.attitude import desired_rotation
     from plant.flatness import flat_rotation
 
     rng = np.random.default_rng(7)

@@ -10,7 +10,7 @@ import pytest
 from test_plant_simulator import BEE, HOVER_BEE, ConstantController, HoverRef
 
 import plant
-from plant.flightlog import FlightLog, wrap_angle
+from plant._flightlog import FlightLog, wrap_angle
 
 
 def _synthetic_log(K=201):

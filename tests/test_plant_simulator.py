@@ -284,7 +284,7 @@ def test_batch_equals_single_flights():
 
 
 def test_built_flight_is_cached():
-    from plant import simulator
+    from plant import _simulator as simulator
 
     plant.simulate(BEE, HOVER_BEE, HoverRef(), 0.2, compile=False)
     n = len(simulator._FLIGHT_CACHE)
@@ -344,7 +344,7 @@ def test_duration_that_is_not_a_number_names_duration():
         plant.simulate(BEE, HOVER_BEE, HoverRef(), "long")
 
 
-NEEDS_CC = pytest.mark.skipif(not plant.compiled.compiler_available(), reason="no C compiler")
+NEEDS_CC = pytest.mark.skipif(not plant._compiled.compiler_available(), reason="no C compiler")
 _LOGGED = ("position", "velocity", "quaternion", "angular_velocity", "command", "force", "torque",
            "measurement", "controller_state", "saturation")
 
@@ -382,7 +382,7 @@ def test_default_start_at_rest_and_ideal_measurement_is_the_true_state():
 
 @NEEDS_CC
 def test_default_is_compiled_and_falls_back_silently(tmp_path, monkeypatch):
-    from plant import simulator
+    from plant import _simulator as simulator
 
     monkeypatch.setenv("MICROFLIGHT_CACHE_DIR", str(tmp_path / "cache"))
     ref = HoverRef((0, 0, 0.12))
@@ -407,7 +407,8 @@ def test_default_is_compiled_and_falls_back_silently(tmp_path, monkeypatch):
 def test_compiled_block_is_loaded_from_the_disk_cache(tmp_path, monkeypatch):
     """A second build (in-memory caches cleared, as in a new process) compiles nothing and
     reuses the library; another duration reuses the same duration-independent block."""
-    from plant import compiled, simulator
+    from plant import _compiled as compiled
+    from plant import _simulator as simulator
 
     monkeypatch.setenv("MICROFLIGHT_CACHE_DIR", str(tmp_path))
     monkeypatch.setattr(compiled, "_LOADED", {})
@@ -433,7 +434,8 @@ def test_compiled_block_is_loaded_from_the_disk_cache(tmp_path, monkeypatch):
 
 def test_long_flights_chain_outer_pieces_exactly(monkeypatch):
     """A flight longer than ``OUTER_PIECE`` log samples (here 7 + 7 + 6) is the same flight."""
-    from plant import closed_loop, simulator
+    from plant import _closed_loop as closed_loop
+    from plant import _simulator as simulator
 
     whole = plant.simulate(BEE, HOVER_BEE, HoverRef(), 0.02, seed=4, compile=False)
     monkeypatch.setattr(simulator, "_FLIGHT_CACHE", {})
@@ -445,7 +447,7 @@ def test_long_flights_chain_outer_pieces_exactly(monkeypatch):
 
 
 def test_compile_true_without_a_compiler_names_compile(monkeypatch):
-    from plant import simulator
+    from plant import _simulator as simulator
 
     monkeypatch.setattr(simulator, "compiler_available", lambda: False)
     with pytest.raises(ValueError, match="compile"):

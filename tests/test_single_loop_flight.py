@@ -6,7 +6,8 @@ the paper, whose estimates were tuned over "several 5-second flights", Sec. V-B)
 RMS errors of Table I (the stricter of the two hover rows for hover).
 
 Three-waypoint trajectories: the paper does not print the waypoints; we use the same as
-``experiments.chirarattananon``: [0, 0, 10] -> [5, 5, 12] -> [10, 0, 10] cm, middle point at half
+``experiments.papers.chirarattananon``: [0, 0, 10] -> [5, 5, 12] -> [10, 0, 10] cm, middle point at
+half
 time, 1 s of hover before and after, first four derivatives zero at both ends (Sec. IV), and the
 RMS over the maneuver +- 0.5 s (Table I caption text, Sec. V-C).
 """
@@ -108,7 +109,7 @@ def test_warm_start_from_previous_flight(controller, robobee):
 
 
 def test_delay_margin_of_default_gains():
-    """The design claim of controllers.single_loop_gains: the RoboBee loop still flies with the
+    """The design claim of controllers.single_loop.gains: the RoboBee loop still flies with the
     12-ms latency raised by 50 % (arena torque disturbance of experiments.lab included)."""
     robot = plant.robobee(sensing=plant.Sensing(latency=0.018))
     dist = plant.Disturbances(random_torque_std=(6.5e-8, 6.5e-8, 3.25e-8))

@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import plant
-from controllers.single_loop_gains import (
+from controllers.single_loop.gains import (
     SingleLoopGains,
     bee_plus_plus_gains,
     default_gains,

@@ -23,7 +23,7 @@ import pytest
 
 import plant
 from controllers.single_loop import SingleLoopAdaptive
-from controllers.single_loop_laws import composite_cross_term_matrix, lyapunov_function
+from controllers.single_loop.laws import composite_cross_term_matrix, lyapunov_function
 from plant.quaternion import quat_kinematics, rotation_matrix
 from plant.rigid_body import angular_acceleration, translational_acceleration
 
@@ -113,7 +113,7 @@ def test_altitude_sliding_identity_eq15(adaptive_loop):
     a_til = a_hat - sym["a"]
     lhs = ca.jtimes(s_g, Z, Zd)
     # Y_Gamma: first entry as printed in eq. (15); entries 2-3 for the exact law (14) with 1/c^
-    # (the print has -R31 mu / R33 and -R32 mu / R33, see controllers.single_loop_laws).
+    # (the print has -R31 mu / R33 and -R32 mu / R33, see controllers.single_loop.laws).
     c_hat = R[2, 2] + a_hat[1] * R[2, 0] - a_hat[2] * R[2, 1]
     m = (_mu(d, sym, a_hat, ctrl) + g.k_gamma * s_g) / c_hat
     y_g = ca.horzcat(g.thrust_lag * c_hat,
@@ -223,7 +223,7 @@ def test_non_adaptive_laws_sec3ab():
 
 def test_predictor_exact_for_plant_model():
     """Eqs. (21)-(22), Gamma^ = Gamma: r'' + g n3 - T_f z = M a exactly for the plant's force."""
-    from controllers.single_loop_laws import predictor_signals
+    from controllers.single_loop.laws import predictor_signals
 
     robot = plant.robobee()
     q, Gam, To = SX.sym("q", 4), SX.sym("G"), SX.sym("To")

@@ -38,8 +38,8 @@ IDENTITY_QUAT = np.array([1.0, 0.0, 0.0, 0.0])
 
 
 def _default_torque_law(J, Kq, Kw, gyroscopic: bool, shortest: bool) -> TorqueLaw:
-    from controllers.attitude import shortest_desired_quaternion
-    from controllers.bee_cascaded import attitude_torque
+    from controllers.cascaded.attitude import shortest_desired_quaternion
+    from controllers.cascaded.controller import attitude_torque
 
     def law(q, omega, q_d, omega_d, domega_d):
         target = shortest_desired_quaternion(q, q_d) if shortest else q_d
@@ -50,7 +50,7 @@ def _default_torque_law(J, Kq, Kw, gyroscopic: bool, shortest: bool) -> TorqueLa
 
 
 def _default_error_law() -> ErrorLaw:
-    from controllers.bee_cascaded import attitude_error
+    from controllers.cascaded.controller import attitude_error
 
     return attitude_error
 
@@ -85,16 +85,17 @@ def attitude_error_dynamics_general(
         Whether the law cancels ``ω × J ω`` (``False`` as flown, Bena et al. Sec. IV-A).
     shortest
         Let the law aim at ``±q_d`` whichever gives ``m_e >= 0``
-        (``controllers.attitude.shortest_desired_quaternion``, as ``BeeCascaded`` flies).  The
+        (``controllers.cascaded.attitude.shortest_desired_quaternion``, as ``BeeCascaded``
+        flies).  The
         state stays the printed ``q_e = q^-1 ⊗ q_d``; ``False`` (default) is the law as printed.
     torque_law
-        ``(q, ω, q_d, ω_d, ω̇_d) -> τ``; default ``controllers.bee_cascaded.attitude_torque``
+        ``(q, ω, q_d, ω_d, ω̇_d) -> τ``; default ``controllers.cascaded.controller.attitude_torque``
         with ``J, Kq, Kw``, ``gyroscopic`` and ``shortest``.  Pass your own law to analyse it.
     rigid_body
         ``(q, ω, τ) -> (q̇, ω̇)`` of the rigid body; default
         ``plant.rigid_body.rotational_dynamics(J)`` (Bena et al. eq. 3, lines 3-4).
     error_law
-        ``(q, q_d) -> q_e``; default ``controllers.bee_cascaded.attitude_error`` (eq. 7).
+        ``(q, q_d) -> q_e``; default ``controllers.cascaded.controller.attitude_error`` (eq. 7).
 
     Returns
     -------

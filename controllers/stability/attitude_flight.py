@@ -2,7 +2,7 @@
 
 Eq. 12 is autonomous only when the law cancels ``ω × J ω`` and feeds ``J ω̇_d`` forward; the
 proof of eqs. 15-17 assumes it.  Here the rigid body (``plant.rigid_body.rotational_dynamics``)
-flies the attitude law (``controllers.bee_cascaded.attitude_torque``) along a time-varying
+flies the attitude law (``controllers.cascaded.controller.attitude_torque``) along a time-varying
 attitude reference -- the yaw sine of Bena et al. 2022, eq. 19, ``ψ_d = A sin(Ω t)`` -- from an
 initial attitude error, and ``V`` (eq. 15) and its *total* time derivative (CasADi's directional
 derivative in ``(q, ω, t)``, reference motion included) are evaluated at every step.  The whole
@@ -78,8 +78,8 @@ def attitude_flight(J, Kq, Kw, *, gyroscopic: bool = True, duration: float = 2.0
     amplitude, frequency
         Yaw sine of eq. 19 (rad, rad/s).
     """
-    from controllers.attitude import body_frame_reference
-    from controllers.bee_cascaded import attitude_error, attitude_torque
+    from controllers.cascaded.attitude import body_frame_reference
+    from controllers.cascaded.controller import attitude_error, attitude_torque
     from plant.rigid_body import rotational_dynamics
 
     J, Kq, Kw = as_matrix("J", J), as_matrix("Kq", Kq), as_matrix("Kw", Kw)

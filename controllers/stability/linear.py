@@ -1,6 +1,6 @@
 """Full closed-loop linearization about hover: plant + sensing + controller, with margins.
 
-The closed loop is the plant's one-step CasADi map (``plant.closed_loop``: rigid body, actuator
+The closed loop is the plant's one-step CasADi map (``plant._closed_loop``: rigid body, actuator
 model, motion capture with its delay line and filters, the controller's step).  The controller
 runs ``n = controller.rate / sensing.rate`` times per motion-capture period, so the loop is
 periodic; composing ``n`` steps (capture tick on the first) gives the exact *lifted* map
@@ -113,8 +113,8 @@ class _LiftedLoop:
 
 
 def _lifted_loop(robot, controller, sensing, substeps: int) -> _LiftedLoop:
-    from plant import disturbances as dist
-    from plant.closed_loop import NOISE_DIM, build_closed_loop_step
+    from plant import _disturbances as dist
+    from plant._closed_loop import NOISE_DIM, build_closed_loop_step
 
     if not sensing.ideal:
         ratio = controller.rate / sensing.rate
@@ -160,8 +160,8 @@ def _lifted_jacobians(loop: _LiftedLoop, x: np.ndarray) -> tuple[np.ndarray, np.
 
 
 def _hover_guess(robot, controller, sensing, layout) -> np.ndarray:
+    from plant._sensing import initial_sensor_state
     from plant.rigid_body import state_vector
-    from plant.sensing import initial_sensor_state
 
     p0 = np.asarray(HOVER_POSITION)
     q0 = np.array([1.0, 0, 0, 0])

@@ -7,7 +7,7 @@ import math
 from pathlib import Path
 
 from experiments.cli import UserError
-from experiments.flights import CONTROLLERS, ROBOTS
+from experiments.registry import controller_names, robot_names
 
 HELP = "fly one scenario of the papers, a built-in path, or a trajectory file, and report errors"
 
@@ -24,7 +24,7 @@ PATHS = {
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Options of ``microflight fly``."""
-    from experiments.scenarios import SCENARIOS
+    from experiments.papers.scenarios import SCENARIOS
 
     p.add_argument("scenario", nargs="?", default=None, metavar="SCENARIO",
                    help="a paper scenario (" + ", ".join(SCENARIOS) + ") flown exactly as in "
@@ -32,8 +32,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "--robot/--controller")
     p.add_argument("--trajectory", type=Path, default=None, metavar="FILE",
                    help="a trajectory JSON file written by `microflight trajectory --out`")
-    p.add_argument("--robot", choices=list(ROBOTS), default=None, help="robot (default bee++)")
-    p.add_argument("--controller", choices=list(CONTROLLERS), default=None,
+    p.add_argument("--robot", choices=list(robot_names()), default=None,
+                   help="robot (default bee++)")
+    p.add_argument("--controller", choices=list(controller_names()), default=None,
                    help="controller (default cascaded)")
     p.add_argument("--duration", type=float, default=None,
                    help="flight time in s (default: the path's; trajectories +1 s)")
@@ -47,8 +48,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _reference(args):
-    from experiments.bena import HOVER_POSITION, POINTING_TARGET, YAW_STEP_ANGLES, YAW_STEP_TIMES
-    from experiments.chirarattananon import min_snap_trajectory
+    from experiments.papers.bena import (
+        HOVER_POSITION,
+        POINTING_TARGET,
+        YAW_STEP_ANGLES,
+        YAW_STEP_TIMES,
+    )
+    from experiments.papers.chirarattananon import min_snap_trajectory
     from trajgen import references as R
 
     name = args.scenario
@@ -100,7 +106,7 @@ def _print_log(log, label: str) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Fly and print the errors; optionally draw the figures."""
-    from experiments.scenarios import SCENARIOS, run_scenario
+    from experiments.papers.scenarios import SCENARIOS, run_scenario
 
     if (args.scenario is None) == (args.trajectory is None):
         raise UserError("give exactly one of SCENARIO or --trajectory FILE")
@@ -120,7 +126,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"  {m.name:22s} {m.ours:8.2f} {m.unit}{paper}")
     else:
         import plant
-        from experiments.flights import make_controller, make_robot
+        from experiments.registry import make_controller, make_robot
 
         if args.trajectory is not None:
             ref = _load_trajectory(args.trajectory)

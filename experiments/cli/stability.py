@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from experiments.cli import UserError
-from experiments.flights import ROBOTS
+from experiments.registry import robot_names
 
 HELP = ("equilibria, eigenvalues, Lyapunov checks, region of attraction and loop margins of both "
         "controllers (Bena et al. 2022 eqs. 12-17, Chirarattananon et al. 2014 eqs. 24-28)")
@@ -18,7 +18,7 @@ HELP = ("equilibria, eigenvalues, Lyapunov checks, region of attraction and loop
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Options of ``microflight stability``."""
-    p.add_argument("--robot", choices=[*ROBOTS, "all"], default="all",
+    p.add_argument("--robot", choices=[*robot_names(), "all"], default="all",
                    help="robot (default: all)")
     p.add_argument("--gains", type=Path, default=None, metavar="FILE",
                    help="JSON file: BeeCascadedGains fields (kp, ki, kd, kq, kw, integral_limit; "
@@ -40,7 +40,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def _load_gains(path: Path | None, robot):
     from controllers import default_gains
-    from controllers.single_loop_gains import default_gains as sl_default
+    from controllers.single_loop.gains import default_gains as sl_default
 
     g, sl, Kq, Kw = default_gains(robot), None, None, None
     if path is None:
@@ -214,9 +214,9 @@ def run(args: argparse.Namespace) -> int:
     """Run ``microflight stability``."""
     from controllers.stability.linear import plot_latency_sweep
     from controllers.stability.report import stability_report
-    from experiments.flights import make_robot
+    from experiments.registry import make_robot
 
-    names = list(ROBOTS) if args.robot == "all" else [args.robot]
+    names = list(robot_names()) if args.robot == "all" else [args.robot]
     if args.samples < 1 or args.roa_samples < 0:
         raise UserError("--samples must be >= 1 and --roa-samples >= 0")
     lats = None

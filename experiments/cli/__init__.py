@@ -1,6 +1,6 @@
 """The ``microflight`` command line.
 
-Each subcommand lives in its own module ``experiments.cmd_<name>`` exposing
+Each subcommand lives in its own module ``experiments.cli.<name>`` exposing
 
 * ``HELP``: one line for the subcommand list,
 * ``add_arguments(parser)``: its options,
@@ -52,7 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_OneLineParser)
     for name in SUBCOMMANDS:
-        module = importlib.import_module(f"experiments.cmd_{name}")
+        module = importlib.import_module(f"experiments.cli.{name}")
         p = sub.add_parser(name, help=module.HELP, description=module.HELP)
         module.add_arguments(p)
         p.set_defaults(_run=module.run)

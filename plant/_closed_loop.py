@@ -3,7 +3,7 @@
 One step advances the loop by one controller period ``h = 1 / controller.rate``:
 
 1. motion capture: on a capture tick the true pose (plus noise) enters the delay line and the held
-   measurement is updated (``plant.sensing``); with ideal sensing the measurement is the true
+   measurement is updated (``plant._sensing``); with ideal sensing the measurement is the true
    state, its acceleration from the dynamics under the currently applied wrench;
 2. the controller step ``(xc, y, r) -> (xc+, u)`` (``plant.protocol``);
 3. the plant -- rigid body (``plant.rigid_body``) driven by the robot's actuator model and the
@@ -19,7 +19,7 @@ State ``x`` (``ClosedLoopLayout.n_state``), in this order::
 
 Inputs ``r`` (22, reference sample), ``tick`` (1: 1 on capture ticks), ``noise`` (9: standard
 normal -- 6 for motion capture, then 3 for the random torque), ``theta`` (rigid-body parameters 7
-then the robot's actuator parameters) and ``delta`` (``plant.disturbances.PARAM_DIM``).
+then the robot's actuator parameters) and ``delta`` (``plant._disturbances.PARAM_DIM``).
 
 Output ``log`` (``ClosedLoopLayout.n_log``)::
 
@@ -36,9 +36,9 @@ import dataclasses
 
 import casadi as ca
 
-from plant import disturbances as dist
+from plant import _disturbances as dist
+from plant import _sensing as sen
 from plant import rigid_body as rb
-from plant import sensing as sen
 from plant.signals import CMD_DIM, MEAS_DIM, REF_DIM, resolve_yaw
 
 NOISE_DIM = sen.NOISE_DIM + 3
@@ -207,7 +207,7 @@ def build_block(step: ca.Function, layout: ClosedLoopLayout, n_inner: int,
     step plus the fraction of the block's steps that saturated.
 
     The steps are inlined SX (up to ``MAX_UNROLL`` of them; longer log periods loop over such
-    chunks with a mapaccum).  ``compile_block`` (e.g. ``plant.compiled.cached_external``) turns
+    chunks with a mapaccum).  ``compile_block`` (e.g. ``plant._compiled.cached_external``) turns
     the block into compiled code; its chunks then inline at most ``MAX_COMPILED_INSTRUCTIONS``
     (the C loop over chunks costs nothing measurable, the compile time grows with the chunk).
     """

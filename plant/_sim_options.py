@@ -8,8 +8,8 @@ from typing import Any
 
 import numpy as np
 
-from plant.crash import Arena
-from plant.disturbances import Disturbances
+from plant._crash import Arena
+from plant._disturbances import Disturbances
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

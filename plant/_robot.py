@@ -19,8 +19,8 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
+from plant._sensing import Sensing
 from plant.rigid_body import rigid_body_parameters
-from plant.sensing import Sensing
 from plant.signals import CMD_DIM
 
 

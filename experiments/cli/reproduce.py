@@ -16,7 +16,7 @@ HELP = ("fly every experiment of Bena et al. 2022 and Chirarattananon et al. 201
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Options of ``microflight reproduce``."""
-    from experiments.scenarios import SCENARIOS
+    from experiments.papers.scenarios import SCENARIOS
 
     p.add_argument("--json", action="store_true",
                    help='print a JSON list of rows {"scenario", "robot", "controller", "metric", '
@@ -38,8 +38,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the scenarios and print the rows."""
+    from experiments.papers.scenarios import SCENARIOS, reproduce_rows, run_scenarios
     from experiments.results import format_rows
-    from experiments.scenarios import SCENARIOS, reproduce_rows, run_scenarios
 
     names = args.only or list(SCENARIOS)
     unknown = [n for n in names if n not in SCENARIOS]

@@ -7,8 +7,8 @@ import json
 from pathlib import Path
 
 from experiments.cli import UserError, positive_int
-from experiments.flights import CONTROLLERS, ROBOTS
 from experiments.paths import FAMILIES
+from experiments.registry import controller_names, robot_names
 
 HELP = ("Monte Carlo sweep: fly one path many times over seeds and perturbed robot "
         "parameters on the local cores")
@@ -16,8 +16,9 @@ HELP = ("Monte Carlo sweep: fly one path many times over seeds and perturbed rob
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Options of ``microflight sweep``."""
-    p.add_argument("--robot", choices=list(ROBOTS), default="bee++", help="robot (default bee++)")
-    p.add_argument("--controller", choices=list(CONTROLLERS), default="cascaded",
+    p.add_argument("--robot", choices=list(robot_names()), default="bee++",
+                   help="robot (default bee++)")
+    p.add_argument("--controller", choices=list(controller_names()), default="cascaded",
                    help="controller (default cascaded)")
     p.add_argument("--family", choices=list(FAMILIES), default="infinity",
                    help="path family (default infinity)")

@@ -1,6 +1,6 @@
 """Single-loop adaptive controller of Chirarattananon, Ma, Wood (IEEE ICRA 2014, Sec. III).
 
-:class:`SingleLoopAdaptive` composes the laws of :mod:`controllers.single_loop_laws` (one function
+:class:`SingleLoopAdaptive` composes the laws of :mod:`controllers.single_loop.laws` (one function
 per paper equation, deviations from the printed text listed there) into the discrete controller
 step of :mod:`plant.protocol`.  Thrust (eq. 14) and torque (law after eq. 19) run in parallel: the
 lateral sliding surface is built on the third derivative of position (eqs. 8-10, 16-17), so the
@@ -19,7 +19,7 @@ Controller state ``xc`` (``adaptive=True``, 31 entries)::
   Because the same ``T_f`` enters ``T_c = T^_o + Gamma^ - ...``, the thrust law is in effect
   ``T_c = T_f - (mu + K_G S_G)/(gamma c^)``: a thrust *rate* command, insensitive to ``T_o``.
 * ``f1, f2``: the two stages of ``f_gamma^2`` applied to the 12 predictor signals
-  ``[q (3), vec(M) (9)]`` of eq. (22) (:func:`~controllers.single_loop_laws.predictor_signals`),
+  ``[q (3), vec(M) (9)]`` of eq. (22) (:func:`~controllers.single_loop.laws.predictor_signals`),
   with ``Gamma^`` instead of ``T_f`` in ``M`` (removes the paper's ``O(eps T_o)`` bias).
 * With ``adaptive=False`` the state is ``[T_f]`` alone and the estimates are fixed at
   ``gains.a0``, ``gains.tau_o0`` (zero by default): the non-adaptive laws of Sec. III-A/B.
@@ -46,10 +46,10 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from controllers import single_loop_laws as laws
 from controllers._guards import all_finite, nan_unless
-from controllers.single_loop_gains import SingleLoopGains, default_gains
-from controllers.single_loop_laws import lyapunov_function
+from controllers.single_loop import laws
+from controllers.single_loop.gains import SingleLoopGains, default_gains
+from controllers.single_loop.laws import lyapunov_function
 from plant.quaternion import rotation_matrix
 from plant.signals import (
     GRAVITY,
@@ -75,7 +75,7 @@ class SingleLoopAdaptive:
     robot : plant.Robot
         Robot flown (mass, inertia, limits; ``thrust_lag`` if it has one).
     gains : SingleLoopGains, optional
-        Default: :func:`controllers.single_loop_gains.default_gains` for the robot.
+        Default: :func:`controllers.single_loop.gains.default_gains` for the robot.
     adaptive : bool
         True: estimate ``T_o, eps_x, eps_y, tau_o`` (eqs. 13-27).  False: Sec. III-A/B laws.
     rate : float, optional
@@ -86,7 +86,7 @@ class SingleLoopAdaptive:
     Command ``u = [m T_c, tau_c]``.  The robot's torque offset is modelled as
     ``tau = tau_c + tau_o`` (as ``plant.robobee``) and the thrust as ``Gamma' = gamma (T_c - T_o -
     Gamma)`` (the paper's
-    sign conventions made consistent; see :mod:`controllers.single_loop_laws`).
+    sign conventions made consistent; see :mod:`controllers.single_loop.laws`).
     """
 
     def __init__(self, robot, *, gains: SingleLoopGains | None = None, adaptive: bool = True,

@@ -13,7 +13,7 @@ from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from functools import partial
 
-from experiments import bena, chirarattananon
+from experiments.papers import bena, chirarattananon
 from experiments.results import ScenarioResult
 
 

@@ -8,8 +8,8 @@ import time
 from pathlib import Path
 
 from experiments.cli import UserError, positive_int
-from experiments.flights import CONTROLLERS, ROBOTS
 from experiments.paths import FAMILIES
+from experiments.registry import controller_names, robot_names
 
 HELP = ("compare the controllers on paths made more aggressive step by step "
         "(table, figure and JSON summary under out/)")
@@ -20,10 +20,10 @@ QUICK_LEVELS = {"waypoints": (2.0, 0.5), "infinity": (1.0, 6.0), "yaw_sine": (4.
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Options of ``microflight compare``."""
-    p.add_argument("--robots", nargs="+", choices=list(ROBOTS), default=list(ROBOTS),
+    p.add_argument("--robots", nargs="+", choices=list(robot_names()), default=list(robot_names()),
                    help="robots to fly (default: all)")
-    p.add_argument("--controllers", nargs="+", choices=list(CONTROLLERS),
-                   default=list(CONTROLLERS), help="controllers to compare (default: all)")
+    p.add_argument("--controllers", nargs="+", choices=list(controller_names()),
+                   default=list(controller_names()), help="controllers to compare (default: all)")
     p.add_argument("--families", nargs="+", choices=list(FAMILIES), default=list(FAMILIES),
                    help="path families (default: all)")
     p.add_argument("--levels", action="append", default=[], metavar="FAMILY=L1,L2,...",

@@ -7,7 +7,7 @@ One discrete CasADi step is the whole controller::
 ``xc`` (3,) is the integral of the position error of eq. 4 (m s), ``y`` the measurement and
 ``r`` the reference sample (:mod:`plant.signals`), ``u = [f, tau]`` the desired thrust along b3
 and body torque.  The step is built from the one-equation functions of
-:mod:`controllers.attitude` (eqs. 6-8, 18), which are re-exported here
+:mod:`controllers.cascaded.attitude` (eqs. 6-8, 18), which are re-exported here
 (:func:`attitude_error`, :func:`attitude_torque`) for the stability tools.
 
 Actuator mapping
@@ -31,7 +31,7 @@ import casadi as ca
 import numpy as np
 
 from controllers._guards import all_finite, nan_unless
-from controllers.attitude import (
+from controllers.cascaded.attitude import (
     attitude_error,
     attitude_torque,
     body_frame_reference,
@@ -39,7 +39,7 @@ from controllers.attitude import (
     shortest_desired_quaternion,
     yaw_rate_reference,
 )
-from controllers.bee_gains import BeeCascadedGains, default_gains
+from controllers.cascaded.gains import BeeCascadedGains, default_gains
 from plant import signals as sg
 from plant.quaternion import euler_zyx, rotation_matrix
 
@@ -87,8 +87,8 @@ class BeeCascaded:
         A ``plant`` robot (``.mass``, ``.inertia``, ``.controller_rate``); either robot works,
         both take the command ``[f, tau]``.
     gains
-        :class:`~controllers.bee_gains.BeeCascadedGains`, a dict of fields that override the
-        robot's default gains, or ``None`` for :func:`~controllers.bee_gains.default_gains`.
+        :class:`~controllers.cascaded.gains.BeeCascadedGains`, a dict of fields that override the
+        robot's default gains, or ``None`` for :func:`~controllers.cascaded.gains.default_gains`.
     yaw
         ``"track"``: follow the reference yaw (constant, steps, sine, or the pointing yaw of
         eq. 20 from the measured position, via :func:`plant.signals.resolve_yaw`).  ``"off"``:
@@ -98,8 +98,8 @@ class BeeCascaded:
         Source of ``omega_d`` and ``domega_d`` in eq. 8.  ``"flatness"`` (default): the angular
         velocity and acceleration of the reference trajectory from differential flatness
         (:func:`plant.flatness.flat_function`, with the yaw of the mode above), expressed in the
-        body frame (:func:`controllers.attitude.body_frame_reference`).  ``"yaw"``: eq. 18 of
-        Sec. IV-A, ``omega_d = R^T n3 dpsi_d`` and ``domega_d`` from ``ddpsi_d``.  ``"none"``:
+        body frame (:func:`~controllers.cascaded.attitude.body_frame_reference`).  ``"yaw"``: eq. 18
+        of Sec. IV-A, ``omega_d = R^T n3 dpsi_d`` and ``domega_d`` from ``ddpsi_d``.  ``"none"``:
         ``omega_d = domega_d = 0`` (feedforward off).  For the real-time pointing yaw the yaw
         derivatives are zero in every mode (Sec. IV-A: "J w_d is turned off").
     gyroscopic
@@ -111,11 +111,12 @@ class BeeCascaded:
     -----
     Integral of eq. 4: forward Euler at ``1/rate``, ``xi+ = clip(xi + r_e / rate, -L, L)`` with
     ``L = gains.integral_limit`` (clamping anti-windup).  Desired attitude: eq. 6 with the
-    singularity-free fallbacks of :func:`controllers.attitude.desired_rotation`, converted with
-    Shepperd's method, then the hemisphere with ``m_e >= 0`` (short-way rotation).  The measured
-    quaternion is normalized before use (a zero quaternion is garbage and yields NaN).  A
-    non-finite measurement, reference or state makes the whole output NaN (never a plausible
-    finite command), which the simulator reports as a crash; :meth:`initial_state` raises.
+    singularity-free fallbacks of :func:`~controllers.cascaded.attitude.desired_rotation`,
+    converted with Shepperd's method, then the hemisphere with ``m_e >= 0`` (short-way
+    rotation).  The measured quaternion is normalized before use (a zero quaternion is garbage
+    and yields NaN).  A non-finite measurement, reference or state makes the whole output NaN
+    (never a plausible finite command), which the simulator reports as a crash;
+    :meth:`initial_state` raises.
     """
 
     name = "BeeCascaded"

@@ -10,9 +10,9 @@ hundred rad/s (lambda h < 0.1 at 2 kHz), where RK4's local error ~ (lambda h)^5 
 less than 1e-6 m.
 
 The per-step inputs (reference samples, capture ticks, noise) are precomputed arrays; the flight is
-the duration-independent one-log-sample block (``plant.closed_loop.build_block``) iterated by an
+the duration-independent one-log-sample block (``plant._closed_loop.build_block``) iterated by an
 outer ``mapaccum`` (``build_flight``) in one call.  With a C compiler the block is compiled code
-from an on-disk cache shared by all processes (``plant.compiled.cached_external``; the ``compile``
+from an on-disk cache shared by all processes (``plant._compiled.cached_external``; the ``compile``
 option).  Built functions are cached on (robot class, controller step, sensing, options), so a
 second flight with the same robot type and controller -- of any duration -- starts at once.  Robot
 and disturbance parameters are inputs of the built function: other parameter values reuse it.
@@ -25,17 +25,14 @@ import math
 import casadi as ca
 import numpy as np
 
-from plant import closed_loop as cl
-from plant import sensing as sen
-from plant.compiled import cached_external, compiler_available, evaluate
-from plant.crash import detect_crash
-from plant.disturbances import Disturbances
-from plant.flightlog import FlightLog
-from plant.quaternion import quat_from_euler_zyx
-from plant.rigid_body import state_vector
-from plant.robot import Robot
-from plant.signals import CMD_DIM, REF_DIM
-from plant.sim_options import (
+from plant import _closed_loop as cl
+from plant import _sensing as sen
+from plant._compiled import cached_external, compiler_available, evaluate
+from plant._crash import detect_crash
+from plant._disturbances import Disturbances
+from plant._flightlog import FlightLog
+from plant._robot import Robot
+from plant._sim_options import (
     SimOptions,
     check_duration,
     make_options,
@@ -43,6 +40,9 @@ from plant.sim_options import (
     resolve_arena,
     seeded_generator,
 )
+from plant.quaternion import quat_from_euler_zyx
+from plant.rigid_body import state_vector
+from plant.signals import CMD_DIM, REF_DIM
 
 _STEP_CACHE: dict = {}
 _BLOCK_CACHE: dict = {}
@@ -74,7 +74,7 @@ def _step_and_layout(robot: Robot, controller, sensing, opts: SimOptions):
 
 def closed_loop_step(robot: Robot, controller, options: SimOptions | None = None,
                      **kw) -> ca.Function:
-    """The one-step closed-loop map that :func:`simulate` iterates (``plant.closed_loop``).
+    """The one-step closed-loop map that :func:`simulate` iterates (``plant._closed_loop``).
 
     ``Function('closed_loop_step', [x, r, tick, noise, theta, delta], [x_next, log])``; see
     :func:`closed_loop_layout` for the slices and :func:`initial_closed_loop_state` for a state.
@@ -87,7 +87,7 @@ def closed_loop_step(robot: Robot, controller, options: SimOptions | None = None
 
 def closed_loop_layout(robot: Robot, controller, options: SimOptions | None = None,
                        **kw) -> cl.ClosedLoopLayout:
-    """The :class:`plant.closed_loop.ClosedLoopLayout` of :func:`closed_loop_step`."""
+    """The :class:`plant._closed_loop.ClosedLoopLayout` of :func:`closed_loop_step`."""
     opts = options if options is not None else make_options(kw)
     sensing = sen.resolve_sensing(opts.sensing, robot.sensing)
     return _step_and_layout(robot, controller, sensing, opts)[2]
@@ -192,8 +192,8 @@ def _use_compiled(compile_option) -> bool:
 
 
 def _block(key, step, layout, n_inner: int, use_c: bool, strict: bool) -> ca.Function | None:
-    """The one-log-sample block (``plant.closed_loop.build_block``), cached in memory; compiled
-    blocks come from the on-disk cache of ``plant.compiled.cached_external``.  A compiled block
+    """The one-log-sample block (``plant._closed_loop.build_block``), cached in memory; compiled
+    blocks come from the on-disk cache of ``plant._compiled.cached_external``.  A compiled block
     that cannot be built (unwritable cache directory, compiler error) raises when ``strict``,
     else gives None (remembered: the caller falls back to the interpreted block)."""
     bkey = (key, n_inner, use_c)
