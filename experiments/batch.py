@@ -19,6 +19,7 @@ import numpy as np
 from experiments import metrics as M
 from experiments.flights import nominal_controller
 from experiments.registry import make_robot
+from microflight import MicroflightError
 
 
 @dataclass(frozen=True)
@@ -98,7 +99,7 @@ def perturbed_robot(name: str, perturbation: Sequence[tuple[str, float]] = ()):
             )
             continue
         if field_name not in {f.name for f in dataclasses.fields(robot)}:
-            raise ValueError(f"perturbation: robot {name!r} has no parameter {field_name!r}")
+            raise MicroflightError(f"perturbation: robot {name!r} has no parameter {field_name!r}")
         changes[field_name] = np.asarray(getattr(robot, field_name)) * factor
         if np.ndim(changes[field_name]) == 0:
             changes[field_name] = float(changes[field_name])
@@ -167,7 +168,7 @@ def run_specs(
     specs = list(specs)
     workers = (os.cpu_count() or 1) if workers is None else int(workers)
     if workers < 1:
-        raise ValueError(f"workers: must be at least 1, got {workers}")
+        raise MicroflightError(f"workers: must be at least 1, got {workers}")
     out: list[FlightSummary] = []
     if workers == 1 or len(specs) <= 1:
         for k, s in enumerate(specs):

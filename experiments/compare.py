@@ -32,6 +32,7 @@ from experiments.flights import check_sensing, nominal_controller
 from experiments.lab import disturbances as lab_disturbances
 from experiments.paths import FAMILIES, family
 from experiments.registry import controller_names, make_robot, robot_names
+from microflight import MicroflightError
 
 DEFAULT_SEEDS = (0, 1, 2)
 
@@ -254,9 +255,9 @@ def compare(
         family(k)
     seeds = tuple(int(s) for s in seeds)
     if not seeds:
-        raise ValueError("seeds: at least one seed is needed")
+        raise MicroflightError("seeds: at least one seed is needed")
     if not (math.isfinite(factor) and factor > 1):
-        raise ValueError(f"factor: must be a number above 1, got {factor}")
+        raise MicroflightError(f"factor: must be a number above 1, got {factor}")
     lab_disturbances("bee++", disturbances)  # validates the mode
     pairs, skipped, baselines = flyable_pairs(robots, controllers, sensing, disturbances)
     for r, c in pairs:

@@ -7,6 +7,7 @@ from typing import Any
 
 import plant
 from experiments.registry import make_controller, make_robot
+from microflight import MicroflightError
 
 SENSING = ("realistic", "ideal")
 
@@ -31,7 +32,7 @@ def nominal_controller(robot_name: str, controller_name: str, **kwargs):
 def check_sensing(sensing: str) -> str:
     """``sensing`` if valid, else a ValueError naming it."""
     if sensing not in SENSING:
-        raise ValueError(f"sensing: must be 'realistic' or 'ideal', not {sensing!r}")
+        raise MicroflightError(f"sensing: must be 'realistic' or 'ideal', not {sensing!r}")
     return sensing
 
 
@@ -56,7 +57,7 @@ def fly_seeds(
     check_sensing(sensing)
     seeds = [int(s) for s in seeds]
     if not seeds:
-        raise ValueError("seeds: at least one seed is needed")
+        raise MicroflightError("seeds: at least one seed is needed")
     rb = make_robot(robot)
     dist = arena(robot, disturbances)
     if len(seeds) > 1:

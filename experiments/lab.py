@@ -29,6 +29,7 @@ Vertical force disturbances are not modelled, so altitude errors come out smalle
 from __future__ import annotations
 
 import plant
+from microflight import MicroflightError
 
 #: Robot short name -> (roll, pitch, yaw) standard deviation (N m) of the random torque.
 LAB_TORQUE_STD: dict[str, tuple[float, float, float]] = {
@@ -41,9 +42,9 @@ DISTURBANCE_MODES = ("lab", "none")
 def disturbances(robot: str, mode: str = "lab") -> plant.Disturbances:
     """The arena's disturbances for robot ``robot`` (``mode="lab"``) or none (``"none"``)."""
     if mode not in DISTURBANCE_MODES:
-        raise ValueError(f"disturbances: must be 'lab' or 'none', not {mode!r}")
+        raise MicroflightError(f"disturbances: must be 'lab' or 'none', not {mode!r}")
     if robot not in LAB_TORQUE_STD:
-        raise ValueError(f"robot: no arena model for {robot!r}")
+        raise MicroflightError(f"robot: no arena model for {robot!r}")
     if mode == "none":
         return plant.Disturbances()
     return plant.Disturbances(random_torque_std=LAB_TORQUE_STD[robot])

@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from microflight import MicroflightError
 from plant.signals import REF_ACC, REF_YAW_ACC
 
 #: Length of every comparison flight (s).
@@ -75,7 +76,7 @@ class PathFamily:
     def build(self, level: float) -> Path:
         """The path at ``level``."""
         if not (math.isfinite(level) and level > 0):
-            raise ValueError(f"level: {self.name} levels must be positive, got {level}")
+            raise MicroflightError(f"level: {self.name} levels must be positive, got {level}")
         return self.builder(float(level))
 
     def aggressiveness(self, level: float, samples: int = 2000) -> float:
@@ -145,6 +146,6 @@ FAMILIES: dict[str, PathFamily] = {
 def family(name: str) -> PathFamily:
     """The family called ``name``, or a ValueError listing the families."""
     if name not in FAMILIES:
-        raise ValueError(f"family: unknown path family {name!r}; choose one of "
-                         f"{', '.join(FAMILIES)}")
+        raise MicroflightError(f"family: unknown path family {name!r}; choose one of "
+                               f"{', '.join(FAMILIES)}")
     return FAMILIES[name]

@@ -20,6 +20,7 @@ from experiments.batch import FlightSpec, FlightSummary, perturbed_robot, run_sp
 from experiments.flights import check_sensing
 from experiments.paths import FAMILIES, family
 from experiments.registry import make_controller
+from microflight import MicroflightError
 
 
 @dataclass
@@ -130,11 +131,11 @@ def sweep(
     level = fam.default_levels[0] if level is None else float(level)
     fam.build(level)
     if int(samples) < 1:
-        raise ValueError(f"samples: must be at least 1, got {samples}")
+        raise MicroflightError(f"samples: must be at least 1, got {samples}")
     vary = dict(vary or {})
     for k, v in vary.items():
         if not (math.isfinite(v) and 0 <= v < 1):
-            raise ValueError(f"vary: spread of {k!r} must lie in [0, 1), got {v}")
+            raise MicroflightError(f"vary: spread of {k!r} must lie in [0, 1), got {v}")
     perturbed_robot(robot, tuple((k, 1.0) for k in vary))  # validates names
     make_controller(controller, perturbed_robot(robot))
     from experiments.lab import disturbances as lab_disturbances

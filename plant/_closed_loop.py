@@ -36,6 +36,7 @@ import dataclasses
 
 import casadi as ca
 
+from microflight import MicroflightError
 from plant import _disturbances as dist
 from plant import _sensing as sen
 from plant import rigid_body as rb
@@ -86,12 +87,14 @@ def _slices(sizes):
 def _sx_step(controller) -> ca.Function:
     f = controller.step_function()
     if not isinstance(f, ca.Function):
-        raise ValueError("controller.step_function() must return a casadi.Function")
+        raise MicroflightError("controller.step_function() must return a casadi.Function")
     if f.n_in() != 3 or f.n_out() != 2:
-        raise ValueError("controller step must be Function(xc, y, r) -> (xc_next, u)")
+        raise MicroflightError("controller step must be Function(xc, y, r) -> (xc_next, u)")
     if f.size1_in(1) != MEAS_DIM or f.size1_in(2) != REF_DIM or f.size1_out(1) != CMD_DIM:
-        raise ValueError(f"controller step sizes must be y ({MEAS_DIM}), r ({REF_DIM}) -> u "
-                         f"({CMD_DIM}); got {f.size1_in(1)}, {f.size1_in(2)} -> {f.size1_out(1)}")
+        raise MicroflightError(
+            f"controller step sizes must be y ({MEAS_DIM}), r ({REF_DIM}) -> u ({CMD_DIM}); "
+            f"got {f.size1_in(1)}, {f.size1_in(2)} -> {f.size1_out(1)}"
+        )
     return f if f.is_a("SXFunction") else f.expand()
 
 
@@ -106,8 +109,8 @@ def build_closed_loop_step(robot, controller, sensing, parasitic: bool, substeps
     ctrl = _sx_step(controller)
     n_c = int(controller.n_state)
     if ctrl.size1_in(0) != n_c:
-        raise ValueError(f"controller.n_state = {n_c} but its step takes xc of size "
-                         f"{ctrl.size1_in(0)}")
+        raise MicroflightError(f"controller.n_state = {n_c} but its step takes xc of size "
+                               f"{ctrl.size1_in(0)}")
     n_a = robot.n_actuator_state
     n_ta = robot.actuator_parameters().size
     layout = ClosedLoopLayout(n_a, sensing.state_dim, n_c, rb.PARAM_DIM + n_ta)

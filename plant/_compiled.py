@@ -12,6 +12,8 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from microflight import MicroflightError
+
 
 def compiler_available() -> bool:
     """True when a C compiler (gcc or cc) is on the PATH."""
@@ -38,7 +40,7 @@ def cache_dir() -> Path:
 def _compiler() -> str:
     cc = shutil.which("gcc") or shutil.which("cc")
     if cc is None:
-        raise ValueError("compile=True needs a C compiler (gcc or cc) on the PATH")
+        raise MicroflightError("compile=True needs a C compiler (gcc or cc) on the PATH")
     return cc
 
 
@@ -106,8 +108,8 @@ def evaluate(f: ca.Function, args) -> list[np.ndarray]:
         if a.ndim == 1:
             a = a[:, None]
         if a.shape != (f.size1_in(i), f.size2_in(i)):
-            raise ValueError(f"argument {f.name_in(i)} has shape {a.shape}, expected "
-                             f"{(f.size1_in(i), f.size2_in(i))}")
+            raise MicroflightError(f"argument {f.name_in(i)} has shape {a.shape}, expected "
+                                   f"{(f.size1_in(i), f.size2_in(i))}")
         a = np.ascontiguousarray(a.T)  # C order of the transpose = CasADi's column-major
         keep.append(a)
         buf.set_arg(i, memoryview(a))

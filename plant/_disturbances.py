@@ -26,6 +26,7 @@ import math
 import casadi as ca
 import numpy as np
 
+from microflight import MicroflightError
 from plant import parameters as P
 
 #: Size of :meth:`Disturbances.vector`.
@@ -36,10 +37,10 @@ def _vec3(value, name: str) -> tuple[float, float, float]:
     try:
         v = np.broadcast_to(np.asarray(value, dtype=float), (3,))
     except (TypeError, ValueError):
-        raise ValueError(f"Disturbances.{name} must be a number or 3 numbers, got "
-                         f"{value!r}") from None
+        raise MicroflightError(f"Disturbances.{name} must be a number or 3 numbers, got "
+                               f"{value!r}") from None
     if not np.all(np.isfinite(v)):
-        raise ValueError(f"Disturbances.{name} must be finite (a number or 3 numbers)")
+        raise MicroflightError(f"Disturbances.{name} must be finite (a number or 3 numbers)")
     return tuple(float(a) for a in v)
 
 
@@ -59,11 +60,11 @@ class Disturbances:
         for name in ("torque", "random_torque_std", "force", "wind"):
             object.__setattr__(self, name, _vec3(getattr(self, name), name))
         if min(self.random_torque_std) < 0:
-            raise ValueError("Disturbances.random_torque_std must be >= 0")
+            raise MicroflightError("Disturbances.random_torque_std must be >= 0")
         if not self.random_torque_time > 0:
-            raise ValueError("Disturbances.random_torque_time must be positive")
+            raise MicroflightError("Disturbances.random_torque_time must be positive")
         if not (self.drag >= 0 and math.isfinite(self.drag)):
-            raise ValueError("Disturbances.drag must be finite and >= 0")
+            raise MicroflightError("Disturbances.drag must be finite and >= 0")
 
     @classmethod
     def laboratory(cls) -> Disturbances:

@@ -13,6 +13,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from microflight import MicroflightError
 from plant.quaternion import euler_zyx
 
 _ARRAYS = ("t", "position", "velocity", "quaternion", "angular_velocity", "reference",
@@ -104,8 +105,8 @@ class FlightLog:
         hi = np.inf if t1 is None else t1
         m = (self.t >= lo - 1e-12) & (self.t <= hi + 1e-12)
         if not np.any(m):
-            raise ValueError(f"no log samples in the window [{t0}, {t1}] (log covers "
-                             f"{self.t[:1]}..{self.t[-1:]} s)")
+            raise MicroflightError(f"no log samples in the window [{t0}, {t1}] (log covers "
+                                   f"{self.t[:1]}..{self.t[-1:]} s)")
         return m
 
     # -- metrics --------------------------------------------------------------------------------

@@ -19,6 +19,7 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
+from microflight import MicroflightError
 from plant._sensing import Sensing
 from plant.rigid_body import rigid_body_parameters
 from plant.signals import CMD_DIM
@@ -55,7 +56,7 @@ class Robot:
         object.__setattr__(self, "inertia", np.array(self.inertia, dtype=float))
         rigid_body_parameters(self.mass, self.inertia)  # validates
         if not self.controller_rate > 0:
-            raise ValueError(f"controller_rate must be positive, got {self.controller_rate}")
+            raise MicroflightError(f"controller_rate must be positive, got {self.controller_rate}")
 
     # -- parameters ---------------------------------------------------------------------------
     def rigid_body_parameters(self) -> np.ndarray:

@@ -28,6 +28,7 @@ import math
 
 import casadi as ca
 
+from microflight import MicroflightError
 from plant import parameters as P
 from plant.quaternion import quat_conjugate, quat_multiply
 from plant.signals import MEAS_DIM
@@ -67,11 +68,13 @@ class Sensing:
     def __post_init__(self) -> None:
         for name in ("rate", "velocity_cutoff", "acceleration_cutoff", "angular_velocity_cutoff"):
             if not getattr(self, name) > 0:
-                raise ValueError(f"Sensing.{name} must be positive, got {getattr(self, name)}")
+                raise MicroflightError(
+                    f"Sensing.{name} must be positive, got {getattr(self, name)}"
+                )
         for name in ("latency", "position_noise", "attitude_noise"):
             v = getattr(self, name)
             if not (v >= 0 and math.isfinite(v)):
-                raise ValueError(f"Sensing.{name} must be finite and >= 0, got {v}")
+                raise MicroflightError(f"Sensing.{name} must be finite and >= 0, got {v}")
 
     @classmethod
     def perfect(cls) -> Sensing:
@@ -104,7 +107,7 @@ def resolve_sensing(sensing, default: Sensing) -> Sensing:
         return default
     if sensing == "ideal":
         return Sensing.perfect()
-    raise ValueError(f"sensing must be 'realistic', 'ideal' or a Sensing, got {sensing!r}")
+    raise MicroflightError(f"sensing must be 'realistic', 'ideal' or a Sensing, got {sensing!r}")
 
 
 def small_rotation(rotvec):

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from microflight import MicroflightError
 from plant._crash import Arena
 from plant._disturbances import Disturbances
 
@@ -67,14 +68,16 @@ def make_options(options: dict) -> SimOptions:
     names = {f.name for f in dataclasses.fields(SimOptions)}
     bad = sorted(set(options) - names)
     if bad:
-        raise ValueError(f"unknown simulate option(s) {bad}; known: {sorted(names)}")
+        raise MicroflightError(f"unknown simulate option(s) {bad}; known: {sorted(names)}")
     opts = SimOptions(**options)
     if not isinstance(opts.disturbances, Disturbances):
-        raise ValueError("disturbances must be a plant.Disturbances")
+        raise MicroflightError("disturbances must be a plant.Disturbances")
     if not (isinstance(opts.plant_substeps, int) and opts.plant_substeps >= 1):
-        raise ValueError(f"plant_substeps must be an integer >= 1, got {opts.plant_substeps!r}")
+        raise MicroflightError(
+            f"plant_substeps must be an integer >= 1, got {opts.plant_substeps!r}"
+        )
     if not opts.log_rate > 0:
-        raise ValueError(f"log_rate must be positive, got {opts.log_rate}")
+        raise MicroflightError(f"log_rate must be positive, got {opts.log_rate}")
     resolve_arena(opts.arena)
     return opts
 
@@ -84,14 +87,14 @@ def resolve_arena(value: object) -> Arena:
     if isinstance(value, Arena):
         return value
     if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-        raise ValueError(f"arena must be a plant.Arena or a cube edge (m), got {value!r}")
+        raise MicroflightError(f"arena must be a plant.Arena or a cube edge (m), got {value!r}")
     return Arena.cube(float(value))
 
 
 def seeded_generator(seed: object) -> np.random.Generator:
     """``numpy.random.default_rng(seed)`` for a non-negative integer seed; ValueError else."""
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+        raise MicroflightError(f"seed must be a non-negative integer, got {seed!r}")
     return np.random.default_rng(int(seed))
 
 
@@ -100,9 +103,9 @@ def check_duration(value: object) -> float:
     try:
         d = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError):
-        raise ValueError(f"duration must be a number of seconds, got {value!r}") from None
+        raise MicroflightError(f"duration must be a number of seconds, got {value!r}") from None
     if not (d > 0 and math.isfinite(d)):
-        raise ValueError(f"duration must be positive and finite, got {value!r}")
+        raise MicroflightError(f"duration must be positive and finite, got {value!r}")
     return d
 
 
@@ -111,11 +114,11 @@ def option_vector(name: str, value: object, size: int) -> np.ndarray:
     try:
         v = np.array(value, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be {size} numbers, got {value!r}") from None
+        raise MicroflightError(f"{name} must be {size} numbers, got {value!r}") from None
     if v.shape != (size,):
-        raise ValueError(f"{name} must have shape ({size},), got {v.shape}")
+        raise MicroflightError(f"{name} must have shape ({size},), got {v.shape}")
     if not np.all(np.isfinite(v)):
-        raise ValueError(f"{name} contains non-finite values: {value!r}")
+        raise MicroflightError(f"{name} contains non-finite values: {value!r}")
     return v
 
 

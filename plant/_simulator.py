@@ -25,6 +25,7 @@ import math
 import casadi as ca
 import numpy as np
 
+from microflight import MicroflightError
 from plant import _closed_loop as cl
 from plant import _sensing as sen
 from plant._compiled import cached_external, compiler_available, evaluate
@@ -52,9 +53,9 @@ _FLIGHT_CACHE: dict = {}
 def _check_controller(controller) -> None:
     for attr in ("step_function", "initial_state", "rate", "n_state"):
         if not hasattr(controller, attr):
-            raise ValueError(f"controller lacks '{attr}' (see plant.protocol.Controller)")
+            raise MicroflightError(f"controller lacks '{attr}' (see plant.protocol.Controller)")
     if not float(controller.rate) > 0:
-        raise ValueError(f"controller.rate must be positive, got {controller.rate}")
+        raise MicroflightError(f"controller.rate must be positive, got {controller.rate}")
 
 
 def _step_and_layout(robot: Robot, controller, sensing, opts: SimOptions):
@@ -107,14 +108,16 @@ def _rates(controller, sensing, opts: SimOptions, duration: float):
     rate = float(controller.rate)
     ratio = rate / sensing.rate
     if not sensing.ideal and abs(ratio - round(ratio)) > 1e-9:
-        raise ValueError(f"controller rate {rate} Hz is not a multiple of the capture rate "
-                         f"{sensing.rate} Hz")
+        raise MicroflightError(f"controller rate {rate} Hz is not a multiple of the capture rate "
+                               f"{sensing.rate} Hz")
     n_inner = rate / opts.log_rate
     if abs(n_inner - round(n_inner)) > 1e-9:
-        raise ValueError(f"log_rate {opts.log_rate} Hz must divide the controller rate {rate} Hz")
+        raise MicroflightError(
+            f"log_rate {opts.log_rate} Hz must divide the controller rate {rate} Hz"
+        )
     n_inner = int(round(n_inner))
     if not (duration > 0 and math.isfinite(duration)):
-        raise ValueError(f"duration must be positive and finite, got {duration}")
+        raise MicroflightError(f"duration must be positive and finite, got {duration}")
     n_log = max(1, int(math.ceil(duration * opts.log_rate - 1e-9)))
     return rate, max(1, int(round(ratio))), n_inner, n_log
 
@@ -122,14 +125,14 @@ def _rates(controller, sensing, opts: SimOptions, duration: float):
 def _reference_samples(reference, t: np.ndarray) -> np.ndarray:
     for attr in ("reference_samples", "initial_position", "initial_yaw"):
         if not hasattr(reference, attr):
-            raise ValueError(f"reference lacks '{attr}()' (needs reference_samples(t), "
-                             "initial_position(), initial_yaw())")
+            raise MicroflightError(f"reference lacks '{attr}()' (needs reference_samples(t), "
+                                   "initial_position(), initial_yaw())")
     R = np.asarray(reference.reference_samples(t), dtype=float)
     if R.shape != (t.size, REF_DIM):
-        raise ValueError(f"reference.reference_samples(t) must be ({t.size}, {REF_DIM}), "
-                         f"got {R.shape}")
+        raise MicroflightError(f"reference.reference_samples(t) must be ({t.size}, {REF_DIM}), "
+                               f"got {R.shape}")
     if not np.all(np.isfinite(R)):
-        raise ValueError("reference.reference_samples(t) returned non-finite values")
+        raise MicroflightError("reference.reference_samples(t) returned non-finite values")
     return R
 
 
@@ -143,15 +146,15 @@ def _initial_rigid_body(reference, opts: SimOptions) -> np.ndarray:
         att = (0.0, 0.0, float(reference.initial_yaw()))
     size = np.size(att) if np.ndim(att) == 1 else 0
     if size not in (3, 4):
-        raise ValueError(f"initial_attitude must be (3,) Euler angles or a (4,) quaternion, "
-                         f"got shape {np.shape(att)}")
+        raise MicroflightError(f"initial_attitude must be (3,) Euler angles or a (4,) quaternion, "
+                               f"got shape {np.shape(att)}")
     att = option_vector("initial_attitude", att, size)
     if size == 3:
         q0 = np.array(ca.evalf(quat_from_euler_zyx(*att))).ravel()
     else:
         if abs(np.linalg.norm(att) - 1.0) > 1e-6:
-            raise ValueError(f"initial_attitude: a quaternion must have unit norm, got norm "
-                             f"{np.linalg.norm(att):.6g}")
+            raise MicroflightError(f"initial_attitude: a quaternion must have unit norm, got norm "
+                                   f"{np.linalg.norm(att):.6g}")
         q0 = att
     return state_vector(p0, v0, q0, w0)
 
@@ -176,8 +179,8 @@ def initial_closed_loop_state(robot: Robot, controller, x_rb: np.ndarray, r0: np
         y0 = s0[sen.POSE_DIM * sensing.delay_samples:]
     xc0 = np.asarray(controller.initial_state(y0, r0), float).reshape(-1)
     if xc0.size != int(controller.n_state):
-        raise ValueError(f"controller.initial_state returned {xc0.size} values, n_state is "
-                         f"{controller.n_state}")
+        raise MicroflightError(f"controller.initial_state returned {xc0.size} values, n_state is "
+                               f"{controller.n_state}")
     return np.concatenate([x_rb, robot.hover_actuator_state(), d0, u0, s0, xc0])
 
 
@@ -186,8 +189,8 @@ def _use_compiled(compile_option) -> bool:
     if compile_option is None:
         return compiler_available()
     if compile_option and not compiler_available():
-        raise ValueError("compile=True needs a C compiler (gcc or cc) on the PATH; "
-                         "use compile=False or compile=None")
+        raise MicroflightError("compile=True needs a C compiler (gcc or cc) on the PATH; "
+                               "use compile=False or compile=None")
     return bool(compile_option)
 
 
@@ -210,7 +213,7 @@ def _block(key, step, layout, n_inner: int, use_c: bool, strict: bool) -> ca.Fun
 
 def _prepare(robot, controller, reference, duration, seed, opts: SimOptions):
     if not isinstance(robot, Robot):
-        raise ValueError(f"robot must be a plant.Robot, got {type(robot).__name__}")
+        raise MicroflightError(f"robot must be a plant.Robot, got {type(robot).__name__}")
     _check_controller(controller)
     sensing = sen.resolve_sensing(opts.sensing, robot.sensing)
     duration = check_duration(duration)
@@ -302,7 +305,7 @@ def simulate(robot: Robot, controller, reference, duration: float, *, seed: int 
 def _as_list(value, n: int, name: str) -> list:
     if isinstance(value, list | tuple):
         if len(value) not in (1, n):
-            raise ValueError(f"{name} has {len(value)} entries, expected 1 or {n}")
+            raise MicroflightError(f"{name} has {len(value)} entries, expected 1 or {n}")
         return list(value) * (n if len(value) == 1 else 1)
     return [value] * n
 
@@ -349,11 +352,11 @@ def simulate_batch(robot, controller, reference, duration: float, *, seeds=None,
     seed_list = _as_list(list(range(B)) if seeds is None else seeds, B, "seeds")
     dists = _as_list(options.pop("disturbances", Disturbances()), B, "disturbances")
     if len({type(r) for r in robots}) != 1:
-        raise ValueError("simulate_batch needs robots of one class")
+        raise MicroflightError("simulate_batch needs robots of one class")
     if len({d.parasitic for d in dists}) != 1:
-        raise ValueError("simulate_batch needs one value of Disturbances.parasitic")
+        raise MicroflightError("simulate_batch needs one value of Disturbances.parasitic")
     if not (isinstance(chunk, int) and chunk >= 1):
-        raise ValueError(f"chunk must be an integer >= 1, got {chunk!r}")
+        raise MicroflightError(f"chunk must be an integer >= 1, got {chunk!r}")
     jobs = list(zip(robots, refs, seed_list, dists, strict=True))
     logs: list[FlightLog] = []
     for start in range(0, B, chunk):
@@ -363,7 +366,9 @@ def simulate_batch(robot, controller, reference, duration: float, *, seeds=None,
                  for r, ref, s, d in part]
         fkey = preps[0][0]
         if any(p[0] != fkey for p in preps):
-            raise ValueError("simulate_batch flights must share controller, sensing, duration")
+            raise MicroflightError(
+                "simulate_batch flights must share controller, sensing, duration"
+            )
         n = len(preps)
         mkey = (fkey, "map", n, parallelization)
         if mkey not in _FLIGHT_CACHE:

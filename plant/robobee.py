@@ -21,6 +21,7 @@ import dataclasses
 import casadi as ca
 import numpy as np
 
+from microflight import MicroflightError
 from plant import parameters as P
 from plant._robot import Robot
 from plant._sensing import Sensing
@@ -76,12 +77,12 @@ class RoboBee(Robot):
         for name, n in (("torque_limit", 3), ("torque_offset", 3), ("misalignment", 2)):
             v = np.asarray(getattr(self, name), dtype=float)
             if v.shape != (n,) or not np.all(np.isfinite(v)):
-                raise ValueError(f"{name} must be a finite sequence of {n} numbers")
+                raise MicroflightError(f"{name} must be a finite sequence of {n} numbers")
             object.__setattr__(self, name, tuple(float(a) for a in v))
         if not self.thrust_lag > 0:
-            raise ValueError(f"thrust_lag must be positive, got {self.thrust_lag}")
+            raise MicroflightError(f"thrust_lag must be positive, got {self.thrust_lag}")
         if not self.max_thrust > 0:
-            raise ValueError(f"max_thrust must be positive, got {self.max_thrust}")
+            raise MicroflightError(f"max_thrust must be positive, got {self.max_thrust}")
 
     def actuator_parameters(self) -> np.ndarray:
         """``theta = [gamma, T_o, eps_x, eps_y, tau_o (3), T_max (m/s^2), tau_max (3)]``."""

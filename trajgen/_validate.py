@@ -6,23 +6,25 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from microflight import MicroflightError
+
 
 def as_times(times: object, name: str = "times", min_size: int = 2) -> np.ndarray:
     """(N+1,) float array, finite, strictly increasing, at least ``min_size`` entries."""
     try:
         t = np.array(times, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name}: not a numeric array ({exc})") from None
+        raise MicroflightError(f"{name}: not a numeric array ({exc})") from None
     if t.ndim != 1:
-        raise ValueError(f"{name}: expected a 1-D array, got shape {t.shape}")
+        raise MicroflightError(f"{name}: expected a 1-D array, got shape {t.shape}")
     if t.size < min_size:
-        raise ValueError(f"{name}: need at least {min_size} entries, got {t.size}")
+        raise MicroflightError(f"{name}: need at least {min_size} entries, got {t.size}")
     if not np.all(np.isfinite(t)):
-        raise ValueError(f"{name}: contains non-finite values")
+        raise MicroflightError(f"{name}: contains non-finite values")
     dt = np.diff(t)
     if np.any(dt <= 0):
         i = int(np.argmax(dt <= 0))
-        raise ValueError(
+        raise MicroflightError(
             f"{name}: must be strictly increasing, but {name}[{i + 1}] = {t[i + 1]!r} "
             f"<= {name}[{i}] = {t[i]!r}"
         )
@@ -34,28 +36,28 @@ def as_waypoints(waypoints: object, name: str = "waypoints") -> np.ndarray:
     try:
         w = np.array(waypoints, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name}: not a numeric array ({exc})") from None
+        raise MicroflightError(f"{name}: not a numeric array ({exc})") from None
     if w.ndim == 1:
         w = w[:, None]
     if w.ndim != 2:
-        raise ValueError(f"{name}: expected shape (N+1, D), got shape {w.shape}")
+        raise MicroflightError(f"{name}: expected shape (N+1, D), got shape {w.shape}")
     if w.shape[0] < 2:
-        raise ValueError(f"{name}: need at least 2 waypoints, got {w.shape[0]}")
+        raise MicroflightError(f"{name}: need at least 2 waypoints, got {w.shape[0]}")
     if w.shape[1] < 1:
-        raise ValueError(f"{name}: needs at least one dimension, got shape {w.shape}")
+        raise MicroflightError(f"{name}: needs at least one dimension, got shape {w.shape}")
     if not np.all(np.isfinite(w)):
-        raise ValueError(f"{name}: contains non-finite values")
+        raise MicroflightError(f"{name}: contains non-finite values")
     return w
 
 
 def as_int(value: object, name: str, low: int, high: int | None = None) -> int:
     """An integer in [low, high]."""
     if isinstance(value, bool) or not isinstance(value, int | np.integer):
-        raise ValueError(f"{name}: must be an integer, got {value!r}")
+        raise MicroflightError(f"{name}: must be an integer, got {value!r}")
     v = int(value)
     if v < low or (high is not None and v > high):
         rng = f">= {low}" if high is None else f"in [{low}, {high}]"
-        raise ValueError(f"{name}: must be {rng}, got {v}")
+        raise MicroflightError(f"{name}: must be {rng}, got {v}")
     return v
 
 
@@ -64,9 +66,9 @@ def as_finite(value: object, name: str) -> float:
     try:
         v = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError):
-        raise ValueError(f"{name}: must be a number, got {value!r}") from None
+        raise MicroflightError(f"{name}: must be a number, got {value!r}") from None
     if not np.isfinite(v):
-        raise ValueError(f"{name}: must be finite, got {value!r}")
+        raise MicroflightError(f"{name}: must be finite, got {value!r}")
     return v
 
 
@@ -74,7 +76,7 @@ def as_positive(value: object, name: str) -> float:
     """A positive finite float."""
     v = as_finite(value, name)
     if v <= 0:
-        raise ValueError(f"{name}: must be positive, got {value!r}")
+        raise MicroflightError(f"{name}: must be positive, got {value!r}")
     return v
 
 
@@ -129,7 +131,7 @@ def problem_spec(
     w = as_waypoints(waypoints)
     t = as_times(times)
     if t.size != w.shape[0]:
-        raise ValueError(
+        raise MicroflightError(
             f"times: has {t.size} entries but waypoints has {w.shape[0]} rows (they must agree)"
         )
     m = as_int(order, "order", 1, 6)
@@ -139,13 +141,13 @@ def problem_spec(
     e = m - 1 if end_derivatives is None else as_int(end_derivatives, "end_derivatives", 0, d)
     spec = ProblemSpec(w, t, m, d, c, e)
     if spec.num_coefficients < spec.num_constraints:
-        raise ValueError(
+        raise MicroflightError(
             f"degree: {spec.num_segments} segments of degree {d} have {spec.num_coefficients} "
             f"free coefficients per axis but continuity={c} and end_derivatives={e} impose "
             f"{spec.num_constraints} constraints; raise degree or lower continuity/end_derivatives"
         )
     if spec.is_hermite and spec.num_segments + 1 + 2 * e < m:
-        raise ValueError(
+        raise MicroflightError(
             f"end_derivatives: the problem is not determined (a polynomial of degree < order "
             f"{m} through {spec.num_segments + 1} waypoints costs nothing); "
             f"need N+1 + 2*end_derivatives >= order"

@@ -25,6 +25,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.linalg import lapack
 
+from microflight import MicroflightError
 from trajgen._basis import hermite_matrices
 from trajgen._validate import ProblemSpec
 from trajgen.constraints import constraints_from_spec, cost_hessian
@@ -105,13 +106,13 @@ def solve_hermite(spec: ProblemSpec) -> tuple[np.ndarray, np.ndarray]:
             ab[u - o, o:] *= dsc[: nv - o] * dsc[o:]
         chol, info = lapack.dpbtrf(ab, lower=0, overwrite_ab=1)
         if info != 0:
-            raise ValueError(
+            raise MicroflightError(
                 "order: the banded minimum-derivative system is not positive definite "
                 f"(LAPACK dpbtrf info={info}); the problem is not determined"
             )
         y, info = lapack.dpbtrs(chol, rhs * dsc[:, None], lower=0, overwrite_b=1)
         if info != 0 or not np.isfinite(y).all():
-            raise ValueError(
+            raise MicroflightError(
                 "waypoints/times: the banded solve produced non-finite values (durations too "
                 "disparate for double precision?)"
             )
@@ -167,7 +168,7 @@ def hermite_cost_gradient(spec: ProblemSpec, z: np.ndarray) -> tuple[float, np.n
     return cost, grad
 
 
-class SingularProblemError(ValueError):
+class SingularProblemError(MicroflightError):
     """The KKT matrix is singular: the problem is not determined."""
 
 

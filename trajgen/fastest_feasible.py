@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from microflight import MicroflightError
 from trajgen._torque_nlp import uniform_nodes
 from trajgen._torque_solve import _binding, _min_snap, dense_signals, solve_transcription
 from trajgen._validate import as_positive, as_waypoints
@@ -113,14 +114,14 @@ def fastest_feasible(
     w = as_waypoints(waypoints)
     tol = as_positive(rtol, "rtol")
     if tol >= 0.5:
-        raise ValueError(f"rtol: must be below 0.5, got {rtol!r}")
+        raise MicroflightError(f"rtol: must be below 0.5, got {rtol!r}")
     if times is None:
         split = allocate_times(w[:, :3], total_time=1.0)
         t_guess = 1.0
     else:
         split = np.asarray(times, dtype=float)
         if split.shape != (w.shape[0],):
-            raise ValueError(f"times: expected shape ({w.shape[0]},), got {split.shape}")
+            raise MicroflightError(f"times: expected shape ({w.shape[0]},), got {split.shape}")
         t_guess = float(split[-1] - split[0]) if np.all(np.isfinite(split)) else 1.0
     if initial_duration is not None:
         t_guess = as_positive(initial_duration, "initial_duration")
@@ -209,7 +210,7 @@ def fastest_feasible(
         time.perf_counter() - tic,
     )
     if not isinstance(optimize_split, bool):
-        raise ValueError(f"optimize_split: must be True or False, got {optimize_split!r}")
+        raise MicroflightError(f"optimize_split: must be True or False, got {optimize_split!r}")
     if optimize_split and prob.num_segments > 1:
         from trajgen._split_nlp import optimize_split as split_nlp
 
@@ -259,7 +260,7 @@ def _bracket(fun, t0: float) -> tuple[float, float]:
             if fun(t / 2) < 0:
                 return t / 2, t
             t /= 2
-        raise ValueError(
+        raise MicroflightError(
             f"initial_duration: still feasible at {t:.3g} s (2**-12 of the guess); "
             "the limits do not bind for these waypoints"
         )
@@ -267,7 +268,7 @@ def _bracket(fun, t0: float) -> tuple[float, float]:
         if fun(2 * t) >= 0:
             return t, 2 * t
         t *= 2
-    raise ValueError(
+    raise MicroflightError(
         f"waypoints: no feasible duration up to {t:.3g} s (2**12 times the guess); "
         "a hover at the waypoints already violates a limit?"
     )

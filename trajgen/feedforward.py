@@ -26,6 +26,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from microflight import MicroflightError
+
 __all__ = ["ActuatorLimits", "Feedforward", "actuator_limits", "feedforward", "flat_map"]
 
 
@@ -115,9 +117,9 @@ def actuator_limits(robot: object) -> ActuatorLimits:
         tmax = float(robot.max_thrust)  # type: ignore[attr-defined]
         taumax = np.asarray(robot.max_torque, dtype=float).reshape(3)  # type: ignore[attr-defined]
     except (AttributeError, TypeError, ValueError) as exc:
-        raise ValueError(f"robot: needs max_thrust and max_torque (3,) ({exc})") from None
+        raise MicroflightError(f"robot: needs max_thrust and max_torque (3,) ({exc})") from None
     if not (np.isfinite(tmax) and tmax > 0 and np.all(np.isfinite(taumax)) and np.all(taumax > 0)):
-        raise ValueError("robot: max_thrust and max_torque must be positive and finite")
+        raise MicroflightError("robot: max_thrust and max_torque must be positive and finite")
     f = ca.SX.sym("thrust")
     tau = ca.SX.sym("torque", 3)
     sig = [f, tau]
@@ -197,7 +199,9 @@ def _flat_samples(traj: object, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Stacked flat inputs (15, K) and yaw inputs (3, K) of ``traj`` at times ``t``."""
     dim = int(traj.dim)  # type: ignore[attr-defined]
     if dim not in (3, 4):
-        raise ValueError(f"traj: dimension must be 3 (x, y, z) or 4 (x, y, z, yaw), got {dim}")
+        raise MicroflightError(
+            f"traj: dimension must be 3 (x, y, z) or 4 (x, y, z, yaw), got {dim}"
+        )
     d = [np.atleast_2d(traj(t, r)) for r in range(5)]  # type: ignore[operator]
     flat = np.vstack([di[:, :3].T for di in d])
     if dim == 4:
@@ -253,17 +257,19 @@ def feedforward(
     """
     times = np.asarray(getattr(traj, "times", None), dtype=float)
     if times.ndim != 1 or times.size < 2:
-        raise ValueError("traj: needs a times array of at least two knots")
+        raise MicroflightError("traj: needs a times array of at least two knots")
     if not isinstance(samples_per_segment, int | np.integer) or samples_per_segment < 1:
-        raise ValueError(f"samples_per_segment: must be an integer >= 1, got {samples_per_segment}")
+        raise MicroflightError(
+            f"samples_per_segment: must be an integer >= 1, got {samples_per_segment}"
+        )
     if not isinstance(quadrature_nodes, int | np.integer) or quadrature_nodes < 1:
-        raise ValueError(f"quadrature_nodes: must be an integer >= 1, got {quadrature_nodes}")
+        raise MicroflightError(f"quadrature_nodes: must be an integer >= 1, got {quadrature_nodes}")
     if t is None:
         tt = _segment_grid(times, int(samples_per_segment))
     else:
         tt = np.atleast_1d(np.asarray(t, dtype=float)).ravel()
         if tt.size == 0 or not np.all(np.isfinite(tt)):
-            raise ValueError("t: must be a non-empty array of finite times")
+            raise MicroflightError("t: must be a non-empty array of finite times")
     fmap = flat_map(robot)
     lim = actuator_limits(robot)
     taumax = lim.upper[1:4]

@@ -6,6 +6,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from microflight import MicroflightError
 from trajgen._validate import as_int, problem_spec
 from trajgen.closed_form import HERMITE_MAX_ORDER, solve_hermite, solve_kkt
 from trajgen.polynomial import PiecewisePolynomial
@@ -25,21 +26,23 @@ def unwrap_yaw(yaw: np.ndarray) -> np.ndarray:
 
 def _check_bounds(bounds: Mapping, dim: int, degree: int) -> dict[int, np.ndarray]:
     if not isinstance(bounds, Mapping):
-        raise ValueError(f"bounds: expected a dict {{derivative: max_abs}}, got {bounds!r}")
+        raise MicroflightError(f"bounds: expected a dict {{derivative: max_abs}}, got {bounds!r}")
     out: dict[int, np.ndarray] = {}
     for key, value in bounds.items():
         r = as_int(key, "bounds (derivative key)", 0, degree)
         try:
             v = np.array(value, dtype=float)
         except (TypeError, ValueError):
-            raise ValueError(
+            raise MicroflightError(
                 f"bounds[{key}]: must be a number or (D,) array, got {value!r}"
             ) from None
         v = np.broadcast_to(v, (dim,)).copy() if v.ndim == 0 else v
         if v.shape != (dim,):
-            raise ValueError(f"bounds[{key}]: expected a scalar or shape ({dim},), got {v.shape}")
+            raise MicroflightError(
+                f"bounds[{key}]: expected a scalar or shape ({dim},), got {v.shape}"
+            )
         if not np.all(np.isfinite(v)) or np.any(v <= 0):
-            raise ValueError(f"bounds[{key}]: must be positive and finite, got {value!r}")
+            raise MicroflightError(f"bounds[{key}]: must be positive and finite, got {value!r}")
         out[r] = v
     return out
 
@@ -108,12 +111,14 @@ def minimum_derivative(
         )
     checked = _check_bounds(bounds, spec.dim, spec.degree) if bounds is not None else None
     if not isinstance(solver, str):
-        raise ValueError(f"solver: must be a string, got {solver!r}")
+        raise MicroflightError(f"solver: must be a string, got {solver!r}")
     if solver == "auto":
         solver = "osqp" if checked else "closed_form"
     if solver == "closed_form":
         if checked:
-            raise ValueError("solver: 'closed_form' takes no bounds; use a QP solver ('osqp')")
+            raise MicroflightError(
+                "solver: 'closed_form' takes no bounds; use a QP solver ('osqp')"
+            )
         if spec.is_hermite and spec.order <= HERMITE_MAX_ORDER:
             coeffs, _ = solve_hermite(spec)
         else:
@@ -122,7 +127,7 @@ def minimum_derivative(
     import qpsolvers
 
     if solver not in qpsolvers.available_solvers:
-        raise ValueError(
+        raise MicroflightError(
             f"solver: {solver!r} is neither 'auto', 'closed_form' nor an installed QP solver "
             f"({', '.join(qpsolvers.available_solvers) or 'none installed'})"
         )
@@ -134,8 +139,8 @@ def minimum_derivative(
 
 def _fixed_order(name: str, order: int, kw: dict) -> None:
     if "order" in kw:
-        raise ValueError(f"order: {name} fixes order={order}; call minimum_derivative(..., "
-                         f"order={kw['order']!r}) for another order")
+        raise MicroflightError(f"order: {name} fixes order={order}; call minimum_derivative(..., "
+                               f"order={kw['order']!r}) for another order")
 
 
 def min_snap(waypoints: np.ndarray, times: np.ndarray, **kw) -> PiecewisePolynomial:

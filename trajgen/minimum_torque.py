@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from microflight import MicroflightError
 from plant.signals import GRAVITY
 from trajgen._torque_nlp import TorqueTranscription
 from trajgen._torque_solve import _binding, dense_signals, solve_transcription
@@ -74,15 +75,15 @@ def _weights(weights: object) -> tuple[np.ndarray, float]:
     if weights is None:
         return np.ones(3), 0.0
     if not isinstance(weights, dict) or not set(weights) <= {"torque", "thrust_rate"}:
-        raise ValueError(
+        raise MicroflightError(
             f"weights: expected a dict with keys 'torque', 'thrust_rate', got {weights!r}"
         )
     w = np.broadcast_to(np.asarray(weights.get("torque", 1.0), dtype=float), (3,)).copy()
     wf = float(weights.get("thrust_rate", 0.0))
     if not (np.all(np.isfinite(w)) and np.all(w >= 0) and np.isfinite(wf) and wf >= 0):
-        raise ValueError(f"weights: must be finite and >= 0, got {weights!r}")
+        raise MicroflightError(f"weights: must be finite and >= 0, got {weights!r}")
     if not np.any(w > 0) and wf == 0:
-        raise ValueError("weights: at least one weight must be positive")
+        raise MicroflightError("weights: at least one weight must be positive")
     return w, wf
 
 
@@ -103,23 +104,29 @@ def build_problem(
     w = as_waypoints(waypoints)
     t = as_times(times)
     if t.size != w.shape[0]:
-        raise ValueError(f"times: has {t.size} entries but waypoints has {w.shape[0]} rows")
+        raise MicroflightError(f"times: has {t.size} entries but waypoints has {w.shape[0]} rows")
     if w.shape[1] not in (3, 4):
-        raise ValueError(f"waypoints: need 3 (x, y, z) or 4 (with yaw) columns, got {w.shape[1]}")
+        raise MicroflightError(
+            f"waypoints: need 3 (x, y, z) or 4 (with yaw) columns, got {w.shape[1]}"
+        )
     deg = as_int(degree, "degree", 1, 20)
     e = as_int(end_derivatives, "end_derivatives", 0, deg)
     c = min(4, deg - 1) if continuity is None else as_int(continuity, "continuity", 0, deg - 1)
     yaw_const, const_col = 0.0, False
     if yaw is not None:
         if w.shape[1] == 4:
-            raise ValueError("yaw: waypoints already have a yaw column; pass one or the other")
+            raise MicroflightError(
+                "yaw: waypoints already have a yaw column; pass one or the other"
+            )
         y = np.asarray(yaw, dtype=float)
         if y.ndim == 0 and np.isfinite(y):
             yaw_const, const_col = float(y), True
         elif y.shape == (w.shape[0],) and np.all(np.isfinite(y)):
             w = np.column_stack([w, y])
         else:
-            raise ValueError(f"yaw: expected a finite number or ({w.shape[0]},) array, got {yaw!r}")
+            raise MicroflightError(
+                f"yaw: expected a finite number or ({w.shape[0]},) array, got {yaw!r}"
+            )
     if w.shape[1] == 4:
         w = w.copy()
         w[:, 3] = unwrap_yaw(w[:, 3])
@@ -127,24 +134,24 @@ def build_problem(
     n = t.size - 1
     need = 2 * n + c * (n - 1) + 2 * e
     if n * (deg + 1) < need:
-        raise ValueError(
+        raise MicroflightError(
             f"degree: {n} segments of degree {deg} cannot meet the {need} "
             f"constraints of continuity={c}, end_derivatives={e}"
         )
     if not all(hasattr(robot, a) for a in ("mass", "inertia", "max_thrust", "max_torque")):
-        raise ValueError(
+        raise MicroflightError(
             f"robot: expected a plant Robot (mass, inertia, max_thrust, max_torque), got {robot!r}"
         )
     if not isinstance(limits, bool):
-        raise ValueError(f"limits: must be True or False, got {limits!r}")
+        raise MicroflightError(f"limits: must be True or False, got {limits!r}")
     weight = float(robot.mass) * GRAVITY  # type: ignore[attr-defined]
     fmin = MIN_THRUST_FRACTION * weight if min_thrust is None else min_thrust
     try:
         fmin = float(fmin)  # type: ignore[arg-type]
     except (TypeError, ValueError):
-        raise ValueError(f"min_thrust: must be a number (N), got {min_thrust!r}") from None
+        raise MicroflightError(f"min_thrust: must be a number (N), got {min_thrust!r}") from None
     if not (np.isfinite(fmin) and 0 <= fmin < float(robot.max_thrust)):  # type: ignore[attr-defined]
-        raise ValueError(f"min_thrust: must be in [0, robot.max_thrust), got {min_thrust!r}")
+        raise MicroflightError(f"min_thrust: must be in [0, robot.max_thrust), got {min_thrust!r}")
     prob = TorqueTranscription(
         w,
         t,
@@ -198,7 +205,7 @@ def minimum_torque_solve(
         min_thrust=min_thrust,
     )
     if solver_options is not None and not isinstance(solver_options, dict):
-        raise ValueError(
+        raise MicroflightError(
             f"solver_options: expected a dict of IPOPT options, got {solver_options!r}"
         )
     q = as_int(quadrature, "quadrature", 2, 200)

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from microflight import MicroflightError
 from trajgen._basis import cost_matrix, derivative_factors
 from trajgen._validate import as_times
 
@@ -47,18 +48,18 @@ class PiecewisePolynomial:
         if c.ndim == 2:
             c = c[:, :, None]
         if c.ndim != 3:
-            raise ValueError(
+            raise MicroflightError(
                 f"coefficients: expected shape (N, degree+1, D), got shape {np.shape(coefficients)}"
             )
         if c.shape[0] != t.size - 1:
-            raise ValueError(
+            raise MicroflightError(
                 f"coefficients: {c.shape[0]} segments but times has {t.size} entries "
                 f"(need N+1 = {c.shape[0] + 1})"
             )
         if c.shape[1] < 1 or c.shape[2] < 1:
-            raise ValueError(f"coefficients: empty degree or dimension axis, shape {c.shape}")
+            raise MicroflightError(f"coefficients: empty degree or dimension axis, shape {c.shape}")
         if not np.all(np.isfinite(c)):
-            raise ValueError("coefficients: contains non-finite values")
+            raise MicroflightError("coefficients: contains non-finite values")
         self._times = t
         self._c = c
         self._times.setflags(write=False)
@@ -133,15 +134,15 @@ class PiecewisePolynomial:
             (D,) for a scalar ``t``, (K, D) for K times.
         """
         if isinstance(derivative, bool) or int(derivative) != derivative or derivative < 0:
-            raise ValueError(f"derivative: must be an integer >= 0, got {derivative!r}")
+            raise MicroflightError(f"derivative: must be an integer >= 0, got {derivative!r}")
         derivative = int(derivative)
         scalar = np.ndim(t) == 0
         try:
             tt = np.atleast_1d(np.asarray(t, dtype=float)).ravel()
         except (TypeError, ValueError):
-            raise ValueError(f"t: must be a number or an array of times, got {t!r}") from None
+            raise MicroflightError(f"t: must be a number or an array of times, got {t!r}") from None
         if not np.all(np.isfinite(tt)):
-            raise ValueError("t: contains non-finite values")
+            raise MicroflightError("t: contains non-finite values")
         out = self._evaluate(tt, derivative)
         return out[0] if scalar else out
 
@@ -178,10 +179,10 @@ class PiecewisePolynomial:
         included) and ``values`` (max_derivative+1, K, D).
         """
         if not np.isfinite(dt) or dt <= 0:
-            raise ValueError(f"dt: must be a positive finite number, got {dt!r}")
+            raise MicroflightError(f"dt: must be a positive finite number, got {dt!r}")
         k = max(int(np.ceil(self.duration / dt - 1e-9)), 1)
         if k > 10_000_000:
-            raise ValueError(f"dt: {dt} gives {k} samples (more than 1e7); use a larger dt")
+            raise MicroflightError(f"dt: {dt} gives {k} samples (more than 1e7); use a larger dt")
         t = np.linspace(self._times[0], self._times[-1], k + 1)
         return t, self.derivative_samples(t, max_derivative + 1)
 
@@ -200,7 +201,7 @@ class PiecewisePolynomial:
             Computed from the coefficients (no quadrature).
         """
         if isinstance(order, bool) or int(order) != order or order < 0:
-            raise ValueError(f"order: must be an integer >= 0, got {order!r}")
+            raise MicroflightError(f"order: must be an integer >= 0, got {order!r}")
         return float(np.sum(self.segment_costs(int(order))))
 
     def segment_costs(self, order: int) -> np.ndarray:
@@ -216,20 +217,20 @@ class PiecewisePolynomial:
         The r-th derivative scales by ``factor**-r``; the coefficients do not change.
         """
         if not np.isfinite(factor) or factor <= 0:
-            raise ValueError(f"factor: must be a positive finite number, got {factor!r}")
+            raise MicroflightError(f"factor: must be a positive finite number, got {factor!r}")
         t0 = self._times[0]
         return PiecewisePolynomial(t0 + factor * (self._times - t0), self._c)
 
     def shifted(self, offset: float) -> PiecewisePolynomial:
         """Copy starting ``offset`` seconds later."""
         if not np.isfinite(offset):
-            raise ValueError(f"offset: must be finite, got {offset!r}")
+            raise MicroflightError(f"offset: must be finite, got {offset!r}")
         return PiecewisePolynomial(self._times + offset, self._c)
 
     def elevated(self, degree: int) -> PiecewisePolynomial:
         """Same polynomial with coefficients padded to ``degree`` (>= self.degree)."""
         if degree < self.degree:
-            raise ValueError(f"degree: {degree} is below the current degree {self.degree}")
+            raise MicroflightError(f"degree: {degree} is below the current degree {self.degree}")
         pad = np.zeros((self.num_segments, degree - self.degree, self.dim))
         return PiecewisePolynomial(self._times, np.concatenate([self._c, pad], axis=1))
 
@@ -244,12 +245,12 @@ class PiecewisePolynomial:
         """
         trajs = list(trajectories)
         if not trajs:
-            raise ValueError("trajectories: need at least one trajectory")
+            raise MicroflightError("trajectories: need at least one trajectory")
         if any(not isinstance(p, PiecewisePolynomial) for p in trajs):
-            raise ValueError("trajectories: every item must be a PiecewisePolynomial")
+            raise MicroflightError("trajectories: every item must be a PiecewisePolynomial")
         dims = {p.dim for p in trajs}
         if len(dims) != 1:
-            raise ValueError(f"trajectories: dimensions differ ({sorted(dims)})")
+            raise MicroflightError(f"trajectories: dimensions differ ({sorted(dims)})")
         deg = max(p.degree for p in trajs)
         times = [trajs[0].times]
         coeffs = [trajs[0].elevated(deg).coefficients]
@@ -259,7 +260,7 @@ class PiecewisePolynomial:
             start = p(p.times[0])
             scale = max(1.0, float(np.max(np.abs(end_p))), float(np.max(np.abs(start))))
             if np.max(np.abs(start - end_p)) > tol * scale:
-                raise ValueError(
+                raise MicroflightError(
                     f"trajectories: item {j} starts at {start} but item {j - 1} ends at {end_p}"
                 )
             q = p.shifted(end_t - p.times[0])
@@ -295,7 +296,7 @@ class PiecewisePolynomial:
 
     def _check_reference_dim(self) -> None:
         if self.dim not in (3, 4):
-            raise ValueError(
+            raise MicroflightError(
                 f"reference: a PiecewisePolynomial reference needs dim 3 or 4, got {self.dim}"
             )
 
@@ -312,7 +313,7 @@ class PiecewisePolynomial:
     def from_dict(cls, data: dict) -> PiecewisePolynomial:
         """Inverse of :meth:`to_dict`."""
         if not isinstance(data, dict) or "times" not in data or "coefficients" not in data:
-            raise ValueError("data: expected a dict with 'times' and 'coefficients'")
+            raise MicroflightError("data: expected a dict with 'times' and 'coefficients'")
         return cls(np.asarray(data["times"], float), np.asarray(data["coefficients"], float))
 
     def save(self, path: str | Path) -> Path:
@@ -325,7 +326,7 @@ class PiecewisePolynomial:
             p.parent.mkdir(parents=True, exist_ok=True)
             np.savez(p, format=np.array(_FORMAT), times=self._times, coefficients=self._c)
         else:
-            raise ValueError(f"path: unknown suffix {p.suffix!r}; use .json or .npz")
+            raise MicroflightError(f"path: unknown suffix {p.suffix!r}; use .json or .npz")
         return p
 
     @classmethod
@@ -337,7 +338,7 @@ class PiecewisePolynomial:
         if p.suffix == ".npz":
             with np.load(p) as z:
                 return cls(z["times"], z["coefficients"])
-        raise ValueError(f"path: unknown suffix {p.suffix!r}; use .json or .npz")
+        raise MicroflightError(f"path: unknown suffix {p.suffix!r}; use .json or .npz")
 
     def plot(self, *, dt: float | None = None, max_derivative: int = 2, waypoints: bool = True):
         """Matplotlib figure: the path (3-D for dim >= 3) and derivatives against time."""

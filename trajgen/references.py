@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from microflight import MicroflightError
 from plant import signals
 from trajgen._validate import as_finite
 from trajgen.yaw_references import (  # noqa: F401  (re-exported: the public yaw references)
@@ -160,12 +161,12 @@ def infinity(
     """
     w = as_finite(omega, "omega")
     if w <= 0:
-        raise ValueError(f"omega: must be positive, got {omega!r}")
+        raise MicroflightError(f"omega: must be positive, got {omega!r}")
     c = _vector3(center, "center")
     c.setflags(write=False)
     a = tuple(as_finite(v, "amplitudes") for v in amplitudes)
     if len(a) != 2:
-        raise ValueError(f"amplitudes: expected (a_y, a_z), got {amplitudes!r}")
+        raise MicroflightError(f"amplitudes: expected (a_y, a_z), got {amplitudes!r}")
     return Infinity(yaw=as_yaw_reference(yaw), omega=w, center=c, amplitudes=a)  # type: ignore
 
 

@@ -11,6 +11,7 @@ from typing import Protocol
 import casadi as ca
 import numpy as np
 
+from microflight import MicroflightError
 from plant import signals
 from trajgen._validate import as_finite, as_times
 
@@ -34,7 +35,7 @@ class YawReference(Protocol):
 def _times(t: np.ndarray | float) -> np.ndarray:
     tt = np.atleast_1d(np.asarray(t, dtype=float)).ravel()
     if not np.all(np.isfinite(tt)):
-        raise ValueError("t: contains non-finite values")
+        raise MicroflightError("t: contains non-finite values")
     return tt
 
 
@@ -42,11 +43,11 @@ def _vector3(value: object, name: str) -> np.ndarray:
     try:
         v = np.array(value, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(f"{name}: must be a 3-vector of numbers, got {value!r}") from None
+        raise MicroflightError(f"{name}: must be a 3-vector of numbers, got {value!r}") from None
     if v.shape != (3,):
-        raise ValueError(f"{name}: expected shape (3,), got {v.shape}")
+        raise MicroflightError(f"{name}: expected shape (3,), got {v.shape}")
     if not np.all(np.isfinite(v)):
-        raise ValueError(f"{name}: contains non-finite values")
+        raise MicroflightError(f"{name}: contains non-finite values")
     return v
 
 
@@ -169,11 +170,11 @@ def yaw_steps(times: np.ndarray, angles: np.ndarray) -> YawSteps:
     try:
         a = np.array(angles, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(f"angles: must be numbers, got {angles!r}") from None
+        raise MicroflightError(f"angles: must be numbers, got {angles!r}") from None
     if a.shape != t.shape:
-        raise ValueError(f"angles: has shape {a.shape} but times has shape {t.shape}")
+        raise MicroflightError(f"angles: has shape {a.shape} but times has shape {t.shape}")
     if not np.all(np.isfinite(a)):
-        raise ValueError("angles: contains non-finite values")
+        raise MicroflightError("angles: contains non-finite values")
     t.setflags(write=False)
     a.setflags(write=False)
     return YawSteps(t, a)
@@ -243,8 +244,10 @@ def as_yaw_reference(yaw: object) -> YawReference:
             return yaw  # type: ignore[return-value]
         return _DuckYaw(yaw)
     if isinstance(yaw, bool):
-        raise ValueError(f"yaw: must be a number (rad) or a yaw reference, got {yaw!r}")
+        raise MicroflightError(f"yaw: must be a number (rad) or a yaw reference, got {yaw!r}")
     try:
         return YawConstant(as_finite(yaw, "yaw"))
     except ValueError:
-        raise ValueError(f"yaw: must be a number (rad) or a yaw reference, got {yaw!r}") from None
+        raise MicroflightError(
+            f"yaw: must be a number (rad) or a yaw reference, got {yaw!r}"
+        ) from None

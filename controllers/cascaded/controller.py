@@ -40,6 +40,7 @@ from controllers.cascaded.attitude import (
     yaw_rate_reference,
 )
 from controllers.cascaded.gains import BeeCascadedGains, default_gains
+from microflight import MicroflightError
 from plant import signals as sg
 from plant.quaternion import euler_zyx, rotation_matrix
 
@@ -133,26 +134,32 @@ class BeeCascaded:
     ) -> None:
         for attr in ("mass", "inertia"):
             if not hasattr(robot, attr):
-                raise ValueError(f"robot must have .{attr}; got {type(robot).__name__}")
+                raise MicroflightError(f"robot must have .{attr}; got {type(robot).__name__}")
         if yaw not in YAW_MODES:
-            raise ValueError(f"yaw must be one of {YAW_MODES}, got {yaw!r}")
+            raise MicroflightError(f"yaw must be one of {YAW_MODES}, got {yaw!r}")
         if feedforward not in FEEDFORWARD_MODES:
-            raise ValueError(f"feedforward must be one of {FEEDFORWARD_MODES}, got {feedforward!r}")
+            raise MicroflightError(
+                f"feedforward must be one of {FEEDFORWARD_MODES}, got {feedforward!r}"
+            )
         if not isinstance(gyroscopic, bool):
-            raise ValueError(f"gyroscopic must be a bool, got {gyroscopic!r}")
+            raise MicroflightError(f"gyroscopic must be a bool, got {gyroscopic!r}")
         if gains is None:
             gains = default_gains(robot)
         elif isinstance(gains, dict):
             gains = default_gains(robot).replace(**gains)
         elif not isinstance(gains, BeeCascadedGains):
-            raise ValueError(f"gains must be BeeCascadedGains, a dict or None, got {type(gains)}")
+            raise MicroflightError(
+                f"gains must be BeeCascadedGains, a dict or None, got {type(gains)}"
+            )
         if rate is None:
             rate = getattr(robot, "controller_rate", None)
         if rate is None or not np.isfinite(rate) or rate <= 0:
-            raise ValueError(f"rate must be a positive number (or robot.controller_rate): {rate}")
+            raise MicroflightError(
+                f"rate must be a positive number (or robot.controller_rate): {rate}"
+            )
         J = np.asarray(robot.inertia, dtype=float)
         if J.shape != (3, 3) or not np.all(np.isfinite(J)):
-            raise ValueError(f"robot.inertia must be a finite (3, 3) array, got {J!r}")
+            raise MicroflightError(f"robot.inertia must be a finite (3, 3) array, got {J!r}")
         self.robot = robot
         self.gains = gains
         self.yaw = yaw
@@ -177,9 +184,9 @@ class BeeCascaded:
         for name, arr, dim in (("y0", y0, sg.MEAS_DIM), ("r0", r0, sg.REF_DIM)):
             a = np.asarray(arr, dtype=float)
             if a.shape != (dim,):
-                raise ValueError(f"{name} must have shape ({dim},), got {a.shape}")
+                raise MicroflightError(f"{name} must have shape ({dim},), got {a.shape}")
             if not np.all(np.isfinite(a)):
-                raise ValueError(f"{name} contains non-finite values: {a}")
+                raise MicroflightError(f"{name} contains non-finite values: {a}")
         return np.zeros(N_STATE)
 
     # -- the controller ------------------------------------------------------------------------

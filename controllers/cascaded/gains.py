@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from controllers import design
+from microflight import MicroflightError
 from plant.signals import GRAVITY
 
 Vec3 = tuple[float, float, float]
@@ -84,7 +85,9 @@ def _vec3(name: str, value: Any) -> Vec3:
     if arr.shape == ():
         arr = np.full(3, float(arr))
     if arr.shape != (3,) or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
-        raise ValueError(f"{name} must be a positive finite scalar or (3,) array, got {value!r}")
+        raise MicroflightError(
+            f"{name} must be a positive finite scalar or (3,) array, got {value!r}"
+        )
     return (float(arr[0]), float(arr[1]), float(arr[2]))
 
 
@@ -119,7 +122,7 @@ class BeeCascadedGains:
         J = np.asarray(inertia, dtype=float)
         Jd = np.diag(J) if J.ndim == 2 else J
         if Jd.shape != (3,) or np.any(~np.isfinite(Jd)) or np.any(Jd <= 0):
-            raise ValueError(f"inertia must be (3, 3) or (3,) positive, got {inertia!r}")
+            raise MicroflightError(f"inertia must be (3, 3) or (3,) positive, got {inertia!r}")
         pid = []
         for bw in (spec.position_bandwidth, spec.position_bandwidth, spec.altitude_bandwidth):
             poles = design.pid_poles(bw, spec.position_damping, spec.integral_ratio)
@@ -139,7 +142,7 @@ class BeeCascadedGains:
         """A copy with some fields changed (scalars broadcast to all three axes)."""
         unknown = set(changes) - {f.name for f in dataclasses.fields(self)}
         if unknown:
-            raise ValueError(f"gains: unknown field(s) {sorted(unknown)}")
+            raise MicroflightError(f"gains: unknown field(s) {sorted(unknown)}")
         return dataclasses.replace(self, **changes)
 
 

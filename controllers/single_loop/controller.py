@@ -50,6 +50,7 @@ from controllers._guards import all_finite, nan_unless
 from controllers.single_loop import laws
 from controllers.single_loop.gains import SingleLoopGains, default_gains
 from controllers.single_loop.laws import lyapunov_function
+from microflight import MicroflightError
 from plant.quaternion import rotation_matrix
 from plant.signals import (
     GRAVITY,
@@ -93,19 +94,21 @@ class SingleLoopAdaptive:
                  rate: float | None = None) -> None:
         for attr in ("mass", "inertia", "controller_rate"):
             if not hasattr(robot, attr):
-                raise ValueError(f"robot must be a plant.Robot (missing .{attr}), got {robot!r}")
+                raise MicroflightError(
+                    f"robot must be a plant.Robot (missing .{attr}), got {robot!r}"
+                )
         if gains is None:
             gains = default_gains(robot)
         if not isinstance(gains, SingleLoopGains):
-            raise ValueError(f"gains must be a SingleLoopGains, got {type(gains).__name__}")
+            raise MicroflightError(f"gains must be a SingleLoopGains, got {type(gains).__name__}")
         if not isinstance(adaptive, bool):
-            raise ValueError(f"adaptive must be True or False, got {adaptive!r}")
+            raise MicroflightError(f"adaptive must be True or False, got {adaptive!r}")
         rate = robot.controller_rate if rate is None else rate
         if not (isinstance(rate, int | float) and math.isfinite(rate) and rate > 0):
-            raise ValueError(f"rate must be a positive number of Hz, got {rate!r}")
+            raise MicroflightError(f"rate must be a positive number of Hz, got {rate!r}")
         J = np.asarray(robot.inertia, dtype=float)
         if not np.allclose(J, np.diag(np.diag(J))):
-            raise ValueError("robot.inertia must be diagonal for this controller (Sec. II-B)")
+            raise MicroflightError("robot.inertia must be diagonal for this controller (Sec. II-B)")
         self.robot = robot
         self.gains = gains
         self.adaptive = adaptive
@@ -139,8 +142,8 @@ class SingleLoopAdaptive:
         """
         xc = np.asarray(xc, dtype=float)
         if xc.shape[-1] != self.n_state:
-            raise ValueError(f"xc must have {self.n_state} entries on its last axis, "
-                             f"got shape {xc.shape}")
+            raise MicroflightError(f"xc must have {self.n_state} entries on its last axis, "
+                                   f"got shape {xc.shape}")
         if self.adaptive:
             a, tau = xc[..., 1:4], xc[..., 4:7]
         else:
@@ -157,8 +160,8 @@ class SingleLoopAdaptive:
                                  np.asarray(estimates["misalignment"]).ravel()])
             tau0 = np.asarray(estimates["torque_offset"], dtype=float).ravel()
         except (KeyError, TypeError) as err:
-            raise ValueError("estimates must be a dict with thrust_offset, misalignment and "
-                             f"torque_offset, got {estimates!r}") from err
+            raise MicroflightError("estimates must be a dict with thrust_offset, misalignment and "
+                                   f"torque_offset, got {estimates!r}") from err
         gains = self.gains.replace(a0=a0, tau_o0=tau0)
         return SingleLoopAdaptive(self.robot, gains=gains, adaptive=self.adaptive, rate=self.rate)
 
@@ -204,7 +207,7 @@ class SingleLoopAdaptive:
         """``Function('V', [xc, y, r, a, tau_o], [V])``: eq. (24) for true parameters ``a =
         [T_o, eps_x, eps_y]`` and ``tau_o`` (adaptive controller only)."""
         if not self.adaptive:
-            raise ValueError("adaptive: the Lyapunov function (24) is for adaptive=True")
+            raise MicroflightError("adaptive: the Lyapunov function (24) is for adaptive=True")
         return self._lyapunov
 
     # -- construction ----------------------------------------------------------------------------
@@ -216,9 +219,9 @@ class SingleLoopAdaptive:
     def _check(name: str, value, n: int) -> np.ndarray:
         arr = np.asarray(value, dtype=float).ravel()
         if arr.size != n:
-            raise ValueError(f"{name} must have {n} entries, got {arr.size}")
+            raise MicroflightError(f"{name} must have {n} entries, got {arr.size}")
         if not np.all(np.isfinite(arr)):
-            raise ValueError(f"{name} contains non-finite values: {arr}")
+            raise MicroflightError(f"{name} contains non-finite values: {arr}")
         return arr
 
     def _laws(self, xc, y, r) -> dict:
@@ -327,7 +330,7 @@ def sliding_variables(controller: SingleLoopAdaptive, xc, y, r):
     For (K, .) arrays (e.g. a FlightLog's states) the result is ``((K,), (K, 3))``.
     """
     if not isinstance(controller, SingleLoopAdaptive):
-        raise ValueError("controller must be a SingleLoopAdaptive")
+        raise MicroflightError("controller must be a SingleLoopAdaptive")
     f = controller.sliding_function()
     if any(isinstance(a, ca.SX | ca.MX) for a in (xc, y, r)):
         return f(xc, y, r)

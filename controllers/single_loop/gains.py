@@ -45,6 +45,8 @@ import dataclasses
 import control
 import numpy as np
 
+from microflight import MicroflightError
+
 #: Triple integrator of one translational axis, states ``[e, e', e'']``, input jerk.
 _A3 = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 0.0]])
 _B3 = np.array([[0.0], [0.0], [1.0]])
@@ -53,7 +55,7 @@ _B3 = np.array([[0.0], [0.0], [1.0]])
 def _vec(name: str, value, n: int) -> np.ndarray:
     arr = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
     if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
-        raise ValueError(f"{name} must be finite and positive, got {value!r}")
+        raise MicroflightError(f"{name} must be finite and positive, got {value!r}")
     return arr
 
 
@@ -97,7 +99,9 @@ class SingleLoopGains:
         for name in ("a0", "tau_o0"):
             arr = np.asarray(getattr(self, name), dtype=float)
             if arr.shape != (3,) or not np.all(np.isfinite(arr)):
-                raise ValueError(f"{name} must be 3 finite numbers, got {getattr(self, name)!r}")
+                raise MicroflightError(
+                    f"{name} must be 3 finite numbers, got {getattr(self, name)!r}"
+                )
             object.__setattr__(self, name, arr)
 
     def replace(self, **changes) -> SingleLoopGains:
@@ -140,7 +144,7 @@ def design_single_loop_gains(
     """
     J = np.asarray(inertia, dtype=float)
     if J.shape != (3, 3) or not np.all(np.isfinite(J)):
-        raise ValueError(f"inertia must be a finite (3, 3) array, got shape {J.shape}")
+        raise MicroflightError(f"inertia must be a finite (3, 3) array, got shape {J.shape}")
     jd = np.diag(J)
     k_lat = jerk_feedback_lqr(position_bandwidth)
     k_alt = jerk_feedback_lqr(altitude_bandwidth)
@@ -211,5 +215,5 @@ def default_gains(robot) -> SingleLoopGains:
         return robobee_gains(robot)
     if "bee" in name:
         return bee_plus_plus_gains(robot)
-    raise ValueError(f"robot: no default single-loop gains for a robot named {robot.name!r}; "
-                     "pass gains=SingleLoopGains(...)")
+    raise MicroflightError(f"robot: no default single-loop gains for a robot named {robot.name!r}; "
+                           "pass gains=SingleLoopGains(...)")

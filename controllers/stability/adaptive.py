@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from microflight import MicroflightError
 from plant import signals as sg
 
 #: Only the thrust-lag model (RoboBee) gives an acceleration that does not depend on the command
@@ -60,11 +61,15 @@ def adaptive_lyapunov_rate_function(robot, controller) -> ca.Function:
     from plant import rigid_body as rb
 
     if robot.n_actuator_state == 0:
-        raise ValueError("robot: the single-loop Lyapunov check needs an actuator state (thrust "
-                         "lag); with a direct thrust the ideal acceleration depends on the "
-                         "command being computed")
+        raise MicroflightError(
+            "robot: the single-loop Lyapunov check needs an actuator state (thrust "
+            "lag); with a direct thrust the ideal acceleration depends on the "
+            "command being computed"
+        )
     if not getattr(controller, "adaptive", False):
-        raise ValueError("controller: eq. 24 is defined for SingleLoopAdaptive(adaptive=True)")
+        raise MicroflightError(
+            "controller: eq. 24 is defined for SingleLoopAdaptive(adaptive=True)"
+        )
     x_rb = ca.SX.sym("x_rb", rb.STATE_DIM)
     xa = ca.SX.sym("xa", robot.n_actuator_state)
     xc = ca.SX.sym("xc", controller.n_state)
@@ -144,7 +149,7 @@ def adaptive_lyapunov_check(robot, controller, *, rng: np.random.Generator, logs
         base_xc = logs[0].controller_state[-1]
     K = int(n_samples)
     if K < 1:
-        raise ValueError(f"n_samples must be >= 1, got {n_samples}")
+        raise MicroflightError(f"n_samples must be >= 1, got {n_samples}")
     axis = rng.normal(size=(K, 3))
     axis /= np.linalg.norm(axis, axis=1, keepdims=True)
     ang = rng.normal(scale=0.1, size=K)

@@ -43,6 +43,7 @@ from controllers.stability.margins import (  # noqa: F401  (re-exported: the nam
     loop_margins,
     sensitivity_response,
 )
+from microflight import MicroflightError
 from plant import signals as sg
 
 #: Default hover point (m): Bena et al. 2022 hover at [0, 0, 15] cm.
@@ -119,8 +120,10 @@ def _lifted_loop(robot, controller, sensing, substeps: int) -> _LiftedLoop:
     if not sensing.ideal:
         ratio = controller.rate / sensing.rate
         if abs(ratio - round(ratio)) > 1e-9 or ratio < 1:
-            raise ValueError(f"controller rate {controller.rate} Hz must be a whole multiple of "
-                             f"the capture rate {sensing.rate} Hz")
+            raise MicroflightError(
+                f"controller rate {controller.rate} Hz must be a whole multiple of "
+                f"the capture rate {sensing.rate} Hz"
+            )
         n = int(round(ratio))
     else:
         n = 1

@@ -17,11 +17,13 @@ import importlib
 import sys
 from collections.abc import Sequence
 
+from microflight import MicroflightError
+
 #: Subcommands in the order ``--help`` lists them.
 SUBCOMMANDS: tuple[str, ...] = ("trajectory", "compare", "reproduce", "fly", "stability", "sweep")
 
 
-class UserError(Exception):
+class UserError(MicroflightError):
     """An error in the user's input, reported as one line without a traceback."""
 
 

@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from microflight import MicroflightError
+
 HELP = "generate a minimum-snap (or -jerk, ...) trajectory through waypoints; plot and save it"
 
 #: Built-in default waypoints (m): take off to 15 cm, two lateral legs, back above the start.
@@ -58,9 +60,11 @@ def _parse_rows(text: str, name: str) -> np.ndarray:
             [float(v) for v in r.replace(",", " ").split()] for r in text.split(";") if r.strip()
         ]
     except ValueError:
-        raise ValueError(f"{name}: could not read numbers from {text!r}") from None
+        raise MicroflightError(f"{name}: could not read numbers from {text!r}") from None
     if not rows or len({len(r) for r in rows}) != 1:
-        raise ValueError(f"{name}: rows must all have the same number of values, got {text!r}")
+        raise MicroflightError(
+            f"{name}: rows must all have the same number of values, got {text!r}"
+        )
     return np.array(rows)
 
 
@@ -74,7 +78,7 @@ def read_waypoints(spec: str) -> tuple[np.ndarray, np.ndarray | None]:
             data = json.loads(path.read_text())
             if isinstance(data, dict):
                 if "waypoints" not in data:
-                    raise ValueError(f"--waypoints: {spec} has no 'waypoints' entry")
+                    raise MicroflightError(f"--waypoints: {spec} has no 'waypoints' entry")
                 t = data.get("times")
                 return np.array(data["waypoints"], float), None if t is None else np.array(t, float)
             return np.array(data, float), None
@@ -93,16 +97,18 @@ def parse_bounds(text: str) -> dict[int, float]:
         key, sep, value = item.partition("=")
         key = key.strip().lower()
         if not sep:
-            raise ValueError(f"--bounds: expected derivative=value, got {item!r}")
+            raise MicroflightError(f"--bounds: expected derivative=value, got {item!r}")
         r = DERIVATIVE_NAMES.get(key)
         if r is None:
             if not key.isdigit():
-                raise ValueError(f"--bounds: unknown derivative {key!r} (use v, a, j, s or 1..)")
+                raise MicroflightError(
+                    f"--bounds: unknown derivative {key!r} (use v, a, j, s or 1..)"
+                )
             r = int(key)
         try:
             out[r] = float(value)
         except ValueError:
-            raise ValueError(f"--bounds: {value!r} is not a number") from None
+            raise MicroflightError(f"--bounds: {value!r} is not a number") from None
     return out
 
 
@@ -111,7 +117,7 @@ def _order(text: str) -> int:
         return ORDERS[text.lower()]
     if text.isdigit():
         return int(text)
-    raise ValueError(f"--order: expected snap, jerk, acc or 1..6, got {text!r}")
+    raise MicroflightError(f"--order: expected snap, jerk, acc or 1..6, got {text!r}")
 
 
 def run(args: argparse.Namespace) -> int:

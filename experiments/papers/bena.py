@@ -25,6 +25,7 @@ import numpy as np
 from experiments import metrics as M
 from experiments.flights import fly_seeds, nominal_controller
 from experiments.results import ScenarioResult, scenario_result
+from microflight import MicroflightError
 
 #: Hover set point of every Bee++ experiment, Sec. IV-C: [0, 0, 15] cm.
 ROBOT = "bee++"
@@ -242,7 +243,7 @@ def infinity(
     error per axis over the flight.
     """
     if yaw not in ("track", "off"):
-        raise ValueError(f"yaw: must be 'track' or 'off', not {yaw!r}")
+        raise MicroflightError(f"yaw: must be 'track' or 'off', not {yaw!r}")
     start = time.perf_counter()
     ctrl = nominal_controller(ROBOT, "cascaded", yaw=yaw)
     ref = _references().infinity(yaw=0.0, omega=omega)

@@ -15,6 +15,7 @@ from functools import partial
 
 from experiments.papers import bena, chirarattananon
 from experiments.results import ScenarioResult
+from microflight import MicroflightError
 
 
 def _quick(quick: bool, **short):
@@ -79,7 +80,7 @@ def run_scenario(
 ) -> ScenarioResult:
     """Run the scenario called ``name`` (a key of :data:`SCENARIOS`)."""
     if name not in SCENARIOS:
-        raise ValueError(
+        raise MicroflightError(
             f"scenario: unknown scenario {name!r}; choose one of {', '.join(SCENARIOS)}"
         )
     return SCENARIOS[name](sensing=sensing, disturbances=disturbances, quick=quick)
@@ -98,12 +99,12 @@ def run_scenarios(
     names = list(SCENARIOS) if names is None else list(names)
     for n in names:
         if n not in SCENARIOS:
-            raise ValueError(
+            raise MicroflightError(
                 f"scenario: unknown scenario {n!r}; choose one of {', '.join(SCENARIOS)}"
             )
     workers = (os.cpu_count() or 1) if workers is None else int(workers)
     if workers < 1:
-        raise ValueError(f"workers: must be at least 1, got {workers}")
+        raise MicroflightError(f"workers: must be at least 1, got {workers}")
     kw = {"sensing": sensing, "quick": quick, "disturbances": disturbances}
     if workers == 1 or len(names) <= 1:
         out = []
