@@ -7,6 +7,8 @@ Public API::
     ScenarioResult, Metric, PAPER, PaperValue                # results; the papers' numbers
     compare, CompareResult, FAMILIES, PathFamily             # controllers on aggressive paths
     sweep, SweepResult                                       # Monte Carlo over seeds/parameters
+    FlightConditions                                         # sensing and disturbances of flights
+    registry, register_robot, register_controller            # robots/controllers by name
     lab, metrics, figures                                    # arena model, metrics, figures
 
 ``figures`` (matplotlib) is imported on first use.
@@ -17,12 +19,14 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-from experiments import lab, metrics
+from experiments import lab, metrics, registry
 from experiments.compare import CompareResult, compare
+from experiments.conditions import FlightConditions
 from experiments.papers import bena, chirarattananon
 from experiments.papers.paper_values import PAPER, PaperValue
 from experiments.papers.scenarios import SCENARIOS, reproduce_rows, run_scenario, run_scenarios
 from experiments.paths import FAMILIES, PathFamily
+from experiments.registry import register_controller, register_robot
 from experiments.results import Metric, ScenarioResult
 from experiments.sweep import SweepResult, sweep
 
@@ -31,6 +35,7 @@ __all__ = [
     "PAPER",
     "SCENARIOS",
     "CompareResult",
+    "FlightConditions",
     "Metric",
     "PaperValue",
     "PathFamily",
@@ -42,6 +47,9 @@ __all__ = [
     "figures",
     "lab",
     "metrics",
+    "register_controller",
+    "register_robot",
+    "registry",
     "reproduce_rows",
     "run_scenario",
     "run_scenarios",

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from experiments import metrics as M
+from experiments.conditions import FlightConditions
 from experiments.flights import nominal_controller
 from experiments.registry import make_robot
 from microflight import MicroflightError
@@ -36,10 +37,8 @@ class FlightSpec:
         The family's aggressiveness parameter (duration or frequency).
     seed : int
         Random seed of the flight.
-    sensing : str
-        ``"realistic"`` or ``"ideal"``.
-    disturbances : str
-        ``"lab"`` (the arena model of :mod:`experiments.lab`) or ``"none"``.
+    conditions : FlightConditions
+        Sensing and the robot's arena disturbances.
     perturbation : tuple of (name, factor)
         Robot dataclass fields multiplied by a factor (``"latency"`` scales the sensing latency).
     tag : int
@@ -51,8 +50,7 @@ class FlightSpec:
     family: str
     level: float
     seed: int = 0
-    sensing: str = "realistic"
-    disturbances: str = "lab"
+    conditions: FlightConditions = FlightConditions()
     perturbation: tuple[tuple[str, float], ...] = ()
     tag: int = 0
 
@@ -82,6 +80,7 @@ class FlightSummary:
     def as_dict(self) -> dict:
         """Flat JSON-friendly dictionary."""
         d = dataclasses.asdict(self.spec)
+        d.update(d.pop("conditions"))  # flat: "sensing", "disturbances"
         d["perturbation"] = dict(self.spec.perturbation)
         d.update({k: v for k, v in dataclasses.asdict(self).items() if k not in ("spec",)})
         return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
@@ -144,7 +143,6 @@ def summarize(
 def fly_spec(spec: FlightSpec) -> FlightSummary:
     """Fly one spec (in this process) and summarize it."""
     import plant
-    from experiments.lab import disturbances
     from experiments.paths import FAMILIES
 
     start = time.perf_counter()
@@ -152,8 +150,8 @@ def fly_spec(spec: FlightSpec) -> FlightSummary:
     ctrl = nominal_controller(spec.robot, spec.controller)
     path = FAMILIES[spec.family].build(spec.level)
     log = plant.simulate(
-        robot, ctrl, path.reference, path.duration, seed=spec.seed, sensing=spec.sensing,
-        disturbances=disturbances(spec.robot, spec.disturbances),
+        robot, ctrl, path.reference, path.duration, seed=spec.seed,
+        **spec.conditions.simulate_options(robot),
     )
     return summarize(log, spec, robot, path.t0, path.t1, time.perf_counter() - start)
 

@@ -28,8 +28,8 @@ import numpy as np
 
 from experiments import registry
 from experiments.batch import FlightSpec, FlightSummary, run_specs
-from experiments.flights import check_sensing, nominal_controller
-from experiments.lab import disturbances as lab_disturbances
+from experiments.conditions import FlightConditions, accepts_conditions
+from experiments.flights import nominal_controller
 from experiments.paths import FAMILIES, family
 from experiments.registry import controller_names, make_robot, robot_names
 from microflight import MicroflightError
@@ -61,7 +61,11 @@ class ComparePoint:
 
 @dataclass
 class CompareResult:
-    """Result of :func:`compare`."""
+    """Result of :func:`compare`.
+
+    ``conditions`` (a :class:`experiments.FlightConditions`) is also readable as ``.sensing``
+    and ``.disturbances``.
+    """
 
     points: list[ComparePoint]
     summaries: list[FlightSummary]
@@ -69,23 +73,58 @@ class CompareResult:
     skipped: list[tuple[str, str, str]]
     families: tuple[str, ...]
     seeds: tuple[int, ...]
-    sensing: str
-    disturbances: str
+    conditions: FlightConditions
     factor: float
     baselines: dict[tuple[str, str], tuple[float, float]] = field(default_factory=dict)
     wall_time: float = 0.0
     breakdowns: dict[tuple[str, str, str], float | None] = field(default_factory=dict)
     degradations: dict[tuple[str, str, str], float | None] = field(default_factory=dict)
 
+    @property
+    def sensing(self) -> str:
+        """``conditions.sensing``."""
+        return self.conditions.sensing
+
+    @property
+    def disturbances(self) -> str:
+        """``conditions.disturbances``."""
+        return self.conditions.disturbances
+
     def threshold(self, robot: str, controller: str, family_name: str) -> float:
-        """Breakdown threshold (m or rad) of a pair on a family: ``factor`` x its hover error."""
+        """Breakdown threshold (m or rad) of a pair on a family: ``factor`` x its hover error.
+
+        Parameters
+        ----------
+        robot, controller : str
+            The pair's names.
+        family_name : str
+            Path family.
+
+        Returns
+        -------
+        float
+            The threshold (m for position families, rad for yaw).
+        """
         pos, yaw = self.baselines[(robot, controller)]
         if FAMILIES[family_name].error == "yaw":
             return max(self.factor * yaw, MIN_YAW_THRESHOLD)
         return max(self.factor * pos, MIN_POSITION_THRESHOLD)
 
     def series(self, robot: str, controller: str, family_name: str) -> list[ComparePoint]:
-        """The points of one pair on one family, from gentle to aggressive."""
+        """The points of one pair on one family, from gentle to aggressive.
+
+        Parameters
+        ----------
+        robot, controller : str
+            The pair's names.
+        family_name : str
+            Path family.
+
+        Returns
+        -------
+        list of ComparePoint
+            Sorted by aggressiveness.
+        """
         pts = [p for p in self.points
                if (p.robot, p.controller, p.family) == (robot, controller, family_name)]
         return sorted(pts, key=lambda p: p.aggressiveness)
@@ -130,7 +169,13 @@ class CompareResult:
         return next(p.aggressiveness for p in self.points if p.family == fam and p.level == level)
 
     def to_json(self, path) -> None:
-        """Write :meth:`to_dict` to ``path``."""
+        """Write :meth:`to_dict` to ``path``.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The JSON file written.
+        """
         with open(path, "w") as f:
             json.dump(self.to_dict(), f, indent=1)
 
@@ -178,13 +223,28 @@ MIN_POSITION_THRESHOLD = 0.005
 MIN_YAW_THRESHOLD = math.radians(5.0)
 
 
-def flyable_pairs(robots: Sequence[str], controllers: Sequence[str], sensing: str = "realistic",
-                  disturbances: str = "lab", seed: int = 0):
+def flyable_pairs(robots: Sequence[str], controllers: Sequence[str],
+                  conditions: FlightConditions = FlightConditions(), seed: int = 0):
     """Hover check of every pair: ``(flyable, skipped, baselines)``.
 
     Each pair hovers at [0, 0, 15] cm for ``experiments.paths.FLIGHT_TIME`` s; pairs that crash
     are skipped with the reason, the others get their hover RMS position-error norm (m) and yaw
     error (rad) from t = 0.5 s as the baseline of the breakdown threshold.
+
+    Parameters
+    ----------
+    robots, controllers : sequence of str
+        Registered names.
+    conditions : FlightConditions
+        Sensing and disturbances of the hover.
+    seed : int
+        Seed of the hover flights.
+
+    Returns
+    -------
+    tuple
+        ``(pairs, skipped, baselines)``: the flyable ``(robot, controller)`` pairs, the others
+        as ``(robot, controller, reason)``, and ``pair -> (rms_position, rms_yaw)``.
     """
     import plant
     from experiments.paths import FLIGHT_TIME, SETTLE
@@ -199,9 +259,13 @@ def flyable_pairs(robots: Sequence[str], controllers: Sequence[str], sensing: st
             except (ValueError, TypeError, NotImplementedError) as exc:
                 skipped.append((r, c, "cannot be built: " + str(exc).splitlines()[0]))
                 continue
+            try:
+                options = conditions.simulate_options(robot)
+            except MicroflightError as exc:
+                skipped.append((r, c, "not flown: " + str(exc).splitlines()[0]))
+                continue
             log = plant.simulate(robot, ctrl, references.hover([0.0, 0.0, 0.15]), FLIGHT_TIME,
-                                 seed=seed, sensing=sensing,
-                                 disturbances=lab_disturbances(r, disturbances))
+                                 seed=seed, **options)
             if log.crashed:
                 skipped.append((r, c, f"not flown: crashes in a {FLIGHT_TIME:g}-s hover at "
                                       f"t = {log.t[-1]:.2f} s ({log.crash_reason})"))
@@ -212,43 +276,51 @@ def flyable_pairs(robots: Sequence[str], controllers: Sequence[str], sensing: st
     return ok, skipped, baselines
 
 
+@accepts_conditions
 def compare(
     *,
-    robots: Sequence[str] = tuple(robot_names()),
-    controllers: Sequence[str] = tuple(controller_names()),
+    robots: Sequence[str] | None = None,
+    controllers: Sequence[str] | None = None,
     families: Sequence[str] = tuple(FAMILIES),
     levels: dict[str, Sequence[float]] | None = None,
     seeds: Sequence[int] = DEFAULT_SEEDS,
-    sensing: str = "realistic",
-    disturbances: str = "lab",
+    conditions: FlightConditions = FlightConditions(),
     workers: int | None = 1,
     factor: float = 2.0,
     progress: Callable[[int, int], None] | None = None,
 ) -> CompareResult:
-    """Fly both controllers on each robot over families of increasingly aggressive paths.
+    """Fly the controllers on each robot over families of increasingly aggressive paths.
 
     Parameters
     ----------
-    robots, controllers : sequence of str
-        Short names (``"bee++"``, ``"robobee"``; ``"cascaded"``, ``"adaptive"``).
+    robots, controllers : sequence of str, optional
+        Registered names (:mod:`experiments.registry`); default every robot and controller
+        registered when ``compare`` is called (plugins and ``register_robot`` included).
     families : sequence of str
         Path families of :data:`experiments.paths.FAMILIES`.
     levels : dict, optional
         ``family -> levels`` overriding the families' ``default_levels``.
     seeds : sequence of int
         Seeds flown at every level.
-    sensing : {"realistic", "ideal"}
-    disturbances : {"lab", "none"}
-        The arena's random torque (:mod:`experiments.lab`) or none.
+    conditions : FlightConditions
+        Sensing and the robots' arena disturbances (the old ``sensing="realistic"|"ideal"`` and
+        ``disturbances="lab"|"none"`` keyword arguments are accepted too).
     workers : int or None
         Worker processes (``None``: all local cores).
     factor : float
         A pair breaks down where its mean RMS error exceeds ``factor`` times its hover error.
     progress : callable, optional
         ``progress(done, total)`` after each flight.
+
+    Returns
+    -------
+    CompareResult
+        Points, breakdowns and degradations of every flyable pair.
     """
     start = time.perf_counter()
-    check_sensing(sensing)
+    robots = list(robot_names()) if robots is None else [registry.robot(r).name for r in robots]
+    controllers = (list(controller_names()) if controllers is None
+                   else [registry.controller(c).name for c in controllers])
     fams = [family(f) for f in families]
     levels = dict(levels or {})
     for k in levels:
@@ -258,14 +330,13 @@ def compare(
         raise MicroflightError("seeds: at least one seed is needed")
     if not (math.isfinite(factor) and factor > 1):
         raise MicroflightError(f"factor: must be a number above 1, got {factor}")
-    lab_disturbances("bee++", disturbances)  # validates the mode
-    pairs, skipped, baselines = flyable_pairs(robots, controllers, sensing, disturbances)
+    pairs, skipped, baselines = flyable_pairs(robots, controllers, conditions)
     for r, c in pairs:
         if not registry.controller(c).tracks_yaw and any(f.error == "yaw" for f in fams):
             skipped.append((r, c, "yaw family not flown: the controller leaves the yaw angle "
                                   "free (Chirarattananon et al. 2014, Sec. III)"))
     specs = [
-        FlightSpec(r, c, f.name, float(lv), s, sensing, disturbances)
+        FlightSpec(r, c, f.name, float(lv), s, conditions)
         for r, c in pairs
         for f in fams
         if registry.controller(c).tracks_yaw or f.error != "yaw"
@@ -277,7 +348,7 @@ def compare(
            for f in fams for lv in levels.get(f.name, f.default_levels)}
     points = _aggregate(summaries, agg)
     result = CompareResult(points, summaries, pairs, skipped, tuple(f.name for f in fams), seeds,
-                           sensing, disturbances, factor, baselines)
+                           conditions, factor, baselines)
     for r, c in pairs:
         for f in fams:
             if not result.series(r, c, f.name):

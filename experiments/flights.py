@@ -6,11 +6,9 @@ from collections.abc import Sequence
 from typing import Any
 
 import plant
+from experiments.conditions import FlightConditions
 from experiments.registry import make_controller, make_robot
 from microflight import MicroflightError
-
-SENSING = ("realistic", "ideal")
-
 
 _CONTROLLERS: dict[tuple, object] = {}
 
@@ -22,18 +20,23 @@ def nominal_controller(robot_name: str, controller_name: str, **kwargs):
     per controller object, so reusing it makes every later flight start at once. Flights of a
     perturbed robot keep this nominal controller, as a real controller designed for the
     nominal model would fly a robot that differs from it.
+
+    Parameters
+    ----------
+    robot_name, controller_name : str
+        Registered names.
+    **kwargs
+        Options of the controller's factory (``yaw="off"``, ``gains=...``).
+
+    Returns
+    -------
+    plant.Controller
+        The shared controller object.
     """
     key = (robot_name, controller_name, tuple(sorted(kwargs.items())))
     if key not in _CONTROLLERS:
         _CONTROLLERS[key] = make_controller(controller_name, make_robot(robot_name), **kwargs)
     return _CONTROLLERS[key]
-
-
-def check_sensing(sensing: str) -> str:
-    """``sensing`` if valid, else a ValueError naming it."""
-    if sensing not in SENSING:
-        raise MicroflightError(f"sensing: must be 'realistic' or 'ideal', not {sensing!r}")
-    return sensing
 
 
 def fly_seeds(
@@ -43,25 +46,41 @@ def fly_seeds(
     duration: float,
     seeds: Sequence[int],
     *,
-    sensing: str = "realistic",
-    disturbances: str = "lab",
+    conditions: FlightConditions = FlightConditions(),
     **options: Any,
 ) -> list:
     """One ``FlightLog`` per seed of the nominal robot ``robot`` (short name).
 
-    ``disturbances`` is ``"lab"`` (the arena model of :mod:`experiments.lab`) or ``"none"``.
     Uses ``plant.simulate_batch`` for several seeds.
-    """
-    from experiments.lab import disturbances as arena
 
-    check_sensing(sensing)
+    Parameters
+    ----------
+    robot : str
+        Registered robot name.
+    controller : plant.Controller
+        The controller flown.
+    reference : object
+        Any reference :func:`plant.simulate` accepts.
+    duration : float
+        Flight time (s).
+    seeds : sequence of int
+        One flight per seed.
+    conditions : FlightConditions
+        Sensing and arena disturbances.
+    **options
+        Further :func:`plant.simulate` options.
+
+    Returns
+    -------
+    list of plant.FlightLog
+        One per seed, in order.
+    """
     seeds = [int(s) for s in seeds]
     if not seeds:
         raise MicroflightError("seeds: at least one seed is needed")
     rb = make_robot(robot)
-    dist = arena(robot, disturbances)
+    kw = conditions.simulate_options(rb)
     if len(seeds) > 1:
         return list(plant.simulate_batch(rb, controller, reference, duration, seeds=seeds,
-                                         sensing=sensing, disturbances=dist, **options))
-    return [plant.simulate(rb, controller, reference, duration, seed=seeds[0], sensing=sensing,
-                           disturbances=dist, **options)]
+                                         **kw, **options))
+    return [plant.simulate(rb, controller, reference, duration, seed=seeds[0], **kw, **options)]

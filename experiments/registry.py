@@ -35,11 +35,14 @@ from microflight import MicroflightError
 
 __all__ = [
     "ControllerEntry",
+    "DEFAULT_CONTROLLER",
+    "DEFAULT_ROBOT",
     "ENTRY_POINT_GROUPS",
     "RegistryError",
     "RobotEntry",
     "controller",
     "controller_names",
+    "load_entry_points",
     "make_controller",
     "make_robot",
     "register_controller",
@@ -427,6 +430,10 @@ def _single_loop_adaptive(robot_obj: Any, **options: Any) -> Any:
 
     return SingleLoopAdaptive(robot_obj, **options)
 
+
+#: What a tool flies when no robot / controller is named (``microflight fly``, ``sweep``).
+DEFAULT_ROBOT = "bee++"
+DEFAULT_CONTROLLER = "cascaded"
 
 register_robot("bee++", _bee_plus_plus, display_name="Bee++",
                description="95-mg four-wing Bee++ (Bena et al. 2022)")

@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from experiments.conditions import FlightConditions
 from experiments.papers.paper_values import PaperValue, paper_value
 
 #: Paper unit -> factor that converts the SI value into it.
@@ -70,10 +71,9 @@ class ScenarioResult:
         One line: what was flown.
     robot, controller : str
         Names of the robot and the controller.
-    sensing : str
-        ``"realistic"`` or ``"ideal"``.
-    disturbances : str
-        ``"lab"`` (the arena model of :mod:`experiments.lab`) or ``"none"``.
+    conditions : FlightConditions
+        Sensing and arena disturbances flown (also readable as ``.sensing`` and
+        ``.disturbances``).
     logs : list
         One ``plant.FlightLog`` per seed.
     metrics : dict[str, Metric]
@@ -90,13 +90,22 @@ class ScenarioResult:
     description: str
     robot: str
     controller: str
-    sensing: str
-    disturbances: str
+    conditions: FlightConditions
     logs: list[Any]
     metrics: dict[str, Metric]
     seeds: tuple[int, ...]
     wall_time: float = 0.0
     extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def sensing(self) -> str:
+        """``conditions.sensing``: ``"realistic"`` or ``"ideal"``."""
+        return self.conditions.sensing
+
+    @property
+    def disturbances(self) -> str:
+        """``conditions.disturbances``: ``"lab"`` or ``"none"``."""
+        return self.conditions.disturbances
 
     @property
     def crashed(self) -> bool:
@@ -171,23 +180,43 @@ def scenario_result(
     logs: list,
     values: dict[str, tuple[list[float], str, str]],
     seeds: Sequence[int],
-    sensing: str,
-    disturbances: str,
+    conditions: FlightConditions,
     start: float,
     extra: dict | None = None,
 ) -> ScenarioResult:
     """A :class:`ScenarioResult` from a scenario's flights and per-seed values.
 
-    ``values`` is as for :func:`make_metrics`; ``start`` is the ``time.perf_counter()`` reading
-    taken when the scenario started (its wall time is measured up to now).
+    Parameters
+    ----------
+    name, description : str
+        Scenario key and one line of what was flown.
+    robot, controller : str
+        Names of the robot and the controller.
+    logs : list of plant.FlightLog
+        One per seed.
+    values : dict
+        As for :func:`make_metrics`.
+    seeds : sequence of int
+        Seeds flown.
+    conditions : FlightConditions
+        Sensing and disturbances flown.
+    start : float
+        The ``time.perf_counter()`` reading taken when the scenario started (its wall time is
+        measured up to now).
+    extra : dict, optional
+        Scenario-specific data for figures.
+
+    Returns
+    -------
+    ScenarioResult
+        The result.
     """
     return ScenarioResult(
         scenario=name,
         description=description,
         robot=robot,
         controller=controller,
-        sensing=sensing,
-        disturbances=disturbances,
+        conditions=conditions,
         logs=logs,
         metrics=make_metrics(name, values),
         seeds=tuple(int(s) for s in seeds),

@@ -17,9 +17,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from experiments.batch import FlightSpec, FlightSummary, perturbed_robot, run_specs
-from experiments.flights import check_sensing
+from experiments.conditions import FlightConditions, accepts_conditions
 from experiments.paths import FAMILIES, family
-from experiments.registry import make_controller
+from experiments.registry import DEFAULT_CONTROLLER, DEFAULT_ROBOT, make_controller
 from microflight import MicroflightError
 
 
@@ -91,17 +91,17 @@ def perturbations(vary: Mapping[str, float], samples: int, seed: int):
     return out
 
 
+@accepts_conditions
 def sweep(
     *,
-    robot: str = "bee++",
-    controller: str = "cascaded",
+    robot: str = DEFAULT_ROBOT,
+    controller: str = DEFAULT_CONTROLLER,
     family_name: str = "infinity",
     level: float | None = None,
     samples: int = 16,
     vary: Mapping[str, float] | None = None,
     seed: int = 0,
-    sensing: str = "realistic",
-    disturbances: str = "lab",
+    conditions: FlightConditions = FlightConditions(),
     workers: int | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> SweepResult:
@@ -110,7 +110,7 @@ def sweep(
     Parameters
     ----------
     robot, controller : str
-        Short names (``"bee++"``/``"robobee"``, ``"cascaded"``/``"adaptive"``).
+        Registered names (:mod:`experiments.registry`).
     family_name : str
         Path family (:data:`experiments.paths.FAMILIES`).
     level : float, optional
@@ -122,11 +122,20 @@ def sweep(
         "latency": 0.5}``); ``latency`` scales the sensing latency.
     seed : int
         Base seed.
+    conditions : FlightConditions
+        Sensing and the robot's arena disturbances (``sensing=``/``disturbances=`` strings are
+        accepted too).
     workers : int or None
         Worker processes (``None``: all local cores).
+    progress : callable, optional
+        ``progress(done, total)`` after each flight.
+
+    Returns
+    -------
+    SweepResult
+        Every flight's summary and the statistics.
     """
     start = time.perf_counter()
-    check_sensing(sensing)
     fam = family(family_name)
     level = fam.default_levels[0] if level is None else float(level)
     fam.build(level)
@@ -138,11 +147,8 @@ def sweep(
             raise MicroflightError(f"vary: spread of {k!r} must lie in [0, 1), got {v}")
     perturbed_robot(robot, tuple((k, 1.0) for k in vary))  # validates names
     make_controller(controller, perturbed_robot(robot))
-    from experiments.lab import disturbances as lab_disturbances
-
-    lab_disturbances(robot, disturbances)  # validates
-    specs = [FlightSpec(robot, controller, fam.name, level, seed + i, sensing, disturbances,
-                        pert, i)
+    conditions.disturbances_for(perturbed_robot(robot))  # a robot without an arena raises here
+    specs = [FlightSpec(robot, controller, fam.name, level, seed + i, conditions, pert, i)
              for i, pert in enumerate(perturbations(vary, int(samples), seed))]
     summaries = run_specs(specs, workers=workers, progress=progress)
     return SweepResult(summaries, robot, controller, fam.name, level, vary,

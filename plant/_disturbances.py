@@ -46,7 +46,27 @@ def _vec3(value, name: str) -> tuple[float, float, float]:
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class Disturbances:
-    """Switchable disturbances (all off by default; the ISP force on)."""
+    """Switchable disturbances (all off by default; the ISP force on).
+
+    A robot's flight arena is one of these (``Robot.arena``, e.g. ``plant.bee_plus_plus().arena``).
+
+    Parameters
+    ----------
+    torque : float or (3,) array_like
+        Constant body torque (N m).
+    random_torque_std : float or (3,) array_like
+        Standard deviation of the random (Gauss-Markov) body torque per axis (N m).
+    random_torque_time : float
+        Correlation time of the random torque (s).
+    force : float or (3,) array_like
+        Constant inertial force (N).
+    wind : float or (3,) array_like
+        Wind velocity (m/s, inertial frame).
+    drag : float
+        Linear body drag coefficient (N s/m) in the relative wind.
+    parasitic : bool
+        The Bee++'s parasitic in-plane (ISP) force.
+    """
 
     torque: tuple = (0.0, 0.0, 0.0)
     random_torque_std: tuple = (0.0, 0.0, 0.0)
@@ -65,13 +85,6 @@ class Disturbances:
             raise MicroflightError("Disturbances.random_torque_time must be positive")
         if not (self.drag >= 0 and math.isfinite(self.drag)):
             raise MicroflightError("Disturbances.drag must be finite and >= 0")
-
-    @classmethod
-    def laboratory(cls) -> Disturbances:
-        """Random tether/airflow torques calibrated to the order of Bena et al.'s hover errors
-        (``plant.parameters.LAB_RANDOM_TORQUE_STD``: a fitted stand-in, not a measured model)."""
-        return cls(random_torque_std=P.LAB_RANDOM_TORQUE_STD,
-                   random_torque_time=P.RANDOM_TORQUE_CORRELATION_TIME)
 
     @classmethod
     def none(cls) -> Disturbances:

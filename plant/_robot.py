@@ -20,6 +20,7 @@ import casadi as ca
 import numpy as np
 
 from microflight import MicroflightError
+from plant._disturbances import Disturbances
 from plant._sensing import Sensing
 from plant.rigid_body import rigid_body_parameters
 from plant.signals import CMD_DIM
@@ -41,6 +42,12 @@ class Robot:
         Default controller rate of the robot's set-up (Hz).
     sensing : Sensing
         The set-up's default (realistic) motion-capture sensing.
+    short_name : str
+        Name on the command line and in tables (``"bee++"``); default ``name.lower()``.
+    arena : Disturbances or None
+        The disturbances of this robot's flight arena (``FlightConditions(disturbances="lab")``
+        flies with them): a :class:`plant.Disturbances` whose fields were sized for this robot.
+        ``None`` (default): no arena model is known for it, and asking for one raises.
     """
 
     name: str
@@ -48,6 +55,8 @@ class Robot:
     inertia: np.ndarray
     controller_rate: float
     sensing: Sensing
+    short_name: str = ""
+    arena: Disturbances | None = None
 
     #: Number of actuator states (overridden by subclasses).
     n_actuator_state = 0
@@ -57,6 +66,25 @@ class Robot:
         rigid_body_parameters(self.mass, self.inertia)  # validates
         if not self.controller_rate > 0:
             raise MicroflightError(f"controller_rate must be positive, got {self.controller_rate}")
+        if not self.short_name:
+            object.__setattr__(self, "short_name", str(self.name).lower())
+        if self.arena is not None and not isinstance(self.arena, Disturbances):
+            raise MicroflightError(f"arena must be a plant.Disturbances or None, got "
+                                   f"{type(self.arena).__name__}")
+
+    def arena_disturbances(self) -> Disturbances:
+        """The disturbances of this robot's flight arena (:attr:`arena`).
+
+        Returns
+        -------
+        Disturbances
+            :attr:`arena`; a robot without one raises :class:`microflight.MicroflightError`.
+        """
+        if self.arena is None:
+            raise MicroflightError(
+                f"robot: {self.name!r} ({type(self).__name__}) has no arena disturbance model; "
+                "give it one (arena=plant.Disturbances(...)) or fly with disturbances='none'")
+        return self.arena
 
     # -- parameters ---------------------------------------------------------------------------
     def rigid_body_parameters(self) -> np.ndarray:
@@ -74,14 +102,33 @@ class Robot:
 
     # -- actuator model -------------------------------------------------------------------------
     def actuator_wrench(self, u, xa, theta, mass, parasitic: bool = True):
-        """Symbolic actuator model: ``(force_body, torque_body, dxa, saturated)``."""
+        """Symbolic actuator model: ``(force_body, torque_body, dxa, saturated)``.
+
+        Parameters
+        ----------
+        u : casadi.SX
+            (4,) command ``[f, tau_1, tau_2, tau_3]`` (``plant.signals``).
+        xa : casadi.SX
+            (:attr:`n_actuator_state`,) actuator state.
+        theta : casadi.SX
+            Actuator parameters (layout of :meth:`actuator_parameters`).
+        mass : casadi.SX
+            Robot mass (kg).
+        parasitic : bool
+            Include parasitic forces of the actuation (the Bee++'s in-plane force).
+        """
         raise NotImplementedError
 
     def actuator_function(self, parasitic: bool = True, parametric: bool = False) -> ca.Function:
         """``Function('actuator', [u, xa(, theta, mass)], [force, torque, dxa, saturated])``.
 
-        With ``parametric`` the actuator parameters and the mass are inputs; otherwise this
-        robot's values are built in.
+        Parameters
+        ----------
+        parasitic : bool
+            See :meth:`actuator_wrench`.
+        parametric : bool
+            Make the actuator parameters and the mass inputs; otherwise this robot's values are
+            built in.
         """
         u = ca.SX.sym("u", CMD_DIM)
         xa = ca.SX.sym("xa", self.n_actuator_state)
@@ -125,3 +172,91 @@ class Robot:
             u[1 + i] = 1.0  # 1 N m: orders of magnitude past any limit
             out[i] = float(act(u, xa)[1][i])
         return out
+
+    def actuator_limit_signals(self, thrust: ca.SX, torque: ca.SX) -> ActuatorSignals:
+        """The signals the actuators limit, as expressions of the demanded thrust and torque.
+
+        Trajectory tools (``trajgen.feedforward``, minimum-torque refinement) check a flight's
+        flatness-derived thrust and torque against these.  The base class limits the thrust to
+        ``[0, max_thrust]`` and each torque axis to ``+-max_torque``; a robot whose actuators
+        have further limits (the Bee++'s per-wing forces) extends the list.
+
+        Parameters
+        ----------
+        thrust : casadi.SX
+            Scalar symbol of the thrust along b3 (N).
+        torque : casadi.SX
+            (3,) symbol of the body torque (N m).
+
+        Returns
+        -------
+        ActuatorSignals
+            The limited signals (SI) with their bounds and names.
+        """
+        try:
+            tmax = float(self.max_thrust)  # type: ignore[attr-defined]
+            taumax = np.asarray(self.max_torque, dtype=float).reshape(3)
+        except (AttributeError, TypeError, ValueError) as exc:
+            raise MicroflightError(f"robot: needs max_thrust and max_torque (3,) ({exc})") from None
+        if not (np.isfinite(tmax) and tmax > 0 and np.all(np.isfinite(taumax))
+                and np.all(taumax > 0)):
+            raise MicroflightError("robot: max_thrust and max_torque must be positive and finite")
+        return ActuatorSignals(
+            values=ca.vertcat(thrust, torque), lower=np.array([0.0, *(-taumax)]),
+            upper=np.array([tmax, *taumax]),
+            names=("thrust", "torque_roll", "torque_pitch", "torque_yaw"))
+
+
+@dataclasses.dataclass(frozen=True)
+class ActuatorSignals:
+    """Signals an actuator limits, with their bounds (:meth:`Robot.actuator_limit_signals`).
+
+    Attributes
+    ----------
+    values : casadi.SX
+        (m,) expressions of the thrust and torque symbols, SI units.
+    lower, upper : numpy.ndarray
+        (m,) bounds of each signal.
+    names : tuple of str
+        Name of each signal (``"thrust"``, ``"torque_roll"``, ..., ``"wing_force_1"``, ...).
+    """
+
+    values: ca.SX
+    lower: np.ndarray
+    upper: np.ndarray
+    names: tuple[str, ...]
+
+    def __post_init__(self) -> None:
+        lo = np.asarray(self.lower, dtype=float).ravel()
+        hi = np.asarray(self.upper, dtype=float).ravel()
+        m = int(self.values.numel())
+        if lo.shape != (m,) or hi.shape != (m,) or len(self.names) != m:
+            raise MicroflightError(f"ActuatorSignals: values, lower, upper and names must all "
+                                   f"have {m} entries")
+        if not np.all(hi > lo):
+            raise MicroflightError("ActuatorSignals: every upper bound must exceed its lower one")
+        object.__setattr__(self, "lower", lo)
+        object.__setattr__(self, "upper", hi)
+        object.__setattr__(self, "names", tuple(self.names))
+
+    def extend(self, values: ca.SX, lower, upper, names) -> ActuatorSignals:
+        """These signals followed by more.
+
+        Parameters
+        ----------
+        values : casadi.SX
+            (k,) further expressions.
+        lower, upper : array_like
+            (k,) their bounds.
+        names : sequence of str
+            Their names.
+
+        Returns
+        -------
+        ActuatorSignals
+            The m + k signals.
+        """
+        return ActuatorSignals(ca.vertcat(self.values, values),
+                               np.concatenate([self.lower, np.ravel(lower)]),
+                               np.concatenate([self.upper, np.ravel(upper)]),
+                               (*self.names, *names))

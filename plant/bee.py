@@ -22,7 +22,8 @@ import numpy as np
 
 from microflight import MicroflightError
 from plant import parameters as P
-from plant._robot import Robot
+from plant._disturbances import Disturbances
+from plant._robot import ActuatorSignals, Robot
 from plant._sensing import Sensing
 
 #: Sign patterns of eq. (10): roll, pitch and yaw rows (wings 1..4).
@@ -212,8 +213,43 @@ class BeePlusPlus(Robot):
         """``theta = [beta, d1, d2, d3, F_max]``."""
         return np.array([self.beta, self.d1, self.d2, self.d3, self.wing_force_max])
 
+    def actuator_limit_signals(self, thrust: ca.SX, torque: ca.SX) -> ActuatorSignals:
+        """Thrust and torque limits (base class) and the force of each wing in ``[0, F_max]``.
+
+        The per-wing forces come from the direct actuator mapping (Bena et al. 2022, eqs.
+        (9)-(11), :func:`direct_actuator_mapping`): the drive levels ``gamma_i`` of eq. (11),
+        scaled so that ``gamma_i = 1`` is the per-wing force limit, give the wing-force
+        magnitudes ``gamma_i * wing_force_max``.  No saturation: an optimizer must see the
+        unsaturated demand.
+
+        Parameters
+        ----------
+        thrust : casadi.SX
+            Scalar symbol of the thrust along b3 (N).
+        torque : casadi.SX
+            (3,) symbol of the body torque (N m).
+
+        Returns
+        -------
+        ActuatorSignals
+            ``thrust``, ``torque_roll/pitch/yaw``, ``wing_force_1..4``.
+        """
+        gamma = direct_actuator_mapping(ca.vertcat(thrust, torque), self.k_f, self.beta, self.d1,
+                                        self.d2, self.d3)
+        fmax = float(self.wing_force_max)
+        return super().actuator_limit_signals(thrust, torque).extend(
+            gamma * fmax, np.zeros(4), np.full(4, fmax),
+            [f"wing_force_{i + 1}" for i in range(4)])
+
     def actuator_wrench(self, u, xa, theta, mass, parasitic: bool = True):
-        """Command -> eq. (11) with prioritized saturation -> wing forces -> eq. (2) wrench."""
+        """Command -> eq. (11) with prioritized saturation -> wing forces -> eq. (2) wrench.
+
+        Parameters
+        ----------
+        u, xa, theta, mass, parasitic
+            See :meth:`plant.Robot.actuator_wrench`; ``theta`` is
+            :meth:`actuator_parameters`'s ``[beta, d1, d2, d3, F_max]``.
+        """
         beta, d1, d2, d3, fmax = (theta[i] for i in range(5))
         k_f = fmax * ca.cos(beta)
         gamma, saturated = prioritized_allocation(u, k_f, beta, d1, d2, d3)
@@ -241,6 +277,7 @@ def bee_plus_plus(**overrides) -> BeePlusPlus:
         inertia=np.diag([P.BEE_JXX, P.BEE_JYY, P.BEE_JZZ]),
         controller_rate=P.BEE_CONTROLLER_RATE,
         sensing=Sensing(latency=P.BEE_LATENCY),
+        arena=Disturbances(random_torque_std=P.BEE_ARENA_TORQUE_STD),
     )
     fields.update(overrides)
     return BeePlusPlus(**fields)

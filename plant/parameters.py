@@ -117,13 +117,26 @@ FLAPPING_DRAG = 2e-4
 #: Correlation time of the random (tether, airflow) torque: a first-order Gauss-Markov process
 #: with 0.2 s correlation gives the slow drifts of Bena et al. Fig. 6 (yaw wander over seconds).
 RANDOM_TORQUE_CORRELATION_TIME = 0.2
-#: ``Disturbances.laboratory()``: random torque standard deviations (roll, pitch, yaw; N m) that
-#: stand in for the tether and airflow of the experiments.  Not measured anywhere: calibrated so
-#: that the Bee++ cascaded controller (controllers.BeeCascaded, default gains) hovering at 15 cm
-#: for 20 s gives the order of Bena et al. 2022, Sec. IV-C: we get RMS x/y 1.3-1.7 / 1.7-2.5 cm,
-#: roll/pitch/yaw 6.4-7.5 / 4.4-5.3 / 8.6-16 deg over four seeds (paper: 2.9/2.3/1.1 cm,
-#: 7.0/4.2/9.6 deg).  Altitude stays ~0.13 cm (paper 1.1 cm): thrust variations are not modelled.
-LAB_RANDOM_TORQUE_STD = (3e-7, 2e-7, 2.5e-7)
+#: The flight arena's random torque (``Robot.arena``), roll/pitch/yaw standard deviations (N m):
+#: a stand-in for the tether and airflow that both papers blame for their errors (Bena et al.
+#: 2022, Sec. IV-C: "yaw-torque disturbances exerted by the surrounding airflow and electrical
+#: tether"; Chirarattananon et al. 2014, Sec. V: the tether's "unpredictable nature").  Neither
+#: paper gives a magnitude, so each robot's is sized ONCE from one experiment and held fixed for
+#: every other scenario and the comparison (those are predictions, not fits).
+#:
+#: Bee++: roll/pitch 3.0e-7 N m, chosen so that the 20-s hover of Sec. IV-C has RMS roll/pitch
+#: near the paper's 7.0/4.2 deg (we get ~7.0/7.0 deg: the model is symmetric, the prototype is
+#: not); 3.5 % of the roll torque available at hover.  Yaw 1.65e-7 N m, 22 % of the yaw torque
+#: available at hover: it gave the paper's 9.6 deg of hover yaw error with the first, 14-rad/s yaw
+#: loop; the stiffer yaw loop the controller now uses (``controllers.cascaded.gains``) holds it to
+#: ~5 deg, and matching 9.6 deg again would take ~60 % of the yaw authority as random torque,
+#: which we do not consider plausible, so we keep 1.65e-7 and report the difference.
+BEE_ARENA_TORQUE_STD = (3.0e-7, 3.0e-7, 1.65e-7)
+#: RoboBee: roll/pitch 1.0e-7 N m, yaw 5.0e-8 N m, chosen so that the hover of Table I row 1
+#: (after the trimming flight, :func:`experiments.papers.chirarattananon.trimmed_controller`) has a
+#: lateral RMS near its 0.72/0.70 cm (we get 0.73/0.69 cm).  That is 10 % of the roll torque limit.
+ROBOBEE_ARENA_TORQUE_STD = (1.0e-7, 1.0e-7, 5.0e-8)
+#: Vertical force disturbances are not modelled, so altitude errors come out smaller than reported.
 
 # ---------------------------------------------------------------------------------------------
 # Arena (crash detection)

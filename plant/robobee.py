@@ -23,6 +23,7 @@ import numpy as np
 
 from microflight import MicroflightError
 from plant import parameters as P
+from plant._disturbances import Disturbances
 from plant._robot import Robot
 from plant._sensing import Sensing
 from plant.signals import GRAVITY
@@ -90,7 +91,16 @@ class RoboBee(Robot):
                          *self.torque_offset, self.max_thrust / self.mass, *self.torque_limit])
 
     def actuator_wrench(self, u, xa, theta, mass, parasitic: bool = True):
-        """Thrust lag, misalignment and offsets (module docstring); ``parasitic`` is unused."""
+        """Thrust lag, misalignment and offsets (module docstring).
+
+        Parameters
+        ----------
+        u, xa, theta, mass
+            See :meth:`plant.Robot.actuator_wrench`; ``theta`` in the layout of
+            :meth:`actuator_parameters`.
+        parasitic : bool
+            Unused (the RoboBee has no parasitic actuator force).
+        """
         gamma, T_o, eps_x, eps_y = theta[0], theta[1], theta[2], theta[3]
         tau_o, T_max, tau_max = theta[4:7], theta[7], theta[8:11]
         Gamma = xa[0]
@@ -127,6 +137,7 @@ def robobee(**overrides) -> RoboBee:
         inertia=np.diag([P.ROBOBEE_JXX, P.ROBOBEE_JYY, P.ROBOBEE_JZZ]),
         controller_rate=P.ROBOBEE_CONTROLLER_RATE,
         sensing=Sensing(latency=P.ROBOBEE_LATENCY),
+        arena=Disturbances(random_torque_std=P.ROBOBEE_ARENA_TORQUE_STD),
     )
     fields.update(overrides)
     if "mass" in overrides and "max_thrust" not in overrides:

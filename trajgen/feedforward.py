@@ -7,7 +7,8 @@ the robot's own CasADi flat map :func:`plant.flatness.flat_function` (never a co
 compares them with the robot's actuator limits, so that minimum-snap and minimum-torque
 trajectories can be put side by side.
 
-Limits are expressed as a vector of signals ``g(thrust, torque)`` with lower and upper bounds:
+Limits are expressed as a vector of signals ``g(thrust, torque)`` with lower and upper bounds,
+which each robot describes itself (:meth:`plant.Robot.actuator_limit_signals`):
 
 - ``thrust`` in ``[0, robot.max_thrust]``;
 - ``torque[i]`` in ``[-robot.max_torque[i], robot.max_torque[i]]`` (body frame);
@@ -82,63 +83,34 @@ class ActuatorLimits:
         return np.minimum(v - self.lower, self.upper - v) / self.width
 
 
-def _wing_force_map(robot: object) -> tuple[ca.Function, float] | None:
-    """Per-wing force magnitudes of ``(thrust, torque)`` by the direct actuator mapping.
-
-    Bena et al. 2022, eqs. (9)-(11) (:func:`plant.bee.direct_actuator_mapping`): the drive levels
-    ``gamma_i`` of eq. (11), scaled by the plant so that ``gamma_i = 1`` is the per-wing force
-    limit, give the wing-force magnitudes ``gamma_i * wing_force_max``.  No saturation: the
-    optimizer must see the unsaturated demand.  None for a robot without per-wing limits.
-    """
-    needed = ("wing_force_max", "k_f", "beta", "d1", "d2", "d3")
-    if not all(hasattr(robot, a) for a in needed):
-        return None
-    from plant.bee import direct_actuator_mapping
-
-    f = ca.SX.sym("thrust")
-    tau = ca.SX.sym("torque", 3)
-    r = robot
-    gamma = direct_actuator_mapping(ca.vertcat(f, tau), r.k_f, r.beta, r.d1, r.d2, r.d3)
-    fmax = float(r.wing_force_max)
-    return ca.Function("wing_forces", [f, tau], [gamma * fmax]), fmax
-
-
 def actuator_limits(robot: object) -> ActuatorLimits:
-    """Thrust, torque and (Bee++) per-wing force limits of ``robot``.
+    """The actuator limits of ``robot`` as one CasADi function of ``(thrust, torque)``.
+
+    The robot describes its own limits (:meth:`plant.Robot.actuator_limit_signals`: thrust and
+    torque for every robot, plus the per-wing forces of the Bee++); this wraps them for the
+    feedforward and minimum-torque tools.
 
     Parameters
     ----------
-    robot : plant Robot
-        Needs ``max_thrust`` (N) and ``max_torque`` ((3,) N m); a robot with per-wing force
-        limits (``wing_force_max``, ``k_f``, ``beta``, ``d1``-``d3``: the Bee++) gets the
-        per-wing force limits of its direct actuator mapping too (:func:`_wing_force_map`).
+    robot : plant.Robot
+        Any robot with ``actuator_limit_signals(thrust, torque)``.
+
+    Returns
+    -------
+    ActuatorLimits
+        The limited signals, their bounds and names.
     """
-    try:
-        tmax = float(robot.max_thrust)  # type: ignore[attr-defined]
-        taumax = np.asarray(robot.max_torque, dtype=float).reshape(3)  # type: ignore[attr-defined]
-    except (AttributeError, TypeError, ValueError) as exc:
-        raise MicroflightError(f"robot: needs max_thrust and max_torque (3,) ({exc})") from None
-    if not (np.isfinite(tmax) and tmax > 0 and np.all(np.isfinite(taumax)) and np.all(taumax > 0)):
-        raise MicroflightError("robot: max_thrust and max_torque must be positive and finite")
+    signals = getattr(robot, "actuator_limit_signals", None)
+    if not callable(signals):
+        raise MicroflightError(f"robot: a {type(robot).__name__} has no actuator_limit_signals "
+                               "(derive it from plant.Robot)")
     f = ca.SX.sym("thrust")
     tau = ca.SX.sym("torque", 3)
-    sig = [f, tau]
-    lower = [0.0, *(-taumax)]
-    upper = [tmax, *taumax]
-    names = ["thrust", "torque_roll", "torque_pitch", "torque_yaw"]
-    wings = _wing_force_map(robot)
-    if wings is not None:
-        fn, fmax = wings
-        w = fn(f, tau)
-        sig.append(w)
-        nw = int(w.numel())
-        lower += [0.0] * nw
-        upper += [fmax] * nw
-        names += [f"wing_force_{i + 1}" for i in range(nw)]
+    sig = signals(f, tau)
     func = ca.Function(
-        "actuator_limits", [f, tau], [ca.vertcat(*sig)], ["thrust", "torque"], ["values"]
+        "actuator_limits", [f, tau], [sig.values], ["thrust", "torque"], ["values"]
     )
-    return ActuatorLimits(func, np.array(lower), np.array(upper), tuple(names))
+    return ActuatorLimits(func, np.array(sig.lower), np.array(sig.upper), tuple(sig.names))
 
 
 @dataclass(frozen=True)

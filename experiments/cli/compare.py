@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 
 from experiments.cli import UserError, positive_int
+from experiments.cli.flight_options import add_flight_options, flight_conditions
 from experiments.paths import FAMILIES
 from experiments.registry import controller_names, robot_names
 
@@ -29,14 +30,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--levels", action="append", default=[], metavar="FAMILY=L1,L2,...",
                    help="override a family's levels, e.g. waypoints=2,1,0.5 (repeatable)")
     p.add_argument("--seeds", type=positive_int, default=3, help="seeds per level (default 3)")
-    p.add_argument("--ideal", action="store_true", help="ideal sensing instead of realistic")
-    p.add_argument("--disturbances", choices=("lab", "none"), default="lab",
-                   help="lab: the arena's random torque (experiments.lab, default); none: "
-                        "controller and sensing alone")
-    p.add_argument("--workers", type=positive_int, default=None,
-                   help="worker processes (default: all local cores)")
-    p.add_argument("--quick", action="store_true",
-                   help="two levels per family and one seed (a preview)")
+    add_flight_options(p, quick="two levels per family and one seed (a preview)")
     p.add_argument("--out", type=Path, default=Path("out"),
                    help="folder for compare.png, compare.json, compare.txt (default out/)")
     p.add_argument("--no-figure", action="store_true", help="skip the figure")
@@ -73,8 +67,8 @@ def run(args: argparse.Namespace) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     result = compare(robots=args.robots, controllers=args.controllers, families=args.families,
-                     levels=levels, seeds=seeds, sensing="ideal" if args.ideal else "realistic",
-                     disturbances=args.disturbances, workers=args.workers,
+                     levels=levels, seeds=seeds, conditions=flight_conditions(args),
+                     workers=args.workers,
                      progress=stderr_progress("compare"))
     table = result.table()
     print(table)

@@ -7,7 +7,8 @@ import math
 from pathlib import Path
 
 from experiments.cli import UserError
-from experiments.registry import controller_names, robot_names
+from experiments.cli.flight_options import add_flight_options, flight_conditions
+from experiments.registry import DEFAULT_CONTROLLER, DEFAULT_ROBOT, controller_names, robot_names
 
 HELP = "fly one scenario of the papers, a built-in path, or a trajectory file, and report errors"
 
@@ -33,16 +34,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--trajectory", type=Path, default=None, metavar="FILE",
                    help="a trajectory JSON file written by `microflight trajectory --out`")
     p.add_argument("--robot", choices=list(robot_names()), default=None,
-                   help="robot (default bee++)")
+                   help=f"robot (default {DEFAULT_ROBOT})")
     p.add_argument("--controller", choices=list(controller_names()), default=None,
-                   help="controller (default cascaded)")
+                   help=f"controller (default {DEFAULT_CONTROLLER})")
     p.add_argument("--duration", type=float, default=None,
                    help="flight time in s (default: the path's; trajectories +1 s)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    p.add_argument("--ideal", action="store_true", help="ideal sensing instead of realistic")
-    p.add_argument("--disturbances", choices=("lab", "none"), default="lab",
-                   help="lab: the arena's random torque (experiments.lab, default); none: "
-                        "controller and sensing alone")
+    add_flight_options(p, workers=None)
     p.add_argument("--plot", type=Path, default=None, metavar="FILE",
                    help="write the 3-D path figure to FILE (and FILE_attitude.png next to it)")
 
@@ -112,15 +110,15 @@ def run(args: argparse.Namespace) -> int:
         raise UserError("give exactly one of SCENARIO or --trajectory FILE")
     if args.duration is not None and not args.duration > 0:
         raise UserError(f"--duration: must be positive, got {args.duration}")
-    sensing = "ideal" if args.ideal else "realistic"
+    conditions = flight_conditions(args)
     if args.scenario in SCENARIOS:
         if args.robot or args.controller or args.duration:
             raise UserError(f"{args.scenario} is a paper scenario with its own robot, controller "
                             "and duration; use a built-in path or --trajectory to choose them")
-        result = run_scenario(args.scenario, sensing=sensing, disturbances=args.disturbances)
+        result = run_scenario(args.scenario, conditions=conditions)
         log = result.logs[0]
         _print_log(log, f"{result.description}: {result.robot} / {result.controller}, "
-                   f"{sensing} sensing, seed {result.seeds[0]}")
+                   f"{conditions.sensing} sensing, seed {result.seeds[0]}")
         for m in result.metrics.values():
             paper = "" if m.paper is None else f"   (paper: {m.paper.value:g} {m.paper.unit})"
             print(f"  {m.name:22s} {m.ours:8.2f} {m.unit}{paper}")
@@ -138,14 +136,11 @@ def run(args: argparse.Namespace) -> int:
         else:
             raise UserError(f"unknown scenario {args.scenario!r}; choose a paper scenario "
                             f"({', '.join(SCENARIOS)}) or a path ({', '.join(PATHS)})")
-        from experiments.lab import disturbances
-
-        robot_key = args.robot or "bee++"
-        robot = make_robot(robot_key)
-        ctrl = make_controller(args.controller or "cascaded", robot)
-        log = plant.simulate(robot, ctrl, ref, duration, seed=args.seed, sensing=sensing,
-                             disturbances=disturbances(robot_key, args.disturbances))
-        _print_log(log, f"{label}: {robot.name} / {ctrl.name}, {sensing} sensing, "
+        robot = make_robot(args.robot or DEFAULT_ROBOT)
+        ctrl = make_controller(args.controller or DEFAULT_CONTROLLER, robot)
+        log = plant.simulate(robot, ctrl, ref, duration, seed=args.seed,
+                             **conditions.simulate_options(robot))
+        _print_log(log, f"{label}: {robot.name} / {ctrl.name}, {conditions.sensing} sensing, "
                    f"seed {args.seed}")
     if args.plot is not None:
         from experiments.figures import plot_attitude, plot_path_3d, save

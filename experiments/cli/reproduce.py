@@ -8,7 +8,8 @@ import sys
 import time
 from pathlib import Path
 
-from experiments.cli import UserError, positive_int
+from experiments.cli import UserError
+from experiments.cli.flight_options import add_flight_options, flight_conditions
 
 HELP = ("fly every experiment of Bena et al. 2022 and Chirarattananon et al. 2014 and print "
         "our numbers next to the papers'")
@@ -21,17 +22,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true",
                    help='print a JSON list of rows {"scenario", "robot", "controller", "metric", '
                         '"unit", "ours", "paper"} instead of the table')
-    p.add_argument("--ideal", action="store_true",
-                   help="ideal sensing (true state) instead of realistic motion capture")
-    p.add_argument("--disturbances", choices=("lab", "none"), default="lab",
-                   help="lab: the arena's random torque (experiments.lab, default); none: "
-                        "controller and sensing alone")
+    add_flight_options(
+        p, workers="worker processes sharing the scenarios (default: all local cores)",
+        quick="shortened flights (a smoke test; numbers not comparable to the papers)")
     p.add_argument("--only", nargs="+", metavar="SCENARIO", default=None,
                    help="run only these scenarios: " + ", ".join(SCENARIOS))
-    p.add_argument("--quick", action="store_true",
-                   help="shortened flights (a smoke test; numbers not comparable to the papers)")
-    p.add_argument("--workers", type=positive_int, default=None,
-                   help="worker processes sharing the scenarios (default: all local cores)")
     p.add_argument("--figures", type=Path, default=None, metavar="DIR",
                    help="also draw the papers' figures from the flights into DIR")
 
@@ -52,17 +47,17 @@ def run(args: argparse.Namespace) -> int:
         print(f"\rreproduce: {name:28s} {time.perf_counter() - start:6.1f} s", end="",
               file=sys.stderr, flush=True)
 
-    results = run_scenarios(names, sensing="ideal" if args.ideal else "realistic",
-                            quick=args.quick, disturbances=args.disturbances,
-                            progress=progress, workers=args.workers)
+    conditions = flight_conditions(args)
+    results = run_scenarios(names, conditions=conditions, quick=args.quick, progress=progress,
+                            workers=args.workers)
     print(file=sys.stderr)
     rows = reproduce_rows(results)
     if args.json:
         print(json.dumps(rows, indent=1))
     else:
         print(format_rows(rows))
-        print(f"\n{len(results)} scenarios, {'ideal' if args.ideal else 'realistic'} sensing, "
-              f"disturbances: {args.disturbances}, {time.perf_counter() - start:.1f} s")
+        print(f"\n{len(results)} scenarios, {conditions.describe()}, "
+              f"{time.perf_counter() - start:.1f} s")
     if args.figures is not None:
         from experiments.figures import save, scenario_figures
 

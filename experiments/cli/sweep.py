@@ -7,8 +7,9 @@ import json
 from pathlib import Path
 
 from experiments.cli import UserError, positive_int
+from experiments.cli.flight_options import add_flight_options, flight_conditions
 from experiments.paths import FAMILIES
-from experiments.registry import controller_names, robot_names
+from experiments.registry import DEFAULT_CONTROLLER, DEFAULT_ROBOT, controller_names, robot_names
 
 HELP = ("Monte Carlo sweep: fly one path many times over seeds and perturbed robot "
         "parameters on the local cores")
@@ -16,10 +17,10 @@ HELP = ("Monte Carlo sweep: fly one path many times over seeds and perturbed rob
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Options of ``microflight sweep``."""
-    p.add_argument("--robot", choices=list(robot_names()), default="bee++",
-                   help="robot (default bee++)")
-    p.add_argument("--controller", choices=list(controller_names()), default="cascaded",
-                   help="controller (default cascaded)")
+    p.add_argument("--robot", choices=list(robot_names()), default=DEFAULT_ROBOT,
+                   help=f"robot (default {DEFAULT_ROBOT})")
+    p.add_argument("--controller", choices=list(controller_names()), default=DEFAULT_CONTROLLER,
+                   help=f"controller (default {DEFAULT_CONTROLLER})")
     p.add_argument("--family", choices=list(FAMILIES), default="infinity",
                    help="path family (default infinity)")
     p.add_argument("--level", type=float, default=None,
@@ -31,12 +32,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="perturb a robot parameter by a uniform relative spread, e.g. mass=0.1, "
                         "inertia=0.2, latency=0.5 (repeatable)")
     p.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
-    p.add_argument("--ideal", action="store_true", help="ideal sensing instead of realistic")
-    p.add_argument("--disturbances", choices=("lab", "none"), default="lab",
-                   help="lab: the arena's random torque (experiments.lab, default); none: "
-                        "controller and sensing alone")
-    p.add_argument("--workers", type=positive_int, default=None,
-                   help="worker processes (default: all local cores)")
+    add_flight_options(p)
     p.add_argument("--json", type=Path, default=None, metavar="FILE",
                    help="write every flight and the statistics to FILE")
 
@@ -63,8 +59,7 @@ def run(args: argparse.Namespace) -> int:
 
     result = sweep(robot=args.robot, controller=args.controller, family_name=args.family,
                    level=args.level, samples=args.samples, vary=parse_vary(args.vary),
-                   seed=args.seed, sensing="ideal" if args.ideal else "realistic",
-                   disturbances=args.disturbances,
+                   seed=args.seed, conditions=flight_conditions(args),
                    workers=args.workers, progress=stderr_progress("sweep"))
     print(result.table())
     if args.json is not None:

@@ -2,7 +2,8 @@
 
 Each function flies the Bee++ with the cascaded controller (eqs. 4-8 and 18) and returns a
 :class:`~experiments.results.ScenarioResult` whose metrics carry the paper's number. All flights
-use realistic sensing (motion capture at 500 Hz with latency and noise) unless ``sensing="ideal"``.
+use realistic sensing (motion capture at 500 Hz with latency and noise) unless the ``conditions``
+(:class:`experiments.FlightConditions`; ``sensing=``/``disturbances=`` work too) say otherwise.
 Positions are SI: the paper's ``[0, 0, 15] cm`` is ``[0, 0, 0.15] m``.
 
 Choices where the paper is silent
@@ -23,6 +24,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from experiments import metrics as M
+from experiments.conditions import FlightConditions, accepts_conditions
 from experiments.flights import fly_seeds, nominal_controller
 from experiments.results import ScenarioResult, scenario_result
 from microflight import MicroflightError
@@ -51,16 +53,16 @@ def _position_metrics(logs, t0=None, t1=None, desc=""):
     }
 
 
-def _result(name, description, logs, values, seeds, sensing, controller, start, disturbances,
-            extra=None):
-    return scenario_result(name, description, robot="bee++", controller=controller.name,
-                           logs=logs, values=values, seeds=seeds, sensing=sensing,
-                           disturbances=disturbances, start=start, extra=extra)
+def _result(name, description, logs, values, seeds, conditions, controller, start, extra=None):
+    return scenario_result(name, description, robot=ROBOT, controller=controller.name,
+                           logs=logs, values=values, seeds=seeds, conditions=conditions,
+                           start=start, extra=extra)
 
 
+@accepts_conditions
 def hover(
-    *, duration: float = 20.0, seeds: Sequence[int] = (0, 1, 2, 3, 4), sensing: str = "realistic",
-    disturbances: str = "lab",
+    *, duration: float = 20.0, seeds: Sequence[int] = (0, 1, 2, 3, 4),
+    conditions: FlightConditions = FlightConditions(),
 ) -> ScenarioResult:
     """20-s hover at [0, 0, 15] cm with psi_d = 0 (Bena et al. 2022, Sec. IV-C, Fig. 6).
 
@@ -70,22 +72,22 @@ def hover(
     start = time.perf_counter()
     ctrl = nominal_controller(ROBOT, "cascaded")
     ref = _references().hover(HOVER_POSITION, yaw=0.0)
-    logs = fly_seeds(ROBOT, ctrl, ref, duration, seeds, sensing=sensing,
-                     disturbances=disturbances)
+    logs = fly_seeds(ROBOT, ctrl, ref, duration, seeds, conditions=conditions)
     values = _position_metrics(logs)
     rp = np.array([M.rms_roll_pitch(log) for log in logs])
     values["rms_roll"] = (list(rp[:, 0]), "deg", "RMS roll angle")
     values["rms_pitch"] = (list(rp[:, 1]), "deg", "RMS pitch angle")
     values["rms_yaw"] = ([log.rms_yaw_error() for log in logs], "deg", "RMS yaw error")
     return _result(
-        "bena_hover", "Bee++ hover at [0, 0, 15] cm, psi_d = 0", logs, values, seeds, sensing,
-        ctrl, start, disturbances,
+        "bena_hover", "Bee++ hover at [0, 0, 15] cm, psi_d = 0", logs, values, seeds,
+        conditions, ctrl, start,
     )
 
 
+@accepts_conditions
 def yaw_off(
-    *, duration: float = 20.0, seeds: Sequence[int] = (0,), sensing: str = "realistic",
-    disturbances: str = "lab",
+    *, duration: float = 20.0, seeds: Sequence[int] = (0,),
+    conditions: FlightConditions = FlightConditions(),
 ) -> ScenarioResult:
     """Hover with yaw control off, psi_d = psi (Bena et al. 2022, Sec. IV-C, Fig. 7).
 
@@ -97,10 +99,8 @@ def yaw_off(
     ref = _references().hover(HOVER_POSITION, yaw=0.0)
     off = nominal_controller(ROBOT, "cascaded", yaw="off")
     on = nominal_controller(ROBOT, "cascaded")
-    logs = fly_seeds(ROBOT, off, ref, duration, seeds, sensing=sensing,
-                     disturbances=disturbances)
-    logs_on = fly_seeds(ROBOT, on, ref, duration, seeds, sensing=sensing,
-                     disturbances=disturbances)
+    logs = fly_seeds(ROBOT, off, ref, duration, seeds, conditions=conditions)
+    logs_on = fly_seeds(ROBOT, on, ref, duration, seeds, conditions=conditions)
     values = {
         "yaw_drift": (
             [float(np.max(np.abs(log.euler[:, 2] - log.euler[0, 2]))) for log in logs],
@@ -116,14 +116,14 @@ def yaw_off(
     }
     return _result(
         "bena_yaw_off", "Bee++ hover, yaw control off (psi_d = psi) vs on", logs, values,
-        seeds, sensing, off, start,
-        disturbances, extra={"logs_on": logs_on},
+        seeds, conditions, off, start, extra={"logs_on": logs_on},
     )
 
 
+@accepts_conditions
 def yaw_steps(
-    *, seeds: Sequence[int] = (0, 1, 2), sensing: str = "realistic",
-    disturbances: str = "lab", hold: float = 2.0
+    *, seeds: Sequence[int] = (0, 1, 2), conditions: FlightConditions = FlightConditions(),
+    hold: float = 2.0
 ) -> ScenarioResult:
     """Yaw steps 0, 90, 0, -90 deg at [0, 0, 15] cm (Bena et al. 2022, Sec. IV-D, Fig. 8(a)).
 
@@ -139,8 +139,7 @@ def yaw_steps(
     duration = hold * len(YAW_STEP_ANGLES)
     ctrl = nominal_controller(ROBOT, "cascaded")
     ref = refs.hover(HOVER_POSITION, yaw=refs.yaw_steps(times, YAW_STEP_ANGLES))
-    logs = fly_seeds(ROBOT, ctrl, ref, duration, seeds, sensing=sensing,
-                     disturbances=disturbances)
+    logs = fly_seeds(ROBOT, ctrl, ref, duration, seeds, conditions=conditions)
     rate, acc, settled, steps = [], [], [], []
     for log in logs:
         steps += M.step_responses(log.t, log.euler[:, 2], times, YAW_STEP_ANGLES, duration)
@@ -166,14 +165,14 @@ def yaw_steps(
     }
     return _result(
         "bena_yaw_steps", "Bee++ yaw steps 0/90/0/-90 deg at [0, 0, 15] cm", logs, values,
-        seeds, sensing, ctrl, start,
-        disturbances, extra={"step_times": times, "step_angles": YAW_STEP_ANGLES},
+        seeds, conditions, ctrl, start, extra={"step_times": times, "step_angles": YAW_STEP_ANGLES},
     )
 
 
+@accepts_conditions
 def yaw_sine(
-    *, duration: float = 20.0, seeds: Sequence[int] = (0,), sensing: str = "realistic",
-    disturbances: str = "lab",
+    *, duration: float = 20.0, seeds: Sequence[int] = (0,),
+    conditions: FlightConditions = FlightConditions(),
 ) -> ScenarioResult:
     """Yaw sine psi_d = (pi/4) sin(4 t) at [0, 0, 15] cm (Bena et al. 2022, eq. 19, Fig. 8(b)).
 
@@ -183,21 +182,19 @@ def yaw_sine(
     refs = _references()
     ctrl = nominal_controller(ROBOT, "cascaded")
     ref = refs.hover(HOVER_POSITION, yaw=refs.yaw_sine(amplitude=math.pi / 4, omega=4.0))
-    logs = fly_seeds(ROBOT, ctrl, ref, duration, seeds, sensing=sensing,
-                     disturbances=disturbances)
+    logs = fly_seeds(ROBOT, ctrl, ref, duration, seeds, conditions=conditions)
     values = {"rms_yaw": ([log.rms_yaw_error() for log in logs], "deg", "RMS yaw error")}
     values.update(_position_metrics(logs))
     return _result(
         "bena_yaw_sine", "Bee++ yaw sine (pi/4) sin(4t) at [0, 0, 15] cm", logs, values, seeds,
-        sensing, ctrl, start,
-        disturbances,
+        conditions, ctrl, start,
     )
 
 
+@accepts_conditions
 def yaw_pointing(
     *, duration: float = 20.0, t_on: float = 2.0, seeds: Sequence[int] = (0,),
-    sensing: str = "realistic",
-    disturbances: str = "lab",
+    conditions: FlightConditions = FlightConditions(),
 ) -> ScenarioResult:
     """Yaw pointing at [10, 0, 15] cm from t = 2 s (Bena et al. 2022, eq. 20, Sec. IV-E, Fig. 9).
 
@@ -209,11 +206,9 @@ def yaw_pointing(
     refs = _references()
     ctrl = nominal_controller(ROBOT, "cascaded")
     ref = refs.hover(HOVER_POSITION, yaw=refs.yaw_pointing(POINTING_TARGET, t_on=t_on))
-    logs = fly_seeds(ROBOT, ctrl, ref, duration, seeds, sensing=sensing,
-                     disturbances=disturbances)
+    logs = fly_seeds(ROBOT, ctrl, ref, duration, seeds, conditions=conditions)
     reg = fly_seeds(ROBOT, ctrl, refs.hover(HOVER_POSITION, yaw=0.0), duration, seeds,
-                    sensing=sensing,
-                     disturbances=disturbances)
+                    conditions=conditions)
     point = [M.pointing_errors(log, POINTING_TARGET, t_on) for log in logs]
     plain = [M.pointing_errors(log, POINTING_TARGET, t_on) for log in reg]
     values = {
@@ -227,15 +222,14 @@ def yaw_pointing(
     }
     return _result(
         "bena_yaw_pointing", "Bee++ yaw pointing at [10, 0, 15] cm from t = 2 s", logs, values,
-        seeds, sensing, ctrl, start,
-        disturbances, extra={"regulation_logs": reg, "point": POINTING_TARGET},
+        seeds, conditions, ctrl, start, extra={"regulation_logs": reg, "point": POINTING_TARGET},
     )
 
 
+@accepts_conditions
 def infinity(
     *, yaw: str = "track", duration: float = 20.0, seeds: Sequence[int] = (0,),
-    sensing: str = "realistic",
-    disturbances: str = "lab", omega: float = 1.0,
+    conditions: FlightConditions = FlightConditions(), omega: float = 1.0,
 ) -> ScenarioResult:
     """The infinity path of eq. (21) with yaw control on or off (Bena et al. 2022, Table II).
 
@@ -247,8 +241,7 @@ def infinity(
     start = time.perf_counter()
     ctrl = nominal_controller(ROBOT, "cascaded", yaw=yaw)
     ref = _references().infinity(yaw=0.0, omega=omega)
-    logs = fly_seeds(ROBOT, ctrl, ref, duration, seeds, sensing=sensing,
-                     disturbances=disturbances)
+    logs = fly_seeds(ROBOT, ctrl, ref, duration, seeds, conditions=conditions)
     values = _position_metrics(logs)
     values["rms_yaw_angle"] = (
         [float(M.rms(log.euler[:, 2])) for log in logs], "deg", "RMS yaw angle (psi_d = 0)",
@@ -256,6 +249,6 @@ def infinity(
     name = "bena_infinity_yaw_" + ("on" if yaw == "track" else "off")
     return _result(
         name, f"Bee++ infinity path, eq. (21), yaw control {'on' if yaw == 'track' else 'off'}",
-        logs, values, seeds, sensing, ctrl, start,
-        disturbances,
+        logs, values, seeds,
+        conditions, ctrl, start,
     )

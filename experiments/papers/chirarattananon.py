@@ -1,7 +1,8 @@
 """The flight experiments of Chirarattananon et al. 2014 (RoboBee, Sec. IV-V), as scenarios.
 
 The RoboBee flies with the single-loop adaptive controller and realistic sensing (motion capture
-at 500 Hz, 12-ms loop latency, filtered derivatives; Sec. V-A) unless ``sensing="ideal"``.
+at 500 Hz, 12-ms loop latency, filtered derivatives; Sec. V-A) unless the ``conditions``
+(:class:`experiments.FlightConditions`) say otherwise.
 
 Choices where the paper is silent
 ---------------------------------
@@ -32,6 +33,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from experiments.conditions import FlightConditions, accepts_conditions
 from experiments.flights import fly_seeds, nominal_controller
 from experiments.results import ScenarioResult, scenario_result
 from microflight import MicroflightError
@@ -51,22 +53,33 @@ FLIGHT_TIME = 4.0
 TRIM_TIME = 5.0
 TRIM_SEED = 1000
 
-_TRIMMED: dict[tuple[str, str], object] = {}
+_TRIMMED: dict[FlightConditions, object] = {}
 
 
-def trimmed_controller(sensing: str = "realistic", disturbances: str = "lab"):
+@accepts_conditions
+def trimmed_controller(*, conditions: FlightConditions = FlightConditions()):
     """The adaptive controller warm-started from a 5-s trimming hover (Chirarattananon Sec. V-B).
 
-    One trimming flight per (sensing, disturbances) and process; the controller it returns is
-    reused (its built simulation too).
+    One trimming flight per conditions and process; the controller it returns is reused (its
+    built simulation too).
+
+    Parameters
+    ----------
+    conditions : FlightConditions
+        Sensing and disturbances of the trimming flight.
+
+    Returns
+    -------
+    controllers.SingleLoopAdaptive
+        The controller with the trimmed estimates as its initial ones.
     """
-    key = (sensing, disturbances)
+    key = conditions
     if key not in _TRIMMED:
         from trajgen import references
 
         ctrl = nominal_controller(ROBOT, "adaptive")
         (log,) = fly_seeds(ROBOT, ctrl, references.hover(HOVER_POSITION), TRIM_TIME,
-                           (TRIM_SEED,), sensing=sensing, disturbances=disturbances)
+                           (TRIM_SEED,), conditions=conditions)
         if log.crashed:
             raise RuntimeError(f"the RoboBee trimming hover crashed: {log.crash_reason}")
         _TRIMMED[key] = ctrl.with_estimates(ctrl.estimates(log.controller_state[-1]))
@@ -113,23 +126,22 @@ def min_snap_trajectory(duration: float, waypoints: np.ndarray = WAYPOINTS, t_st
     return trajgen.min_snap(np.asarray(waypoints, float), times, end_derivatives=4, degree=9)
 
 
-def _result(name, description, logs, t0, t1, seeds, sensing, ctrl, start,
-        disturbances, extra=None):
+def _result(name, description, logs, t0, t1, seeds, conditions, ctrl, start, extra=None):
     rows = np.array([log.rms_position_error(t0, t1) for log in logs])
     values = {
         f"rms_{a}": (list(rows[:, i]), "cm", f"RMS position error along n{i + 1}, t in "
                      f"[{t0:g}, {t1:g}] s")
         for i, a in enumerate("xyz")
     }
-    return scenario_result(name, description, robot="robobee", controller=ctrl.name, logs=logs,
-                           values=values, seeds=seeds, sensing=sensing,
-                           disturbances=disturbances, start=start, extra=extra)
+    return scenario_result(name, description, robot=ROBOT, controller=ctrl.name, logs=logs,
+                           values=values, seeds=seeds, conditions=conditions, start=start,
+                           extra=extra)
 
 
+@accepts_conditions
 def hover(
     *, flight: int = 1, duration: float = 10.0, settle: float = 2.0, seed: int | None = None,
-    sensing: str = "realistic",
-    disturbances: str = "lab",
+    conditions: FlightConditions = FlightConditions(),
 ) -> ScenarioResult:
     """Hover at the first waypoint (Chirarattananon et al. 2014, Sec. V-B, Table I rows 1-2).
 
@@ -144,20 +156,19 @@ def hover(
         raise MicroflightError(f"settle: must lie in [0, duration), got {settle}")
     start = time.perf_counter()
     seeds = (flight - 1 if seed is None else seed,)
-    ctrl = trimmed_controller(sensing, disturbances)
+    ctrl = trimmed_controller(conditions=conditions)
     logs = fly_seeds(ROBOT, ctrl, references.hover(HOVER_POSITION), duration, seeds,
-                     sensing=sensing,
-                     disturbances=disturbances)
+                     conditions=conditions)
     return _result(
         f"robobee_hover_{flight}", f"RoboBee hover at [0, 0, 10] cm, flight {flight}", logs,
-        settle, duration, seeds, sensing, ctrl, start,
-        disturbances,
+        settle, duration, seeds, conditions, ctrl, start,
     )
 
 
+@accepts_conditions
 def trajectory(
     duration: float, *, method: str = "min_snap", seeds: Sequence[int] = (0,),
-    sensing: str = "realistic", disturbances: str = "lab",
+    conditions: FlightConditions = FlightConditions(),
 ) -> ScenarioResult:
     """Three-waypoint flight in ``duration`` s (Chirarattananon et al. 2014, Sec. V-C).
 
@@ -167,16 +178,14 @@ def trajectory(
     """
     start = time.perf_counter()
     traj = paper_trajectory(duration, method)
-    ctrl = trimmed_controller(sensing, disturbances)
+    ctrl = trimmed_controller(conditions=conditions)
     total = max(FLIGHT_TIME, PAD + duration + PAD)
-    logs = fly_seeds(ROBOT, ctrl, traj, total, seeds, sensing=sensing,
-                     disturbances=disturbances)
+    logs = fly_seeds(ROBOT, ctrl, traj, total, seeds, conditions=conditions)
     suffix = "" if method == "min_snap" else "_" + method
     label = "minimum-snap" if method == "min_snap" else "minimum-torque"
     return _result(
         f"robobee_trajectory_{duration:.1f}s{suffix}",
         f"RoboBee three-waypoint {label} trajectory in {duration:g} s",
-        logs, PAD - MARGIN, PAD + duration + MARGIN, seeds, sensing, ctrl, start,
-        disturbances,
+        logs, PAD - MARGIN, PAD + duration + MARGIN, seeds, conditions, ctrl, start,
         extra={"trajectory": traj},
     )

@@ -1,7 +1,8 @@
 """Registry of every paper experiment the simulator runs, by name.
 
-``SCENARIOS[name](quick=..., sensing=..., disturbances=...)`` runs one (``disturbances``: ``"lab"``,
-the arena model of :mod:`experiments.lab`, or ``"none"``); :func:`run_scenarios` runs several and
+``SCENARIOS[name](quick=..., conditions=FlightConditions(...))`` runs one
+(:class:`experiments.FlightConditions`: sensing and the robot's arena disturbances);
+:func:`run_scenarios` runs several and
 :func:`reproduce_rows` flattens them into the rows ``microflight reproduce`` prints. ``quick=True``
 flies shortened versions (for tests and previews): its numbers are not comparable to the papers'.
 """
@@ -13,6 +14,7 @@ from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from functools import partial
 
+from experiments.conditions import FlightConditions, accepts_conditions
 from experiments.papers import bena, chirarattananon
 from experiments.results import ScenarioResult
 from microflight import MicroflightError
@@ -55,7 +57,7 @@ def _robobee_trajectory(duration: float, method: str = "min_snap", quick: bool =
     return chirarattananon.trajectory(duration, method=method, **kw)
 
 
-#: Scenario name -> runner ``f(quick=False, sensing=..., disturbances=...) -> ScenarioResult``.
+#: Scenario name -> runner ``f(quick=False, conditions=...) -> ScenarioResult``.
 SCENARIOS: dict[str, Callable[..., ScenarioResult]] = {
     "bena_hover": _bena_hover,
     "bena_yaw_off": _bena_yaw_off,
@@ -75,26 +77,58 @@ SCENARIOS: dict[str, Callable[..., ScenarioResult]] = {
 }
 
 
+@accepts_conditions
 def run_scenario(
-    name: str, *, sensing: str = "realistic", quick: bool = False, disturbances: str = "lab"
+    name: str, *, conditions: FlightConditions = FlightConditions(), quick: bool = False
 ) -> ScenarioResult:
-    """Run the scenario called ``name`` (a key of :data:`SCENARIOS`)."""
+    """Run the scenario called ``name`` (a key of :data:`SCENARIOS`).
+
+    Parameters
+    ----------
+    name : str
+        Scenario name.
+    conditions : FlightConditions
+        Sensing and disturbances (``sensing=``/``disturbances=`` strings are accepted too).
+    quick : bool
+        Shortened flights (numbers not comparable to the papers').
+
+    Returns
+    -------
+    ScenarioResult
+        Its flights and metrics.
+    """
     if name not in SCENARIOS:
         raise MicroflightError(
             f"scenario: unknown scenario {name!r}; choose one of {', '.join(SCENARIOS)}"
         )
-    return SCENARIOS[name](sensing=sensing, disturbances=disturbances, quick=quick)
+    return SCENARIOS[name](conditions=conditions, quick=quick)
 
 
+@accepts_conditions
 def run_scenarios(
-    names: Iterable[str] | None = None, *, sensing: str = "realistic", quick: bool = False,
-    disturbances: str = "lab", progress: Callable[[str], None] | None = None,
+    names: Iterable[str] | None = None, *, conditions: FlightConditions = FlightConditions(),
+    quick: bool = False, progress: Callable[[str], None] | None = None,
     workers: int | None = 1,
 ) -> list[ScenarioResult]:
     """Run several scenarios (all by default), returned in registry order.
 
-    ``workers`` processes share the scenarios (``None``: all local cores); ``progress(name)`` is
-    called as each one starts (``workers == 1``) or finishes.
+    Parameters
+    ----------
+    names : iterable of str, optional
+        Scenario names; default all of :data:`SCENARIOS`.
+    conditions : FlightConditions
+        Sensing and disturbances (``sensing=``/``disturbances=`` strings are accepted too).
+    quick : bool
+        Shortened flights.
+    progress : callable, optional
+        ``progress(name)``, called as each scenario starts (``workers == 1``) or finishes.
+    workers : int or None
+        Processes sharing the scenarios (``None``: all local cores).
+
+    Returns
+    -------
+    list of ScenarioResult
+        In the order of ``names``.
     """
     names = list(SCENARIOS) if names is None else list(names)
     for n in names:
@@ -105,7 +139,7 @@ def run_scenarios(
     workers = (os.cpu_count() or 1) if workers is None else int(workers)
     if workers < 1:
         raise MicroflightError(f"workers: must be at least 1, got {workers}")
-    kw = {"sensing": sensing, "quick": quick, "disturbances": disturbances}
+    kw = {"conditions": conditions, "quick": quick}
     if workers == 1 or len(names) <= 1:
         out = []
         for n in names:
