@@ -2,7 +2,8 @@
 
 from controllers.cascaded import BeeCascaded
 from controllers.cascaded.gains import BeeCascadedDesign, BeeCascadedGains, default_gains
+from controllers.defaults import register_default_gains
 from controllers.single_loop import SingleLoopAdaptive, SingleLoopGains
 
 __all__ = ["BeeCascaded", "BeeCascadedDesign", "BeeCascadedGains", "default_gains",
-           "SingleLoopAdaptive", "SingleLoopGains"]
+           "register_default_gains", "SingleLoopAdaptive", "SingleLoopGains"]

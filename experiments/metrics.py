@@ -14,7 +14,7 @@ import casadi as ca
 import numpy as np
 
 from microflight import MicroflightError
-from plant.signals import pointing_yaw
+from plant.signals import pointing_yaw, wrap_angle
 
 
 def window(t: np.ndarray, t0: float | None = None, t1: float | None = None) -> np.ndarray:
@@ -56,11 +56,6 @@ def pointing_yaw_series(position: np.ndarray, point: np.ndarray) -> np.ndarray:
     r = ca.SX.sym("r", 3)
     f = ca.Function("pointing_yaw", [p, r], [pointing_yaw(p, r)]).map(position.shape[0])
     return np.asarray(f(position.T, np.asarray(point, float))).ravel()
-
-
-def wrap_angle(a: np.ndarray) -> np.ndarray:
-    """Angles wrapped into [-pi, pi)."""
-    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
 
 
 def pointing_errors(log, point: np.ndarray, t0: float | None = None, t1: float | None = None):

@@ -18,7 +18,7 @@ from plant._simulator import (
 from plant.bee import BeePlusPlus, bee_plus_plus
 from plant.protocol import Controller
 from plant.robobee import RoboBee, robobee
-from plant.signals import GRAVITY
+from plant.signals import GRAVITY, wrap_angle
 
 __all__ = [
     "GRAVITY",
@@ -43,4 +43,5 @@ __all__ = [
     "rigid_body",
     "robobee",
     "signals",
+    "wrap_angle",
 ]

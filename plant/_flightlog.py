@@ -15,6 +15,7 @@ import numpy as np
 
 from microflight import MicroflightError
 from plant.quaternion import euler_zyx
+from plant.signals import wrap_angle
 
 _ARRAYS = ("t", "position", "velocity", "quaternion", "angular_velocity", "reference",
            "reference_yaw", "command", "force", "torque", "disturbance_torque", "saturated",
@@ -25,11 +26,6 @@ _ARRAYS = ("t", "position", "velocity", "quaternion", "angular_velocity", "refer
 def _euler_function() -> ca.Function:
     q = ca.SX.sym("q", 4)
     return ca.Function("euler", [q], [euler_zyx(q)])
-
-
-def wrap_angle(a: np.ndarray) -> np.ndarray:
-    """Angles wrapped to (-pi, pi]."""
-    return np.angle(np.exp(1j * np.asarray(a, float)))
 
 
 @dataclasses.dataclass(eq=False)

@@ -23,6 +23,7 @@ Reference sample ``r`` (``REF_DIM`` = 22)
 from __future__ import annotations
 
 import casadi as ca
+import numpy as np
 
 #: Gravitational acceleration (m/s^2); gravity is -GRAVITY n3 (DESIGN.md conventions).
 GRAVITY = 9.81
@@ -55,6 +56,26 @@ REF_POINTING = 18
 REF_POINT = slice(19, 22)
 
 
+def wrap_angle(a):
+    """Angles wrapped into (-pi, pi]: the one angle-wrapping convention of the toolkit.
+
+    Computed as ``angle(exp(i a))`` (``atan2(sin a, cos a)``), accurate to an ulp of the wrapped
+    angle even for small angles (``(a + pi) % 2 pi - pi`` loses the low bits of a small ``a``).
+
+    Parameters
+    ----------
+    a : float or array_like
+        Angles (rad).
+
+    Returns
+    -------
+    numpy.ndarray
+        The same angles in (-pi, pi], shaped like ``a``.
+    """
+    w = np.angle(np.exp(1j * np.asarray(a, dtype=float)))
+    return np.where(w == -np.pi, np.pi, w)  # atan2(-0.0..., -1) gives -pi: keep (-pi, pi]
+
+
 def pointing_yaw(position: ca.SX | ca.MX, point: ca.SX | ca.MX) -> ca.SX | ca.MX:
     """Yaw that points b1 from ``position`` towards ``point`` (Bena et al. 2022, eq. 20).
 
@@ -62,6 +83,39 @@ def pointing_yaw(position: ca.SX | ca.MX, point: ca.SX | ca.MX) -> ca.SX | ca.MX
     that targets behind the robot (r1p < r1) give the right heading instead of one off by pi.
     """
     return ca.atan2(point[1] - position[1], point[0] - position[0])
+
+
+def sine_yaw_derivatives(t, amplitude, omega, count: int = 3):
+    """``psi_d = A sin(omega t)`` and its derivatives 0..count-1 (Bena et al. 2022, eq. 19).
+
+    The k-th derivative is ``A omega^k sin(omega t + k pi/2)``, written once and evaluated either
+    by CasADi (symbolic ``t``: the stability tools) or by NumPy (sampled ``t``: the yaw-sine
+    reference of :mod:`trajgen.references`).
+
+    Parameters
+    ----------
+    t : casadi.SX, casadi.MX, casadi.DM, float or numpy.ndarray
+        Time (symbolic scalar) or sample times (s).
+    amplitude : float
+        ``A`` (rad); pi/4 in the paper.
+    omega : float
+        Angular frequency (rad/s); 4 in the paper.
+    count : int
+        Number of derivatives (0 is the angle itself).
+
+    Returns
+    -------
+    casadi.SX or casadi.MX or numpy.ndarray
+        ``(1, count)`` row for a symbolic ``t``; ``(K, count)`` for K sample times.
+    """
+
+    def derivative(sin, time, k):
+        return amplitude * omega**k * sin(omega * time + k * np.pi / 2)
+
+    if isinstance(t, ca.SX | ca.MX | ca.DM):
+        return ca.horzcat(*[derivative(ca.sin, t, k) for k in range(count)])
+    tt = np.atleast_1d(np.asarray(t, dtype=float)).ravel()
+    return derivative(np.sin, tt[:, None], np.arange(count))
 
 
 def resolve_yaw(

@@ -192,3 +192,46 @@ def test_step_is_symbolic_for_jacobians():
     assert np.all(np.isfinite(Jv))
     # d f / d z = -kp_z at hover (eq. 4 projected on b3 = n3).
     assert Jv[0, 2] == pytest.approx(-c.gains.kp[2], rel=1e-9)
+
+
+def test_default_gains_are_looked_up_by_robot_class_never_by_name():
+    """Regression: design_spec matched ``"robobee" in name`` and silently gave any other robot the
+    Bee++ bandwidths. Now the class decides, and a class without a default raises."""
+    from controllers.cascaded.gains import BEE_PLUS_PLUS_DESIGN, ROBOBEE_DESIGN, design_spec
+    from microflight import MicroflightError
+
+    assert design_spec(plant.robobee(name="Bee++ look-alike")) is ROBOBEE_DESIGN
+    assert design_spec(plant.bee_plus_plus(name="robobee?")) is BEE_PLUS_PLUS_DESIGN
+    stranger = plant.Robot(name="bee++", mass=1e-4, inertia=np.eye(3) * 1e-9,
+                           controller_rate=1e3, sensing=plant.Sensing())
+    with pytest.raises(MicroflightError, match="no default design .* for a Robot"):
+        BeeCascaded(stranger)
+
+
+def test_register_default_gains_for_a_new_robot_class():
+    """A new robot class gets defaults through the public function; a subclass inherits them."""
+    import dataclasses
+
+    from controllers import BeeCascadedDesign, register_default_gains
+
+    @dataclasses.dataclass(frozen=True, eq=False, kw_only=True)
+    class Stiff(plant.BeePlusPlus):
+        pass
+
+    @dataclasses.dataclass(frozen=True, eq=False, kw_only=True)
+    class StiffChild(Stiff):
+        pass
+
+    base = plant.bee_plus_plus()
+    fields = {f.name: getattr(base, f.name) for f in dataclasses.fields(base)}
+    spec = BeeCascadedDesign(position_bandwidth=3.0, altitude_bandwidth=4.0,
+                             attitude_bandwidth=20.0, yaw_bandwidth=10.0)
+    register_default_gains(BeeCascaded, Stiff, spec)
+    for cls in (Stiff, StiffChild):
+        g = default_gains(cls(**fields))
+        # eq. 8 axis J theta'' = -(kq/2) theta - kw theta': natural frequency sqrt(kq / (2 J))
+        assert np.sqrt(g.kq[2] / (2 * base.inertia[2, 2])) == pytest.approx(10.0, rel=1e-9)
+    fixed = default_gains(base).replace(kp=1e-3)
+    register_default_gains(BeeCascaded, StiffChild, fixed)
+    assert default_gains(StiffChild(**fields)) is fixed
+    assert default_gains(base).kp != fixed.kp  # the Bee++ itself is untouched

@@ -305,3 +305,15 @@ def test_hover_waypoints_give_exact_hover(robobee):
     res = minimum_torque_solve(wp, np.array([0.0, 1.0, 2.0]), robobee)
     np.testing.assert_allclose(res.trajectory(np.linspace(0, 2, 11)), np.tile(wp[0], (11, 1)))
     assert res.objective == 0.0
+
+
+def test_options_are_one_dataclass_and_unknown_keywords_are_named(robobee):
+    """The options live once (MinimumTorqueOptions); keywords are its fields, anything else is
+    an error naming it (the 12-keyword signature was repeated in three functions)."""
+    from microflight import MicroflightError
+    from trajgen import MinimumTorqueOptions
+
+    opts = MinimumTorqueOptions.of(MinimumTorqueOptions(degree=11), limits=False)
+    assert (opts.degree, opts.limits) == (11, False)
+    with pytest.raises(MicroflightError, match="limit: not an option"):
+        minimum_torque(WP3, np.array([0.0, 0.5, 1.0]), robobee, limit=False)

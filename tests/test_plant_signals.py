@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import casadi as ca
 import numpy as np
+import pytest
 
 from plant.signals import REF_DIM, resolve_yaw
 
@@ -26,3 +27,18 @@ def test_resolve_yaw_values_and_derivatives():
     assert np.allclose(np.array(val).ravel(), [np.arctan2(0.1, 0.1), 0, 0])
     assert np.allclose(np.array(val).ravel()[0], np.pi / 4)
     assert np.allclose(np.array(jac)[0, :2], [0.1 / 0.02, -0.1 / 0.02])
+
+
+def test_one_wrap_angle_with_one_convention():
+    """Regression: two wrap_angle existed, into (-pi, pi] and [-pi, pi)."""
+    import math
+
+    import plant
+    from experiments import metrics
+    from plant import _flightlog
+
+    assert metrics.wrap_angle is plant.wrap_angle is _flightlog.wrap_angle
+    w = plant.wrap_angle([math.pi, -math.pi, 1.5 * math.pi, 2 * math.pi + 0.1, 1e-20])
+    assert w[0] == w[1] == math.pi  # (-pi, pi]: -pi maps to +pi
+    assert w[2] == pytest.approx(-0.5 * math.pi) and w[3] == pytest.approx(0.1)
+    assert w[4] == 1e-20  # small angles keep every bit

@@ -16,6 +16,7 @@ from controllers.single_loop.gains import (
     jerk_feedback_lqr,
     robobee_gains,
 )
+from microflight import MicroflightError
 
 
 @settings(max_examples=10, deadline=None)
@@ -80,6 +81,11 @@ def test_gain_validation():
         design_single_loop_gains(np.eye(2), thrust_lag=1, position_bandwidth=1,
                                  altitude_bandwidth=1, attitude_bandwidth=1, yaw_bandwidth=1,
                                  estimation_rate=1, upsilon=[1, 1, 1])
-    with pytest.raises(ValueError, match="robot"):
-        default_gains(plant.robobee(name="mystery"))
+    # by class, not by name: a renamed RoboBee is still a RoboBee
+    assert np.allclose(default_gains(plant.robobee(name="mystery")).k_tau,
+                       robobee_gains(plant.robobee()).k_tau)
+    stranger = plant.Robot(name="robobee", mass=1e-4, inertia=np.eye(3) * 1e-9,
+                           controller_rate=1e3, sensing=plant.Sensing())
+    with pytest.raises(MicroflightError, match="robot: no default single-loop gains for a Robot"):
+        default_gains(stranger)
     assert isinstance(g, SingleLoopGains)

@@ -16,6 +16,7 @@ import pytest
 
 import controllers
 import plant
+from controllers import stability
 from controllers.stability import linear
 from plant import bee_plus_plus, robobee
 
@@ -70,15 +71,15 @@ def test_sensitivity_identity(bee_lin):
     """On the grid, S_ii = 1 / (1 + L_i) with L_i from its own state space (loop_gain)."""
     _, lin = bee_lin
     omega = np.logspace(-1, 2, 7)
-    S = linear.sensitivity_response(lin.system, omega)
-    L = linear.loop_gain(lin.system, 2)
+    S = stability.sensitivity_response(lin.system, omega)
+    L = stability.loop_gain(lin.system, 2)
     Lw = np.array([complex(L(np.exp(1j * w * lin.dt))) for w in omega])
     np.testing.assert_allclose(S[:, 2, 2], 1 / (1 + Lw), rtol=1e-6)
 
 
 def test_latency_costs_altitude_phase_exactly():
     robot = bee_plus_plus()
-    sweep = linear.latency_sweep(robot, controllers.BeeCascaded, [0.0, 0.01])
+    sweep = stability.latency_sweep(robot, controllers.BeeCascaded, [0.0, 0.01])
     m0, m1 = sweep[0].margins["z"], sweep[1].margins["z"]
     assert sweep[1].latency - sweep[0].latency == pytest.approx(0.01)
     assert m1.crossover == pytest.approx(m0.crossover, rel=1e-6)
@@ -106,7 +107,7 @@ def test_latency_limit_agrees_with_nonlinear_flights(bee_lin):
     from trajgen import references
 
     robot = bee_plus_plus()
-    lim = linear.latency_limit(robot, controllers.BeeCascaded, max_latency=0.03)
+    lim = stability.latency_limit(robot, controllers.BeeCascaded, max_latency=0.03)
     assert lim.last_stable < lim.latency <= 0.03
     T = 1 / robot.sensing.rate
     inner = bee_lin[1].margins["roll|xy open"].delay_margin + robot.sensing.latency
@@ -124,13 +125,17 @@ def test_latency_limit_agrees_with_nonlinear_flights(bee_lin):
         5 * np.linalg.norm(ok.rms_position_error(t0=2.0))
 
 
-def test_split_modules_keep_every_public_name_importable_from_linear():
-    import controllers.stability as stab
-    from controllers.stability import latency, margins
+def test_split_modules_export_through_the_package_without_a_shim():
+    """Regression: linear.py and latency.py imported each other through a __getattr__ shim."""
+    from controllers.stability import adaptive, latency, margins, report
 
     for name in ("LatencyLimit", "latency_limit", "latency_sweep", "plot_latency_sweep"):
-        assert getattr(linear, name) is getattr(latency, name) is getattr(stab, name)
+        assert getattr(latency, name) is getattr(stability, name)
+        assert not hasattr(linear, name)
     for name in ("LoopMargins", "loop_gain", "loop_margins", "sensitivity_response"):
-        assert getattr(linear, name) is getattr(margins, name) is getattr(stab, name)
-    with pytest.raises(AttributeError):
-        _ = linear.no_such_name
+        assert getattr(margins, name) is getattr(stability, name)
+    assert stability.stability_report is report.stability_report
+    assert stability.StabilityReport is report.StabilityReport
+    assert stability.adaptive_lyapunov_check is adaptive.adaptive_lyapunov_check
+    assert {"stability_report", "StabilityReport", "adaptive_lyapunov_check"} <= set(
+        stability.__all__)

@@ -17,7 +17,12 @@ from trajgen.extrema import max_abs_derivative, max_norm_derivative
 from trajgen.fastest_feasible import FastestFeasibleResult, fastest_feasible
 from trajgen.feedforward import Feedforward, actuator_limits, feedforward
 from trajgen.minimum_derivative import min_jerk, min_snap, minimum_derivative, unwrap_yaw
-from trajgen.minimum_torque import MinimumTorqueResult, minimum_torque, minimum_torque_solve
+from trajgen.minimum_torque import (
+    MinimumTorqueOptions,
+    MinimumTorqueResult,
+    minimum_torque,
+    minimum_torque_solve,
+)
 from trajgen.polynomial import PiecewisePolynomial
 from trajgen.timing import allocate_times, cost_gradient, heuristic_durations, scale_to_limits
 
@@ -30,6 +35,7 @@ __all__ = [
     "feedforward",
     "minimum_torque",
     "minimum_torque_solve",
+    "MinimumTorqueOptions",
     "InfeasibleError",
     "PiecewisePolynomial",
     "allocate_times",

@@ -28,7 +28,7 @@ from trajgen._torque_nlp import uniform_nodes
 from trajgen._torque_solve import _binding, _min_snap, dense_signals, solve_transcription
 from trajgen._validate import as_positive, as_waypoints
 from trajgen.errors import InfeasibleError
-from trajgen.minimum_torque import _with_yaw, build_problem
+from trajgen.minimum_torque import MinimumTorqueOptions, _with_yaw, build_problem
 from trajgen.polynomial import PiecewisePolynomial
 from trajgen.timing import allocate_times
 
@@ -126,16 +126,9 @@ def fastest_feasible(
     if initial_duration is not None:
         t_guess = as_positive(initial_duration, "initial_duration")
     prob, const_col = build_problem(
-        w,
-        split,
-        robot,
-        yaw=yaw,
-        degree=degree,
-        end_derivatives=end_derivatives,
-        continuity=continuity,
-        weights=None,
-        limits=True,
-        min_thrust=min_thrust,
+        w, split, robot,
+        MinimumTorqueOptions(yaw=yaw, degree=degree, end_derivatives=end_derivatives,
+                             continuity=continuity, limits=True, min_thrust=min_thrust),
     )
     cons = uniform_nodes(prob.num_segments, constraint_points)
     solver = prob.margin_solver(cons, solver_options) if prob.nfree else None

@@ -16,6 +16,7 @@ all higher derivatives free.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 
@@ -29,10 +30,89 @@ from trajgen._validate import as_int, as_times, as_waypoints
 from trajgen.minimum_derivative import unwrap_yaw
 from trajgen.polynomial import PiecewisePolynomial
 
-__all__ = ["MinimumTorqueResult", "minimum_torque", "minimum_torque_solve"]
+__all__ = ["MinimumTorqueOptions", "MinimumTorqueResult", "minimum_torque",
+           "minimum_torque_solve"]
 
 #: Default thrust floor as a fraction of the weight (see :func:`minimum_torque`, ``min_thrust``).
 MIN_THRUST_FRACTION = 0.5
+
+
+@dataclass(frozen=True)
+class MinimumTorqueOptions:
+    """Options of :func:`minimum_torque` / :func:`minimum_torque_solve` (checked when solved).
+
+    Parameters
+    ----------
+    yaw : float or (N+1,) array, optional
+        Constant yaw (the result gets a constant yaw column, 4-D) or yaw waypoints (optimized
+        with the position, 4-D).  Default: yaw 0 and a 3-D result.
+    degree : int
+        Segment degree (default 9).
+    end_derivatives : int
+        Derivatives 1..end_derivatives are zero at both ends (default 4, as in the paper).
+    limits : bool
+        Impose the robot's actuator limits (:meth:`plant.Robot.actuator_limit_signals`: thrust,
+        torque and the Bee++'s per-wing forces) at ``constraint_points + 1`` points per segment,
+        then check them on a 200-per-segment grid and add the violated points (up to 3 times).
+    weights : dict, optional
+        ``{"torque": scalar or (3,), "thrust_rate": float}``; default torque 1, thrust rate 0.
+    solver_options : dict, optional
+        IPOPT options (override the defaults: ``print_level`` 0, ``tol`` 1e-9, ...).
+    continuity : int, optional
+        Continuous derivatives at interior waypoints, default ``min(4, degree - 1)``.
+    quadrature : int
+        Gauss-Legendre nodes per segment for the objective (default 16).
+    constraint_points : int
+        Intervals per segment of the uniform grid of limit constraints (default 16).
+    min_thrust : float, optional
+        Thrust floor (N), imposed with and without ``limits``; default half the weight.  The
+        flat map is singular at zero thrust (free fall: the attitude is undetermined) and the
+        exact torque objective rewards thrust dips (the optimum sits on the floor), so without
+        a floor the optimizer drives the thrust towards zero, where the attitude turns over in
+        intervals shorter than any quadrature resolves.  Physically, both robots need flapping,
+        hence thrust, for attitude authority (Bena et al. 2022, Sec. II-B: ISP yaw torque is
+        proportional to the wing forces).  The papers give no value; half the weight (at most
+        g/2 of sink acceleration) keeps the objective resolved by the quadrature (checked to
+        1e-4 against a 2000-point grid).
+    """
+
+    yaw: float | np.ndarray | None = None
+    degree: int = 9
+    end_derivatives: int = 4
+    limits: bool = True
+    weights: dict | None = None
+    solver_options: dict | None = None
+    continuity: int | None = None
+    quadrature: int = 16
+    constraint_points: int = 16
+    min_thrust: float | None = None
+
+    @classmethod
+    def of(cls, options: MinimumTorqueOptions | None = None, **fields: object
+           ) -> MinimumTorqueOptions:
+        """``options`` with ``fields`` replaced (unknown names raise, naming them).
+
+        Parameters
+        ----------
+        options : MinimumTorqueOptions, optional
+            Starting point; default all defaults.
+        **fields
+            Fields of :class:`MinimumTorqueOptions` to set.
+
+        Returns
+        -------
+        MinimumTorqueOptions
+            The combined options.
+        """
+        base = cls() if options is None else options
+        if not isinstance(base, cls):
+            raise MicroflightError(f"options: must be a MinimumTorqueOptions, got "
+                                   f"{type(options).__name__}")
+        unknown = sorted(set(fields) - {f.name for f in dataclasses.fields(cls)})
+        if unknown:
+            raise MicroflightError(f"{unknown[0]}: not an option of minimum_torque (options: "
+                                   f"{', '.join(f.name for f in dataclasses.fields(cls))})")
+        return dataclasses.replace(base, **fields) if fields else base
 
 
 @dataclass(frozen=True)
@@ -91,16 +171,26 @@ def build_problem(
     waypoints: object,
     times: object,
     robot: object,
-    *,
-    yaw: object,
-    degree: object,
-    end_derivatives: object,
-    continuity: object,
-    weights: object,
-    limits: object = True,
-    min_thrust: object = None,
+    options: MinimumTorqueOptions,
 ) -> tuple[TorqueTranscription, bool]:
-    """Checked :class:`TorqueTranscription` and whether the result gets a constant yaw column."""
+    """Checked :class:`TorqueTranscription` and whether the result gets a constant yaw column.
+
+    Parameters
+    ----------
+    waypoints, times, robot
+        As for :func:`minimum_torque`.
+    options : MinimumTorqueOptions
+        The problem's options (``quadrature``, ``constraint_points`` and ``solver_options`` are
+        the solver's and unused here).
+
+    Returns
+    -------
+    tuple
+        ``(transcription, constant_yaw_column)``.
+    """
+    yaw, degree, end_derivatives = options.yaw, options.degree, options.end_derivatives
+    continuity, weights, limits = options.continuity, options.weights, options.limits
+    min_thrust = options.min_thrust
     w = as_waypoints(waypoints)
     t = as_times(times)
     if t.size != w.shape[0]:
@@ -178,38 +268,36 @@ def minimum_torque_solve(
     waypoints: np.ndarray,
     times: np.ndarray,
     robot: object,
-    *,
-    yaw: float | np.ndarray | None = None,
-    degree: int = 9,
-    end_derivatives: int = 4,
-    limits: bool = True,
-    weights: dict | None = None,
-    solver_options: dict | None = None,
-    continuity: int | None = None,
-    quadrature: int = 16,
-    constraint_points: int = 16,
-    min_thrust: float | None = None,
+    options: MinimumTorqueOptions | None = None,
+    **fields: object,
 ) -> MinimumTorqueResult:
-    """:func:`minimum_torque` with the solver's figures (objective, status, time, margins)."""
+    """:func:`minimum_torque` with the solver's figures (objective, status, time, margins).
+
+    Parameters
+    ----------
+    waypoints, times, robot
+        As for :func:`minimum_torque`.
+    options : MinimumTorqueOptions, optional
+        The options; default all defaults.
+    **fields
+        Fields of :class:`MinimumTorqueOptions` (``limits=False``, ``degree=11``, ...), applied
+        over ``options``.
+
+    Returns
+    -------
+    MinimumTorqueResult
+        The trajectory and the solver's figures.
+    """
     tic = time.perf_counter()
-    prob, const_col = build_problem(
-        waypoints,
-        times,
-        robot,
-        yaw=yaw,
-        degree=degree,
-        end_derivatives=end_derivatives,
-        continuity=continuity,
-        weights=weights,
-        limits=limits,
-        min_thrust=min_thrust,
-    )
+    opts = MinimumTorqueOptions.of(options, **fields)
+    prob, const_col = build_problem(waypoints, times, robot, opts)
+    solver_options = opts.solver_options
     if solver_options is not None and not isinstance(solver_options, dict):
         raise MicroflightError(
             f"solver_options: expected a dict of IPOPT options, got {solver_options!r}"
         )
-    q = as_int(quadrature, "quadrature", 2, 200)
-    cp = as_int(constraint_points, "constraint_points", 1, 1000)
+    q = as_int(opts.quadrature, "quadrature", 2, 200)
+    cp = as_int(opts.constraint_points, "constraint_points", 1, 1000)
     z, info = solve_transcription(
         prob, prob.duration, quadrature=q, constraint_points=cp, solver_options=solver_options
     )
@@ -235,17 +323,8 @@ def minimum_torque(
     waypoints: np.ndarray,
     times: np.ndarray,
     robot: object,
-    *,
-    yaw: float | np.ndarray | None = None,
-    degree: int = 9,
-    end_derivatives: int = 4,
-    limits: bool = True,
-    weights: dict | None = None,
-    solver_options: dict | None = None,
-    continuity: int | None = None,
-    quadrature: int = 16,
-    constraint_points: int = 16,
-    min_thrust: float | None = None,
+    options: MinimumTorqueOptions | None = None,
+    **fields: object,
 ) -> PiecewisePolynomial:
     """The trajectory through ``waypoints`` that minimizes the robot's feedforward torque.
 
@@ -264,37 +343,12 @@ def minimum_torque(
         Strictly increasing waypoint times (s).
     robot : plant Robot
         E.g. ``plant.robobee()`` or ``plant.bee_plus_plus()``.
-    yaw : float or (N+1,) array, optional
-        Constant yaw (the result gets a constant yaw column, 4-D) or yaw waypoints (optimized with
-        the position, 4-D).  Default: yaw 0 and a 3-D result.
-    degree : int
-        Segment degree (default 9).
-    end_derivatives : int
-        Derivatives 1..end_derivatives are zero at both ends (default 4, as in the paper).
-    limits : bool
-        Impose the thrust, torque and (Bee++) per-wing force limits at ``constraint_points + 1``
-        points per segment, then check them on a 200-per-segment grid and add the violated
-        points (up to 3 times).
-    weights : dict, optional
-        ``{"torque": scalar or (3,), "thrust_rate": float}``; default torque 1, thrust rate 0.
-    solver_options : dict, optional
-        IPOPT options (override the defaults: ``print_level`` 0, ``tol`` 1e-9, ...).
-    continuity : int, optional
-        Continuous derivatives at interior waypoints, default ``min(4, degree - 1)``.
-    quadrature : int
-        Gauss-Legendre nodes per segment for the objective (default 16).
-    constraint_points : int
-        Intervals per segment of the uniform grid of limit constraints (default 16).
-    min_thrust : float, optional
-        Thrust floor (N), imposed with and without ``limits``; default half the weight.  The
-        flat map is singular at zero thrust (free fall: the attitude is undetermined) and the
-        exact torque objective rewards thrust dips (the optimum sits on the floor), so without
-        a floor the optimizer drives the thrust towards zero, where the attitude turns over in
-        intervals shorter than any quadrature resolves.  Physically, both robots need flapping,
-        hence thrust, for attitude authority (Bena et al. 2022, Sec. II-B: ISP yaw torque is
-        proportional to the wing forces).  The papers give no value; half the weight (at most
-        g/2 of sink acceleration) keeps the objective resolved by the quadrature (checked to
-        1e-4 against a 2000-point grid).
+    options : MinimumTorqueOptions, optional
+        Yaw, degree, end and continuity conditions, limits, weights, quadrature, constraint
+        grid, thrust floor and IPOPT options (see :class:`MinimumTorqueOptions`).
+    **fields
+        Any field of :class:`MinimumTorqueOptions` as a keyword (``limits=False``,
+        ``yaw=0.3``, ``weights={"thrust_rate": 1e-4}``), applied over ``options``.
 
     Returns
     -------
@@ -318,18 +372,4 @@ def minimum_torque(
     the swings and gives trajectories close to minimum snap, as Chirarattananon et al. report
     ("appear similar"), with lower peak torque (see ``benchmarks/minimum_torque_benchmark.py``).
     """
-    return minimum_torque_solve(
-        waypoints,
-        times,
-        robot,
-        yaw=yaw,
-        degree=degree,
-        end_derivatives=end_derivatives,
-        limits=limits,
-        weights=weights,
-        solver_options=solver_options,
-        continuity=continuity,
-        quadrature=quadrature,
-        constraint_points=constraint_points,
-        min_thrust=min_thrust,
-    ).trajectory
+    return minimum_torque_solve(waypoints, times, robot, options, **fields).trajectory

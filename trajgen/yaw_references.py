@@ -100,10 +100,23 @@ class YawSine:
     omega: float = 4.0
 
     def yaw_derivatives(self, t: np.ndarray, count: int = 5) -> np.ndarray:
-        """Exact derivatives 0..count-1 of eq. 19, shape (K, count)."""
-        tt = _times(t)
-        k = np.arange(count)
-        return self.amplitude * self.omega**k * np.sin(self.omega * tt[:, None] + k * np.pi / 2)
+        """Exact derivatives 0..count-1 of eq. 19 (:func:`plant.signals.sine_yaw_derivatives`).
+
+        Parameters
+        ----------
+        t : float or (K,) array
+            Times (s).
+        count : int
+            Number of derivatives.
+
+        Returns
+        -------
+        numpy.ndarray
+            (K, count).
+        """
+        from plant.signals import sine_yaw_derivatives
+
+        return sine_yaw_derivatives(_times(t), self.amplitude, self.omega, count)
 
     def yaw_samples(self, t: np.ndarray) -> np.ndarray:
         return self.yaw_derivatives(t, 3)

@@ -31,6 +31,7 @@ import casadi as ca
 import numpy as np
 
 from controllers._guards import all_finite, nan_unless
+from controllers.cascaded import gains as _gains
 from controllers.cascaded.attitude import (
     attitude_error,
     attitude_torque,
@@ -121,6 +122,20 @@ class BeeCascaded:
     """
 
     name = "BeeCascaded"
+
+    @classmethod
+    def register_default_gains(cls, robot_class: type, gains: Any) -> None:
+        """Default gains for robots of ``robot_class``
+        (:func:`controllers.cascaded.gains.register_default_gains`).
+
+        Parameters
+        ----------
+        robot_class : type
+            The robot class.
+        gains : BeeCascadedDesign, BeeCascadedGains or callable
+            Bandwidths, fixed gains, or ``gains(robot)``.
+        """
+        _gains.register_default_gains(robot_class, gains)
 
     def __init__(
         self,

@@ -28,6 +28,7 @@ Anti-windup
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass
 from typing import Any
 
@@ -35,6 +36,7 @@ import numpy as np
 
 from controllers import design
 from microflight import MicroflightError
+from plant import BeePlusPlus, RoboBee
 from plant.signals import GRAVITY
 
 Vec3 = tuple[float, float, float]
@@ -146,14 +148,81 @@ class BeeCascadedGains:
         return dataclasses.replace(self, **changes)
 
 
+def _no_default(robot: Any, what: str) -> MicroflightError:
+    return MicroflightError(
+        f"robot: no default {what} of the cascaded controller for a {type(robot).__name__} "
+        f"({getattr(robot, 'name', robot)!r}); pass gains=BeeCascadedGains(...) or register "
+        f"them: controllers.register_default_gains(BeeCascaded, {type(robot).__name__}, "
+        "BeeCascadedDesign(...) or BeeCascadedGains(...))")
+
+
+@functools.singledispatch
 def design_spec(robot: Any) -> BeeCascadedDesign:
-    """The design bandwidths for ``robot`` (by name; Bee++ numbers for an unknown robot)."""
-    name = str(getattr(robot, "name", "")).lower()
-    if "robobee" in name:
-        return ROBOBEE_DESIGN
-    return BEE_PLUS_PLUS_DESIGN
+    """The design bandwidths of the default gains for ``robot``, looked up by its class.
+
+    Registered: :class:`plant.BeePlusPlus` (:data:`BEE_PLUS_PLUS_DESIGN`) and
+    :class:`plant.RoboBee` (:data:`ROBOBEE_DESIGN`); a subclass gets its base's design (then
+    designed for its own mass and inertia).  Any other robot raises
+    :class:`microflight.MicroflightError`: never another robot's numbers.  Add one with
+    :func:`controllers.register_default_gains`.
+
+    Parameters
+    ----------
+    robot : plant.Robot
+        The robot (its class picks the design).
+
+    Returns
+    -------
+    BeeCascadedDesign
+        The bandwidths.
+    """
+    raise _no_default(robot, "design")
 
 
+@functools.singledispatch
 def default_gains(robot: Any) -> BeeCascadedGains:
-    """Default :class:`BeeCascadedGains` for ``robot``, designed from :func:`design_spec`."""
+    """Default :class:`BeeCascadedGains` for ``robot``, looked up by its class.
+
+    By default designed for the robot's mass and inertia from :func:`design_spec`; a robot class
+    registered with fixed gains (:func:`controllers.register_default_gains`) gets those.
+
+    Parameters
+    ----------
+    robot : plant.Robot
+        The robot.
+
+    Returns
+    -------
+    BeeCascadedGains
+        Its default gains.
+    """
     return BeeCascadedGains.design(robot.mass, robot.inertia, design_spec(robot))
+
+
+def register_default_gains(robot_class: type, gains: Any) -> None:
+    """Make ``gains`` the cascaded controller's default for robots of ``robot_class``.
+
+    Parameters
+    ----------
+    robot_class : type
+        The robot class (subclasses inherit it unless they register their own).
+    gains : BeeCascadedDesign, BeeCascadedGains or callable
+        Bandwidths (designed for each robot's own mass and inertia), fixed gains, or
+        ``gains(robot) -> BeeCascadedGains``.
+    """
+    if not isinstance(robot_class, type):
+        raise MicroflightError(f"robot_class: must be a class, got {robot_class!r}")
+    if isinstance(gains, BeeCascadedDesign):
+        design_spec.register(robot_class, lambda robot, _spec=gains: _spec)
+        default_gains.register(robot_class, default_gains.dispatch(object))
+    elif isinstance(gains, BeeCascadedGains):
+        default_gains.register(robot_class, lambda robot, _g=gains: _g)
+    elif callable(gains):
+        default_gains.register(robot_class, gains)
+    else:
+        raise MicroflightError(f"gains: must be a BeeCascadedDesign, BeeCascadedGains or a "
+                               f"callable robot -> gains, got {type(gains).__name__}")
+
+
+register_default_gains(BeePlusPlus, BEE_PLUS_PLUS_DESIGN)
+register_default_gains(RoboBee, ROBOBEE_DESIGN)

@@ -47,6 +47,7 @@ import casadi as ca
 import numpy as np
 
 from controllers._guards import all_finite, nan_unless
+from controllers.single_loop import gains as _gains
 from controllers.single_loop import laws
 from controllers.single_loop.gains import SingleLoopGains, default_gains
 from controllers.single_loop.laws import lyapunov_function
@@ -89,6 +90,20 @@ class SingleLoopAdaptive:
     Gamma)`` (the paper's
     sign conventions made consistent; see :mod:`controllers.single_loop.laws`).
     """
+
+    @classmethod
+    def register_default_gains(cls, robot_class: type, gains) -> None:
+        """Default gains for robots of ``robot_class``
+        (:func:`controllers.single_loop.gains.register_default_gains`).
+
+        Parameters
+        ----------
+        robot_class : type
+            The robot class.
+        gains : SingleLoopGains or callable
+            Fixed gains, or ``gains(robot)``.
+        """
+        _gains.register_default_gains(robot_class, gains)
 
     def __init__(self, robot, *, gains: SingleLoopGains | None = None, adaptive: bool = True,
                  rate: float | None = None) -> None:

@@ -41,11 +41,13 @@ Bee++ has no thrust lag, and a fast model lag (200 1/s, 5 ms) is used so the law
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import control
 import numpy as np
 
 from microflight import MicroflightError
+from plant import BeePlusPlus, RoboBee
 
 #: Triple integrator of one translational axis, states ``[e, e', e'']``, input jerk.
 _A3 = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 0.0]])
@@ -208,12 +210,52 @@ def bee_plus_plus_gains(robot=None) -> SingleLoopGains:
     )
 
 
+@functools.singledispatch
 def default_gains(robot) -> SingleLoopGains:
-    """The default gain set for ``robot`` (by its ``name``: RoboBee or Bee++)."""
-    name = str(getattr(robot, "name", "")).lower().replace("+", "p")
-    if "robobee" in name:
-        return robobee_gains(robot)
-    if "bee" in name:
-        return bee_plus_plus_gains(robot)
-    raise MicroflightError(f"robot: no default single-loop gains for a robot named {robot.name!r}; "
-                           "pass gains=SingleLoopGains(...)")
+    """The default gain set for ``robot``, looked up by its class.
+
+    Registered: :class:`plant.RoboBee` (:func:`robobee_gains`) and :class:`plant.BeePlusPlus`
+    (:func:`bee_plus_plus_gains`), each designed for the robot passed; a subclass gets its
+    base's.  Any other robot raises :class:`microflight.MicroflightError` (never another
+    robot's numbers); add one with :func:`controllers.register_default_gains`.
+
+    Parameters
+    ----------
+    robot : plant.Robot
+        The robot (its class picks the gain design).
+
+    Returns
+    -------
+    SingleLoopGains
+        Its default gains.
+    """
+    raise MicroflightError(
+        f"robot: no default single-loop gains for a {type(robot).__name__} "
+        f"({getattr(robot, 'name', robot)!r}); pass gains=SingleLoopGains(...) or register them: "
+        f"controllers.register_default_gains(SingleLoopAdaptive, {type(robot).__name__}, ...)")
+
+
+def register_default_gains(robot_class: type, gains) -> None:
+    """Make ``gains`` the single-loop controller's default for robots of ``robot_class``.
+
+    Parameters
+    ----------
+    robot_class : type
+        The robot class (subclasses inherit it unless they register their own).
+    gains : SingleLoopGains or callable
+        Fixed gains, or ``gains(robot) -> SingleLoopGains`` (e.g. a call of
+        :func:`design_single_loop_gains` with the robot's inertia).
+    """
+    if not isinstance(robot_class, type):
+        raise MicroflightError(f"robot_class: must be a class, got {robot_class!r}")
+    if isinstance(gains, SingleLoopGains):
+        default_gains.register(robot_class, lambda robot, _g=gains: _g)
+    elif callable(gains):
+        default_gains.register(robot_class, gains)
+    else:
+        raise MicroflightError(f"gains: must be a SingleLoopGains or a callable robot -> gains, "
+                               f"got {type(gains).__name__}")
+
+
+register_default_gains(RoboBee, robobee_gains)
+register_default_gains(BeePlusPlus, bee_plus_plus_gains)

@@ -5,9 +5,12 @@
 * :func:`lyapunov_check` -- eqs. 15-17 on sampled states and trajectories, with counterexamples;
 * :func:`region_of_attraction` -- convergence fraction by simulation, unwinding near q_e = -1;
 * :func:`linearize_hover` -- plant + sensing + controller linearized about hover as a discrete
-  ``control.StateSpace`` with poles and loop margins; :func:`latency_sweep` for margins vs latency.
+  ``control.StateSpace`` with poles and loop margins; :func:`latency_sweep` for margins vs latency;
+* :func:`adaptive_lyapunov_check` -- the single-loop controller's Lyapunov claim (eqs. 24-28);
+* :func:`stability_report` -- every check above for one robot, as a :class:`StabilityReport`.
 """
 
+from controllers.stability.adaptive import AdaptiveLyapunovCheck, adaptive_lyapunov_check
 from controllers.stability.attitude import (
     ReferenceDependence,
     attitude_error_dynamics,
@@ -45,8 +48,13 @@ from controllers.stability.region import (
     region_of_attraction,
     simulate_attitude_error,
 )
+from controllers.stability.report import StabilityReport, stability_report
 
 __all__ = [
+    "AdaptiveLyapunovCheck",
+    "StabilityReport",
+    "adaptive_lyapunov_check",
+    "stability_report",
     "AttitudeEquilibrium",
     "AttitudeFlight",
     "ClosedLoopLinearization",

@@ -52,9 +52,10 @@ def yaw_sine_reference(t, amplitude: float = np.pi / 4, frequency: float = 4.0):
     Returns ``(q_d, ω_d^N, ω̇_d^N)``: the desired quaternion and the inertial desired rate and
     its derivative (pure yaw: ``ψ̇_d n3``, ``ψ̈_d n3``).
     """
-    psi = amplitude * ca.sin(frequency * t)
-    dpsi = amplitude * frequency * ca.cos(frequency * t)
-    ddpsi = -amplitude * frequency**2 * ca.sin(frequency * t)
+    from plant.signals import sine_yaw_derivatives
+
+    d = sine_yaw_derivatives(ca.DM(t) if np.isscalar(t) else t, amplitude, frequency, 3)
+    psi, dpsi, ddpsi = d[0], d[1], d[2]
     n3 = ca.DM([0, 0, 1])
     return quat_from_axis_angle(n3, psi), dpsi * n3, ddpsi * n3
 

@@ -23,7 +23,7 @@ For the Bee++ that inner delay margin plus the nominal latency equals the latenc
 whole loop loses stability (:func:`latency_limit`; checked in the tests).
 
 The margins live in :mod:`controllers.stability.margins` and the latency sweep and limit in
-:mod:`controllers.stability.latency`; every name is still importable from here.
+:mod:`controllers.stability.latency`; import them from :mod:`controllers.stability`.
 """
 
 from __future__ import annotations
@@ -35,14 +35,7 @@ import casadi as ca
 import control
 import numpy as np
 
-from controllers.stability.margins import (  # noqa: F401  (re-exported: the names stay here)
-    AXES,
-    INNER_LOOPS,
-    LoopMargins,
-    loop_gain,
-    loop_margins,
-    sensitivity_response,
-)
+from controllers.stability.margins import LoopMargins, loop_margins
 from microflight import MicroflightError
 from plant import signals as sg
 
@@ -258,15 +251,3 @@ def linearize_hover(robot, controller, *, sensing=None, substeps: int = 1,
         latency=0.0 if sensing.ideal else sens.delay_samples / sens.rate, dt=dt, system=sys,
         poles=poles, spectral_radius=rho, stable=verdict == "asymptotically stable",
         dominant=dominant, margins=margins, x_hover=x, fixed_point_residual=res, verdict=verdict)
-
-
-_LATENCY_NAMES = ("LatencyLimit", "latency_limit", "latency_sweep", "plot_latency_sweep")
-
-
-def __getattr__(name: str):
-    """The latency tools moved to :mod:`controllers.stability.latency`; still importable here."""
-    if name in _LATENCY_NAMES:
-        from controllers.stability import latency
-
-        return getattr(latency, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -212,7 +212,7 @@ def _adaptive_logs(robot):
 
 def run(args: argparse.Namespace) -> int:
     """Run ``microflight stability``."""
-    from controllers.stability.linear import plot_latency_sweep
+    from controllers.stability import plot_latency_sweep
     from controllers.stability.report import stability_report
     from experiments.registry import make_robot
 
