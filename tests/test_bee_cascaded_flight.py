@@ -151,8 +151,8 @@ def test_hover_in_the_laboratory_disturbances_within_paper_spread(bee, track):
     """With the Bee++'s arena model (``robot.arena``: random torques sized to the order of the
     paper's hover, ``plant.parameters.BEE_ARENA_TORQUE_STD``), the hover stays within the
     paper's mean + one standard deviation over five flights: 2.9±1.3 / 2.3±0.6 / 1.1±0.4 cm and
-    yaw 9.6±0.8 deg (Sec. IV-C).  Roll and pitch are not asserted: their RMS is what the disturbance size was
-    fitted to, not a property of the controller."""
+    yaw 9.6±0.8 deg (Sec. IV-C).  Roll and pitch are not asserted: their RMS is what the
+    disturbance size was fitted to, not a property of the controller."""
     log = simulate(bee, track, R.hover(HOVER), 12.0, seed=11,
                    disturbances=bee.arena_disturbances())
     _ok(log)
