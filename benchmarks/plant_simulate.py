@@ -101,12 +101,9 @@ def log_bytes(log) -> int:
 
 def clear_memory_caches() -> None:
     """What a new process starts with: no built or loaded function in memory."""
-    from plant import _compiled as compiled
-    from plant import _simulator as simulator
+    import plant
 
-    for cache in (simulator._STEP_CACHE, simulator._BLOCK_CACHE, simulator._FLIGHT_CACHE):
-        cache.clear()
-    compiled.clear_loaded()
+    plant.clear_caches()
 
 
 def new_process_flight(robot_flag: str, T: float) -> str:

@@ -8,6 +8,7 @@ from plant._robot import Robot
 from plant._sensing import Sensing
 from plant._simulator import (
     SimOptions,
+    clear_caches,
     closed_loop_layout,
     closed_loop_parameters,
     closed_loop_step,
@@ -26,6 +27,7 @@ __all__ = [
     "Disturbances",
     "FlightLog",
     "SimOptions",
+    "clear_caches",
     "closed_loop_layout",
     "closed_loop_parameters",
     "closed_loop_step",

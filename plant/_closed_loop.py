@@ -84,6 +84,37 @@ def _slices(sizes):
     return out
 
 
+#: Names of the inputs of every closed-loop function (step, block, flight).
+INPUT_NAMES = ("x", "r", "tick", "noise", "theta", "delta")
+
+
+def input_symbols(sym, layout: ClosedLoopLayout, steps: int,
+                  names: tuple[str, ...] = INPUT_NAMES) -> tuple:
+    """The six inputs ``(x, r, tick, noise, theta, delta)`` of a closed-loop function.
+
+    Parameters
+    ----------
+    sym : type
+        ``casadi.SX`` or ``casadi.MX``.
+    layout : ClosedLoopLayout
+        Sizes of the state and the parameters.
+    steps : int
+        Controller steps the function spans: the columns of ``r``, ``tick`` and ``noise``.
+    names : tuple of str
+        Symbol names.
+
+    Returns
+    -------
+    tuple
+        Symbols shaped ``(n_state,)``, ``(REF_DIM, steps)``, ``(1, steps)``,
+        ``(NOISE_DIM, steps)``, ``(n_theta,)``, ``(PARAM_DIM,)``.
+    """
+    x, r, t, nz, th, de = names
+    return (sym.sym(x, layout.n_state), sym.sym(r, REF_DIM, steps), sym.sym(t, 1, steps),
+            sym.sym(nz, NOISE_DIM, steps), sym.sym(th, layout.n_theta),
+            sym.sym(de, dist.PARAM_DIM))
+
+
 def _sx_step(controller) -> ca.Function:
     f = controller.step_function()
     if not isinstance(f, ca.Function):
@@ -116,12 +147,7 @@ def build_closed_loop_step(robot, controller, sensing, parasitic: bool, substeps
     layout = ClosedLoopLayout(n_a, sensing.state_dim, n_c, rb.PARAM_DIM + n_ta)
     h = 1.0 / float(controller.rate)
 
-    X = ca.SX.sym("x", layout.n_state)
-    r = ca.SX.sym("r", REF_DIM)
-    tick = ca.SX.sym("tick")
-    noise = ca.SX.sym("noise", NOISE_DIM)
-    theta = ca.SX.sym("theta", layout.n_theta)
-    delta = ca.SX.sym("delta", dist.PARAM_DIM)
+    X, r, tick, noise, theta, delta = input_symbols(ca.SX, layout, 1)
     S = layout.state_slices()
     x_rb, xa, d, u_prev, s, xc = (X[S[k]] for k in S)
     p_rb, th_a = theta[0:rb.PARAM_DIM], theta[rb.PARAM_DIM:]
@@ -169,7 +195,7 @@ def build_closed_loop_step(robot, controller, sensing, parasitic: bool, substeps
     log = ca.vertcat(x_rb, xa, u, force0, torque0, tau_d, sat0, y, xc_next,
                      resolve_yaw(r, y[0:3])[0])
     f = ca.Function("closed_loop_step", [X, r, tick, noise, theta, delta], [X_next, log],
-                    ["x", "r", "tick", "noise", "theta", "delta"], ["x_next", "log"])
+                    list(INPUT_NAMES), ["x_next", "log"])
     return f, layout
 
 
@@ -187,12 +213,7 @@ def _unrolled_block(step: ca.Function, layout: ClosedLoopLayout, m: int) -> ca.F
     Inlining removes the per-call overhead and the copy of every intermediate state and log,
     which dominate the cost of a mapaccum over single steps.
     """
-    X = ca.SX.sym("x", layout.n_state)
-    R = ca.SX.sym("r", REF_DIM, m)
-    T = ca.SX.sym("tick", 1, m)
-    Nz = ca.SX.sym("noise", NOISE_DIM, m)
-    th = ca.SX.sym("theta", layout.n_theta)
-    de = ca.SX.sym("delta", dist.PARAM_DIM)
+    X, R, T, Nz, th, de = input_symbols(ca.SX, layout, m)
     sat_row = layout.log_slices()["saturated"].start
     x, first, nsat = X, None, 0
     for k in range(m):
@@ -226,12 +247,7 @@ def build_block(step: ca.Function, layout: ClosedLoopLayout, n_inner: int,
         block = ca.Function("block", [X, R, T, Nz, th, de],
                             [x_end, ca.vertcat(first, nsat / n_inner)])
     else:
-        X = ca.MX.sym("x", layout.n_state)
-        R = ca.MX.sym("r", REF_DIM, n_inner)
-        T = ca.MX.sym("tick", 1, n_inner)
-        Nz = ca.MX.sym("noise", NOISE_DIM, n_inner)
-        th = ca.MX.sym("theta", layout.n_theta)
-        de = ca.MX.sym("delta", dist.PARAM_DIM)
+        X, R, T, Nz, th, de = input_symbols(ca.MX, layout, n_inner)
         xs, firsts, nsats = chunk.mapaccum("chunks", n_inner // m)(X, R, T, Nz, th, de)
         block = ca.Function("block", [X, R, T, Nz, th, de],
                             [xs[:, -1], ca.vertcat(firsts[:, 0], ca.sum2(nsats) / n_inner)])
@@ -263,12 +279,8 @@ def build_flight(block: ca.Function, layout: ClosedLoopLayout, n_inner: int, n_l
     [logs (n_log + 1, n_log), x_end])``, ``N = n_inner n_log``.  Only this outer level depends on
     the duration; it costs ~1 us per log sample around a compiled block.
     """
-    X0 = ca.MX.sym("x0", layout.n_state)
-    R = ca.MX.sym("R", REF_DIM, n_inner * n_log)
-    T = ca.MX.sym("ticks", 1, n_inner * n_log)
-    Nz = ca.MX.sym("noise", NOISE_DIM, n_inner * n_log)
-    th = ca.MX.sym("theta", layout.n_theta)
-    de = ca.MX.sym("delta", dist.PARAM_DIM)
+    names = ("x0", "R", "ticks", "noise", "theta", "delta")
+    X0, R, T, Nz, th, de = input_symbols(ca.MX, layout, n_inner * n_log, names)
     q, rest = divmod(n_log, OUTER_PIECE)
     x, logs, k = X0, [], 0
     for n in [OUTER_PIECE] * q + ([rest] if rest else []):
@@ -277,4 +289,4 @@ def build_flight(block: ca.Function, layout: ClosedLoopLayout, n_inner: int, n_l
         x, k = xe[:, n - 1], k + n
         logs.append(L)
     return ca.Function("flight", [X0, R, T, Nz, th, de], [ca.horzcat(*logs), x],
-                       ["x0", "R", "ticks", "noise", "theta", "delta"], ["logs", "x_end"])
+                       list(names), ["logs", "x_end"])

@@ -50,6 +50,22 @@ _BLOCK_CACHE: dict = {}
 _FLIGHT_CACHE: dict = {}
 
 
+def clear_caches() -> None:
+    """Forget every simulation this process built or loaded (steps, blocks, flights, compiled
+    libraries, flat maps); the next :func:`simulate` builds again and reads the on-disk cache of
+    compiled blocks (it is not deleted).  For tests and for measuring cold-start costs.
+    """
+    from plant import _compiled, flatness
+
+    _STEP_CACHE.clear()
+    _BLOCK_CACHE.clear()
+    _FLIGHT_CACHE.clear()
+    cl._PIECES.clear()
+    _compiled.clear_loaded()
+    flatness._flat_function.cache_clear()
+    flatness._ref_yaw_function.cache_clear()
+
+
 def _check_controller(controller) -> None:
     for attr in ("step_function", "initial_state", "rate", "n_state"):
         if not hasattr(controller, attr):

@@ -408,23 +408,16 @@ def test_compiled_block_is_loaded_from_the_disk_cache(tmp_path, monkeypatch):
     """A second build (in-memory caches cleared, as in a new process) compiles nothing and
     reuses the library; another duration reuses the same duration-independent block."""
     from plant import _compiled as compiled
-    from plant import _simulator as simulator
 
     monkeypatch.setenv("MICROFLIGHT_CACHE_DIR", str(tmp_path))
-    monkeypatch.setattr(compiled, "_LOADED", {})
-    monkeypatch.setattr(simulator, "_FLIGHT_CACHE", {})
-    monkeypatch.setattr(simulator, "_BLOCK_CACHE", {})
-    monkeypatch.setattr(simulator, "_STEP_CACHE", {})
+    plant.clear_caches()
     ctrl, ref = HoverController(BEE, w_pos=3.0), HoverRef((0, 0, 0.1))
     n0 = compiled.COMPILES[0]
     a = plant.simulate(BEE, ctrl, ref, 0.05, seed=1, compile=True)
     (lib,) = tmp_path.glob("*.so")
     stamp = lib.stat().st_mtime_ns
     assert compiled.COMPILES[0] == n0 + 1
-    compiled._LOADED.clear()  # what a new process starts with
-    simulator._FLIGHT_CACHE.clear()
-    simulator._BLOCK_CACHE.clear()
-    simulator._STEP_CACHE.clear()
+    plant.clear_caches()  # what a new process starts with
     b = plant.simulate(BEE, ctrl, ref, 0.05, seed=1, compile=True)
     c = plant.simulate(BEE, ctrl, ref, 0.08, seed=1, compile=True)
     assert compiled.COMPILES[0] == n0 + 1 and lib.stat().st_mtime_ns == stamp
@@ -435,12 +428,14 @@ def test_compiled_block_is_loaded_from_the_disk_cache(tmp_path, monkeypatch):
 def test_long_flights_chain_outer_pieces_exactly(monkeypatch):
     """A flight longer than ``OUTER_PIECE`` log samples (here 7 + 7 + 6) is the same flight."""
     from plant import _closed_loop as closed_loop
-    from plant import _simulator as simulator
 
     whole = plant.simulate(BEE, HOVER_BEE, HoverRef(), 0.02, seed=4, compile=False)
-    monkeypatch.setattr(simulator, "_FLIGHT_CACHE", {})
+    plant.clear_caches()
     monkeypatch.setattr(closed_loop, "OUTER_PIECE", 7)
-    pieces = plant.simulate(BEE, HOVER_BEE, HoverRef(), 0.02, seed=4, compile=False)
+    try:
+        pieces = plant.simulate(BEE, HOVER_BEE, HoverRef(), 0.02, seed=4, compile=False)
+    finally:
+        plant.clear_caches()  # no flight of 7-sample pieces outlives the test
     assert pieces.t.size == whole.t.size == 20
     for name in _LOGGED:
         assert np.array_equal(getattr(pieces, name), getattr(whole, name)), name
@@ -469,3 +464,15 @@ def test_robobee_thrust_lag_response_and_saturation_log():
     log = plant.simulate(RB, big, HoverRef(), 0.01, sensing="ideal", compile=False)
     assert log.saturated.all() and log.saturation_fraction() == 1.0
     assert log.actuator_state[-1, 0] < RB.max_thrust / RB.mass
+
+
+def test_clear_caches_forgets_built_flights_and_rebuilds_the_same():
+    """plant.clear_caches() is the public way to start cold; the next flight is the same."""
+    from plant import _simulator as simulator
+
+    a = plant.simulate(BEE, HOVER_BEE, HoverRef(), 0.02, seed=5, compile=False)
+    assert simulator._FLIGHT_CACHE
+    plant.clear_caches()
+    assert not simulator._FLIGHT_CACHE and not simulator._STEP_CACHE
+    b = plant.simulate(BEE, HOVER_BEE, HoverRef(), 0.02, seed=5, compile=False)
+    assert np.array_equal(a.position, b.position)
