@@ -95,8 +95,14 @@ class RobotEntry:
             object.__setattr__(self, "display_name", self.name)
 
     def make(self) -> Any:
-        """A new robot object from :attr:`factory`."""
-        return self.factory()
+        """A new robot object from :attr:`factory` (a :class:`plant.Robot`, checked)."""
+        import plant
+
+        made = self.factory()
+        if not isinstance(made, plant.Robot):
+            raise RegistryError(f"robot {self.name!r}: its factory returned a "
+                                f"{type(made).__name__}, not a plant.Robot")
+        return made
 
 
 @dataclass(frozen=True)
@@ -141,11 +147,35 @@ class ControllerEntry:
             object.__setattr__(self, "robots", tuple(str(r) for r in self.robots))
 
     def can_fly(self, robot_name: str) -> bool:
-        """Whether this controller is declared to fly the robot ``robot_name``."""
+        """Whether this controller is declared to fly the robot ``robot_name``.
+
+        Parameters
+        ----------
+        robot_name : str
+            A registered robot's short name.
+
+        Returns
+        -------
+        bool
+            True when :attr:`robots` is ``None`` or lists it.
+        """
         return self.robots is None or robot_name in self.robots
 
     def make(self, robot: Any, **options: Any) -> Any:
-        """A controller for ``robot`` from :attr:`factory`."""
+        """A controller for ``robot`` from :attr:`factory`.
+
+        Parameters
+        ----------
+        robot : plant.Robot
+            The robot it is designed for.
+        **options
+            Passed to the factory (``gains=...``, ``yaw=...``).
+
+        Returns
+        -------
+        plant.Controller
+            The controller.
+        """
         return self.factory(robot, **options)
 
 

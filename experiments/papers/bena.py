@@ -29,8 +29,10 @@ from experiments.flights import fly_seeds, nominal_controller
 from experiments.results import ScenarioResult, scenario_result
 from microflight import MicroflightError
 
-#: Hover set point of every Bee++ experiment, Sec. IV-C: [0, 0, 15] cm.
+#: What the paper flies, by registered name (experiments.registry).
 ROBOT = "bee++"
+CONTROLLER = "cascaded"
+#: Hover set point of every Bee++ experiment, Sec. IV-C: [0, 0, 15] cm.
 HOVER_POSITION = np.array([0.0, 0.0, 0.15])
 #: Pointing target of Sec. IV-E: [10, 0, 15] cm.
 POINTING_TARGET = np.array([0.10, 0.0, 0.15])
@@ -70,7 +72,7 @@ def hover(
     whole flight, averaged over ``seeds`` (the paper averages five 20-s flights).
     """
     start = time.perf_counter()
-    ctrl = nominal_controller(ROBOT, "cascaded")
+    ctrl = nominal_controller(ROBOT, CONTROLLER)
     ref = _references().hover(HOVER_POSITION, yaw=0.0)
     logs = fly_seeds(ROBOT, ctrl, ref, duration, seeds, conditions=conditions)
     values = _position_metrics(logs)
@@ -97,8 +99,8 @@ def yaw_off(
     """
     start = time.perf_counter()
     ref = _references().hover(HOVER_POSITION, yaw=0.0)
-    off = nominal_controller(ROBOT, "cascaded", yaw="off")
-    on = nominal_controller(ROBOT, "cascaded")
+    off = nominal_controller(ROBOT, CONTROLLER, yaw="off")
+    on = nominal_controller(ROBOT, CONTROLLER)
     logs = fly_seeds(ROBOT, off, ref, duration, seeds, conditions=conditions)
     logs_on = fly_seeds(ROBOT, on, ref, duration, seeds, conditions=conditions)
     values = {
@@ -137,7 +139,7 @@ def yaw_steps(
     refs = _references()
     times = tuple(hold * k for k in range(len(YAW_STEP_ANGLES)))
     duration = hold * len(YAW_STEP_ANGLES)
-    ctrl = nominal_controller(ROBOT, "cascaded")
+    ctrl = nominal_controller(ROBOT, CONTROLLER)
     ref = refs.hover(HOVER_POSITION, yaw=refs.yaw_steps(times, YAW_STEP_ANGLES))
     logs = fly_seeds(ROBOT, ctrl, ref, duration, seeds, conditions=conditions)
     rate, acc, settled, steps = [], [], [], []
@@ -180,7 +182,7 @@ def yaw_sine(
     """
     start = time.perf_counter()
     refs = _references()
-    ctrl = nominal_controller(ROBOT, "cascaded")
+    ctrl = nominal_controller(ROBOT, CONTROLLER)
     ref = refs.hover(HOVER_POSITION, yaw=refs.yaw_sine(amplitude=math.pi / 4, omega=4.0))
     logs = fly_seeds(ROBOT, ctrl, ref, duration, seeds, conditions=conditions)
     values = {"rms_yaw": ([log.rms_yaw_error() for log in logs], "deg", "RMS yaw error")}
@@ -204,7 +206,7 @@ def yaw_pointing(
     """
     start = time.perf_counter()
     refs = _references()
-    ctrl = nominal_controller(ROBOT, "cascaded")
+    ctrl = nominal_controller(ROBOT, CONTROLLER)
     ref = refs.hover(HOVER_POSITION, yaw=refs.yaw_pointing(POINTING_TARGET, t_on=t_on))
     logs = fly_seeds(ROBOT, ctrl, ref, duration, seeds, conditions=conditions)
     reg = fly_seeds(ROBOT, ctrl, refs.hover(HOVER_POSITION, yaw=0.0), duration, seeds,
@@ -239,7 +241,7 @@ def infinity(
     if yaw not in ("track", "off"):
         raise MicroflightError(f"yaw: must be 'track' or 'off', not {yaw!r}")
     start = time.perf_counter()
-    ctrl = nominal_controller(ROBOT, "cascaded", yaw=yaw)
+    ctrl = nominal_controller(ROBOT, CONTROLLER, yaw=yaw)
     ref = _references().infinity(yaw=0.0, omega=omega)
     logs = fly_seeds(ROBOT, ctrl, ref, duration, seeds, conditions=conditions)
     values = _position_metrics(logs)

@@ -38,8 +38,10 @@ from experiments.flights import fly_seeds, nominal_controller
 from experiments.results import ScenarioResult, scenario_result
 from microflight import MicroflightError
 
-#: The three waypoints (m) of the trajectory-following flights (our choice, see module doc).
+#: What the paper flies, by registered name (experiments.registry).
 ROBOT = "robobee"
+CONTROLLER = "adaptive"
+#: The three waypoints (m) of the trajectory-following flights (our choice, see module doc).
 WAYPOINTS = np.array([[0.0, 0.0, 0.10], [0.05, 0.05, 0.12], [0.10, 0.0, 0.10]])
 #: Hover set point (m): the first waypoint.
 HOVER_POSITION = WAYPOINTS[0]
@@ -77,7 +79,7 @@ def trimmed_controller(*, conditions: FlightConditions = FlightConditions()):
     if key not in _TRIMMED:
         from trajgen import references
 
-        ctrl = nominal_controller(ROBOT, "adaptive")
+        ctrl = nominal_controller(ROBOT, CONTROLLER)
         (log,) = fly_seeds(ROBOT, ctrl, references.hover(HOVER_POSITION), TRIM_TIME,
                            (TRIM_SEED,), conditions=conditions)
         if log.crashed:
