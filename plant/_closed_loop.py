@@ -98,13 +98,36 @@ def _sx_step(controller) -> ca.Function:
     return f if f.is_a("SXFunction") else f.expand()
 
 
+def floor_contact(z_old, z_rb, floor: float):
+    """The floor as a unilateral constraint on one integration step (``z_old``: height at its
+    start, ``z_rb``: rigid-body state at its end).
+
+    A robot that ends the step below the floor at a vertical speed of at most
+    ``plant._crash.TOUCHDOWN_SPEED``, having started it on or above the floor, is put back on the
+    floor with its vertical velocity zeroed: it rests there while the net vertical force points
+    down and takes off when the thrust exceeds its weight (frictionless, inelastic, no
+    penetration).  A faster touchdown is not caught: the robot goes through the floor and the
+    crash detection reports the ground contact with its speed.  Above the floor the state is
+    unchanged, bit for bit (``if_else`` selects the untouched value).
+    """
+    from plant._crash import TOUCHDOWN_SPEED  # noqa: PLC0415 (crash constants live there)
+
+    z, vz = z_rb[2], z_rb[5]
+    contact = ca.logic_and(ca.logic_and(z < floor, z_old >= floor), vz >= -TOUCHDOWN_SPEED)
+    return ca.vertcat(z_rb[0:2], ca.if_else(contact, floor, z), z_rb[3:5],
+                      ca.if_else(contact, 0, vz), z_rb[6:])
+
+
 def build_closed_loop_step(robot, controller, sensing, parasitic: bool, substeps: int,
-                           diagonal_inertia: bool = False):
+                           diagonal_inertia: bool = False, floor: float | None = None):
     """Build the step ``Function('closed_loop_step', [x, r, tick, noise, theta, delta],
     [x_next, log])`` and its :class:`ClosedLoopLayout` (module docstring).
 
     ``diagonal_inertia`` builds the cheaper model whose products of inertia are structurally zero
     (valid for robots with a diagonal inertia; ``theta``'s off-diagonal entries are then unused).
+    ``floor`` (m): height of the floor the robot rests on and takes off from
+    (:func:`floor_contact` after each RK4 step); None: no floor (free space, e.g. for the
+    linearizations of the stability tools).
     """
     ctrl = _sx_step(controller)
     n_c = int(controller.n_state)
@@ -161,8 +184,12 @@ def build_closed_loop_step(robot, controller, sensing, parasitic: bool, substeps
 
     z = ca.vertcat(x_rb, xa)
     for _ in range(substeps):
+        z_old = z[2]
         z = rb.rk4(rhs, z, h / substeps)
-        z = ca.vertcat(rb.normalize_quaternion(z[0:rb.STATE_DIM]), z[rb.STATE_DIM:])
+        z_rb = rb.normalize_quaternion(z[0:rb.STATE_DIM])
+        if floor is not None:
+            z_rb = floor_contact(z_old, z_rb, float(floor))
+        z = ca.vertcat(z_rb, z[rb.STATE_DIM:])
     # 4. random torque
     d_next = dist.random_torque_update(d, delta, noise[sen.NOISE_DIM:])
     X_next = ca.vertcat(z, d_next, u, s_next, xc_next)

@@ -35,6 +35,10 @@ from plant.signals import MEAS_DIM
 
 POSE_DIM = 7
 NOISE_DIM = 6
+#: Largest sensing latency (s): a larger value is almost surely milliseconds typed as seconds.
+MAX_LATENCY = 1.0
+#: Longest delay line (capture samples): each adds 7 states to every closed-loop step.
+MAX_DELAY_SAMPLES = 2000
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -75,6 +79,19 @@ class Sensing:
             v = getattr(self, name)
             if not (v >= 0 and math.isfinite(v)):
                 raise MicroflightError(f"Sensing.{name} must be finite and >= 0, got {v}")
+        if self.ideal:
+            return
+        if self.latency > MAX_LATENCY:
+            raise MicroflightError(
+                f"Sensing.latency is in seconds: {self.latency:g} s is above the "
+                f"{MAX_LATENCY:g}-s limit (did you mean {self.latency:g} ms = "
+                f"{self.latency / 1000:g} s?)")
+        n_d = round(self.latency * self.rate)
+        if n_d > MAX_DELAY_SAMPLES:
+            raise MicroflightError(
+                f"Sensing: latency {self.latency:g} s at rate {self.rate:g} Hz is a delay line of "
+                f"{n_d} samples, above {MAX_DELAY_SAMPLES} (latency is in s, rate in Hz; "
+                f"each sample is 7 states of the closed loop)")
 
     @classmethod
     def perfect(cls) -> Sensing:

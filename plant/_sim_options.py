@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 from typing import Any
 
 import numpy as np
@@ -46,9 +47,16 @@ class SimOptions:
         ``mapaccum`` over the log samples wraps it, so one compile serves every duration.  About
         ten times faster per flight than interpreted; a cold-cache compile costs ~1-2 s once.
         ``None`` (default): compiled when a C compiler is on the PATH (and the cache directory
-        is writable), interpreted otherwise, silently.
-        ``True``: compiled (ValueError without a compiler); ``False``: interpreted.  Results equal
-        the interpreted function's up to floating-point round-off.
+        is writable), interpreted otherwise, with one warning per process saying why.
+        ``True``: compiled (MicroflightError without a compiler or a usable cache, naming the
+        remedy); ``False``: interpreted.  Results equal the interpreted function's up to
+        floating-point round-off.  ``plant.cache`` lists, clears and prunes the cache.
+    memory_limit : float | None
+        Largest memory (bytes) a flight, or one chunk of ``simulate_batch``, may need; it is
+        estimated before anything is allocated (``plant.flight_memory``) and a larger flight is
+        refused with the estimate and the way out.  Default: ``$MICROFLIGHT_MEMORY_LIMIT``
+        (bytes, or with a unit such as ``8G``), else :data:`MEMORY_FRACTION` of the memory
+        available now (``/proc/meminfo``, bounded by the process's ``RLIMIT_AS``).
     """
 
     sensing: Any = "realistic"
@@ -61,6 +69,7 @@ class SimOptions:
     arena: Any = dataclasses.field(default_factory=Arena)
     plant_substeps: int = 1
     compile: bool | None = None
+    memory_limit: float | None = None
 
 
 def make_options(options: dict) -> SimOptions:
@@ -76,10 +85,73 @@ def make_options(options: dict) -> SimOptions:
         raise MicroflightError(
             f"plant_substeps must be an integer >= 1, got {opts.plant_substeps!r}"
         )
-    if not opts.log_rate > 0:
-        raise MicroflightError(f"log_rate must be positive, got {opts.log_rate}")
+    try:
+        log_rate = float(opts.log_rate)
+    except (TypeError, ValueError):
+        log_rate = math.nan
+    if not (log_rate > 0 and math.isfinite(log_rate)):
+        raise MicroflightError(f"log_rate must be a positive, finite number of Hz, got "
+                               f"{opts.log_rate!r}")
+    if opts.memory_limit is not None and not (isinstance(opts.memory_limit, int | float)
+                                              and opts.memory_limit > 0):
+        raise MicroflightError(f"memory_limit must be a positive number of bytes, got "
+                               f"{opts.memory_limit!r}")
     resolve_arena(opts.arena)
     return opts
+
+
+#: Default share of the available memory one flight (or batch chunk) may use.
+MEMORY_FRACTION = 0.5
+
+
+def available_memory() -> int:
+    """Bytes of memory available now: ``MemAvailable`` of ``/proc/meminfo`` (else
+    ``os.sysconf``), bounded by the address-space limit (``RLIMIT_AS``) of this process."""
+    avail = None
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    avail = int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        avail = None
+    if avail is None:
+        try:
+            avail = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+        except (ValueError, OSError, AttributeError):
+            avail = 1 << 62
+    try:
+        import resource
+
+        soft = resource.getrlimit(resource.RLIMIT_AS)[0]
+        if soft != resource.RLIM_INFINITY:
+            avail = min(avail, soft)
+    except (ImportError, OSError, ValueError):
+        pass
+    return int(avail)
+
+
+def memory_limit(option: float | None = None) -> tuple[float, str]:
+    """The limit (bytes) of a flight's memory and where it comes from (SimOptions.memory_limit)."""
+    if option is not None:
+        return float(option), "the memory_limit option"
+    env = os.environ.get("MICROFLIGHT_MEMORY_LIMIT")
+    if env:
+        from plant.cache import parse_size
+
+        return float(parse_size(env)), "MICROFLIGHT_MEMORY_LIMIT"
+    return MEMORY_FRACTION * available_memory(), (f"{MEMORY_FRACTION:.0%} of the available "
+                                                  "memory; raise it with the memory_limit option "
+                                                  "or MICROFLIGHT_MEMORY_LIMIT")
+
+
+def check_memory(need: float, what: str, ways: str, option: float | None = None) -> None:
+    """MicroflightError when ``need`` bytes exceed :func:`memory_limit`; the message is
+    ``what``, the limit and ``ways`` out."""
+    limit, source = memory_limit(option)
+    if need > limit:
+        raise MicroflightError(f"{what}, above the limit of {limit / 1e9:.3g} GB ({source}): "
+                               f"{ways}")
 
 
 def resolve_arena(value: object) -> Arena:

@@ -28,7 +28,13 @@ import numpy as np
 from microflight import MicroflightError
 from plant import _closed_loop as cl
 from plant import _sensing as sen
-from plant._compiled import cached_external, compiler_available, evaluate
+from plant._compiled import (
+    CompileError,
+    cached_external,
+    compiler_available,
+    evaluate,
+    warn_interpreted,
+)
 from plant._crash import detect_crash
 from plant._disturbances import Disturbances
 from plant._flightlog import FlightLog
@@ -36,6 +42,7 @@ from plant._robot import Robot
 from plant._sim_options import (
     SimOptions,
     check_duration,
+    check_memory,
     make_options,
     option_vector,
     resolve_arena,
@@ -45,6 +52,8 @@ from plant.quaternion import quat_from_euler_zyx
 from plant.rigid_body import state_vector
 from plant.signals import CMD_DIM, REF_DIM
 
+#: CasADi's map modes accepted by :func:`simulate_batch`.
+PARALLELIZATIONS = ("serial", "thread", "openmp")
 _STEP_CACHE: dict = {}
 _BLOCK_CACHE: dict = {}
 _FLIGHT_CACHE: dict = {}
@@ -54,20 +63,26 @@ def _check_controller(controller) -> None:
     for attr in ("step_function", "initial_state", "rate", "n_state"):
         if not hasattr(controller, attr):
             raise MicroflightError(f"controller lacks '{attr}' (see plant.protocol.Controller)")
-    if not float(controller.rate) > 0:
-        raise MicroflightError(f"controller.rate must be positive, got {controller.rate}")
+    try:
+        rate = float(controller.rate)
+    except (TypeError, ValueError):
+        rate = math.nan
+    if not (rate > 0 and math.isfinite(rate)):
+        raise MicroflightError(f"controller.rate must be a positive, finite number of Hz, got "
+                               f"{controller.rate!r}")
 
 
 def _step_and_layout(robot: Robot, controller, sensing, opts: SimOptions):
     step_fn = controller.step_function()
     J = np.asarray(robot.inertia)
     diagonal = bool(np.all(J == np.diag(np.diag(J))))
+    floor = float(resolve_arena(opts.arena).low[2])
     key = (type(robot), id(step_fn), float(controller.rate), int(controller.n_state), sensing,
-           opts.disturbances.parasitic, opts.plant_substeps, diagonal)
+           opts.disturbances.parasitic, opts.plant_substeps, diagonal, floor)
     if key not in _STEP_CACHE:
         f, layout = cl.build_closed_loop_step(robot, controller, sensing,
                                               opts.disturbances.parasitic, opts.plant_substeps,
-                                              diagonal)
+                                              diagonal, floor=floor)
         _STEP_CACHE[key] = (f, layout, step_fn)  # keep step_fn alive so its id stays unique
     f, layout, _ = _STEP_CACHE[key]
     return key, f, layout
@@ -118,6 +133,11 @@ def _rates(controller, sensing, opts: SimOptions, duration: float):
     n_inner = int(round(n_inner))
     if not (duration > 0 and math.isfinite(duration)):
         raise MicroflightError(f"duration must be positive and finite, got {duration}")
+    if duration * opts.log_rate < 1 - 1e-9:
+        raise MicroflightError(
+            f"log_rate {opts.log_rate:g} Hz logs no sample in a {duration:g}-s flight "
+            f"(log_rate x duration must be >= 1): raise log_rate to at least "
+            f"{1 / duration:g} Hz or fly longer")
     n_log = max(1, int(math.ceil(duration * opts.log_rate - 1e-9)))
     return rate, max(1, int(round(ratio))), n_inner, n_log
 
@@ -185,9 +205,13 @@ def initial_closed_loop_state(robot: Robot, controller, x_rb: np.ndarray, r0: np
 
 
 def _use_compiled(compile_option) -> bool:
-    """The ``compile`` option resolved: ``None`` means compiled when a C compiler is present."""
+    """The ``compile`` option resolved: ``None`` means compiled when a C compiler is present
+    (else interpreted, with a warning once per process)."""
     if compile_option is None:
-        return compiler_available()
+        if not compiler_available():
+            warn_interpreted("no C compiler (gcc or cc) is on the PATH")
+            return False
+        return True
     if compile_option and not compiler_available():
         raise MicroflightError("compile=True needs a C compiler (gcc or cc) on the PATH; "
                                "use compile=False or compile=None")
@@ -197,36 +221,80 @@ def _use_compiled(compile_option) -> bool:
 def _block(key, step, layout, n_inner: int, use_c: bool, strict: bool) -> ca.Function | None:
     """The one-log-sample block (``plant._closed_loop.build_block``), cached in memory; compiled
     blocks come from the on-disk cache of ``plant._compiled.cached_external``.  A compiled block
-    that cannot be built (unwritable cache directory, compiler error) raises when ``strict``,
-    else gives None (remembered: the caller falls back to the interpreted block)."""
+    that cannot be built (unwritable cache directory, compiler error or timeout) raises when
+    ``strict``, else gives None with a warning (remembered: the caller falls back to the
+    interpreted block)."""
     bkey = (key, n_inner, use_c)
     if bkey not in _BLOCK_CACHE:
         try:
             _BLOCK_CACHE[bkey] = cl.build_block(step, layout, n_inner,
                                                 cached_external if use_c else None)
-        except (OSError, RuntimeError):
+        except (CompileError, OSError, RuntimeError) as exc:
             if strict or not use_c:
                 raise
+            warn_interpreted(f"the compiled block could not be built: {exc}")
             _BLOCK_CACHE[bkey] = None
     return _BLOCK_CACHE[bkey]
 
 
-def _prepare(robot, controller, reference, duration, seed, opts: SimOptions):
+def _layout_of(robot: Robot, controller, sensing) -> cl.ClosedLoopLayout:
+    """The closed-loop layout without building anything (sizes for the memory estimate)."""
+    return cl.ClosedLoopLayout(robot.n_actuator_state, sensing.state_dim,
+                               int(controller.n_state),
+                               len(robot.rigid_body_parameters()) +
+                               robot.actuator_parameters().size)
+
+
+def flight_memory(robot: Robot, controller, duration: float, flights: int = 1,
+                  **options) -> int:
+    """Bytes a call of :func:`simulate` (``flights`` = 1) or one mapped chunk of
+    :func:`simulate_batch` needs: the noise inputs drawn at once (9 per step), the other per-step
+    inputs of one outer piece (``plant._closed_loop.OUTER_PIECE`` log samples, streamed), the
+    states of that piece, and the log (twice: result and FlightLog)."""
+    opts = make_options(options)
+    _check_controller(controller)
+    sensing = sen.resolve_sensing(opts.sensing, robot.sensing)
+    _, _, n_inner, n_log = _rates(controller, sensing, opts, check_duration(duration))
+    return _memory_parts(_layout_of(robot, controller, sensing), n_inner, n_log, flights)[0]
+
+
+def _memory_parts(layout, n_inner: int, n_log: int, flights: int) -> tuple[int, int, int]:
+    """``(total, per-step inputs, log)`` bytes of :func:`flight_memory`."""
+    piece = min(n_log, cl.OUTER_PIECE)
+    inputs = 8 * (cl.NOISE_DIM * n_inner * n_log + 2 * (REF_DIM + 1 + cl.NOISE_DIM) * n_inner
+                  * piece + 2 * layout.n_state * piece)
+    log = 8 * n_log * (2 * (layout.n_log + 1) + REF_DIM + 1)
+    return flights * (inputs + log), flights * inputs, flights * log
+
+
+def _guard_memory(layout, n_inner: int, n_log: int, flights: int, opts: SimOptions,
+                  rate: float) -> None:
+    total, inputs, log = _memory_parts(layout, n_inner, n_log, flights)
+    what = ("this flight" if flights == 1 else
+            f"one chunk of {flights} flights (simulate_batch's chunk)")
+    ways = "fly a shorter flight, lower log_rate"
+    if flights > 1:
+        ways += ", pass a smaller chunk"
+    check_memory(total, f"{what} needs about {total / 1e9:.3g} GB (per-step inputs "
+                        f"{inputs / 1e9:.3g} GB at {rate:g} Hz, log {log / 1e9:.3g} GB at "
+                        f"log_rate {opts.log_rate:g} Hz)", ways, opts.memory_limit)
+
+
+def _prepare(robot, controller, reference, duration, seed, opts: SimOptions, flights: int = 1):
     if not isinstance(robot, Robot):
         raise MicroflightError(f"robot must be a plant.Robot, got {type(robot).__name__}")
     _check_controller(controller)
     sensing = sen.resolve_sensing(opts.sensing, robot.sensing)
     duration = check_duration(duration)
     rate, ratio, n_inner, n_log = _rates(controller, sensing, opts, duration)
+    _guard_memory(_layout_of(robot, controller, sensing), n_inner, n_log, flights, opts, rate)
     key, step, layout = _step_and_layout(robot, controller, sensing, opts)
     N = n_inner * n_log
-    t = np.arange(N) / rate
-    R = _reference_samples(reference, t)
+    r0 = _reference_samples(reference, np.zeros(1))[0]
     rng = seeded_generator(seed)
-    x0 = initial_closed_loop_state(robot, controller, _initial_rigid_body(reference, opts), R[0],
+    x0 = initial_closed_loop_state(robot, controller, _initial_rigid_body(reference, opts), r0,
                                    sensing, rng, opts.disturbances)
     noise = rng.standard_normal((cl.NOISE_DIM, N))
-    ticks = (np.arange(N) % ratio == 0).astype(float)[None, :]
     theta, delta = closed_loop_parameters(robot, controller, opts.disturbances)
     use_c = _use_compiled(opts.compile)
     block = _block(key, step, layout, n_inner, use_c, strict=opts.compile is not None)
@@ -234,12 +302,64 @@ def _prepare(robot, controller, reference, duration, seed, opts: SimOptions):
         use_c = False
         block = _block(key, step, layout, n_inner, False, strict=True)
     fkey = (key, n_inner, n_log, use_c)
-    if fkey not in _FLIGHT_CACHE:
-        _FLIGHT_CACHE[fkey] = cl.build_flight(block, layout, n_inner, n_log)
-    args = (x0, R.T, ticks, noise, theta, delta)
-    meta = dict(t=t[::n_inner], R=R[::n_inner], layout=layout, sensing=sensing, opts=opts,
+    args = dict(x0=x0, noise=noise, theta=theta, delta=delta, reference=reference,
+                block=block, ratio=ratio, n_inner=n_inner, n_log=n_log)
+    meta = dict(t=np.arange(0, N, n_inner) / rate, layout=layout, sensing=sensing, opts=opts,
                 robot=robot, controller=controller, rate=rate, duration=float(duration))
     return fkey, args, meta
+
+
+def _piece_function(fkey, block: ca.Function, n: int, flights: int, parallelization: str):
+    """The outer ``mapaccum`` of ``n`` log samples (``plant._closed_loop``), mapped over
+    ``flights`` flights; cached in ``_FLIGHT_CACHE``."""
+    pkey = (fkey[0], fkey[1], n, fkey[3])
+    if pkey not in _FLIGHT_CACHE:
+        _FLIGHT_CACHE[pkey] = cl._piece(block, n)
+    if flights == 1:
+        return _FLIGHT_CACHE[pkey]
+    mkey = (pkey, "map", flights, parallelization)
+    if mkey not in _FLIGHT_CACHE:
+        _FLIGHT_CACHE[mkey] = _FLIGHT_CACHE[pkey].map(flights, parallelization)
+    return _FLIGHT_CACHE[mkey]
+
+
+def _fly(preps, parallelization: str = "serial") -> list[np.ndarray]:
+    """Evaluate prepared flights that share one block, outer piece by outer piece
+    (``plant._closed_loop.OUTER_PIECE`` log samples): each piece gets its slice of the per-step
+    inputs (reference samples and capture ticks made for it, noise sliced), so the inputs in
+    memory at once are one piece's, not the whole flight's.  The chained pieces are exactly the
+    one ``mapaccum`` of ``build_flight``.  Sets ``meta["R"]`` (reference at the log samples);
+    returns each flight's logs (n_log + 1, n_log)."""
+    fkey, first, _ = preps[0]
+    n_inner, n_log, ratio = first["n_inner"], first["n_log"], first["ratio"]
+    rate = preps[0][2]["rate"]
+    B = len(preps)
+    x = np.stack([a["x0"] for _, a, _ in preps], axis=1)
+    theta = np.stack([a["theta"] for _, a, _ in preps], axis=1)
+    delta = np.stack([a["delta"] for _, a, _ in preps], axis=1)
+    logs = [np.empty((preps[0][2]["layout"].n_log + 1, n_log)) for _ in preps]
+    refs = [np.empty((n_log, REF_DIM)) for _ in preps]
+    k = 0
+    while k < n_log:
+        n = min(cl.OUTER_PIECE, n_log - k)
+        f = _piece_function(fkey, first["block"], n, B, parallelization)
+        steps = np.arange(k * n_inner, (k + n) * n_inner)
+        t = steps / rate
+        ticks = np.tile((steps % ratio == 0).astype(float)[None, :], (1, B))
+        R = [_reference_samples(a["reference"], t) for _, a, _ in preps]
+        for b in range(B):
+            refs[b][k:k + n] = R[b][::n_inner]
+        noise = np.hstack([a["noise"][:, steps] for _, a, _ in preps])
+        xe, L = evaluate(f, [x, np.hstack([r.T for r in R]), ticks, noise,
+                             np.repeat(theta, n, axis=1), np.repeat(delta, n, axis=1)])
+        del R, noise
+        x = xe[:, n - 1::n]
+        for b in range(B):
+            logs[b][:, k:k + n] = L[:, b * n:(b + 1) * n]
+        k += n
+    for (_, _, meta), R in zip(preps, refs, strict=True):
+        meta["R"] = R
+    return logs
 
 
 def _to_log(L: np.ndarray, meta: dict) -> FlightLog:
@@ -252,7 +372,8 @@ def _to_log(L: np.ndarray, meta: dict) -> FlightLog:
     opts = meta["opts"]
     arena = resolve_arena(opts.arena)
     x = cols["rigid_body"]
-    k_end, reason = detect_crash(t, x, arena)
+    k_end, reason = detect_crash(t, x, arena, command=cols["command"],
+                                 controller_state=cols["controller"])
     k = slice(0, k_end)
     return FlightLog(
         t=t[k], position=x[k, 0:3], velocity=x[k, 3:6], quaternion=x[k, 6:10],
@@ -297,9 +418,8 @@ def simulate(robot: Robot, controller, reference, duration: float, *, seed: int 
         Stopped at the first crash sample, with ``crashed`` and ``crash_reason`` set.
     """
     opts = make_options(options)
-    fkey, args, meta = _prepare(robot, controller, reference, duration, seed, opts)
-    L, _ = evaluate(_FLIGHT_CACHE[fkey], args)
-    return _to_log(L, meta)
+    prep = _prepare(robot, controller, reference, duration, seed, opts)
+    return _to_log(_fly([prep])[0], prep[2])
 
 
 def _as_list(value, n: int, name: str) -> list:
@@ -344,8 +464,17 @@ def simulate_batch(robot, controller, reference, duration: float, *, seeds=None,
     list of FlightLog
         B logs, each identical to the one :func:`simulate` gives for that flight.
     """
+    if parallelization not in PARALLELIZATIONS:
+        raise MicroflightError(f"parallelization must be one of {', '.join(PARALLELIZATIONS)}, "
+                               f"got {parallelization!r}")
+    if not (isinstance(chunk, int) and not isinstance(chunk, bool) and chunk >= 1):
+        raise MicroflightError(f"chunk must be an integer >= 1, got {chunk!r}")
     lists = {"robot": robot, "reference": reference, "seeds": seeds,
              "disturbances": options.get("disturbances")}
+    for name, v in lists.items():
+        if isinstance(v, list | tuple) and len(v) == 0:
+            raise MicroflightError(f"simulate_batch: {name} is an empty list (give at least one "
+                                   f"{'seed' if name == 'seeds' else name}, or None)")
     B = max([len(v) for v in lists.values() if isinstance(v, list | tuple)] or [1])
     robots = _as_list(robot, B, "robot")
     refs = _as_list(reference, B, "reference")
@@ -355,29 +484,20 @@ def simulate_batch(robot, controller, reference, duration: float, *, seeds=None,
         raise MicroflightError("simulate_batch needs robots of one class")
     if len({d.parasitic for d in dists}) != 1:
         raise MicroflightError("simulate_batch needs one value of Disturbances.parasitic")
-    if not (isinstance(chunk, int) and chunk >= 1):
-        raise MicroflightError(f"chunk must be an integer >= 1, got {chunk!r}")
     jobs = list(zip(robots, refs, seed_list, dists, strict=True))
     logs: list[FlightLog] = []
     for start in range(0, B, chunk):
         part = jobs[start:start + chunk]
         preps = [_prepare(r, controller, ref, duration, s,
-                          make_options({**options, "disturbances": d}))
+                          make_options({**options, "disturbances": d}), flights=len(part))
                  for r, ref, s, d in part]
         fkey = preps[0][0]
         if any(p[0] != fkey for p in preps):
             raise MicroflightError(
                 "simulate_batch flights must share controller, sensing, duration"
             )
-        n = len(preps)
-        mkey = (fkey, "map", n, parallelization)
-        if mkey not in _FLIGHT_CACHE:
-            _FLIGHT_CACHE[mkey] = _FLIGHT_CACHE[fkey].map(n, parallelization)
-        args = [np.hstack([np.reshape(p[1][i], (np.shape(p[1][i])[0], -1)) for p in preps])
-                for i in range(6)]
-        L, _ = evaluate(_FLIGHT_CACHE[mkey], args)
-        K = L.shape[1] // n
-        logs += [_to_log(L[:, b * K:(b + 1) * K], p[2]) for b, p in enumerate(preps)]
+        Ls = _fly(preps, parallelization)
+        logs += [_to_log(L, p[2]) for L, p in zip(Ls, preps, strict=True)]
     return logs
 
 

@@ -20,7 +20,8 @@ from collections.abc import Sequence
 from microflight import MicroflightError
 
 #: Subcommands in the order ``--help`` lists them.
-SUBCOMMANDS: tuple[str, ...] = ("trajectory", "compare", "reproduce", "fly", "stability", "sweep")
+SUBCOMMANDS: tuple[str, ...] = ("trajectory", "compare", "reproduce", "fly", "stability", "sweep",
+                               "cache")
 
 
 class UserError(MicroflightError):
