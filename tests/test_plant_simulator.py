@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import plant
+from microflight import MicroflightError
 from plant.quaternion import (
     quat_conjugate,
     quat_from_rotation_matrix,
@@ -381,7 +382,8 @@ def test_default_start_at_rest_and_ideal_measurement_is_the_true_state():
 
 
 @NEEDS_CC
-def test_default_is_compiled_and_falls_back_silently(tmp_path, monkeypatch):
+def test_default_is_compiled_and_falls_back_with_a_warning(tmp_path, monkeypatch):
+    from plant import _compiled as compiled
     from plant import _simulator as simulator
 
     monkeypatch.setenv("MICROFLIGHT_CACHE_DIR", str(tmp_path / "cache"))
@@ -394,12 +396,15 @@ def test_default_is_compiled_and_falls_back_silently(tmp_path, monkeypatch):
     assert list((tmp_path / "cache").glob("*.so"))  # the compiled block went to the cache
     again = plant.simulate(BEE, ctrl, ref, 0.05, compile=False)
     assert np.allclose(again.position, log.position, rtol=0, atol=1e-12)
-    # a cache directory that cannot be created: the default flies interpreted, True raises
+    # a cache directory that cannot be created: the default flies interpreted and says so once,
+    # True raises naming the remedy
     (tmp_path / "file").write_text("")
     monkeypatch.setenv("MICROFLIGHT_CACHE_DIR", str(tmp_path / "file" / "cache"))
-    other = HoverController(BEE, w_pos=5.0)
-    assert plant.simulate(BEE, other, ref, 0.02).t.size == 20
-    with pytest.raises(OSError):
+    monkeypatch.setattr(compiled, "_FALLBACK_WARNED", [False])
+    other = HoverController(BEE, w_pos=5.5)  # a block no earlier test built
+    with pytest.warns(RuntimeWarning, match="interpreted.*10x slower.*not a writable"):
+        assert plant.simulate(BEE, other, ref, 0.02).t.size == 20
+    with pytest.raises(MicroflightError, match="MICROFLIGHT_CACHE_DIR"):
         plant.simulate(BEE, HoverController(BEE, w_pos=6.0), ref, 0.02, compile=True)
 
 
@@ -447,12 +452,15 @@ def test_long_flights_chain_outer_pieces_exactly(monkeypatch):
 
 
 def test_compile_true_without_a_compiler_names_compile(monkeypatch):
+    from plant import _compiled as compiled
     from plant import _simulator as simulator
 
     monkeypatch.setattr(simulator, "compiler_available", lambda: False)
+    monkeypatch.setattr(compiled, "_FALLBACK_WARNED", [False])
     with pytest.raises(ValueError, match="compile"):
         plant.simulate(BEE, HOVER_BEE, HoverRef(), 0.01, compile=True)
-    log = plant.simulate(BEE, HOVER_BEE, HoverRef(), 0.01)  # default: interpreted, silently
+    with pytest.warns(RuntimeWarning, match="no C compiler"):  # default: interpreted, warned
+        log = plant.simulate(BEE, HOVER_BEE, HoverRef(), 0.01)
     assert log.t.size == 10
 
 
