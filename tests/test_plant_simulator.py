@@ -401,7 +401,8 @@ def test_default_is_compiled_and_falls_back_with_a_warning(tmp_path, monkeypatch
     (tmp_path / "file").write_text("")
     monkeypatch.setenv("MICROFLIGHT_CACHE_DIR", str(tmp_path / "file" / "cache"))
     monkeypatch.setattr(compiled, "_FALLBACK_WARNED", [False])
-    other = HoverController(BEE, w_pos=5.5)  # a block no earlier test built
+    monkeypatch.setattr(simulator, "_BLOCK_CACHE", {})  # build the block again
+    other = HoverController(BEE, w_pos=5.5)
     with pytest.warns(RuntimeWarning, match="interpreted.*10x slower.*not a writable"):
         assert plant.simulate(BEE, other, ref, 0.02).t.size == 20
     with pytest.raises(MicroflightError, match="MICROFLIGHT_CACHE_DIR"):
