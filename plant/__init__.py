@@ -1,6 +1,6 @@
 """plant: the Bee++ and RoboBee models, sensing, disturbances and the closed-loop simulator."""
 
-from plant import flatness, parameters, rigid_body, signals
+from plant import cache, flatness, parameters, rigid_body, signals
 from plant._crash import Arena
 from plant._disturbances import Disturbances
 from plant._flightlog import FlightLog
@@ -11,6 +11,7 @@ from plant._simulator import (
     closed_loop_layout,
     closed_loop_parameters,
     closed_loop_step,
+    flight_memory,
     initial_closed_loop_state,
     simulate,
     simulate_batch,
@@ -29,6 +30,7 @@ __all__ = [
     "closed_loop_layout",
     "closed_loop_parameters",
     "closed_loop_step",
+    "flight_memory",
     "initial_closed_loop_state",
     "simulate",
     "simulate_batch",
@@ -38,6 +40,7 @@ __all__ = [
     "Robot",
     "Sensing",
     "bee_plus_plus",
+    "cache",
     "flatness",
     "parameters",
     "rigid_body",

@@ -53,7 +53,8 @@ class Sensing:
         Capture rate (Hz); the controller rate must be a whole multiple of it.
     latency : float
         Age of a sample when it reaches the controller (s), rounded to whole capture periods;
-        sample-and-hold adds up to one period on top.
+        sample-and-hold adds up to one period on top.  At most ``MAX_LATENCY`` (1 s: a larger
+        value is milliseconds typed as seconds) and ``MAX_DELAY_SAMPLES`` capture periods.
     position_noise, attitude_noise : float
         Standard deviations of the position (m) and attitude (rad, per body axis) noise.
     velocity_cutoff, acceleration_cutoff, angular_velocity_cutoff : float

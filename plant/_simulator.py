@@ -9,13 +9,17 @@ hundred rad/s (lambda h < 0.1 at 2 kHz), where RK4's local error ~ (lambda h)^5 
 1e-7 -- far under the motion-capture noise; the test suite checks that 4 substeps change a flight by
 less than 1e-6 m.
 
-The per-step inputs (reference samples, capture ticks, noise) are precomputed arrays; the flight is
-the duration-independent one-log-sample block (``plant._closed_loop.build_block``) iterated by an
-outer ``mapaccum`` (``build_flight``) in one call.  With a C compiler the block is compiled code
-from an on-disk cache shared by all processes (``plant._compiled.cached_external``; the ``compile``
-option).  Built functions are cached on (robot class, controller step, sensing, options), so a
-second flight with the same robot type and controller -- of any duration -- starts at once.  Robot
-and disturbance parameters are inputs of the built function: other parameter values reuse it.
+The per-step inputs (reference samples, capture ticks, noise) are arrays; the flight is the
+duration-independent one-log-sample block (``plant._closed_loop.build_block``) iterated by an
+outer ``mapaccum`` over pieces of ``OUTER_PIECE`` log samples, each piece evaluated with its slice
+of the inputs made for it (the noise is drawn at once, so a seed gives the same flight however it
+is cut), so memory grows with the log.  Before anything is allocated the memory a flight needs is
+estimated (:func:`flight_memory`) and checked against the ``memory_limit`` option.  With a C
+compiler the block is compiled code from an on-disk cache shared by all processes
+(``plant._compiled.cached_external``; the ``compile`` option).  Built functions are cached on
+(robot class, controller step, sensing, options), so a second flight with the same robot type and
+controller -- of any duration -- starts at once.  Robot and disturbance parameters are inputs of
+the built function: other parameter values reuse it.
 """
 
 from __future__ import annotations
@@ -502,4 +506,4 @@ def simulate_batch(robot, controller, reference, duration: float, *, seeds=None,
 
 
 __all__ = ["SimOptions", "closed_loop_layout", "closed_loop_parameters", "closed_loop_step",
-           "initial_closed_loop_state", "simulate", "simulate_batch"]
+           "flight_memory", "initial_closed_loop_state", "simulate", "simulate_batch"]
