@@ -198,6 +198,9 @@ def entry_lock(directory: Path, name: str, blocking: bool = True):
         except BlockingIOError:
             yield False
             return
+        except OSError:  # a file system without locks: still correct (os.replace), maybe twice
+            yield True
+            return
         try:
             yield True
         finally:

@@ -455,11 +455,12 @@ def simulate_batch(robot, controller, reference, duration: float, *, seeds=None,
     duration : float
         Flight time (s), shared.
     seeds : list of int, optional
-        One seed per flight; default ``0..B-1``.
+        One seed per flight; default ``0..B-1``.  An empty list is an error.
     parallelization : str
-        CasADi's map mode: ``"serial"``, ``"thread"`` or ``"openmp"``.
+        CasADi's map mode: ``"serial"``, ``"thread"`` or ``"openmp"`` (else an error).
     chunk : int
-        Flights per mapped call.
+        Flights per mapped call; the memory guard (``memory_limit`` option) applies to one
+        chunk, so a smaller chunk is the way out of a refused batch.
     **options
         As for :func:`simulate` (``disturbances`` may be a list).
 

@@ -154,6 +154,7 @@ def test_hanging_compiler_is_killed_into_a_warned_fallback(tmp_path):
                                 compile=True, **env)
     assert strict.returncode != 0 and "did not finish within 1 s" in strict.stderr
     assert not list((tmp_path / "cache").glob("microflight_*.so"))
+    assert not list((tmp_path / "cache").glob(".build_*"))  # the killed build left nothing
 
 
 def test_four_processes_on_an_empty_cache_compile_once(tmp_path):
