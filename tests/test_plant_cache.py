@@ -286,3 +286,20 @@ def test_size_cap_prunes_least_recently_used_after_a_compile(tmp_path, monkeypat
     assert cache.parse_size("1.5GiB") == int(1.5 * 2**30)
     with pytest.raises(MicroflightError, match="size"):
         cache.parse_size("-3")
+
+
+def test_a_compiler_that_builds_garbage_gives_a_compile_error_not_a_crash(tmp_path, monkeypatch):
+    """The rebuilt library must load too; when it does not, CompileError (the fallback's
+    trigger) names it and the broken entry is gone."""
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    fake = bin_dir / "gcc"
+    fake.write_text(f'#!/bin/sh\ncase "$1" in --version) exec {GCC} "$@";; esac\n'
+                    'while [ $# -gt 0 ]; do [ "$1" = "-o" ] && out="$2"; shift; done\n'
+                    'echo garbage > "$out"\n')
+    fake.chmod(0o755)
+    monkeypatch.setenv("PATH", f"{bin_dir}{os.pathsep}{os.environ['PATH']}")
+    monkeypatch.setenv("MICROFLIGHT_CACHE_DIR", str(tmp_path / "cache"))
+    with pytest.raises(compiled.CompileError, match="freshly built library .* cannot be loaded"):
+        compiled.cached_external(_tiny(9.0))
+    assert _entries(tmp_path / "cache") == []
