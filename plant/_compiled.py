@@ -160,9 +160,9 @@ def sha256_file(path: Path) -> str:
     return h.hexdigest()
 
 
-def verify(directory: Path, name: str) -> str | None:
-    """None when the entry's library matches its manifest, else what is wrong (missing files
-    give ``"missing"``)."""
+def verify(directory: Path, name: str, checksum: bool = True) -> str | None:
+    """None when the entry's library matches its manifest (size, and SHA-256 when
+    ``checksum``), else what is wrong (a missing library gives ``"missing"``)."""
     lib, manifest, _ = entry_paths(directory, name)
     if not lib.exists():
         return "missing"
@@ -175,7 +175,7 @@ def verify(directory: Path, name: str) -> str | None:
         return "has the manifest of another block"
     if lib.stat().st_size != size:
         return f"is {lib.stat().st_size} bytes, its manifest says {size} (truncated?)"
-    if sha256_file(lib) != digest:
+    if checksum and sha256_file(lib) != digest:
         return "does not match its checksum"
     return None
 
@@ -325,7 +325,8 @@ def cached_external(f: ca.Function) -> ca.Function:
     if built:
         from plant import cache  # noqa: PLC0415 (cache imports this module)
 
-        cache.prune(keep=(name,))
+        with contextlib.suppress(OSError):  # pruning is housekeeping: never fail a flight
+            cache.prune(keep=(name,))
     return ext
 
 

@@ -72,10 +72,9 @@ class Sensing:
 
     def __post_init__(self) -> None:
         for name in ("rate", "velocity_cutoff", "acceleration_cutoff", "angular_velocity_cutoff"):
-            if not getattr(self, name) > 0:
-                raise MicroflightError(
-                    f"Sensing.{name} must be positive, got {getattr(self, name)}"
-                )
+            v = getattr(self, name)
+            if not (v > 0 and math.isfinite(v)):
+                raise MicroflightError(f"Sensing.{name} must be positive and finite, got {v}")
         for name in ("latency", "position_noise", "attitude_noise"):
             v = getattr(self, name)
             if not (v >= 0 and math.isfinite(v)):

@@ -86,7 +86,7 @@ def make_options(options: dict) -> SimOptions:
             f"plant_substeps must be an integer >= 1, got {opts.plant_substeps!r}"
         )
     try:
-        log_rate = float(opts.log_rate)
+        log_rate = math.nan if isinstance(opts.log_rate, str | bool) else float(opts.log_rate)
     except (TypeError, ValueError):
         log_rate = math.nan
     if not (log_rate > 0 and math.isfinite(log_rate)):

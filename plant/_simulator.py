@@ -40,7 +40,7 @@ from plant._compiled import (
     warn_interpreted,
 )
 from plant._crash import detect_crash
-from plant._disturbances import Disturbances
+from plant._disturbances import PARAM_DIM, Disturbances
 from plant._flightlog import FlightLog
 from plant._robot import Robot
 from plant._sim_options import (
@@ -265,8 +265,12 @@ def flight_memory(robot: Robot, controller, duration: float, flights: int = 1,
 def _memory_parts(layout, n_inner: int, n_log: int, flights: int) -> tuple[int, int, int]:
     """``(total, per-step inputs, log)`` bytes of :func:`flight_memory`."""
     piece = min(n_log, cl.OUTER_PIECE)
-    inputs = 8 * (cl.NOISE_DIM * n_inner * n_log + 2 * (REF_DIM + 1 + cl.NOISE_DIM) * n_inner
-                  * piece + 2 * layout.n_state * piece)
+    # noise of the whole flight; per piece: reference samples (made, stacked, handed to CasADi),
+    # noise slice and ticks (stacked, handed), step counters; states, parameters, piece log
+    per_step = 3 * REF_DIM + 2 * cl.NOISE_DIM + 5
+    per_sample = 2 * layout.n_state + 2 * (layout.n_theta + PARAM_DIM) + layout.n_log + 1
+    inputs = 8 * (cl.NOISE_DIM * n_inner * n_log + per_step * n_inner * piece
+                  + per_sample * piece)
     log = 8 * n_log * (2 * (layout.n_log + 1) + REF_DIM + 1)
     return flights * (inputs + log), flights * inputs, flights * log
 
@@ -353,7 +357,7 @@ def _fly(preps, parallelization: str = "serial") -> list[np.ndarray]:
         R = [_reference_samples(a["reference"], t) for _, a, _ in preps]
         for b in range(B):
             refs[b][k:k + n] = R[b][::n_inner]
-        noise = np.hstack([a["noise"][:, steps] for _, a, _ in preps])
+        noise = np.hstack([a["noise"][:, steps[0]:steps[-1] + 1] for _, a, _ in preps])
         xe, L = evaluate(f, [x, np.hstack([r.T for r in R]), ticks, noise,
                              np.repeat(theta, n, axis=1), np.repeat(delta, n, axis=1)])
         del R, noise

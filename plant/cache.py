@@ -76,7 +76,7 @@ def _names(directory: Path) -> list[str]:
     return sorted(found)
 
 
-def _entry(directory: Path, name: str) -> CacheEntry:
+def _entry(directory: Path, name: str, checksum: bool = True) -> CacheEntry:
     lib, manifest, _ = cc.entry_paths(directory, name)
     size, stamps = 0, {}
     for p in (lib, manifest):
@@ -86,7 +86,7 @@ def _entry(directory: Path, name: str) -> CacheEntry:
             stamps[p] = st.st_mtime
     stamp = stamps.get(manifest, stamps.get(lib, 0.0))  # the manifest is touched on each load
     used = datetime.datetime.fromtimestamp(stamp, tz=datetime.UTC)
-    return CacheEntry(name, size, used, cc.verify(directory, name) is None)
+    return CacheEntry(name, size, used, cc.verify(directory, name, checksum) is None)
 
 
 def info() -> CacheInfo:
@@ -119,17 +119,17 @@ def clear() -> int:
 
 
 def prune(max_bytes: int | str | None = None, keep: tuple[str, ...] = ()) -> int:
-    """Delete invalid entries, build folders older than an hour, and then least recently used
-    entries until the cache is at most ``max_bytes`` (default :func:`max_size`); entries in
-    ``keep`` and entries another process holds locked are never deleted.  Returns the number of
-    entries deleted."""
+    """Delete broken entries (no manifest, or a library of another size), build folders older
+    than an hour, and then least recently used entries until the cache is at most ``max_bytes``
+    (default :func:`max_size`); entries in ``keep`` and entries another process holds locked
+    are never deleted.  Returns the number of entries deleted."""
     limit = max_size() if max_bytes is None else parse_size(max_bytes)
     directory = cc.cache_dir()
     if not directory.is_dir():
         return 0
     cc.remove_stale_builds(directory)
-    entries = sorted((_entry(directory, n) for n in _names(directory)),
-                     key=lambda e: e.last_used)
+    entries = sorted((_entry(directory, n, checksum=False) for n in _names(directory)),
+                     key=lambda e: e.last_used)  # sizes only: a load verifies the checksum
     n, total = 0, sum(e.size for e in entries)
     for e in entries:  # oldest first
         if e.name in keep or (e.valid and total <= limit):
