@@ -8,7 +8,8 @@ One step advances the loop by one controller period ``h = 1 / controller.rate``:
 2. the controller step ``(xc, y, r) -> (xc+, u)`` (``plant.protocol``);
 3. the plant -- rigid body (``plant.rigid_body``) driven by the robot's actuator model and the
    disturbances -- integrated over ``h`` by ``substeps`` fixed RK4 steps with ``u`` held; the
-   quaternion is renormalized after each RK4 step;
+   quaternion is renormalized after each RK4 step, and the floor (a unilateral constraint,
+   :func:`floor_contact`) applied;
 4. the random-torque state takes one Gauss-Markov step.
 
 State ``x`` (``ClosedLoopLayout.n_state``), in this order::
@@ -40,6 +41,7 @@ from microflight import MicroflightError
 from plant import _disturbances as dist
 from plant import _sensing as sen
 from plant import rigid_body as rb
+from plant._crash import TOUCHDOWN_SPEED
 from plant.signals import CMD_DIM, MEAS_DIM, REF_DIM, resolve_yaw
 
 NOISE_DIM = sen.NOISE_DIM + 3
@@ -110,8 +112,6 @@ def floor_contact(z_old, z_rb, floor: float):
     crash detection reports the ground contact with its speed.  Above the floor the state is
     unchanged, bit for bit (``if_else`` selects the untouched value).
     """
-    from plant._crash import TOUCHDOWN_SPEED  # noqa: PLC0415 (crash constants live there)
-
     z, vz = z_rb[2], z_rb[5]
     contact = ca.logic_and(ca.logic_and(z < floor, z_old >= floor), vz >= -TOUCHDOWN_SPEED)
     return ca.vertcat(z_rb[0:2], ca.if_else(contact, floor, z), z_rb[3:5],
