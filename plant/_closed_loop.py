@@ -161,6 +161,9 @@ def build_closed_loop_step(robot, controller, sensing, parasitic: bool, substeps
     if sensing.ideal:
         w_prev = wrench(u_prev, x_rb, xa)[0]
         acc = rb.rigid_body_rhs(x_rb, w_prev, p_rb, J_inv, diagonal_inertia)[rb.X_VEL]
+        if floor is not None:  # resting on the floor, pressed down: no vertical acceleration
+            pressed = ca.logic_and(ca.logic_and(x_rb[2] <= floor, x_rb[5] <= 0), acc[2] < 0)
+            acc = ca.vertcat(acc[0:2], ca.if_else(pressed, 0, acc[2]))
         y = ca.vertcat(x_rb[rb.X_POS], x_rb[rb.X_VEL], acc, x_rb[rb.X_QUAT], x_rb[rb.X_OMEGA])
         s_next = s
     else:

@@ -184,6 +184,7 @@ def test_robot_rests_on_the_floor_and_takes_off():
                           0.2, sensing="ideal", compile=False)
     assert not rest.crashed, rest.crash_reason
     assert np.all(rest.position[:, 2] == 0.0) and np.all(rest.velocity[:, 2] == 0.0)
+    assert np.all(rest.measurement[:, 8] == 0.0)  # ideal sensing: the floor holds it, no fall
     up = plant.simulate(BEE, ConstantController([1.5 * BEE.hover_thrust, 0, 0, 0]), floor, 0.2,
                         sensing="ideal", compile=False)
     assert not up.crashed, up.crash_reason
@@ -218,13 +219,16 @@ def test_soft_landing_rests_hard_landing_and_tipping_crash():
     assert tip.t[-1] == pytest.approx(np.pi / 4 / 20.0, abs=2e-3)
 
 
-def test_floor_model_leaves_flights_that_never_touch_it_bit_for_bit(monkeypatch):
+@pytest.mark.parametrize("sensing", ["realistic", "ideal"])
+def test_floor_model_leaves_flights_that_never_touch_it_bit_for_bit(monkeypatch, sensing):
     ref = HoverRef((0.02, 0.0, 0.12), yaw=0.3)
-    with_floor = plant.simulate(BEE, HOVER_BEE, ref, 0.3, seed=7, compile=False)
-    monkeypatch.setattr(closed_loop, "floor_contact", lambda z_old, z_rb, floor: z_rb)
+    with_floor = plant.simulate(BEE, HOVER_BEE, ref, 0.3, seed=7, sensing=sensing, compile=False)
+    build = closed_loop.build_closed_loop_step
+    monkeypatch.setattr(closed_loop, "build_closed_loop_step",
+                        lambda *a, **kw: build(*a, **{**kw, "floor": None}))  # no floor at all
     for name in ("_STEP_CACHE", "_BLOCK_CACHE", "_FLIGHT_CACHE"):
         monkeypatch.setattr(simulator, name, {})
-    without = plant.simulate(BEE, HOVER_BEE, ref, 0.3, seed=7, compile=False)
+    without = plant.simulate(BEE, HOVER_BEE, ref, 0.3, seed=7, sensing=sensing, compile=False)
     for name in ("position", "velocity", "quaternion", "command", "measurement",
                  "controller_state"):
         assert np.array_equal(getattr(with_floor, name), getattr(without, name)), name
