@@ -14,7 +14,6 @@ import dataclasses
 import datetime
 import os
 import re
-import shutil
 from pathlib import Path
 
 from microflight import MicroflightError
@@ -106,15 +105,17 @@ def _delete(directory: Path, name: str, wait: bool) -> bool:
 
 
 def clear() -> int:
-    """Delete every entry and leftover build folder; returns the number of entries deleted.
-    Libraries already loaded by running processes stay usable by them."""
+    """Delete every entry, lock file and leftover build folder (one older than the compile
+    timeout: no compile in progress); returns the number of entries deleted.  Libraries already
+    loaded by running processes stay usable by them."""
     directory = cc.cache_dir()
     if not directory.is_dir():
         return 0
     n = sum(_delete(directory, name, wait=True) for name in _names(directory))
-    for p in list(directory.glob(cc.PREFIX + "*.lock")) + list(directory.glob(".build_*")):
+    for p in directory.glob(cc.PREFIX + "*.lock"):
         with contextlib.suppress(OSError):
-            shutil.rmtree(p) if p.is_dir() else p.unlink()
+            p.unlink()
+    cc.remove_stale_builds(directory, age=cc.compile_timeout() + 60)
     return n
 
 

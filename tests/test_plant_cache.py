@@ -266,9 +266,14 @@ def test_cache_info_prune_clear_from_the_command_line(tmp_path, monkeypatch):
     out = _cli(tmp_path, "prune", "--max-size", "lots")
     assert out.returncode == 2 and len(out.stderr.strip().splitlines()) == 1
     assert "Traceback" not in out.stderr
+    busy, left = tmp_path / ".build_busy", tmp_path / ".build_left"
+    busy.mkdir()
+    left.mkdir()
+    os.utime(left, (stamp, stamp))  # an hour old: no compile runs that long
     out = _cli(tmp_path, "clear")
     assert out.returncode == 0 and "deleted 1 entry" in out.stdout
     assert _entries(tmp_path) == [] and cache.info().entries == ()
+    assert busy.exists() and not left.exists()  # a compile in progress keeps its folder
 
 
 def test_size_cap_prunes_least_recently_used_after_a_compile(tmp_path, monkeypatch):
