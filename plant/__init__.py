@@ -1,6 +1,6 @@
 """plant: the Bee++ and RoboBee models, sensing, disturbances and the closed-loop simulator."""
 
-from plant import flatness, parameters, rigid_body, signals
+from plant import cache, flatness, parameters, rigid_body, signals
 from plant._crash import Arena
 from plant._disturbances import Disturbances
 from plant._flightlog import FlightLog
@@ -12,6 +12,7 @@ from plant._simulator import (
     closed_loop_layout,
     closed_loop_parameters,
     closed_loop_step,
+    flight_memory,
     initial_closed_loop_state,
     simulate,
     simulate_batch,
@@ -31,6 +32,7 @@ __all__ = [
     "closed_loop_layout",
     "closed_loop_parameters",
     "closed_loop_step",
+    "flight_memory",
     "initial_closed_loop_state",
     "simulate",
     "simulate_batch",
@@ -40,6 +42,7 @@ __all__ = [
     "Robot",
     "Sensing",
     "bee_plus_plus",
+    "cache",
     "flatness",
     "parameters",
     "rigid_body",

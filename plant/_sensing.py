@@ -35,6 +35,10 @@ from plant.signals import MEAS_DIM
 
 POSE_DIM = 7
 NOISE_DIM = 6
+#: Largest sensing latency (s): a larger value is almost surely milliseconds typed as seconds.
+MAX_LATENCY = 1.0
+#: Longest delay line (capture samples): each adds 7 states to every closed-loop step.
+MAX_DELAY_SAMPLES = 2000
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -49,7 +53,8 @@ class Sensing:
         Capture rate (Hz); the controller rate must be a whole multiple of it.
     latency : float
         Age of a sample when it reaches the controller (s), rounded to whole capture periods;
-        sample-and-hold adds up to one period on top.
+        sample-and-hold adds up to one period on top.  At most ``MAX_LATENCY`` (1 s: a larger
+        value is milliseconds typed as seconds) and ``MAX_DELAY_SAMPLES`` capture periods.
     position_noise, attitude_noise : float
         Standard deviations of the position (m) and attitude (rad, per body axis) noise.
     velocity_cutoff, acceleration_cutoff, angular_velocity_cutoff : float
@@ -67,14 +72,26 @@ class Sensing:
 
     def __post_init__(self) -> None:
         for name in ("rate", "velocity_cutoff", "acceleration_cutoff", "angular_velocity_cutoff"):
-            if not getattr(self, name) > 0:
-                raise MicroflightError(
-                    f"Sensing.{name} must be positive, got {getattr(self, name)}"
-                )
+            v = getattr(self, name)
+            if not (v > 0 and math.isfinite(v)):
+                raise MicroflightError(f"Sensing.{name} must be positive and finite, got {v}")
         for name in ("latency", "position_noise", "attitude_noise"):
             v = getattr(self, name)
             if not (v >= 0 and math.isfinite(v)):
                 raise MicroflightError(f"Sensing.{name} must be finite and >= 0, got {v}")
+        if self.ideal:
+            return
+        if self.latency > MAX_LATENCY:
+            raise MicroflightError(
+                f"Sensing.latency is in seconds: {self.latency:g} s is above the "
+                f"{MAX_LATENCY:g}-s limit (did you mean {self.latency:g} ms = "
+                f"{self.latency / 1000:g} s?)")
+        n_d = round(self.latency * self.rate)
+        if n_d > MAX_DELAY_SAMPLES:
+            raise MicroflightError(
+                f"Sensing: latency {self.latency:g} s at rate {self.rate:g} Hz is a delay line of "
+                f"{n_d} samples, above {MAX_DELAY_SAMPLES} (latency is in s, rate in Hz; "
+                f"each sample is 7 states of the closed loop)")
 
     @classmethod
     def perfect(cls) -> Sensing:
