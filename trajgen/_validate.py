@@ -119,6 +119,19 @@ class ProblemSpec:
         )
 
 
+#: Highest segment degree accepted (and tried when a bounded problem picks its degree).
+MAX_DEGREE = 20
+
+
+def _complete(w, t, m, d, continuity, end_derivatives, bounded) -> ProblemSpec:
+    if continuity is None:
+        c = min(m, d - 1) if bounded else min(2 * m - 2, d - 1)
+    else:
+        c = continuity
+    e = m - 1 if end_derivatives is None else end_derivatives
+    return ProblemSpec(w, t, m, d, max(c, 0), e)
+
+
 def problem_spec(
     waypoints: object,
     times: object,
@@ -126,8 +139,16 @@ def problem_spec(
     degree: object = None,
     continuity: object = None,
     end_derivatives: object = None,
+    bounded: bool = False,
 ) -> ProblemSpec:
-    """Check and complete the arguments of a minimum-derivative problem."""
+    """Check and complete the arguments of a minimum-derivative problem.
+
+    Defaults: ``degree = 2*order - 1``, ``continuity = min(2*order - 2, degree - 1)`` and
+    ``end_derivatives = order - 1``.  With ``bounded`` (bounds are given) the continuity
+    defaults to ``min(order, degree - 1)`` and, when ``degree`` is not given either, the degree
+    is the smallest one from ``2*order - 1`` up whose segments have more coefficients than the
+    equality constraints fix (at least one free coefficient per axis: room for the bounds).
+    """
     w = as_waypoints(waypoints)
     t = as_times(times)
     if t.size != w.shape[0]:
@@ -136,10 +157,19 @@ def problem_spec(
         )
     m = as_int(order, "order", 1, 6)
     d = 2 * m - 1 if degree is None else as_int(degree, "degree", 0, 20)
-    c = min(2 * m - 2, d - 1) if continuity is None else as_int(continuity, "continuity", 0, d)
-    c = max(c, 0)
-    e = m - 1 if end_derivatives is None else as_int(end_derivatives, "end_derivatives", 0, d)
-    spec = ProblemSpec(w, t, m, d, c, e)
+    if continuity is not None:
+        continuity = as_int(continuity, "continuity", 0, d if degree is not None else 20)
+    if end_derivatives is not None:
+        end_derivatives = as_int(end_derivatives, "end_derivatives", 0, 20)
+    spec = _complete(w, t, m, d, continuity, end_derivatives, bounded)
+    if bounded and degree is None:
+        while spec.num_coefficients <= spec.num_constraints and spec.degree < MAX_DEGREE:
+            spec = _complete(w, t, m, spec.degree + 1, continuity, end_derivatives, bounded)
+    d, c, e = spec.degree, spec.continuity, spec.end_derivatives
+    if c > d:
+        raise MicroflightError(f"continuity: must be in [0, {d}] (the degree), got {c}")
+    if e > d:
+        raise MicroflightError(f"end_derivatives: must be in [0, {d}] (the degree), got {e}")
     if spec.num_coefficients < spec.num_constraints:
         raise MicroflightError(
             f"degree: {spec.num_segments} segments of degree {d} have {spec.num_coefficients} "

@@ -9,6 +9,7 @@ import numpy as np
 from microflight import MicroflightError
 from trajgen._validate import as_int, problem_spec
 from trajgen.closed_form import HERMITE_MAX_ORDER, solve_hermite, solve_kkt
+from trajgen.errors import InfeasibleError
 from trajgen.polynomial import PiecewisePolynomial
 
 #: Index of yaw in 4-D waypoints (x, y, z, yaw).
@@ -73,23 +74,29 @@ def minimum_derivative(
     order : int
         1..6; 2 acceleration, 3 jerk, 4 snap.
     degree : int, optional
-        Segment degree, default ``2*order - 1``.
+        Segment degree, default ``2*order - 1``.  With ``bounds``, the default is the smallest
+        degree from ``2*order - 1`` up that leaves at least one coefficient per axis free of
+        the equality constraints: ``2*order - 1`` for minimum snap and minimum jerk through
+        three or more waypoints, ``2*order`` for a single segment (and for minimum
+        acceleration, ``order=2``).
     continuity : int, optional
         Derivatives 1..continuity continuous at interior waypoints; default
-        ``min(2*order - 2, degree - 1)``.
+        ``min(2*order - 2, degree - 1)`` without bounds and ``min(order, degree - 1)`` with
+        them (snap continuous for minimum snap: the unbounded optimum is ``C^(2*order-2)``
+        anyway, and the lower continuity leaves the bounds room).
     end_derivatives : int, optional
         Derivatives 1..end_derivatives zero at the first and last waypoint; default ``order-1``.
     bounds : dict, optional
         ``{derivative: max_abs}`` (scalar or per axis) enforced on the whole of every segment
-        (Bernstein convex hull, see :mod:`trajgen.qp`); needs a QP solver.  Bounds need
-        freedom beyond the equality constraints: with the default degree ``2*order-1`` and
-        continuity ``2*order-2`` the trajectory is already fixed by them, so pass e.g.
-        ``continuity=order`` (snap continuous for minimum snap) or a higher ``degree``.
+        (adaptively refined Bernstein convex hulls, see :mod:`trajgen._bounds`): never
+        exceeded, and an active bound is reached to within 0.1 %; needs a QP solver.  When
+        the equality constraints leave no freedom (explicit ``degree``/``continuity``), their
+        unique answer is returned if it satisfies the bounds.
     solver : str
         ``"auto"`` (closed form without bounds, OSQP with), ``"closed_form"``, or a name from
         ``qpsolvers.available_solvers``.
     bound_subdivisions : int
-        Sub-intervals per segment for the Bernstein bound rows (more: less conservative).
+        Sub-intervals per segment the adaptive bound refinement starts from.
 
     Returns
     -------
@@ -100,9 +107,12 @@ def minimum_derivative(
     ValueError
         Bad input (named argument) or a problem that is not determined.
     trajgen.InfeasibleError
-        The QP solver found no solution.
+        The QP solver found no solution, or a problem without freedom breaks a bound (the
+        message names the derivative and the axis).
     """
-    spec = problem_spec(waypoints, times, order, degree, continuity, end_derivatives)
+    spec = problem_spec(
+        waypoints, times, order, degree, continuity, end_derivatives, bounded=bounds is not None
+    )
     if unwrap and spec.dim == 4:
         w = spec.waypoints.copy()
         w[:, YAW_AXIS] = unwrap_yaw(w[:, YAW_AXIS])
@@ -119,11 +129,7 @@ def minimum_derivative(
             raise MicroflightError(
                 "solver: 'closed_form' takes no bounds; use a QP solver ('osqp')"
             )
-        if spec.is_hermite and spec.order <= HERMITE_MAX_ORDER:
-            coeffs, _ = solve_hermite(spec)
-        else:
-            coeffs, _ = solve_kkt(spec)
-        return PiecewisePolynomial._from_solver(spec.times, coeffs)
+        return _direct(spec)
     import qpsolvers
 
     if solver not in qpsolvers.available_solvers:
@@ -132,9 +138,50 @@ def minimum_derivative(
             f"({', '.join(qpsolvers.available_solvers) or 'none installed'})"
         )
     subdiv = as_int(bound_subdivisions, "bound_subdivisions", 1, 64)
+    if spec.num_coefficients == spec.num_constraints:
+        # no freedom left: the equality constraints have one answer (a QP would get zero
+        # unknowns); the bounds can only be checked on it
+        traj = _direct(spec)
+        _check_unique_answer(traj, checked or {}, spec)
+        return traj
     from trajgen.qp import solve_qp
 
     return PiecewisePolynomial(spec.times, solve_qp(spec, checked, solver, subdiv))
+
+
+def _direct(spec) -> PiecewisePolynomial:
+    """The equality-constrained optimum by a direct (banded or sparse) solve."""
+    if spec.is_hermite and spec.order <= HERMITE_MAX_ORDER:
+        coeffs, _ = solve_hermite(spec)
+    else:
+        coeffs, _ = solve_kkt(spec)
+    return PiecewisePolynomial._from_solver(spec.times, coeffs)
+
+
+#: Relative slack allowed when a bound is checked on a trajectory the solver did not shape.
+CHECK_TOLERANCE = 1e-9
+
+
+def _check_unique_answer(traj: PiecewisePolynomial, bounds: dict, spec) -> None:
+    """InfeasibleError naming the derivative and axis where the unique answer breaks a bound."""
+    from trajgen.extrema import max_abs_derivative
+
+    for r in sorted(bounds):
+        peak = max_abs_derivative(traj, r)
+        over = peak > bounds[r] * (1.0 + CHECK_TOLERANCE)
+        if over.any():
+            j = int(np.argmax(peak / bounds[r]))
+            raise InfeasibleError(
+                f"bounds[{r}]: the equality constraints leave no freedom (degree {spec.degree}, "
+                f"continuity {spec.continuity}, end_derivatives {spec.end_derivatives}, "
+                f"{spec.num_segments} segment(s)) and their unique answer reaches "
+                f"|{_DERIVATIVE_NAMES.get(r, f'derivative {r}')}| = {peak[j]:.6g} on axis {j}, "
+                f"above the bound {bounds[r][j]:.6g}; raise degree, lower continuity or "
+                "end_derivatives, or allow more time"
+            )
+
+
+_DERIVATIVE_NAMES = {0: "position", 1: "velocity", 2: "acceleration", 3: "jerk", 4: "snap"}
 
 
 def _fixed_order(name: str, order: int, kw: dict) -> None:

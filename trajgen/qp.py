@@ -34,7 +34,17 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from trajgen._basis import bound_rows, cost_matrix
+from trajgen._basis import cost_matrix, hermite_matrices
+from trajgen._bounds import (
+    MAX_ROUNDS,
+    AxisBounds,
+    Intervals,
+    SegmentMap,
+    axis_bounds,
+    build_rows,
+    split_mask,
+)
+from trajgen._quiet import silenced
 from trajgen._validate import ProblemSpec
 from trajgen.closed_form import HERMITE_MAX_ORDER
 from trajgen.constraints import constraints_from_spec
@@ -60,26 +70,28 @@ OSQP_SETTINGS = {
 }
 
 
-def _bound_matrix(spec: ProblemSpec, r: int, subdivisions: int) -> tuple[sp.csr_matrix, np.ndarray]:
-    """Rows ``G`` (per segment Bernstein rows) and their scale ``alpha_i^r`` (row-wise)."""
-    n = spec.num_segments
-    rows = bound_rows(spec.degree, r, subdivisions)  # (k, nc)
-    rows = rows / np.abs(rows).max(axis=1, keepdims=True)
-    norm = np.abs(bound_rows(spec.degree, r, subdivisions)).max(axis=1)  # (k,)
-    g = sp.kron(sp.eye(n), sp.csr_matrix(rows), format="csr")
-    h = np.diff(spec.times)
-    alpha = h / np.mean(h)
-    rhs = (alpha[:, None] ** r / norm[None, :]).ravel()  # bound = B * T^r * alpha^r / L / norm
-    return g, rhs
+def _general_map(n: int, d: int, sigma: np.ndarray) -> SegmentMap:
+    """Coefficient unknowns: segment ``i`` is ``sigma_i * y[i*(d+1) : (i+1)*(d+1)]``."""
+    eye = np.eye(d + 1)
+    return SegmentMap(
+        sigma[:, None, None] * eye[None],
+        np.arange(n)[:, None] * (d + 1) + np.arange(d + 1)[None, :],
+        np.zeros((n, d + 1)),
+        n * (d + 1),
+    )
 
 
 def solve_qp(
     spec: ProblemSpec,
     bounds: dict[int, np.ndarray] | None,
     solver: str,
-    subdivisions: int = 1,
+    subdivisions: int = 4,
 ) -> np.ndarray:
-    """Coefficients (N, d+1, D) of the (bounded) problem solved by ``qpsolvers`` ``solver``."""
+    """Coefficients (N, d+1, D) of the (bounded) problem solved by ``qpsolvers`` ``solver``.
+
+    ``subdivisions`` equal sub-intervals per segment start the adaptive refinement of the
+    bounds (:func:`trajgen._bounds.split_mask`).
+    """
     import qpsolvers
 
     n, d, dim = spec.num_segments, spec.degree, spec.dim
@@ -113,38 +125,65 @@ def solve_qp(
     rn = np.abs(A).max(axis=1).toarray().ravel()
     A = (sp.diags(1.0 / rn) @ A).tocsc()
     b = b / rn[:, None]
-    blocks = [(r, *_bound_matrix(spec, r, subdivisions)) for r in sorted(bounds or {})]
-    if blocks:
-        g1, gn = _row_normalize(sp.vstack([m for _, m, _ in blocks]) @ sp.diags(svec))
-        g1 = g1.tocsc()
-        gmat = sp.vstack([g1, -g1], format="csc")
+    smap = _general_map(n, d, sigma)
     out = np.empty((n, d + 1, dim))
     for j in range(dim):
-        gj, hvec, two = None, None, None
-        if blocks:
-            up, lo = [], []
-            for r, _, v in blocks:
-                bj = bounds[r][j] * ts**r
-                shift = offset[j] if r == 0 else 0.0  # position bounds see the centring
-                up.append(v * (bj - shift) / length[j])
-                lo.append(v * (bj + shift) / length[j])
-            hu, hl = np.concatenate(up) / gn, np.concatenate(lo) / gn
-            gj, hvec, two = gmat, np.concatenate([hu, hl]), (g1, hu, hl)
-        problem = qpsolvers.Problem(P=H, q=np.zeros(A.shape[1]), G=gj, h=hvec, A=A, b=b[:, j])
-        x = _run(problem, solver, j, spec, two)
+        ab = None
+        if bounds:
+            bj = {r: float(v[j]) for r, v in bounds.items()}
+            ab = axis_bounds(bj, alpha, ts, float(offset[j]), float(length[j]))
+        problem = qpsolvers.Problem(P=H, q=np.zeros(A.shape[1]), A=A, b=b[:, j])
+        x = _solve_axis(problem, solver, j, spec, smap, ab, subdivisions)
         out[:, :, j] = (svec * x).reshape(n, d + 1) * length[j]
     out[:, 0, :] += offset
     return out
 
 
-def _run(problem, solver: str, axis: int, spec: ProblemSpec, two_sided=None) -> np.ndarray:
+def _solve_axis(problem, solver, axis, spec, smap, ab, subdivisions) -> np.ndarray:
+    """One axis: equality-constrained QP, with the bounds of ``ab`` refined adaptively.
+
+    Each round solves with the Bernstein rows of the current sub-intervals (lazily, see
+    :func:`_run`, warm started from the previous round's answer) and halves the sub-intervals
+    whose hull is at the bound but loose (:func:`trajgen._bounds.split_mask`); it stops when
+    none is left, so the bound holds everywhere and an active bound is reached to 0.1 %.
+    """
+    import qpsolvers
+
+    if ab is None:
+        return _run(problem, solver, axis, spec, None)
+    iv = Intervals.uniform(spec.num_segments, sorted(ab.limit), subdivisions)
+    x = None
+    for _ in range(MAX_ROUNDS):
+        g, hu, hl, _ = build_rows(smap, spec.degree, ab, iv)
+        g1, gn = _row_normalize(g)
+        hu, hl = hu / gn, hl / gn
+        full = qpsolvers.Problem(
+            P=problem.P,
+            q=problem.q,
+            G=sp.vstack([g1, -g1], format="csc"),
+            h=np.concatenate([hu, hl]),
+            A=problem.A,
+            b=problem.b,
+        )
+        x = _run(full, solver, axis, spec, (g1.tocsc(), hu, hl), x0=x)
+        mask = split_mask(smap, spec.degree, ab, iv, x)
+        if not mask.any():
+            break
+        iv = iv.split(mask)
+    return x
+
+
+def _run(
+    problem, solver: str, axis: int, spec: ProblemSpec, two_sided=None, x0=None
+) -> np.ndarray:
     """Solve one axis; an unsolved problem raises InfeasibleError with solver and status.
 
     With bound rows ``two_sided = (G1, hu, hl)`` (``-hl <= G1 x <= hu``) the rows are added
     lazily (cutting planes): solve with the rows found so far, add every row the answer violates
     or nearly reaches, repeat.  Each sub-problem is a relaxation of the full QP, so an answer
     that satisfies all rows is the optimum of the full QP, and an infeasible sub-problem proves
-    the full one infeasible.  Only a few of the many Bernstein rows are ever active.
+    the full one infeasible.  Only a few of the many Bernstein rows are ever active.  With a
+    previous answer ``x0`` the rows it nearly reaches or violates are taken from the start.
     """
     if two_sided is None:
         return _ladder(problem, solver, axis, spec, None)
@@ -154,6 +193,9 @@ def _run(problem, solver: str, axis: int, spec: ProblemSpec, two_sided=None) -> 
     g1 = sp.csr_matrix(g1)
     scale = 1.0 + np.abs(hu) + np.abs(hl)
     sel = np.zeros(g1.shape[0], dtype=bool)
+    if x0 is not None:
+        v = g1 @ x0
+        sel = (hu - v < CUT_MARGIN * scale) | (hl + v < CUT_MARGIN * scale)
     for _ in range(CUT_ROUNDS):
         if sel.any():
             gs = g1[sel]
@@ -206,7 +248,7 @@ def _osqp_two_sided(problem, two_sided, settings, initvals):
         lo.append(problem.b)
         up.append(problem.b)
     solver = osqp.OSQP()
-    with warnings.catch_warnings():
+    with warnings.catch_warnings(), silenced("OSQP"):
         warnings.simplefilter("ignore")
         solver.setup(
             P=sp.triu(problem.P, format="csc"),
@@ -237,8 +279,8 @@ def _solve_once(problem, solver, axis, spec, settings, initvals, two_sided=None,
         if solver == "osqp" and two_sided is not None:
             found, status, x, duals = _osqp_two_sided(problem, two_sided, settings, initvals)
         else:
-            kwargs = dict(settings) if solver == "osqp" else {}
-            with warnings.catch_warnings():
+            kwargs = dict(settings) if solver == "osqp" else {"verbose": False}
+            with warnings.catch_warnings(), silenced(solver):
                 warnings.simplefilter("ignore")
                 sol = qpsolvers.solve_problem(problem, solver=solver, initvals=initvals, **kwargs)
             found, x = bool(sol.found), sol.x
@@ -259,13 +301,10 @@ def _solve_once(problem, solver, axis, spec, settings, initvals, two_sided=None,
         if not last:
             return x, duals, False
     if not found or not usable:
-        hint = "the bounds may be infeasible for these waypoints and times"
-        if spec.num_coefficients == spec.num_constraints:
-            hint = (
-                f"the equality constraints alone fix the trajectory (degree {spec.degree}, "
-                f"continuity {spec.continuity}); lower continuity or raise degree to leave room "
-                "for bounds"
-            )
+        hint = (
+            "the bounds may be infeasible for these waypoints and times (raise the degree, "
+            "lower the continuity or allow more time)"
+        )
         raise InfeasibleError(
             f"solver {solver!r} found no solution on axis {axis} (status: {status}); {hint}"
         )
@@ -325,6 +364,24 @@ def _row_normalize(m: sp.spmatrix) -> tuple[sp.csr_matrix, np.ndarray]:
     return sp.csr_matrix(sp.diags(1.0 / rn) @ m), rn
 
 
+def _hermite_map(spec: ProblemSpec, w: np.ndarray, alpha: np.ndarray, keep, dsc) -> SegmentMap:
+    """Knot-derivative unknowns: ``c_i = Binv S_i [z_i; z_{i+1}]`` with the waypoints fixed;
+    ``x`` are the kept (not fixed to zero), Jacobi-scaled entries of ``z``."""
+    n, m = spec.num_segments, spec.order
+    k = m - 1
+    binv, _ = hermite_matrices(m)
+    free = [a for a in range(2 * m) if a % m != 0]
+    ap = alpha[:, None] ** (np.array(free) % m)[None, :]  # (N, 2k)
+    full_cols = np.arange(n)[:, None] * k + np.arange(2 * k)[None, :]
+    red = np.cumsum(keep) - 1
+    scale = np.zeros(keep.size)
+    scale[keep] = dsc
+    C = binv[None, :, free] * (ap * scale[full_cols])[:, None, :]
+    cols = np.where(keep[full_cols], red[full_cols], 0)
+    c0 = binv[None, :, 0] * w[:-1, None] + binv[None, :, m] * w[1:, None]
+    return SegmentMap(C, cols, c0, int(keep.sum()))
+
+
 def _solve_hermite_qp(spec, bounds, solver, subdivisions, ts, offset, length) -> np.ndarray:
     """Knot-derivative QP (see :mod:`trajgen.qp_hermite`), one axis at a time."""
     import qpsolvers
@@ -335,28 +392,26 @@ def _solve_hermite_qp(spec, bounds, solver, subdivisions, ts, offset, length) ->
     z = np.zeros((n + 1, m, dim))
     for j in range(dim):
         w = (spec.waypoints[:, j] - offset[j]) / length[j]
-        bj = {r: float(v[j]) for r, v in (bounds or {}).items()}
-        P, q, G, hu, hl, A, b, keep = hermite_qp_matrices(
-            spec, w, bj, subdivisions, ts, float(offset[j]), float(length[j])
+        P, q, _, _, _, A, b, keep = hermite_qp_matrices(
+            spec, w, {}, subdivisions, ts, float(offset[j]), float(length[j])
         )
         P = P.tocsc()[keep][:, keep]
         dsc = 1.0 / np.sqrt(P.diagonal())
         D = sp.diags(dsc)
         P = sp.csc_matrix(D @ P @ D)
         q = dsc * q[keep]
-        gmat, hvec, two = None, None, None
-        if G.shape[0]:
-            g1, gn = _row_normalize(G.tocsc()[:, keep] @ D)
-            gmat = sp.vstack([g1, -g1], format="csc")
-            hvec = np.concatenate([hu / gn, hl / gn])
-            two = (g1.tocsc(), hu / gn, hl / gn)
         amat, bvec = None, None
         if A is not None:
             amat, an = _row_normalize(A.tocsc()[:, keep] @ D)
             amat, bvec = amat.tocsc(), b / an
-        problem = qpsolvers.Problem(P=P, q=q, G=gmat, h=hvec, A=amat, b=bvec)
+        ab: AxisBounds | None = None
+        if bounds:
+            bj = {r: float(v[j]) for r, v in bounds.items()}
+            ab = axis_bounds(bj, alpha, ts, float(offset[j]), float(length[j]))
+        smap = _hermite_map(spec, w, alpha, keep, dsc)
+        problem = qpsolvers.Problem(P=P, q=q, A=amat, b=bvec)
         x = np.zeros((n + 1) * k)
-        x[keep] = dsc * _run(problem, solver, j, spec, two)
+        x[keep] = dsc * _solve_axis(problem, solver, j, spec, smap, ab, subdivisions)
         z[:, 1:, j] = x.reshape(n + 1, k) * length[j]
         z[:, 0, j] = spec.waypoints[:, j] - offset[j]
     coeffs = coefficients_from_knots(z, alpha, m)
