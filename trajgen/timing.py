@@ -29,6 +29,21 @@ def cost_gradient(
     return hermite_cost_gradient(spec, z)
 
 
+#: A repeated waypoint (zero-length segment) means "hover there": its segment lasts at least this
+#: fraction of the mean heuristic duration of the moving segments (1 s if nothing moves).
+MIN_DWELL_FRACTION = 0.1
+
+
+def _dwell_floor(waypoints: np.ndarray, h0: np.ndarray) -> np.ndarray:
+    """(N,) lower bound of each duration: :data:`MIN_DWELL_FRACTION` of the mean moving
+    duration on zero-length segments, 0 elsewhere."""
+    w = waypoints[:, : min(waypoints.shape[1], 3)]
+    still = np.linalg.norm(np.diff(w, axis=0), axis=1) == 0
+    moving = h0[~still]
+    dwell = MIN_DWELL_FRACTION * float(moving.mean()) if moving.size else 1.0
+    return np.where(still, dwell, 0.0)
+
+
 def heuristic_durations(
     waypoints: np.ndarray, v_max: float, a_max: float | None = None
 ) -> np.ndarray:
@@ -80,6 +95,11 @@ def allocate_times(
         Time of the first waypoint.
     optimize : bool
         False returns the heuristic guess.
+
+    A repeated waypoint (a zero-length segment in x, y, z) is a hover there: its segment lasts
+    at least :data:`MIN_DWELL_FRACTION` (10 %) of the mean heuristic duration of the moving
+    segments (1 s if nothing moves), also after the optimization, which would otherwise
+    shrink it towards zero length (and the acceleration around it without bound).
     """
     w = as_waypoints(waypoints)
     if time_weight is not None and total_time is not None:
@@ -96,26 +116,32 @@ def allocate_times(
         if not np.isfinite(tw) or tw <= 0:
             raise MicroflightError(f"time_weight: must be positive and finite, got {time_weight!r}")
     problem_spec(w, np.concatenate([[0.0], np.cumsum(h0)]), order)  # checks order & size
-    if not optimize or h0.size == 1 and time_weight is None:
-        return start_time + np.concatenate([[0.0], np.cumsum(h0)])
+    floor = _dwell_floor(w, h0)
+    h0 = np.maximum(h0, floor)
     t_total = float(h0.sum())
+    spare = t_total - float(floor.sum())  # the time the optimizer may redistribute
+    if not optimize or h0.size == 1 and time_weight is None or spare <= 0:
+        return start_time + np.concatenate([[0.0], np.cumsum(h0)])
     ref = cost_gradient(w, np.concatenate([[0.0], np.cumsum(h0)]), order=order)[0]
     ref = ref if ref > 0 else 1.0
 
+    # durations h = floor + (a free part): exp(u), or the spare time split by softmax(u)
     def durations(u: np.ndarray) -> np.ndarray:
         if time_weight is not None:
-            return np.exp(u)
+            return floor + np.exp(u)
         e = np.exp(u - u.max())
-        return t_total * e / e.sum()
+        return floor + spare * e / e.sum()
 
     def objective(u: np.ndarray) -> tuple[float, np.ndarray]:
         h = durations(u)
+        part = h - floor
         j, g = cost_gradient(w, np.concatenate([[0.0], np.cumsum(h)]), order=order)
         if time_weight is not None:
-            return (j + tw * h.sum()) / ref, (g + tw) * h / ref
-        return j / ref, h * (g - np.dot(g, h) / t_total) / ref
+            return (j + tw * h.sum()) / ref, (g + tw) * part / ref
+        return j / ref, part * (g - np.dot(g, part) / spare) / ref
 
-    u0 = np.log(h0)
+    extra = h0 - floor
+    u0 = np.log(np.maximum(extra, 1e-3 * max(float(extra.max()), 1e-12)))
     res = minimize(
         objective,
         u0,

@@ -136,15 +136,12 @@ def run(args: argparse.Namespace) -> int:
     if allocated:
         times = trajgen.allocate_times(waypoints, v_max=v_max, a_max=args.a_max, order=order)
     bounds = parse_bounds(args.bounds) if args.bounds else None
-    continuity = args.continuity
-    if bounds and continuity is None:
-        continuity = order
     traj = trajgen.minimum_derivative(
         waypoints,
         times,
         order=order,
         degree=args.degree,
-        continuity=continuity,
+        continuity=args.continuity,
         bounds=bounds,
         solver=args.solver,
     )
