@@ -249,9 +249,12 @@ def test_infeasible_bounds_raise_infeasible_error_naming_solver_and_status():
         trajgen.min_snap(w, [0.0, 1.0, 2.0], continuity=4, bounds={1: 0.5})
 
 
-def test_bounds_need_room_explained():
-    with pytest.raises(trajgen.InfeasibleError, match="continuity"):
-        trajgen.min_snap([[0.0], [1.0], [2.0]], [0.0, 1.0, 2.0], bounds={1: 0.5})
+def test_bounds_without_freedom_name_the_binding_derivative():
+    """Contract change (issue 13): with bounds and default continuity the problem has room, so
+    the old "the equality constraints alone fix the trajectory" case needs an explicit
+    continuity; its unique answer is checked against the bounds."""
+    with pytest.raises(trajgen.InfeasibleError, match=r"bounds\[1\].*velocity.*axis 0"):
+        trajgen.min_snap([[0.0], [1.0], [2.0]], [0.0, 1.0, 2.0], degree=7, continuity=6, bounds={1: 0.5})
 
 
 def test_repeated_waypoint_and_single_segment_are_valid():

@@ -119,6 +119,11 @@ class ProblemSpec:
         )
 
 
+#: Free coefficients per axis a bounded problem's default degree leaves: one is not enough room
+#: (the only free term of a rest-to-rest segment, s^m (1-s)^m, is symmetric and cannot lower
+#: both speed or both acceleration peaks), two are.
+MIN_BOUND_FREEDOM = 2
+
 #: Highest segment degree accepted (and tried when a bounded problem picks its degree).
 MAX_DEGREE = 20
 
@@ -146,8 +151,8 @@ def problem_spec(
     Defaults: ``degree = 2*order - 1``, ``continuity = min(2*order - 2, degree - 1)`` and
     ``end_derivatives = order - 1``.  With ``bounded`` (bounds are given) the continuity
     defaults to ``min(order, degree - 1)`` and, when ``degree`` is not given either, the degree
-    is the smallest one from ``2*order - 1`` up whose segments have more coefficients than the
-    equality constraints fix (at least one free coefficient per axis: room for the bounds).
+    is the smallest one from ``2*order - 1`` up that leaves at least :data:`MIN_BOUND_FREEDOM`
+    (two) coefficients per axis free of the equality constraints: room for the bounds.
     """
     w = as_waypoints(waypoints)
     t = as_times(times)
@@ -163,7 +168,10 @@ def problem_spec(
         end_derivatives = as_int(end_derivatives, "end_derivatives", 0, 20)
     spec = _complete(w, t, m, d, continuity, end_derivatives, bounded)
     if bounded and degree is None:
-        while spec.num_coefficients <= spec.num_constraints and spec.degree < MAX_DEGREE:
+        while (
+            spec.num_coefficients < spec.num_constraints + MIN_BOUND_FREEDOM
+            and spec.degree < MAX_DEGREE
+        ):
             spec = _complete(w, t, m, spec.degree + 1, continuity, end_derivatives, bounded)
     d, c, e = spec.degree, spec.continuity, spec.end_derivatives
     if c > d:

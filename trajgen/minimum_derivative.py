@@ -75,10 +75,11 @@ def minimum_derivative(
         1..6; 2 acceleration, 3 jerk, 4 snap.
     degree : int, optional
         Segment degree, default ``2*order - 1``.  With ``bounds``, the default is the smallest
-        degree from ``2*order - 1`` up that leaves at least one coefficient per axis free of
-        the equality constraints: ``2*order - 1`` for minimum snap and minimum jerk through
-        three or more waypoints, ``2*order`` for a single segment (and for minimum
-        acceleration, ``order=2``).
+        degree from ``2*order - 1`` up that leaves at least two coefficients per axis free of
+        the equality constraints (room for the bounds): ``2*order - 1`` for minimum snap
+        through three or more waypoints and minimum jerk through four or more, ``2*order``
+        for minimum jerk through three and minimum acceleration through three or more,
+        ``2*order + 1`` for a single segment.
     continuity : int, optional
         Derivatives 1..continuity continuous at interior waypoints; default
         ``min(2*order - 2, degree - 1)`` without bounds and ``min(order, degree - 1)`` with
