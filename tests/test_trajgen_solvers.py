@@ -254,7 +254,9 @@ def test_bounds_without_freedom_name_the_binding_derivative():
     the old "the equality constraints alone fix the trajectory" case needs an explicit
     continuity; its unique answer is checked against the bounds."""
     with pytest.raises(trajgen.InfeasibleError, match=r"bounds\[1\].*velocity.*axis 0"):
-        trajgen.min_snap([[0.0], [1.0], [2.0]], [0.0, 1.0, 2.0], degree=7, continuity=6, bounds={1: 0.5})
+        trajgen.min_snap(
+            [[0.0], [1.0], [2.0]], [0.0, 1.0, 2.0], degree=7, continuity=6, bounds={1: 0.5}
+        )
 
 
 def test_repeated_waypoint_and_single_segment_are_valid():
