@@ -89,3 +89,24 @@ def test_scale_to_limits_meets_the_tightest_limit_exactly():
 def test_allocate_times_rejects_bad_input(kwargs, match):
     with pytest.raises(ValueError, match=match):
         trajgen.allocate_times([[0, 0, 0], [1, 0, 0], [2, 0, 0]], **kwargs)
+
+
+@pytest.mark.parametrize("kwargs", [{}, {"time_weight": 1e-3}, {"total_time": 10.0}])
+def test_repeated_waypoint_gets_a_dwell_not_a_vanishing_segment(kwargs):
+    """Issue 17 row H2: a repeated waypoint (hover) got a 3.4e-11 s segment (or a crash on
+    non-increasing times).  Its dwell is at least the documented minimum, and the peak
+    acceleration stays below that of stopping at rest on the shortest moving leg (the
+    analytic rest-to-rest minimum-snap peak, 7.5132 d / T^2, of the profile
+    35 s^4 - 84 s^5 + 70 s^6 - 20 s^7)."""
+    from trajgen.timing import MIN_DWELL_FRACTION
+
+    w = np.array([[0, 0, 0.1], [0.1, 0, 0.15], [0.1, 0, 0.15], [0.2, 0.05, 0.1], [0, 0, 0.1]])
+    t = trajgen.allocate_times(w, v_max=0.1, **kwargs)
+    h = np.diff(t)
+    guess = np.diff(trajgen.allocate_times(w, v_max=0.1, optimize=False, **kwargs))
+    moving = np.linalg.norm(np.diff(w, axis=0), axis=1) > 0
+    assert h[1] >= MIN_DWELL_FRACTION * guess[moving].mean() * (1 - 1e-9)
+    traj = trajgen.min_snap(w, t)
+    dist = np.linalg.norm(np.diff(w, axis=0), axis=1)
+    rest_to_rest = 7.5132 * dist[moving] / h[moving] ** 2
+    assert trajgen.max_norm_derivative(traj, 2) <= rest_to_rest.max()
