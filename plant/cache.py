@@ -26,8 +26,19 @@ _UNITS = {"": 1, "B": 1, "K": 10**3, "M": 10**6, "G": 10**9, "T": 10**12,
 
 
 def parse_size(text: str | int | float) -> int:
-    """Bytes of a size such as ``1000``, ``"500M"``, ``"2G"``, ``"1.5GiB"`` (SI K/M/G/T,
-    binary Ki/Mi/Gi/Ti)."""
+    """Bytes of a size such as ``1000``, ``"500M"``, ``"2G"``, ``"1.5GiB"``.
+
+    Parameters
+    ----------
+    text
+        A number of bytes, or a string with an optional unit: SI K/M/G/T or binary Ki/Mi/Gi/Ti,
+        an optional trailing ``B``.
+
+    Returns
+    -------
+    int
+        The size in bytes.
+    """
     if isinstance(text, int | float) and not isinstance(text, bool):
         value, unit = float(text), ""
     else:
@@ -50,8 +61,19 @@ def max_size() -> int:
 
 @dataclasses.dataclass(frozen=True)
 class CacheEntry:
-    """One compiled block: ``name`` (``microflight_<key>``), ``size`` (bytes of library and
-    manifest), ``last_used`` (UTC), ``valid`` (library matches its manifest)."""
+    """One compiled block of the cache.
+
+    Parameters
+    ----------
+    name
+        ``microflight_<key>``.
+    size
+        Bytes of library and manifest.
+    last_used
+        Time of the last load (UTC).
+    valid
+        Whether the library matches its manifest.
+    """
 
     name: str
     size: int
@@ -61,8 +83,19 @@ class CacheEntry:
 
 @dataclasses.dataclass(frozen=True)
 class CacheInfo:
-    """``location``, total ``size`` (bytes), ``max_size`` (bytes) and ``entries`` (most
-    recently used first) of the cache."""
+    """What the cache holds.
+
+    Parameters
+    ----------
+    location
+        The cache directory.
+    size
+        Total bytes.
+    max_size
+        The size cap (bytes).
+    entries
+        The entries, most recently used first.
+    """
 
     location: Path
     size: int
@@ -123,7 +156,20 @@ def prune(max_bytes: int | str | None = None, keep: tuple[str, ...] = ()) -> int
     """Delete broken entries (no manifest, or a library of another size), build folders older
     than an hour, and then least recently used entries until the cache is at most ``max_bytes``
     (default :func:`max_size`); entries in ``keep`` and entries another process holds locked
-    are never deleted.  Returns the number of entries deleted."""
+    are never deleted.
+
+    Parameters
+    ----------
+    max_bytes
+        Size cap (bytes, or a size string such as ``"200M"``); default :func:`max_size`.
+    keep
+        Entry names never deleted.
+
+    Returns
+    -------
+    int
+        The number of entries deleted.
+    """
     limit = max_size() if max_bytes is None else parse_size(max_bytes)
     directory = cc.cache_dir()
     if not directory.is_dir():

@@ -19,7 +19,13 @@ def _size(text: str) -> int:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    """Options of ``microflight cache``."""
+    """Options of ``microflight cache``.
+
+    Parameters
+    ----------
+    p
+        The subcommand's parser.
+    """
     p.add_argument("action", choices=("info", "clear", "prune"),
                    help="info: list the entries; clear: delete them all; prune: delete least "
                         "recently used entries down to --max-size")
@@ -37,7 +43,18 @@ def _human(n: int) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Print the cache's contents, or clear or prune it."""
+    """Print the cache's contents, or clear or prune it.
+
+    Parameters
+    ----------
+    args
+        The parsed options.
+
+    Returns
+    -------
+    int
+        The exit status.
+    """
     from plant import cache
 
     if args.max_size is not None and args.action != "prune":
