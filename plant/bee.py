@@ -209,6 +209,21 @@ class BeePlusPlus(Robot):
         F = np.array(ca.evalf(gamma)).ravel() * self.k_f / math.cos(self.beta)
         return F, bool(float(ca.evalf(sat)))
 
+    def drive_level_function(self) -> ca.Function:
+        """``Function('actuator_map', [u], [gamma, saturated])``: the drive levels ``gamma``
+        (4,) in ``[0, 1]`` that the actuator model produces for command ``u = [f, tau]``.
+
+        Bena et al. 2022, eqs. (9)-(11) with the prioritized saturation of
+        :func:`prioritized_allocation`, with this robot's parameters: the same allocation the
+        simulator's :meth:`actuator_wrench` applies (``F_i = gamma_i F_max``).  This is the
+        on-board map from command to wing drive levels that ``controllers.export_c`` exports.
+        """
+        u = ca.SX.sym("u", 4)
+        gamma, saturated = prioritized_allocation(u, self.k_f, self.beta, self.d1, self.d2,
+                                                  self.d3)
+        return ca.Function("actuator_map", [u], [gamma, saturated], ["u"],
+                           ["gamma", "saturated"])
+
     def actuator_parameters(self) -> np.ndarray:
         """``theta = [beta, d1, d2, d3, F_max]``."""
         return np.array([self.beta, self.d1, self.d2, self.d3, self.wing_force_max])

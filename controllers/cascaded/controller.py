@@ -195,14 +195,28 @@ class BeeCascaded:
                 f"feedforward={self.feedforward!r}, gyroscopic={self.gyroscopic})")
 
     def initial_state(self, y0: np.ndarray, r0: np.ndarray) -> np.ndarray:
-        """Zero integral; raises ``ValueError`` for a malformed or non-finite ``y0`` / ``r0``."""
+        """Zero integral (:meth:`initial_state_function`); raises ``MicroflightError`` for a
+        malformed or non-finite ``y0`` / ``r0``."""
         for name, arr, dim in (("y0", y0, sg.MEAS_DIM), ("r0", r0, sg.REF_DIM)):
             a = np.asarray(arr, dtype=float)
             if a.shape != (dim,):
                 raise MicroflightError(f"{name} must have shape ({dim},), got {a.shape}")
             if not np.all(np.isfinite(a)):
                 raise MicroflightError(f"{name} contains non-finite values: {a}")
-        return np.zeros(N_STATE)
+        f = self.initial_state_function()
+        return np.asarray(f(np.asarray(y0, dtype=float), np.asarray(r0, dtype=float)),
+                          dtype=float).ravel()
+
+    def initial_state_function(self) -> ca.Function:
+        """``Function('initial_state', [y0, r0], [xc0])``: the integral of eq. 4 starts at zero."""
+        y0, r0 = ca.SX.sym("y0", sg.MEAS_DIM), ca.SX.sym("r0", sg.REF_DIM)
+        return ca.Function("initial_state", [y0, r0], [ca.SX.zeros(N_STATE)], ["y0", "r0"],
+                           ["xc0"])
+
+    @property
+    def state_names(self) -> list[str]:
+        """Names of the state entries: the integral ``xi`` of the position error (m s)."""
+        return ["xi_x", "xi_y", "xi_z"]
 
     # -- the controller ------------------------------------------------------------------------
     def _feedforward_rates(self, q, omega, r, psi_d, dpsi_d, ddpsi_d):

@@ -181,26 +181,34 @@ class SingleLoopAdaptive:
         return SingleLoopAdaptive(self.robot, gains=gains, adaptive=self.adaptive, rate=self.rate)
 
     def initial_state(self, y0: np.ndarray, r0: np.ndarray) -> np.ndarray:
-        """State at t = 0: ``T_f`` at the thrust of the measured acceleration (``|a + g n3|``,
-        plus ``T^_o``), estimates at ``gains.a0, tau_o0``, filters at their steady values."""
+        """State at t = 0 (:meth:`initial_state_function`) with input validation.
+
+        Raises :class:`microflight.MicroflightError` for a malformed or non-finite ``y0`` or
+        ``r0``.
+        """
         y0 = self._check("y0", y0, MEAS_DIM)
-        self._check("r0", r0, REF_DIM)
-        g = self.gains
-        acc = y0[MEAS_ACC] + np.array([0.0, 0.0, GRAVITY])
-        t_f = float(np.linalg.norm(acc)) + g.a0[0]
-        if not self.adaptive:
-            return np.array([t_f])
-        q, M = self._predictor_signal_function(t_f, y0)
-        s = np.concatenate([np.asarray(q).ravel(), np.asarray(M).ravel(order="F")])
-        return np.concatenate([[t_f], g.a0, g.tau_o0, s, s])
+        r0 = self._check("r0", r0, REF_DIM)
+        return np.asarray(self._initial_state(y0, r0), dtype=float).ravel()
+
+    def initial_state_function(self) -> ca.Function:
+        """``Function('initial_state', [y0, r0], [xc0])``: ``T_f`` at the thrust of the measured
+        acceleration (``|a + g n3|``, plus ``T^_o``), estimates at ``gains.a0, tau_o0``, filters
+        at their steady values (the predictor signals of eq. (22) at ``y0``)."""
+        return self._initial_state
 
     @cached_property
-    def _predictor_signal_function(self) -> ca.Function:
-        t_f = ca.SX.sym("t_f")
-        y = ca.SX.sym("y", MEAS_DIM)
-        R = rotation_matrix(self._unit(y[MEAS_QUAT]))
-        q, M = laws.predictor_signals(y[MEAS_ACC], t_f, R, t_f - self.gains.a0[0])
-        return ca.Function("predictor_signals", [t_f, y], [q, M])
+    def _initial_state(self) -> ca.Function:
+        g = self.gains
+        y0, r0 = ca.SX.sym("y0", MEAS_DIM), ca.SX.sym("r0", REF_DIM)
+        t_f = ca.norm_2(y0[MEAS_ACC] + ca.DM([0.0, 0.0, GRAVITY])) + g.a0[0]
+        if self.adaptive:
+            R = rotation_matrix(self._unit(y0[MEAS_QUAT]))
+            q, M = laws.predictor_signals(y0[MEAS_ACC], t_f, R, t_f - g.a0[0])
+            s = ca.vertcat(q, ca.reshape(M, 9, 1))
+            xc0 = ca.vertcat(t_f, ca.DM(g.a0), ca.DM(g.tau_o0), s, s)
+        else:
+            xc0 = ca.vertcat(t_f)
+        return ca.Function("initial_state", [y0, r0], [xc0], ["y0", "r0"], ["xc0"])
 
     def step_function(self) -> ca.Function:
         """``Function('step', [xc, y, r], [xc_next, u])`` (built once and cached)."""
