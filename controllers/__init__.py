@@ -1,9 +1,12 @@
-"""controllers: the Bee++ cascaded controller, the single-loop adaptive controller, their gains."""
+"""controllers: the Bee++ cascaded controller, the single-loop adaptive controller, their gains,
+and the C export of any controller (:func:`export_c`)."""
 
 from controllers.cascaded import BeeCascaded
 from controllers.cascaded.gains import BeeCascadedDesign, BeeCascadedGains, default_gains
 from controllers.defaults import register_default_gains
+from controllers.export import ExportedController, export_c
 from controllers.single_loop import SingleLoopAdaptive, SingleLoopGains
 
 __all__ = ["BeeCascaded", "BeeCascadedDesign", "BeeCascadedGains", "default_gains",
-           "register_default_gains", "SingleLoopAdaptive", "SingleLoopGains"]
+           "ExportedController", "export_c", "register_default_gains", "SingleLoopAdaptive",
+           "SingleLoopGains"]

@@ -72,7 +72,8 @@ class GeneratedCode:
 _BODY = re.compile(r"/\* (?P<name>\w+):\(.*?\*/\n(?P<body>static int (?P<sym>casadi_f\d+)\("
                    r"const casadi_real\*\* arg, casadi_real\*\* res, casadi_int\* iw, "
                    r"casadi_real\* w, int mem\) \{\n.*?\n\}\n)", re.S)
-_WORK = r"int {name}_work\(.*?\*sz_arg = (\d+);.*?\*sz_res = (\d+);.*?\*sz_iw = (\d+);.*?\*sz_w = (\d+);"
+_WORK = (r"int {name}_work\(.*?\*sz_arg = (\d+);.*?\*sz_res = (\d+);.*?\*sz_iw = (\d+);"
+         r".*?\*sz_w = (\d+);")
 _AUX_DEF = re.compile(r"^(casadi_real|casadi_int|int|void) (casadi_\w+\()", re.M)
 
 

@@ -15,6 +15,7 @@ equals the Python flight shows the C code flies the same.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import subprocess
 import tempfile
 from pathlib import Path
@@ -23,13 +24,21 @@ import casadi as ca
 import numpy as np
 
 from microflight import MicroflightError
-from plant import Disturbances, Sensing, closed_loop_layout, closed_loop_parameters, closed_loop_step
-from plant import initial_closed_loop_state as _initial_state
+from plant import (
+    Disturbances,
+    Sensing,
+    closed_loop_layout,
+    closed_loop_parameters,
+    closed_loop_step,
+    initial_closed_loop_state,
+)
 from plant.quaternion import quat_from_euler_zyx
 from plant.rigid_body import state_vector
 from plant.signals import CMD_DIM, MEAS_DIM, REF_DIM
 
 _FUNCTIONS = ("step", "initial_state", "actuator_map")
+#: Controller steps per inner mapaccum of :func:`fly_exported`.
+_PIECE = 500
 
 
 def _adapter(name: str, real: str, n: int, has_map: bool) -> str:
@@ -85,7 +94,7 @@ int {ext}_work(ext_int *sz_arg, ext_int *sz_res, ext_int *sz_iw, ext_int *sz_w)
     return "\n".join(out) + "\n"
 
 
-def compile_shared(exported, build_dir=None, *, cflags=("-O2",)) -> Path:
+def compile_shared(exported, build_dir=None, *, cflags=("-std=c99", "-O2")) -> Path:
     """Compile the exported ``NAME.c`` and the CasADi adapter into a shared library.
 
     Parameters
@@ -93,9 +102,10 @@ def compile_shared(exported, build_dir=None, *, cflags=("-O2",)) -> Path:
     exported : ExportedController
         What :func:`controllers.export_c` wrote.
     build_dir : str or Path, optional
-        Where the adapter and the library go; default a new temporary directory.
+        Where the adapter, the objects and the library go; default a new temporary directory.
     cflags : tuple of str
-        Compiler flags besides ``-std=c99 -fPIC -shared``.
+        Flags ``NAME.c`` is compiled with (besides ``-fPIC``), e.g. ``("-std=c99", "-Wall",
+        "-Wextra", "-Werror", "-pedantic", "-O2")``; its object file is ``build_dir/NAME.o``.
 
     Returns
     -------
@@ -104,18 +114,27 @@ def compile_shared(exported, build_dir=None, *, cflags=("-O2",)) -> Path:
     """
     d = Path(tempfile.mkdtemp(prefix="mf-export-") if build_dir is None else build_dir)
     d.mkdir(parents=True, exist_ok=True)
-    adapter = d / f"{exported.name}_casadi_adapter.c"
-    adapter.write_text(_adapter(exported.name, exported.precision, exported.n_state,
+    name = exported.name
+    adapter = d / f"{name}_casadi_adapter.c"
+    adapter.write_text(_adapter(name, exported.precision, exported.n_state,
                                 exported.has_actuator_map))
-    lib = d / f"lib{exported.name}_{exported.precision}.so"
-    cmd = ["gcc", "-std=c99", "-fPIC", "-shared", *cflags, f"-I{exported.directory}",
-           str(exported.source), str(adapter), "-o", str(lib), "-lm"]
-    try:
-        subprocess.run(cmd, check=True, capture_output=True, text=True)
-    except FileNotFoundError:
-        raise MicroflightError("compiling the exported C needs gcc on the PATH") from None
-    except subprocess.CalledProcessError as exc:
-        raise MicroflightError(f"gcc failed on {exported.source}: {exc.stderr.strip()}") from None
+    obj, aobj = d / f"{name}.o", d / f"{name}_casadi_adapter.o"
+    # A library path is loaded once per process (dlopen): name it by its content.
+    digest = hashlib.sha256(exported.source.read_bytes() + adapter.read_bytes()
+                            + " ".join(cflags).encode()).hexdigest()[:12]
+    lib = d / f"lib{name}_{digest}.so"
+    if lib.exists():
+        return lib
+    inc = f"-I{exported.directory}"
+    for cmd in (["gcc", *cflags, "-fPIC", "-c", str(exported.source), "-o", str(obj)],
+                ["gcc", "-std=c99", "-O2", "-fPIC", inc, "-c", str(adapter), "-o", str(aobj)],
+                ["gcc", "-shared", str(obj), str(aobj), "-o", str(lib), "-lm"]):
+        try:
+            subprocess.run(cmd, check=True, capture_output=True, text=True)
+        except FileNotFoundError:
+            raise MicroflightError("compiling the exported C needs gcc on the PATH") from None
+        except subprocess.CalledProcessError as exc:
+            raise MicroflightError(f"{' '.join(cmd)} failed: {exc.stderr.strip()}") from None
     return lib
 
 
@@ -233,7 +252,7 @@ def fly_exported(robot, controller, reference, duration: float, *, step: ca.Func
     q0 = np.array(ca.evalf(quat_from_euler_zyx(0.0, 0.0, yaw0))).ravel()
     x_rb = state_vector(np.asarray(reference.initial_position(), float), np.zeros(3), q0,
                         np.zeros(3))
-    x0 = _initial_state(robot, controller, x_rb, R[0], sens, rng, disturbances)
+    x0 = initial_closed_loop_state(robot, controller, x_rb, R[0], sens, rng, disturbances)
     if initial_state is not None:
         y0 = (np.concatenate([x_rb[0:6], np.zeros(3), x_rb[6:13]]) if sens.ideal
               else x0[S["sensor"]][-MEAS_DIM:])
@@ -245,16 +264,34 @@ def fly_exported(robot, controller, reference, duration: float, *, step: ca.Func
     r, tick = ca.MX.sym("r", REF_DIM), ca.MX.sym("tick")
     nz, th, de = (ca.MX.sym(s, F.size1_in(i)) for s, i in (("noise", 3), ("theta", 4),
                                                            ("delta", 5)))
+    # The measurement part and the state update of the closed-loop step as separate SX
+    # functions (each keeps only the instructions it needs).
+    sx = F.sx_in()
+    sx_next, sx_log = F(*sx)
+    measure = ca.Function("measure", sx, [sx_log[meas]])
+    advance = ca.Function("advance", sx, [sx_next])
     base, xc = Z[:n_base], Z[n_base:]
-    _, log = F(ca.vertcat(base, ca.DM.zeros(CMD_DIM)), r, tick, nz, th, de)
-    xc_next, u = step(xc, log[meas], r)
-    x_next, _ = F(ca.vertcat(base, u), r, tick, nz, th, de)
+    y = measure(ca.vertcat(base, ca.DM.zeros(CMD_DIM)), r, tick, nz, th, de)
+    xc_next, u = step(xc, y, r)
+    x_next = advance(ca.vertcat(base, u), r, tick, nz, th, de)
     one = ca.Function("one", [Z, r, tick, nz, th, de],
                       [ca.vertcat(x_next[:n_base], xc_next), ca.vertcat(base[0:3], u)])
-    flight = one.mapaccum("flight", N)
     if x0.size != n_base + n_c:
         raise MicroflightError(f"controller state size {x0.size - n_base} != n_state {n_c}")
-    _, out = flight(x0, R.T, ticks, noise, np.repeat(theta[:, None], N, 1),
-                    np.repeat(np.asarray(delta, float)[:, None], N, 1))
-    out = np.asarray(out).T
+    # Two levels of mapaccum (CasADi builds one over >= 10 000 steps slowly): pieces of
+    # _PIECE steps, chained; the inputs are padded to whole pieces and the tail dropped.
+    m = min(_PIECE, N)
+    n_pad = -N % m
+    pad = (lambda a: np.hstack([a, np.repeat(a[:, -1:], n_pad, 1)])) if n_pad else (
+        lambda a: a)
+    inner = one.mapaccum("steps", m)
+    Zi, Ri, Ti, Ni = (ca.MX.sym(k, n, m) if k != "z" else ca.MX.sym(k, n)
+                      for k, n in (("z", Z.numel()), ("r", REF_DIM), ("t", 1),
+                                   ("n", nz.numel())))
+    zs, outs = inner(Zi, Ri, Ti, Ni, th, de)
+    piece = ca.Function("piece", [Zi, Ri, Ti, Ni, th, de], [zs[:, -1], outs])
+    flight = piece.mapaccum("flight", (N + n_pad) // m)
+    _, out = flight(x0, pad(R.T), pad(ticks), pad(noise), theta, np.asarray(delta, float))
+    out = np.asarray(out)[:, :N]
+    out = out.T
     return InLoopFlight(t=t, position=out[:, 0:3], command=out[:, 3:7])

@@ -21,7 +21,7 @@ from microflight import MicroflightError
 
 #: Subcommands in the order ``--help`` lists them.
 SUBCOMMANDS: tuple[str, ...] = ("trajectory", "compare", "reproduce", "fly", "stability", "sweep",
-                               "cache")
+                               "cache", "export")
 
 
 class UserError(MicroflightError):

@@ -1,0 +1,76 @@
+"""``microflight export``: a controller (and the Bee++ drive-level map) as self-contained C99."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+from pathlib import Path
+
+from experiments.cli import UserError
+from experiments.registry import controller_names, robot_names
+
+HELP = ("export a controller as self-contained C99 (NAME.c, NAME.h, NAME.json, example_main.c, "
+        "Makefile): NAME_step, NAME_initial_state and, for the Bee++, NAME_actuator_map")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Options of ``microflight export``."""
+    p.add_argument("--robot", choices=list(robot_names()), required=True, help="robot")
+    p.add_argument("--controller", choices=list(controller_names()), required=True,
+                   help="controller")
+    p.add_argument("--name", required=True, metavar="NAME",
+                   help="C prefix of the entry points and macros (a C identifier)")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output directory")
+    p.add_argument("--gains", type=Path, default=None, metavar="FILE",
+                   help="JSON object of the controller's gain fields; a `microflight stability` "
+                   "gains file (BeeCascadedGains fields, SingleLoopGains under \"single_loop\") "
+                   "works too: the section whose keys are this controller's gains is used")
+    p.add_argument("--float", action="store_true",
+                   help="single precision (float) instead of double everywhere")
+
+
+def _gain_overrides(path: Path, gains) -> dict:
+    """The entries of the gains file that are fields of ``gains`` (a gains dataclass)."""
+    if not path.is_file():
+        raise UserError(f"--gains: no such file {str(path)!r}")
+    try:
+        data = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise UserError(f"--gains: {path} is not valid JSON ({exc})") from None
+    if not isinstance(data, dict):
+        raise UserError("--gains: the file must hold a JSON object")
+    fields = {f.name for f in dataclasses.fields(gains)}
+    flat = {k: v for k, v in data.items() if not isinstance(v, dict)}
+    candidates = [flat] + [v for v in data.values() if isinstance(v, dict)]
+    matching = [c for c in candidates if c and set(c) <= fields]
+    if len(matching) != 1:
+        raise UserError(f"--gains: expected one JSON object whose keys are {type(gains).__name__} "
+                        f"fields ({', '.join(sorted(fields))}); found {len(matching)} in {path}")
+    return matching[0]
+
+
+def run(args: argparse.Namespace) -> int:
+    """Export and print what was written."""
+    from controllers.export import export_c
+    from experiments.registry import make_controller, make_robot
+
+    robot = make_robot(args.robot)
+    controller = make_controller(args.controller, robot)
+    if args.gains is not None:
+        gains = getattr(controller, "gains", None)
+        if gains is None or not dataclasses.is_dataclass(gains) or not hasattr(gains, "replace"):
+            raise UserError(f"--gains: controller {args.controller!r} has no gains dataclass")
+        try:
+            gains = gains.replace(**_gain_overrides(args.gains, gains))
+        except (TypeError, ValueError) as exc:
+            raise UserError(f"--gains: {exc}") from None
+        controller = make_controller(args.controller, robot, gains=gains)
+    if args.out.exists() and not args.out.is_dir():
+        raise UserError(f"--out: {str(args.out)!r} exists and is not a directory")
+    exported = export_c(controller, args.out, name=args.name,
+                        precision="float" if args.float else "double")
+    for path in exported.files.values():
+        print(path)
+    print(f"build and run: make -C {exported.directory}")
+    return 0
