@@ -244,7 +244,9 @@ def test_float_export_flies_within_a_micrometre_of_double(tmp_path):
     the measurement and the controller's arithmetic perturbs the loop by ~1e-8 m; a stable loop
     does not accumulate it (same noise in both flights).  1 um is ~100x that and still ~100x
     below the motion-capture noise the controller sees; a float bug (a wrong constant, a
-    truncated gain) moves the robot by far more.
+    truncated gain) moves the robot by far more.  Measured: 0.6 nm here;
+    benchmarks/export_timing.py gives 15 nm (Bee++, single loop) and 0.3-0.35 um on the RoboBee,
+    whose 10-kHz state updates lose most to the rounding of their tiny per-step increments.
     """
     robot = plant.bee_plus_plus()
     ctrl = make_controller("cascaded", robot)
