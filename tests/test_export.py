@@ -314,6 +314,45 @@ def test_bad_arguments_raise_microflight_error(tmp_path):
         export_c(NoInitialState(), tmp_path, name="ok")
 
 
+class _StatelessPD:
+    """A stateless altitude PD (n_state = 0), to export the xc = NULL case."""
+
+    name, rate, n_state = "pd", 2000.0, 0
+
+    def __init__(self, robot) -> None:
+        self.robot = robot
+        xc, y, r = ca.SX.sym("xc", 0), ca.SX.sym("y", sg.MEAS_DIM), ca.SX.sym("r", sg.REF_DIM)
+        e = r[sg.REF_POS] - y[sg.MEAS_POS]
+        f = robot.mass * (sg.GRAVITY + 40.0 * e[2] - 9.0 * y[sg.MEAS_VEL][2])
+        self._f = ca.Function("step", [xc, y, r], [xc, ca.vertcat(f, -1e-6 * y[sg.MEAS_OMEGA])])
+
+    def step_function(self):
+        return self._f
+
+    def initial_state(self, y0, r0):
+        return np.zeros(0)
+
+    def initial_state_function(self):
+        y0, r0 = ca.SX.sym("y0", sg.MEAS_DIM), ca.SX.sym("r0", sg.REF_DIM)
+        return ca.Function("initial_state", [y0, r0], [ca.SX(0, 1)])
+
+
+def test_stateless_controller_exports_with_null_state(tmp_path):
+    ctrl = _StatelessPD(plant.robobee())
+    exported = export_c(ctrl, tmp_path / "pd", name="pd0")
+    assert exported.n_state == 0 and not exported.has_actuator_map
+    lib = ctypes.CDLL(str(compile_shared(exported, tmp_path / "b", cflags=STRICT)))
+    assert "#define pd0_N_STATE 0" in exported.header.read_text()
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        y, r = rng.standard_normal(sg.MEAS_DIM), rng.standard_normal(sg.REF_DIM)
+        u = np.zeros(4)
+        assert lib.pd0_step(None, _p(y), _p(r), None, _p(u)) == 0
+        np.testing.assert_allclose(u, np.asarray(ctrl.step_function()(np.zeros(0), y, r)[1])
+                                   .ravel(), rtol=1e-12)
+        lib.pd0_initial_state(_p(y), _p(r), None)
+
+
 def test_signal_layout_covers_plant_signals():
     for layout, dim in (("measurement", sg.MEAS_DIM), ("reference", sg.REF_DIM),
                         ("command", sg.CMD_DIM)):

@@ -220,7 +220,8 @@ def export_c(controller, directory, *, name: str, precision: str = "double"
     amap = _actuator_map_function(robot) if robot is not None else None
     n = int(controller.n_state)
     rate = float(controller.rate)
-    funcs = [step, init] + ([amap] if amap is not None else [])
+    # A stateless controller has nothing to initialize: no body (an unused static would warn).
+    funcs = [step] + ([init] if n else []) + ([amap] if amap is not None else [])
     code = generate(funcs, prefix=name, precision=precision)
     b = code.bodies
     real = precision
