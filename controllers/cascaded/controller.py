@@ -195,8 +195,18 @@ class BeeCascaded:
                 f"feedforward={self.feedforward!r}, gyroscopic={self.gyroscopic})")
 
     def initial_state(self, y0: np.ndarray, r0: np.ndarray) -> np.ndarray:
-        """Zero integral (:meth:`initial_state_function`); raises ``MicroflightError`` for a
-        malformed or non-finite ``y0`` / ``r0``."""
+        """Zero integral (:meth:`initial_state_function`).
+
+        Parameters
+        ----------
+        y0 : (16,) array_like
+            First measurement (:mod:`plant.signals` layout).
+        r0 : (22,) array_like
+            First reference sample.
+
+        Raises :class:`microflight.MicroflightError` for a malformed or non-finite ``y0`` or
+        ``r0``.
+        """
         for name, arr, dim in (("y0", y0, sg.MEAS_DIM), ("r0", r0, sg.REF_DIM)):
             a = np.asarray(arr, dtype=float)
             if a.shape != (dim,):

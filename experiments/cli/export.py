@@ -15,7 +15,13 @@ HELP = ("export a controller as self-contained C99 (NAME.c, NAME.h, NAME.json, e
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    """Options of ``microflight export``."""
+    """Options of ``microflight export``.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The subcommand's parser.
+    """
     p.add_argument("--robot", choices=list(robot_names()), required=True, help="robot")
     p.add_argument("--controller", choices=list(controller_names()), required=True,
                    help="controller")
@@ -51,7 +57,18 @@ def _gain_overrides(path: Path, gains) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Export and print what was written."""
+    """Export and print the files written.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options of :func:`add_arguments`.
+
+    Returns
+    -------
+    int
+        Exit status 0.
+    """
     from controllers.export import export_c
     from experiments.registry import make_controller, make_robot
 
