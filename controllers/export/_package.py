@@ -291,7 +291,10 @@ def _metadata(controller, robot, facts: dict, includes) -> dict:
         "robot": {"name": getattr(robot, "name", None), "class": type(robot).__name__,
                   "parameters": _jsonable(robot)},
         "controller": {"name": getattr(controller, "name", type(controller).__name__),
-                       "class": type(controller).__name__, "repr": repr(controller),
+                       "class": type(controller).__name__,
+                       "options": {k: v for k, v in sorted(vars(controller).items())
+                                   if not k.startswith("_")
+                                   and isinstance(v, bool | int | float | str)},
                        "gains": _jsonable(getattr(controller, "gains", None))},
         "includes": list(includes),
         "toolkit": {"microflight": microflight.__version__, "casadi": ca.__version__},
