@@ -38,6 +38,15 @@ def quasi_steady_force(coefficient, frequency, amplitude):
     """Cycle-averaged wing force ``f = C(alpha) nu^2 a^2 S_w`` (Bena et al. 2022, eq. (1)).
 
     ``coefficient`` is the lumped ``C(alpha) S_w`` (N s^2 / rad^2).
+
+    Parameters
+    ----------
+    coefficient : float or casadi.SX
+        Lumped ``C(alpha) S_w`` (N s^2 / rad^2).
+    frequency : float or casadi.SX
+        Flapping frequency nu (Hz).
+    amplitude : float or casadi.SX
+        Flapping amplitude a (rad).
     """
     return coefficient * frequency**2 * amplitude**2
 
@@ -49,6 +58,21 @@ def inclined_stroke_wrench(F, beta, d1, d2, d3, parasitic=True):
     ``F_i cos(beta)`` with the lever arms and signs of eq. (10); force ``sum F_i cos(beta)`` along
     b3 plus the parasitic b1 force ``sin(beta) (F1 - F2 + F3 - F4)`` of Sec. II-B (dropped when
     ``parasitic`` is False).  ``F`` is a (4,) SX/MX/DM vector.
+
+    Parameters
+    ----------
+    F : (4,) casadi vector
+        Wing-force magnitudes (N), wings 1..4.
+    beta : float or casadi.SX
+        Inclined-stroke-plane angle (rad).
+    d1 : float or casadi.SX
+        Roll lever arm (m).
+    d2 : float or casadi.SX
+        Pitch lever arm (m).
+    d3 : float or casadi.SX
+        Yaw lever arm (m).
+    parasitic : bool
+        Keep the parasitic b1 force of the inclined stroke planes.
     """
     cb, sb = ca.cos(beta), ca.sin(beta)
 
@@ -63,7 +87,23 @@ def inclined_stroke_wrench(F, beta, d1, d2, d3, parasitic=True):
 
 
 def inverse_actuator_mapping(gamma, k_f, beta, d1, d2, d3):
-    """``[f, tau] = M gamma`` (Bena et al. 2022, eq. (10)), with ``k_s = k_f tan(beta)``."""
+    """``[f, tau] = M gamma`` (Bena et al. 2022, eq. (10)), with ``k_s = k_f tan(beta)``.
+
+    Parameters
+    ----------
+    gamma : (4,) casadi vector
+        Drive levels of wings 1..4.
+    k_f : float or casadi.SX
+        Eq. (9) gain (N per unit drive level).
+    beta : float or casadi.SX
+        Inclined-stroke-plane angle (rad).
+    d1 : float or casadi.SX
+        Roll lever arm (m).
+    d2 : float or casadi.SX
+        Pitch lever arm (m).
+    d3 : float or casadi.SX
+        Yaw lever arm (m).
+    """
     k_s = k_f * ca.tan(beta)
 
     def signed_sum(signs):  # the sign rows of eq. (10), shared with eq. (2)
@@ -78,7 +118,23 @@ def inverse_actuator_mapping(gamma, k_f, beta, d1, d2, d3):
 
 
 def direct_actuator_mapping(u, k_f, beta, d1, d2, d3):
-    """``gamma = M^-1 [f, tau]`` (Bena et al. 2022, eq. (11)), as printed."""
+    """``gamma = M^-1 [f, tau]`` (Bena et al. 2022, eq. (11)), as printed.
+
+    Parameters
+    ----------
+    u : (4,) casadi vector
+        Command ``[f, tau_1, tau_2, tau_3]``.
+    k_f : float or casadi.SX
+        Eq. (9) gain: b3 force per unit drive level (N).
+    beta : float or casadi.SX
+        Inclined-stroke-plane angle (rad).
+    d1 : float or casadi.SX
+        Roll lever arm (m).
+    d2 : float or casadi.SX
+        Pitch lever arm (m).
+    d3 : float or casadi.SX
+        Yaw lever arm (m).
+    """
     k_s = k_f * ca.tan(beta)
     f, t1, t2, t3 = u[0], u[1], u[2], u[3]
     a, r, p, y = f / (4 * k_f), t1 / (4 * k_f * d1), t2 / (4 * k_f * d2), t3 / (4 * k_s * d3)
@@ -107,6 +163,23 @@ def prioritized_allocation(u, k_f, beta, d1, d2, d3, gamma_max=1.0):
     room left.  Yaw goes last because Bena et al. (Sec. IV-D) report that authority must be
     kept for position, roll and pitch stability first.  ``saturated`` is 1 when the command
     was not produced exactly.
+
+    Parameters
+    ----------
+    u : (4,) casadi vector
+        Command ``[f, tau_1, tau_2, tau_3]``.
+    k_f : float or casadi.SX
+        Eq. (9) gain (N per unit drive level).
+    beta : float or casadi.SX
+        Inclined-stroke-plane angle (rad).
+    d1 : float or casadi.SX
+        Roll lever arm (m).
+    d2 : float or casadi.SX
+        Pitch lever arm (m).
+    d3 : float or casadi.SX
+        Yaw lever arm (m).
+    gamma_max : float
+        Largest drive level (1: the per-wing force limit).
     """
     f = u[0]
     f_c = ca.fmin(ca.fmax(f, 0), 4 * k_f * gamma_max)
@@ -132,6 +205,19 @@ class BeePlusPlus(Robot):
 
     ``max_thrust`` is ``4 F_max cos(beta)``; ``max_torque`` (base class) is the torque each axis
     reaches alone at hover thrust with the prioritized allocation.
+
+    Attributes
+    ----------
+    beta : float
+        Inclined-stroke-plane angle (rad), 5 deg [Bena22, Sec. II-B].
+    d1, d2, d3 : float
+        Roll, pitch and yaw lever arms of the wing force centres (m).
+    wing_force_max : float
+        Per-wing force limit at the largest stroke (N).
+    flap_frequency : float
+        Flapping frequency nu (Hz).
+    stroke_max : float
+        Largest wingstroke angle, peak to peak (rad).
     """
 
     beta: float = P.BEE_BETA
@@ -169,7 +255,13 @@ class BeePlusPlus(Robot):
         return self.wing_force_max / (self.flap_frequency**2 * (self.stroke_max / 2) ** 2)
 
     def wing_amplitudes(self, wing_forces) -> np.ndarray:
-        """Flapping amplitudes (rad, half the wingstroke angle) giving these forces, eq. (1)."""
+        """Flapping amplitudes (rad, half the wingstroke angle) giving these forces, eq. (1).
+
+        Parameters
+        ----------
+        wing_forces : (4,) array_like
+            Cycle-averaged force magnitudes (N), non-negative.
+        """
         F = np.asarray(wing_forces, dtype=float)
         if np.any(F < 0):
             raise MicroflightError("wing_forces must be non-negative")
@@ -200,7 +292,13 @@ class BeePlusPlus(Robot):
         return np.array(ca.evalf(force)).ravel(), np.array(ca.evalf(torque)).ravel()
 
     def wing_forces(self, command) -> tuple[np.ndarray, bool]:
-        """Per-wing force magnitudes (N) the actuator produces for ``[f, tau]``, and the flag."""
+        """Per-wing force magnitudes (N) the actuator produces for ``[f, tau]``, and the flag.
+
+        Parameters
+        ----------
+        command : (4,) array_like
+            Command ``[f, tau_1, tau_2, tau_3]`` (N, N m).
+        """
         u = np.asarray(command, dtype=float)
         if u.shape != (4,):
             raise MicroflightError(f"command must be (4,), got {u.shape}")

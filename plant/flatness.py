@@ -47,6 +47,11 @@ def thrust_axis(t):
     direction is undefined and the printed formula divides by zero; ``n3`` is returned instead
     (level attitude), so the expression is finite for every input.  ``t`` may be the commanded
     force ``f_a`` (controller) or ``a + g n3`` (flatness): only its direction matters.
+
+    Parameters
+    ----------
+    t : (3,) casadi vector
+        Desired force ``f_a`` or ``a + g n3``.
     """
     n2 = ca.sumsqr(t)  # squared norms, so that derivatives stay finite at t = 0
     safe = ca.sqrt(ca.fmax(n2, FORCE_DIRECTION_EPS**2))
@@ -65,6 +70,13 @@ def heading_frame(t, psi):
     ``b1 = b2 x b3``.  In that region ``||b3 x x_psi|| >= sqrt(1 - 0.1**2)``, so no division by
     a small number happens anywhere on SO(3), and both constructions agree on which way b1
     points (towards +x_psi).
+
+    Parameters
+    ----------
+    t : (3,) casadi vector
+        Thrust direction (any length).
+    psi : casadi.SX
+        Yaw (rad).
     """
     b3 = thrust_axis(t)
     c, s = ca.cos(psi), ca.sin(psi)
@@ -83,7 +95,15 @@ def heading_frame(t, psi):
 
 def flat_rotation(a, psi):
     """Attitude ``R = [b1 b2 b3]`` of acceleration ``a`` and yaw ``psi``: :func:`heading_frame`
-    of ``t = a + g n3`` (Bena et al. 2022, eq. (6) form)."""
+    of ``t = a + g n3`` (Bena et al. 2022, eq. (6) form).
+
+    Parameters
+    ----------
+    a : (3,) casadi vector
+        Inertial acceleration (m/s^2).
+    psi : casadi.SX
+        Yaw (rad).
+    """
     return heading_frame(a + ca.vertcat(0, 0, GRAVITY), psi)
 
 
@@ -93,7 +113,19 @@ def _time_derivative(expr, z, dz):
 
 
 def flat_outputs_to_state(flat, yaw, mass, J):
-    """``(q, omega, domega, thrust, torque)`` of the flat outputs (module docstring)."""
+    """``(q, omega, domega, thrust, torque)`` of the flat outputs (module docstring).
+
+    Parameters
+    ----------
+    flat : (15,) casadi vector
+        ``[p, v, a, j, s]`` (inertial, SI).
+    yaw : (3,) casadi vector
+        ``[psi, psi', psi'']``.
+    mass : float
+        Mass (kg).
+    J : (3, 3) array
+        Inertia (kg m^2).
+    """
     a, j, s = flat[6:9], flat[9:12], flat[12:15]
     psi, dpsi, ddpsi = yaw[0], yaw[1], yaw[2]
     R = flat_rotation(a, psi)
@@ -121,13 +153,30 @@ def flat_function(robot) -> ca.Function:
     ``flat = [p, v, a, j, s]`` (inertial, SI), ``yaw = [psi, psi', psi'']``; ``omega`` and
     ``domega`` are body-frame, ``thrust`` in N along b3, ``torque`` body-frame N m.  Only mass and
     inertia of ``robot`` enter.
+
+    Parameters
+    ----------
+    robot : plant.Robot
+        Its mass and inertia enter (cached per value).
     """
     return _flat_function(float(robot.mass), tuple(np.asarray(robot.inertia, float).ravel()))
 
 
 @dataclasses.dataclass(frozen=True)
 class FlatInputs:
-    """Flat-output feedforward along a reference, one row per sample (K, .)."""
+    """Flat-output feedforward along a reference, one row per sample (K, .).
+
+    Attributes
+    ----------
+    quaternion : (K, 4) ndarray
+        Attitude ``[w, x, y, z]``.
+    angular_velocity, angular_acceleration : (K, 3) ndarray
+        Body rates (rad/s) and their derivative (rad/s^2).
+    thrust : (K,) ndarray
+        Thrust along b3 (N).
+    torque : (K, 3) ndarray
+        Body torque (N m).
+    """
 
     quaternion: np.ndarray
     angular_velocity: np.ndarray
@@ -152,6 +201,13 @@ def flat_inputs(robot, ref_samples: np.ndarray) -> FlatInputs:
 
     The yaw comes from :func:`plant.signals.resolve_yaw` at the reference position (for a
     pointing reference: eq. (20) with zero yaw derivatives).
+
+    Parameters
+    ----------
+    robot : plant.Robot
+        The robot (mass, inertia).
+    ref_samples : (K, 22) ndarray
+        Reference samples in the layout of :mod:`plant.signals`.
     """
     R = np.asarray(ref_samples, dtype=float)
     if R.ndim != 2 or R.shape[1] != REF_DIM or not np.all(np.isfinite(R)):

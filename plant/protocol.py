@@ -40,5 +40,13 @@ class Controller(Protocol):
         ...
 
     def initial_state(self, y0: np.ndarray, r0: np.ndarray) -> np.ndarray:
-        """Controller state at t = 0 given the first measurement and reference sample."""
+        """Controller state at t = 0 given the first measurement and reference sample.
+
+        Parameters
+        ----------
+        y0 : (16,) ndarray
+            First measurement (``plant.signals`` layout).
+        r0 : (22,) ndarray
+            First reference sample.
+        """
         ...

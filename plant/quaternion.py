@@ -13,7 +13,13 @@ Sym = ca.SX | ca.MX | ca.DM
 
 
 def quat_multiply(p: Sym, q: Sym) -> Sym:
-    """Hamilton product ``p ⊗ q``."""
+    """Hamilton product ``p ⊗ q``.
+
+    Parameters
+    ----------
+    p, q : (4,) casadi vector
+        Quaternions ``[w, x, y, z]``.
+    """
     pw, pv = p[0], p[1:4]
     qw, qv = q[0], q[1:4]
     w = pw * qw - ca.dot(pv, qv)
@@ -22,12 +28,24 @@ def quat_multiply(p: Sym, q: Sym) -> Sym:
 
 
 def quat_conjugate(q: Sym) -> Sym:
-    """Conjugate ``q*`` (the inverse of a unit quaternion)."""
+    """Conjugate ``q*`` (the inverse of a unit quaternion).
+
+    Parameters
+    ----------
+    q : (4,) casadi vector
+        Quaternion ``[w, x, y, z]``.
+    """
     return ca.vertcat(q[0], -q[1], -q[2], -q[3])
 
 
 def rotation_matrix(q: Sym) -> Sym:
-    """Rotation matrix of a unit quaternion (body -> inertial), columns ``[b1 b2 b3]``."""
+    """Rotation matrix of a unit quaternion (body -> inertial), columns ``[b1 b2 b3]``.
+
+    Parameters
+    ----------
+    q : (4,) casadi vector
+        Unit quaternion ``[w, x, y, z]``.
+    """
     w, x, y, z = q[0], q[1], q[2], q[3]
     return ca.vertcat(
         ca.horzcat(1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
@@ -42,6 +60,11 @@ def quat_from_rotation_matrix(R: Sym) -> Sym:
     Shepperd's method: the largest of the four candidates ``4w², 4x², 4y², 4z²`` is used as the
     pivot, so no division by a small number happens anywhere on SO(3).  The branch is chosen with
     ``if_else`` so the expression stays a single symbolic graph.  The sign is fixed to ``w >= 0``.
+
+    Parameters
+    ----------
+    R : (3, 3) casadi matrix
+        Rotation matrix (body -> inertial).
     """
     tr = R[0, 0] + R[1, 1] + R[2, 2]
     cands = [1 + tr, 1 + R[0, 0] - R[1, 1] - R[2, 2], 1 - R[0, 0] + R[1, 1] - R[2, 2],
@@ -77,17 +100,39 @@ def quat_from_rotation_matrix(R: Sym) -> Sym:
 
 
 def quat_from_axis_angle(axis: Sym, angle: Sym) -> Sym:
-    """Quaternion of a rotation by ``angle`` (rad) about the unit vector ``axis``."""
+    """Quaternion of a rotation by ``angle`` (rad) about the unit vector ``axis``.
+
+    Parameters
+    ----------
+    axis : (3,) casadi vector
+        Unit rotation axis.
+    angle : casadi.SX or float
+        Rotation angle (rad).
+    """
     return ca.vertcat(ca.cos(angle / 2), ca.sin(angle / 2) * axis)
 
 
 def quat_kinematics(q: Sym, omega_body: Sym) -> Sym:
-    """``q̇ = ½ q ⊗ [0, ω]`` with ``ω`` in the body frame."""
+    """``q̇ = ½ q ⊗ [0, ω]`` with ``ω`` in the body frame.
+
+    Parameters
+    ----------
+    q : (4,) casadi vector
+        Attitude.
+    omega_body : (3,) casadi vector
+        Body angular velocity (rad/s).
+    """
     return 0.5 * quat_multiply(q, ca.vertcat(0, omega_body))
 
 
 def quat_from_euler_zyx(roll: Sym, pitch: Sym, yaw: Sym) -> Sym:
-    """Quaternion of Z-Y-X (yaw, then pitch, then roll) Euler angles."""
+    """Quaternion of Z-Y-X (yaw, then pitch, then roll) Euler angles.
+
+    Parameters
+    ----------
+    roll, pitch, yaw : casadi.SX or float
+        Euler angles (rad).
+    """
     cr, sr = ca.cos(roll / 2), ca.sin(roll / 2)
     cp, sp = ca.cos(pitch / 2), ca.sin(pitch / 2)
     cy, sy = ca.cos(yaw / 2), ca.sin(yaw / 2)
@@ -100,7 +145,13 @@ def quat_from_euler_zyx(roll: Sym, pitch: Sym, yaw: Sym) -> Sym:
 
 
 def euler_zyx(q: Sym) -> Sym:
-    """Z-Y-X Euler angles ``[roll, pitch, yaw]`` of a unit quaternion (yaw wrapped to (-pi, pi])."""
+    """Z-Y-X Euler angles ``[roll, pitch, yaw]`` of a unit quaternion (yaw wrapped to (-pi, pi]).
+
+    Parameters
+    ----------
+    q : (4,) casadi vector
+        Unit quaternion ``[w, x, y, z]``.
+    """
     w, x, y, z = q[0], q[1], q[2], q[3]
     roll = ca.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
     pitch = ca.asin(ca.fmin(ca.fmax(2 * (w * y - z * x), -1), 1))
@@ -109,7 +160,13 @@ def euler_zyx(q: Sym) -> Sym:
 
 
 def hat(v: Sym) -> Sym:
-    """Skew-symmetric matrix with ``hat(a) @ b == cross(a, b)``."""
+    """Skew-symmetric matrix with ``hat(a) @ b == cross(a, b)``.
+
+    Parameters
+    ----------
+    v : (3,) casadi vector
+        The vector a.
+    """
     return ca.vertcat(
         ca.horzcat(0, -v[2], v[1]),
         ca.horzcat(v[2], 0, -v[0]),
@@ -118,5 +175,11 @@ def hat(v: Sym) -> Sym:
 
 
 def vee(M: Sym) -> Sym:
-    """Inverse of ``hat`` for a skew-symmetric matrix."""
+    """Inverse of ``hat`` for a skew-symmetric matrix.
+
+    Parameters
+    ----------
+    M : (3, 3) casadi matrix
+        Skew-symmetric matrix.
+    """
     return ca.vertcat(M[2, 1], M[0, 2], M[1, 0])

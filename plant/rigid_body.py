@@ -42,6 +42,13 @@ def inertia_matrix(p: ca.SX | ca.MX, diagonal: bool = False) -> ca.SX | ca.MX:
 
     With ``diagonal`` the products of inertia are taken as structural zeros (a sparse diagonal
     matrix, which the simulator uses for robots whose inertia is diagonal: fewer operations).
+
+    Parameters
+    ----------
+    p : (7,) casadi vector
+        Rigid-body parameters ``[m, J_xx, J_yy, J_zz, J_xy, J_xz, J_yz]``.
+    diagonal : bool
+        Products of inertia as structural zeros.
     """
     if diagonal:
         return ca.diag(p[1:4])
@@ -53,7 +60,15 @@ def inertia_matrix(p: ca.SX | ca.MX, diagonal: bool = False) -> ca.SX | ca.MX:
 
 
 def rigid_body_parameters(mass: float, inertia: np.ndarray) -> np.ndarray:
-    """Parameter vector ``[m, J_xx, J_yy, J_zz, J_xy, J_xz, J_yz]`` of a mass and inertia matrix."""
+    """Parameter vector ``[m, J_xx, J_yy, J_zz, J_xy, J_xz, J_yz]`` of a mass and inertia matrix.
+
+    Parameters
+    ----------
+    mass : float
+        Mass (kg), positive.
+    inertia : (3, 3) array_like
+        Symmetric positive-definite inertia (kg m^2).
+    """
     J = np.asarray(inertia, dtype=float)
     if J.shape != (3, 3) or not np.all(np.isfinite(J)):
         raise MicroflightError(f"inertia must be a finite (3, 3) array, got shape {J.shape}")
@@ -74,6 +89,17 @@ def translational_acceleration(q, force_body, force_inertial, mass):
     Bena et al. 2022, eq. (3) line 2 (there ``F_b = f b3``) and Chirarattananon et al. 2014, eq. (2)
     / (13) (there ``F_b = m Gamma [eps_x, -eps_y, 1]``): the force is kept as a full body-frame
     vector so that the Bee++ parasitic ISP force and the RoboBee misalignment enter exactly.
+
+    Parameters
+    ----------
+    q : (4,) casadi vector
+        Attitude.
+    force_body : (3,) casadi vector
+        Body-frame force (N).
+    force_inertial : (3,) casadi vector
+        Inertial force (N).
+    mass : casadi.SX or float
+        Mass (kg).
     """
     return (rotation_matrix(q) @ force_body + force_inertial) / mass - ca.vertcat(0, 0, GRAVITY)
 
@@ -82,12 +108,31 @@ def angular_acceleration(J, J_inv, omega, torque):
     """Euler's equation ``omega' = J^-1 (tau - omega x J omega)``.
 
     Bena et al. 2022, eq. (3) line 4; Chirarattananon et al. 2014, eq. (1).
+
+    Parameters
+    ----------
+    J : (3, 3) casadi matrix
+        Inertia (kg m^2).
+    J_inv : (3, 3) casadi matrix
+        Its inverse.
+    omega : (3,) casadi vector
+        Body angular velocity (rad/s).
+    torque : (3,) casadi vector
+        Body torque (N m).
     """
     return J_inv @ (torque - ca.cross(omega, J @ omega))
 
 
 def inverse_inertia(p, diagonal: bool = False):
-    """``J^-1`` of the parameter vector (elementwise for a diagonal inertia)."""
+    """``J^-1`` of the parameter vector (elementwise for a diagonal inertia).
+
+    Parameters
+    ----------
+    p : (7,) casadi vector
+        Rigid-body parameters.
+    diagonal : bool
+        See :func:`inertia_matrix`.
+    """
     return ca.diag(1 / p[1:4]) if diagonal else ca.inv(inertia_matrix(p))
 
 
@@ -96,6 +141,19 @@ def rigid_body_rhs(x, w, p, J_inv=None, diagonal: bool = False):
 
     ``J_inv`` may be passed when it has already been formed (it is shared by RK4 stages);
     ``diagonal`` see :func:`inertia_matrix`.
+
+    Parameters
+    ----------
+    x : (13,) casadi vector
+        State ``[p, v, q, omega]``.
+    w : (9,) casadi vector
+        Body force (3), body torque (3) and inertial force (3).
+    p : (7,) casadi vector
+        Rigid-body parameters.
+    J_inv : casadi matrix, optional
+        Precomputed inverse inertia.
+    diagonal : bool
+        See :func:`inertia_matrix`.
     """
     J = inertia_matrix(p, diagonal)
     if J_inv is None:
@@ -124,6 +182,11 @@ def rotational_dynamics(J: np.ndarray) -> ca.Function:
 
     The quaternion kinematics and Euler's equation of :func:`rigid_body_rhs`
     (Bena et al. 2022, eq. (3) lines 3-4), for the stability tools.
+
+    Parameters
+    ----------
+    J : (3, 3) array
+        Inertia (kg m^2).
     """
     Jn = np.asarray(J, dtype=float)
     if Jn.shape == (3,):
@@ -142,7 +205,17 @@ def rotational_dynamics(J: np.ndarray) -> ca.Function:
 
 
 def rk4(rhs, x, h):
-    """One classical Runge-Kutta step of ``x' = rhs(x)`` of size ``h`` (symbolic)."""
+    """One classical Runge-Kutta step of ``x' = rhs(x)`` of size ``h`` (symbolic).
+
+    Parameters
+    ----------
+    rhs : callable
+        ``rhs(x)`` (symbolic).
+    x : casadi vector
+        State.
+    h : float
+        Step (s).
+    """
     k1 = rhs(x)
     k2 = rhs(x + h / 2 * k1)
     k3 = rhs(x + h / 2 * k2)
@@ -151,7 +224,13 @@ def rk4(rhs, x, h):
 
 
 def normalize_quaternion(x):
-    """Project the quaternion part of a rigid-body state back to unit norm."""
+    """Project the quaternion part of a rigid-body state back to unit norm.
+
+    Parameters
+    ----------
+    x : (13,) casadi vector
+        Rigid-body state.
+    """
     q = x[X_QUAT]
     return ca.vertcat(x[0:6], q / ca.norm_2(q), x[X_OMEGA])
 
@@ -176,7 +255,17 @@ def rk4_function(normalize: bool = True) -> ca.Function:
 
 def state_vector(position=(0.0, 0.0, 0.0), velocity=(0.0, 0.0, 0.0),
                  quaternion=(1.0, 0.0, 0.0, 0.0), angular_velocity=(0.0, 0.0, 0.0)) -> np.ndarray:
-    """Assemble a rigid-body state (13,) from its parts (the quaternion is normalized)."""
+    """Assemble a rigid-body state (13,) from its parts (the quaternion is normalized).
+
+    Parameters
+    ----------
+    position, velocity : (3,) array_like
+        Inertial position (m) and velocity (m/s).
+    quaternion : (4,) array_like
+        Attitude ``[w, x, y, z]`` (normalized here).
+    angular_velocity : (3,) array_like
+        Body angular velocity (rad/s).
+    """
     q = np.asarray(quaternion, dtype=float)
     if q.shape != (4,) or not np.all(np.isfinite(q)) or np.linalg.norm(q) == 0:
         raise MicroflightError(f"quaternion must be a finite non-zero (4,) array, got {quaternion}")

@@ -30,12 +30,32 @@ from plant.signals import GRAVITY
 
 
 def thrust_lag(Gamma, thrust_input, gamma):
-    """``Gamma' = gamma (T - Gamma)`` (Chirarattananon et al. 2014, Sec. III-A)."""
+    """``Gamma' = gamma (T - Gamma)`` (Chirarattananon et al. 2014, Sec. III-A).
+
+    Parameters
+    ----------
+    Gamma : casadi.SX
+        Normalized thrust state (m/s^2).
+    thrust_input : casadi.SX
+        Normalized thrust input T (m/s^2).
+    gamma : casadi.SX or float
+        Lag coefficient (1/s).
+    """
     return gamma * (thrust_input - Gamma)
 
 
 def misaligned_thrust_force(Gamma, eps_x, eps_y, mass):
-    """Body-frame force ``m Gamma [eps_x, -eps_y, 1]`` (Chirarattananon et al. 2014, eq. (13))."""
+    """Body-frame force ``m Gamma [eps_x, -eps_y, 1]`` (Chirarattananon et al. 2014, eq. (13)).
+
+    Parameters
+    ----------
+    Gamma : casadi.SX
+        Normalized thrust (m/s^2).
+    eps_x, eps_y : casadi.SX
+        Thrust misalignment (rad).
+    mass : casadi.SX
+        Mass (kg).
+    """
     return mass * Gamma * ca.vertcat(eps_x, -eps_y, 1)
 
 

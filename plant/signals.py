@@ -81,6 +81,13 @@ def pointing_yaw(position: ca.SX | ca.MX, point: ca.SX | ca.MX) -> ca.SX | ca.MX
 
     The paper prints ``tan^-1((r2p - r2) / (r1p - r1))``; we use the four-quadrant ``atan2`` so
     that targets behind the robot (r1p < r1) give the right heading instead of one off by pi.
+
+    Parameters
+    ----------
+    position : (3,) casadi vector
+        Robot position (m).
+    point : (3,) casadi vector
+        Target (m).
     """
     return ca.atan2(point[1] - position[1], point[0] - position[0])
 
@@ -126,6 +133,13 @@ def resolve_yaw(
     When the pointing flag is set, yaw comes from eq. 20 evaluated at the measured ``position``
     and its derivatives are zero: a real-time yaw reference carries no feedforward, as in
     Bena et al. 2022, Sec. IV-A ("the controller term J w_d_hat is turned off").
+
+    Parameters
+    ----------
+    ref : (22,) casadi vector
+        Reference sample.
+    position : (3,) casadi vector
+        Measured position (m).
     """
     w = ref[REF_POINTING]
     # The pointing yaw is only evaluated where the flag is set: atan2 has a 0/0 derivative when

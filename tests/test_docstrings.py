@@ -110,11 +110,11 @@ def test_every_parameter_is_documented(qualname, obj, sections):
     if isinstance(obj, tuple):  # a class: its constructor's parameters, in the class docstring
         cls, init = obj
         params = _parameters(init)
-        doc = cls.__doc__
+        # a subclass inherits its bases' documented fields (a dataclass's inherited fields)
+        params_doc = set().union(*(_documented(c.__doc__, sections) for c in cls.__mro__
+                                   if c.__module__.split(".")[0] in PACKAGES))
         if init.__doc__ and init.__doc__ != object.__init__.__doc__:
-            params_doc = _documented(doc, sections) | _documented(init.__doc__, sections)
-        else:
-            params_doc = _documented(doc, sections)
+            params_doc |= _documented(init.__doc__, sections)
     else:
         params = _parameters(obj)
         params_doc = _documented(obj.__doc__, sections)
