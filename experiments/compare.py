@@ -43,6 +43,27 @@ class ComparePoint:
 
     Errors are SI (m or rad, per the family's ``error``), means over flights that did not crash
     (``nan`` if all crashed); ``max_error`` is the largest over those flights.
+
+    Attributes
+    ----------
+    robot, controller, family : str
+        Names of the pair and the path family.
+    level : float
+        The family's level.
+    aggressiveness : float
+        Peak reference acceleration of that level.
+    rms_error, max_error : float
+        Mean RMS error and largest error over the flights that did not crash.
+    saturation : float
+        Mean fraction of saturated samples.
+    effort : float
+        Mean normalized control effort.
+    crash_rate : float
+        Fraction of the flights that crashed.
+    n_flights : int
+        Number of flights (seeds).
+    crash_reasons : tuple of str
+        Distinct crash reasons.
     """
 
     robot: str
@@ -65,6 +86,31 @@ class CompareResult:
 
     ``conditions`` (a :class:`experiments.FlightConditions`) is also readable as ``.sensing``
     and ``.disturbances``.
+
+    Attributes
+    ----------
+    points : list of ComparePoint
+        One per (pair, family, level).
+    summaries : list of FlightSummary
+        Every flight.
+    pairs : list of (str, str)
+        Flyable (robot, controller) pairs.
+    skipped : list of (str, str, str)
+        Pairs not flown, with the reason.
+    families : tuple of str
+        Path families flown.
+    seeds : tuple of int
+        Seeds per level.
+    conditions : FlightConditions
+        Sensing and disturbances.
+    factor : float
+        Degradation factor over the hover error.
+    baselines : dict
+        ``(robot, controller) -> (rms_position, rms_yaw)`` of the hover.
+    wall_time : float
+        Seconds the comparison took.
+    breakdowns, degradations : dict
+        ``(robot, controller, family) -> level`` (``None``: never).
     """
 
     points: list[ComparePoint]

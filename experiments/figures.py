@@ -27,7 +27,17 @@ DEG = 180.0 / math.pi
 
 
 def plot_path_3d(log, *, title: str = "", t0: float | None = None, t1: float | None = None):
-    """3-D path with reference and wall projections, and position against time below."""
+    """3-D path with reference and wall projections, and position against time below.
+
+    Parameters
+    ----------
+    log : plant.FlightLog
+        The flight.
+    title : str
+        Figure title.
+    t0, t1 : float, optional
+        Time window (s); open ends when ``None``.
+    """
     m = np.ones(log.t.shape, dtype=bool)
     if t0 is not None:
         m &= log.t >= t0
@@ -67,7 +77,15 @@ def plot_path_3d(log, *, title: str = "", t0: float | None = None, t1: float | N
 
 
 def plot_attitude(log, *, title: str = ""):
-    """Roll, pitch and yaw (deg) against time, with the yaw reference."""
+    """Roll, pitch and yaw (deg) against time, with the yaw reference.
+
+    Parameters
+    ----------
+    log : plant.FlightLog
+        The flight.
+    title : str
+        Figure title.
+    """
     fig, axes = plt.subplots(3, 1, figsize=(7.0, 5.0), sharex=True)
     labels = ("roll (°)", "pitch (°)", "yaw (°)")
     for i, a in enumerate(axes):
@@ -85,7 +103,17 @@ def plot_attitude(log, *, title: str = ""):
 
 
 def plot_yaw(log, *, title: str = "", t0: float | None = None):
-    """Yaw reference psi_d and yaw psi (deg), and the error psi_d - psi (Bena Figs. 8-9)."""
+    """Yaw reference psi_d and yaw psi (deg), and the error psi_d - psi (Bena Figs. 8-9).
+
+    Parameters
+    ----------
+    log : plant.FlightLog
+        The flight.
+    title : str
+        Figure title.
+    t0 : float, optional
+        Start of the plotted window (s).
+    """
     fig, (a, b) = plt.subplots(2, 1, figsize=(7.0, 4.5), sharex=True,
                                gridspec_kw={"height_ratios": [2, 1]})
     a.plot(log.t, log.reference_yaw * DEG, color=REF_COLOR, lw=1.2, label=r"$\psi_d$")
@@ -114,6 +142,11 @@ def plot_compare(result):
     crash rate; one colour per (robot, controller) pair; a dash-dotted line is each pair's
     degradation threshold, dotted and dashed vertical lines the levels where it degrades and
     breaks down.
+
+    Parameters
+    ----------
+    result : CompareResult
+        What :func:`experiments.compare` returned.
     """
     from experiments.paths import FAMILIES
 
@@ -169,7 +202,17 @@ def plot_compare(result):
 
 
 def plot_yaw_drift(logs_off, logs_on, *, title: str = ""):
-    """Yaw angle with yaw control off (psi_d = psi) and on (Bena et al. 2022, Fig. 7)."""
+    """Yaw angle with yaw control off (psi_d = psi) and on (Bena et al. 2022, Fig. 7).
+
+    Parameters
+    ----------
+    logs_off : list of plant.FlightLog
+        Flights with yaw control off.
+    logs_on : list of plant.FlightLog
+        The same seeds with yaw control on.
+    title : str
+        Figure title.
+    """
     fig, ax = plt.subplots(figsize=(7.0, 3.2))
     for k, log in enumerate(logs_off):
         ax.plot(log.t, log.euler[:, 2] * DEG, color="tab:orange", lw=1.0,
@@ -185,7 +228,13 @@ def plot_yaw_drift(logs_off, logs_on, *, title: str = ""):
 
 
 def scenario_figures(result) -> dict:
-    """The paper figure(s) of a scenario result, redrawn from its first flight: ``stem -> fig``."""
+    """The paper figure(s) of a scenario result, redrawn from its first flight: ``stem -> fig``.
+
+    Parameters
+    ----------
+    result : ScenarioResult
+        A scenario's result (its first flight is drawn).
+    """
     name, log = result.scenario, result.logs[0]
     label = f"{result.description} ({result.sensing} sensing)"
     if name == "bena_yaw_off":
@@ -202,7 +251,15 @@ def scenario_figures(result) -> dict:
 
 
 def save(fig, path) -> Path:
-    """Save ``fig`` to ``path`` (parent folders created) and close it."""
+    """Save ``fig`` to ``path`` (parent folders created) and close it.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure (closed afterwards).
+    path : str or pathlib.Path
+        Output file.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)

@@ -18,7 +18,15 @@ from plant.signals import pointing_yaw, wrap_angle
 
 
 def window(t: np.ndarray, t0: float | None = None, t1: float | None = None) -> np.ndarray:
-    """Boolean mask of the samples with ``t0 <= t <= t1`` (open ends when ``None``)."""
+    """Boolean mask of the samples with ``t0 <= t <= t1`` (open ends when ``None``).
+
+    Parameters
+    ----------
+    t : (K,) array
+        Times (s).
+    t0, t1 : float, optional
+        Time window (s); open ends when ``None``.
+    """
     m = np.ones(t.shape, dtype=bool)
     if t0 is not None:
         m &= t >= t0
@@ -32,7 +40,15 @@ def window(t: np.ndarray, t0: float | None = None, t1: float | None = None) -> n
 
 
 def rms(x: np.ndarray, axis: int = 0) -> np.ndarray:
-    """Root mean square along ``axis``."""
+    """Root mean square along ``axis``.
+
+    Parameters
+    ----------
+    x : array
+        Samples.
+    axis : int
+        Axis averaged over.
+    """
     return np.sqrt(np.mean(np.square(x), axis=axis))
 
 
@@ -42,6 +58,13 @@ def rms_roll_pitch(log, t0: float | None = None, t1: float | None = None) -> np.
     Bena et al. 2022 (Sec. IV-C) report "the RMS value of the control error" of roll and pitch
     during hover; the desired roll and pitch of a hovering robot are zero up to the small tilt the
     position loop commands, so we measure the attitude's deviation from level.
+
+    Parameters
+    ----------
+    log : plant.FlightLog
+        The flight.
+    t0, t1 : float, optional
+        Time window (s); open ends when ``None``.
     """
     m = window(log.t, t0, t1)
     return rms(log.euler[m, :2])
@@ -51,6 +74,13 @@ def pointing_yaw_series(position: np.ndarray, point: np.ndarray) -> np.ndarray:
     """Yaw that points b1 at ``point`` from each row of ``position`` (K, 3) -> (K,).
 
     Evaluates :func:`plant.signals.pointing_yaw` (Bena et al. 2022, eq. 20), the one definition.
+
+    Parameters
+    ----------
+    position : (K, 3) array
+        Positions (m).
+    point : (3,) array
+        Target (m).
     """
     p = ca.SX.sym("p", 3)
     r = ca.SX.sym("r", 3)
@@ -65,6 +95,15 @@ def pointing_errors(log, point: np.ndarray, t0: float | None = None, t1: float |
     to ``point`` (eq. 20 on the true state); the misalignment is the distance of ``point`` from
     the heading line in the horizontal plane, ``|r_p - r| sin(error)`` (Bena et al. 2022,
     Sec. IV-E: 11° at a 10-cm focal length is 1.9 cm).
+
+    Parameters
+    ----------
+    log : plant.FlightLog
+        The flight.
+    point : (3,) array
+        Pointing target (m).
+    t0, t1 : float, optional
+        Time window (s); open ends when ``None``.
     """
     m = window(log.t, t0, t1)
     pos = log.position[m]
@@ -105,6 +144,19 @@ def step_responses(
 
     ``step_values[i]`` is the set point from ``step_times[i]`` on; the response to step ``i`` is
     measured until the next step (or ``t_end``). Steps of zero size are skipped.
+
+    Parameters
+    ----------
+    t : (K,) array
+        Times (s).
+    yaw : (K,) array
+        Yaw angle (rad), unwrapped.
+    step_times : sequence of float
+        Times of the steps (s), the first the initial set point.
+    step_values : sequence of float
+        Set point from each step time on (rad).
+    t_end : float, optional
+        End of the last step's window (s); default the last sample.
     """
     out = []
     times = list(step_times) + [t_end if t_end is not None else t[-1]]
@@ -136,6 +188,13 @@ def peak_yaw_rate_and_acceleration(log, t0=None, t1=None) -> tuple[float, float]
 
     The rate is the body b3 angular velocity; the acceleration its finite-difference derivative
     (the paper, Sec. IV-D, differentiates motion-capture data the same way).
+
+    Parameters
+    ----------
+    log : plant.FlightLog
+        The flight.
+    t0, t1 : float, optional
+        Time window (s); open ends when ``None``.
     """
     m = window(log.t, t0, t1)
     wz = log.angular_velocity[m, 2]
@@ -144,17 +203,41 @@ def peak_yaw_rate_and_acceleration(log, t0=None, t1=None) -> tuple[float, float]
 
 
 def max_position_error(log, t0=None, t1=None) -> float:
-    """Largest distance (m) between the robot and its reference position."""
+    """Largest distance (m) between the robot and its reference position.
+
+    Parameters
+    ----------
+    log : plant.FlightLog
+        The flight.
+    t0, t1 : float, optional
+        Time window (s); open ends when ``None``.
+    """
     m = window(log.t, t0, t1)
     return float(np.max(np.linalg.norm(log.position[m] - log.reference_position[m], axis=1)))
 
 
 def rms_position_norm(log, t0=None, t1=None) -> float:
-    """RMS of the 3-D position error norm (m): the norm of ``rms_position_error``."""
+    """RMS of the 3-D position error norm (m): the norm of ``rms_position_error``.
+
+    Parameters
+    ----------
+    log : plant.FlightLog
+        The flight.
+    t0, t1 : float, optional
+        Time window (s); open ends when ``None``.
+    """
     return float(np.linalg.norm(log.rms_position_error(t0, t1)))
 
 
 def max_yaw_error(log, t0=None, t1=None) -> float:
-    """Largest |psi_d - psi| (rad, wrapped) of a flight."""
+    """Largest |psi_d - psi| (rad, wrapped) of a flight.
+
+    Parameters
+    ----------
+    log : plant.FlightLog
+        The flight.
+    t0, t1 : float, optional
+        Time window (s); open ends when ``None``.
+    """
     m = window(log.t, t0, t1)
     return float(np.max(np.abs(wrap_angle(log.reference_yaw[m] - log.euler[m, 2]))))

@@ -38,7 +38,17 @@ SETTLE = 0.5
 
 @dataclass(frozen=True)
 class Path:
-    """One flight of a family: its reference, duration (s) and measuring window [t0, t1] (s)."""
+    """One flight of a family: its reference, duration (s) and measuring window [t0, t1] (s).
+
+    Attributes
+    ----------
+    reference : object
+        Reference accepted by :func:`plant.simulate`.
+    duration : float
+        Flight time (s).
+    t0, t1 : float
+        Window the errors are measured over (s).
+    """
 
     reference: Any
     duration: float
@@ -74,13 +84,27 @@ class PathFamily:
     builder: Callable[[float], Path]
 
     def build(self, level: float) -> Path:
-        """The path at ``level``."""
+        """The path at ``level``.
+
+        Parameters
+        ----------
+        level : float
+            The family's level (maneuver time or frequency).
+        """
         if not (math.isfinite(level) and level > 0):
             raise MicroflightError(f"level: {self.name} levels must be positive, got {level}")
         return self.builder(float(level))
 
     def aggressiveness(self, level: float, samples: int = 2000) -> float:
-        """Peak reference acceleration (m/s^2), or yaw acceleration (rad/s^2) for yaw families."""
+        """Peak reference acceleration (m/s^2), or yaw acceleration (rad/s^2) for yaw families.
+
+        Parameters
+        ----------
+        level : float
+            The family's level.
+        samples : int
+            Samples of the reference the peak is taken over.
+        """
         path = self.build(level)
         t = np.linspace(0.0, path.duration, samples)
         ref = path.reference
@@ -144,7 +168,13 @@ FAMILIES: dict[str, PathFamily] = {
 
 
 def family(name: str) -> PathFamily:
-    """The family called ``name``, or a ValueError listing the families."""
+    """The family called ``name``, or a ValueError listing the families.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`FAMILIES`.
+    """
     if name not in FAMILIES:
         raise MicroflightError(f"family: unknown path family {name!r}; choose one of "
                                f"{', '.join(FAMILIES)}")

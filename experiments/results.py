@@ -226,7 +226,13 @@ def scenario_result(
 
 
 def format_rows(rows: list[dict[str, Any]]) -> str:
-    """A plain-text table of reproduce rows, ours next to the paper's."""
+    """A plain-text table of reproduce rows, ours next to the paper's.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Rows of :meth:`ScenarioResult.rows`.
+    """
     head = ("scenario", "robot", "controller", "metric", "unit", "ours", "paper")
     cells = [head]
     for r in rows:

@@ -70,6 +70,15 @@ def hover(
 
     Metrics: RMS position error per axis and RMS roll, pitch (about level) and yaw error over the
     whole flight, averaged over ``seeds`` (the paper averages five 20-s flights).
+
+    Parameters
+    ----------
+    duration : float
+        Flight time (s).
+    seeds : sequence of int
+        One flight per seed.
+    conditions : FlightConditions
+        Sensing and disturbances (``sensing=``/``disturbances=`` strings are accepted too).
     """
     start = time.perf_counter()
     ctrl = nominal_controller(ROBOT, CONTROLLER)
@@ -96,6 +105,15 @@ def yaw_off(
     The paper shows the yaw angle drifting without reporting a number; we report the yaw drift
     (largest excursion from the initial yaw) and the RMS yaw angle, next to the closed-loop RMS
     yaw angle of :func:`hover` flown with the same seeds.
+
+    Parameters
+    ----------
+    duration : float
+        Flight time (s).
+    seeds : sequence of int
+        One flight per seed.
+    conditions : FlightConditions
+        Sensing and disturbances (``sensing=``/``disturbances=`` strings are accepted too).
     """
     start = time.perf_counter()
     ref = _references().hover(HOVER_POSITION, yaw=0.0)
@@ -134,6 +152,15 @@ def yaw_steps(
     overshoot (medians, because a gust of the arena's random torque can stall a single turn);
     peak yaw rate and peak yaw angular acceleration over each flight (mean over seeds); and the
     RMS yaw error outside the 0.5 s after each step.
+
+    Parameters
+    ----------
+    seeds : sequence of int
+        One flight per seed.
+    conditions : FlightConditions
+        Sensing and disturbances (``sensing=``/``disturbances=`` strings are accepted too).
+    hold : float
+        Time each set point is held (s).
     """
     start = time.perf_counter()
     refs = _references()
@@ -179,6 +206,15 @@ def yaw_sine(
     """Yaw sine psi_d = (pi/4) sin(4 t) at [0, 0, 15] cm (Bena et al. 2022, eq. 19, Fig. 8(b)).
 
     Metric: RMS yaw error over the flight (paper: 7.1°).
+
+    Parameters
+    ----------
+    duration : float
+        Flight time (s).
+    seeds : sequence of int
+        One flight per seed.
+    conditions : FlightConditions
+        Sensing and disturbances (``sensing=``/``disturbances=`` strings are accepted too).
     """
     start = time.perf_counter()
     refs = _references()
@@ -203,6 +239,17 @@ def yaw_pointing(
     Metrics (from ``t_on`` on, on the true state): RMS angle between b1 and the direction to the
     target, RMS focal-point misalignment, and the same angle for plain psi_d = 0 regulation
     flown with the same seeds (the paper's "13° instead of 11°").
+
+    Parameters
+    ----------
+    duration : float
+        Flight time (s).
+    t_on : float
+        Time pointing starts (s).
+    seeds : sequence of int
+        One flight per seed.
+    conditions : FlightConditions
+        Sensing and disturbances (``sensing=``/``disturbances=`` strings are accepted too).
     """
     start = time.perf_counter()
     refs = _references()
@@ -237,6 +284,19 @@ def infinity(
 
     ``yaw="track"`` regulates psi_d = 0, ``yaw="off"`` flies psi_d = psi. Metrics: RMS position
     error per axis over the flight.
+
+    Parameters
+    ----------
+    yaw : {'track', 'off'}
+        Yaw control on (psi_d = 0) or off (psi_d = psi).
+    duration : float
+        Flight time (s).
+    seeds : sequence of int
+        One flight per seed.
+    conditions : FlightConditions
+        Sensing and disturbances (``sensing=``/``disturbances=`` strings are accepted too).
+    omega : float
+        Angular frequency of eq. (21) (rad/s).
     """
     if yaw not in ("track", "off"):
         raise MicroflightError(f"yaw: must be 'track' or 'off', not {yaw!r}")

@@ -98,6 +98,17 @@ def paper_trajectory(duration: float, method: str = "min_snap", waypoints: np.nd
     ``method="min_snap"`` (:func:`min_snap_trajectory`) or ``"min_torque"``: the RoboBee's
     feedforward torque minimized (``trajgen.minimum_torque``, what the paper's routine does;
     same end conditions).
+
+    Parameters
+    ----------
+    duration : float
+        Maneuver time (s).
+    method : {'min_snap', 'min_torque'}
+        How the trajectory is generated.
+    waypoints : (N+1, 3) array
+        Waypoints (m).
+    t_start : float
+        Time of the first waypoint (s).
     """
     if method == "min_snap":
         return min_snap_trajectory(duration, waypoints, t_start)
@@ -118,6 +129,15 @@ def min_snap_trajectory(duration: float, waypoints: np.ndarray = WAYPOINTS, t_st
 
     The middle waypoint is reached at half the duration; the first four derivatives are zero at
     both ends. Returns a ``trajgen.PiecewisePolynomial`` starting at ``t_start``.
+
+    Parameters
+    ----------
+    duration : float
+        Maneuver time (s).
+    waypoints : (N+1, 3) array
+        Waypoints (m).
+    t_start : float
+        Time of the first waypoint (s).
     """
     import trajgen
 
@@ -149,6 +169,19 @@ def hover(
 
     ``flight`` (1 or 2) picks the Table I row and, unless ``seed`` is given, the seed
     (``flight - 1``). RMS position error per axis from ``settle`` to ``duration``.
+
+    Parameters
+    ----------
+    flight : {1, 2}
+        Table I row.
+    duration : float
+        Flight time (s).
+    settle : float
+        Start of the measured window (s).
+    seed : int, optional
+        Seed; default ``flight - 1``.
+    conditions : FlightConditions
+        Sensing and disturbances (``sensing=``/``disturbances=`` strings are accepted too).
     """
     from trajgen import references
 
@@ -177,6 +210,17 @@ def trajectory(
     Table I rows 3-5 fly it in 1.0, 1.5 and 2.0 s. ``method``: ``"min_snap"`` or
     ``"min_torque"`` (:func:`paper_trajectory`). RMS position error per axis over the maneuver
     ± 0.5 s.
+
+    Parameters
+    ----------
+    duration : float
+        Maneuver time (s): 1.0, 1.5 or 2.0 in Table I.
+    method : {'min_snap', 'min_torque'}
+        How the trajectory is generated.
+    seeds : sequence of int
+        One flight per seed.
+    conditions : FlightConditions
+        Sensing and disturbances (``sensing=``/``disturbances=`` strings are accepted too).
     """
     start = time.perf_counter()
     traj = paper_trajectory(duration, method)

@@ -130,5 +130,13 @@ for _T in ("1.0", "1.5", "2.0"):
 
 
 def paper_value(scenario: str, metric: str) -> PaperValue | None:
-    """The paper's number for ``metric`` of ``scenario``, or ``None`` if the paper gives none."""
+    """The paper's number for ``metric`` of ``scenario``, or ``None`` if the paper gives none.
+
+    Parameters
+    ----------
+    scenario : str
+        Scenario name.
+    metric : str
+        Metric key.
+    """
     return PAPER.get(scenario, {}).get(metric)

@@ -161,5 +161,11 @@ def run_scenarios(
 
 
 def reproduce_rows(results: Iterable[ScenarioResult]) -> list[dict]:
-    """All rows ``{"scenario", "robot", "controller", "metric", "unit", "ours", "paper"}``."""
+    """All rows ``{"scenario", "robot", "controller", "metric", "unit", "ours", "paper"}``.
+
+    Parameters
+    ----------
+    results : iterable of ScenarioResult
+        Results of :func:`run_scenarios`.
+    """
     return [row for r in results for row in r.rows()]
