@@ -23,7 +23,15 @@ def _critical_points(c: np.ndarray) -> np.ndarray:
 
 
 def max_abs_derivative(traj: PiecewisePolynomial, derivative: int) -> np.ndarray:
-    """Exact ``max_t |d^r p_j/dt^r|`` for every axis ``j`` (D,), over ``[times[0], times[-1]]``."""
+    """Exact ``max_t |d^r p_j/dt^r|`` for every axis ``j`` (D,), over ``[times[0], times[-1]]``.
+
+    Parameters
+    ----------
+    traj : PiecewisePolynomial
+        The trajectory.
+    derivative : int
+        Derivative order r (0: position).
+    """
     d = traj.degree
     if derivative > d:
         return np.zeros(traj.dim)
@@ -42,7 +50,17 @@ def max_abs_derivative(traj: PiecewisePolynomial, derivative: int) -> np.ndarray
 def max_norm_derivative(
     traj: PiecewisePolynomial, derivative: int, axes: tuple[int, ...] | None = None
 ) -> float:
-    """Exact ``max_t ||d^r p/dt^r||`` over ``axes`` (default x, y, z: the first min(D, 3))."""
+    """Exact ``max_t ||d^r p/dt^r||`` over ``axes`` (default x, y, z: the first min(D, 3)).
+
+    Parameters
+    ----------
+    traj : PiecewisePolynomial
+        The trajectory.
+    derivative : int
+        Derivative order r.
+    axes : tuple of int, optional
+        Axes of the norm; default the first min(D, 3).
+    """
     axes = tuple(range(min(traj.dim, 3))) if axes is None else tuple(axes)
     d = traj.degree
     if derivative > d:

@@ -37,6 +37,11 @@ def flat_map(robot: object) -> ca.Function:
 
     Thin accessor of :func:`plant.flatness.flat_function` (imported lazily so that trajgen does
     not need plant unless a robot is involved).
+
+    Parameters
+    ----------
+    robot : plant.Robot
+        The robot (mass, inertia).
     """
     from plant.flatness import flat_function
 
@@ -73,12 +78,26 @@ class ActuatorLimits:
         return self.upper - self.lower
 
     def normalized(self, thrust: ca.SX | ca.MX, torque: ca.SX | ca.MX) -> ca.SX | ca.MX:
-        """Signals mapped so that the limits are ``[0, 1]`` (symbolic or numeric)."""
+        """Signals mapped so that the limits are ``[0, 1]`` (symbolic or numeric).
+
+        Parameters
+        ----------
+        thrust : casadi.SX or casadi.MX
+            Thrust (N).
+        torque : (3,) casadi.SX or casadi.MX
+            Body torque (N m).
+        """
         g = self.function(thrust, torque)
         return (g - ca.DM(self.lower)) / ca.DM(self.width)
 
     def margins(self, values: np.ndarray) -> np.ndarray:
-        """Normalized margins ``min(v - lower, upper - v) / width`` of samples (K, m)."""
+        """Normalized margins ``min(v - lower, upper - v) / width`` of samples (K, m).
+
+        Parameters
+        ----------
+        values : (K, m) array
+            Limited signals (SI), one row per sample.
+        """
         v = np.asarray(values, dtype=float)
         return np.minimum(v - self.lower, self.upper - v) / self.width
 
@@ -221,6 +240,8 @@ def feedforward(
         Sample times; default a uniform grid with ``samples_per_segment`` points per segment.
     quadrature_nodes : int
         Gauss-Legendre nodes per segment for ``torque_objective``.
+    samples_per_segment : int
+        Grid points per segment of the default ``t``.
 
     Returns
     -------

@@ -20,6 +20,11 @@ def unwrap_yaw(yaw: np.ndarray) -> np.ndarray:
     """Yaw angles with every step between consecutive entries mapped into [-pi, pi].
 
     The unwrapped sequence turns the short way round from one waypoint to the next.
+
+    Parameters
+    ----------
+    yaw : (N+1,) array
+        Yaw waypoints (rad).
     """
     y = np.asarray(yaw, dtype=float)
     return np.unwrap(y)

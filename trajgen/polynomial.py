@@ -168,7 +168,15 @@ class PiecewisePolynomial:
         return out
 
     def derivative_samples(self, t: np.ndarray, count: int) -> np.ndarray:
-        """Derivatives ``0..count-1`` at times ``t``: shape (count, K, D)."""
+        """Derivatives ``0..count-1`` at times ``t``: shape (count, K, D).
+
+        Parameters
+        ----------
+        t : float or (K,) array
+            Times (s).
+        count : int
+            Number of derivatives (0 is the position).
+        """
         tt = np.atleast_1d(np.asarray(t, dtype=float)).ravel()
         return np.stack([self(tt, r) for r in range(count)])
 
@@ -177,6 +185,13 @@ class PiecewisePolynomial:
 
         Returns ``(t, values)`` with ``t`` (K,) from ``times[0]`` to ``times[-1]`` (both
         included) and ``values`` (max_derivative+1, K, D).
+
+        Parameters
+        ----------
+        dt : float
+            Sample step (s).
+        max_derivative : int
+            Highest derivative sampled.
         """
         if not np.isfinite(dt) or dt <= 0:
             raise MicroflightError(f"dt: must be a positive finite number, got {dt!r}")
@@ -205,7 +220,13 @@ class PiecewisePolynomial:
         return float(np.sum(self.segment_costs(int(order))))
 
     def segment_costs(self, order: int) -> np.ndarray:
-        """Per-segment cost (N,) summed over axes: ``h_i^(1-2 order) c_i^T Q c_i``."""
+        """Per-segment cost (N,) summed over axes: ``h_i^(1-2 order) c_i^T Q c_i``.
+
+        Parameters
+        ----------
+        order : int
+            Derivative order of the cost.
+        """
         q = cost_matrix(self.degree, order)
         quad = np.einsum("nkd,kl,nld->n", self._c, q, self._c)
         return quad * self.durations ** (1.0 - 2.0 * order)
@@ -215,6 +236,11 @@ class PiecewisePolynomial:
         """Uniformly retimed copy: durations times ``factor`` (> 1 slower), same start time.
 
         The r-th derivative scales by ``factor**-r``; the coefficients do not change.
+
+        Parameters
+        ----------
+        factor : float
+            Time scale, positive.
         """
         if not np.isfinite(factor) or factor <= 0:
             raise MicroflightError(f"factor: must be a positive finite number, got {factor!r}")
@@ -222,13 +248,25 @@ class PiecewisePolynomial:
         return PiecewisePolynomial(t0 + factor * (self._times - t0), self._c)
 
     def shifted(self, offset: float) -> PiecewisePolynomial:
-        """Copy starting ``offset`` seconds later."""
+        """Copy starting ``offset`` seconds later.
+
+        Parameters
+        ----------
+        offset : float
+            Time shift (s).
+        """
         if not np.isfinite(offset):
             raise MicroflightError(f"offset: must be finite, got {offset!r}")
         return PiecewisePolynomial(self._times + offset, self._c)
 
     def elevated(self, degree: int) -> PiecewisePolynomial:
-        """Same polynomial with coefficients padded to ``degree`` (>= self.degree)."""
+        """Same polynomial with coefficients padded to ``degree`` (>= self.degree).
+
+        Parameters
+        ----------
+        degree : int
+            New degree, at least the current one.
+        """
         if degree < self.degree:
             raise MicroflightError(f"degree: {degree} is below the current degree {self.degree}")
         pad = np.zeros((self.num_segments, degree - self.degree, self.dim))
@@ -242,6 +280,13 @@ class PiecewisePolynomial:
 
         The end point of each must equal the start point of the next (relative tolerance
         ``tol``); degrees are raised to the largest one.
+
+        Parameters
+        ----------
+        trajectories : sequence of PiecewisePolynomial
+            Trajectories of one dimension, in order.
+        tol : float
+            Largest position jump allowed at a junction.
         """
         trajs = list(trajectories)
         if not trajs:
@@ -276,6 +321,11 @@ class PiecewisePolynomial:
 
         Dimension 3 gives x, y, z with yaw 0; dimension 4 adds yaw (with two derivatives).
         Before ``times[0]`` and after ``times[-1]`` the end points are held at rest.
+
+        Parameters
+        ----------
+        t : float or (K,) array
+            Times (s).
         """
         from trajgen.references import reference_from_polynomial
 
@@ -311,13 +361,25 @@ class PiecewisePolynomial:
 
     @classmethod
     def from_dict(cls, data: dict) -> PiecewisePolynomial:
-        """Inverse of :meth:`to_dict`."""
+        """Inverse of :meth:`to_dict`.
+
+        Parameters
+        ----------
+        data : dict
+            What :meth:`to_dict` returned.
+        """
         if not isinstance(data, dict) or "times" not in data or "coefficients" not in data:
             raise MicroflightError("data: expected a dict with 'times' and 'coefficients'")
         return cls(np.asarray(data["times"], float), np.asarray(data["coefficients"], float))
 
     def save(self, path: str | Path) -> Path:
-        """Write to ``.json`` (exact: shortest round-trip float repr) or ``.npz`` (binary)."""
+        """Write to ``.json`` (exact: shortest round-trip float repr) or ``.npz`` (binary).
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            Output file (``.json`` or ``.npz``).
+        """
         p = Path(path)
         if p.suffix == ".json":
             p.parent.mkdir(parents=True, exist_ok=True)
@@ -331,7 +393,13 @@ class PiecewisePolynomial:
 
     @classmethod
     def load(cls, path: str | Path) -> PiecewisePolynomial:
-        """Read a trajectory written by :meth:`save`."""
+        """Read a trajectory written by :meth:`save`.
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            A ``.json`` or ``.npz`` file written by :meth:`save`.
+        """
         p = Path(path)
         if p.suffix == ".json":
             return cls.from_dict(json.loads(p.read_text()))
@@ -341,7 +409,17 @@ class PiecewisePolynomial:
         raise MicroflightError(f"path: unknown suffix {p.suffix!r}; use .json or .npz")
 
     def plot(self, *, dt: float | None = None, max_derivative: int = 2, waypoints: bool = True):
-        """Matplotlib figure: the path (3-D for dim >= 3) and derivatives against time."""
+        """Matplotlib figure: the path (3-D for dim >= 3) and derivatives against time.
+
+        Parameters
+        ----------
+        dt : float, optional
+            Sample step (s); default about 400 samples.
+        max_derivative : int
+            Highest derivative plotted against time.
+        waypoints : bool
+            Mark the waypoints.
+        """
         from trajgen._plot import plot_trajectory
 
         return plot_trajectory(self, dt=dt, max_derivative=max_derivative, waypoints=waypoints)

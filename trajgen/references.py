@@ -42,7 +42,17 @@ POSITION_DERIVATIVES = 5
 
 # ---------------------------------------------------------------------- assembly
 def assemble(t: np.ndarray, position: np.ndarray, yaw: YawReference) -> np.ndarray:
-    """Reference samples (K, 22) from position derivatives (5, K, 3) and a yaw reference."""
+    """Reference samples (K, 22) from position derivatives (5, K, 3) and a yaw reference.
+
+    Parameters
+    ----------
+    t : (K,) array
+        Times (s).
+    position : (5, K, 3) array
+        Position and its derivatives up to snap.
+    yaw : YawReference
+        The yaw reference.
+    """
     tt = _times(t)
     out = np.zeros((tt.size, signals.REF_DIM))
     for k, sl in enumerate(
@@ -80,11 +90,26 @@ class _PositionReference:
 
 @dataclass(frozen=True)
 class Hover(_PositionReference):
-    """Hold ``position`` (m) with the given yaw reference."""
+    """Hold ``position`` (m) with the given yaw reference.
+
+    Attributes
+    ----------
+    yaw : YawReference
+        Yaw reference (constant 0 by default).
+    position : (3,) array
+        Held position (m).
+    """
 
     position: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 0.15]))
 
     def position_derivatives(self, t: np.ndarray) -> np.ndarray:
+        """Desired position and its derivatives up to snap at times ``t``: (5, K, 3).
+
+        Parameters
+        ----------
+        t : float or (K,) array
+            Times (s).
+        """
         tt = _times(t)
         out = np.zeros((POSITION_DERIVATIVES, tt.size, 3))
         out[0] = self.position
@@ -94,13 +119,32 @@ class Hover(_PositionReference):
 @dataclass(frozen=True)
 class Infinity(_PositionReference):
     """The infinity path ``[0, a_y sin(w t), a_z sin(2 w t) + z0]`` (Bena et al. 2022, eq. 21:
-    a_y = 0.1 m, a_z = 0.05 m, z0 = 0.15 m, w = 1 rad/s), with exact derivatives to snap."""
+    a_y = 0.1 m, a_z = 0.05 m, z0 = 0.15 m, w = 1 rad/s), with exact derivatives to snap.
+
+    Attributes
+    ----------
+    yaw : YawReference
+        Yaw reference.
+    omega : float
+        Angular frequency w (rad/s).
+    center : (3,) array
+        Centre of the path (m); z0 is its altitude.
+    amplitudes : (float, float)
+        ``a_y`` and ``a_z`` (m).
+    """
 
     omega: float = 1.0
     center: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 0.15]))
     amplitudes: tuple[float, float] = (0.1, 0.05)
 
     def position_derivatives(self, t: np.ndarray) -> np.ndarray:
+        """Desired position and its derivatives up to snap at times ``t``: (5, K, 3).
+
+        Parameters
+        ----------
+        t : float or (K,) array
+            Times (s).
+        """
         tt = _times(t)
         k = np.arange(POSITION_DERIVATIVES)[:, None]
         w = self.omega
@@ -172,7 +216,15 @@ def infinity(
 
 def reference_from_polynomial(traj, t: np.ndarray) -> np.ndarray:
     """Reference samples (K, 22) of a PiecewisePolynomial of dimension 3 or 4 (held at rest
-    outside its time span)."""
+    outside its time span).
+
+    Parameters
+    ----------
+    traj : PiecewisePolynomial
+        Dimension 3 (x, y, z) or 4 (with yaw).
+    t : (K,) array
+        Times (s).
+    """
     traj._check_reference_dim()
     tt = _times(t)
     der = traj.derivative_samples(tt, POSITION_DERIVATIVES)  # (5, K, D)

@@ -20,15 +20,35 @@ class YawReference(Protocol):
     """What a yaw reference offers."""
 
     def yaw_samples(self, t: np.ndarray) -> np.ndarray:
-        """Desired yaw (rad) and its first two derivatives at times ``t``: (K, 3)."""
+        """Desired yaw (rad) and its first two derivatives at times ``t``: (K, 3).
+
+        Parameters
+        ----------
+        t : float or (K,) array
+            Times (s).
+        """
         ...
 
     def pointing_samples(self, t: np.ndarray) -> np.ndarray:
-        """Pointing flag (0 or 1) and look-at point (m) of eq. 20 at times ``t``: (K, 4)."""
+        """Pointing flag (0 or 1) and look-at point (m) of eq. 20 at times ``t``: (K, 4).
+
+        Parameters
+        ----------
+        t : float or (K,) array
+            Times (s).
+        """
         ...
 
     def initial_yaw(self, position: np.ndarray, t0: float = 0.0) -> float:
-        """Yaw (rad) at ``t0`` for a robot at ``position`` (the simulator's default start)."""
+        """Yaw (rad) at ``t0`` for a robot at ``position`` (the simulator's default start).
+
+        Parameters
+        ----------
+        position : (3,) array
+            Robot position (m) at the start.
+        t0 : float
+            Start time (s).
+        """
         ...
 
 
@@ -54,31 +74,75 @@ def _vector3(value: object, name: str) -> np.ndarray:
 # ---------------------------------------------------------------------- yaw references
 @dataclass(frozen=True)
 class YawConstant:
-    """Constant yaw ``angle`` (rad)."""
+    """Constant yaw ``angle`` (rad).
+
+    Attributes
+    ----------
+    angle : float
+        Yaw (rad).
+    """
 
     angle: float = 0.0
 
     def yaw_samples(self, t: np.ndarray) -> np.ndarray:
+        """Desired yaw (rad) and its first two derivatives at times ``t``: (K, 3).
+
+        Parameters
+        ----------
+        t : float or (K,) array
+            Times (s).
+        """
         tt = _times(t)
         out = np.zeros((tt.size, 3))
         out[:, 0] = self.angle
         return out
 
     def pointing_samples(self, t: np.ndarray) -> np.ndarray:
+        """Pointing flag and look-at point of eq. 20 at times ``t``: (K, 4).
+
+        Parameters
+        ----------
+        t : float or (K,) array
+            Times (s).
+        """
         return np.zeros((_times(t).size, 4))
 
     def initial_yaw(self, position: np.ndarray, t0: float = 0.0) -> float:
+        """Yaw (rad) at ``t0`` for a robot at ``position``.
+
+        Parameters
+        ----------
+        position : (3,) array
+            Robot position (m) at the start.
+        t0 : float
+            Start time (s).
+        """
         return float(self.angle)
 
 
 @dataclass(frozen=True)
 class YawSteps:
-    """Piecewise-constant yaw: ``angles[i]`` from ``times[i]`` on (``angles[0]`` before)."""
+    """Piecewise-constant yaw: ``angles[i]`` from ``times[i]`` on (``angles[0]`` before).
+
+    Attributes
+    ----------
+    times : (N,) array
+        Times the set points start (s), increasing.
+    angles : (N,) array
+        Set points (rad).
+    """
 
     times: np.ndarray
     angles: np.ndarray
 
     def yaw_samples(self, t: np.ndarray) -> np.ndarray:
+        """Desired yaw (rad) and its first two derivatives at times ``t``: (K, 3).
+
+        Parameters
+        ----------
+        t : float or (K,) array
+            Times (s).
+        """
         tt = _times(t)
         i = np.clip(np.searchsorted(self.times, tt, side="right") - 1, 0, self.times.size - 1)
         out = np.zeros((tt.size, 3))
@@ -86,15 +150,39 @@ class YawSteps:
         return out
 
     def pointing_samples(self, t: np.ndarray) -> np.ndarray:
+        """Pointing flag and look-at point of eq. 20 at times ``t``: (K, 4).
+
+        Parameters
+        ----------
+        t : float or (K,) array
+            Times (s).
+        """
         return np.zeros((_times(t).size, 4))
 
     def initial_yaw(self, position: np.ndarray, t0: float = 0.0) -> float:
+        """Yaw (rad) at ``t0`` for a robot at ``position``.
+
+        Parameters
+        ----------
+        position : (3,) array
+            Robot position (m) at the start.
+        t0 : float
+            Start time (s).
+        """
         return float(self.yaw_samples(np.array([t0]))[0, 0])
 
 
 @dataclass(frozen=True)
 class YawSine:
-    """``psi_d(t) = A sin(omega t)`` (Bena et al. 2022, eq. 19, with A = pi/4, omega = 4 rad/s)."""
+    """``psi_d(t) = A sin(omega t)`` (Bena et al. 2022, eq. 19, with A = pi/4, omega = 4 rad/s).
+
+    Attributes
+    ----------
+    amplitude : float
+        A (rad).
+    omega : float
+        Angular frequency (rad/s).
+    """
 
     amplitude: float = np.pi / 4
     omega: float = 4.0
@@ -119,12 +207,35 @@ class YawSine:
         return sine_yaw_derivatives(_times(t), self.amplitude, self.omega, count)
 
     def yaw_samples(self, t: np.ndarray) -> np.ndarray:
+        """Desired yaw (rad) and its first two derivatives at times ``t``: (K, 3).
+
+        Parameters
+        ----------
+        t : float or (K,) array
+            Times (s).
+        """
         return self.yaw_derivatives(t, 3)
 
     def pointing_samples(self, t: np.ndarray) -> np.ndarray:
+        """Pointing flag and look-at point of eq. 20 at times ``t``: (K, 4).
+
+        Parameters
+        ----------
+        t : float or (K,) array
+            Times (s).
+        """
         return np.zeros((_times(t).size, 4))
 
     def initial_yaw(self, position: np.ndarray, t0: float = 0.0) -> float:
+        """Yaw (rad) at ``t0`` for a robot at ``position``.
+
+        Parameters
+        ----------
+        position : (3,) array
+            Robot position (m) at the start.
+        t0 : float
+            Start time (s).
+        """
         return float(self.yaw_samples(np.array([t0]))[0, 0])
 
 
@@ -136,6 +247,15 @@ class YawPointing:
     :func:`plant.signals.pointing_yaw` (via ``resolve_yaw``); this reference sets the pointing
     flag (1.0 from ``t_on``, 0.0 before) and carries the point.  Its yaw channel holds
     ``yaw_before`` with zero derivatives (used before ``t_on``).
+
+    Attributes
+    ----------
+    point : (3,) array
+        Look-at point (m).
+    t_on : float
+        Time pointing starts (s).
+    yaw_before : float
+        Yaw held before ``t_on`` (rad).
     """
 
     point: np.ndarray
@@ -143,12 +263,26 @@ class YawPointing:
     yaw_before: float = 0.0
 
     def yaw_samples(self, t: np.ndarray) -> np.ndarray:
+        """Desired yaw (rad) and its first two derivatives at times ``t``: (K, 3).
+
+        Parameters
+        ----------
+        t : float or (K,) array
+            Times (s).
+        """
         tt = _times(t)
         out = np.zeros((tt.size, 3))
         out[:, 0] = self.yaw_before
         return out
 
     def pointing_samples(self, t: np.ndarray) -> np.ndarray:
+        """Pointing flag and look-at point of eq. 20 at times ``t``: (K, 4).
+
+        Parameters
+        ----------
+        t : float or (K,) array
+            Times (s).
+        """
         tt = _times(t)
         out = np.zeros((tt.size, 4))
         out[:, 0] = (tt >= self.t_on).astype(float)
@@ -156,6 +290,15 @@ class YawPointing:
         return out
 
     def initial_yaw(self, position: np.ndarray, t0: float = 0.0) -> float:
+        """Yaw (rad) at ``t0`` for a robot at ``position``.
+
+        Parameters
+        ----------
+        position : (3,) array
+            Robot position (m) at the start.
+        t0 : float
+            Start time (s).
+        """
         if t0 < self.t_on:
             return float(self.yaw_before)
         p = np.asarray(position, dtype=float)
@@ -251,7 +394,13 @@ class _DuckYaw:
 
 
 def as_yaw_reference(yaw: object) -> YawReference:
-    """A number (rad) becomes :class:`YawConstant`; a yaw reference passes through."""
+    """A number (rad) becomes :class:`YawConstant`; a yaw reference passes through.
+
+    Parameters
+    ----------
+    yaw : float or yaw reference
+        A constant yaw (rad) or an object with ``yaw_samples``/``pointing_samples``/``initial_yaw``.
+    """
     if hasattr(yaw, "yaw_samples"):
         if hasattr(yaw, "pointing_samples") and hasattr(yaw, "initial_yaw"):
             return yaw  # type: ignore[return-value]
