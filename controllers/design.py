@@ -40,6 +40,15 @@ def pid_poles(bandwidth: float, damping: float = 0.8, integral_ratio: float = 0.
     ``bandwidth`` (rad/s) is the natural frequency ``w`` of the dominant pair, ``damping`` its
     damping ratio and ``integral_ratio`` = ``a`` puts the integrator pole at ``-a w``
     (slower than the pair, so the integral only removes steady offsets).
+
+    Parameters
+    ----------
+    bandwidth : float
+        Natural frequency ``w`` of the dominant pair (rad/s).
+    damping : float
+        Its damping ratio ``zeta``.
+    integral_ratio : float
+        ``a``: the integrator pole at ``-a w``.
     """
     w = _positive("bandwidth", bandwidth)
     z = _positive("damping", damping)
@@ -57,6 +66,13 @@ def integral_pd_gains_place(mass: float, poles: np.ndarray) -> tuple[float, floa
     Uses ``control.place`` on the integrator-augmented double integrator (unit mass), then
     scales by ``mass`` so that the closed loop ``m x'' = -(kp x + ki ∫x + kd x')`` has exactly
     ``poles``.
+
+    Parameters
+    ----------
+    mass : float
+        Mass (kg).
+    poles : (3,) array
+        Closed-loop poles (one real, one complex pair).
     """
     m = _positive("mass", mass)
     poles = np.asarray(poles)
@@ -75,6 +91,15 @@ def integral_pd_gains_lqr(
     """``(kp, ki, kd)`` by LQR on the integrator-augmented double integrator (``control.lqr``).
 
     ``q_weights`` weight ``[∫e, e, e']``, ``r_weight`` the acceleration input (per unit mass).
+
+    Parameters
+    ----------
+    mass : float
+        Mass (kg).
+    q_weights : (float, float, float)
+        State weights of ``[∫e, e, e']``.
+    r_weight : float
+        Input weight.
     """
     m = _positive("mass", mass)
     q = np.asarray(q_weights, dtype=float)
@@ -92,6 +117,15 @@ def quaternion_pd_gains(inertia: float, bandwidth: float, damping: float) -> tup
     For small errors ``n_e ≈ theta_e / 2``, so ``J theta_e'' = -(kq/2) theta_e - kw theta_e'``.
     The normalized PD ``u = -(k0 theta + k1 theta')`` is placed with ``control.place`` at the
     roots of ``s^2 + 2 zeta w s + w^2`` and scaled: ``kq = 2 J k0``, ``kw = J k1``.
+
+    Parameters
+    ----------
+    inertia : float
+        Axis inertia (kg m^2).
+    bandwidth : float
+        Natural frequency (rad/s).
+    damping : float
+        Damping ratio.
     """
     J = _positive("inertia", inertia)
     w = _positive("bandwidth", bandwidth)
@@ -105,7 +139,17 @@ def quaternion_pd_gains(inertia: float, bandwidth: float, damping: float) -> tup
 
 @dataclass(frozen=True)
 class DelayedLoopCheck:
-    """Result of :func:`delayed_loop_check`."""
+    """Result of :func:`delayed_loop_check`.
+
+    Attributes
+    ----------
+    spectral_radius : float
+        Of the delayed sampled loop.
+    spectral_radius_no_delay : float
+        Without the delay.
+    delay_margin : float
+        Extra delay (s) the loop tolerates.
+    """
 
     #: Largest |eigenvalue| of the sampled, delayed closed loop (< 1 means stable).
     spectral_radius: float
@@ -143,6 +187,19 @@ def delayed_loop_check(
     period: pass half of it, the mean, or all of it, the worst case).  The delay margin is
     searched up to ``max_margin`` (s).  The cost grows with ``(delay + max_margin) / dt``
     cubed: ``dt`` need not be the controller period (a 30-rad/s loop is checked well at 1 ms).
+
+    Parameters
+    ----------
+    A, B : array
+        Continuous-time plant ``x' = A x + B u``.
+    K : array
+        State feedback ``u = -K x``.
+    dt : float
+        Zero-order-hold period (s).
+    delay : float
+        Loop delay (s).
+    max_margin : float
+        Largest extra delay searched for the margin (s).
     """
     A = np.atleast_2d(np.asarray(A, dtype=float))
     B = np.asarray(B, dtype=float).reshape(A.shape[0], -1)
@@ -174,12 +231,27 @@ def attitude_loop_matrices(inertia: float, kq: float, kw: float) -> tuple[np.nda
     """``(A, B, K)`` of one linearized attitude axis, states ``[theta, theta']``, input accel.
 
     ``K = [kq / (2 J), kw / J]`` (normalized by J so that the delayed-loop check is well scaled).
+
+    Parameters
+    ----------
+    inertia : float
+        Axis inertia (kg m^2).
+    kq, kw : float
+        Gains of eq. 8 on that axis.
     """
     J = _positive("inertia", inertia)
     return _A_PD, _B_PD, np.array([[kq / (2 * J), kw / J]])
 
 
 def position_loop_matrices(mass: float, kp: float, ki: float, kd: float) -> tuple[np.ndarray, ...]:
-    """``(A, B, K)`` of one linearized position axis, states ``[∫e, e, e']``, input accel."""
+    """``(A, B, K)`` of one linearized position axis, states ``[∫e, e, e']``, input accel.
+
+    Parameters
+    ----------
+    mass : float
+        Mass (kg).
+    kp, ki, kd : float
+        PID gains of eq. 4 on that axis.
+    """
     m = _positive("mass", mass)
     return _A_PID, _B_PID, np.array([[ki / m, kp / m, kd / m]])

@@ -32,6 +32,11 @@ def desired_thrust_axis(f_a: Sym) -> Sym:
     The one definition is :func:`plant.flatness.thrust_axis` (shared with the flatness map);
     deviation from the printed equation: below ``FORCE_DIRECTION_EPS`` (a commanded free fall)
     it returns ``n3`` (level attitude) instead of dividing by zero.
+
+    Parameters
+    ----------
+    f_a : (3,) casadi vector
+        Desired force of eq. 4 (N).
     """
     return thrust_axis(f_a)
 
@@ -46,12 +51,27 @@ def desired_rotation(f_a: Sym, psi_d: Sym) -> Sym:
     parallel to ``y_psi`` (the robot rolled by 90 deg).  When ``||y_psi x b3d|| <
     HEADING_CROSS_EPS`` the frame is built from ``x_psi = [cos psi_d, sin psi_d, 0]`` instead:
     ``b2d = (b3d x x_psi) / ||b3d x x_psi||``, ``b1d = b2d x b3d`` (see ``heading_frame``).
+
+    Parameters
+    ----------
+    f_a : (3,) casadi vector
+        Desired force of eq. 4 (N).
+    psi_d : casadi.SX
+        Desired yaw (rad).
     """
     return heading_frame(f_a, psi_d)
 
 
 def desired_quaternion(f_a: Sym, psi_d: Sym) -> Sym:
-    """Unit quaternion (``w >= 0``) of the eq. 6 attitude, via Shepperd's robust conversion."""
+    """Unit quaternion (``w >= 0``) of the eq. 6 attitude, via Shepperd's robust conversion.
+
+    Parameters
+    ----------
+    f_a : (3,) casadi vector
+        Desired force of eq. 4 (N).
+    psi_d : casadi.SX
+        Desired yaw (rad).
+    """
     return quat_from_rotation_matrix(desired_rotation(f_a, psi_d))
 
 
@@ -61,6 +81,13 @@ def attitude_error(q: Sym, q_d: Sym) -> Sym:
     ``q_e`` is the attitude of the desired frame D relative to the true body frame B.  Exactly
     the printed equation: no sign change (``q_e`` and ``-q_e`` are the same rotation; see
     :func:`shortest_desired_quaternion` for the hemisphere choice the controller makes).
+
+    Parameters
+    ----------
+    q : (4,) casadi vector
+        Measured attitude.
+    q_d : (4,) casadi vector
+        Desired attitude.
     """
     return quat_multiply(quat_conjugate(q), q_d)
 
@@ -72,6 +99,13 @@ def shortest_desired_quaternion(q: Sym, q_d: Sym) -> Sym:
     short way (angle <= pi) and the unstable equilibrium ``q_e = [-1, 0, 0, 0]`` of eq. 12 /
     eq. 14 is never the target.  The choice switches without hysteresis at ``m_e = 0`` (an
     error of exactly 180 deg), where both directions are equally short.
+
+    Parameters
+    ----------
+    q : (4,) casadi vector
+        Measured attitude.
+    q_d : (4,) casadi vector
+        Desired attitude.
     """
     m_e = ca.dot(q, q_d)  # = w of q^-1 ⊗ q_d for unit quaternions
     return ca.if_else(m_e < 0, -q_d, q_d)
@@ -138,6 +172,15 @@ def body_frame_reference(
 
     Returns ``omega_d = R^T w_N`` and ``domega_d = R^T w_N' - omega x omega_d`` (the derivative
     of the B components, since ``d/dt R^T = -hat(omega) R^T``).
+
+    Parameters
+    ----------
+    q : (4,) casadi vector
+        Measured attitude.
+    omega : (3,) casadi vector
+        Body angular velocity (rad/s).
+    omega_d_inertial, domega_d_inertial : (3,) casadi vector
+        Desired inertial rate (rad/s) and its derivative (rad/s^2).
     """
     Rt = rotation_matrix(q).T
     omega_d = ca.mtimes(Rt, omega_d_inertial)
@@ -154,6 +197,15 @@ def yaw_rate_reference(q: Sym, omega: Sym, dpsi_d: Sym, ddpsi_d: Sym) -> tuple[S
     ``omega_d^N = dpsi_d n3`` and, for the ``J domega_d`` feedforward, ``domega_d^N = ddpsi_d
     n3`` (both known analytically for an a-priori yaw reference), then map both to B with
     :func:`body_frame_reference`.
+
+    Parameters
+    ----------
+    q : (4,) casadi vector
+        Measured attitude.
+    omega : (3,) casadi vector
+        Body angular velocity (rad/s).
+    dpsi_d, ddpsi_d : casadi.SX
+        Desired yaw rate (rad/s) and acceleration (rad/s^2).
     """
     n3 = ca.vertcat(0, 0, 1)
     return body_frame_reference(q, omega, dpsi_d * n3, ddpsi_d * n3)

@@ -44,7 +44,21 @@ Vec3 = tuple[float, float, float]
 
 @dataclass(frozen=True)
 class BeeCascadedDesign:
-    """Bandwidths (rad/s) and damping ratios from which :class:`BeeCascadedGains` are designed."""
+    """Bandwidths (rad/s) and damping ratios from which :class:`BeeCascadedGains` are designed.
+
+    Attributes
+    ----------
+    position_bandwidth, altitude_bandwidth : float
+        Dominant-pole frequencies of the lateral and vertical position loops (rad/s).
+    attitude_bandwidth, yaw_bandwidth : float
+        Frequencies of the roll/pitch and yaw loops (rad/s).
+    position_damping, attitude_damping, yaw_damping : float
+        Damping ratios.
+    integral_ratio : float
+        Integrator pole at this times the position bandwidth.
+    integral_authority : float
+        Largest integral force as a fraction of the weight (anti-windup clamp).
+    """
 
     position_bandwidth: float
     altitude_bandwidth: float
@@ -120,7 +134,17 @@ class BeeCascadedGains:
 
     @classmethod
     def design(cls, mass: float, inertia: np.ndarray, spec: BeeCascadedDesign) -> BeeCascadedGains:
-        """Gains for a robot of ``mass`` (kg) and ``inertia`` ((3, 3) or (3,)) from ``spec``."""
+        """Gains for a robot of ``mass`` (kg) and ``inertia`` ((3, 3) or (3,)) from ``spec``.
+
+        Parameters
+        ----------
+        mass : float
+            Mass (kg).
+        inertia : (3, 3) or (3,) array
+            Inertia (kg m^2).
+        spec : BeeCascadedDesign
+            Bandwidths and dampings.
+        """
         J = np.asarray(inertia, dtype=float)
         Jd = np.diag(J) if J.ndim == 2 else J
         if Jd.shape != (3,) or np.any(~np.isfinite(Jd)) or np.any(Jd <= 0):
@@ -141,7 +165,13 @@ class BeeCascadedGains:
         return cls(kp, ki, kd, kq, kw, limit)
 
     def replace(self, **changes: Any) -> BeeCascadedGains:
-        """A copy with some fields changed (scalars broadcast to all three axes)."""
+        """A copy with some fields changed (scalars broadcast to all three axes).
+
+        Parameters
+        ----------
+        **changes
+            Fields to change (scalars broadcast to the three axes).
+        """
         unknown = set(changes) - {f.name for f in dataclasses.fields(self)}
         if unknown:
             raise MicroflightError(f"gains: unknown field(s) {sorted(unknown)}")

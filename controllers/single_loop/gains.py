@@ -107,7 +107,13 @@ class SingleLoopGains:
             object.__setattr__(self, name, arr)
 
     def replace(self, **changes) -> SingleLoopGains:
-        """A copy with some fields changed (validated again)."""
+        """A copy with some fields changed (validated again).
+
+        Parameters
+        ----------
+        **changes
+            Fields of :class:`SingleLoopGains` to change.
+        """
         return dataclasses.replace(self, **changes)
 
 
@@ -118,6 +124,11 @@ def jerk_feedback_lqr(bandwidth: float) -> np.ndarray:
     ``[w^3, 2 w^2, 2 w]`` (checked in the tests against python-control's Riccati solution).
     The problem is solved on the normalized time ``w t`` (so the Riccati equation is O(1)) and
     scaled back.
+
+    Parameters
+    ----------
+    bandwidth : float
+        ``w`` (rad/s), positive.
     """
     w = float(_vec("bandwidth", bandwidth, 1)[0])
     K, _, _ = control.lqr(_A3, _B3, np.diag([1.0, 0.0, 0.0]), np.array([[1.0]]))
@@ -143,6 +154,29 @@ def design_single_loop_gains(
     ``offset_damping`` is the damping ratio ``zeta`` of the torque-offset pair
     ``J s^2 + K s + Psi`` (``Psi = K^2 / (4 zeta^2 J)``); ``estimation_rate`` (1/s) the predictor
     convergence rate ``Upsilon_i Delta_i``; ``upsilon`` (3,) the adaptation gain.
+
+    Parameters
+    ----------
+    inertia : (3, 3) or (3,) array
+        Inertia (kg m^2).
+    thrust_lag : float
+        The controller's model of ``gamma`` (1/s).
+    position_bandwidth, altitude_bandwidth : float
+        ``w_lat`` and ``w_alt`` (rad/s) of the LQR designs.
+    attitude_bandwidth : float
+        ``w_att = K_tau / J`` of roll and pitch (rad/s).
+    yaw_bandwidth : float
+        Same for yaw (rad/s).
+    estimation_rate : float
+        Convergence rate ``U_i Delta_i`` of the estimates (1/s).
+    upsilon : (3,) array
+        Adaptation gains ``U`` for ``[T_o, eps_x, eps_y]``.
+    offset_damping : float
+        Damping of the torque-offset integrator pair.
+    min_thrust : float
+        Floor of the commanded normalized thrust (m/s^2).
+    label : str
+        Name stored in the gains (for reports).
     """
     J = np.asarray(inertia, dtype=float)
     if J.shape != (3, 3) or not np.all(np.isfinite(J)):
@@ -180,6 +214,11 @@ def robobee_gains(robot=None) -> SingleLoopGains:
     ``w_lat = w_alt = 8`` rad/s, attitude 35 rad/s, yaw rate 20 rad/s (module docstring: stable
     with the 12-ms latency raised to 18 ms); torque-offset pair damping 0.7; predictor convergence
     rate 3 1/s (estimates settle within ~2 s of hover).
+
+    Parameters
+    ----------
+    robot : plant.RoboBee, optional
+        The robot (inertia, thrust lag); default ``plant.robobee()``.
     """
     from plant import robobee
 
@@ -198,6 +237,11 @@ def bee_plus_plus_gains(robot=None) -> SingleLoopGains:
     Same method; the Bee++ set-up has half the latency (6 ms): the RoboBee bandwidths scaled by the
     effective-latency ratio (~1.5), ``w_lat = w_alt = 12``, attitude 52 rad/s (stable with the
     latency doubled to 12 ms).  No thrust lag in that plant: the controller models a 200-1/s lag.
+
+    Parameters
+    ----------
+    robot : plant.BeePlusPlus, optional
+        The robot (its inertia); default ``plant.bee_plus_plus()``.
     """
     from plant import bee_plus_plus
 

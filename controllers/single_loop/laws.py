@@ -80,6 +80,13 @@ def body_axis_rates(R: Sym, omega: Sym) -> tuple[Sym, Sym, Sym]:
     """Time derivatives of the body axes ``x, y, z`` (columns of ``R``), Sec. II-B (eq. after 1).
 
     ``R' = R hat(w)``: ``x' = w_z y - w_y z``, ``y' = w_x z - w_z x``, ``z' = w_y x - w_x y``.
+
+    Parameters
+    ----------
+    R : (3, 3) casadi matrix
+        Attitude ``[x y z]`` (body axes in N).
+    omega : (3,) casadi vector
+        Body angular velocity (rad/s).
     """
     Rd = R @ hat(omega)
     return Rd[:, 0], Rd[:, 1], Rd[:, 2]
@@ -90,6 +97,15 @@ def altitude_reference(p: Sym, v: Sym, a: Sym, r: Sym, lam1: Sym, lam2: Sym) -> 
 
     ``Z''_r = Z''_d - L1 (Z' - Z'_d) - L2 (Z - Z_d)``, so
     ``d/dt Z''_r = Z'''_d - L1 (Z'' - Z''_d) - L2 (Z' - Z'_d)`` with the measured ``Z''``.
+
+    Parameters
+    ----------
+    p, v, a : (3,) casadi vector
+        Measured position (m), velocity (m/s), acceleration (m/s^2).
+    r : (22,) casadi vector
+        Reference sample (``plant.signals`` layout).
+    lam1, lam2 : casadi.SX
+        Altitude gains ``Lambda_1`` (1/s), ``Lambda_2`` (1/s^2).
     """
     pd, vd, ad, jd = r[REF_POS], r[REF_VEL], r[REF_ACC], r[REF_JERK]
     zdd_r = ad[2] - lam1 * (v[2] - vd[2]) - lam2 * (p[2] - pd[2])
@@ -98,7 +114,15 @@ def altitude_reference(p: Sym, v: Sym, a: Sym, r: Sym, lam1: Sym, lam2: Sym) -> 
 
 
 def altitude_sliding_variable(a: Sym, zdd_r: Sym) -> Sym:
-    """``S_Gamma = Z'' - Z''_r``, eq. (6)."""
+    """``S_Gamma = Z'' - Z''_r``, eq. (6).
+
+    Parameters
+    ----------
+    a : (3,) casadi vector
+        Measured acceleration (m/s^2).
+    zdd_r : casadi.SX
+        ``Z''_r`` of :func:`altitude_reference`.
+    """
     return a[2] - zdd_r
 
 
@@ -108,13 +132,34 @@ def lateral_reference_jerk(p: Sym, v: Sym, a: Sym, r: Sym, lam: Sym) -> Sym:
     ``r_r^(3) = r_d^(3) - l1 (r'' - r''_d) - l2 (r' - r'_d) - l3 (r - r_d)``.
 
     ``lam = [lambda_1, lambda_2, lambda_3]``; ``e = r^(3) - r_r^(3)``.
+
+    Parameters
+    ----------
+    p, v, a : (3,) casadi vector
+        Measured position (m), velocity (m/s), acceleration (m/s^2).
+    r : (22,) casadi vector
+        Reference sample (``plant.signals`` layout).
+    lam : (3,) casadi vector
+        ``[lambda_1, lambda_2, lambda_3]``.
     """
     pd, vd, ad, jd = r[REF_POS], r[REF_VEL], r[REF_ACC], r[REF_JERK]
     return jd - lam[0] * (a - ad) - lam[1] * (v - vd) - lam[2] * (p - pd)
 
 
 def jerk_estimate(gamma_thrust: Sym, R: Sym, omega: Sym, eps: Sym) -> Sym:
-    """``r^(3)^ = Gamma (z' + eps^_x x' - eps^_y y')`` (``Gamma'`` neglected), eqs. (9), (16)."""
+    """``r^(3)^ = Gamma (z' + eps^_x x' - eps^_y y')`` (``Gamma'`` neglected), eqs. (9), (16).
+
+    Parameters
+    ----------
+    gamma_thrust : casadi.SX
+        Normalized thrust ``Gamma`` (m/s^2).
+    R : (3, 3) casadi matrix
+        Attitude ``[x y z]`` (body axes in N).
+    omega : (3,) casadi vector
+        Body angular velocity (rad/s).
+    eps : (2,) casadi vector
+        Estimated misalignment ``[eps^_x, eps^_y]`` (rad).
+    """
     dx, dy, dz = body_axis_rates(R, omega)
     return gamma_thrust * (dz + eps[0] * dx - eps[1] * dy)
 
@@ -123,6 +168,17 @@ def lateral_reference_jerk_rate(r3_hat: Sym, v: Sym, a: Sym, r: Sym, lam: Sym) -
     """Estimated ``d/dt r_r^(3)``, eq. (18), with ``-lambda_1`` (the print has ``+``, see module).
 
     ``r_d^(4) - l1 (r^(3)^ - r_d^(3)) - l2 (r'' - r''_d) - l3 (r' - r'_d)``.
+
+    Parameters
+    ----------
+    r3_hat : (3,) casadi vector
+        Estimated jerk (:func:`jerk_estimate`).
+    v, a : (3,) casadi vector
+        Measured velocity and acceleration.
+    r : (22,) casadi vector
+        Reference sample.
+    lam : (3,) casadi vector
+        ``[lambda_1, lambda_2, lambda_3]``.
     """
     vd, ad, jd, sd = r[REF_VEL], r[REF_ACC], r[REF_JERK], r[REF_SNAP]
     return sd - lam[0] * (r3_hat - jd) - lam[1] * (a - ad) - lam[2] * (v - vd)
@@ -134,6 +190,19 @@ def lateral_sliding_offset(R: Sym, omega: Sym, gamma_thrust: Sym, rho: Sym, eps:
     ``v = [-eps^_x w_z + (rho.y)/Gamma, eps^_y w_z - (rho.x)/Gamma, 0]``.
 
     ``rho`` is ``r_r^(3)``.  With ``eps^ = 0`` this is eq. (10).
+
+    Parameters
+    ----------
+    R : (3, 3) casadi matrix
+        Attitude ``[x y z]`` (body axes in N).
+    omega : (3,) casadi vector
+        Body angular velocity (rad/s).
+    gamma_thrust : casadi.SX
+        Normalized thrust ``Gamma`` (m/s^2).
+    rho : (3,) casadi vector
+        Reference jerk ``r_r^(3)``.
+    eps : (2,) casadi vector
+        Estimated misalignment ``[eps^_x, eps^_y]`` (rad).
     """
     x, y = R[:, 0], R[:, 1]
     return ca.vertcat(
@@ -147,12 +216,33 @@ def lateral_sliding_variable(R: Sym, omega: Sym, gamma_thrust: Sym, rho: Sym, ep
     """Lateral sliding variable ``S^_tau = [-e^.y/Gamma, e^.x/Gamma, w_z]``, eqs. (10), (17).
 
     The third entry drives the yaw *rate* to zero: the yaw angle itself is not regulated.
+
+    Parameters
+    ----------
+    R : (3, 3) casadi matrix
+        Attitude ``[x y z]`` (body axes in N).
+    omega : (3,) casadi vector
+        Body angular velocity (rad/s).
+    gamma_thrust : casadi.SX
+        Normalized thrust ``Gamma`` (m/s^2).
+    rho : (3,) casadi vector
+        Reference jerk ``r_r^(3)``.
+    eps : (2,) casadi vector
+        Estimated misalignment ``[eps^_x, eps^_y]`` (rad).
     """
     return omega + lateral_sliding_offset(R, omega, gamma_thrust, rho, eps)
 
 
 def thrust_axis_gain(R: Sym, eps: Sym) -> Sym:
-    """``c = R33 + eps_x R31 - eps_y R32``: vertical component of the thrust direction, eq. (13)."""
+    """``c = R33 + eps_x R31 - eps_y R32``: vertical component of the thrust direction, eq. (13).
+
+    Parameters
+    ----------
+    R : (3, 3) casadi matrix
+        Attitude ``[x y z]`` (body axes in N).
+    eps : (2,) casadi vector
+        Misalignment ``[eps_x, eps_y]`` (rad).
+    """
     return R[2, 2] + eps[0] * R[2, 0] - eps[1] * R[2, 1]
 
 
@@ -162,6 +252,19 @@ def altitude_feedforward(gamma_thrust: Sym, R: Sym, omega: Sym, eps: Sym, dzdd_r
     ``mu = Gamma eps^_x (-R33 w_y + R32 w_z) + Gamma eps^_y (-R33 w_x + R31 w_z)
     + Gamma (R31 w_y - R32 w_x) - d/dt Z''_r`` (the vertical rate of the estimated thrust
     direction times ``Gamma``, minus the reference).
+
+    Parameters
+    ----------
+    gamma_thrust : casadi.SX
+        Normalized thrust ``Gamma`` (m/s^2).
+    R : (3, 3) casadi matrix
+        Attitude ``[x y z]`` (body axes in N).
+    omega : (3,) casadi vector
+        Body angular velocity (rad/s).
+    eps : (2,) casadi vector
+        Estimated misalignment ``[eps^_x, eps^_y]`` (rad).
+    dzdd_r : casadi.SX
+        ``d/dt Z''_r`` of :func:`altitude_reference`.
     """
     wx, wy, wz = omega[0], omega[1], omega[2]
     return (
@@ -180,6 +283,23 @@ def thrust_command(
     ``lag`` is the thrust-lag rate ``gamma`` (1/s).  Exact inverse ``1/c^`` instead of the printed
     first-order expansion, and ``gamma^-1`` for the printed ``Gamma^-1`` (module docstring).  With
     ``T^_o = eps^ = 0`` this is the non-adaptive law of Sec. III-A.
+
+    Parameters
+    ----------
+    gamma_thrust : casadi.SX
+        Normalized thrust ``Gamma`` (m/s^2).
+    t_o : casadi.SX
+        Estimated thrust offset ``T^_o``.
+    lag : casadi.SX
+        Thrust-lag rate ``gamma`` (1/s).
+    c_hat : casadi.SX
+        :func:`thrust_axis_gain` with the estimates.
+    mu : casadi.SX
+        :func:`altitude_feedforward`.
+    k_gamma : casadi.SX
+        ``K_Gamma`` (1/s).
+    s_gamma : casadi.SX
+        Altitude sliding variable.
     """
     return t_o + gamma_thrust - (mu + k_gamma * s_gamma) / (lag * c_hat)
 
@@ -193,6 +313,25 @@ def altitude_regressor(
     ``S'_G = -K_G S_G + Y_G a~ + gamma T~_o (-R31 eps~_x + R32 eps~_y)``.
 
     Derived for the exact law :func:`thrust_command`; the printed entries differ (module docstring).
+
+    Parameters
+    ----------
+    gamma_thrust : casadi.SX
+        Normalized thrust ``Gamma`` (m/s^2).
+    R : (3, 3) casadi matrix
+        Attitude ``[x y z]`` (body axes in N).
+    omega : (3,) casadi vector
+        Body angular velocity (rad/s).
+    lag : casadi.SX
+        Thrust-lag rate ``gamma`` (1/s).
+    c_hat : casadi.SX
+        :func:`thrust_axis_gain` with the estimates.
+    mu : casadi.SX
+        :func:`altitude_feedforward`.
+    k_gamma : casadi.SX
+        Altitude gain ``K_Gamma`` (1/s).
+    s_gamma : casadi.SX
+        Altitude sliding variable ``S_Gamma``.
     """
     wx, wy, wz = omega[0], omega[1], omega[2]
     m = (mu + k_gamma * s_gamma) / c_hat
@@ -207,6 +346,15 @@ def lateral_regressor(lam1: Sym, J: Sym, omega: Sym) -> Sym:
     """``Y_tau`` (3 x 3) of eq. (20) (printed there as ``Y_Gamma``).
 
     ``[[0, l1 J_x w_z, 0], [0, 0, -l1 J_y w_z], [0, 0, 0]]``.
+
+    Parameters
+    ----------
+    lam1 : casadi.SX
+        ``lambda_1`` (1/s).
+    J : (3, 3) casadi matrix
+        Inertia (kg m^2).
+    omega : (3,) casadi vector
+        Body angular velocity (rad/s).
     """
     z = 0 * omega[2]
     return ca.vertcat(
@@ -222,6 +370,13 @@ def torque_offset_input_matrix(J: Sym, eps: Sym) -> Sym:
     ``B = I + [[0, 0, -J_x eps^_x / J_z], [0, 0, J_y eps^_y / J_z], [0, 0, 0]]``: it comes from
     using
     the predicted yaw acceleration ``w_z'^`` in the torque law instead of the unmeasured ``w_z'``.
+
+    Parameters
+    ----------
+    J : (3, 3) casadi matrix
+        Inertia (kg m^2).
+    eps : (2,) casadi vector
+        Estimated misalignment ``[eps^_x, eps^_y]`` (rad).
     """
     return ca.vertcat(
         ca.horzcat(1, 0, -J[0, 0] * eps[0] / J[2, 2]),
@@ -243,6 +398,29 @@ def torque_command(
     the
     predicted yaw acceleration ``w_z'^ = (-(S^ x J w)_z - K_z w_z) / J_z``.  This is the printed law
     with the two ``eps^`` terms multiplied by ``J`` (module docstring).  ``k_tau`` is (3,) diagonal.
+
+    Parameters
+    ----------
+    R : (3, 3) casadi matrix
+        Attitude ``[x y z]`` (body axes in N).
+    omega : (3,) casadi vector
+        Body angular velocity (rad/s).
+    gamma_thrust : casadi.SX
+        Normalized thrust ``Gamma`` (m/s^2).
+    rho : (3,) casadi vector
+        Reference jerk ``r_r^(3)``.
+    rho_dot : (3,) casadi vector
+        Its estimated rate (:func:`lateral_reference_jerk_rate`).
+    eps : (2,) casadi vector
+        Estimated misalignment ``[eps^_x, eps^_y]`` (rad).
+    eps_dot : (2,) casadi vector
+        Rate of the misalignment estimates.
+    tau_o : (3,) casadi vector
+        Estimated torque offset (N m).
+    J : (3, 3) casadi matrix
+        Inertia (kg m^2).
+    k_tau : (3,) casadi vector
+        Diagonal torque gain ``K_tau``.
     """
     dx, dy, _ = body_axis_rates(R, omega)
     x, y = R[:, 0], R[:, 1]
@@ -271,6 +449,17 @@ def predictor_signals(a: Sym, t_f: Sym, R: Sym, gamma_thrust: Sym | None = None)
     (about 5 % low for the RoboBee).  Passing ``gamma_thrust = Gamma^ = T_f - T^_o`` (what the
     controller does; a deviation) makes ``q = M a`` exact once ``T^_o = T_o``, since
     ``r'' + g n3 = (T_f - T_o)(z + eps_x x - eps_y y)``.
+
+    Parameters
+    ----------
+    a : (3,) casadi vector
+        Measured acceleration (m/s^2).
+    t_f : casadi.SX
+        Filtered thrust command ``T_f``.
+    R : (3, 3) casadi matrix
+        Attitude ``[x y z]`` (body axes in N).
+    gamma_thrust : casadi.SX, optional
+        ``Gamma^`` used in the ``x``, ``y`` columns; default ``T_f`` (as printed).
     """
     x, y, z = R[:, 0], R[:, 1], R[:, 2]
     g = t_f if gamma_thrust is None else gamma_thrust
@@ -280,7 +469,17 @@ def predictor_signals(a: Sym, t_f: Sym, R: Sym, gamma_thrust: Sym | None = None)
 
 
 def prediction_error(W: Sym, q_f: Sym, a_hat: Sym) -> Sym:
-    """Prediction error ``epsilon = W a^ - f^2(r'' - T_f z - g) = W a~``, eq. (23) (sign fixed)."""
+    """Prediction error ``epsilon = W a^ - f^2(r'' - T_f z - g) = W a~``, eq. (23) (sign fixed).
+
+    Parameters
+    ----------
+    W : (3, 3) casadi matrix
+        Filtered predictor matrix.
+    q_f : (3,) casadi vector
+        Filtered ``f^2(r'' - T_f z - g)``.
+    a_hat : (3,) casadi vector
+        Estimates ``[T^_o, eps^_x, eps^_y]``.
+    """
     return W @ a_hat - q_f
 
 
@@ -290,6 +489,15 @@ def composite_cross_term_matrix(lag: Sym, s_gamma: Sym, R: Sym) -> Sym:
     ``Sigma = gamma S_G / 2 [[0, -R31, R32], [-R31, 0, 0], [R32, 0, 0]]``.
 
     ``a~^T Sigma a~ = S_G gamma T~_o (-R31 eps~_x + R32 eps~_y)``, the cross term of eq. (25).
+
+    Parameters
+    ----------
+    lag : casadi.SX
+        Thrust-lag rate ``gamma`` (1/s).
+    s_gamma : casadi.SX
+        Altitude sliding variable.
+    R : (3, 3) casadi matrix
+        Attitude ``[x y z]`` (body axes in N).
     """
     c = lag * s_gamma / 2
     return c * ca.vertcat(
@@ -310,6 +518,27 @@ def parameter_rate(
     ``upsilon``, ``delta`` are (3,) diagonals.  ``(W^T W)^-1 W^T eps`` is solved as
     ``(W^T W + reg I) x = W^T eps``; ``reg`` (0 in the symbolic checks) only guards the numeric
     step.
+
+    Parameters
+    ----------
+    upsilon, delta : (3,) casadi vector
+        Diagonals of ``U`` and ``Delta``.
+    y_gamma : (1, 3) casadi matrix
+        Altitude regressor.
+    s_gamma : casadi.SX
+        Altitude sliding variable.
+    y_tau : (3, 3) casadi matrix
+        Lateral regressor.
+    s_tau : (3,) casadi vector
+        Lateral sliding variable.
+    sigma : (3, 3) casadi matrix
+        :func:`composite_cross_term_matrix`.
+    W : (3, 3) casadi matrix
+        Filtered predictor matrix of eq. (22).
+    epsilon : (3,) casadi vector
+        Prediction error of eq. (23).
+    reg : float
+        Tikhonov term of the least-squares solve.
     """
     ls = ca.solve(W.T @ W + reg * ca.DM.eye(3), W.T @ epsilon)
     grad = y_gamma.T * s_gamma + y_tau.T @ s_tau
@@ -320,7 +549,17 @@ def torque_offset_rate(psi: Sym, B: Sym, s_tau: Sym) -> Sym:
     """Torque-offset adaptive law ``tau^_o' = Psi B^T S^_tau`` (after eq. 25).
 
     Printed ``-Psi S^_tau``: the sign follows ``tau = tau_c + tau_o`` and ``B = I`` in the paper
-    (module docstring)."""
+    (module docstring).
+
+    Parameters
+    ----------
+    psi : (3,) casadi vector
+        Diagonal adaptation gain ``Psi``.
+    B : (3, 3) casadi matrix
+        :func:`torque_offset_input_matrix`.
+    s_tau : (3,) casadi vector
+        Lateral sliding variable.
+    """
     return psi * (B.T @ s_tau)
 
 
@@ -333,6 +572,21 @@ def lyapunov_function(
     (``upsilon``, ``psi``: (3,) diagonals of the adaptation gains; ``J``: (3, 3)).  Works on SX, MX
     and DM; along the closed loop of the nominal model its derivative is
     ``-K_G S_G^2 - S^_tau^T K_tau S^_tau - a~^T Delta a~`` (eq. 28; checked in the tests).
+
+    Parameters
+    ----------
+    s_gamma : casadi.SX
+        Altitude sliding variable.
+    s_tau : (3,) casadi vector
+        Lateral sliding variable ``S^_tau``.
+    a_tilde : (3,) casadi vector
+        Estimation error of ``[T_o, eps_x, eps_y]``.
+    tau_o_tilde : (3,) casadi vector
+        Estimation error of ``tau_o``.
+    J : (3, 3) casadi matrix
+        Inertia (kg m^2).
+    upsilon, psi : (3,) casadi vector
+        Diagonals of the adaptation gains ``U`` and ``Psi``.
     """
     return (
         0.5 * s_gamma**2

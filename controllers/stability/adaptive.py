@@ -57,6 +57,13 @@ def adaptive_lyapunov_rate_function(robot, controller) -> ca.Function:
     ``x_rb`` (13) rigid-body state, ``xa`` the actuator state (thrust ``Γ`` for the RoboBee),
     ``xc`` the controller state, ``r`` the reference sample (held constant: hover or a
     reference at one instant; ``∂V/∂r · ṙ`` is not included).
+
+    Parameters
+    ----------
+    robot : plant.Robot
+        The robot.
+    controller : controllers.SingleLoopAdaptive
+        The controller.
     """
     from plant import rigid_body as rb
 
@@ -133,6 +140,10 @@ def adaptive_lyapunov_check(robot, controller, *, rng: np.random.Generator, logs
         ``N(0, (5 position_scale /s)^2)``, attitude tilt ``N(0, 0.1^2)`` rad, rate ``N(0, 2^2)``
         rad/s, thrust ``g (1 + N(0, 0.05^2))``, estimates ``N(0, (2 x true)^2)``, predictor
         filters from a logged state when one is given (else the controller's initial state).
+    position_scale : float
+        Spread of the sampled position errors (m).
+    tol : float
+        Tolerance on ``V̇ <= 0`` and on eq. 28.
     """
     from controllers.stability._inputs import axis_angle_quaternions
     from plant.signals import GRAVITY

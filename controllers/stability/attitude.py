@@ -147,6 +147,14 @@ def attitude_error_dynamics(J, Kq, Kw, **kwargs) -> ca.Function:
     with the body at ``q = [1, 0, 0, 0]`` -- regulation, the case of the paper's proof.  Keyword
     arguments are those of :func:`attitude_error_dynamics_general`.
 
+    Parameters
+    ----------
+    J, Kq, Kw : (3, 3) or (3,) array
+        Inertia (kg m^2) and the gains of eq. 8.
+    **kwargs
+        Options of :func:`attitude_error_dynamics_general` (``gyroscopic``, ``shortest``, ...).
+
+
     Returns
     -------
     casadi.Function
@@ -162,7 +170,15 @@ def attitude_error_dynamics(J, Kq, Kw, **kwargs) -> ca.Function:
 
 def attitude_vector_field(J, Kq, Kw, **kwargs) -> ca.Function:
     """Eq. 12 stacked: ``f(x) -> ẋ`` with ``x = [q_e (4); ω_e (3)]`` (see
-    :func:`attitude_error_dynamics`)."""
+    :func:`attitude_error_dynamics`).
+
+    Parameters
+    ----------
+    J, Kq, Kw : (3, 3) or (3,) array
+        Inertia (kg m^2) and the gains of eq. 8.
+    **kwargs
+        As for :func:`attitude_error_dynamics`.
+    """
     f = attitude_error_dynamics(J, Kq, Kw, **kwargs)
     x = ca.SX.sym("x", 7)
     dq, dw = f(x[:4], x[4:])
@@ -171,7 +187,15 @@ def attitude_vector_field(J, Kq, Kw, **kwargs) -> ca.Function:
 
 def attitude_jacobian(J, Kq, Kw, **kwargs) -> ca.Function:
     """The 7x7 Jacobian ``A(q_e, ω_e)`` of eq. 12, taken symbolically by CasADi (eq. 13, with the
-    sign corrections of the module docstring): ``attitude_jacobian(x) -> A``."""
+    sign corrections of the module docstring): ``attitude_jacobian(x) -> A``.
+
+    Parameters
+    ----------
+    J, Kq, Kw : (3, 3) or (3,) array
+        Inertia (kg m^2) and the gains of eq. 8.
+    **kwargs
+        As for :func:`attitude_error_dynamics`.
+    """
     f = attitude_vector_field(J, Kq, Kw, **kwargs)
     x = ca.SX.sym("x", 7)
     return ca.Function("attitude_jacobian", [x], [ca.jacobian(f(x), x)], ["x"], ["A"])
@@ -198,6 +222,19 @@ def reference_dependence(J, Kq, Kw, *, rng: np.random.Generator, n_samples: int 
     dynamics autonomous.  Switch either off (``gyroscopic=False``, as flown) and eq. 12 no longer
     holds for a moving reference: this reports the largest Jacobian entry with respect to
     ``(q, ω_d, ω̇_d)`` on random states and the state where it occurs.
+
+    Parameters
+    ----------
+    J, Kq, Kw : (3, 3) or (3,) array
+        Inertia (kg m^2) and the gains of eq. 8.
+    rng : numpy.random.Generator
+        Draws the sampled states.
+    n_samples : int
+        Number of sampled states.
+    tol : float
+        Largest sensitivity still counted as zero.
+    **kwargs
+        As for :func:`attitude_error_dynamics_general`.
     """
     J_, Kq_, Kw_ = as_matrix("J", J), as_matrix("Kq", Kq), as_matrix("Kw", Kw)
     s = rate_scale(J_, Kq_, Kw_)

@@ -51,6 +51,15 @@ def yaw_sine_reference(t, amplitude: float = np.pi / 4, frequency: float = 4.0):
 
     Returns ``(q_d, ω_d^N, ω̇_d^N)``: the desired quaternion and the inertial desired rate and
     its derivative (pure yaw: ``ψ̇_d n3``, ``ψ̈_d n3``).
+
+    Parameters
+    ----------
+    t : float or casadi.SX
+        Time (s).
+    amplitude : float
+        A (rad).
+    frequency : float
+        Ω (rad/s).
     """
     from plant.signals import sine_yaw_derivatives
 
@@ -79,6 +88,8 @@ def attitude_flight(J, Kq, Kw, *, gyroscopic: bool = True, duration: float = 2.0
         initial rate equal to the reference rate.
     amplitude, frequency
         Yaw sine of eq. 19 (rad, rad/s).
+    tol : float
+        Tolerance of the checks of eqs. 15-17.
     """
     from controllers.cascaded.attitude import body_frame_reference
     from controllers.cascaded.controller import attitude_error, attitude_torque

@@ -101,7 +101,21 @@ def _sorted_eigs(A: np.ndarray) -> np.ndarray:
 
 def linearize_at(x_eq: np.ndarray, jac: ca.Function, field: ca.Function, scale: float,
                  eig_tol: float = 1e-9) -> AttitudeEquilibrium:
-    """Linearization of eq. 12 at the state ``x_eq = [q_e; ω_e]`` (an equilibrium)."""
+    """Linearization of eq. 12 at the state ``x_eq = [q_e; ω_e]`` (an equilibrium).
+
+    Parameters
+    ----------
+    x_eq : (7,) array
+        Equilibrium ``[q_e; ω_e]``.
+    jac : casadi.Function
+        :func:`attitude_jacobian`.
+    field : casadi.Function
+        :func:`attitude_vector_field`.
+    scale : float
+        Rate scale that nondimensionalizes the eigenvalues.
+    eig_tol : float
+        Tolerance on the real parts.
+    """
     A = np.array(jac(x_eq).full())
     q = x_eq[:4] / np.linalg.norm(x_eq[:4])
     n = np.r_[q, np.zeros(3)]

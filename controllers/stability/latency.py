@@ -112,7 +112,17 @@ def latency_limit(robot, make_controller, *, max_latency: float = 0.06, substeps
 
 def plot_latency_sweep(sweep: list[ClosedLoopLinearization], path,
                        axes=("x", "y", "z", "yaw", "roll|xy open")) -> None:
-    """Phase and delay margins against latency (one line per loop), written to ``path``."""
+    """Phase and delay margins against latency (one line per loop), written to ``path``.
+
+    Parameters
+    ----------
+    sweep : list of ClosedLoopLinearization
+        What :func:`latency_sweep` returned.
+    path : str or pathlib.Path
+        Output image.
+    axes : sequence of str
+        Loops drawn.
+    """
     import matplotlib
 
     matplotlib.use("Agg")

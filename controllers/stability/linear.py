@@ -85,7 +85,13 @@ class ClosedLoopLinearization:
 
 
 def hover_reference(position=HOVER_POSITION) -> np.ndarray:
-    """Reference sample (``plant.signals`` layout) for hover at ``position``, yaw 0."""
+    """Reference sample (``plant.signals`` layout) for hover at ``position``, yaw 0.
+
+    Parameters
+    ----------
+    position : (3,) array_like
+        Hover position (m).
+    """
     r = np.zeros(sg.REF_DIM)
     r[sg.REF_POS] = position
     # Pointing is off (flag 0), but eq. 20's atan2 is still differentiated: a look-at point equal

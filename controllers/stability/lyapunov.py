@@ -31,19 +31,45 @@ from microflight import MicroflightError
 
 
 def bena_lyapunov_function(q_e, omega_e, J, Kq):
-    """Bena et al. 2022, eq. 15: ``V = ½ ω_e^T K_q^-1 J ω_e + 2 (1 - m_e)`` (dimensionless)."""
+    """Bena et al. 2022, eq. 15: ``V = ½ ω_e^T K_q^-1 J ω_e + 2 (1 - m_e)`` (dimensionless).
+
+    Parameters
+    ----------
+    q_e : (4,) casadi vector
+        Attitude error quaternion.
+    omega_e : (3,) casadi vector
+        Rate error (rad/s).
+    J, Kq : (3, 3) array
+        Inertia and attitude gain.
+    """
     P = ca.solve(ca.DM(as_matrix("Kq", Kq)), ca.DM(as_matrix("J", J)))
     return 0.5 * ca.dot(omega_e, P @ omega_e) + 2 * (1 - q_e[0])
 
 
 def bena_lyapunov_rate_claim(omega_e, Kq, Kw):
-    """Bena et al. 2022, eq. 17 as printed: ``V̇ = -ω_e^T K_q^-1 K_ω ω_e`` (1/s)."""
+    """Bena et al. 2022, eq. 17 as printed: ``V̇ = -ω_e^T K_q^-1 K_ω ω_e`` (1/s).
+
+    Parameters
+    ----------
+    omega_e : (3,) casadi vector
+        Rate error (rad/s).
+    Kq, Kw : (3, 3) array
+        Gains of eq. 8.
+    """
     M = ca.solve(ca.DM(as_matrix("Kq", Kq)), ca.DM(as_matrix("Kw", Kw)))
     return -ca.dot(omega_e, M @ omega_e)
 
 
 def bena_lyapunov_assumptions(J, Kq, Kw, *, gyroscopic: bool = True) -> dict[str, bool]:
-    """The hypotheses under which eq. 17 follows from eqs. 12, 15, 16 (named, True = satisfied)."""
+    """The hypotheses under which eq. 17 follows from eqs. 12, 15, 16 (named, True = satisfied).
+
+    Parameters
+    ----------
+    J, Kq, Kw : (3, 3) or (3,) array
+        Inertia (kg m^2) and the gains of eq. 8.
+    gyroscopic : bool
+        The law cancels ``ω × J ω``.
+    """
     J, Kq, Kw = as_matrix("J", J), as_matrix("Kq", Kq), as_matrix("Kw", Kw)
     P = np.linalg.solve(Kq, J)
     M = np.linalg.solve(Kq, Kw)
@@ -99,6 +125,13 @@ def lyapunov_rate_function(J, Kq, Kw, **kwargs) -> ca.Function:
     The body attitude is the identity (eq. 12 does not depend on it; see
     :func:`controllers.stability.reference_dependence`).  Keyword arguments go to
     :func:`controllers.stability.attitude_error_dynamics_general`.
+
+    Parameters
+    ----------
+    J, Kq, Kw : (3, 3) or (3,) array
+        Inertia (kg m^2) and the gains of eq. 8.
+    **kwargs
+        As for :func:`~controllers.stability.attitude_error_dynamics_general`.
     """
     g = attitude_error_dynamics_general(J, Kq, Kw, **kwargs)
     q_e, w_e = ca.SX.sym("q_e", 4), ca.SX.sym("omega_e", 3)

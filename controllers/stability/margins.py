@@ -56,7 +56,15 @@ class LoopMargins:
 
 def loop_gain(sys: control.StateSpace, i: int) -> control.StateSpace:
     """``L_i = 1/S_ii - 1`` of loop ``i`` broken at its measurement, as a ``control.StateSpace``
-    (exact since ``D = 1``: ``(A - B_i C_i, B_i, -C_i, 0)``, module docstring)."""
+    (exact since ``D = 1``: ``(A - B_i C_i, B_i, -C_i, 0)``, module docstring).
+
+    Parameters
+    ----------
+    sys : control.StateSpace
+        A :func:`linearize_hover` system.
+    i : int
+        Loop (measurement channel) index.
+    """
     A, B, C = sys.A, sys.B[:, [i]], sys.C[[i], :]
     return control.StateSpace(A - B @ C, B, -C, 0, sys.dt)
 
@@ -66,6 +74,13 @@ def sensitivity_response(sys: control.StateSpace, omega: np.ndarray) -> np.ndarr
 
     One complex Schur form ``A = Z T Z^H`` (backward stable even for the delay line's Jordan
     blocks at z = 0), then one triangular solve per frequency for all six inputs.
+
+    Parameters
+    ----------
+    sys : control.StateSpace
+        A :func:`linearize_hover` system.
+    omega : (F,) array
+        Frequencies (rad/s).
     """
     from scipy.linalg import schur, solve_triangular
 
@@ -115,7 +130,15 @@ INNER_LOOPS = {"roll|xy open": (3, (0, 1)), "pitch|xy open": (4, (0, 1))}
 def loop_margins(sys: control.StateSpace, n_freq: int = 400) -> dict[str, LoopMargins]:
     """Margins of the six loops of a :func:`linearize_hover` system (module docstring), each
     with the other five closed, and of the inner roll/pitch loops with the lateral position loops
-    open (``"roll|xy open"``, ``"pitch|xy open"``: the attitude loop's own margins)."""
+    open (``"roll|xy open"``, ``"pitch|xy open"``: the attitude loop's own margins).
+
+    Parameters
+    ----------
+    sys : control.StateSpace
+        A :func:`linearize_hover` system.
+    n_freq : int
+        Frequency grid size.
+    """
     omega = np.logspace(-2, np.log10(0.999 * np.pi / sys.dt), n_freq)
     S = sensitivity_response(sys, omega)
     out = {a: _margins(a, i, sys, omega, S) for i, a in enumerate(AXES)}

@@ -66,6 +66,19 @@ def simulate_attitude_error(J, Kq, Kw, x0, *, dt: float | None = None,
     (:func:`controllers.stability.lyapunov_rate_function`); its largest ``V̇`` along each
     trajectory is returned.  ``dt``/``duration`` default to 1/15 of the fastest and 25 times the
     slowest time constant of the linearization.  Other keywords go to the dynamics.
+
+    Parameters
+    ----------
+    J, Kq, Kw : (3, 3) or (3,) array
+        Inertia (kg m^2) and the gains of eq. 8.
+    x0 : (K, 7) array
+        Initial states ``[q_e; ω_e]``.
+    dt, duration : float, optional
+        RK4 step and integration time (s).
+    lyapunov : casadi.Function, optional
+        ``V`` and ``V̇`` tracked along the paths.
+    **kwargs
+        As for :func:`~controllers.stability.attitude_error_dynamics_general`.
     """
     J, Kq, Kw = as_matrix("J", J), as_matrix("Kq", Kq), as_matrix("Kw", Kw)
     check_inertia(J)
@@ -155,6 +168,23 @@ def region_of_attraction(J, Kq, Kw, *, rng: np.random.Generator,
     ``2 (1 - |m_e|) + |ω_e/s|^2 < 1e-6`` around ``q_e = ±[1, 0, 0, 0]`` (zero physical error; with
     the printed law only +1 attracts, with ``shortest=True`` both do).  A sample *unwinds* when its
     ``m_e`` changes sign (it turns through the 180°-error attitude).
+
+    Parameters
+    ----------
+    J, Kq, Kw : (3, 3) or (3,) array
+        Inertia (kg m^2) and the gains of eq. 8.
+    rng : numpy.random.Generator
+        Draws the initial axes.
+    angles_deg : sequence of float
+        Initial attitude-error angles (deg).
+    n_per_angle : int
+        Initial states per angle.
+    omega_scale : float
+        Scale of random initial rate errors (rad/s).
+    duration, dt : float, optional
+        Integration time and RK4 step (s); default from the loop's time scale.
+    **kwargs
+        As for :func:`~controllers.stability.attitude_error_dynamics_general`.
     """
     angles = np.asarray(angles_deg, float).ravel()
     if angles.size == 0 or np.any((angles < 0) | (angles > 360)):

@@ -142,6 +142,12 @@ def stability_report(robot, *, Kq=None, Kw=None, bee_gains=None, single_loop_gai
         Bisect the latency at which the cascaded loop loses stability (:func:`latency_limit`).
     adaptive_logs
         FlightLogs of ``SingleLoopAdaptive`` on this robot for the eq. 24-28 check along flights.
+    n_samples : int
+        States sampled by the Lyapunov checks.
+    roa_per_angle : int
+        Initial states per angle of the region of attraction.
+    shortest : bool
+        Also analyse the shortest-rotation law the controller flies.
     """
     from controllers import BeeCascaded, SingleLoopAdaptive, default_gains
 
