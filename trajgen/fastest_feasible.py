@@ -103,7 +103,10 @@ def fastest_feasible(
         the fixed-split bisection, and kept only if that is faster.
     initial_duration : float, optional
         First guess of the total time (default: that of ``times``, else 1 s).
-    Other arguments as in :func:`trajgen.minimum_torque` (limits are always on).
+    yaw, degree, end_derivatives, continuity, min_thrust
+        As for :class:`trajgen.MinimumTorqueOptions` (limits are always on).
+    solver_options, quadrature, constraint_points
+        As for :class:`trajgen.MinimumTorqueOptions`.
 
     Raises
     ------

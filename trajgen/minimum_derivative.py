@@ -103,6 +103,8 @@ def minimum_derivative(
         ``qpsolvers.available_solvers``.
     bound_subdivisions : int
         Sub-intervals per segment the adaptive bound refinement starts from.
+    unwrap : bool
+        Unwrap a yaw column (4-D waypoints) so it turns the short way; ``False`` keeps it as given.
 
     Returns
     -------

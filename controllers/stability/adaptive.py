@@ -37,6 +37,25 @@ class AdaptiveLyapunovCheck:
     ``fraction_positive`` of all evaluated states with ``V̇ > tol``; ``max_eq28_error`` the largest
     ``|V̇ - V̇_28|`` relative to ``|V̇_28| + tol``; ``counterexample`` the state with the largest
     ``V̇`` (``None`` when ``V̇ <= tol`` everywhere).
+
+    Attributes
+    ----------
+    holds : bool
+        ``V̇ <= tol`` on every sampled and logged state.
+    eq28_holds : bool
+        ``V̇`` equals eq. 28 to ``tol`` everywhere.
+    max_vdot, max_vdot_flights : float
+        Largest ``V̇`` (V per second) over the sampled states and along the flights.
+    fraction_positive : float
+        Fraction of evaluated states with ``V̇ > tol``.
+    max_eq28_error : float
+        Largest relative ``|V̇ - V̇_28|``.
+    counterexample : dict or None
+        State with the largest ``V̇``.
+    n_samples, n_flight_samples : int
+        Sampled and logged states evaluated.
+    notes : list of str
+        What the check assumed or skipped.
     """
 
     holds: bool

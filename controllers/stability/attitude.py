@@ -207,6 +207,15 @@ class ReferenceDependence:
 
     ``max_sensitivity`` is the largest entry of ``∂f/∂(q, ω_d, ω̇_d)`` over the samples, in units
     of the loop's rate scale; 0 (to rounding) means eq. 12 holds for every reference.
+
+    Attributes
+    ----------
+    autonomous : bool
+        ``max_sensitivity`` is zero to ``tol``.
+    max_sensitivity : float
+        Largest entry of the sensitivity (rate-scale units).
+    worst_state : dict
+        The sample where it is largest.
     """
 
     autonomous: bool

@@ -29,6 +29,25 @@ class AttitudeFlight:
 
     ``holds``: ``V̇ <= 0`` (to rounding) at every sample; ``identity_holds``: ``V̇`` equals eq. 17
     at every sample; ``worst`` the sample index of the largest ``V̇ - eq. 17``.
+
+    Attributes
+    ----------
+    t : (K,) array
+        Times (s).
+    q, omega : (K, 4), (K, 3) array
+        Attitude and body rate.
+    q_e, omega_e : (K, 4), (K, 3) array
+        Attitude and rate errors.
+    V, Vdot, Vdot_eq17 : (K,) array
+        Eq. 15, its derivative along the flight, and eq. 17.
+    holds, identity_holds : bool
+        See above.
+    max_vdot : float
+        Largest ``V̇`` (1/s).
+    max_identity_error : float
+        Largest ``|V̇ - eq. 17|``.
+    worst : int
+        Sample index of the largest ``V̇ - eq. 17``.
     """
 
     t: np.ndarray

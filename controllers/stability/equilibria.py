@@ -73,6 +73,8 @@ class AttitudeEquilibrium:
         ``|f(x*)|`` in units of the loop's rate scale (how well the equation was solved).
     rotation
         (3, 3) rotation matrix of ``q_e``: the identity for both equilibria (same attitude).
+    constraint_note, double_cover_note : str
+        How to read the constraint eigenvalue and the two equilibria of the double cover.
     """
 
     q_e: np.ndarray

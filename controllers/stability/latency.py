@@ -49,7 +49,21 @@ def latency_sweep(robot, make_controller, latencies, *, substeps: int = 1
 @dataclass(frozen=True)
 class LatencyLimit:
     """Smallest latency (s, whole capture periods) at which the hover loop is no longer
-    asymptotically stable (``math.inf`` when still stable at ``searched_up_to``)."""
+    asymptotically stable (``math.inf`` when still stable at ``searched_up_to``).
+
+    Attributes
+    ----------
+    latency : float
+        First unstable latency (s).
+    last_stable : float
+        Largest stable latency found (s).
+    searched_up_to : float
+        Upper end of the search (s).
+    nominal : float
+        The robot's own latency (s).
+    n_linearizations : int
+        Linearizations the bisection took.
+    """
 
     latency: float
     last_stable: float

@@ -67,6 +67,18 @@ class ClosedLoopLinearization:
         Per axis :class:`LoopMargins`.
     fixed_point_residual
         ``|Φ(x*) - x*|`` of the hover state used (relative).
+    robot, controller : str
+        Names.
+    latency : float
+        Sensing latency of the loop (s).
+    dt : float
+        Sampling period (s).
+    stable : bool
+        All poles inside the unit circle.
+    x_hover : array
+        Closed-loop hover state linearized about.
+    verdict : str
+        ``"asymptotically stable"``, ``"marginal (...)"`` or ``"unstable"``.
     """
 
     robot: str

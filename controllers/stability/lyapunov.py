@@ -105,6 +105,8 @@ class LyapunovCheck:
         ``domega_d``) with the largest violation, with ``V``, ``Vdot`` and ``Vdot_eq17`` there.
     assumptions
         :func:`bena_lyapunov_assumptions`.
+    n_samples, n_trajectories : int
+        Sampled states and simulated trajectories.
     """
 
     holds: bool

@@ -35,6 +35,23 @@ class LoopMargins:
     outside the unit circle: when it is not 0 (roll/pitch with the position loop closed: the
     broken attitude loop leaves the position loop unstable), the Nyquist criterion needs that
     many encirclements and a negative phase margin does not mean instability.
+
+    Attributes
+    ----------
+    axis : str
+        Loop name (``"x"``, ..., ``"roll|xy open"``).
+    gain_margin, gain_margin_up, gain_margin_down : float
+        See above (factors).
+    phase_margin : float
+        Degrees.
+    crossover, phase_crossover : float
+        Gain and phase crossover frequencies (rad/s).
+    delay_margin : float
+        Seconds.
+    stability_margin : float
+        ``1 / max |S|``.
+    open_loop_unstable : int
+        Unstable poles of ``L``.
     """
 
     axis: str

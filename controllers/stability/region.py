@@ -31,7 +31,27 @@ CONVERGED = 1e-6
 
 @dataclass(frozen=True)
 class AttitudeSimulation:
-    """Final states and accumulated diagnostics of many trajectories of eq. 12 (K samples)."""
+    """Final states and accumulated diagnostics of many trajectories of eq. 12 (K samples).
+
+    Attributes
+    ----------
+    x0, x_final : (K, 7) array
+        Initial and final ``[q_e; ω_e]``.
+    path_angle : (K,) array
+        ``∫|ω_e| dt`` (rad).
+    flipped : (K,) bool array
+        ``m_e`` changed sign.
+    time_outside : (K,) array
+        Time spent outside the convergence ball (s).
+    max_vdot : (K,) array
+        Largest ``V̇`` (1/s; nan without a Lyapunov function).
+    v0 : (K,) array
+        ``V`` at t = 0.
+    dt, duration : float
+        RK4 step and integration time (s).
+    converged : (K,) bool array
+        Ended inside the convergence ball.
+    """
 
     x0: np.ndarray  # (K, 7)
     x_final: np.ndarray  # (K, 7)
@@ -140,6 +160,21 @@ class RegionOfAttraction:
     ``fraction_unwinding`` is the fraction whose ``m_e`` changes sign: the body turns through the
     180°-error attitude on its way back although the initial error is the same rotation as a
     smaller one the short way.
+
+    Attributes
+    ----------
+    angle_deg : (A,) array
+        Initial error angles (deg).
+    fraction_converged : (A,) array
+        Fraction converged per angle.
+    mean_settle_time : (A,) array
+        Mean time to converge (s).
+    mean_path_ratio, fraction_unwinding : (A,) array
+        See above.
+    n_per_angle : int
+        Initial states per angle.
+    duration, dt : float
+        Integration time and step (s).
     """
 
     angle_deg: np.ndarray

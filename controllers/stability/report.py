@@ -32,7 +32,35 @@ LAW_VARIANTS = {"eq. 8 as printed": {"gyroscopic": True},
 
 @dataclass
 class StabilityReport:
-    """Everything :func:`stability_report` computed for one robot (``to_dict`` for JSON)."""
+    """Everything :func:`stability_report` computed for one robot (``to_dict`` for JSON).
+
+    Attributes
+    ----------
+    robot : str
+        Robot name.
+    J, Kq, Kw : (3, 3) array
+        Inertia and attitude gains analysed.
+    equilibria, equilibria_shortest : list of AttitudeEquilibrium
+        Of the printed and the shortest-way law.
+    lyapunov : dict
+        Name -> :class:`LyapunovCheck`.
+    reference : dict
+        Name -> :class:`ReferenceDependence`.
+    region, region_shortest : RegionOfAttraction or None
+        Regions of attraction of both laws.
+    linear : dict
+        Controller -> :class:`ClosedLoopLinearization` (or why not).
+    latency : dict
+        Controller -> latency sweep.
+    adaptive : AdaptiveLyapunovCheck, str or None
+        The single-loop check (or why not).
+    timings : dict
+        Seconds per part.
+    latency_limits : dict
+        Controller -> :class:`LatencyLimit`.
+    flights : dict
+        Flights flown for the checks.
+    """
 
     robot: str
     J: np.ndarray

@@ -29,7 +29,13 @@ class UserError(MicroflightError):
 
 
 def positive_int(text: str) -> int:
-    """``argparse`` type for counts (seeds, samples, workers): a whole number >= 1."""
+    """``argparse`` type for counts (seeds, samples, workers): a whole number >= 1.
+
+    Parameters
+    ----------
+    text : str
+        The command-line value.
+    """
     try:
         value = int(text)
     except ValueError:

@@ -20,7 +20,13 @@ QUICK_LEVELS = {"waypoints": (2.0, 0.5), "infinity": (1.0, 6.0), "yaw_sine": (4.
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    """Options of ``microflight compare``."""
+    """Options of ``microflight compare``.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The subcommand's parser.
+    """
     p.add_argument("--robots", nargs="+", choices=list(robot_names()), default=list(robot_names()),
                    help="robots to fly (default: all)")
     p.add_argument("--controllers", nargs="+", choices=list(controller_names()),
@@ -37,7 +43,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def parse_levels(items: list[str]) -> dict[str, tuple[float, ...]]:
-    """``["waypoints=2,1"]`` -> ``{"waypoints": (2.0, 1.0)}``, or a UserError."""
+    """``["waypoints=2,1"]`` -> ``{"waypoints": (2.0, 1.0)}``, or a UserError.
+
+    Parameters
+    ----------
+    items : list of str
+        ``--levels`` values.
+    """
     out = {}
     for item in items:
         name, sep, values = item.partition("=")
@@ -57,7 +69,13 @@ def parse_levels(items: list[str]) -> dict[str, tuple[float, ...]]:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the comparison, print the table, write the figure and the JSON summary."""
+    """Run the comparison, print the table, write the figure and the JSON summary.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed arguments.
+    """
     from experiments.batch import stderr_progress
     from experiments.compare import compare
 

@@ -24,7 +24,13 @@ PATHS = {
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    """Options of ``microflight fly``."""
+    """Options of ``microflight fly``.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The subcommand's parser.
+    """
     from experiments.papers.scenarios import SCENARIOS
 
     p.add_argument("scenario", nargs="?", default=None, metavar="SCENARIO",
@@ -103,7 +109,13 @@ def _print_log(log, label: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Fly and print the errors; optionally draw the figures."""
+    """Fly and print the errors; optionally draw the figures.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed arguments.
+    """
     from experiments.papers.scenarios import SCENARIOS, run_scenario
 
     if (args.scenario is None) == (args.trajectory is None):

@@ -16,7 +16,13 @@ HELP = ("fly every experiment of Bena et al. 2022 and Chirarattananon et al. 201
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    """Options of ``microflight reproduce``."""
+    """Options of ``microflight reproduce``.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The subcommand's parser.
+    """
     from experiments.papers.scenarios import SCENARIOS
 
     p.add_argument("--json", action="store_true",
@@ -32,7 +38,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the scenarios and print the rows."""
+    """Run the scenarios and print the rows.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed arguments.
+    """
     from experiments.papers.scenarios import SCENARIOS, reproduce_rows, run_scenarios
     from experiments.results import format_rows
 

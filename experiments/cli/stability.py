@@ -17,7 +17,13 @@ HELP = ("equilibria, eigenvalues, Lyapunov checks, region of attraction and loop
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    """Options of ``microflight stability``."""
+    """Options of ``microflight stability``.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The subcommand's parser.
+    """
     p.add_argument("--robot", choices=[*robot_names(), "all"], default="all",
                    help="robot (default: all)")
     p.add_argument("--gains", type=Path, default=None, metavar="FILE",
@@ -211,7 +217,13 @@ def _adaptive_logs(robot):
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run ``microflight stability``."""
+    """Run ``microflight stability``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed arguments.
+    """
     from controllers.stability import plot_latency_sweep
     from controllers.stability.report import stability_report
     from experiments.registry import make_robot

@@ -16,7 +16,13 @@ HELP = ("Monte Carlo sweep: fly one path many times over seeds and perturbed rob
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    """Options of ``microflight sweep``."""
+    """Options of ``microflight sweep``.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The subcommand's parser.
+    """
     p.add_argument("--robot", choices=list(robot_names()), default=DEFAULT_ROBOT,
                    help=f"robot (default {DEFAULT_ROBOT})")
     p.add_argument("--controller", choices=list(controller_names()), default=DEFAULT_CONTROLLER,
@@ -38,7 +44,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def parse_vary(items: list[str]) -> dict[str, float]:
-    """``["mass=0.1"]`` -> ``{"mass": 0.1}``, or a UserError."""
+    """``["mass=0.1"]`` -> ``{"mass": 0.1}``, or a UserError.
+
+    Parameters
+    ----------
+    items : list of str
+        ``--vary`` values.
+    """
     out = {}
     for item in items:
         name, sep, value = item.partition("=")
@@ -53,7 +65,13 @@ def parse_vary(items: list[str]) -> dict[str, float]:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the sweep with a progress bar and print the statistics."""
+    """Run the sweep with a progress bar and print the statistics.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed arguments.
+    """
     from experiments.batch import stderr_progress
     from experiments.sweep import sweep
 

@@ -27,7 +27,13 @@ DERIVATIVE_NAMES = {"p": 0, "v": 1, "a": 2, "j": 3, "s": 4}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Options of the subcommand."""
+    """Options of the subcommand.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The subcommand's parser.
+    """
     parser.add_argument(
         "--waypoints",
         help='"x,y,z; x,y,z; ..." (m; a 4th column is yaw in rad) or a file (.json list of '
@@ -69,7 +75,13 @@ def _parse_rows(text: str, name: str) -> np.ndarray:
 
 
 def read_waypoints(spec: str) -> tuple[np.ndarray, np.ndarray | None]:
-    """Waypoints (and times if the file has them) from a string or a file."""
+    """Waypoints (and times if the file has them) from a string or a file.
+
+    Parameters
+    ----------
+    spec : str
+        Inline ``x,y,z;...`` waypoints or a file path.
+    """
     path = Path(spec)
     if path.suffix in {".json", ".csv", ".txt"} or path.exists():
         if not path.exists():
@@ -89,7 +101,13 @@ def read_waypoints(spec: str) -> tuple[np.ndarray, np.ndarray | None]:
 
 
 def parse_bounds(text: str) -> dict[int, float]:
-    """``"v=0.5,a=3"`` or ``"1=0.5,2=3"`` -> ``{1: 0.5, 2: 3.0}``."""
+    """``"v=0.5,a=3"`` or ``"1=0.5,2=3"`` -> ``{1: 0.5, 2: 3.0}``.
+
+    Parameters
+    ----------
+    text : str
+        The ``--bounds`` value.
+    """
     out: dict[int, float] = {}
     for item in text.split(","):
         if not item.strip():
@@ -121,7 +139,13 @@ def _order(text: str) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Build, report, save and plot the trajectory."""
+    """Build, report, save and plot the trajectory.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed arguments.
+    """
     import trajgen
 
     if args.waypoints is None:
