@@ -66,6 +66,19 @@ def position_force(
     and ``xi`` the integral of ``r_e`` (the controller state; see :class:`BeeCascaded` for its
     discretization).  The printed ``m g n3`` term is the weight compensation (gravity is
     ``-g n3``).
+
+    Parameters
+    ----------
+    r_e, v_e : (3,) casadi vector
+        Position (m) and velocity (m/s) errors ``r_d - r``, ``v_d - v``.
+    xi : (3,) casadi vector
+        Integral of ``r_e`` (m s).
+    a_d : (3,) casadi vector
+        Reference acceleration (m/s^2).
+    mass : float
+        Mass (kg).
+    Kp, Ki, Kd : (3, 3) casadi matrix
+        PID gains of eq. 4.
     """
     n3 = ca.vertcat(0, 0, 1)
     return (ca.mtimes(Kp, r_e) + ca.mtimes(Ki, xi) + ca.mtimes(Kd, v_e) + mass * a_d
@@ -76,6 +89,13 @@ def thrust_command(f_a: Any, q: Any) -> Any:
     """Thrust ``f = f_a^T b3`` along the measured body axis b3 (Bena et al. 2022, eq. 5).
 
     ``b3`` is the third column of ``R(q)`` for the (unit) measured attitude ``q``.
+
+    Parameters
+    ----------
+    f_a : (3,) casadi vector
+        Desired force (N).
+    q : (4,) casadi vector
+        Measured attitude.
     """
     return ca.dot(f_a, rotation_matrix(q)[:, 2])
 

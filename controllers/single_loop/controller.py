@@ -154,6 +154,11 @@ class SingleLoopAdaptive:
 
         Returns ``{"thrust_offset": T^_o, "misalignment": (eps^_x, eps^_y), "torque_offset":
         tau^_o}`` with leading sample axis for a (K, n_state) input.
+
+        Parameters
+        ----------
+        xc : (n_state,) or (K, n_state) array
+            Controller state(s).
         """
         xc = np.asarray(xc, dtype=float)
         if xc.shape[-1] != self.n_state:
@@ -169,7 +174,13 @@ class SingleLoopAdaptive:
     def with_estimates(self, estimates: dict) -> SingleLoopAdaptive:
         """A controller like this one whose estimates start at ``estimates`` (the dict of
         :meth:`estimates`, e.g. from the last state of a previous flight's log), as the paper
-        carried its estimates over "several 5-second flights" (Sec. V-B)."""
+        carried its estimates over "several 5-second flights" (Sec. V-B).
+
+        Parameters
+        ----------
+        estimates : dict
+            As returned by :meth:`estimates`.
+        """
         try:
             a0 = np.concatenate([np.atleast_1d(estimates["thrust_offset"]),
                                  np.asarray(estimates["misalignment"]).ravel()])
@@ -222,7 +233,17 @@ class SingleLoopAdaptive:
         return self._step
 
     def step(self, xc: np.ndarray, y: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """One numeric step of :meth:`step_function` with input validation (ValueError)."""
+        """One numeric step of :meth:`step_function` with input validation (ValueError).
+
+        Parameters
+        ----------
+        xc : (n_state,) array
+            Controller state.
+        y : (16,) array
+            Measurement.
+        r : (22,) array
+            Reference sample.
+        """
         xc = self._check("xc", xc, self.n_state)
         y = self._check("y", y, MEAS_DIM)
         r = self._check("r", r, REF_DIM)
@@ -358,6 +379,17 @@ def sliding_variables(controller: SingleLoopAdaptive, xc, y, r):
     (``plant.signals`` layout: the true state with ``sensing="ideal"``) and ``r`` the reference
     sample.  Numeric inputs give ``(float, (3,) array)``; CasADi symbols give expressions.
     For (K, .) arrays (e.g. a FlightLog's states) the result is ``((K,), (K, 3))``.
+
+    Parameters
+    ----------
+    controller : SingleLoopAdaptive
+        The controller.
+    xc : casadi vector or array
+        Its state.
+    y : casadi vector or array
+        Measurement.
+    r : casadi vector or array
+        Reference sample.
     """
     if not isinstance(controller, SingleLoopAdaptive):
         raise MicroflightError("controller must be a SingleLoopAdaptive")
