@@ -455,6 +455,12 @@ def _bee_cascaded(robot_obj: Any, **options: Any) -> Any:
     return BeeCascaded(robot_obj, **options)
 
 
+def _cascaded_adaptive(robot_obj: Any, **options: Any) -> Any:
+    from controllers import CascadedAdaptive
+
+    return CascadedAdaptive(robot_obj, **options)
+
+
 def _single_loop_adaptive(robot_obj: Any, **options: Any) -> Any:
     from controllers import SingleLoopAdaptive
 
@@ -473,3 +479,5 @@ register_controller("cascaded", _bee_cascaded, display_name="cascaded PID + quat
                     tracks_yaw=True, description="Bena et al. 2022, eqs. 4-8 and 18")
 register_controller("adaptive", _single_loop_adaptive, display_name="single-loop adaptive",
                     tracks_yaw=False, description="Chirarattananon et al. 2014, Sec. III")
+register_controller("cascaded-adaptive", _cascaded_adaptive, display_name="cascaded adaptive",
+                    tracks_yaw=False, description="ref. [10] of Chirarattananon et al. 2014, Fig. 3")

@@ -189,7 +189,7 @@ class SingleLoopAdaptive:
             raise MicroflightError("estimates must be a dict with thrust_offset, misalignment and "
                                    f"torque_offset, got {estimates!r}") from err
         gains = self.gains.replace(a0=a0, tau_o0=tau0)
-        return SingleLoopAdaptive(self.robot, gains=gains, adaptive=self.adaptive, rate=self.rate)
+        return type(self)(self.robot, gains=gains, adaptive=self.adaptive, rate=self.rate)
 
     def initial_state(self, y0: np.ndarray, r0: np.ndarray) -> np.ndarray:
         """State at t = 0 (:meth:`initial_state_function`) with input validation.
@@ -297,20 +297,19 @@ class SingleLoopAdaptive:
         c_hat = ca.fmax(laws.thrust_axis_gain(R, eps), 0.1)
         mu = laws.altitude_feedforward(gam, R, w, eps, dzr)
         t_c = laws.thrust_command(gam, a_hat[0], lag, c_hat, mu, g.k_gamma, s_g)
-        # Lateral, eqs. (8), (16)-(18).
-        lam = ca.DM(g.lam)
-        rho = laws.lateral_reference_jerk(p, v, acc, r, lam)
-        r3 = laws.jerk_estimate(gam, R, w, eps)
-        rho_dot = laws.lateral_reference_jerk_rate(r3, v, acc, r, lam)
+        # Lateral, eqs. (8), (16)-(17): the rate demand rho (r_r^(3) here; the hooks below are
+        # what controllers.cascaded_adaptive replaces).
+        rho = self._rate_demand(p, v, acc, r, R, gam, eps)
         s_t = laws.lateral_sliding_variable(R, w, gam, rho, eps)
-        out = {"S_gamma": s_g, "S_tau": s_t, "a_hat": a_hat, "tau_hat": tau_hat, "R": R}
+        out = {"S_gamma": s_g, "S_tau": s_t, "a_hat": a_hat, "tau_hat": tau_hat, "R": R,
+               "rho": rho}
         if self.adaptive:
             # Predictor (21)-(23) and adaptive laws (26), (27), tau_o law.
             qv, M = laws.predictor_signals(acc, t_f, R, gam)
             W = ca.reshape(f2[3:], 3, 3)
             epsilon = laws.prediction_error(W, f2[0:3], a_hat)
             y_g = laws.altitude_regressor(gam, R, w, lag, c_hat, mu, g.k_gamma, s_g)
-            y_t = laws.lateral_regressor(g.lam[0], J, w)
+            y_t = self._lateral_regressor(J, w)
             sigma = laws.composite_cross_term_matrix(lag, s_g, R)
             a_dot = laws.parameter_rate(ca.DM(g.upsilon), ca.DM(g.delta), y_g, s_g, y_t, s_t,
                                         sigma, W, epsilon, reg=1e-9)
@@ -321,10 +320,24 @@ class SingleLoopAdaptive:
             eps_dot = a_dot[1:3]
         else:
             eps_dot = ca.DM.zeros(2)
+        rho_dot = self._rate_demand_rate(v, acc, r, R, w, gam, eps, eps_dot)
         tau_c = laws.torque_command(R, w, gam, rho, rho_dot, eps, eps_dot, tau_hat, J,
                                     ca.DM(g.k_tau))
         out.update(T_c=t_c, tau_c=tau_c, t_f=t_f)
         return out
+
+    def _rate_demand(self, p, v, acc, r, R, gam, eps):
+        """``rho = r_r^(3)``, eq. (8): the jerk the lateral surface asks for."""
+        return laws.lateral_reference_jerk(p, v, acc, r, ca.DM(self.gains.lam))
+
+    def _rate_demand_rate(self, v, acc, r, R, w, gam, eps, eps_dot):
+        """Estimated ``rho'``, eq. (18) with the jerk estimate of eqs. (9), (16)."""
+        r3 = laws.jerk_estimate(gam, R, w, eps)
+        return laws.lateral_reference_jerk_rate(r3, v, acc, r, ca.DM(self.gains.lam))
+
+    def _lateral_regressor(self, J, w):
+        """``Y_tau`` of eq. (20)."""
+        return laws.lateral_regressor(self.gains.lam[0], J, w)
 
     @cached_property
     def _symbols(self):
