@@ -480,4 +480,4 @@ register_controller("cascaded", _bee_cascaded, display_name="cascaded PID + quat
 register_controller("adaptive", _single_loop_adaptive, display_name="single-loop adaptive",
                     tracks_yaw=False, description="Chirarattananon et al. 2014, Sec. III")
 register_controller("cascaded-adaptive", _cascaded_adaptive, display_name="cascaded adaptive",
-                    tracks_yaw=False, description="ref. [10] of Chirarattananon et al. 2014, Fig. 3")
+                    tracks_yaw=False, description="Chirarattananon et al. 2014, ref. [10], Fig. 3")
