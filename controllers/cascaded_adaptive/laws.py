@@ -96,7 +96,8 @@ def tilt_rate_demand_rate(
     ``rho' = -Gamma Lambda_R d/dt(z + eps^_x x - eps^_y y)
     = -Lambda_R (r^(3)^ + Gamma (eps^'_x x - eps^'_y y))`` with the jerk estimate of eqs. (9),
     (16) (:func:`controllers.single_loop.laws.jerk_estimate`).  Only the measured rotation
-    enters: the attitude controller regulates the rate toward zero, never toward the set-point's own rate.
+    enters: the attitude controller regulates the rate toward zero, never toward the
+    set-point's own rate.
     """
     r3 = single_loop_laws.jerk_estimate(gamma_thrust, R, omega, eps)
     return -tilt_rate * (r3 + gamma_thrust * (eps_dot[0] * R[:, 0] - eps_dot[1] * R[:, 1]))
