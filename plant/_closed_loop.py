@@ -10,17 +10,19 @@ One step advances the loop by one controller period ``h = 1 / controller.rate``:
    disturbances -- integrated over ``h`` by ``substeps`` fixed RK4 steps with ``u`` held; the
    quaternion is renormalized after each RK4 step, and the floor (a unilateral constraint,
    :func:`floor_contact`) applied;
-4. the random-torque state takes one Gauss-Markov step.
+4. the random-torque and random-vertical-force states take one Gauss-Markov step.
 
 State ``x`` (``ClosedLoopLayout.n_state``), in this order::
 
     [x_rb (13: p, v, q, omega), xa (robot.n_actuator_state), d (3: random torque),
-     u_prev (4: the command applied during the previous step), s (sensor state: delay line
-     7 n_d then the held measurement 16; empty for ideal sensing), xc (controller.n_state)]
+     f_z (1: random vertical force), u_prev (4: the command applied during the previous step),
+     s (sensor state: delay line 7 n_d then the held measurement 16; empty for ideal sensing),
+     xc (controller.n_state)]
 
-Inputs ``r`` (22, reference sample), ``tick`` (1: 1 on capture ticks), ``noise`` (9: standard
-normal -- 6 for motion capture, then 3 for the random torque), ``theta`` (rigid-body parameters 7
-then the robot's actuator parameters) and ``delta`` (``plant._disturbances.PARAM_DIM``).
+Inputs ``r`` (22, reference sample), ``tick`` (1: 1 on capture ticks), ``noise`` (10: standard
+normal -- 6 for motion capture, 3 for the random torque, 1 for the vertical force), ``theta``
+(rigid-body parameters 7 then the robot's actuator parameters) and ``delta``
+(``plant._disturbances.PARAM_DIM``).
 
 Output ``log`` (``ClosedLoopLayout.n_log``)::
 
@@ -44,7 +46,7 @@ from plant import rigid_body as rb
 from plant._crash import TOUCHDOWN_SPEED
 from plant.signals import CMD_DIM, MEAS_DIM, REF_DIM, resolve_yaw
 
-NOISE_DIM = sen.NOISE_DIM + 3
+NOISE_DIM = sen.NOISE_DIM + 4
 
 
 @dataclasses.dataclass(frozen=True)
@@ -58,11 +60,12 @@ class ClosedLoopLayout:
 
     @property
     def n_state(self) -> int:
-        return rb.STATE_DIM + self.n_actuator + 3 + CMD_DIM + self.n_sensor + self.n_controller
+        return rb.STATE_DIM + self.n_actuator + 4 + CMD_DIM + self.n_sensor + self.n_controller
 
     def state_slices(self) -> dict[str, slice]:
         sizes = [("rigid_body", rb.STATE_DIM), ("actuator", self.n_actuator),
-                 ("random_torque", 3), ("u_prev", CMD_DIM), ("sensor", self.n_sensor),
+                 ("random_torque", 3), ("random_force", 1), ("u_prev", CMD_DIM),
+                 ("sensor", self.n_sensor),
                  ("controller", self.n_controller)]
         return _slices(sizes)
 
@@ -172,7 +175,7 @@ def build_closed_loop_step(robot, controller, sensing, parasitic: bool, substeps
 
     X, r, tick, noise, theta, delta = input_symbols(ca.SX, layout, 1)
     S = layout.state_slices()
-    x_rb, xa, d, u_prev, s, xc = (X[S[k]] for k in S)
+    x_rb, xa, d, f_z, u_prev, s, xc = (X[S[k]] for k in S)
     p_rb, th_a = theta[0:rb.PARAM_DIM], theta[rb.PARAM_DIM:]
     mass = p_rb[0]
     J_inv = rb.inverse_inertia(p_rb, diagonal_inertia)
@@ -180,7 +183,7 @@ def build_closed_loop_step(robot, controller, sensing, parasitic: bool, substeps
 
     def wrench(u, z_rb, z_a):
         force, torque, dxa, sat = robot.actuator_wrench(u, z_a, th_a, mass, parasitic)
-        w = ca.vertcat(force, torque + tau_d, dist.external_force(z_rb[rb.X_VEL], delta))
+        w = ca.vertcat(force, torque + tau_d, dist.external_force(z_rb[rb.X_VEL], delta, f_z))
         return w, dxa, force, torque, sat
 
     # 1. sensing
@@ -205,7 +208,7 @@ def build_closed_loop_step(robot, controller, sensing, parasitic: bool, substeps
         z_rb, z_a = z[0:rb.STATE_DIM], z[rb.STATE_DIM:]
         if n_a == 0:  # no actuator dynamics: the held command gives a constant body wrench
             w = ca.vertcat(force0, torque0 + tau_d,
-                           dist.external_force(z_rb[rb.X_VEL], delta))
+                           dist.external_force(z_rb[rb.X_VEL], delta, f_z))
             dxa = ca.SX(0, 1)
         else:
             w, dxa, *_ = wrench(u, z_rb, z_a)
@@ -220,8 +223,9 @@ def build_closed_loop_step(robot, controller, sensing, parasitic: bool, substeps
             z_rb = floor_contact(z_old, z_rb, float(floor))
         z = ca.vertcat(z_rb, z[rb.STATE_DIM:])
     # 4. random torque
-    d_next = dist.random_torque_update(d, delta, noise[sen.NOISE_DIM:])
-    X_next = ca.vertcat(z, d_next, u, s_next, xc_next)
+    d_next = dist.random_torque_update(d, delta, noise[sen.NOISE_DIM:sen.NOISE_DIM + 3])
+    f_z_next = dist.random_vertical_force_update(f_z, delta, noise[sen.NOISE_DIM + 3])
+    X_next = ca.vertcat(z, d_next, f_z_next, u, s_next, xc_next)
     log = ca.vertcat(x_rb, xa, u, force0, torque0, tau_d, sat0, y, xc_next,
                      resolve_yaw(r, y[0:3])[0])
     f = ca.Function("closed_loop_step", [X, r, tick, noise, theta, delta], [X_next, log],

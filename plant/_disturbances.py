@@ -10,6 +10,12 @@ physics of the robot rather than a disturbance and is on unless ``parasitic=Fals
   ``random_torque_std`` (N m) and correlation time ``random_torque_time`` (s), updated once per
   controller step from standard-normal inputs ``w``: ``d+ = a d + sqrt(1 - a^2) sigma w``,
   ``a = exp(-h / T_c)`` (exact discretization, stationary from the first step),
+- random vertical force: the same Gauss-Markov process (same correlation time) on the inertial
+  ``n3`` axis with standard deviation ``random_vertical_force_std`` (N), the tether's pull and the
+  stroke-to-stroke thrust fluctuation that the altitude errors of both papers show (near hover
+  the thrust is vertical); its state starts at zero and its standard-normal input is the last
+  noise row, drawn after all others, so that a flight with it off is the flight of earlier
+  versions bit for bit,
 - constant inertial force ``force`` (N), e.g. a tether pull,
 - wind ``wind`` (m/s, inertial) with linear body drag ``drag`` (N s/m): ``F = drag (wind - v)``
   (flapping-wing drag is linear in airspeed, see ``plant.parameters.FLAPPING_DRAG``).
@@ -30,7 +36,7 @@ from microflight import MicroflightError
 from plant import parameters as P
 
 #: Size of :meth:`Disturbances.vector`.
-PARAM_DIM = 14
+PARAM_DIM = 15
 
 
 def _vec3(value, name: str) -> tuple[float, float, float]:
@@ -75,6 +81,7 @@ class Disturbances:
     wind: tuple = (0.0, 0.0, 0.0)
     drag: float = 0.0
     parasitic: bool = True
+    random_vertical_force_std: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("torque", "random_torque_std", "force", "wind"):
@@ -83,6 +90,11 @@ class Disturbances:
             raise MicroflightError("Disturbances.random_torque_std must be >= 0")
         if not self.random_torque_time > 0:
             raise MicroflightError("Disturbances.random_torque_time must be positive")
+        std_z = self.random_vertical_force_std
+        if not (isinstance(std_z, int | float) and math.isfinite(std_z) and std_z >= 0):
+            raise MicroflightError("Disturbances.random_vertical_force_std must be a finite "
+                                   f"number >= 0 (N), got {std_z!r}")
+        object.__setattr__(self, "random_vertical_force_std", float(std_z))
         if not (self.drag >= 0 and math.isfinite(self.drag)):
             raise MicroflightError("Disturbances.drag must be finite and >= 0")
 
@@ -92,10 +104,11 @@ class Disturbances:
         return cls(parasitic=False)
 
     def vector(self, step: float) -> np.ndarray:
-        """``[torque (3), sigma (3), force (3), wind (3), drag, a]`` for controller step ``h``."""
+        """``[torque (3), sigma (3), force (3), wind (3), drag, a, sigma_z]`` for controller step
+        ``h``."""
         a = math.exp(-step / self.random_torque_time)
         return np.array([*self.torque, *self.random_torque_std, *self.force, *self.wind,
-                         self.drag, a])
+                         self.drag, a, self.random_vertical_force_std])
 
 
 def random_torque_update(d, delta, w):
@@ -104,11 +117,18 @@ def random_torque_update(d, delta, w):
     return a * d + ca.sqrt(1 - a**2) * delta[3:6] * w
 
 
+def random_vertical_force_update(f, delta, w):
+    """One Gauss-Markov step of the vertical force: ``f+ = a f + sqrt(1 - a^2) sigma_z w``."""
+    a = delta[13]
+    return a * f + ca.sqrt(1 - a**2) * delta[14] * w
+
+
 def disturbance_torque(d, delta):
     """Total body disturbance torque: constant plus the random state ``d``."""
     return delta[0:3] + d
 
 
-def external_force(velocity, delta):
-    """Inertial force: constant plus linear drag in the relative wind, ``drag (wind - v)``."""
-    return delta[6:9] + delta[12] * (delta[9:12] - velocity)
+def external_force(velocity, delta, vertical=0.0):
+    """Inertial force: constant plus linear drag in the relative wind, ``drag (wind - v)``, plus
+    the random vertical force ``vertical`` (N) on ``n3``."""
+    return delta[6:9] + delta[12] * (delta[9:12] - velocity) + ca.vertcat(0, 0, vertical)

@@ -221,7 +221,7 @@ def initial_closed_loop_state(robot: Robot, controller, x_rb: np.ndarray, r0: np
     if xc0.size != int(controller.n_state):
         raise MicroflightError(f"controller.initial_state returned {xc0.size} values, n_state is "
                                f"{controller.n_state}")
-    return np.concatenate([x_rb, robot.hover_actuator_state(), d0, u0, s0, xc0])
+    return np.concatenate([x_rb, robot.hover_actuator_state(), d0, [0.0], u0, s0, xc0])
 
 
 def _use_compiled(compile_option) -> bool:
@@ -268,7 +268,7 @@ def _layout_of(robot: Robot, controller, sensing) -> cl.ClosedLoopLayout:
 def flight_memory(robot: Robot, controller, duration: float, flights: int = 1,
                   **options) -> int:
     """Bytes a call of :func:`simulate` (``flights`` = 1) or one mapped chunk of
-    :func:`simulate_batch` needs: the noise inputs drawn at once (9 per step), the other per-step
+    :func:`simulate_batch` needs: the noise inputs drawn at once (10 per step), the other per-step
     inputs of one outer piece (``plant._closed_loop.OUTER_PIECE`` log samples, streamed), the
     states of that piece, and the log (twice: result and FlightLog)."""
     opts = make_options(options)
@@ -318,7 +318,8 @@ def _prepare(robot, controller, reference, duration, seed, opts: SimOptions, fli
     rng = seeded_generator(seed)
     x0 = initial_closed_loop_state(robot, controller, _initial_rigid_body(reference, opts), r0,
                                    sensing, rng, opts.disturbances)
-    noise = rng.standard_normal((cl.NOISE_DIM, N))
+    # The vertical-force row last, drawn after the others: every other stream is unchanged.
+    noise = np.vstack([rng.standard_normal((cl.NOISE_DIM - 1, N)), rng.standard_normal((1, N))])
     theta, delta = closed_loop_parameters(robot, controller, opts.disturbances)
     use_c = _use_compiled(opts.compile)
     block = _block(key, step, layout, n_inner, use_c, strict=opts.compile is not None)
