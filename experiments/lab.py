@@ -2,11 +2,12 @@
 
 Both papers fly tethered robots in still air and report errors far larger than sensing noise
 alone produces in simulation (a disturbance-free Bee++ hover errs by ~0.002 cm). Each robot
-carries its own arena model, ``Robot.arena`` (a :class:`plant.Disturbances`: a random body torque,
-first-order Gauss-Markov with 0.2-s correlation), sized once per robot from one experiment and
-held fixed for every other scenario and the comparison; the values and how they were sized are in
-:mod:`plant.parameters` (``BEE_ARENA_TORQUE_STD``, ``ROBOBEE_ARENA_TORQUE_STD``). A robot of one's
-own gets an arena by passing ``arena=plant.Disturbances(...)`` to its constructor.
+carries its own arena model, ``Robot.arena`` (a :class:`plant.Disturbances`: a random body torque
+and a random vertical force, first-order Gauss-Markov with 0.2-s correlation), sized once per robot
+from one experiment each and held fixed for every other scenario and the comparison; the values
+and how they were sized are in :mod:`plant.parameters` (``BEE_ARENA_TORQUE_STD``,
+``ROBOBEE_ARENA_TORQUE_STD``, ``*_ARENA_VERTICAL_FORCE_STD``). A robot of one's own gets an arena
+by passing ``arena=plant.Disturbances(...)`` to its constructor.
 
 ``disturbances="none"`` (:class:`experiments.FlightConditions`) flies without them, to show what
 the controller and sensing alone give.

@@ -390,7 +390,8 @@ def bee_plus_plus(**overrides) -> BeePlusPlus:
         inertia=np.diag([P.BEE_JXX, P.BEE_JYY, P.BEE_JZZ]),
         controller_rate=P.BEE_CONTROLLER_RATE,
         sensing=Sensing(latency=P.BEE_LATENCY),
-        arena=Disturbances(random_torque_std=P.BEE_ARENA_TORQUE_STD),
+        arena=Disturbances(random_torque_std=P.BEE_ARENA_TORQUE_STD,
+                           random_vertical_force_std=P.BEE_ARENA_VERTICAL_FORCE_STD),
     )
     fields.update(overrides)
     return BeePlusPlus(**fields)

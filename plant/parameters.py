@@ -136,7 +136,13 @@ BEE_ARENA_TORQUE_STD = (3.0e-7, 3.0e-7, 1.65e-7)
 #: (after the trimming flight, :func:`experiments.papers.chirarattananon.trimmed_controller`) has a
 #: lateral RMS near its 0.72/0.70 cm (we get 0.73/0.69 cm).  That is 10 % of the roll torque limit.
 ROBOBEE_ARENA_TORQUE_STD = (1.0e-7, 1.0e-7, 5.0e-8)
-#: Vertical force disturbances are not modelled, so altitude errors come out smaller than reported.
+#: Random vertical force (``Disturbances.random_vertical_force_std``, N; same process and
+#: correlation time), sized the same way on one altitude row per robot: Bee++ 1.2e-4 N (13 % of
+#: its weight) for the 1.1 cm of the Sec. IV-C hover (we get ~1.1 cm), RoboBee 1.6e-5 N (2 % of
+#: its weight) for the 0.15 cm of Table I row 1 (~0.15 cm).  The reproduce rows used for sizing
+#: carry ``"calibrated": true`` (``experiments.papers.paper_values.CALIBRATED``).
+BEE_ARENA_VERTICAL_FORCE_STD = 1.2e-4
+ROBOBEE_ARENA_VERTICAL_FORCE_STD = 1.6e-5
 
 # ---------------------------------------------------------------------------------------------
 # Arena (crash detection)

@@ -157,7 +157,8 @@ def robobee(**overrides) -> RoboBee:
         inertia=np.diag([P.ROBOBEE_JXX, P.ROBOBEE_JYY, P.ROBOBEE_JZZ]),
         controller_rate=P.ROBOBEE_CONTROLLER_RATE,
         sensing=Sensing(latency=P.ROBOBEE_LATENCY),
-        arena=Disturbances(random_torque_std=P.ROBOBEE_ARENA_TORQUE_STD),
+        arena=Disturbances(random_torque_std=P.ROBOBEE_ARENA_TORQUE_STD,
+                           random_vertical_force_std=P.ROBOBEE_ARENA_VERTICAL_FORCE_STD),
     )
     fields.update(overrides)
     if "mass" in overrides and "max_thrust" not in overrides:
