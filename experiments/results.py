@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from experiments.conditions import FlightConditions
-from experiments.papers.paper_values import PaperValue, paper_value
+from experiments.papers.paper_values import PaperValue, is_calibrated, paper_value
 
 #: Paper unit -> factor that converts the SI value into it.
 UNIT_SCALE: dict[str, float] = {
@@ -25,6 +25,7 @@ UNIT_SCALE: dict[str, float] = {
     "%": 100.0,
     "": 1.0,
     "N m": 1.0,
+    "1e-7 N m": 1e7,
     "s": 1.0,
 }
 
@@ -113,10 +114,12 @@ class ScenarioResult:
         return any(log.crashed for log in self.logs)
 
     def rows(self) -> list[dict[str, Any]]:
-        """Rows ``{"scenario", "robot", "controller", "metric", "unit", "ours", "paper"}``.
+        """Rows ``{"scenario", "robot", "controller", "metric", "unit", "ours", "paper",
+        "calibrated"}``.
 
         ``ours`` and ``paper`` are in the paper unit; ``paper`` is ``None`` where the paper
-        reports no number.
+        reports no number; ``calibrated`` is True where the row was used to size a model
+        parameter (:data:`experiments.papers.paper_values.CALIBRATED`): a fit, not a prediction.
         """
         out = []
         for m in self.metrics.values():
@@ -129,6 +132,7 @@ class ScenarioResult:
                     "unit": m.unit,
                     "ours": _finite_or_none(m.ours),
                     "paper": None if m.paper is None else m.paper.value,
+                    "calibrated": is_calibrated(self.scenario, m.name),
                 }
             )
         if self.crashed:
@@ -142,6 +146,7 @@ class ScenarioResult:
                     "unit": "",
                     "ours": float(sum(log.crashed for log in self.logs)),
                     "paper": 0.0,
+                    "calibrated": False,
                 }
             )
         return out
@@ -233,7 +238,7 @@ def format_rows(rows: list[dict[str, Any]]) -> str:
     rows : list of dict
         Rows of :meth:`ScenarioResult.rows`.
     """
-    head = ("scenario", "robot", "controller", "metric", "unit", "ours", "paper")
+    head = ("scenario", "robot", "controller", "metric", "unit", "ours", "paper", "calibrated")
     cells = [head]
     for r in rows:
         cells.append(
@@ -245,6 +250,7 @@ def format_rows(rows: list[dict[str, Any]]) -> str:
                 r["unit"],
                 _fmt(r["ours"]),
                 _fmt(r["paper"]),
+                "yes" if r.get("calibrated") else "",
             )
         )
     widths = [max(len(c[i]) for c in cells) for i in range(len(head))]
@@ -252,7 +258,7 @@ def format_rows(rows: list[dict[str, Any]]) -> str:
     for k, c in enumerate(cells):
         lines.append(
             "  ".join(
-                s.rjust(w) if i >= 5 else s.ljust(w)
+                s.rjust(w) if 5 <= i < 7 else s.ljust(w)
                 for i, (s, w) in enumerate(zip(c, widths, strict=True))
             ).rstrip()
         )

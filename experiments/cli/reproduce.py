@@ -27,7 +27,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
     p.add_argument("--json", action="store_true",
                    help='print a JSON list of rows {"scenario", "robot", "controller", "metric", '
-                        '"unit", "ours", "paper"} instead of the table')
+                        '"unit", "ours", "paper", "calibrated"} instead of the table')
     add_flight_options(
         p, workers="worker processes sharing the scenarios (default: all local cores)",
         quick="shortened flights (a smoke test; numbers not comparable to the papers)")
@@ -68,6 +68,11 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(rows, indent=1))
     else:
         print(format_rows(rows))
+        for r in results:
+            if r.scenario == "robobee_claim":
+                from experiments.papers.claim import claim_table
+
+                print("\n" + claim_table(r))
         print(f"\n{len(results)} scenarios, {conditions.describe()}, "
               f"{time.perf_counter() - start:.1f} s")
     if args.figures is not None:

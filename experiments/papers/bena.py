@@ -13,6 +13,16 @@ Choices where the paper is silent
 * Infinity path (eq. 21): 20 s, i.e. about three periods of 2*pi s, the length of the paper's
   other flights (Sec. IV-C); the paper does not state it.
 * Yaw pointing (eq. 20): 20 s, pointing switched on at t = 2 s as in Sec. IV-E.
+
+Controller configuration (``configuration``, :data:`CONFIGURATIONS`)
+--------------------------------------------------------------------
+``"as-flown"`` (default) is what Sec. IV-A says was flown: "we implemented the experimental
+real-time controller with the nonlinear gyroscopic coupling term, w x J w, off", and the
+angular-acceleration reference "replaced with the approximation (18)" built from the analytic
+``dpsi_d`` of the a-priori known yaw reference (``feedforward="yaw"``), turned off for the
+real-time pointing yaw of Sec. IV-E (the controller zeroes those derivatives itself).
+``"full"``: eq. (8) as printed, gyroscopic term on and the full flatness feedforward of the
+reference trajectory (what ``reproduce`` flew before; it gives the same numbers to ~0.01 cm).
 """
 
 from __future__ import annotations
@@ -39,6 +49,26 @@ POINTING_TARGET = np.array([0.10, 0.0, 0.15])
 #: Yaw-step schedule (s, rad): 0, 90, 0, -90 deg (Fig. 8(a)).
 YAW_STEP_TIMES = (0.0, 2.0, 4.0, 6.0)
 YAW_STEP_ANGLES = (0.0, math.pi / 2, 0.0, -math.pi / 2)
+#: Controller options of each configuration (module docstring).
+CONFIGURATIONS: dict[str, dict] = {
+    "as-flown": {"feedforward": "yaw", "gyroscopic": False},
+    "full": {"feedforward": "flatness", "gyroscopic": True},
+}
+
+
+def _controller(configuration: str, **options):
+    """The nominal cascaded controller in ``configuration`` (plus ``options``, e.g. ``yaw``)."""
+    if configuration not in CONFIGURATIONS:
+        raise MicroflightError(f"configuration: must be one of {', '.join(CONFIGURATIONS)}, "
+                               f"not {configuration!r}")
+    return nominal_controller(ROBOT, CONTROLLER, **CONFIGURATIONS[configuration], **options)
+
+
+def nominal_robot_inertia() -> np.ndarray:
+    """Inertia (kg m^2) of the nominal Bee++ (``J_zz = 4e-9``, Sec. IV-D)."""
+    from experiments.registry import make_robot
+
+    return np.asarray(make_robot(ROBOT).inertia, dtype=float)
 
 
 def _references():
@@ -65,6 +95,7 @@ def _result(name, description, logs, values, seeds, conditions, controller, star
 def hover(
     *, duration: float = 20.0, seeds: Sequence[int] = (0, 1, 2, 3, 4),
     conditions: FlightConditions = FlightConditions(),
+    configuration: str = "as-flown",
 ) -> ScenarioResult:
     """20-s hover at [0, 0, 15] cm with psi_d = 0 (Bena et al. 2022, Sec. IV-C, Fig. 6).
 
@@ -79,9 +110,12 @@ def hover(
         One flight per seed.
     conditions : FlightConditions
         Sensing and disturbances (``sensing=``/``disturbances=`` strings are accepted too).
+    configuration : {"as-flown", "full"}
+        Controller set-up (module docstring): Sec. IV-A's as flown (default) or eq. (8) as
+        printed with the full flatness feedforward.
     """
     start = time.perf_counter()
-    ctrl = nominal_controller(ROBOT, CONTROLLER)
+    ctrl = _controller(configuration)
     ref = _references().hover(HOVER_POSITION, yaw=0.0)
     logs = fly_seeds(ROBOT, ctrl, ref, duration, seeds, conditions=conditions)
     values = _position_metrics(logs)
@@ -89,6 +123,8 @@ def hover(
     values["rms_roll"] = (list(rp[:, 0]), "deg", "RMS roll angle")
     values["rms_pitch"] = (list(rp[:, 1]), "deg", "RMS pitch angle")
     values["rms_yaw"] = ([log.rms_yaw_error() for log in logs], "deg", "RMS yaw error")
+    values["rms_yaw_table_i"] = (values["rms_yaw"][0], "deg",
+                                 "RMS yaw error (the Bee++ row of Table I)")
     return _result(
         "bena_hover", "Bee++ hover at [0, 0, 15] cm, psi_d = 0", logs, values, seeds,
         conditions, ctrl, start,
@@ -99,12 +135,14 @@ def hover(
 def yaw_off(
     *, duration: float = 20.0, seeds: Sequence[int] = (0,),
     conditions: FlightConditions = FlightConditions(),
+    configuration: str = "as-flown",
 ) -> ScenarioResult:
     """Hover with yaw control off, psi_d = psi (Bena et al. 2022, Sec. IV-C, Fig. 7).
 
-    The paper shows the yaw angle drifting without reporting a number; we report the yaw drift
-    (largest excursion from the initial yaw) and the RMS yaw angle, next to the closed-loop RMS
-    yaw angle of :func:`hover` flown with the same seeds.
+    The paper's Fig. 7 shows the yaw "at one point accumulating almost -900° of uncontrolled
+    rotation"; the like quantity is our largest accumulated rotation ``|yaw(t) - yaw(0)|`` (the
+    sign of a random drift is random, so magnitudes are compared).  Also the RMS yaw angle, next
+    to the closed-loop RMS yaw angle of :func:`hover` flown with the same seeds.
 
     Parameters
     ----------
@@ -114,11 +152,14 @@ def yaw_off(
         One flight per seed.
     conditions : FlightConditions
         Sensing and disturbances (``sensing=``/``disturbances=`` strings are accepted too).
+    configuration : {"as-flown", "full"}
+        Controller set-up (module docstring): Sec. IV-A's as flown (default) or eq. (8) as
+        printed with the full flatness feedforward.
     """
     start = time.perf_counter()
     ref = _references().hover(HOVER_POSITION, yaw=0.0)
-    off = nominal_controller(ROBOT, CONTROLLER, yaw="off")
-    on = nominal_controller(ROBOT, CONTROLLER)
+    off = _controller(configuration, yaw="off")
+    on = _controller(configuration)
     logs = fly_seeds(ROBOT, off, ref, duration, seeds, conditions=conditions)
     logs_on = fly_seeds(ROBOT, on, ref, duration, seeds, conditions=conditions)
     values = {
@@ -143,7 +184,7 @@ def yaw_off(
 @accepts_conditions
 def yaw_steps(
     *, seeds: Sequence[int] = (0, 1, 2), conditions: FlightConditions = FlightConditions(),
-    hold: float = 2.0
+    hold: float = 2.0, configuration: str = "as-flown",
 ) -> ScenarioResult:
     """Yaw steps 0, 90, 0, -90 deg at [0, 0, 15] cm (Bena et al. 2022, Sec. IV-D, Fig. 8(a)).
 
@@ -161,15 +202,18 @@ def yaw_steps(
         Sensing and disturbances (``sensing=``/``disturbances=`` strings are accepted too).
     hold : float
         Time each set point is held (s).
+    configuration : {"as-flown", "full"}
+        Controller set-up (module docstring): Sec. IV-A's as flown (default) or eq. (8) as
+        printed with the full flatness feedforward.
     """
     start = time.perf_counter()
     refs = _references()
     times = tuple(hold * k for k in range(len(YAW_STEP_ANGLES)))
     duration = hold * len(YAW_STEP_ANGLES)
-    ctrl = nominal_controller(ROBOT, CONTROLLER)
+    ctrl = _controller(configuration)
     ref = refs.hover(HOVER_POSITION, yaw=refs.yaw_steps(times, YAW_STEP_ANGLES))
     logs = fly_seeds(ROBOT, ctrl, ref, duration, seeds, conditions=conditions)
-    rate, acc, settled, steps = [], [], [], []
+    rate, acc, settled, tracking, steps = [], [], [], [], []
     for log in logs:
         steps += M.step_responses(log.t, log.euler[:, 2], times, YAW_STEP_ANGLES, duration)
         r, a = M.peak_yaw_rate_and_acceleration(log)
@@ -180,16 +224,29 @@ def yaw_steps(
             keep &= ~((log.t >= ts) & (log.t < ts + 0.5))
         err = M.wrap_angle(log.reference_yaw[keep] - log.euler[keep, 2])
         settled.append(float(M.rms(err)))
+        tracking.append(log.rms_yaw_error())
     def median(name):
         return [float(np.nanmedian([getattr(s, name) for s in steps]))]
 
+    turn = [s.turn_time for s in steps]
+    jzz = float(nominal_robot_inertia()[2, 2])
     values = {
         "rise_time": (median("rise_time"), "ms", "median 10-90 % rise time of the 90° steps"),
         "turn_time_90": (median("turn_time"), "ms",
                          "median time from a step to within 10 % of its set point"),
-        "overshoot": (median("overshoot"), "%", "median overshoot of the steps"),
+        "max_turn_time": ([float(np.max(turn)) if np.all(np.isfinite(turn)) else math.nan],
+                          "ms", "slowest step, onset to within 10 % of its set point"),
+        # Sec. IV-D: "a 90° yaw turn in about 200 ms, ... a yaw-angle rate of change of about
+        # 382°/s": an average over the turn, so ours is the step size over the turn time.
+        "avg_yaw_rate": ([float(np.nanmedian([abs(s.size) / s.turn_time for s in steps]))],
+                         "deg/s", "median step size / turn time (average turn rate)"),
         "peak_yaw_rate": (rate, "deg/s", "peak |omega_3| over the flight"),
         "peak_yaw_acc": (acc, "rad/s^2", "peak |d omega_3 / dt| over the flight"),
+        # Sec. IV-D: J_zz (4e-9 kg m^2) times the peak yaw acceleration, computed as the paper does.
+        "step_yaw_torque": ([jzz * a for a in acc], "1e-7 N m",
+                            "J_zz x peak |d omega_3 / dt| (the paper's estimate)"),
+        "rms_yaw_tracking": (tracking, "deg",
+                             "RMS yaw control error over the whole flight (the paper's measure)"),
         "rms_yaw_settled": (settled, "deg", "RMS yaw error outside 0.5 s after each step"),
     }
     return _result(
@@ -202,6 +259,7 @@ def yaw_steps(
 def yaw_sine(
     *, duration: float = 20.0, seeds: Sequence[int] = (0,),
     conditions: FlightConditions = FlightConditions(),
+    configuration: str = "as-flown",
 ) -> ScenarioResult:
     """Yaw sine psi_d = (pi/4) sin(4 t) at [0, 0, 15] cm (Bena et al. 2022, eq. 19, Fig. 8(b)).
 
@@ -215,10 +273,13 @@ def yaw_sine(
         One flight per seed.
     conditions : FlightConditions
         Sensing and disturbances (``sensing=``/``disturbances=`` strings are accepted too).
+    configuration : {"as-flown", "full"}
+        Controller set-up (module docstring): Sec. IV-A's as flown (default) or eq. (8) as
+        printed with the full flatness feedforward.
     """
     start = time.perf_counter()
     refs = _references()
-    ctrl = nominal_controller(ROBOT, CONTROLLER)
+    ctrl = _controller(configuration)
     ref = refs.hover(HOVER_POSITION, yaw=refs.yaw_sine(amplitude=math.pi / 4, omega=4.0))
     logs = fly_seeds(ROBOT, ctrl, ref, duration, seeds, conditions=conditions)
     values = {"rms_yaw": ([log.rms_yaw_error() for log in logs], "deg", "RMS yaw error")}
@@ -233,6 +294,7 @@ def yaw_sine(
 def yaw_pointing(
     *, duration: float = 20.0, t_on: float = 2.0, seeds: Sequence[int] = (0,),
     conditions: FlightConditions = FlightConditions(),
+    configuration: str = "as-flown",
 ) -> ScenarioResult:
     """Yaw pointing at [10, 0, 15] cm from t = 2 s (Bena et al. 2022, eq. 20, Sec. IV-E, Fig. 9).
 
@@ -250,10 +312,13 @@ def yaw_pointing(
         One flight per seed.
     conditions : FlightConditions
         Sensing and disturbances (``sensing=``/``disturbances=`` strings are accepted too).
+    configuration : {"as-flown", "full"}
+        Controller set-up (module docstring): Sec. IV-A's as flown (default) or eq. (8) as
+        printed with the full flatness feedforward.
     """
     start = time.perf_counter()
     refs = _references()
-    ctrl = nominal_controller(ROBOT, CONTROLLER)
+    ctrl = _controller(configuration)
     ref = refs.hover(HOVER_POSITION, yaw=refs.yaw_pointing(POINTING_TARGET, t_on=t_on))
     logs = fly_seeds(ROBOT, ctrl, ref, duration, seeds, conditions=conditions)
     reg = fly_seeds(ROBOT, ctrl, refs.hover(HOVER_POSITION, yaw=0.0), duration, seeds,
@@ -279,6 +344,7 @@ def yaw_pointing(
 def infinity(
     *, yaw: str = "track", duration: float = 20.0, seeds: Sequence[int] = (0,),
     conditions: FlightConditions = FlightConditions(), omega: float = 1.0,
+    configuration: str = "as-flown",
 ) -> ScenarioResult:
     """The infinity path of eq. (21) with yaw control on or off (Bena et al. 2022, Table II).
 
@@ -297,11 +363,14 @@ def infinity(
         Sensing and disturbances (``sensing=``/``disturbances=`` strings are accepted too).
     omega : float
         Angular frequency of eq. (21) (rad/s).
+    configuration : {"as-flown", "full"}
+        Controller set-up (module docstring): Sec. IV-A's as flown (default) or eq. (8) as
+        printed with the full flatness feedforward.
     """
     if yaw not in ("track", "off"):
         raise MicroflightError(f"yaw: must be 'track' or 'off', not {yaw!r}")
     start = time.perf_counter()
-    ctrl = nominal_controller(ROBOT, CONTROLLER, yaw=yaw)
+    ctrl = _controller(configuration, yaw=yaw)
     ref = _references().infinity(yaw=0.0, omega=omega)
     logs = fly_seeds(ROBOT, ctrl, ref, duration, seeds, conditions=conditions)
     values = _position_metrics(logs)

@@ -55,31 +55,35 @@ FLIGHT_TIME = 4.0
 TRIM_TIME = 5.0
 TRIM_SEED = 1000
 
-_TRIMMED: dict[FlightConditions, object] = {}
+_TRIMMED: dict[tuple[FlightConditions, str], object] = {}
 
 
 @accepts_conditions
-def trimmed_controller(*, conditions: FlightConditions = FlightConditions()):
+def trimmed_controller(*, conditions: FlightConditions = FlightConditions(),
+                       controller: str = CONTROLLER):
     """The adaptive controller warm-started from a 5-s trimming hover (Chirarattananon Sec. V-B).
 
-    One trimming flight per conditions and process; the controller it returns is reused (its
-    built simulation too).
+    One trimming flight per (conditions, controller) and process; the controller it returns is
+    reused (its built simulation too).
 
     Parameters
     ----------
     conditions : FlightConditions
         Sensing and disturbances of the trimming flight.
+    controller : str
+        Registered name of a controller with ``estimates``/``with_estimates``: the paper's
+        ``"adaptive"`` (default) or its ref. [10] baseline ``"cascaded-adaptive"``.
 
     Returns
     -------
     controllers.SingleLoopAdaptive
         The controller with the trimmed estimates as its initial ones.
     """
-    key = conditions
+    key = (conditions, controller)
     if key not in _TRIMMED:
         from trajgen import references
 
-        ctrl = nominal_controller(ROBOT, CONTROLLER)
+        ctrl = nominal_controller(ROBOT, controller)
         (log,) = fly_seeds(ROBOT, ctrl, references.hover(HOVER_POSITION), TRIM_TIME,
                            (TRIM_SEED,), conditions=conditions)
         if log.crashed:

@@ -61,16 +61,23 @@ PAPER: dict[str, dict[str, PaperValue]] = {
         "rms_roll": _b(7.0, "deg", "Sec. IV-C", "mean of five 20-s flights (± 0.6)"),
         "rms_pitch": _b(4.2, "deg", "Sec. IV-C", "mean of five 20-s flights (± 1.2)"),
         "rms_yaw": _b(9.6, "deg", "Sec. IV-C", "mean of five 20-s flights (± 0.8)"),
+        "rms_yaw_table_i": _b(9.0, "deg", "Table I", "Bee++ row, 'RMS value of error'"),
     },
-    # Bena et al., Sec. IV-C, Fig. 7: psi_d = psi, yaw in open loop; the paper shows a drift
-    # ("does not reach a stable equilibrium point") but reports no number.
-    "bena_yaw_off": {},
+    # Bena et al., Sec. IV-C, Fig. 7: psi_d = psi, yaw in open loop; "at one point accumulating
+    # almost -900° of uncontrolled rotation" (Fig. 7 caption): compared in magnitude.
+    "bena_yaw_off": {
+        "yaw_drift": _b(900.0, "deg", "Fig. 7 caption", "almost -900° (magnitude compared)"),
+    },
     # Bena et al., Sec. IV-D, Fig. 8(a): steps 0, 90, 0, -90 deg.
     "bena_yaw_steps": {
         "turn_time_90": _b(200.0, "ms", "Sec. IV-D", "≈ 200 ms per 90° turn"),
-        "peak_yaw_rate": _b(382.0, "deg/s", "Sec. IV-D", "≈ 382 °/s"),
-        "peak_yaw_acc": _b(143.0, "rad/s^2", "Sec. IV-D", "≈ 143 rad/s²"),
-        "rms_yaw_settled": _b(6.7, "deg", "Sec. IV-D", "yaw-tracking experiments, ≈ 6.7°"),
+        "max_turn_time": _b(300.0, "ms", "Sec. IV-D", "transitions 'in less than 300 ms'"),
+        "avg_yaw_rate": _b(382.0, "deg/s", "Sec. IV-D", "≈ 382 °/s over a 90° turn (average)"),
+        "peak_yaw_acc": _b(143.0, "rad/s^2", "Sec. IV-D", "≈ 143 rad/s² (maximum)"),
+        "step_yaw_torque": _b(5.7, "1e-7 N m", "Sec. IV-D",
+                              "≈ 5.7e-7 N m = 4e-9 kg m² x 143 rad/s²"),
+        "rms_yaw_tracking": _b(6.7, "deg", "Sec. IV-D",
+                               "RMS control error in yaw-tracking experiments, ≈ 6.7°"),
     },
     # Bena et al., Sec. IV-D, eq. (19), Fig. 8(b).
     "bena_yaw_sine": {
@@ -127,6 +134,25 @@ PAPER: dict[str, dict[str, PaperValue]] = {
 # those trajectories, so our minimum-torque flights are compared with the same rows.
 for _T in ("1.0", "1.5", "2.0"):
     PAPER[f"robobee_trajectory_{_T}s_min_torque"] = PAPER[f"robobee_trajectory_{_T}s"]
+
+
+#: ``(scenario, metric)`` rows used to size a model parameter, and the parameter each sized: they
+#: agree with the paper by construction; every other row with a paper value is a prediction.
+CALIBRATED: dict[tuple[str, str], str] = {
+    ("bena_hover", "rms_roll"): "Bee++ arena roll/pitch random torque (experiments.lab)",
+    ("bena_hover", "rms_pitch"): "Bee++ arena roll/pitch random torque (experiments.lab)",
+    ("bena_hover", "rms_yaw"): "Bee++ arena yaw random torque (experiments.lab)",
+    ("bena_hover", "rms_yaw_table_i"): "Bee++ arena yaw random torque (the same flights)",
+    ("bena_hover", "rms_z"): "Bee++ arena random vertical force (experiments.lab)",
+    ("robobee_hover_1", "rms_x"): "RoboBee arena random torque (experiments.lab)",
+    ("robobee_hover_1", "rms_y"): "RoboBee arena random torque (experiments.lab)",
+    ("robobee_hover_1", "rms_z"): "RoboBee arena random vertical force (experiments.lab)",
+}
+
+
+def is_calibrated(scenario: str, metric: str) -> bool:
+    """Whether the row ``(scenario, metric)`` was used to size a model parameter."""
+    return (scenario, metric) in CALIBRATED
 
 
 def paper_value(scenario: str, metric: str) -> PaperValue | None:

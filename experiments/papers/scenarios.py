@@ -15,7 +15,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from functools import partial
 
 from experiments.conditions import FlightConditions, accepts_conditions
-from experiments.papers import bena, chirarattananon
+from experiments.papers import bena, chirarattananon, claim
 from experiments.results import ScenarioResult
 from microflight import MicroflightError
 
@@ -57,6 +57,10 @@ def _robobee_trajectory(duration: float, method: str = "min_snap", quick: bool =
     return chirarattananon.trajectory(duration, method=method, **kw)
 
 
+def _robobee_claim(quick: bool = False, **kw) -> ScenarioResult:
+    return claim.claim(**kw, **_quick(quick, durations=(1.0, 0.4), seeds=(0,)))
+
+
 #: Scenario name -> runner ``f(quick=False, conditions=...) -> ScenarioResult``.
 SCENARIOS: dict[str, Callable[..., ScenarioResult]] = {
     "bena_hover": _bena_hover,
@@ -74,6 +78,7 @@ SCENARIOS: dict[str, Callable[..., ScenarioResult]] = {
     "robobee_trajectory_2.0s_min_torque": partial(_robobee_trajectory, 2.0, "min_torque"),
     "robobee_trajectory_1.5s_min_torque": partial(_robobee_trajectory, 1.5, "min_torque"),
     "robobee_trajectory_1.0s_min_torque": partial(_robobee_trajectory, 1.0, "min_torque"),
+    "robobee_claim": _robobee_claim,
 }
 
 
@@ -161,7 +166,8 @@ def run_scenarios(
 
 
 def reproduce_rows(results: Iterable[ScenarioResult]) -> list[dict]:
-    """All rows ``{"scenario", "robot", "controller", "metric", "unit", "ours", "paper"}``.
+    """All rows ``{"scenario", "robot", "controller", "metric", "unit", "ours", "paper",
+    "calibrated"}``.
 
     Parameters
     ----------
