@@ -44,7 +44,8 @@ BEE_D1 = 9.3e-3
 BEE_D2 = 9.3e-3
 BEE_D3 = 9.3e-3
 #: Per-wing force limit (magnitude, normal to the stroke plane) at the largest stroke, 75 deg at
-#: 150 Hz [Bena22, Sec. II-B]: 2.9 mN for four wings, i.e. ~0.7 mN per wing.  0.7 mN reproduces the
+#: 150 Hz [Bena22, Fig. 5 caption]: "in the order of 2.8 mN (0.7 mN for a single wing)".  0.7 mN
+#: reproduces the
 #: paper's maximum yaw torque 2 * 0.7e-3 * 9.3e-3 * sin(5 deg) = 1.13e-6 N m (Sec. IV-D: 5.7e-7 is
 #: "50.44 %" of the maximum, i.e. 1.13e-6).
 BEE_WING_FORCE_MAX = 0.7e-3
@@ -65,7 +66,9 @@ BEE_LATENCY = 6e-3
 #: Mass [Chir14, Sec. II-A]: 80 mg.
 ROBOBEE_MASS = 80e-6
 #: Inertia (diagonal, [Chir14, Sec. II-B]): not printed there; values of the same 80-mg design
-#: from [Ma13, supplementary] (J_x 1.42e-9, J_y 1.34e-9, J_z 0.45e-9 kg m^2).
+#: from [Ma13, supplementary] (J_x 1.42e-9, J_y 1.34e-9, J_z 0.45e-9 kg m^2).  The same
+#: diag(1.42, 1.34, 0.45)e-9 kg m^2 is what public RoboBee simulations carry (a fork of Drake's
+#: examples); we have not verified it against Ma et al. 2013 itself (not in the seeds).
 ROBOBEE_JXX = 1.42e-9
 ROBOBEE_JYY = 1.34e-9
 ROBOBEE_JZZ = 0.45e-9
