@@ -31,7 +31,7 @@ def test_reproduce_json_rows(capsys):
     assert code == 0
     rows = json.loads(out)
     assert rows and all(set(r) == {"scenario", "robot", "controller", "metric", "unit", "ours",
-                                   "paper"} for r in rows)
+                                   "paper", "calibrated"} for r in rows)
     sine = next(r for r in rows if r["metric"] == "rms_yaw")
     assert sine["paper"] == 7.1 and sine["unit"] == "deg" and sine["ours"] > 0
 

@@ -35,7 +35,7 @@ def test_bena_hover_holds_position_and_attitude(hover_result):
 
 def test_hover_rows_carry_every_paper_metric(hover_result):
     rows = reproduce_rows([hover_result])
-    keys = {"scenario", "robot", "controller", "metric", "unit", "ours", "paper"}
+    keys = {"scenario", "robot", "controller", "metric", "unit", "ours", "paper", "calibrated"}
     assert all(set(row) == keys for row in rows)
     by_metric = {row["metric"]: row for row in rows}
     for name, value in PAPER["bena_hover"].items():
