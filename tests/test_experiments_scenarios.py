@@ -136,7 +136,8 @@ def test_every_paper_table_has_a_scenario():
 def test_compare_api_reports_breakdowns_and_skips_untracked_yaw():
     from experiments.compare import compare
 
-    r = compare(robots=["bee++"], families=["infinity", "yaw_sine"],
+    r = compare(robots=["bee++"], controllers=["cascaded", "adaptive"],
+                families=["infinity", "yaw_sine"],
                 levels={"infinity": (1.0, 8.0), "yaw_sine": (4.0,)}, seeds=(0,))
     assert {p for p in r.pairs} == {("bee++", "cascaded"), ("bee++", "adaptive")}
     # The single-loop controller leaves yaw free: flown on infinity only.
@@ -148,6 +149,16 @@ def test_compare_api_reports_breakdowns_and_skips_untracked_yaw():
                                                                          "infinity")
     d = r.to_dict()
     assert len(d["flights"]) == 5 and d["units"]["position_error"] == "m"
+
+
+def test_compare_defaults_to_every_registered_controller():
+    import inspect
+
+    from experiments.compare import compare
+    from experiments.registry import controller_names
+
+    default = inspect.signature(compare).parameters["controllers"].default
+    assert "cascaded-adaptive" in default and tuple(default) == controller_names()
 
 
 def test_sweep_is_reproducible_and_perturbs_the_robot():
