@@ -233,10 +233,16 @@ def scenario_figures(result) -> dict:
     Parameters
     ----------
     result : ScenarioResult
-        A scenario's result (its first flight is drawn).
+        A scenario's result (its first flight is drawn; the claim scenario's error-vs-duration
+        plot, :func:`experiments.papers.claim.plot_claim`).
     """
-    name, log = result.scenario, result.logs[0]
+    name = result.scenario
     label = f"{result.description} ({result.sensing} sensing)"
+    if name == "robobee_claim":
+        from experiments.papers.claim import plot_claim
+
+        return {f"{name}_errors": plot_claim(result)}
+    log = result.logs[0]
     if name == "bena_yaw_off":
         return {f"{name}_fig7": plot_yaw_drift(result.logs, result.extra["logs_on"],
                                                title=label)}

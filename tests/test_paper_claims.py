@@ -14,7 +14,9 @@ from experiments.papers.scenarios import SCENARIOS
 from microflight import MicroflightError
 
 
-def test_claim_scenario_single_loop_wins_slow_and_breaks_first_fast():
+def test_claim_scenario_single_loop_wins_slow_and_breaks_first_fast(tmp_path):
+    from experiments.figures import save, scenario_figures
+
     r = claim.claim(durations=(1.0, 0.4), seeds=(0,))
     m = r.metrics
     # Sec. II-C: at the paper's 1.0-s flight the single loop tracks better than the cascade.
@@ -30,6 +32,8 @@ def test_claim_scenario_single_loop_wins_slow_and_breaks_first_fast():
     rows = r.rows()
     assert {row["metric"] for row in rows} == set(m)  # crashes are metrics, not a crash row
     assert not any(row["calibrated"] for row in rows)
+    (stem, fig), = scenario_figures(r).items()
+    assert save(fig, tmp_path / f"{stem}.png").stat().st_size > 0
 
 
 def test_claim_is_in_reproduce():

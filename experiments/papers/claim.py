@@ -146,3 +146,38 @@ def claim_table(result: ScenarioResult) -> str:
         verdict = (f"the claim holds from {rows[0]['duration']:g} s down to {down_to:g} s and "
                    f"stops holding at {fails:g} s")
     return "\n".join(lines) + f"\nChirarattananon et al. 2014, Sec. II-C: {verdict}."
+
+
+def plot_claim(result: ScenarioResult):
+    """Lateral RMS error against maneuver duration for both controllers; crashes marked ``x``.
+
+    Parameters
+    ----------
+    result : ScenarioResult
+        From :func:`claim`.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import matplotlib.pyplot as plt
+
+    rows = result.extra["table"]
+    T = np.array([r["duration"] for r in rows])
+    fig, ax = plt.subplots(figsize=(6.0, 3.6))
+    for key, label, color in (("single", "single-loop adaptive", "C0"),
+                              ("cascaded", "cascaded adaptive (ref. [10])", "C1")):
+        err = np.array([100 * r[key] for r in rows])
+        ax.plot(T, err, "o-", color=color, label=label)
+        broken = np.array([r[f"crashed_{key}"] >= 0.5 for r in rows])
+        top = np.nanmax(err) if np.any(np.isfinite(err)) else 1.0
+        ax.plot(T[broken], np.full(broken.sum(), 1.05 * top), "x", color=color, ms=9)
+    ax.invert_xaxis()
+    ax.set_xlabel("maneuver duration (s)  (faster to the right)")
+    ax.set_ylabel("lateral RMS error (cm)")
+    ax.set_title("Chirarattananon et al. 2014, Sec. II-C claim (x: broken down)", fontsize=9)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
