@@ -230,6 +230,17 @@ def scenario_result(
     )
 
 
+def prediction_summary(rows: list[dict[str, Any]], tolerance: float = 0.3) -> tuple[int, int]:
+    """``(within, predictions)``: rows with a paper value that are not ``calibrated`` (the
+    predictions), and how many of them lie within ``tolerance`` (relative) of the paper's value
+    (a crashed or missing "ours" counts as outside)."""
+    preds = [r for r in rows if r.get("paper") is not None and not r.get("calibrated")
+             and not str(r["metric"]).startswith("crashed")]
+    within = sum(r["ours"] is not None
+                 and abs(r["ours"] - r["paper"]) <= tolerance * abs(r["paper"]) for r in preds)
+    return within, len(preds)
+
+
 def format_rows(rows: list[dict[str, Any]]) -> str:
     """A plain-text table of reproduce rows, ours next to the paper's.
 

@@ -81,3 +81,16 @@ def test_drift_paper_value_is_fig7():
     pv = paper_value("bena_yaw_off", "yaw_drift")
     assert pv.value == 900.0 and "Fig. 7" in pv.source
     assert np.isclose(paper_value("bena_hover", "rms_yaw_table_i").value, 9.0)
+
+
+def test_prediction_summary_counts_only_uncalibrated_paper_rows():
+    from experiments.results import prediction_summary
+
+    row = dict(scenario="s", robot="r", controller="c", unit="cm")
+    rows = [dict(row, metric="a", ours=1.2, paper=1.0, calibrated=False),   # within 30 %
+            dict(row, metric="b", ours=1.4, paper=1.0, calibrated=False),   # outside
+            dict(row, metric="c", ours=None, paper=1.0, calibrated=False),  # crashed: outside
+            dict(row, metric="d", ours=1.0, paper=1.0, calibrated=True),    # a fit
+            dict(row, metric="e", ours=1.0, paper=None, calibrated=False)]  # no paper value
+    assert prediction_summary(rows) == (1, 3)
+

@@ -46,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
         Parsed arguments.
     """
     from experiments.papers.scenarios import SCENARIOS, reproduce_rows, run_scenarios
-    from experiments.results import format_rows
+    from experiments.results import format_rows, prediction_summary
 
     names = args.only or list(SCENARIOS)
     unknown = [n for n in names if n not in SCENARIOS]
@@ -73,7 +73,10 @@ def run(args: argparse.Namespace) -> int:
                 from experiments.papers.claim import claim_table
 
                 print("\n" + claim_table(r))
-        print(f"\n{len(results)} scenarios, {conditions.describe()}, "
+        within, n = prediction_summary(rows)
+        print(f"\n{within} of {n} predictions (rows with a paper value, not calibrated) within "
+              "± 30 % of the paper's value")
+        print(f"{len(results)} scenarios, {conditions.describe()}, "
               f"{time.perf_counter() - start:.1f} s")
     if args.figures is not None:
         from experiments.figures import save, scenario_figures
