@@ -247,16 +247,17 @@ class CompareResult:
                      "pair's hover error [threshold]; breaks down: first level with >= 50 % "
                      f"crashes ({self.sensing} sensing, disturbances: {self.disturbances}); "
                      "levels with the peak reference acceleration:")
+        cw = max([9] + [len(c) for _, c in self.pairs])  # controller column width
         for (r, c, f), lv in self.breakdowns.items():
             fam = FAMILIES[f]
             thr = self.threshold(r, c, f)
             thr_s = f"{math.degrees(thr):.1f}°" if fam.error == "yaw" else f"{100 * thr:.2f} cm"
 
-            lines.append(f"  {r:8s} {c:9s} {f:10s} [{thr_s:>8s}] degrades at "
+            lines.append(f"  {r:8s} {c:{cw}s} {f:10s} [{thr_s:>8s}] degrades at "
                          f"{self._at(f, self.degradations[(r, c, f)]):13s} breaks down at "
                          f"{self._at(f, lv)}")
         for r, c, why in self.skipped:
-            lines.append(f"  {r:8s} {c:9s} {why}")
+            lines.append(f"  {r:8s} {c:{cw}s} {why}")
         return "\n".join(lines)
 
 
