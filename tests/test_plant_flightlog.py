@@ -108,7 +108,7 @@ def test_closed_loop_step_fixed_point_and_stable_linearization():
         X = ca.SX.sym("x", lay.n_state)  # SX: exact symbolic Jacobian of the inlined loop
         Z = X
         for k in range(4):
-            Z = f(Z, r, 1.0 if k == 0 else 0.0, np.zeros(9), theta, delta)[0]
+            Z = f(Z, r, 1.0 if k == 0 else 0.0, np.zeros(f.size1_in("noise")), theta, delta)[0]
         period = ca.Function("period", [X], [Z, ca.jacobian(Z, X)])
         x1, A = period(x0)
         assert np.allclose(np.array(x1).ravel(), x0, atol=1e-12)

@@ -226,6 +226,10 @@ def linearize_hover(robot, controller, *, sensing=None, substeps: int = 1,
     x = np.array(loop.lifted.fold(n_settle)(x).full()).ravel()
     # Newton on Φ(x) = x; least squares when I - ∂Φ/∂x is singular (a continuum of hover
     # states, e.g. adaptive estimates that hover does not excite): the minimum-norm step.
+    S = layout.state_slices()
+    keep = np.ones(layout.n_state, dtype=bool)
+    for name in ("random_torque", "random_force"):
+        keep[S[name]] = False
     last, best = np.inf, x
     for _ in range(8):
         fx, A, _ = _lifted_jacobians(loop, x)
@@ -236,11 +240,15 @@ def linearize_hover(robot, controller, *, sensing=None, substeps: int = 1,
         if r <= 1e-13 * max(1.0, np.linalg.norm(x)) or r > 0.1 * last:
             break
         last = r
-        x = x - np.linalg.lstsq(A - np.eye(x.size), fx - x, rcond=1e-12)[0]
+        # The disturbance states are exogenous and stay at zero (the noise-free settle keeps
+        # them there): a minimum-norm step over them could trade the slow (a ~ 1 - h / T_c)
+        # random vertical force against the thrust-offset estimate.
+        step = np.zeros(x.size)
+        step[keep] = np.linalg.lstsq((A - np.eye(x.size))[:, keep], fx - x, rcond=1e-12)[0]
+        x = x - step
     x = best
     fx, A, B = _lifted_jacobians(loop, x)
     res = float(np.linalg.norm(fx - x) / max(1.0, np.linalg.norm(x)))
-    S = layout.state_slices()
     rb0 = S["rigid_body"].start
     C = np.zeros((6, layout.n_state))
     C[0:3, rb0:rb0 + 3] = np.eye(3)
