@@ -116,6 +116,6 @@ def test_first_level_is_first_level_over_threshold_or_crashing():
 def test_paper_values_have_units_and_sources():
     for scenario, metrics in PAPER.items():
         for name, v in metrics.items():
-            assert v.unit in {"cm", "deg", "ms", "deg/s", "rad/s^2"}, (scenario, name)
+            assert v.unit in {"cm", "deg", "ms", "deg/s", "rad/s^2", "1e-7 N m"}, (scenario, name)
             assert "2014" in v.source or "2022" in v.source
             assert math.isfinite(v.value) and v.value > 0
