@@ -45,9 +45,8 @@ BEE_D2 = 9.3e-3
 BEE_D3 = 9.3e-3
 #: Per-wing force limit (magnitude, normal to the stroke plane) at the largest stroke, 75 deg at
 #: 150 Hz [Bena22, Fig. 5 caption]: "in the order of 2.8 mN (0.7 mN for a single wing)".  0.7 mN
-#: reproduces the
-#: paper's maximum yaw torque 2 * 0.7e-3 * 9.3e-3 * sin(5 deg) = 1.13e-6 N m (Sec. IV-D: 5.7e-7 is
-#: "50.44 %" of the maximum, i.e. 1.13e-6).
+#: reproduces the paper's maximum yaw torque 2 * 0.7e-3 * 9.3e-3 * sin(5 deg) = 1.13e-6 N m
+#: (Sec. IV-D: 5.7e-7 is "50.44 %" of the maximum, i.e. 1.13e-6).
 BEE_WING_FORCE_MAX = 0.7e-3
 #: Flapping frequency nu and the largest wingstroke angle (peak to peak) [Bena22, Sec. II-B, IV-B].
 BEE_FLAP_FREQUENCY = 150.0
