@@ -152,13 +152,12 @@ def test_compare_api_reports_breakdowns_and_skips_untracked_yaw():
 
 
 def test_compare_defaults_to_every_registered_controller():
-    import inspect
+    from experiments.cli import build_parser
+    from experiments.registry import controller, controller_names
 
-    from experiments.compare import compare
-    from experiments.registry import controller_names
-
-    default = inspect.signature(compare).parameters["controllers"].default
-    assert "cascaded-adaptive" in default and tuple(default) == controller_names()
+    args = build_parser().parse_args(["compare"])
+    assert "cascaded-adaptive" in args.controllers and tuple(args.controllers) == controller_names()
+    assert controller("cascaded-adaptive").tracks_yaw is False
 
 
 def test_sweep_is_reproducible_and_perturbs_the_robot():
