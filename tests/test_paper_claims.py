@@ -60,6 +60,7 @@ def test_yaw_step_numbers_are_like_the_papers():
         (math.pi / 2) / m["turn_time_90"].value, rel=0.05)
     assert m["avg_yaw_rate"].value < m["peak_yaw_rate"].value
     assert m["max_turn_time"].value >= m["turn_time_90"].value
+    assert {"rise_time", "overshoot", "peak_yaw_rate", "rms_yaw_settled"} <= set(m)  # kept
     # the paper's torque estimate: J_zz x peak yaw acceleration (4e-9 x 143 = 5.7e-7 N m)
     assert m["step_yaw_torque"].value == pytest.approx(4e-9 * m["peak_yaw_acc"].value, rel=0.01)
     pv = paper_value("bena_yaw_steps", "step_yaw_torque")

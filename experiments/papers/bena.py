@@ -236,6 +236,7 @@ def yaw_steps(
                          "median time from a step to within 10 % of its set point"),
         "max_turn_time": ([float(np.max(turn)) if np.all(np.isfinite(turn)) else math.nan],
                           "ms", "slowest step, onset to within 10 % of its set point"),
+        "overshoot": (median("overshoot"), "%", "median overshoot of the steps"),
         # Sec. IV-D: "a 90° yaw turn in about 200 ms, ... a yaw-angle rate of change of about
         # 382°/s": an average over the turn, so ours is the step size over the turn time.
         "avg_yaw_rate": ([float(np.nanmedian([abs(s.size) / s.turn_time for s in steps]))],
