@@ -231,9 +231,21 @@ def scenario_result(
 
 
 def prediction_summary(rows: list[dict[str, Any]], tolerance: float = 0.3) -> tuple[int, int]:
-    """``(within, predictions)``: rows with a paper value that are not ``calibrated`` (the
-    predictions), and how many of them lie within ``tolerance`` (relative) of the paper's value
-    (a crashed or missing "ours" counts as outside)."""
+    """How many predictions lie within ``tolerance`` of the paper's value.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Reproduce rows (:meth:`ScenarioResult.rows`).
+    tolerance : float
+        Relative tolerance (0.3: ± 30 %).
+
+    Returns
+    -------
+    (int, int)
+        ``(within, predictions)``: the predictions are the rows with a paper value that are not
+        ``calibrated`` (crash rows excluded); a missing "ours" counts as outside.
+    """
     preds = [r for r in rows if r.get("paper") is not None and not r.get("calibrated")
              and not str(r["metric"]).startswith("crashed")]
     within = sum(r["ours"] is not None

@@ -57,8 +57,21 @@ def lateral_acceleration_command(p: Sym, v: Sym, r: Sym, k_d: Sym, k_p: Sym) -> 
     """Desired acceleration of the lateral (outer) controller of ref. [10] (Fig. 3).
 
     ``a_cmd = r''_d - k_d (r' - r'_d) - k_p (r - r_d)``: a PD law with acceleration feedforward
-    (our choice, module docstring).  ``p, v``: measured position and velocity; ``r``: reference
-    sample (:mod:`plant.signals` layout).
+    (our choice, module docstring).
+
+    Parameters
+    ----------
+    p, v : (3,) Sym
+        Measured position (m) and velocity (m/s).
+    r : (22,) Sym
+        Reference sample (:mod:`plant.signals` layout).
+    k_d, k_p : Sym
+        Velocity (1/s) and position (1/s^2) gains (:func:`~.gains.cascade_factors`).
+
+    Returns
+    -------
+    (3,) Sym
+        ``a_cmd`` (m/s^2).
     """
     return r[REF_ACC] - k_d * (v - r[REF_VEL]) - k_p * (p - r[REF_POS])
 
@@ -67,14 +80,39 @@ def attitude_set_point(a_cmd: Sym, min_thrust: float) -> Sym:
     """Attitude set-point: the unit thrust direction ``z_d`` that produces ``a_cmd``.
 
     ``z_d = (a_cmd + g n3) / |a_cmd + g n3|`` (translational dynamics, eq. 4); the norm is bounded
-    below by ``min_thrust`` (m/s^2), a guard inactive in flight.
+    below by ``min_thrust``, a guard inactive in flight.
+
+    Parameters
+    ----------
+    a_cmd : (3,) Sym
+        Desired acceleration (m/s^2).
+    min_thrust : float
+        Lower bound of the normalized thrust divided by (m/s^2).
+
+    Returns
+    -------
+    (3,) Sym
+        ``z_d``.
     """
     f = a_cmd + ca.vertcat(0, 0, GRAVITY)
     return f / ca.fmax(ca.norm_2(f), min_thrust)
 
 
 def estimated_thrust_direction(R: Sym, eps: Sym) -> Sym:
-    """Estimated thrust direction ``d^ = z + eps^_x x - eps^_y y`` (eq. 13; not normalized)."""
+    """Estimated thrust direction ``d^ = z + eps^_x x - eps^_y y`` (eq. 13; not normalized).
+
+    Parameters
+    ----------
+    R : (3, 3) Sym
+        Body-to-inertial rotation ``[x y z]``.
+    eps : (2,) Sym
+        Misalignment estimates ``[eps^_x, eps^_y]`` (rad).
+
+    Returns
+    -------
+    (3,) Sym
+        ``d^``.
+    """
     return R[:, 2] + eps[0] * R[:, 0] - eps[1] * R[:, 1]
 
 
@@ -84,6 +122,24 @@ def tilt_rate_demand(gamma_thrust: Sym, tilt_rate: Sym, z_d: Sym, R: Sym, eps: S
     Used as ``rho`` in :func:`controllers.single_loop.laws.lateral_sliding_variable`, so that on
     ``S = 0`` the thrust direction turns toward ``z_d`` at ``Lambda_R`` (``tilt_rate``, 1/s):
     the first-order closed-loop attitude of ref. [10] as the RoboBee paper describes it.
+
+    Parameters
+    ----------
+    gamma_thrust : Sym
+        Thrust estimate ``Gamma^`` (m/s^2).
+    tilt_rate : Sym
+        ``Lambda_R`` (1/s).
+    z_d : (3,) Sym
+        Attitude set-point (:func:`attitude_set_point`).
+    R : (3, 3) Sym
+        Body-to-inertial rotation.
+    eps : (2,) Sym
+        Misalignment estimates (rad).
+
+    Returns
+    -------
+    (3,) Sym
+        ``rho`` (m/s^3).
     """
     return gamma_thrust * tilt_rate * (z_d - estimated_thrust_direction(R, eps))
 
@@ -98,6 +154,24 @@ def tilt_rate_demand_rate(
     (16) (:func:`controllers.single_loop.laws.jerk_estimate`).  Only the measured rotation
     enters: the attitude controller regulates the rate toward zero, never toward the
     set-point's own rate.
+
+    Parameters
+    ----------
+    gamma_thrust : Sym
+        Thrust estimate ``Gamma^`` (m/s^2).
+    tilt_rate : Sym
+        ``Lambda_R`` (1/s).
+    R : (3, 3) Sym
+        Body-to-inertial rotation.
+    omega : (3,) Sym
+        Measured body angular velocity (rad/s).
+    eps, eps_dot : (2,) Sym
+        Misalignment estimates (rad) and their rates (rad/s, from the adaptive law).
+
+    Returns
+    -------
+    (3,) Sym
+        ``rho'`` (m/s^4).
     """
     r3 = single_loop_laws.jerk_estimate(gamma_thrust, R, omega, eps)
     return -tilt_rate * (r3 + gamma_thrust * (eps_dot[0] * R[:, 0] - eps_dot[1] * R[:, 1]))

@@ -121,7 +121,18 @@ def claim(
 
 
 def claim_table(result: ScenarioResult) -> str:
-    """The per-duration verdict of :func:`claim` as a plain-text table, and the conclusion."""
+    """The per-duration verdict of :func:`claim` as a plain-text table, and the conclusion.
+
+    Parameters
+    ----------
+    result : ScenarioResult
+        From :func:`claim`.
+
+    Returns
+    -------
+    str
+        The table, then one line saying where the paper's claim holds and where it stops.
+    """
     rows = result.extra["table"]
 
     def fmt(x: float, crashed: float) -> str:

@@ -151,7 +151,18 @@ CALIBRATED: dict[tuple[str, str], str] = {
 
 
 def is_calibrated(scenario: str, metric: str) -> bool:
-    """Whether the row ``(scenario, metric)`` was used to size a model parameter."""
+    """Whether the row ``(scenario, metric)`` was used to size a model parameter.
+
+    Parameters
+    ----------
+    scenario, metric : str
+        Scenario and metric names (the keys of :data:`PAPER`).
+
+    Returns
+    -------
+    bool
+        True for the rows of :data:`CALIBRATED`.
+    """
     return (scenario, metric) in CALIBRATED
 
 
