@@ -48,7 +48,7 @@ def test_vertical_force_is_a_gauss_markov_process_on_n3_only():
     assert np.corrcoef(f[:-lag], f[lag:])[0, 1] == pytest.approx(np.exp(-1), abs=0.2)
 
 
-def test_off_by_default_and_zero_is_the_earlier_flight_bit_for_bit():
+def test_off_by_default_and_zero_equals_off_bit_for_bit():
     from controllers import BeeCascaded
 
     ctrl = BeeCascaded(BEE)
