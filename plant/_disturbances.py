@@ -63,7 +63,7 @@ class Disturbances:
     random_torque_std : float or (3,) array_like
         Standard deviation of the random (Gauss-Markov) body torque per axis (N m).
     random_torque_time : float
-        Correlation time of the random torque (s).
+        Correlation time of the random torque and of the random vertical force (s).
     force : float or (3,) array_like
         Constant inertial force (N).
     wind : float or (3,) array_like
@@ -72,6 +72,9 @@ class Disturbances:
         Linear body drag coefficient (N s/m) in the relative wind.
     parasitic : bool
         The Bee++'s parasitic in-plane (ISP) force.
+    random_vertical_force_std : float
+        Standard deviation of the random (Gauss-Markov) vertical force on ``n3`` (N); 0 (off)
+        by default, and then every flight is that of the toolkit without it, bit for bit.
     """
 
     torque: tuple = (0.0, 0.0, 0.0)
