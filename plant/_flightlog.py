@@ -190,6 +190,41 @@ class FlightLog:
             meta = ast.literal_eval(str(z["meta"][0]))
         return cls(**arrays, **meta)
 
+    def animate(self, path: str | Path, *, speed: float = 1.0, fps: float = 30,
+                robot=None, dpi: int = 80) -> Path:
+        """Write an animation of the flight: a GIF (``.gif``, Pillow) or an MP4 (``.mp4``,
+        needs the ``video`` extra, imageio-ffmpeg).
+
+        3-D, in cm, n3 up: the reference path, the trail, the body with its axes and wing force
+        centres, a clock and the position error; ``round(duration * fps / speed)`` frames.
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            Output file, ``.gif`` or ``.mp4``; its folder is created.
+        speed : float
+            Playback speed (1 = real time, 0.5 = slow motion).
+        fps : float
+            Frames per second.
+        robot : Robot, optional
+            The robot flown, for its ``wing_positions``; default the ones in ``info``.
+        dpi : int
+            Frame resolution (a 6.4 x 4.8 in figure).
+
+        Returns
+        -------
+        pathlib.Path
+            The file written.
+
+        Raises
+        ------
+        microflight.MicroflightError
+            Unknown suffix, a folder that cannot be created, ``speed``/``fps`` not positive.
+        """
+        from plant._animation import animate
+
+        return animate(self, path, speed=speed, fps=fps, robot=robot, dpi=dpi)
+
     def plot(self, path: str | Path | None = None):
         """Figure in the style of Bena et al. Figs. 6-9: 3-D path with the reference, position
         against time, and roll/pitch/yaw against time (with the yaw reference).  Saved to

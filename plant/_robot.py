@@ -173,6 +173,11 @@ class Robot:
             out[i] = float(act(u, xa)[1][i])
         return out
 
+    @property
+    def wing_positions(self) -> np.ndarray:
+        """(n, 3) body-frame wing force centres (m), for drawings; none by default."""
+        return np.zeros((0, 3))
+
     def actuator_limit_signals(self, thrust: ca.SX, torque: ca.SX) -> ActuatorSignals:
         """The signals the actuators limit, as expressions of the demanded thrust and torque.
 

@@ -413,7 +413,8 @@ def _to_log(L: np.ndarray, meta: dict) -> FlightLog:
                                                                    "controller")),
         info=dict(duration=meta["duration"], controller_rate=meta["rate"],
                   sensing=repr(meta["sensing"]), disturbances=repr(opts.disturbances),
-                  log_rate=opts.log_rate),
+                  log_rate=opts.log_rate,
+                  wing_positions=tuple(map(tuple, meta["robot"].wing_positions.tolist()))),
     )
 
 

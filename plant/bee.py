@@ -322,6 +322,12 @@ class BeePlusPlus(Robot):
         return ca.Function("actuator_map", [u], [gamma, saturated], ["u"],
                            ["gamma", "saturated"])
 
+    @property
+    def wing_positions(self) -> np.ndarray:
+        """(4, 3) force centres of wings 1..4, ``(+-d2, +-d1, 0)`` (m, body frame; module doc)."""
+        s = np.array([[-1.0, -1.0], [1.0, -1.0], [-1.0, 1.0], [1.0, 1.0]])
+        return np.column_stack([s[:, 0] * self.d2, s[:, 1] * self.d1, np.zeros(4)])
+
     def actuator_parameters(self) -> np.ndarray:
         """``theta = [beta, d1, d2, d3, F_max]``."""
         return np.array([self.beta, self.d1, self.d2, self.d3, self.wing_force_max])

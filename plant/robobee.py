@@ -105,6 +105,15 @@ class RoboBee(Robot):
         if not self.max_thrust > 0:
             raise MicroflightError(f"max_thrust must be positive, got {self.max_thrust}")
 
+    @property
+    def wing_positions(self) -> np.ndarray:
+        """(2, 3) the wing pair's force centres (m, body frame), for drawings only.
+
+        The model has no wing geometry (Chirarattananon et al. 2014 give none): the two wings
+        sit on top, left and right, about 1 cm from the centre of mass, as in the paper's photos.
+        """
+        return np.array([[0.0, 0.01, 0.01], [0.0, -0.01, 0.01]])
+
     def actuator_parameters(self) -> np.ndarray:
         """``theta = [gamma, T_o, eps_x, eps_y, tau_o (3), T_max (m/s^2), tau_max (3)]``."""
         return np.array([self.thrust_lag, self.thrust_offset, *self.misalignment,

@@ -49,6 +49,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_flight_options(p, workers=None)
     p.add_argument("--plot", type=Path, default=None, metavar="FILE",
                    help="write the 3-D path figure to FILE (and FILE_attitude.png next to it)")
+    p.add_argument("--animate", type=Path, default=None, metavar="FILE",
+                   help="write an animation of the flight to FILE (.gif, or .mp4 with the "
+                        "video extra)")
 
 
 def _reference(args):
@@ -161,4 +164,6 @@ def run(args: argparse.Namespace) -> int:
         att = args.plot.with_name(args.plot.stem + "_attitude" + (args.plot.suffix or ".png"))
         save(plot_attitude(log), att)
         print(f"figures: {args.plot}, {att}")
+    if args.animate is not None:
+        print(f"animation: {log.animate(args.animate, fps=15)}")
     return 0
