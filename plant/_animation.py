@@ -81,6 +81,16 @@ def _rotation_matrices(q: np.ndarray) -> np.ndarray:
     return np.array(f(q.T)).T.reshape(-1, 3, 3).transpose(0, 2, 1)  # column-major reshape
 
 
+def _ffmpeg_path(writer_name: str) -> str:
+    if writer_name != "ffmpeg":
+        import matplotlib
+
+        return matplotlib.rcParams["animation.ffmpeg_path"]
+    import imageio_ffmpeg
+
+    return imageio_ffmpeg.get_ffmpeg_exe()
+
+
 def animate(log, path, *, speed: float = 1.0, fps: float = 30, robot=None,
             dpi: int = 80) -> Path:
     """Write an animation of ``log`` to ``path`` (``.gif`` or ``.mp4``); see ``FlightLog.animate``.
@@ -112,6 +122,7 @@ def animate(log, path, *, speed: float = 1.0, fps: float = 30, robot=None,
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
     from matplotlib import animation
+    from matplotlib.ticker import MaxNLocator
 
     if robot is not None:
         wings = np.asarray(getattr(robot, "wing_positions", ()), float).reshape(-1, 3)
@@ -136,7 +147,10 @@ def animate(log, path, *, speed: float = 1.0, fps: float = 30, robot=None,
            zlim=(centre[2] - half, centre[2] + half), xlabel="x (cm)", ylabel="y (cm)",
            zlabel="z (cm), up")
     ax.set_box_aspect((1, 1, 1))
-    ax.plot(*Rf.T, color="tab:red", ls="--", lw=0.9, alpha=0.7, label="reference")
+    for a in (ax.xaxis, ax.yaxis, ax.zaxis):
+        a.set_major_locator(MaxNLocator(4))  # fewer tick labels: text is most of a frame's cost
+    stride = max(1, log.t.size // 400)  # lines of at most ~400 points: drawing cost per frame
+    ax.plot(*Rf[::stride].T, color="tab:red", ls="--", lw=0.9, alpha=0.7, label="reference")
     trail, = ax.plot([], [], [], color="tab:cyan", lw=1.3, label="flight (trail)")
     target, = ax.plot([], [], [], "x", color="darkred", ms=7, mew=2, label="reference now")
     axes_lines = [ax.plot([], [], [], color=c, lw=2.2)[0] for c in _AXIS_COLORS]
@@ -156,7 +170,7 @@ def animate(log, path, *, speed: float = 1.0, fps: float = 30, robot=None,
     def draw(i: int):
         j = k[i]
         p = P[j]
-        trail.set_data_3d(*P[: j + 1].T)
+        trail.set_data_3d(*np.vstack([P[:j:stride], P[j]]).T)
         target.set_data_3d(*Rf[j : j + 1].T)
         for a, line in enumerate(axes_lines):
             tip = p + body * rot[i][:, a]
@@ -169,15 +183,14 @@ def animate(log, path, *, speed: float = 1.0, fps: float = 30, robot=None,
         clock.set_text(f"t = {log.t[j]:6.2f} s\n|e| = {err[j]:5.2f} cm")
         return [trail, target, *axes_lines, *arms, wing_dots, clock]
 
-    anim = animation.FuncAnimation(fig, draw, frames=len(times), blit=False)
-    try:
-        if writer_name == "ffmpeg":
-            import imageio_ffmpeg
-
-            with matplotlib.rc_context({"animation.ffmpeg_path": imageio_ffmpeg.get_ffmpeg_exe()}):
-                anim.save(path, writer=animation.FFMpegWriter(fps=fps), dpi=dpi)
-        else:
-            anim.save(path, writer=animation.PillowWriter(fps=fps), dpi=dpi)
+    writer = animation.FFMpegWriter(fps=fps) if writer_name == "ffmpeg" else \
+        animation.PillowWriter(fps=fps)
+    try:  # the writer's own loop: one draw per frame (FuncAnimation.save draws each one twice)
+        with matplotlib.rc_context({"animation.ffmpeg_path": _ffmpeg_path(writer_name)}), \
+                writer.saving(fig, path, dpi):
+            for i in range(len(times)):
+                draw(i)
+                writer.grab_frame()
     except OSError as exc:
         raise MicroflightError(f"path: cannot write {str(path)!r} ({exc})") from None
     finally:
