@@ -50,14 +50,17 @@ nitpick_ignore_regex = [
     ("py:.*", r"(Sym|SX|MX|DM|Figure|Axes|Path|Generator|ArrayLike|NDArray|Callable|Iterable|"
               r"Sequence|Mapping|Any|Self|Literal|Iterator|TypeAlias|array_like|array-like|"
               r"optional|callable|sequence|iterable|mapping|scalar|default|of|or|shape)"),
-    ("py:class", r"(int|float|str|bool|dict|list|tuple|set|bytes|object|type|None|complex)"),
+    ("py:class", r"(int|float|str|bool|dict|list|tuple|set|bytes|object|type|None|complex|"
+                 r"ValueError|Exception|RuntimeError|TypeError|KeyError|Warning|UserWarning)"),
+    # private names (a leading underscore) are documented nowhere by design
+    ("py:.*", r"(.*\.)?_[A-Za-z].*"),
 ]
 suppress_warnings = ["mystnb.unknown_mime_type"]
 
 # -- API reference: autosummary of each package's __all__ ---------------------------------------
 autosummary_generate = True
 autosummary_ignore_module_all = False  # a package's __all__ is its public API
-autosummary_imported_members = True    # packages re-export names defined in submodules
+autosummary_imported_members = False  # modules without __all__: only what they define
 autodoc_default_options = {"members": True, "inherited-members": False, "show-inheritance": True}
 autodoc_typehints = "none"  # types are written in the numpydoc sections
 autodoc_member_order = "bysource"

@@ -1,11 +1,12 @@
 """Sphinx extension: pages generated from the code at build time (never pasted).
 
-At ``builder-inited`` (before Sphinx reads any source) it writes into ``docs/generated/``:
+At ``config-inited`` (before Sphinx looks for the sources) it writes into ``docs/generated/``:
 
 * ``notebooks/*.ipynb`` -- copies of ``notebooks/`` (the stored notebooks have no outputs; myst-nb
   executes the copies through jupyter-cache, so an unchanged notebook is not re-run);
 * ``reproduce.mdinc`` -- the ``microflight reproduce`` table (``experiments.run_scenarios``) and
   the ``microflight compare`` figure (``experiments.compare`` + ``figures.plot_compare``);
+* ``api.rst`` -- the API reference: autosummary of every package's ``__all__`` and modules;
 * ``animations.mdinc`` -- one ``FlightLog.animate`` GIF per robot and controller of the registry.
 
 In quick mode (``MICROFLIGHT_DOCS_QUICK=1``) nothing is flown: the two pages say so instead, so
@@ -93,9 +94,14 @@ def _animations_page(quick: bool) -> str:
                 "`make docs` draws one animation per robot and controller here.\n```\n")
     import plant
     from experiments.lab import disturbances
-    from experiments.registry import controller, controller_names, make_controller, make_robot
+    from experiments.registry import (
+        controller,
+        controller_names,
+        make_controller,
+        make_robot,
+        robot_names,
+    )
     from experiments.registry import robot as robot_entry
-    from experiments.registry import robot_names
     from trajgen import references
 
     parts = []
@@ -121,16 +127,182 @@ def _animations_page(quick: bool) -> str:
     return "\n".join(parts)
 
 
-def generate(app) -> None:
-    """``builder-inited`` hook: write the generated pages (see the module docstring)."""
-    quick = bool(app.config.microflight_docs_quick)
+PACKAGES = ("microflight", "trajgen", "plant", "controllers", "experiments")
+
+_API_HEAD = """API reference
+=============
+
+Every public name of the packages, generated from the numpydoc docstrings: first each package's
+``__all__`` (what its ``__init__`` re-exports), then every public module inside it (no leading
+underscore). A name added to a package's ``__all__`` or a new public module appears
+here by itself.
+"""
+
+
+def _kind(obj) -> str:
+    import inspect
+
+    if inspect.ismodule(obj):
+        return "module"
+    if inspect.isclass(obj):
+        return "exception" if issubclass(obj, BaseException) else "class"
+    if callable(obj):
+        return "function"
+    return "data"
+
+
+def _api_page() -> str:
+    """``generated/api.rst``: autosummary lists of each package's ``__all__`` and modules."""
+    import importlib
+    import pkgutil
+
+    titles = {"class": "Classes", "exception": "Exceptions", "function": "Functions",
+              "data": "Constants and data"}
+    out = [_API_HEAD]
+    for pkg_name in PACKAGES:
+        pkg = importlib.import_module(pkg_name)
+        out.append(f"\n``{pkg_name}``\n{'-' * (len(pkg_name) + 4)}\n\n.. automodule:: {pkg_name}"
+                   f"\n   :no-members:\n\n.. currentmodule:: {pkg_name}\n")
+        groups: dict[str, list[str]] = {k: [] for k in titles}
+        modules = set()
+        for name in getattr(pkg, "__all__", ()):
+            if name.startswith("__"):
+                continue
+            obj = getattr(pkg, name)
+            kind = _kind(obj)
+            if kind == "module":
+                modules.add(obj.__name__)  # its real name: re-exported modules live elsewhere
+            else:
+                groups[kind].append(name)
+        for info in pkgutil.walk_packages(pkg.__path__, pkg_name + "."):
+            parts = info.name.split(".")
+            if any(part.startswith("_") for part in parts):
+                continue
+            parent = importlib.import_module(".".join(parts[:-1]))
+            shadow = getattr(parent, parts[-1], None)
+            if shadow is not None and _kind(shadow) != "module":
+                continue  # a function re-exported under the module's name hides the module
+            modules.add(info.name)
+        top = sorted(modules)  # every public module gets its page (packages' __all__ filter less)
+        for kind, title in titles.items():
+            if groups[kind]:
+                template = "\n   :template: autosummary/class.rst" if kind in (
+                    "class", "exception") else ""
+                out.append(f"\n.. rubric:: {title}\n\n.. autosummary::\n   :toctree: api"
+                           f"{template}\n\n" + "".join(f"   {n}\n" for n in groups[kind]))
+        if top:
+            out.append("\n.. rubric:: Modules\n\n.. autosummary::\n   :toctree: api\n\n" + "".join(f"   {m[len(pkg_name) + 1:]}\n" for m in top))
+    return "".join(out)
+
+
+def _reexported(obj) -> bool:
+    """Whether ``obj`` is in the ``__all__`` of its top-level package (documented there)."""
+    import sys
+
+    module = getattr(obj, "__module__", None) or ""
+    pkg = sys.modules.get(module.split(".")[0])
+    name = getattr(obj, "__name__", None)
+    return (pkg is not None and module != pkg.__name__ and name in getattr(pkg, "__all__", ())
+            and getattr(pkg, name, None) is obj)
+
+
+def skip_reexported(app, what, name, obj, skip, options):
+    """``autodoc-skip-member``: a module page leaves out what its package page documents."""
+    if _reexported(obj):
+        return True
+    return None
+
+
+def _lookup(dotted: str):
+    """The object a dotted name denotes (module, then attributes), or None."""
+    import importlib
+
+    parts = dotted.split(".")
+    for i in range(len(parts), 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:i]))
+        except ImportError:
+            continue
+        try:
+            for attr in parts[i:]:
+                obj = getattr(obj, attr)
+        except AttributeError:
+            return None
+        return obj
+    return None
+
+
+def _documented_names(obj) -> list[str]:
+    """Where ``obj`` may be documented: its package re-export, then its defining module."""
+    import inspect
+    import sys
+
+    if inspect.ismodule(obj):
+        return [obj.__name__]
+    names = []
+    module, qual = getattr(obj, "__module__", None), getattr(obj, "__qualname__", None)
+    if module and qual:
+        pkg = sys.modules.get(module.split(".")[0])
+        head, _, rest = qual.partition(".")
+        if pkg is not None and head in getattr(pkg, "__all__", ()) and \
+                getattr(pkg, head, None) is (obj if not rest else getattr(pkg, head, None)):
+            names.append(f"{pkg.__name__}.{qual}")
+        names.append(f"{module}.{qual}")
+    return names
+
+
+def resolve_python_name(app, env, node, contnode):
+    """``missing-reference``: find a Python name where it is documented, under another path.
+
+    Docstrings name things as their module sees them (``allocate_times`` inside
+    ``trajgen.timing``, ``controllers.cascaded.gains.default_gains``), while the API pages document
+    re-exported names once, under the package (``trajgen.allocate_times``). The name is looked up
+    as a real Python object from the referring module and class; if that object is documented
+    under any of its names, the reference goes there. A name that is no object, or an object not
+    documented anywhere, stays broken (and fails the ``-W`` build).
+    """
+    if node.get("refdomain") != "py":
+        return None
+    target = node["reftarget"].lstrip(".~")
+    module, cls = node.get("py:module"), node.get("py:class")
+    candidates = [target]
+    if module:
+        if cls:
+            candidates.insert(0, f"{module}.{cls}.{target}")
+        candidates.insert(1 if cls else 0, f"{module}.{target}")
+    domain = env.get_domain("py")
+    for cand in candidates:
+        obj = _lookup(cand)
+        if obj is None:
+            continue
+        for name in _documented_names(obj):
+            if name in domain.objects and name != node["reftarget"]:
+                new = node.deepcopy()
+                new["reftarget"] = name
+                ref = domain.resolve_xref(env, node["refdoc"], app.builder, node["reftype"],
+                                          name, new, contnode)
+                if ref is None:
+                    ref = domain.resolve_any_xref(env, node["refdoc"], app.builder, name, new,
+                                                  contnode)
+                    ref = ref[0][1] if ref else None
+                if ref is not None:
+                    return ref
+    return None
+
+
+def generate(app, config) -> None:
+    """``config-inited`` hook: write the generated pages (see the module docstring)."""
+    quick = bool(config.microflight_docs_quick)
     OUT.mkdir(parents=True, exist_ok=True)
     _copy_notebooks()
+    _write(OUT / "api.rst", _api_page())
     _write(OUT / "reproduce.mdinc", _reproduce_page(quick))
     _write(OUT / "animations.mdinc", _animations_page(quick))
 
 
 def setup(app):
     app.add_config_value("microflight_docs_quick", False, "env")
-    app.connect("builder-inited", generate)
+    app.connect("config-inited", generate)
+    app.connect("autodoc-skip-member", skip_reexported)
+    app.connect("missing-reference", resolve_python_name)  # before Sphinx looks for source files
     return {"parallel_read_safe": True, "parallel_write_safe": True, "version": "1"}
