@@ -151,7 +151,7 @@ class DelayedLoopCheck:
         Extra delay (s) the loop tolerates.
     """
 
-    #: Largest |eigenvalue| of the sampled, delayed closed loop (< 1 means stable).
+    #: Largest ``|eigenvalue|`` of the sampled, delayed closed loop (< 1 means stable).
     spectral_radius: float
     #: The same loop without delay, for comparison.
     spectral_radius_no_delay: float

@@ -184,7 +184,7 @@ def _first(t: np.ndarray, mask: np.ndarray) -> float:
 
 
 def peak_yaw_rate_and_acceleration(log, t0=None, t1=None) -> tuple[float, float]:
-    """Peak |yaw rate| (rad/s) and peak |yaw angular acceleration| (rad/s^2) of a flight.
+    """Peak ``|yaw rate|`` (rad/s) and peak ``|yaw angular acceleration|`` (rad/s^2) of a flight.
 
     The rate is the body b3 angular velocity; the acceleration its finite-difference derivative
     (the paper, Sec. IV-D, differentiates motion-capture data the same way).
@@ -230,7 +230,7 @@ def rms_position_norm(log, t0=None, t1=None) -> float:
 
 
 def max_yaw_error(log, t0=None, t1=None) -> float:
-    """Largest |psi_d - psi| (rad, wrapped) of a flight.
+    """Largest ``|psi_d - psi|`` (rad, wrapped) of a flight.
 
     Parameters
     ----------

@@ -95,7 +95,7 @@ class RobotEntry:
             object.__setattr__(self, "display_name", self.name)
 
     def make(self) -> Any:
-        """A new robot object from :attr:`factory` (a :class:`plant.Robot`, checked)."""
+        """A new robot object from ``factory`` (a :class:`plant.Robot`, checked)."""
         import plant
 
         made = self.factory()
@@ -162,7 +162,7 @@ class ControllerEntry:
         return self.robots is None or robot_name in self.robots
 
     def make(self, robot: Any, **options: Any) -> Any:
-        """A controller for ``robot`` from :attr:`factory`.
+        """A controller for ``robot`` from ``factory``.
 
         Parameters
         ----------

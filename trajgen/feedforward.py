@@ -162,7 +162,7 @@ class Feedforward:
 
     @property
     def peak_torque(self) -> np.ndarray:
-        """Largest |torque| per body axis (3,) on the grid (N m)."""
+        """Largest ``|torque|`` per body axis (3,) on the grid (N m)."""
         return np.max(np.abs(self.torque), axis=0)
 
     @property

@@ -17,7 +17,7 @@ with the unknown parameters ``a = [T_o, eps_x, eps_y]`` and ``tau_o``.  Estimati
 ``a~ = a^ - a`` (paper notation).
 
 Deviations from the printed text (all found by the symbolic checks)
-------------------------------------------------------------------
+-------------------------------------------------------------------
 * Eq. (13) prints ``Gamma(zdot + eps_x x - eps_y y)``; the thrust axis is ``z``, not ``zdot``.
 * Torque offset sign: the paper writes ``tau = tau_c + tau_o`` (the plant's convention, kept here)
   but its law ``tau_c = tau^_o + ...`` then gives ``J S'^_tau = ... + tau^_o + tau_o``, not the

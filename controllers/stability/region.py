@@ -25,7 +25,7 @@ from controllers.stability.attitude import attitude_vector_field
 from controllers.stability.equilibria import attitude_equilibria
 from microflight import MicroflightError
 
-#: Convergence ball: 2 (1 - |m_e|) + |ω_e / s|^2 below this (zero *physical* error: q_e = ±1).
+#: Convergence ball: ``2 (1 - |m_e|) + |ω_e / s|^2`` below this (zero *physical* error: q_e = ±1).
 CONVERGED = 1e-6
 
 
