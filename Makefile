@@ -7,7 +7,7 @@ export MPLBACKEND := Agg
 # One BLAS thread: the matrices here are small, and threaded OpenBLAS on 2 busy cores is far slower.
 export OPENBLAS_NUM_THREADS := 1
 
-.PHONY: test demo lint bench clean
+.PHONY: test demo lint bench clean docs docs-check
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -36,5 +36,17 @@ lint: $(VENV)/.dev-installed
 bench: $(VENV)/.installed
 	$(BIN)/python benchmarks/trajgen_scaling.py
 
+# The documentation site: warnings are errors, every cross-reference must resolve (-W -n).
+# Notebooks are executed through jupyter-cache (docs/_build/.jupyter_cache); the reproduce table,
+# the compare figure and the animations are flown during the build (docs/_ext/microflight_docs.py).
+SPHINXOPTS ?= -W --keep-going -n -q
+docs: $(VENV)/.dev-installed
+	$(BIN)/python -m sphinx $(SPHINXOPTS) -b html docs docs/_build/html
+	@echo "site: docs/_build/html/index.html"
+
+# Opens built pages in headless Chromium (Debian's chromium + chromium-driver; not run by `test`).
+docs-check: $(VENV)/.dev-installed
+	$(BIN)/python docs/check_site.py docs/_build/html --screenshots docs/_build/screenshots
+
 clean:
-	rm -rf $(VENV) out .pytest_cache
+	rm -rf $(VENV) out .pytest_cache docs/_build docs/generated

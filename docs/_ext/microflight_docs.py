@@ -181,7 +181,14 @@ def _api_page() -> str:
             parent = importlib.import_module(".".join(parts[:-1]))
             shadow = getattr(parent, parts[-1], None)
             if shadow is not None and _kind(shadow) != "module":
-                continue  # a function re-exported under the module's name hides the module
+                # a function re-exported under the module's name hides the module (one page
+                # name for both): list the module's other public names with the package's
+                module = importlib.import_module(info.name)
+                for name in getattr(module, "__all__", ()):
+                    obj = getattr(module, name)
+                    if not _reexported(obj) and _kind(obj) != "module":
+                        groups[_kind(obj)].append(f"{parts[-1]}.{name}")
+                continue
             modules.add(info.name)
         top = sorted(modules)  # every public module gets its page (packages' __all__ filter less)
         for kind, title in titles.items():
@@ -191,7 +198,8 @@ def _api_page() -> str:
                 out.append(f"\n.. rubric:: {title}\n\n.. autosummary::\n   :toctree: api"
                            f"{template}\n\n" + "".join(f"   {n}\n" for n in groups[kind]))
         if top:
-            out.append("\n.. rubric:: Modules\n\n.. autosummary::\n   :toctree: api\n\n" + "".join(f"   {m[len(pkg_name) + 1:]}\n" for m in top))
+            out.append("\n.. rubric:: Modules\n\n.. autosummary::\n   :toctree: api\n\n"
+                       + "".join(f"   {m[len(pkg_name) + 1:]}\n" for m in top))
     return "".join(out)
 
 
@@ -258,8 +266,9 @@ def resolve_python_name(app, env, node, contnode):
     ``trajgen.timing``, ``controllers.cascaded.gains.default_gains``), while the API pages document
     re-exported names once, under the package (``trajgen.allocate_times``). The name is looked up
     as a real Python object from the referring module and class; if that object is documented
-    under any of its names, the reference goes there. A name that is no object, or an object not
-    documented anywhere, stays broken (and fails the ``-W`` build).
+    under any of its names, the reference goes there; failing that, to the one documented name
+    ending in ``.target`` nearest to the referring module. A name that is no object, an object not
+    documented anywhere, or an ambiguous short name stays broken (and fails the ``-W`` build).
     """
     if node.get("refdomain") != "py":
         return None
@@ -270,23 +279,62 @@ def resolve_python_name(app, env, node, contnode):
         if cls:
             candidates.insert(0, f"{module}.{cls}.{target}")
         candidates.insert(1 if cls else 0, f"{module}.{target}")
+    if module:  # names a module sees from its parent packages
+        parts = module.split(".")
+        candidates += [".".join(parts[:i] + [target]) for i in range(len(parts) - 1, 0, -1)]
     domain = env.get_domain("py")
+    ref = _resolve_via_objects(app, env, node, contnode, domain, candidates)
+    if ref is None:
+        ref = _resolve_by_suffix(app, env, node, contnode, domain, target, module or "")
+    return ref
+
+
+def _xref(app, env, node, contnode, domain, name):
+    new = node.deepcopy()
+    new["reftarget"] = name
+    ref = domain.resolve_xref(env, node["refdoc"], app.builder, node["reftype"], name, new,
+                              contnode)
+    if ref is None:
+        found = domain.resolve_any_xref(env, node["refdoc"], app.builder, name, new, contnode)
+        ref = found[0][1] if found else None
+    return ref
+
+
+def _resolve_by_suffix(app, env, node, contnode, domain, target, module):
+    """The documented name ending in ``.target`` nearest to the referring module, if unique."""
+    ends = [n for n, entry in domain.objects.items()
+            if n.endswith("." + target) and not getattr(entry, "aliased", False)]
+    if not ends:
+        return None
+
+    def shared(name: str) -> int:
+        n = 0
+        for a, b in zip(name.split("."), module.split("."), strict=False):
+            if a != b:
+                break
+            n += 1
+        return n
+
+    best = max(shared(n) for n in ends)
+    nearest = [n for n in ends if shared(n) == best]
+    if len({id(_lookup(n)) for n in nearest}) != 1:
+        return None  # ambiguous: leave it broken, the docstring must say which
+    return _xref(app, env, node, contnode, domain, nearest[0])
+
+
+def _resolve_via_objects(app, env, node, contnode, domain, candidates):
     for cand in candidates:
         obj = _lookup(cand)
         if obj is None:
             continue
-        for name in _documented_names(obj):
+        names = _documented_names(obj)
+        for name in names:
             if name in domain.objects and name != node["reftarget"]:
-                new = node.deepcopy()
-                new["reftarget"] = name
-                ref = domain.resolve_xref(env, node["refdoc"], app.builder, node["reftype"],
-                                          name, new, contnode)
-                if ref is None:
-                    ref = domain.resolve_any_xref(env, node["refdoc"], app.builder, name, new,
-                                                  contnode)
-                    ref = ref[0][1] if ref else None
+                ref = _xref(app, env, node, contnode, domain, name)
                 if ref is not None:
                     return ref
+        if names and all(any(p.startswith("_") for p in n.split(".")) for n in names):
+            return contnode  # it exists, in a private module: plain text, nothing to link to
     return None
 
 
@@ -296,8 +344,11 @@ def generate(app, config) -> None:
     OUT.mkdir(parents=True, exist_ok=True)
     _copy_notebooks()
     _write(OUT / "api.rst", _api_page())
-    _write(OUT / "reproduce.mdinc", _reproduce_page(quick))
-    _write(OUT / "animations.mdinc", _animations_page(quick))
+    for name, page in (("reproduce.mdinc", _reproduce_page),
+                       ("animations.mdinc", _animations_page)):
+        # quick mode keeps what a full build wrote (it only needs the page to exist)
+        if not (quick and (OUT / name).exists()):
+            _write(OUT / name, page(quick))
 
 
 def setup(app):

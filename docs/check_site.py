@@ -1,0 +1,130 @@
+"""``make docs-check``: open built pages in headless Chromium and fail on what a reader would see.
+
+Serves the built site (default ``docs/_build/html``) from a local ``http.server`` on 127.0.0.1,
+opens the landing page, one notebook page and one API page in Debian's ``chromium`` driven by
+Selenium through ``/usr/bin/chromedriver`` (never a browser downloaded at run time), and fails if
+
+* an image does not load (``naturalWidth == 0`` once the page has loaded),
+* the page logs a JavaScript error (the browser's console log at level SEVERE),
+* the page's main text is empty.
+
+A screenshot of each page is saved under ``--screenshots`` (default ``docs/_build/screenshots``).
+Usage: ``python docs/check_site.py [SITE] [--screenshots DIR] [--pages PAGE ...]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import http.server
+import shutil
+import sys
+import tempfile
+import threading
+from pathlib import Path
+
+DOCS = Path(__file__).resolve().parent
+PAGES = ("index.html", "generated/notebooks/01_trajectories.html",
+         "generated/api/plant.FlightLog.html")
+CHROMIUM = ("/usr/bin/chromium", "/usr/bin/chromium-browser")
+CHROMEDRIVER = "/usr/bin/chromedriver"
+
+_IMAGES_JS = """
+return Array.from(document.images).map(function (im) {
+    return [im.currentSrc || im.src, im.complete, im.naturalWidth];
+});
+"""
+_MAIN_TEXT_JS = """
+var main = document.querySelector('main') || document.querySelector('article') || document.body;
+return main ? main.innerText.trim() : '';
+"""
+
+
+class _QuietHandler(http.server.SimpleHTTPRequestHandler):
+    def log_message(self, format, *args):  # noqa: A002 - the base class's signature
+        pass
+
+
+def _driver(user_data_dir: str):
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    binary = next((b for b in CHROMIUM if Path(b).exists()), None)
+    if binary is None or not Path(CHROMEDRIVER).exists():
+        raise SystemExit("docs-check needs Debian's chromium and chromium-driver: "
+                         "apt-get install chromium chromium-driver")
+    opts = webdriver.ChromeOptions()
+    opts.binary_location = binary
+    for flag in ("--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                 "--disable-component-update", "--disable-sync", "--no-first-run",
+                 "--disable-dev-shm-usage", "--window-size=1280,1000",
+                 f"--user-data-dir={user_data_dir}"):
+        opts.add_argument(flag)
+    opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
+    return webdriver.Chrome(service=Service(CHROMEDRIVER), options=opts)
+
+
+def check_page(driver, url: str, shot: Path) -> list[str]:
+    """Problems found on the page at ``url`` (empty: fine); saves its screenshot to ``shot``."""
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    driver.get(url)
+    WebDriverWait(driver, 30).until(
+        lambda d: d.execute_script("return document.readyState") == "complete")
+    # images below the fold may load lazily: scroll through the page, then wait for them
+    driver.execute_script("window.scrollTo(0, document.body.scrollHeight);")
+    WebDriverWait(driver, 30).until(
+        lambda d: all(c for _, c, _ in d.execute_script(_IMAGES_JS)))
+    driver.execute_script("window.scrollTo(0, 0);")
+    problems = [f"image did not load: {src}" for src, _, w in driver.execute_script(_IMAGES_JS)
+                if w == 0]
+    problems += [f"JavaScript error: {e['message']}" for e in driver.get_log("browser")
+                 if e.get("level") == "SEVERE"]
+    if not driver.execute_script(_MAIN_TEXT_JS):
+        problems.append("the page's main text is empty")
+    shot.parent.mkdir(parents=True, exist_ok=True)
+    driver.save_screenshot(str(shot))
+    return problems
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Check the pages; print one line per page; exit 1 if any page has a problem."""
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("site", nargs="?", type=Path, default=DOCS / "_build" / "html")
+    p.add_argument("--screenshots", type=Path, default=DOCS / "_build" / "screenshots")
+    p.add_argument("--pages", nargs="+", default=list(PAGES))
+    args = p.parse_args(argv)
+    site = args.site.resolve()
+    missing = [page for page in args.pages if not (site / page).is_file()]
+    if missing:
+        print(f"docs-check: not built: {', '.join(missing)} (run `make docs` first)",
+              file=sys.stderr)
+        return 1
+    handler = functools.partial(_QuietHandler, directory=str(site))
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    profile = tempfile.mkdtemp(prefix="docs-check-chromium-")
+    failed = 0
+    try:
+        driver = _driver(profile)
+        try:
+            for page in args.pages:
+                url = f"http://127.0.0.1:{server.server_address[1]}/{page}"
+                shot = args.screenshots / (page.replace("/", "_").removesuffix(".html") + ".png")
+                problems = check_page(driver, url, shot)
+                failed += bool(problems)
+                print(f"{'FAIL' if problems else 'ok  '} {page}  (screenshot {shot})")
+                for msg in problems:
+                    print(f"     {msg}")
+        finally:
+            driver.quit()
+    finally:
+        server.shutdown()
+        server.server_close()
+        shutil.rmtree(profile, ignore_errors=True)
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
