@@ -102,3 +102,14 @@ def test_bad_folder_raises(tmp_path):
     (tmp_path / "d.gif").mkdir()
     with pytest.raises(MicroflightError, match="directory"):
         _log().animate(tmp_path / "d.gif", fps=5)
+
+
+def test_cli_fly_animate(tmp_path, capsys):
+    from experiments.cli import main
+
+    path = tmp_path / "out" / "flight.gif"
+    assert main(["fly", "hover", "--duration", "0.6", "--ideal", "--animate", str(path)]) == 0
+    assert f"animation: {path}" in capsys.readouterr().out
+    frames = _frames(path)
+    assert len(frames) >= 8  # 0.6 s at 15 frames/s, less one log sample
+
