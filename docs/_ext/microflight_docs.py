@@ -77,12 +77,13 @@ def _reproduce_page(quick: bool) -> str:
     n_flights = len(result.summaries)
     log.info("reproduce %.1f s, compare %.1f s", t_rep, t_cmp)
     return (
-        f"### The table\n\n{len(results)} scenarios, realistic sensing, the arena's disturbance "
+        f"## The table\n\n{len(results)} scenarios, realistic sensing, the arena's disturbance "
         f"torque; flown while this page was built ({t_rep:.0f} s). Units as in the papers.\n\n"
         + _md_table(rows)
-        + f"\n### The controller comparison\n\n`microflight compare` with its defaults "
-        f"({n_flights} flights, {t_cmp:.0f} s during this build): RMS error (solid) and crash "
-        "rate against the peak reference acceleration of each path family.\n\n"
+        + f"\n## The controller comparison\n\n`microflight compare` with its defaults "
+        f"({n_flights} flights, {t_cmp:.0f} s during this build): RMS and maximum error, "
+        "saturation, effort and crash rate against the peak reference acceleration of each "
+        "path family; the vertical lines mark where a pair degrades and breaks down.\n\n"
         "```{image} compare.png\n:alt: compare figure\n:width: 100%\n```\n\n"
         "```text\n" + result.table() + "\n```\n"
     )
@@ -114,10 +115,10 @@ def _animations_page(quick: bool) -> str:
             flight = plant.simulate(rb, ctrl, references.infinity(), 2 * math.pi, seed=0,
                                     disturbances=disturbances(rname, "lab"))
             stem = f"flight_{rname}_{cname}".replace("+", "p")
-            flight.animate(OUT / f"{stem}.gif", fps=10, speed=1.0, robot=rb, dpi=72)
+            flight.animate(OUT / f"{stem}.gif", fps=10, speed=1.0, robot=rb, dpi=90)
             e = 100 * flight.rms_position_error()
             parts.append(
-                f"### {robot_entry(rname).display_name} with the {controller(cname).display_name}"
+                f"## {robot_entry(rname).display_name} with the {controller(cname).display_name}"
                 f" controller\n\nInfinity path (Bena et al. 2022, eq. 21), realistic sensing, the "
                 f"arena's disturbance torque, seed 0; RMS error x/y/z {e[0]:.2f} / {e[1]:.2f} / "
                 f"{e[2]:.2f} cm"
