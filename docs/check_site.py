@@ -5,7 +5,8 @@ opens the landing page, one notebook page and one API page in Debian's ``chromiu
 Selenium through ``/usr/bin/chromedriver`` (never a browser downloaded at run time), and fails if
 
 * an image does not load (``naturalWidth == 0`` once the page has loaded),
-* the page logs a JavaScript error (the browser's console log at level SEVERE),
+* the page logs a JavaScript error (the browser's console log at level SEVERE; a resource on
+  another host that an offline machine cannot reach, such as MathJax's CDN, is only noted),
 * the page's main text is empty.
 
 A screenshot of each page is saved under ``--screenshots`` (default ``docs/_build/screenshots``).
@@ -64,8 +65,13 @@ def _driver(user_data_dir: str):
     return webdriver.Chrome(service=Service(CHROMEDRIVER), options=opts)
 
 
-def check_page(driver, url: str, shot: Path) -> list[str]:
-    """Problems found on the page at ``url`` (empty: fine); saves its screenshot to ``shot``."""
+def check_page(driver, url: str, shot: Path) -> tuple[list[str], list[str]]:
+    """Problems found on the page at ``url`` (empty: fine) and notes; saves its screenshot.
+
+    A resource on another host that cannot be reached (MathJax from its CDN on an offline
+    machine) is a note, not a problem: the page itself is fine, the machine is offline.
+    """
+    notes: list[str] = []
     from selenium.webdriver.support.ui import WebDriverWait
 
     driver.get(url)
@@ -78,13 +84,20 @@ def check_page(driver, url: str, shot: Path) -> list[str]:
     driver.execute_script("window.scrollTo(0, 0);")
     problems = [f"image did not load: {src}" for src, _, w in driver.execute_script(_IMAGES_JS)
                 if w == 0]
-    problems += [f"JavaScript error: {e['message']}" for e in driver.get_log("browser")
-                 if e.get("level") == "SEVERE"]
+    base = url.split("/", 3)[:3]
+    for e in driver.get_log("browser"):
+        if e.get("level") != "SEVERE":
+            continue
+        msg = e["message"]
+        if "net::ERR_" in msg and not msg.startswith("/".join(base)):
+            notes.append(f"external resource not reachable (offline?): {msg}")
+        else:
+            problems.append(f"JavaScript error: {msg}")
     if not driver.execute_script(_MAIN_TEXT_JS):
         problems.append("the page's main text is empty")
     shot.parent.mkdir(parents=True, exist_ok=True)
     driver.save_screenshot(str(shot))
-    return problems
+    return problems, notes
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -112,11 +125,13 @@ def main(argv: list[str] | None = None) -> int:
             for page in args.pages:
                 url = f"http://127.0.0.1:{server.server_address[1]}/{page}"
                 shot = args.screenshots / (page.replace("/", "_").removesuffix(".html") + ".png")
-                problems = check_page(driver, url, shot)
+                problems, notes = check_page(driver, url, shot)
                 failed += bool(problems)
                 print(f"{'FAIL' if problems else 'ok  '} {page}  (screenshot {shot})")
                 for msg in problems:
                     print(f"     {msg}")
+                for msg in notes:
+                    print(f"     note: {msg}")
         finally:
             driver.quit()
     finally:

@@ -81,7 +81,11 @@ myst_heading_anchors = 3
 # -- HTML ------------------------------------------------------------------------------------------
 html_theme = "pydata_sphinx_theme"
 html_title = "microflight"
-html_static_path = []
+html_static_path = ["_static"]
+html_favicon = "_static/favicon.svg"
+html_logo = "_static/favicon.svg"
+# light by default: an empty stored mode makes the theme log a console error (docs-check)
+html_context = {"default_mode": "light"}
 html_theme_options = {
     "navigation_with_keys": False,
     "show_toc_level": 2,
@@ -89,6 +93,8 @@ html_theme_options = {
     "footer_start": ["copyright"],
     "footer_end": ["sphinx-version"],
     "secondary_sidebar_items": ["page-toc"],
+    "header_links_before_dropdown": 4,
+    "logo": {"text": "microflight"},
 }
 html_last_updated_fmt = None
 

@@ -30,18 +30,44 @@ def _euler_function() -> ca.Function:
 
 @dataclasses.dataclass(eq=False)
 class FlightLog:
-    """One flight (``plant.simulate``).
+    """One flight (``plant.simulate``): K samples at the log rate, time along axis 0.
 
     Attributes
     ----------
-    t : (K,) s.  position, velocity : (K, 3) inertial.  quaternion : (K, 4) ``[w, x, y, z]``.
-    angular_velocity : (K, 3) body frame.  reference : (K, 22) reference samples.
-    reference_yaw : (K,) desired yaw (for pointing: eq. (20) at the measured position).
-    command : (K, 4) controller output ``[f, tau]``.  force, torque : (K, 3) body wrench the
-    actuators produced.  disturbance_torque : (K, 3).  saturated : (K,) bool at the log sample;
-    saturation : (K,) fraction of controller steps since the previous sample that saturated.
-    measurement : (K, 16) what the controller saw.  controller_state : (K, n) after each step
-    (adaptive estimates).  actuator_state : (K, n_a).  crashed, crash_reason : outcome.
+    t : numpy.ndarray
+        (K,) time (s).
+    position, velocity : numpy.ndarray
+        (K, 3) inertial frame (m, m/s).
+    quaternion : numpy.ndarray
+        (K, 4) attitude ``[w, x, y, z]`` (body to inertial).
+    angular_velocity : numpy.ndarray
+        (K, 3) body frame (rad/s).
+    reference : numpy.ndarray
+        (K, 22) reference samples.
+    reference_yaw : numpy.ndarray
+        (K,) desired yaw (for pointing: eq. (20) at the measured position).
+    command : numpy.ndarray
+        (K, 4) controller output ``[f, tau]``.
+    force, torque : numpy.ndarray
+        (K, 3) body wrench the actuators produced.
+    disturbance_torque : numpy.ndarray
+        (K, 3) body frame (N m).
+    saturated : numpy.ndarray
+        (K,) bool at the log sample.
+    saturation : numpy.ndarray
+        (K,) fraction of controller steps since the previous sample that saturated.
+    measurement : numpy.ndarray
+        (K, 16) what the controller saw.
+    controller_state : numpy.ndarray
+        (K, n) after each step (adaptive estimates).
+    actuator_state : numpy.ndarray
+        (K, n_a).
+    crashed, crash_reason : bool, str or None
+        Outcome.
+    robot_name, controller_name : str
+        Who flew.
+    info : dict
+        Flight settings (duration, rates, sensing, disturbances, the robot's wing positions).
     """
 
     t: np.ndarray
