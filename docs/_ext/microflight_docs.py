@@ -84,7 +84,7 @@ def _reproduce_page(quick: bool) -> str:
         f"({n_flights} flights, {t_cmp:.0f} s during this build): RMS and maximum error, "
         "saturation, effort and crash rate against the peak reference acceleration of each "
         "path family; the vertical lines mark where a pair degrades and breaks down.\n\n"
-        "```{image} compare.png\n:alt: compare figure\n:width: 100%\n```\n\n"
+        "```{image} /generated/compare.png\n:alt: compare figure\n:width: 100%\n```\n\n"
         "```text\n" + result.table() + "\n```\n"
     )
 
@@ -123,7 +123,8 @@ def _animations_page(quick: bool) -> str:
                 f"arena's disturbance torque, seed 0; RMS error x/y/z {e[0]:.2f} / {e[1]:.2f} / "
                 f"{e[2]:.2f} cm"
                 + (f"; **crashed**: {flight.crash_reason}" if flight.crashed else "")
-                + f".\n\n```{{image}} {stem}.gif\n:alt: {rname} flying with {cname}\n```\n"
+                + f".\n\n```{{image}} /generated/{stem}.gif\n"
+                f":alt: {rname} flying with {cname}\n```\n"
             )
     return "\n".join(parts)
 
