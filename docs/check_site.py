@@ -96,7 +96,11 @@ def check_page(driver, url: str, shot: Path) -> tuple[list[str], list[str]]:
     if not driver.execute_script(_MAIN_TEXT_JS):
         problems.append("the page's main text is empty")
     shot.parent.mkdir(parents=True, exist_ok=True)
+    # the whole page (up to 6000 px), so that figures below the fold are in the screenshot
+    height = driver.execute_script("return document.documentElement.scrollHeight")
+    driver.set_window_size(1280, max(800, min(int(height), 6000)))
     driver.save_screenshot(str(shot))
+    driver.set_window_size(1280, 1000)
     return problems, notes
 
 
