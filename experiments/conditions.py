@@ -99,8 +99,8 @@ class FlightConditions:
         Parameters
         ----------
         robot : plant.Robot
-            The robot flown; ``"lab"`` uses its own arena model (:meth:`plant.Robot.
-            arena_disturbances`, which raises for a robot without one).
+            The robot flown; ``"lab"`` uses its own arena model
+            (:meth:`plant.Robot.arena_disturbances`, which raises for a robot without one).
 
         Returns
         -------

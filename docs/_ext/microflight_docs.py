@@ -18,6 +18,7 @@ from __future__ import annotations
 import filecmp
 import logging
 import math
+import re
 import shutil
 import time
 from pathlib import Path
@@ -223,9 +224,18 @@ def skip_reexported(app, what, name, obj, skip, options):
     return None
 
 
+_MISSING = object()
+
+
 def _lookup(dotted: str):
-    """The object a dotted name denotes (module, then attributes), or None."""
+    """``(obj, parent, attr)`` for a dotted name; ``obj`` is ``_MISSING`` where none exists.
+
+    A dataclass field without a default (not a class attribute) counts as existing: ``obj`` is
+    ``None`` with its class as ``parent``.
+    """
+    import dataclasses
     import importlib
+    import inspect
 
     parts = dotted.split(".")
     for i in range(len(parts), 0, -1):
@@ -233,13 +243,19 @@ def _lookup(dotted: str):
             obj = importlib.import_module(".".join(parts[:i]))
         except ImportError:
             continue
-        try:
-            for attr in parts[i:]:
+        parent, attr = None, None
+        for attr in parts[i:]:
+            parent = obj
+            try:
                 obj = getattr(obj, attr)
-        except AttributeError:
-            return None
-        return obj
-    return None
+            except AttributeError:
+                if inspect.isclass(parent) and dataclasses.is_dataclass(parent) and \
+                        attr in {f.name for f in dataclasses.fields(parent)} and \
+                        attr == parts[-1]:
+                    return None, parent, attr
+                return _MISSING, None, None
+        return obj, parent, attr
+    return _MISSING, None, None
 
 
 def _documented_names(obj) -> list[str]:
@@ -281,6 +297,11 @@ def resolve_python_name(app, env, node, contnode):
         if cls:
             candidates.insert(0, f"{module}.{cls}.{target}")
         candidates.insert(1 if cls else 0, f"{module}.{target}")
+    source = str(node.source or getattr(node.parent, "source", "") or "")
+    m = re.search(r"docstring of ([\w.]+)", source)
+    if m:  # the module (and class) that wrote the docstring: it names things as it sees them
+        parts = m.group(1).split(".")
+        candidates += [".".join(parts[:i] + [target]) for i in range(len(parts), 0, -1)]
     if module:  # names a module sees from its parent packages
         parts = module.split(".")
         candidates += [".".join(parts[:i] + [target]) for i in range(len(parts) - 1, 0, -1)]
@@ -306,6 +327,7 @@ def _resolve_by_suffix(app, env, node, contnode, domain, target, module):
     """The documented name ending in ``.target`` nearest to the referring module, if unique."""
     ends = [n for n, entry in domain.objects.items()
             if n.endswith("." + target) and not getattr(entry, "aliased", False)]
+    objs = {n: _lookup(n)[0] for n in ends}
     if not ends:
         return None
 
@@ -319,17 +341,25 @@ def _resolve_by_suffix(app, env, node, contnode, domain, target, module):
 
     best = max(shared(n) for n in ends)
     nearest = [n for n in ends if shared(n) == best]
-    if len({id(_lookup(n)) for n in nearest}) != 1:
+    if len({id(objs[n]) for n in nearest}) != 1:
         return None  # ambiguous: leave it broken, the docstring must say which
     return _xref(app, env, node, contnode, domain, nearest[0])
 
 
 def _resolve_via_objects(app, env, node, contnode, domain, candidates):
+    import inspect
+
     for cand in candidates:
-        obj = _lookup(cand)
-        if obj is None:
+        obj, parent, attr = _lookup(cand)
+        if obj is _MISSING:
             continue
-        names = _documented_names(obj)
+        names = _documented_names(obj) if (inspect.ismodule(obj) or inspect.isclass(obj)
+                                            or callable(obj)) else []
+        if inspect.isclass(parent) and not names:  # an attribute or field: its class's page
+            names = [f"{n}.{attr}" for n in _documented_names(parent)] + \
+                _documented_names(parent)
+        elif inspect.ismodule(parent) and not names:  # a module constant
+            names = [f"{parent.__name__}.{attr}"]
         for name in names:
             if name in domain.objects and name != node["reftarget"]:
                 ref = _xref(app, env, node, contnode, domain, name)
