@@ -17,7 +17,12 @@ ROOT = DOCS.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(DOCS / "_ext"))
 
+import matplotlib  # noqa: E402
+
 import microflight  # noqa: E402
+
+# This process draws the generated figures off screen (the kernels' backend: microflight_docs).
+matplotlib.use("Agg")
 
 QUICK = os.environ.get("MICROFLIGHT_DOCS_QUICK", "") not in ("", "0")
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 import filecmp
 import logging
 import math
+import os
 import re
 import shutil
 import time
@@ -381,6 +382,9 @@ def generate(app, config) -> None:
         # quick mode keeps what a full build wrote (it only needs the page to exist)
         if not (quick and (OUT / name).exists()):
             _write(OUT / name, page(quick))
+    # The notebook kernels started from here on must show their figures inline: an inherited
+    # MPLBACKEND=Agg (the Makefile exports it) would hide every figure of every notebook.
+    os.environ["MPLBACKEND"] = "module://matplotlib_inline.backend_inline"
 
 
 def setup(app):
