@@ -91,6 +91,8 @@ html_favicon = "_static/favicon.svg"
 html_logo = "_static/favicon.svg"
 # light by default: an empty stored mode makes the theme log a console error (docs-check)
 html_context = {"default_mode": "light"}
+# single pages without a section: no empty "Section Navigation" sidebar
+html_sidebars = {p: [] for p in ("getting_started", "flights", "reproducing", "building_the_docs")}
 html_theme_options = {
     "navigation_with_keys": False,
     "show_toc_level": 2,
