@@ -20,6 +20,8 @@ the length unit does not change the normalized coefficients.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
@@ -27,21 +29,13 @@ from scipy.linalg import lapack
 
 from microflight import MicroflightError
 from trajgen._basis import hermite_matrices
+from trajgen._threads import blas_single_thread
 from trajgen._validate import ProblemSpec
 from trajgen.constraints import constraints_from_spec, cost_hessian
 
 #: Highest order solved on the banded Hermite path; above it the Hermite parametrization loses
 #: digits (measured: 1e-6 relative at order 6 against a dense KKT) and the sparse KKT is used.
 HERMITE_MAX_ORDER = 4
-
-
-def _alpha_powers(alpha: np.ndarray, order: int) -> dict[int, np.ndarray]:
-    """``alpha**p`` for the exponents ``p = 1-2m .. -1`` of the Hermite cost, by products."""
-    inv = 1.0 / alpha
-    out = {-1: inv}
-    for p in range(-2, -2 * order, -1):
-        out[p] = out[p + 1] * inv
-    return out
 
 
 def _local_exponents(order: int) -> np.ndarray:
@@ -55,7 +49,10 @@ def solve_hermite(spec: ProblemSpec) -> tuple[np.ndarray, np.ndarray]:
     The unknowns are the scaled knot derivatives ``z[k, r] = T^r d^r p/dt^r`` (r = 1..m-1,
     ``T`` the mean duration), ordered knot after knot; segment ``i`` couples knots ``i`` and
     ``i+1`` only, so the symmetric positive-definite Hessian has half bandwidth ``2m - 3``.
-    Waypoints move to the right-hand side; zero end derivatives become identity rows.
+    Waypoints move to the right-hand side; zero end derivatives become identity rows.  One
+    factorization serves every axis (one right-hand side per axis); the band and the
+    right-hand sides are built in LAPACK's (column-major) layout so that nothing is copied on
+    the way in.
 
     Returns ``(coefficients (N, 2m, D), z (N+1, m, D))``.
     """
@@ -65,84 +62,155 @@ def solve_hermite(spec: ProblemSpec) -> tuple[np.ndarray, np.ndarray]:
     alpha = h / ts
     offset = spec.waypoints.mean(axis=0)
     w = spec.waypoints - offset
-    z = np.zeros((n + 1, m, dim))
-    z[:, 0, :] = w
-    if m > 1:
-        _, g = hermite_matrices(m)
-        pw = _alpha_powers(alpha, m)
-        expo = _local_exponents(m)
-        free = [a for a in range(2 * m) if a % m != 0]  # local slots of r = 1..m-1
-        k = m - 1  # unknowns per knot
-        u = 2 * k - 1  # half bandwidth
-        nv = (n + 1) * k
-        ab = np.zeros((u + 1, nv))
-        for ia, a in enumerate(free):
-            for ib in range(ia, len(free)):
-                b = free[ib]
-                ab[u + ia - ib, ib : ib + k * n : k] += g[a, b] * pw[expo[a, b]]
-        # right-hand side: -K_FP [w_i, w_{i+1}] per segment, scattered to the knots
-        rhs = np.zeros((n + 1, k, dim))
-        for ia, a in enumerate(free):
-            loc = (g[a, 0] * pw[expo[a, 0]])[:, None] * w[:-1] + (g[a, m] * pw[expo[a, m]])[
-                :, None
-            ] * w[1:]
-            if ia < k:
-                rhs[:-1, ia] -= loc
-            else:
-                rhs[1:, ia - k] -= loc
-        rhs = rhs.reshape(nv, dim)
-        fixed = [r - 1 for r in range(1, spec.end_derivatives + 1)]
-        fixed += [n * k + r - 1 for r in range(1, spec.end_derivatives + 1)]
-        for f in fixed:
-            for o in range(u + 1):
-                if f - o >= 0:
-                    ab[u - o, f] = 0.0
-                if f + o < nv:
-                    ab[u - o, f + o] = 0.0
-            ab[u, f] = 1.0
-            rhs[f] = 0.0
-        dsc = 1.0 / np.sqrt(ab[u])
-        for o in range(u + 1):
-            ab[u - o, o:] *= dsc[: nv - o] * dsc[o:]
-        chol, info = lapack.dpbtrf(ab, lower=0, overwrite_ab=1)
-        if info != 0:
-            raise MicroflightError(
-                "order: the banded minimum-derivative system is not positive definite "
-                f"(LAPACK dpbtrf info={info}); the problem is not determined"
-            )
-        y, info = lapack.dpbtrs(chol, rhs * dsc[:, None], lower=0, overwrite_b=1)
-        if info != 0 or not np.isfinite(y).all():
-            raise MicroflightError(
-                "waypoints/times: the banded solve produced non-finite values (durations too "
-                "disparate for double precision?)"
-            )
-        z[:, 1:, :] = (y * dsc[:, None]).reshape(n + 1, k, dim)
-    coeffs = hermite_coefficients(z, alpha, m)
-    coeffs[:, 0, :] += offset
-    z[:, 0, :] += offset
-    return coeffs, z
+    zt = np.empty((n + 1, dim, m))  # (knot, axis, r): the layout the coefficients want
+    zt[:, :, 0] = w
+    with blas_single_thread(n):
+        if m > 1:
+            y, dsc = _banded_knot_solve(spec, alpha, w)
+            k = m - 1
+            for j in range(dim):
+                np.multiply(y[:, j].reshape(n + 1, k), dsc, out=zt[:, j, 1:])
+        coeffs = _coefficients_from_zt(zt, alpha, m, offset)
+    zt[:, :, 0] += offset
+    return coeffs, zt.transpose(0, 2, 1)
+
+
+@lru_cache(maxsize=8)
+def _band_pattern(m: int) -> tuple[np.ndarray, ...]:
+    """Constant data of the band assembly for order ``m`` (see :func:`_banded_knot_solve`).
+
+    Returns ``(gcoef, eidx, s_left, s_right, gl, el, gr, er)``: the cost entries of the
+    ``npairs`` upper-triangle pairs of local free slots with the index of their ``alpha``
+    power, the 0/1 maps from pairs to the band entries (slot, band row) of the segment's left
+    and right knot, and the waypoint couplings of each free slot.
+    """
+    _, g = hermite_matrices(m)
+    expo = _local_exponents(m)
+    free = [a for a in range(2 * m) if a % m != 0]
+    k = m - 1
+    u = 2 * k - 1
+    pairs = [(ia, ib) for ia in range(2 * k) for ib in range(ia, 2 * k)]
+    gcoef = np.array([g[free[ia], free[ib]] for ia, ib in pairs])
+    # alpha powers are stored for exponents 1-2m .. -1 at index -(p) - 1
+    eidx = np.array([-expo[free[ia], free[ib]] - 1 for ia, ib in pairs])
+    s_left = np.zeros((len(pairs), k * (u + 1)))
+    s_right = np.zeros((len(pairs), k * (u + 1)))
+    for q, (ia, ib) in enumerate(pairs):
+        row = u + ia - ib  # band row of the entry (ia, ib), stored in column ib
+        target = s_left if ib < k else s_right
+        target[q, (ib % k) * (u + 1) + row] = 1.0
+    gl = np.array([g[a, 0] for a in free])
+    gr = np.array([g[a, m] for a in free])
+    el = np.array([-expo[a, 0] - 1 for a in free])
+    er = np.array([-expo[a, m] - 1 for a in free])
+    return gcoef, eidx, s_left, s_right, gl, el, gr, er
+
+
+def _banded_knot_solve(
+    spec: ProblemSpec, alpha: np.ndarray, w: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Jacobi-scaled banded Cholesky solve; returns ``(y (nv, D) column-major, dsc (N+1, k))``
+    with the knot derivatives ``z[:, 1:, j] = y[:, j].reshape(N+1, k) * dsc``.
+
+    The band is assembled without loops over its entries: the cost entries of every segment
+    (N, npairs) are mapped to the band entries of its two knots by two constant 0/1 matrices.
+    """
+    n, m, dim = spec.num_segments, spec.order, spec.dim
+    k = m - 1  # unknowns per knot
+    u = 2 * k - 1  # half bandwidth
+    nv = (n + 1) * k
+    gcoef, eidx, s_left, s_right, gl, el, gr, er = _band_pattern(m)
+    # alpha^p for p = -1 .. 1-2m, one column each (products, no pow)
+    pw = np.empty((n, 2 * m - 1))
+    pw[:, 0] = 1.0 / alpha
+    for p in range(1, 2 * m - 1):
+        np.multiply(pw[:, p - 1], pw[:, 0], out=pw[:, p])
+    vals = pw[:, eidx] * gcoef  # (N, npairs)
+    # band in LAPACK upper storage, column-major: C layout (knot, slot, band row)
+    band = np.zeros((n + 1, k, u + 1))
+    band[:-1] += (vals @ s_left).reshape(n, k, u + 1)
+    band[1:] += (vals @ s_right).reshape(n, k, u + 1)
+    # right-hand side: -K_FP [w_i, w_{i+1}] per segment, scattered to the knots; (axis, knot,
+    # slot) C layout = column-major (nv, D)
+    cl = pw[:, el] * gl  # (N, 2k)
+    cr = pw[:, er] * gr
+    loc = w[:-1].T[:, :, None] * cl[None] + w[1:].T[:, :, None] * cr[None]  # (D, N, 2k)
+    rhs3 = np.zeros((dim, n + 1, k))
+    rhs3[:, :-1] -= loc[:, :, :k]
+    rhs3[:, 1:] -= loc[:, :, k:]
+    ab = band.reshape(nv, u + 1)  # row j: the band column j (rows u-o hold A[j-o, j])
+    rhs = rhs3.reshape(dim, nv)
+    e = spec.end_derivatives
+    if e:
+        fixed = np.concatenate([np.arange(e), n * k + np.arange(e)])
+        o = np.arange(u + 1)
+        cols, offs = (fixed[:, None] + o[None, :]).ravel(), np.tile(o, fixed.size)
+        ok = cols < nv
+        ab[cols[ok], u - offs[ok]] = 0.0  # row f of A (entries right of the diagonal)
+        ab[fixed, :] = 0.0  # column f of A
+        ab[fixed, u] = 1.0
+        rhs[:, fixed] = 0.0
+    dsc = 1.0 / np.sqrt(ab[:, u])
+    dpad = np.concatenate([np.ones(u), dsc])
+    ab *= dsc[:, None] * np.lib.stride_tricks.sliding_window_view(dpad, u + 1)
+    rhs *= dsc[None, :]
+    chol, info = lapack.dpbtrf(ab.T, lower=0, overwrite_ab=1)
+    if info != 0:
+        raise MicroflightError(
+            "order: the banded minimum-derivative system is not positive definite "
+            f"(LAPACK dpbtrf info={info}); the problem is not determined"
+        )
+    y, info = lapack.dpbtrs(chol, rhs.T, lower=0, overwrite_b=1)
+    if info != 0 or not np.isfinite(y).all():
+        raise MicroflightError(
+            "waypoints/times: the banded solve produced non-finite values (durations too "
+            "disparate for double precision?)"
+        )
+    return y, dsc.reshape(n + 1, k)
+
+
+#: Segments per block of the coefficient assembly: the temporaries stay in cache instead of
+#: costing a pass (and fresh pages) over the whole trajectory each.
+CHUNK = 8192
+
+
+def _coefficients_from_zt(
+    zt: np.ndarray, alpha: np.ndarray, order: int, offset: np.ndarray | None = None
+) -> np.ndarray:
+    """(N, 2m, D) coefficients (a transposed view of an (N, D, 2m) array) from ``zt``
+    (N+1, D, m), block by block; ``offset`` (D,) is added to the constant coefficients."""
+    m = order
+    binv, _ = hermite_matrices(m)
+    bt = np.ascontiguousarray(binv.T)
+    n, dim = alpha.size, zt.shape[1]
+    out = np.empty((n, dim, 2 * m))
+    size = min(CHUNK, n)
+    q = np.empty((size, dim, 2 * m))
+    ap = np.empty((size, 1, m))
+    ap[:, 0, 0] = 1.0
+    for s in range(0, n, CHUNK):
+        e = min(s + CHUNK, n)
+        c = e - s
+        for r in range(1, m):
+            np.multiply(ap[:c, 0, r - 1], alpha[s:e], out=ap[:c, 0, r])
+        np.multiply(zt[s:e], ap[:c], out=q[:c, :, :m])
+        np.multiply(zt[s + 1 : e + 1], ap[:c], out=q[:c, :, m:])
+        block = out[s:e].reshape(c * dim, 2 * m)
+        np.matmul(q[:c].reshape(c * dim, 2 * m), bt, out=block)
+        if offset is not None:
+            out[s:e, :, 0] += offset
+    return out.transpose(0, 2, 1)
 
 
 def hermite_coefficients(z: np.ndarray, alpha: np.ndarray, order: int) -> np.ndarray:
     """Normalized-time coefficients (N, 2m, D) from scaled knot derivatives z (N+1, m, D).
 
-    ``c_i = Binv [S_i z_i; S_i z_{i+1}]`` with ``S_i = diag(alpha_i^r)``, computed as one
-    matrix product of shape (N*D, 2m) x (2m, 2m); the result is returned as a transposed view
-    (no copy of the largest array).
+    ``c_i = Binv [S_i z_i; S_i z_{i+1}]`` with ``S_i = diag(alpha_i^r)``, computed block by
+    block as products of shape (B*D, 2m) x (2m, 2m); the result is returned as a transposed
+    view (no copy of the largest array).
     """
-    m = order
-    binv, _ = hermite_matrices(m)
-    n, dim = alpha.size, z.shape[2]
-    ap = np.empty((n, m))
-    ap[:, 0] = 1.0
-    for r in range(1, m):
-        ap[:, r] = ap[:, r - 1] * alpha
-    zt = z.transpose(0, 2, 1)  # (N+1, D, m) view
-    qt = np.empty((n, dim, 2 * m))
-    np.multiply(zt[:-1], ap[:, None, :], out=qt[:, :, :m])
-    np.multiply(zt[1:], ap[:, None, :], out=qt[:, :, m:])
-    ct = qt.reshape(n * dim, 2 * m) @ binv.T
-    return ct.reshape(n, dim, 2 * m).transpose(0, 2, 1)
+    with blas_single_thread(alpha.size):
+        return _coefficients_from_zt(z.transpose(0, 2, 1), alpha, order)
 
 
 def hermite_cost_gradient(spec: ProblemSpec, z: np.ndarray) -> tuple[float, np.ndarray]:
