@@ -16,32 +16,68 @@ Run:  .venv/bin/python benchmarks/trajgen_scaling.py [--max-pieces 1000000]
   install it in a throw-away venv, e.g. ``python -m venv /tmp/msvenv &&
   /tmp/msvenv/bin/pip install minsnap-trajectories==0.3.0``).
 
-Both sides run with one BLAS thread (set below unless the environment says otherwise). Wall
-and CPU times are printed: on a shared machine the CPU time is the stable figure.
+* the C++ banded solver of large_scale_traj_optimizer (ZJU-FAST-Lab, ``min_snap::SnapOpt``,
+  reset + generate + getTraj) on the same problems at 1e3 and 1e6 pieces, timed in the same
+  run, interleaved with ours, best of several repeats: give ``--cpp-include DIR`` (a throw-away
+  checkout's ``include/`` folder; Eigen from ``/usr/include/eigen3``); the small driver below
+  is compiled with ``g++ -O3 -march=native`` into a temporary folder (never a dependency).
+
+Run it in a plain Python: no BLAS variable needs setting (the library limits BLAS to one
+thread inside its calls, see ``trajgen._threads``); compare a run with
+``OPENBLAS_NUM_THREADS=1`` to see that the setting makes no difference.  Wall and CPU times
+are printed: on a shared machine the CPU time is the stable figure, and only ratios measured
+in the same run mean anything.
 """
 
 from __future__ import annotations
 
-import os
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
 
-# One BLAS thread: the tiny (N*D, 8) x (8, 8) products gain nothing from threads, and on a
-# shared 2-core machine the extra thread only adds contention (set before numpy is imported).
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
+import numpy as np
 
-import argparse  # noqa: E402
-import json  # noqa: E402
-import subprocess  # noqa: E402
-import sys  # noqa: E402
-import tempfile  # noqa: E402
-import time  # noqa: E402
-from pathlib import Path  # noqa: E402
+import trajgen
+from trajgen._validate import problem_spec
+from trajgen.closed_form import solve_kkt
 
-import numpy as np  # noqa: E402
-
-import trajgen  # noqa: E402
-from trajgen._validate import problem_spec  # noqa: E402
-from trajgen.closed_form import solve_kkt  # noqa: E402
+CPP_DRIVER = r"""
+// times min_snap::SnapOpt (reset + generate + getTraj) on a problem read from a file
+#include "traj_min_snap.hpp"
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+int main(int argc, char **argv) {
+  std::ifstream f(argv[1], std::ios::binary);
+  int repeats = std::atoi(argv[2]);
+  long n; f.read((char *)&n, sizeof(long));
+  Eigen::Matrix3Xd w(3, n + 1); Eigen::VectorXd ts(n);
+  f.read((char *)w.data(), sizeof(double) * 3 * (n + 1));
+  f.read((char *)ts.data(), sizeof(double) * n);
+  Eigen::Matrix<double, 3, 4> iS = Eigen::Matrix<double, 3, 4>::Zero(), fS = iS;
+  iS.col(0) = w.col(0); fS.col(0) = w.col(n);
+  min_snap::SnapOpt opt; min_snap::Trajectory traj;
+  double best = 1e300;
+  for (int k = 0; k < repeats; k++) {
+    auto t0 = std::chrono::high_resolution_clock::now();
+    opt.reset(iS, fS, (int)n);
+    opt.generate(w.block(0, 1, 3, n - 1), ts);
+    opt.getTraj(traj);
+    auto t1 = std::chrono::high_resolution_clock::now();
+    best = std::min(best, std::chrono::duration<double>(t1 - t0).count());
+  }
+  double tm = 0; for (long i = 0; i < n / 2; i++) tm += ts(i);
+  tm += 0.5 * ts(n / 2);
+  Eigen::Vector3d p = traj.getPos(tm);
+  std::printf("{\"time\": %.9g, \"t\": %.17g, \"pos\": [%.17g, %.17g, %.17g]}\n",
+              best, tm, p(0), p(1), p(2));
+  return 0;
+}
+"""
 
 COMPETITOR = r"""
 import json, sys, time
@@ -228,13 +264,65 @@ def competitor_rows(python: str | None) -> list[dict]:
     return rows
 
 
+def cpp_rows(include: Path | None, sizes=(1000, 1_000_000), rounds: int = 3) -> list[dict]:
+    """Ours against the C++ banded solver, interleaved (``rounds`` times) in this run."""
+    if include is None:
+        print("large_scale_traj_optimizer: no --cpp-include given; skipped")
+        return []
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        src, exe = Path(tmp) / "driver.cpp", Path(tmp) / "driver"
+        src.write_text(CPP_DRIVER)
+        subprocess.run(
+            ["g++", "-O3", "-march=native", "-DNDEBUG", f"-I{include}", "-I/usr/include/eigen3",
+             str(src), "-o", str(exe)],
+            check=True,
+            capture_output=True,
+        )
+        for n in sizes:
+            w, t = problem(n)
+            data = Path(tmp) / "p.bin"
+            with open(data, "wb") as f:
+                np.array([n], dtype=np.int64).tofile(f)
+                np.ascontiguousarray(w).tofile(f)
+                np.diff(t).tofile(f)
+            repeats = 20 if n <= 10_000 else 2
+            best_cpp, best_ours, diff = np.inf, np.inf, np.nan
+            for _ in range(rounds):
+                out = subprocess.run(
+                    [str(exe), str(data), str(repeats)], capture_output=True, text=True, check=True
+                )
+                theirs = json.loads(out.stdout)
+                traj, wall, _ = timed(lambda w=w, t=t: trajgen.min_snap(w, t), repeats)
+                best_cpp, best_ours = min(best_cpp, theirs["time"]), min(best_ours, wall)
+                diff = float(np.abs(traj(t[0] + theirs["t"]) - np.array(theirs["pos"])).max())
+            rows.append({"pieces": n, "ours_s": best_ours, "cpp_s": best_cpp,
+                         "ratio": best_ours / best_cpp, "position_difference": diff})
+            print(
+                f"vs C++ large_scale_traj_optimizer  N={n:>8d}  ours {best_ours * 1e3:10.3f} ms  "
+                f"C++ {best_cpp * 1e3:10.3f} ms  ours/C++ {best_ours / best_cpp:5.2f}  "
+                f"|position difference| {diff:.1e} m",
+                flush=True,
+            )
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--max-pieces", type=int, default=1_000_000)
     parser.add_argument("--competitor-python", default=None)
+    parser.add_argument("--cpp-include", type=Path, default=None,
+                        help="include/ folder of a large_scale_traj_optimizer checkout")
+    parser.add_argument("--only-cpp", action="store_true", help="only the C++ comparison")
     parser.add_argument("--json", type=Path, default=None, help="also write the rows here")
     args = parser.parse_args(argv)
+    if args.only_cpp:
+        out = {"cpp": cpp_rows(args.cpp_include)}
+        if args.json is not None:
+            args.json.write_text(json.dumps(out, indent=1))
+        return 0
     out = {
+        "cpp": cpp_rows(args.cpp_include),
         "closed_form": closed_form_rows(args.max_pieces),
         "sparse_kkt": general_rows(min(args.max_pieces, 100_000)),
         "qp": qp_rows(),

@@ -79,10 +79,11 @@ def solve_hermite(spec: ProblemSpec) -> tuple[np.ndarray, np.ndarray]:
 def _band_pattern(m: int) -> tuple[np.ndarray, ...]:
     """Constant data of the band assembly for order ``m`` (see :func:`_banded_knot_solve`).
 
-    Returns ``(gcoef, eidx, s_left, s_right, gl, el, gr, er)``: the cost entries of the
-    ``npairs`` upper-triangle pairs of local free slots with the index of their ``alpha``
-    power, the 0/1 maps from pairs to the band entries (slot, band row) of the segment's left
-    and right knot, and the waypoint couplings of each free slot.
+    Returns ``(band_left, band_right, rhs_left, rhs_right)``: with ``pw`` (N, 2m-1) the powers
+    ``alpha^-1 .. alpha^(1-2m)`` of the segments, ``pw @ band_left`` (N, k*(2k)) are the band
+    entries (slot, band row) the segments put in the columns of their left knot,
+    ``pw @ band_right`` those of their right knot, and ``pw @ rhs_left`` (N, 2k) the couplings
+    of the free slots to the segment's first waypoint (``rhs_right``: its last).
     """
     _, g = hermite_matrices(m)
     expo = _local_exponents(m)
@@ -90,20 +91,20 @@ def _band_pattern(m: int) -> tuple[np.ndarray, ...]:
     k = m - 1
     u = 2 * k - 1
     pairs = [(ia, ib) for ia in range(2 * k) for ib in range(ia, 2 * k)]
-    gcoef = np.array([g[free[ia], free[ib]] for ia, ib in pairs])
-    # alpha powers are stored for exponents 1-2m .. -1 at index -(p) - 1
-    eidx = np.array([-expo[free[ia], free[ib]] - 1 for ia, ib in pairs])
-    s_left = np.zeros((len(pairs), k * (u + 1)))
-    s_right = np.zeros((len(pairs), k * (u + 1)))
-    for q, (ia, ib) in enumerate(pairs):
+    npow = 2 * m - 1  # alpha^p, p = -1 .. 1-2m, is column -p-1 of pw
+    band_left = np.zeros((npow, k * (u + 1)))
+    band_right = np.zeros((npow, k * (u + 1)))
+    for ia, ib in pairs:
+        a, b = free[ia], free[ib]
         row = u + ia - ib  # band row of the entry (ia, ib), stored in column ib
-        target = s_left if ib < k else s_right
-        target[q, (ib % k) * (u + 1) + row] = 1.0
-    gl = np.array([g[a, 0] for a in free])
-    gr = np.array([g[a, m] for a in free])
-    el = np.array([-expo[a, 0] - 1 for a in free])
-    er = np.array([-expo[a, m] - 1 for a in free])
-    return gcoef, eidx, s_left, s_right, gl, el, gr, er
+        target = band_left if ib < k else band_right
+        target[-expo[a, b] - 1, (ib % k) * (u + 1) + row] += g[a, b]
+    rhs_left = np.zeros((npow, 2 * k))
+    rhs_right = np.zeros((npow, 2 * k))
+    for ia, a in enumerate(free):
+        rhs_left[-expo[a, 0] - 1, ia] = g[a, 0]
+        rhs_right[-expo[a, m] - 1, ia] = g[a, m]
+    return band_left, band_right, rhs_left, rhs_right
 
 
 def _banded_knot_solve(
@@ -119,25 +120,27 @@ def _banded_knot_solve(
     k = m - 1  # unknowns per knot
     u = 2 * k - 1  # half bandwidth
     nv = (n + 1) * k
-    gcoef, eidx, s_left, s_right, gl, el, gr, er = _band_pattern(m)
+    band_left, band_right, rhs_left, rhs_right = _band_pattern(m)
     # alpha^p for p = -1 .. 1-2m, one column each (products, no pow)
     pw = np.empty((n, 2 * m - 1))
     pw[:, 0] = 1.0 / alpha
     for p in range(1, 2 * m - 1):
         np.multiply(pw[:, p - 1], pw[:, 0], out=pw[:, p])
-    vals = pw[:, eidx] * gcoef  # (N, npairs)
     # band in LAPACK upper storage, column-major: C layout (knot, slot, band row)
-    band = np.zeros((n + 1, k, u + 1))
-    band[:-1] += (vals @ s_left).reshape(n, k, u + 1)
-    band[1:] += (vals @ s_right).reshape(n, k, u + 1)
+    band = np.empty((n + 1, k, u + 1))
+    band[:-1] = (pw @ band_left).reshape(n, k, u + 1)
+    band[-1] = 0.0
+    band[1:] += (pw @ band_right).reshape(n, k, u + 1)
     # right-hand side: -K_FP [w_i, w_{i+1}] per segment, scattered to the knots; (axis, knot,
     # slot) C layout = column-major (nv, D)
-    cl = pw[:, el] * gl  # (N, 2k)
-    cr = pw[:, er] * gr
-    loc = w[:-1].T[:, :, None] * cl[None] + w[1:].T[:, :, None] * cr[None]  # (D, N, 2k)
+    cl = pw @ rhs_left  # (N, 2k)
+    cr = pw @ rhs_right
     rhs3 = np.zeros((dim, n + 1, k))
-    rhs3[:, :-1] -= loc[:, :, :k]
-    rhs3[:, 1:] -= loc[:, :, k:]
+    for j in range(dim):
+        loc = cl * w[:-1, j, None]
+        loc += cr * w[1:, j, None]
+        rhs3[j, :-1] -= loc[:, :k]
+        rhs3[j, 1:] -= loc[:, k:]
     ab = band.reshape(nv, u + 1)  # row j: the band column j (rows u-o hold A[j-o, j])
     rhs = rhs3.reshape(dim, nv)
     e = spec.end_derivatives
@@ -152,7 +155,8 @@ def _banded_knot_solve(
         rhs[:, fixed] = 0.0
     dsc = 1.0 / np.sqrt(ab[:, u])
     dpad = np.concatenate([np.ones(u), dsc])
-    ab *= dsc[:, None] * np.lib.stride_tricks.sliding_window_view(dpad, u + 1)
+    ab *= dsc[:, None]
+    ab *= np.lib.stride_tricks.sliding_window_view(dpad, u + 1)
     rhs *= dsc[None, :]
     chol, info = lapack.dpbtrf(ab.T, lower=0, overwrite_ab=1)
     if info != 0:
