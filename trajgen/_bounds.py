@@ -4,11 +4,12 @@ A bound ``|d^r p/dt^r| <= B`` on segment ``i`` is ``|d^r p/ds^r| <= B h_i^r`` in
 time ``s``.  It is imposed on the Bernstein coefficients of ``d^r p/ds^r`` on sub-intervals
 ``[a, b]`` of ``[0, 1]``: a polynomial lies in the convex hull of its Bernstein coefficients,
 so the bound then holds on the whole sub-interval, not only at samples.  The hull exceeds the
-polynomial by ``O((b - a)^2)``, so a bound imposed this way is conservative; :func:`refine`
-splits (halves) every sub-interval whose hull reaches the bound while the polynomial itself
-stays more than :data:`SPLIT_GAP` (relative) below its hull there, and the QP is solved again,
-until no such sub-interval is left.  The answer then satisfies the bound everywhere and reaches
-an active bound to within :data:`SPLIT_GAP` + :data:`NEAR` (0.1 % in all).
+polynomial by ``O((b - a)^2)``, so a bound imposed this way is conservative.
+:func:`split_mask` picks every sub-interval whose hull reaches the bound (to :data:`NEAR`)
+while the polynomial itself stays more than :data:`SPLIT_GAP` (relative) below its hull there;
+:func:`trajgen.qp._solve_axis` halves them and solves again, until none is left.  The answer
+then satisfies the bound everywhere, and an active bound (some hull at the bound) is reached by
+the polynomial to within :data:`SPLIT_GAP` (the contract promises 0.1 %).
 
 Every QP formulation describes its unknowns ``x`` through a :class:`SegmentMap`: the
 normalized coefficients of segment ``i`` are ``C[i] @ x[cols[i]] + c0[i]``.

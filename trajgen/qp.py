@@ -1,11 +1,12 @@
 """The minimum-derivative problem as a QP (qpsolvers / OSQP), with bounds that hold everywhere.
 
 A bound ``|d^r p/dt^r| <= B`` on segment ``i`` is ``|d^r p/ds^r| <= B h_i^r``.  We impose it on
-the Bernstein coefficients of ``d^r p/ds^r`` on ``subdivisions`` equal sub-intervals of each
-segment: by the convex-hull property of the Bernstein basis a polynomial lies between its
-smallest and largest Bernstein coefficient, so the bound then holds on the whole segment, not
-only at samples.  The formulation is conservative by a margin that shrinks quadratically with
-the sub-interval length (measured: peaks reach 99.9 % of the bound with 4 sub-intervals).
+the Bernstein coefficients of ``d^r p/ds^r`` on sub-intervals of each segment (convex hull: the
+bound then holds on the whole segment, not only at samples), starting from ``subdivisions``
+equal ones and halving, round after round, those where the hull reaches the bound but is loose
+(:mod:`trajgen._bounds`, :func:`_solve_axis`): an active bound is reached to 0.1 %.  A problem
+whose equality constraints leave no unknowns never gets here (see
+:func:`trajgen.minimum_derivative`).  Every backend call is silenced (:mod:`trajgen._quiet`).
 
 Two formulations:
 
