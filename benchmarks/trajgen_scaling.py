@@ -50,6 +50,7 @@ CPP_DRIVER = r"""
 #include "traj_min_snap.hpp"
 #include <chrono>
 #include <cstdio>
+#include <ctime>
 #include <fstream>
 int main(int argc, char **argv) {
   std::ifstream f(argv[1], std::ios::binary);
@@ -61,20 +62,22 @@ int main(int argc, char **argv) {
   Eigen::Matrix<double, 3, 4> iS = Eigen::Matrix<double, 3, 4>::Zero(), fS = iS;
   iS.col(0) = w.col(0); fS.col(0) = w.col(n);
   min_snap::SnapOpt opt; min_snap::Trajectory traj;
-  double best = 1e300;
+  double best = 1e300, cbest = 1e300;
   for (int k = 0; k < repeats; k++) {
+    std::clock_t c0 = std::clock();
     auto t0 = std::chrono::high_resolution_clock::now();
     opt.reset(iS, fS, (int)n);
     opt.generate(w.block(0, 1, 3, n - 1), ts);
     opt.getTraj(traj);
     auto t1 = std::chrono::high_resolution_clock::now();
     best = std::min(best, std::chrono::duration<double>(t1 - t0).count());
+    cbest = std::min(cbest, double(std::clock() - c0) / CLOCKS_PER_SEC);
   }
   double tm = 0; for (long i = 0; i < n / 2; i++) tm += ts(i);
   tm += 0.5 * ts(n / 2);
   Eigen::Vector3d p = traj.getPos(tm);
-  std::printf("{\"time\": %.9g, \"t\": %.17g, \"pos\": [%.17g, %.17g, %.17g]}\n",
-              best, tm, p(0), p(1), p(2));
+  std::printf("{\"time\": %.9g, \"cpu\": %.9g, \"t\": %.17g, "
+              "\"pos\": [%.17g, %.17g, %.17g]}\n", best, cbest, tm, p(0), p(1), p(2));
   return 0;
 }
 """
@@ -288,20 +291,25 @@ def cpp_rows(include: Path | None, sizes=(1000, 1_000_000), rounds: int = 3) -> 
                 np.diff(t).tofile(f)
             repeats = 20 if n <= 10_000 else 2
             best_cpp, best_ours, diff = np.inf, np.inf, np.nan
+            cpu_cpp, cpu_ours = np.inf, np.inf
             for _ in range(rounds):
                 out = subprocess.run(
                     [str(exe), str(data), str(repeats)], capture_output=True, text=True, check=True
                 )
                 theirs = json.loads(out.stdout)
-                traj, wall, _ = timed(lambda w=w, t=t: trajgen.min_snap(w, t), repeats)
+                traj, wall, cpu = timed(lambda w=w, t=t: trajgen.min_snap(w, t), repeats)
                 best_cpp, best_ours = min(best_cpp, theirs["time"]), min(best_ours, wall)
+                cpu_cpp, cpu_ours = min(cpu_cpp, theirs["cpu"]), min(cpu_ours, cpu)
                 diff = float(np.abs(traj(t[0] + theirs["t"]) - np.array(theirs["pos"])).max())
             rows.append({"pieces": n, "ours_s": best_ours, "cpp_s": best_cpp,
-                         "ratio": best_ours / best_cpp, "position_difference": diff})
+                         "ratio": best_ours / best_cpp, "ours_cpu_s": cpu_ours,
+                         "cpp_cpu_s": cpu_cpp, "cpu_ratio": cpu_ours / cpu_cpp,
+                         "position_difference": diff})
             print(
-                f"vs C++ large_scale_traj_optimizer  N={n:>8d}  ours {best_ours * 1e3:10.3f} ms  "
-                f"C++ {best_cpp * 1e3:10.3f} ms  ours/C++ {best_ours / best_cpp:5.2f}  "
-                f"|position difference| {diff:.1e} m",
+                f"vs C++ large_scale_traj_optimizer  N={n:>8d}  wall: ours {best_ours * 1e3:10.3f} "
+                f"ms  C++ {best_cpp * 1e3:10.3f} ms  ratio {best_ours / best_cpp:5.2f}  cpu: ours "
+                f"{cpu_ours * 1e3:10.3f} ms  C++ {cpu_cpp * 1e3:10.3f} ms  ratio "
+                f"{cpu_ours / cpu_cpp:5.2f}  |position difference| {diff:.1e} m",
                 flush=True,
             )
     return rows

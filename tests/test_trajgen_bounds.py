@@ -8,6 +8,9 @@ samples: a relaxation of the true problem, so its cost is a lower bound of the o
 
 from __future__ import annotations
 
+import logging
+import os
+import sys
 import warnings
 
 import numpy as np
@@ -242,3 +245,23 @@ def test_solvers_are_silent(capfd, solver):
     out, err = capfd.readouterr()
     assert out == ""
     assert err == ""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="C stdio via ctypes")
+def test_silencing_catches_c_level_prints_and_logs_them(capfd, caplog):
+    """What a backend prints from C (OSQP's ``ERROR in validate_data`` lines) whatever its
+    options say lands in the ``trajgen.qp`` log, not on the terminal."""
+    import ctypes
+
+    from trajgen._quiet import silenced
+
+    libc = ctypes.CDLL(None)
+    with caplog.at_level(logging.DEBUG, logger="trajgen.qp"), silenced("test backend"):
+        libc.printf(b"ERROR from C\n")
+        os.write(2, b"raw on fd 2\n")
+        print("from Python")
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""
+    assert "ERROR from C" in caplog.text
+    assert "raw on fd 2" in caplog.text
+    assert "from Python" in caplog.text
