@@ -88,11 +88,13 @@ def test_defaults_with_speed_and_acceleration_bounds_for_every_order(order):
     assert traj.cost(order) >= free.cost(order) * (1 - 1e-9)
 
 
-@settings(max_examples=6, deadline=None)
+@settings(max_examples=6, deadline=None, derandomize=True)
 @given(seed=st.integers(0, 10_000), n=st.integers(2, 5), frac=st.floats(0.8, 0.98))
 def test_property_speed_bound_never_exceeded_and_reached(seed, n, frac):
     """Either the bound holds and is reached to 0.1 %, or the problem is infeasible: then the
-    dense-grid relaxation (independent) must be infeasible too."""
+    dense-grid reference (independent) must be infeasible too with a bound 0.1 % tighter (a
+    grid solution of that would break the bound between samples by far less, i.e. the problem
+    would be feasible and our hull refinement should have found it)."""
     rng = np.random.default_rng(seed)
     w = np.cumsum(rng.normal(size=(n + 1, 3)), axis=0)
     t = np.concatenate([[0.0], np.cumsum(rng.uniform(1.0, 2.0, n))])
@@ -103,8 +105,20 @@ def test_property_speed_bound_never_exceeded_and_reached(seed, n, frac):
     except trajgen.InfeasibleError:
         if "clarabel" in QP_SOLVERS:
             with pytest.raises(AssertionError, match="infeasible"):
-                dense_grid_reference(w, t, 4, 4, 3, b, samples=100)
+                dense_grid_reference(w, t, 4, 4, 3, b * (1 - TIGHT), samples=200)
         return
+    assert_bounded_and_tight(traj, {1: b}, free)
+
+
+def test_nearly_infeasible_bound_is_found_feasible_by_finer_hulls():
+    """Regression: with the coarse starting hulls this problem was declared infeasible although
+    a trajectory within the bound exists (found with finer sub-intervals)."""
+    rng = np.random.default_rng(2381)
+    w = np.cumsum(rng.normal(size=(4, 3)), axis=0)
+    t = np.concatenate([[0.0], np.cumsum(rng.uniform(1.0, 2.0, 3))])
+    free = trajgen.min_snap(w, t)
+    b = 0.828125 * trajgen.max_abs_derivative(free, 1)
+    traj = trajgen.min_snap(w, t, bounds={1: b})
     assert_bounded_and_tight(traj, {1: b}, free)
 
 

@@ -58,6 +58,10 @@ OSQP_LADDER = (1e-4, 1e-6, 1e-9)
 
 #: Rounds of lazily added bound rows before falling back to all rows at once.
 CUT_ROUNDS = 30
+#: An infeasible bounded QP is retried with every sub-interval halved until they are this fine
+#: (1/FINEST_RETRY of a segment).
+FINEST_RETRY = 64
+
 #: Rows whose slack is below this (relative) are added with the violated ones.
 CUT_MARGIN = 0.02
 
@@ -147,6 +151,10 @@ def _solve_axis(problem, solver, axis, spec, smap, ab, subdivisions) -> np.ndarr
     :func:`_run`, warm started from the previous round's answer) and halves the sub-intervals
     whose hull is at the bound but loose (:func:`trajgen._bounds.split_mask`); it stops when
     none is left, so the bound holds everywhere and an active bound is reached to 0.1 %.
+
+    The hulls are conservative, so a nearly infeasible problem can be infeasible with coarse
+    sub-intervals and feasible with finer ones: an infeasible round halves every sub-interval
+    and tries again, down to :data:`FINEST_RETRY` of a segment, before the error stands.
     """
     import qpsolvers
 
@@ -166,7 +174,13 @@ def _solve_axis(problem, solver, axis, spec, smap, ab, subdivisions) -> np.ndarr
             A=problem.A,
             b=problem.b,
         )
-        x = _run(full, solver, axis, spec, (g1.tocsc(), hu, hl), x0=x)
+        try:
+            x = _run(full, solver, axis, spec, (g1.tocsc(), hu, hl), x0=x)
+        except InfeasibleError:
+            if float(np.min(iv.b - iv.a)) <= 1.0 / FINEST_RETRY:
+                raise
+            iv, x = iv.split(np.ones(iv.seg.size, dtype=bool)), None
+            continue
         mask = split_mask(smap, spec.degree, ab, iv, x)
         if not mask.any():
             break
