@@ -8,6 +8,7 @@ samples: a relaxation of the true problem, so its cost is a lower bound of the o
 
 from __future__ import annotations
 
+import io
 import logging
 import os
 import sys
@@ -279,3 +280,19 @@ def test_silencing_catches_c_level_prints_and_logs_them(capfd, caplog):
     assert "ERROR from C" in caplog.text
     assert "raw on fd 2" in caplog.text
     assert "from Python" in caplog.text
+
+
+def test_silencing_from_many_threads_restores_the_terminal(capfd):
+    """Concurrent solves (threaded Dask workers) share one redirection: afterwards stdout and
+    stderr are the terminal's again."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    w, t = four_waypoints()
+    with ThreadPoolExecutor(4) as pool:
+        list(pool.map(lambda b: trajgen.min_snap(w, t, bounds={1: b}), [1.0, 1.01, 1.02, 1.0]))
+    assert not isinstance(sys.stdout, io.StringIO)
+    print("visible")
+    os.write(2, b"visible too\n")
+    out, err = capfd.readouterr()
+    assert out == "visible\n"
+    assert err == "visible too\n"

@@ -7,7 +7,7 @@ for the duration of the call and hands anything caught to :mod:`logging` (logger
 ``trajgen.qp``, level DEBUG), where a user who wants it can see it.
 
 File descriptors are process-wide: output written by *other threads* during a solve lands in
-the log too (it is not lost).
+the log too (it is not lost); concurrent solves in several threads share one redirection.
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ import logging
 import os
 import sys
 import tempfile
+import threading
 from collections.abc import Iterator
 
 logger = logging.getLogger("trajgen.qp")
@@ -38,31 +39,66 @@ def _flush_python() -> None:
             stream.flush()
 
 
+class _Redirect:
+    """The one process-wide redirection, shared by nested and concurrent (threaded) solves:
+    the first to enter redirects, the last to leave restores and logs (a lock keeps the
+    saved descriptors and ``sys.stdout`` consistent between threads)."""
+
+    def __init__(self) -> None:
+        self.lock = threading.Lock()
+        self.depth = 0
+        self.saved: tuple[int, int] | None = None
+        self.tmp = None
+        self.py_out: io.StringIO | None = None
+        self.py_saved = None
+
+    def enter(self) -> None:
+        with self.lock:
+            self.depth += 1
+            if self.depth > 1:
+                return
+            _flush_python()
+            self.py_out = io.StringIO()
+            self.py_saved = (sys.stdout, sys.stderr)
+            self.tmp = tempfile.TemporaryFile(mode="w+b")
+            try:
+                self.saved = (os.dup(1), os.dup(2))
+                os.dup2(self.tmp.fileno(), 1)
+                os.dup2(self.tmp.fileno(), 2)
+            except OSError:  # no usable descriptors (embedded interpreter): Python level only
+                self.saved = None
+            sys.stdout = sys.stderr = self.py_out
+
+    def leave(self, what: str) -> None:
+        with self.lock:
+            self.depth -= 1
+            if self.depth > 0:
+                return
+            _flush_c_stdio()
+            sys.stdout, sys.stderr = self.py_saved
+            if self.saved is not None:
+                os.dup2(self.saved[0], 1)
+                os.dup2(self.saved[1], 2)
+                os.close(self.saved[0])
+                os.close(self.saved[1])
+                self.saved = None
+            self.tmp.seek(0)
+            text = self.tmp.read().decode(errors="replace") + self.py_out.getvalue()
+            self.tmp.close()
+            self.tmp, self.py_out, self.py_saved = None, None, None
+        if text.strip():
+            logger.debug("%s output: %s", what, text.strip())
+
+
+_REDIRECT = _Redirect()
+
+
 @contextlib.contextmanager
 def silenced(what: str = "QP solver") -> Iterator[None]:
     """Run the body with stdout/stderr (Python objects and file descriptors 1, 2) captured;
     what was captured goes to ``logging.getLogger("trajgen.qp").debug``."""
-    _flush_python()
-    py_out = io.StringIO()
+    _REDIRECT.enter()
     try:
-        saved = (os.dup(1), os.dup(2))
-    except OSError:  # no usable file descriptors (embedded interpreter): Python level only
-        saved = None
-    with tempfile.TemporaryFile(mode="w+b") as tmp:
-        if saved is not None:
-            os.dup2(tmp.fileno(), 1)
-            os.dup2(tmp.fileno(), 2)
-        try:
-            with contextlib.redirect_stdout(py_out), contextlib.redirect_stderr(py_out):
-                yield
-        finally:
-            _flush_c_stdio()
-            if saved is not None:
-                os.dup2(saved[0], 1)
-                os.dup2(saved[1], 2)
-                os.close(saved[0])
-                os.close(saved[1])
-            tmp.seek(0)
-            text = tmp.read().decode(errors="replace") + py_out.getvalue()
-            if text.strip():
-                logger.debug("%s output: %s", what, text.strip())
+        yield
+    finally:
+        _REDIRECT.leave(what)
