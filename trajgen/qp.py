@@ -138,7 +138,8 @@ def solve_qp(
             bj = {r: float(v[j]) for r, v in bounds.items()}
             ab = axis_bounds(bj, alpha, ts, float(offset[j]), float(length[j]))
         problem = qpsolvers.Problem(P=H, q=np.zeros(A.shape[1]), A=A, b=b[:, j])
-        x = _solve_axis(problem, solver, j, spec, smap, ab, subdivisions)
+        with silenced(solver):  # also what LAPACK/SuperLU may print in our own refinement
+            x = _solve_axis(problem, solver, j, spec, smap, ab, subdivisions)
         out[:, :, j] = (svec * x).reshape(n, d + 1) * length[j]
     out[:, 0, :] += offset
     return out
@@ -426,7 +427,8 @@ def _solve_hermite_qp(spec, bounds, solver, subdivisions, ts, offset, length) ->
         smap = _hermite_map(spec, w, alpha, keep, dsc)
         problem = qpsolvers.Problem(P=P, q=q, A=amat, b=bvec)
         x = np.zeros((n + 1) * k)
-        x[keep] = dsc * _solve_axis(problem, solver, j, spec, smap, ab, subdivisions)
+        with silenced(solver):  # also what LAPACK/SuperLU may print in our own refinement
+            x[keep] = dsc * _solve_axis(problem, solver, j, spec, smap, ab, subdivisions)
         z[:, 1:, j] = x.reshape(n + 1, k) * length[j]
         z[:, 0, j] = spec.waypoints[:, j] - offset[j]
     coeffs = coefficients_from_knots(z, alpha, m)
