@@ -346,7 +346,7 @@ def _refine(problem, x: np.ndarray, duals: np.ndarray | None) -> np.ndarray:
     active = np.zeros(0, dtype=int)
     if duals is not None and duals.size:
         zmax = float(np.max(np.abs(duals))) if duals.size else 0.0
-        active = np.flatnonzero(duals > 1e-7 * max(zmax, 1e-12))
+        active = _distinct_rows(problem, np.flatnonzero(duals > 1e-7 * max(zmax, 1e-12)))
         if active.size:
             rows.append(sp.csr_matrix(problem.G)[active])
             rhs.append(np.asarray(problem.h)[active])
@@ -371,6 +371,24 @@ def _refine(problem, x: np.ndarray, duals: np.ndarray | None) -> np.ndarray:
         if mult.size and np.any(mult < -1e-9 * max(1.0, float(np.abs(mult).max()))):
             return x
     return xr
+
+
+def _distinct_rows(problem, active: np.ndarray) -> np.ndarray:
+    """``active`` without repeated rows of ``G``: the Bernstein rows of two neighbouring
+    sub-intervals share their end coefficient (the value at the common point), and both copies
+    active would make the KKT matrix singular."""
+    if active.size < 2:
+        return active
+    g = sp.csr_matrix(problem.G)[active]
+    h = np.asarray(problem.h)[active]
+    seen, keep = set(), []
+    for i in range(g.shape[0]):
+        lo, hi = g.indptr[i], g.indptr[i + 1]
+        key = (tuple(g.indices[lo:hi]), tuple(np.round(g.data[lo:hi], 10)), round(float(h[i]), 10))
+        if key not in seen:
+            seen.add(key)
+            keep.append(i)
+    return active[keep]
 
 
 def _row_normalize(m: sp.spmatrix) -> tuple[sp.csr_matrix, np.ndarray]:
