@@ -65,12 +65,22 @@ FINEST_RETRY = 64
 #: Rows whose slack is below this (relative) are added with the violated ones.
 CUT_MARGIN = 0.02
 
-#: Settings for OSQP: moderate tolerances, then our exact active-set refinement.
+def _osqp_major() -> int:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return int(version("osqp").split(".")[0])
+    except (PackageNotFoundError, ValueError):
+        return 1
+
+
+#: Settings for OSQP: moderate tolerances, then our exact active-set refinement (OSQP 1.x
+#: calls its polish option "polishing" and warns about the old name).
 OSQP_SETTINGS = {
     "eps_abs": 1e-6,
     "eps_rel": 1e-6,
     "max_iter": 50_000,
-    "polish": True,
+    "polishing" if _osqp_major() >= 1 else "polish": True,
     "verbose": False,
 }
 
