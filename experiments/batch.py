@@ -176,13 +176,34 @@ def run_specs(
         return out
     # Chunks keep neighbouring specs (same robot, controller, family) in one worker, so each
     # worker builds each simulation once.
-    with ProcessPoolExecutor(max_workers=workers) as pool:
+    pool = ProcessPoolExecutor(max_workers=workers)
+    try:
         for k, summary in enumerate(pool.map(fly_spec, specs, chunksize=_chunk(len(specs),
                                                                                workers))):
             out.append(summary)
             if progress:
                 progress(k + 1, len(specs))
+    except BaseException:  # Ctrl-C or a failed flight: stop now, not after the running ones
+        stop_pool(pool)
+        raise
+    pool.shutdown()
     return out
+
+
+def stop_pool(pool: ProcessPoolExecutor) -> None:
+    """Cancel the pending work of ``pool`` and end its worker processes at once.
+
+    ``shutdown(cancel_futures=True)`` drops what has not started; the running flights are in
+    compiled code that does not see Ctrl-C, so their processes are terminated rather than
+    awaited (a flight takes seconds; an interrupted ``reproduce`` must not).
+    """
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in procs:
+        if proc.is_alive():
+            proc.terminate()
+    for proc in procs:
+        proc.join(timeout=5)
 
 
 def _chunk(n: int, workers: int) -> int:

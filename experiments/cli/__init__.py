@@ -14,8 +14,10 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from microflight import MicroflightError
 
@@ -54,11 +56,15 @@ class _OneLineParser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand registered."""
+    import microflight
+
     parser = _OneLineParser(
         prog="microflight",
         description="Trajectories, simulation, control and stability of insect-scale "
         "flapping-wing robots (Bee++ and RoboBee).",
     )
+    parser.add_argument("--version", action="version",
+                        version=f"microflight {microflight.__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_OneLineParser)
     for name in SUBCOMMANDS:
         module = importlib.import_module(f"experiments.cli.{name}")
@@ -68,28 +74,73 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _user_paths(args: argparse.Namespace) -> list[Path]:
+    """Every path-like value the user gave on the command line (Path options and strings)."""
+    out = []
+    for value in vars(args).values():
+        for v in value if isinstance(value, (list, tuple)) else [value]:
+            if isinstance(v, Path):
+                out.append(v)
+            elif isinstance(v, str) and v and ";" not in v:
+                out.append(Path(v))
+    return out
+
+
+def _on_user_path(exc: OSError, args: argparse.Namespace) -> bool:
+    """Whether ``exc`` is about a path the user gave, a file inside it, or a folder above it."""
+    names = [n for n in (exc.filename, exc.filename2) if n is not None]
+    if not names:
+        return False
+    user = [os.path.abspath(p) for p in _user_paths(args)]
+    for name in names:
+        try:
+            f = os.path.abspath(os.fsdecode(name))
+        except (TypeError, ValueError):
+            continue
+        for u in user:
+            if f == u or f.startswith(u + os.sep) or u.startswith(f + os.sep):
+                return True
+    return False
+
+
+def _os_message(exc: OSError) -> str:
+    """``'out/x.json': Not a directory`` -- the path and the reason, no errno noise."""
+    name = exc.filename if exc.filename2 is None else f"{exc.filename} -> {exc.filename2}"
+    reason = exc.strerror or str(exc)
+    if isinstance(exc, FileExistsError) or isinstance(exc, NotADirectoryError):
+        reason += " (a file stands where a folder is needed)"
+    return f"{os.fsdecode(name)}: {reason}" if name is not None else reason
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``microflight`` console script."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if getattr(args, "_run", None) is None:
-        parser.print_help()
-        return 0
+    """Entry point of the ``microflight`` console script.
+
+    Exactly :class:`microflight.MicroflightError` (the base of every error the toolkit raises on
+    purpose, :class:`UserError` included) and an :class:`OSError` on a path the user gave become
+    one line on stderr and exit status 2; Ctrl-C is one line and exit status 130. Any other
+    exception is a bug and shows its traceback.
+    """
+    cmd = "microflight"
     try:
-        return int(args._run(args) or 0)
-    except (UserError, ValueError, FileNotFoundError, IsADirectoryError, PermissionError) as exc:
-        print(f"microflight {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except Exception as exc:  # a library error a user can act on, e.g. trajgen.InfeasibleError
-        if type(exc).__name__.endswith("Error") and type(exc).__module__.split(".")[0] in {
-            "trajgen",
-            "plant",
-            "controllers",
-            "experiments",
-        }:
-            print(f"microflight {args.command}: error: {exc}", file=sys.stderr)
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        if getattr(args, "_run", None) is None:
+            parser.print_help()
+            return 0
+        cmd = f"microflight {args.command}"
+        try:
+            return int(args._run(args) or 0)
+        except MicroflightError as exc:
+            print(f"{cmd}: error: {exc}", file=sys.stderr)
             return 2
-        raise
+        except OSError as exc:
+            if not _on_user_path(exc, args):
+                raise
+            print(f"{cmd}: error: {_os_message(exc)}", file=sys.stderr)
+            return 2
+    except KeyboardInterrupt:
+        print(f"\n{cmd}: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -59,10 +59,12 @@ def run(args: argparse.Namespace) -> int:
         print(f"\rreproduce: {name:28s} {time.perf_counter() - start:6.1f} s", end="",
               file=sys.stderr, flush=True)
 
+    tty = sys.stderr.isatty()  # no carriage returns in logs and pipes
     conditions = flight_conditions(args)
-    results = run_scenarios(names, conditions=conditions, quick=args.quick, progress=progress,
-                            workers=args.workers)
-    print(file=sys.stderr)
+    results = run_scenarios(names, conditions=conditions, quick=args.quick,
+                            progress=progress if tty else None, workers=args.workers)
+    if tty:
+        print(file=sys.stderr)
     rows = reproduce_rows(results)
     if args.json:
         print(json.dumps(rows, indent=1))

@@ -156,12 +156,19 @@ def run_scenarios(
     # submitting them last, after the Bee++ ones (the pool hands out work in order).
     order = sorted(range(len(names)), key=lambda i: names[i].startswith("robobee"))
     done: dict[int, ScenarioResult] = {}
-    with ProcessPoolExecutor(max_workers=workers) as pool:
+    pool = ProcessPoolExecutor(max_workers=workers)
+    try:
         futures = {pool.submit(partial(run_scenario, names[i], **kw)): i for i in order}
         for fut in as_completed(futures):
             done[futures[fut]] = fut.result()
             if progress is not None:
                 progress(names[futures[fut]])
+    except BaseException:  # Ctrl-C or a failed scenario: stop now, not after the running ones
+        from experiments.batch import stop_pool
+
+        stop_pool(pool)
+        raise
+    pool.shutdown()
     return [done[i] for i in range(len(names))]
 
 

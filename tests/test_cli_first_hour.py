@@ -1,0 +1,80 @@
+"""The first hour of a new user (issue 17): every command answers in one line, never a traceback.
+
+Each test runs the real ``microflight`` command in a subprocess (``python -m experiments.cli``)
+and checks the exit status, that stderr has no traceback, and the one-line message.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import microflight
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _env() -> dict:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    env.setdefault("MPLBACKEND", "Agg")
+    return env
+
+
+def cli(*argv, cwd=None, timeout=120) -> subprocess.CompletedProcess:
+    """Run ``microflight ARGV`` in a subprocess."""
+    return subprocess.run([sys.executable, "-m", "experiments.cli", *map(str, argv)],
+                          capture_output=True, text=True, cwd=cwd, env=_env(), timeout=timeout)
+
+
+def one_line_error(proc: subprocess.CompletedProcess, needle: str, status: int = 2) -> str:
+    """Assert a one-line error containing ``needle`` and exit ``status``; return the line."""
+    assert proc.returncode == status, (proc.returncode, proc.stderr)
+    assert "Traceback" not in proc.stderr
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, proc.stderr
+    assert needle in lines[0], lines[0]
+    return lines[0]
+
+
+def test_version():
+    proc = cli("--version")
+    assert proc.returncode == 0
+    assert proc.stdout.strip() == f"microflight {microflight.__version__}"
+
+
+def test_ctrl_c_is_one_line_exit_130_at_once(tmp_path):
+    """M1: Ctrl-C in a multi-process `reproduce` stops at once (workers ended, not awaited)."""
+    # stderr to a file, and wait for the process itself: a C compiler started by a worker for a
+    # first-time build may hold an inherited pipe open after the command has returned
+    log = tmp_path / "stderr.txt"
+    with log.open("w") as f:
+        p = subprocess.Popen([sys.executable, "-m", "experiments.cli", "reproduce", "--workers",
+                              "2"], stdout=subprocess.DEVNULL, stderr=f, cwd=tmp_path,
+                             env=_env())
+        time.sleep(4.0)
+        p.send_signal(signal.SIGINT)
+        p.wait(timeout=60)
+    err = log.read_text()
+    assert p.returncode == 130, err
+    assert "Traceback" not in err
+    assert [ln for ln in err.splitlines() if ln.strip()] == ["microflight reproduce: interrupted"]
+
+
+def test_other_exceptions_are_bugs_with_a_traceback(monkeypatch, capsys):
+    """Only MicroflightError is a user's error; a library bug must show as one."""
+    import experiments.cli.fly as fly
+    from experiments.cli import main
+
+    def boom(args):
+        raise ValueError("a bug, not the user's fault")
+
+    monkeypatch.setattr(fly, "run", boom)
+    with pytest.raises(ValueError, match="a bug"):
+        main(["fly", "hover"])
