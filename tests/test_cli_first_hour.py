@@ -78,3 +78,37 @@ def test_other_exceptions_are_bugs_with_a_traceback(monkeypatch, capsys):
     monkeypatch.setattr(fly, "run", boom)
     with pytest.raises(ValueError, match="a bug"):
         main(["fly", "hover"])
+
+
+def _limit_memory(limit_bytes: int = 3 << 30):
+    def apply():
+        import resource
+
+        resource.setrlimit(resource.RLIMIT_AS, (limit_bytes, limit_bytes))
+    return apply
+
+
+def test_h1_stability_of_a_loop_too_slow_to_analyse_is_one_line_under_a_memory_limit(tmp_path):
+    """H1: positive, finite gains with almost no damping once needed ~1e8 RK4 steps (23 GB)."""
+    gains = tmp_path / "g.json"
+    gains.write_text('{"kq": [4.5e-6, 4.5e-6, 4.6e-6], "kw": 1e-12}')
+    proc = subprocess.run([sys.executable, "-m", "experiments.cli", "stability", "--robot",
+                           "bee++", "--gains", str(gains), "--samples", "20"],
+                          capture_output=True, text=True, env=_env(), timeout=120,
+                          preexec_fn=_limit_memory())
+    one_line_error(proc, "too slow to analyse")
+    assert "bad_alloc" not in proc.stderr
+
+
+def test_h1_step_cap_in_the_api():
+    import numpy as np
+
+    from controllers.stability import TooSlowToAnalyse, simulate_attitude_error
+
+    J = np.diag([2.5e-9, 2.5e-9, 4e-9])
+    x0 = np.array([[np.cos(0.5), np.sin(0.5), 0, 0, 0, 0, 0]])
+    with pytest.raises(TooSlowToAnalyse, match="too slow to analyse"):
+        simulate_attitude_error(J, [4.5e-6] * 3, [1e-12] * 3, x0)
+    # an explicit horizon within the cap still runs
+    sim = simulate_attitude_error(J, [4.5e-6] * 3, [1e-12] * 3, x0, dt=1e-3, duration=0.5)
+    assert sim.x_final.shape == (1, 7)

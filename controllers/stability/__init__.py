@@ -10,6 +10,7 @@
 * :func:`stability_report` -- every check above for one robot, as a :class:`StabilityReport`.
 """
 
+from controllers.stability._inputs import MAX_STEPS, TooSlowToAnalyse
 from controllers.stability.adaptive import AdaptiveLyapunovCheck, adaptive_lyapunov_check
 from controllers.stability.attitude import (
     ReferenceDependence,
@@ -55,6 +56,8 @@ __all__ = [
     "StabilityReport",
     "adaptive_lyapunov_check",
     "stability_report",
+    "MAX_STEPS",
+    "TooSlowToAnalyse",
     "AttitudeEquilibrium",
     "AttitudeFlight",
     "ClosedLoopLinearization",

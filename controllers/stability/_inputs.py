@@ -10,6 +10,25 @@ import numpy as np
 from microflight import MicroflightError
 from plant.quaternion import quat_from_axis_angle
 
+#: Most RK4 steps one simulated trajectory may take (the default horizons need about 1 000): a
+#: loop whose slowest time constant is this far from its fastest is too slow to analyse by
+#: simulation, and is refused in one line instead of exhausting the memory.
+MAX_STEPS = 20_000
+
+
+class TooSlowToAnalyse(MicroflightError):
+    """A loop whose time scales are too far apart to be simulated in bounded time and memory."""
+
+
+def check_steps(what: str, n_steps: int, max_steps: int, why: str) -> None:
+    """Refuse ``n_steps`` RK4 steps above ``max_steps``, saying what and why in one line."""
+    if n_steps > max_steps:
+        raise TooSlowToAnalyse(
+            f"{what} would need {n_steps:.3g} RK4 steps (limit {max_steps}): {why}; the loop "
+            "is too slow to analyse by simulation (check the gains, e.g. a tiny kw leaves the "
+            "attitude loop almost undamped)"
+        )
+
 
 def as_matrix(name: str, value: object) -> np.ndarray:
     """A (3, 3) float matrix from a (3, 3) array or a (3,) diagonal; ValueError naming ``name``."""

@@ -17,7 +17,13 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from controllers.stability._inputs import as_matrix, check_inertia, rate_scale
+from controllers.stability._inputs import (
+    MAX_STEPS,
+    as_matrix,
+    check_inertia,
+    check_steps,
+    rate_scale,
+)
 from controllers.stability.lyapunov import bena_lyapunov_function, bena_lyapunov_rate_claim
 from microflight import MicroflightError
 from plant.quaternion import quat_from_axis_angle
@@ -121,6 +127,8 @@ def attitude_flight(J, Kq, Kw, *, gyroscopic: bool = True, duration: float = 2.0
     s = rate_scale(J, Kq, Kw)
     dt = 1.0 / (20 * max(s, frequency)) if dt is None else float(dt)
     n = max(1, int(np.ceil(duration / dt)))
+    check_steps("the yaw-sine attitude flight", n, MAX_STEPS,
+                f"{duration:.3g} s at a {dt:.3g}-s step (1/20 of the loop's rate scale)")
     body = rotational_dynamics(J)
     Jd, Kqd, Kwd = ca.DM(J), ca.DM(Kq), ca.DM(Kw)
 

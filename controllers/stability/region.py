@@ -16,9 +16,11 @@ import casadi as ca
 import numpy as np
 
 from controllers.stability._inputs import (
+    MAX_STEPS,
     as_matrix,
     axis_angle_quaternions,
     check_inertia,
+    check_steps,
     rate_scale,
 )
 from controllers.stability.attitude import attitude_vector_field
@@ -79,13 +81,16 @@ def _default_horizon(J, Kq, Kw, x0: np.ndarray, **kwargs) -> tuple[float, float]
 
 def simulate_attitude_error(J, Kq, Kw, x0, *, dt: float | None = None,
                             duration: float | None = None, lyapunov: ca.Function | None = None,
-                            **kwargs) -> AttitudeSimulation:
+                            max_steps: int = MAX_STEPS, **kwargs) -> AttitudeSimulation:
     """Integrate eq. 12 (reference at rest) from each row of ``x0`` (K, 7) with RK4.
 
     ``lyapunov`` is a ``(q_e, ω_e, ω_d, ω̇_d) -> (V, V̇, ...)`` function
     (:func:`controllers.stability.lyapunov_rate_function`); its largest ``V̇`` along each
     trajectory is returned.  ``dt``/``duration`` default to 1/15 of the fastest and 25 times the
-    slowest time constant of the linearization.  Other keywords go to the dynamics.
+    slowest time constant of the linearization.  More than ``max_steps`` steps
+    (:data:`MAX_STEPS` by default) raise :class:`TooSlowToAnalyse`: a loop whose slowest time
+    constant is that far from its fastest cannot be simulated in bounded memory and time.  Other
+    keywords go to the dynamics.
 
     Parameters
     ----------
@@ -97,6 +102,8 @@ def simulate_attitude_error(J, Kq, Kw, x0, *, dt: float | None = None,
         RK4 step and integration time (s).
     lyapunov : casadi.Function, optional
         ``V`` and ``V̇`` tracked along the paths.
+    max_steps : int
+        Most RK4 steps allowed (:data:`MAX_STEPS`).
     **kwargs
         As for :func:`~controllers.stability.attitude_error_dynamics_general`.
     """
@@ -109,9 +116,12 @@ def simulate_attitude_error(J, Kq, Kw, x0, *, dt: float | None = None,
         dt0, dur0 = _default_horizon(J, Kq, Kw, x0, **kwargs)
         dt = dt0 if dt is None else dt
         duration = dur0 if duration is None else duration
-    if dt <= 0 or duration <= 0:
-        raise MicroflightError("dt and duration must be positive")
+    if not (dt > 0 and duration > 0 and np.isfinite(dt) and np.isfinite(duration)):
+        raise MicroflightError(f"dt and duration must be positive and finite, got dt={dt}, "
+                               f"duration={duration}")
     n_steps = max(1, int(np.ceil(duration / dt)))
+    check_steps("simulating eq. 12", n_steps, max_steps,
+                f"a {duration:.3g}-s horizon at a {dt:.3g}-s step")
     s = rate_scale(J, Kq, Kw)
     f = attitude_vector_field(J, Kq, Kw, **kwargs)
 
