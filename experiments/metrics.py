@@ -241,3 +241,35 @@ def max_yaw_error(log, t0=None, t1=None) -> float:
     """
     m = window(log.t, t0, t1)
     return float(np.max(np.abs(wrap_angle(log.reference_yaw[m] - log.euler[m, 2]))))
+
+
+@dataclass(frozen=True)
+class CommandExcess:
+    """How far a flight's torque command went beyond what the actuators can produce.
+
+    ``ratio`` is the largest ``|tau_i| / max_torque_i`` over the samples and axes (above 1: the
+    command could not be produced, the actuators saturated), on body ``axis`` (0, 1, 2) at time
+    ``t`` (s); ``command`` is that torque (N m) and ``limit`` the axis's limit (N m).
+    """
+
+    ratio: float
+    axis: int
+    t: float
+    command: float
+    limit: float
+
+
+def command_excess(log, robot, t0: float | None = None, t1: float | None = None) -> CommandExcess:
+    """The largest torque command of ``log`` relative to ``robot.max_torque``, per axis.
+
+    A command far beyond the actuators is saturation even where it lasts one sample (a
+    vanishing trajectory segment's feedforward): the RMS of the command and the fraction of
+    saturated steps both hide it, this does not.
+    """
+    m = window(log.t, t0, t1)
+    limit = np.asarray(robot.max_torque, float)
+    tau = np.abs(np.asarray(log.command, float)[m, 1:4])
+    r = np.where(np.isfinite(tau), tau, np.inf) / limit
+    k, i = np.unravel_index(int(np.argmax(r)), r.shape)
+    return CommandExcess(float(r[k, i]), int(i), float(log.t[m][k]), float(tau[k, i]),
+                         float(limit[i]))

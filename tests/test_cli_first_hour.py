@@ -112,3 +112,37 @@ def test_h1_step_cap_in_the_api():
     # an explicit horizon within the cap still runs
     sim = simulate_attitude_error(J, [4.5e-6] * 3, [1e-12] * 3, x0, dt=1e-3, duration=0.5)
     assert sim.x_final.shape == (1, 7)
+
+
+def test_h2_a_command_far_beyond_the_actuators_is_reported_as_saturation(tmp_path):
+    """H2 (flight metrics): a 2-ms segment commands ~1e5 x the torque limit; the printout must
+    say so instead of an RMS torque command of 1e20 uN m and "saturated 0.0 %"."""
+    traj = tmp_path / "short.json"
+    proc = cli("trajectory", "--waypoints", "0,0,0.15; 0.01,0,0.15; 0.1,0,0.15", "--times",
+               "0,0.002,1.5", "--out", traj)
+    assert proc.returncode == 0, proc.stderr
+    proc = cli("fly", "--trajectory", traj, "--duration", "0.3")
+    assert proc.returncode == 0, proc.stderr
+    peak = next(ln for ln in proc.stdout.splitlines() if "peak torque cmd" in ln)
+    ratio = float(peak.split()[3])
+    assert ratio > 1e3 and "beyond the actuators, saturated" in peak
+    sat = next(ln for ln in proc.stdout.splitlines() if ln.strip().startswith("saturated"))
+    assert " 0 %" not in sat and "0.0 %" not in sat
+    assert "RMS command" not in proc.stdout  # the unphysical RMS of the command is not printed
+
+
+def test_command_excess_against_a_hand_made_log():
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from experiments.metrics import command_excess
+
+    t = np.linspace(0, 1, 5)
+    cmd = np.zeros((5, 4))
+    cmd[3, 2] = -6.0  # axis 2, five times its limit, at t = 0.75
+    cmd[1, 1] = 1.5
+    log = SimpleNamespace(t=t, command=cmd)
+    robot = SimpleNamespace(max_torque=np.array([1.0, 1.2, 0.5]))
+    ex = command_excess(log, robot)
+    assert (ex.axis, ex.t, ex.ratio, ex.limit) == (1, 0.75, 5.0, 1.2)

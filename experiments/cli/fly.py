@@ -93,7 +93,12 @@ def _load_trajectory(path: Path):
     return traj
 
 
-def _print_log(log, label: str) -> None:
+def _percent(fraction: float) -> str:
+    """``0.016 %``: never ``0.0 %`` for a fraction that is not zero."""
+    return "0 %" if fraction == 0 else f"{100 * fraction:.2g} %"
+
+
+def _print_log(log, label: str, robot=None) -> None:
     from experiments import metrics as M
 
     e = log.rms_position_error() * 100
@@ -104,10 +109,19 @@ def _print_log(log, label: str) -> None:
     print(f"  RMS yaw error    {math.degrees(log.rms_yaw_error()):.2f} deg")
     rp = M.rms_roll_pitch(log)
     print(f"  RMS roll/pitch   {math.degrees(rp[0]):.2f} / {math.degrees(rp[1]):.2f} deg")
-    print(f"  saturated        {100 * log.saturation_fraction():.1f} % of the steps")
-    eff = log.control_effort()
-    print(f"  RMS command      thrust {1e3 * eff[0]:.3f} mN, torque "
-          + " / ".join(f"{1e6 * x:.3f}" for x in eff[1:]) + " uN m")
+    print(f"  saturated        {_percent(log.saturation_fraction())} of the steps")
+    if robot is None:
+        eff = log.control_effort()
+        print(f"  RMS command      thrust {1e3 * eff[0]:.3f} mN, torque "
+              + " / ".join(f"{1e6 * x:.3f}" for x in eff[1:]) + " uN m")
+    else:  # what the actuators produced, and how far the command went beyond them
+        tau = M.rms(log.torque)
+        print(f"  RMS thrust       {1e3 * M.rms(log.force[:, 2]):.3f} mN; torque produced "
+              + " / ".join(f"{1e6 * x:.3f}" for x in tau) + " uN m")
+        ex = M.command_excess(log, robot)
+        beyond = ": beyond the actuators, saturated" if ex.ratio > 1 + 1e-9 else ""
+        print(f"  peak torque cmd  {ex.ratio:.3g} x the axis-{ex.axis + 1} limit "
+              f"({1e6 * ex.limit:.3g} uN m) at t = {ex.t:.3f} s{beyond}")
     print(f"  crashed          {'yes: ' + str(log.crash_reason) if log.crashed else 'no'}")
 
 
@@ -156,7 +170,7 @@ def run(args: argparse.Namespace) -> int:
         log = plant.simulate(robot, ctrl, ref, duration, seed=args.seed,
                              **conditions.simulate_options(robot))
         _print_log(log, f"{label}: {robot.name} / {ctrl.name}, {conditions.sensing} sensing, "
-                   f"seed {args.seed}")
+                   f"seed {args.seed}", robot)
     if args.plot is not None:
         from experiments.figures import plot_attitude, plot_path_3d, save
 
