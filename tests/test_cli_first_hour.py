@@ -146,3 +146,50 @@ def test_command_excess_against_a_hand_made_log():
     robot = SimpleNamespace(max_torque=np.array([1.0, 1.2, 0.5]))
     ex = command_excess(log, robot)
     assert (ex.axis, ex.t, ex.ratio, ex.limit) == (1, 0.75, 5.0, 1.2)
+
+
+WP6 = "0,0,0.15; 0.1,0.05,0.2; 0.2,0,0.15; 0.1,-0.05,0.1; 0,0,0.15; 0.05,0.05,0.15"
+
+
+def _load(path):
+    import trajgen
+
+    return trajgen.PiecewisePolynomial.load(path)
+
+
+def test_m2_a_limit_fixed_times_cannot_meet_is_refused(tmp_path):
+    proc = cli("trajectory", "--waypoints", "0,0,0; 0.1,0,0; 0.2,0,0", "--times", "0,0.5,1",
+               "--a-max", "0.1")
+    one_line_error(proc, "--a-max: the timing is fixed by --times")
+    wp = tmp_path / "wp.json"
+    wp.write_text('{"waypoints": [[0, 0, 0], [0.1, 0, 0]], "times": [0, 1]}')
+    one_line_error(cli("trajectory", "--waypoints", wp, "--v-max", "0.5"), "--v-max:")
+
+
+def test_m2_m3_bounds_and_norm_limits_all_hold(tmp_path):
+    """M3: bounds infeasible on the allocated times stretch them, peaks per axis next to the
+    bounds; M2: --a-max (a norm) holds together with --bounds."""
+    import trajgen
+
+    out = tmp_path / "t.json"
+    proc = cli("trajectory", "--waypoints", WP6, "--v-max", "0.15", "--bounds", "v=0.15,a=0.5",
+               "--out", out)
+    assert proc.returncode == 0, proc.stderr
+    assert "times stretched" in proc.stdout
+    assert "(bound 0.15 per axis: met)" in proc.stdout
+    assert "(bound 0.5 per axis: met)" in proc.stdout
+    traj = _load(out)
+    assert np_all_le(trajgen.max_abs_derivative(traj, 1), 0.15)
+    assert np_all_le(trajgen.max_abs_derivative(traj, 2), 0.5)
+    assert trajgen.max_norm_derivative(traj, 1) <= 0.15 * (1 + 1e-6)
+
+    proc = cli("trajectory", "--waypoints", WP6, "--a-max", "0.05", "--bounds", "v=0.15,a=0.5",
+               "--out", out)
+    assert proc.returncode == 0, proc.stderr
+    traj = _load(out)
+    assert trajgen.max_norm_derivative(traj, 2) <= 0.05 * (1 + 1e-6)
+    assert np_all_le(trajgen.max_abs_derivative(traj, 1), 0.15)
+
+
+def np_all_le(values, bound) -> bool:
+    return all(v <= bound * (1 + 1e-6) for v in values)

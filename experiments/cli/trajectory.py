@@ -138,6 +138,71 @@ def _order(text: str) -> int:
     raise MicroflightError(f"--order: expected snap, jerk, acc or 1..6, got {text!r}")
 
 
+#: Unit of each bounded derivative, for the printout.
+UNITS = {0: "m", 1: "m/s", 2: "m/s^2", 3: "m/s^3", 4: "m/s^4"}
+#: Largest total stretch of the allocated times searched for feasible --bounds.
+MAX_STRETCH = 1e3
+
+
+def _positive(name: str, value: float | None) -> float | None:
+    if value is not None and not (np.isfinite(value) and value > 0):
+        raise MicroflightError(f"{name}: must be a positive number, got {value}")
+    return value
+
+
+def _check_limits(args: argparse.Namespace, file_times: bool) -> None:
+    """Every limit given is enforced: refuse the ones fixed times leave no way to meet."""
+    _positive("--v-max", args.v_max)
+    _positive("--a-max", args.a_max)
+    fixed = "--times" if args.times is not None else "the times in --waypoints"
+    if args.a_max is not None and (args.times is not None or file_times):
+        raise MicroflightError(
+            f"--a-max: the timing is fixed by {fixed}, so an acceleration limit cannot be met "
+            "by choosing it; drop the times to let them be allocated, or bound each axis with "
+            "--bounds a=VALUE")
+    if args.v_max is not None and file_times and args.times is None:
+        raise MicroflightError(
+            f"--v-max: the timing is fixed by {fixed}, so a cruise speed cannot be met by "
+            "choosing it; remove 'times' from the file, or bound each axis with --bounds v=VALUE")
+
+
+def _solve(trajgen, waypoints, times, allocated: bool, **kw):
+    """``minimum_derivative``; with allocated times and infeasible bounds, the times stretched
+    (x1.5 per try, at most :data:`MAX_STRETCH`) until the bounds are feasible."""
+    stretch = 1.0
+    while True:
+        t = times[0] + stretch * (times - times[0])
+        try:
+            return trajgen.minimum_derivative(waypoints, t, **kw), stretch
+        except trajgen.InfeasibleError as exc:
+            if not allocated:
+                raise MicroflightError(
+                    f"--bounds: {exc}; the times are fixed (--times or the file): lengthen them, "
+                    "or drop them so that they are chosen to fit the bounds") from None
+            if stretch * 1.5 > MAX_STRETCH:
+                raise MicroflightError(
+                    f"--bounds: still infeasible with the times stretched {stretch:.0f}-fold "
+                    f"({exc}); loosen the bounds") from None
+            stretch *= 1.5
+
+
+def _print_peaks(trajgen, traj, bounds: dict[int, float] | None) -> None:
+    """Peak norms (speed, acceleration) and, per axis, the peaks next to the bounds."""
+    axes = "xyz"[: min(traj.dim, 3)]
+    speed = trajgen.max_norm_derivative(traj, 1)
+    acc = trajgen.max_norm_derivative(traj, 2)
+    print(f"  peak speed {speed:.4g} m/s, peak acceleration {acc:.4g} m/s^2 (norms over "
+          f"{', '.join(axes)})")
+    for r in sorted({1, 2, *(bounds or {})}):
+        peaks = trajgen.max_abs_derivative(traj, r)[: len(axes)]
+        cells = " / ".join(f"{v:.4g}" for v in peaks)
+        line = f"  peak |d^{r}p/dt^{r}| per axis {'/'.join(axes)}: {cells} {UNITS.get(r, '')}"
+        if bounds and r in bounds:
+            ok = bool(np.all(peaks <= bounds[r] * (1 + 1e-6)))
+            line += f"  (bound {bounds[r]:g} per axis: {'met' if ok else 'EXCEEDED'})"
+        print(line)
+
+
 def run(args: argparse.Namespace) -> int:
     """Build, report, save and plot the trajectory.
 
@@ -152,6 +217,7 @@ def run(args: argparse.Namespace) -> int:
         waypoints, times = DEFAULT_WAYPOINTS, None
     else:
         waypoints, times = read_waypoints(args.waypoints)
+    _check_limits(args, file_times=times is not None)
     order = _order(args.order)
     if args.times is not None:
         times = _parse_rows(args.times, "--times").ravel()
@@ -160,27 +226,26 @@ def run(args: argparse.Namespace) -> int:
     if allocated:
         times = trajgen.allocate_times(waypoints, v_max=v_max, a_max=args.a_max, order=order)
     bounds = parse_bounds(args.bounds) if args.bounds else None
-    traj = trajgen.minimum_derivative(
-        waypoints,
-        times,
-        order=order,
-        degree=args.degree,
-        continuity=args.continuity,
-        bounds=bounds,
-        solver=args.solver,
-    )
-    if bounds is None and allocated:
-        # the allocation's shape, stretched or shrunk so the peak speed is exactly v_max
-        traj = trajgen.scale_to_limits(traj, v_max=v_max, a_max=args.a_max, shrink=True)
-    speed = trajgen.max_norm_derivative(traj, 1)
-    acc = trajgen.max_norm_derivative(traj, 2)
+    traj, stretch = _solve(trajgen, waypoints, np.asarray(times, float), allocated,
+                           order=order, degree=args.degree, continuity=args.continuity,
+                           bounds=bounds, solver=args.solver)
+    if allocated:
+        if bounds is None:
+            # the allocation's shape, stretched or shrunk so the peak speed is exactly v_max
+            traj = trajgen.scale_to_limits(traj, v_max=v_max, a_max=args.a_max, shrink=True)
+        else:
+            # slowing down keeps every per-axis bound; it also meets the norm limits given
+            traj = trajgen.scale_to_limits(traj, v_max=args.v_max, a_max=args.a_max) \
+                if (args.v_max or args.a_max) else traj
     print(
         f"trajectory: {traj.num_segments} segments, degree {traj.degree}, dim {traj.dim}, "
         f"duration {traj.duration:.3f} s"
     )
-    print(f"  times (s): {np.array2string(traj.times, precision=3, separator=', ')}")
+    if stretch > 1:
+        print(f"  times stretched {stretch:.3g}-fold so that the bounds are feasible")
+    print(f"  times (s): {_fmt_times(traj.times)}")
     print(f"  cost (order {order}): {traj.cost(order):.6g}")
-    print(f"  peak speed {speed:.4g} m/s, peak acceleration {acc:.4g} m/s^2")
+    _print_peaks(trajgen, traj, bounds)
     if args.out is not None:
         print(f"  wrote {traj.save(args.out)}")
     if args.plot is not None:
@@ -192,3 +257,11 @@ def run(args: argparse.Namespace) -> int:
         fig.savefig(args.plot, dpi=120)
         print(f"  wrote {args.plot}")
     return 0
+
+
+def _fmt_times(t: np.ndarray, edge: int = 4) -> str:
+    """The waypoint times, the first and last few only when there are many (L11)."""
+    cells = [f"{x:.4g}" for x in t]
+    if len(cells) > 2 * edge + 1:
+        cells = [*cells[:edge], f"... ({len(cells) - 2 * edge} more)", *cells[-edge:]]
+    return "[" + ", ".join(cells) + "]"
