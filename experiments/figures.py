@@ -20,6 +20,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.ticker import NullFormatter
 
+from microflight import MicroflightError
+
 REF_COLOR = "tab:red"
 FLIGHT_COLOR = "tab:blue"
 CM = 100.0
@@ -257,16 +259,25 @@ def scenario_figures(result) -> dict:
 
 
 def save(fig, path) -> Path:
-    """Save ``fig`` to ``path`` (parent folders created) and close it.
+    """Save ``fig`` to ``path`` (parent folders created; no suffix: ``.png``) and close it.
 
     Parameters
     ----------
     fig : matplotlib.figure.Figure
         The figure (closed afterwards).
     path : str or pathlib.Path
-        Output file.
+        Output file; a folder is refused.
+
+    Returns
+    -------
+    pathlib.Path
+        The file written.
     """
     path = Path(path)
+    if not path.suffix:
+        path = path.with_suffix(".png")
+    if path.is_dir():
+        raise MicroflightError(f"path: {path} is a folder; give a file name")
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
     plt.close(fig)

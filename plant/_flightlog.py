@@ -179,8 +179,12 @@ class FlightLog:
 
     # -- export ---------------------------------------------------------------------------------
     def to_csv(self, path: str | Path) -> Path:
-        """Write one row per sample (time, state, Euler angles, reference, command, wrench)."""
+        """Write one row per sample (time, state, Euler angles, reference, command, wrench).
+        A folder is refused."""
         path = Path(path)
+        if path.is_dir():
+            raise MicroflightError(f"path: {path} is a folder; give a file name such as "
+                                   f"{path / 'flight.csv'}")
         cols = [("t", self.t[:, None])]
         for name, arr, labels in (
             ("p", self.position, "xyz"), ("v", self.velocity, "xyz"),
@@ -198,8 +202,12 @@ class FlightLog:
         return path
 
     def to_npz(self, path: str | Path) -> Path:
-        """Save every array and the outcome to a ``.npz`` file (see :meth:`load`)."""
+        """Save every array and the outcome to a ``.npz`` file (see :meth:`load`); returns the
+        path written (``.npz`` appended when ``path`` lacks it).  A folder is refused."""
         path = Path(path)
+        if path.is_dir():
+            raise MicroflightError(f"path: {path} is a folder; give a file name such as "
+                                   f"{path / 'flight.npz'}")
         meta = np.array([repr(dict(crashed=self.crashed, crash_reason=self.crash_reason,
                                    robot_name=self.robot_name,
                                    controller_name=self.controller_name, info=self.info))])

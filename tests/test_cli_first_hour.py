@@ -193,3 +193,51 @@ def test_m2_m3_bounds_and_norm_limits_all_hold(tmp_path):
 
 def np_all_le(values, bound) -> bool:
     return all(v <= bound * (1 + 1e-6) for v in values)
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["trajectory", "--out", "{file}/x.json"], "--out: cannot write"),
+    (["trajectory", "--plot", "{file}/x.png"], "--plot: cannot write"),
+    (["sweep", "--samples", "2", "--json", "{file}/s.json"], "--json: cannot write"),
+    (["reproduce", "--figures", "{file}/figs"], "--figures: cannot write"),
+    (["compare", "--quick", "--out", "{file}"], "--out: "),
+    (["fly", "hover", "--duration", "0.2", "--plot", "{file}/p.png"], "--plot: cannot write"),
+    (["stability", "--plot", "{file}/m.png"], "--plot: cannot write"),
+])
+def test_m4_m5_output_paths_are_checked_first_in_one_line(argv, needle, tmp_path):
+    """M4/M5: an output path under an existing file fails at once, before any flight."""
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    proc = cli(*[a.replace("{file}", str(blocker)) for a in argv], cwd=tmp_path, timeout=30)
+    one_line_error(proc, needle)
+    assert proc.stdout == ""  # nothing was computed
+
+
+def test_m4_any_oserror_on_a_users_path_is_one_line(tmp_path):
+    """M4: an OSError the checks do not foresee, on a path the user gave (a folder given as
+    the waypoint file), is still one line."""
+    proc = cli("trajectory", "--waypoints", tmp_path, cwd=tmp_path)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize("argv", [["trajectory", "--plot", "."], ["fly", "hover", "--plot", "."]])
+def test_l1_a_folder_as_an_output_file_is_refused(argv, tmp_path):
+    one_line_error(cli(*argv, cwd=tmp_path), "is a folder")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_l1_flightlog_refuses_a_folder_and_names_the_real_file(tmp_path):
+    import plant
+    from controllers import BeeCascaded
+    from microflight import MicroflightError
+    from trajgen import references as R
+
+    robot = plant.bee_plus_plus()
+    log = plant.simulate(robot, BeeCascaded(robot), R.hover((0, 0, 0.15)), 0.05, seed=0,
+                         compile=False)
+    with pytest.raises(MicroflightError, match="is a folder"):
+        log.to_npz(tmp_path)
+    with pytest.raises(MicroflightError, match="is a folder"):
+        log.to_csv(tmp_path)
+    written = log.to_npz(tmp_path / "flight")
+    assert written == tmp_path / "flight.npz" and written.is_file()

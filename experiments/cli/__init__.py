@@ -16,6 +16,7 @@ import argparse
 import importlib
 import os
 import sys
+import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -45,6 +46,46 @@ def positive_int(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
     return value
+
+
+#: File types matplotlib writes (a figure path without a suffix becomes ``.png``).
+FIGURE_SUFFIXES = (".png", ".pdf", ".svg", ".svgz", ".jpg", ".jpeg", ".eps", ".ps", ".tif",
+                   ".tiff", ".webp", ".pgf")
+
+
+def check_output(path: Path | None, option: str, *, folder: bool = False,
+                 suffixes: Sequence[str] | None = None) -> Path | None:
+    """Check an output path before any work is done, so no result is lost at the end.
+
+    A file path must not be an existing folder and must end with one of ``suffixes`` (when
+    given); a folder path must not be an existing file. The folder (the path itself or the
+    file's parent) is created, and a scratch file is written and removed there to prove it is
+    writable. Returns ``path``; ``None`` passes.
+    """
+    if path is None:
+        return None
+    path = Path(path)
+    if suffixes is not None and not folder and path.suffix.lower() not in suffixes:
+        raise UserError(f"{option}: {path} has an unknown file type {path.suffix!r}; use "
+                        + ", ".join(suffixes))
+    if folder:
+        if path.exists() and not path.is_dir():
+            raise UserError(f"{option}: {path} is a file, not a folder")
+        where = path
+    else:
+        if path.is_dir():
+            raise UserError(f"{option}: {path} is a folder; give a file name inside it")
+        where = path.parent
+    try:
+        where.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=where):
+            pass
+    except OSError as exc:
+        reason = exc.strerror or str(exc)
+        if isinstance(exc, (FileExistsError, NotADirectoryError)):
+            reason = "a file stands where a folder is needed"
+        raise UserError(f"{option}: cannot write {path}: {reason}") from None
+    return path
 
 
 class _OneLineParser(argparse.ArgumentParser):

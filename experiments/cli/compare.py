@@ -7,7 +7,7 @@ import sys
 import time
 from pathlib import Path
 
-from experiments.cli import UserError, positive_int
+from experiments.cli import UserError, check_output, positive_int
 from experiments.cli.flight_options import add_flight_options, flight_conditions
 from experiments.paths import FAMILIES
 from experiments.registry import controller_names, robot_names
@@ -82,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
     levels = dict(QUICK_LEVELS) if args.quick else {}
     levels.update(parse_levels(args.levels))
     seeds = range(1 if args.quick else args.seeds)
-    args.out.mkdir(parents=True, exist_ok=True)
+    check_output(args.out, "--out", folder=True)
     start = time.perf_counter()
     result = compare(robots=args.robots, controllers=args.controllers, families=args.families,
                      levels=levels, seeds=seeds, conditions=flight_conditions(args),

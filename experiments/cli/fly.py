@@ -6,7 +6,7 @@ import argparse
 import math
 from pathlib import Path
 
-from experiments.cli import UserError
+from experiments.cli import FIGURE_SUFFIXES, UserError, check_output
 from experiments.cli.flight_options import add_flight_options, flight_conditions
 from experiments.registry import DEFAULT_CONTROLLER, DEFAULT_ROBOT, controller_names, robot_names
 
@@ -140,6 +140,7 @@ def run(args: argparse.Namespace) -> int:
     if args.duration is not None and not args.duration > 0:
         raise UserError(f"--duration: must be positive, got {args.duration}")
     conditions = flight_conditions(args)
+    check_output(args.plot, "--plot", suffixes=(*FIGURE_SUFFIXES, ""))
     if args.scenario in SCENARIOS:
         if args.robot or args.controller or args.duration:
             raise UserError(f"{args.scenario} is a paper scenario with its own robot, controller "
@@ -174,10 +175,9 @@ def run(args: argparse.Namespace) -> int:
     if args.plot is not None:
         from experiments.figures import plot_attitude, plot_path_3d, save
 
-        save(plot_path_3d(log), args.plot)
-        att = args.plot.with_name(args.plot.stem + "_attitude" + (args.plot.suffix or ".png"))
-        save(plot_attitude(log), att)
-        print(f"figures: {args.plot}, {att}")
+        path = save(plot_path_3d(log), args.plot)
+        att = save(plot_attitude(log), path.with_name(path.stem + "_attitude" + path.suffix))
+        print(f"figures: {path}, {att}")
     if args.animate is not None:
         print(f"animation: {log.animate(args.animate, fps=15)}")
     return 0

@@ -8,7 +8,7 @@ import sys
 import time
 from pathlib import Path
 
-from experiments.cli import UserError
+from experiments.cli import UserError, check_output
 from experiments.cli.flight_options import add_flight_options, flight_conditions
 
 HELP = ("fly every experiment of Bena et al. 2022 and Chirarattananon et al. 2014 and print "
@@ -53,6 +53,7 @@ def run(args: argparse.Namespace) -> int:
     if unknown:
         raise UserError(f"--only: unknown scenario {unknown[0]!r}; choose from "
                         f"{', '.join(SCENARIOS)}")
+    check_output(args.figures, "--figures", folder=True)
     start = time.perf_counter()
 
     def progress(name: str) -> None:

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.cli import UserError
+from experiments.cli import FIGURE_SUFFIXES, UserError, check_output
 from experiments.registry import robot_names
 
 HELP = ("equilibria, eigenvalues, Lyapunov checks, region of attraction and loop margins of both "
@@ -229,6 +229,7 @@ def run(args: argparse.Namespace) -> int:
     from experiments.registry import make_robot
 
     names = list(robot_names()) if args.robot == "all" else [args.robot]
+    check_output(args.plot, "--plot", suffixes=FIGURE_SUFFIXES)
     if args.samples < 1 or args.roa_samples < 0:
         raise UserError("--samples must be >= 1 and --roa-samples >= 0")
     lats = None

@@ -6,7 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
-from experiments.cli import UserError, positive_int
+from experiments.cli import UserError, check_output, positive_int
 from experiments.cli.flight_options import add_flight_options, flight_conditions
 from experiments.paths import FAMILIES
 from experiments.registry import DEFAULT_CONTROLLER, DEFAULT_ROBOT, controller_names, robot_names
@@ -75,6 +75,7 @@ def run(args: argparse.Namespace) -> int:
     from experiments.batch import stderr_progress
     from experiments.sweep import sweep
 
+    check_output(args.json, "--json")
     result = sweep(robot=args.robot, controller=args.controller, family_name=args.family,
                    level=args.level, samples=args.samples, vary=parse_vary(args.vary),
                    seed=args.seed, conditions=flight_conditions(args),

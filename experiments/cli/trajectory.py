@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from experiments.cli import FIGURE_SUFFIXES, check_output
 from microflight import MicroflightError
 
 HELP = "generate a minimum-snap (or -jerk, ...) trajectory through waypoints; plot and save it"
@@ -218,6 +219,8 @@ def run(args: argparse.Namespace) -> int:
     else:
         waypoints, times = read_waypoints(args.waypoints)
     _check_limits(args, file_times=times is not None)
+    check_output(args.out, "--out", suffixes=(".json", ".npz"))
+    check_output(args.plot, "--plot", suffixes=(*FIGURE_SUFFIXES, ""))
     order = _order(args.order)
     if args.times is not None:
         times = _parse_rows(args.times, "--times").ravel()
@@ -249,13 +252,9 @@ def run(args: argparse.Namespace) -> int:
     if args.out is not None:
         print(f"  wrote {traj.save(args.out)}")
     if args.plot is not None:
-        import matplotlib
+        from experiments.figures import save
 
-        matplotlib.use("Agg")
-        fig = traj.plot()
-        args.plot.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(args.plot, dpi=120)
-        print(f"  wrote {args.plot}")
+        print(f"  wrote {save(traj.plot(), args.plot)}")
     return 0
 
 
