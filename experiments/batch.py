@@ -13,6 +13,7 @@ import time
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -43,6 +44,9 @@ class FlightSpec:
         Robot dataclass fields multiplied by a factor (``"latency"`` scales the sensing latency).
     tag : int
         Free index, e.g. the Monte Carlo sample number.
+    path : PathFamily, optional
+        A family not in :data:`experiments.paths.FAMILIES` (one's own trajectory,
+        :func:`experiments.paths.trajectory_family`), flown instead of ``FAMILIES[family]``.
     """
 
     robot: str
@@ -53,6 +57,7 @@ class FlightSpec:
     conditions: FlightConditions = FlightConditions()
     perturbation: tuple[tuple[str, float], ...] = ()
     tag: int = 0
+    path: Any = field(default=None, repr=False, compare=False)
 
 
 @dataclass(frozen=True)
@@ -79,8 +84,9 @@ class FlightSummary:
 
     def as_dict(self) -> dict:
         """Flat JSON-friendly dictionary."""
-        d = dataclasses.asdict(self.spec)
-        d.update(d.pop("conditions"))  # flat: "sensing", "disturbances"
+        d = {f.name: getattr(self.spec, f.name) for f in dataclasses.fields(self.spec)
+             if f.name != "path"}
+        d.update(dataclasses.asdict(d.pop("conditions")))  # flat: "sensing", "disturbances"
         d["perturbation"] = dict(self.spec.perturbation)
         d.update({k: v for k, v in dataclasses.asdict(self).items() if k not in ("spec",)})
         return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
@@ -148,7 +154,7 @@ def fly_spec(spec: FlightSpec) -> FlightSummary:
     start = time.perf_counter()
     robot = perturbed_robot(spec.robot, spec.perturbation)
     ctrl = nominal_controller(spec.robot, spec.controller)
-    path = FAMILIES[spec.family].build(spec.level)
+    path = (spec.path or FAMILIES[spec.family]).build(spec.level)
     log = plant.simulate(
         robot, ctrl, path.reference, path.duration, seed=spec.seed,
         **spec.conditions.simulate_options(robot),

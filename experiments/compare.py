@@ -30,7 +30,7 @@ from experiments import registry
 from experiments.batch import FlightSpec, FlightSummary, run_specs
 from experiments.conditions import FlightConditions, accepts_conditions
 from experiments.flights import nominal_controller
-from experiments.paths import FAMILIES, family
+from experiments.paths import DEFAULT_SPEEDS, FAMILIES, PathFamily, family, trajectory_family
 from experiments.registry import controller_names, make_robot, robot_names
 from microflight import MicroflightError
 
@@ -125,6 +125,12 @@ class CompareResult:
     wall_time: float = 0.0
     breakdowns: dict[tuple[str, str, str], float | None] = field(default_factory=dict)
     degradations: dict[tuple[str, str, str], float | None] = field(default_factory=dict)
+    #: Families flown that are not built in (one's own trajectory), by name.
+    extra_families: dict[str, PathFamily] = field(default_factory=dict)
+
+    def family(self, name: str) -> PathFamily:
+        """The family called ``name``: built in, or one's own trajectory flown here."""
+        return self.extra_families.get(name) or family(name)
 
     @property
     def sensing(self) -> str:
@@ -152,7 +158,7 @@ class CompareResult:
             The threshold (m for position families, rad for yaw).
         """
         pos, yaw = self.baselines[(robot, controller)]
-        if FAMILIES[family_name].error == "yaw":
+        if self.family(family_name).error == "yaw":
             return max(self.factor * yaw, MIN_YAW_THRESHOLD)
         return max(self.factor * pos, MIN_POSITION_THRESHOLD)
 
@@ -183,8 +189,8 @@ class CompareResult:
         return {
             "units": {"position_error": "m", "yaw_error": "rad", "aggressiveness":
                       "m/s^2 (position families), rad/s^2 (yaw family)"},
-            "families": {n: {"level": FAMILIES[n].level_name, "error": FAMILIES[n].error}
-                         for n in self.families},
+            "families": {n: {"level": self.family(n).level_name,
+                             "error": self.family(n).error} for n in self.families},
             "seeds": list(self.seeds),
             "sensing": self.sensing,
             "disturbances": self.disturbances,
@@ -232,8 +238,8 @@ class CompareResult:
         rows = [head]
         for p in sorted(self.points, key=lambda p: (p.family, p.robot, p.controller,
                                                     p.aggressiveness)):
-            scale, unit = (180 / math.pi, "°") if FAMILIES[p.family].error == "yaw" else (100,
-                                                                                         " cm")
+            scale, unit = (180 / math.pi, "°") if self.family(p.family).error == "yaw" else (
+                100, " cm")
             rows.append((p.robot, p.controller, p.family, f"{p.level:g}",
                          f"{p.aggressiveness:.3g}", _num(p.rms_error * scale, unit),
                          _num(p.max_error * scale, unit), _num(100 * p.saturation, ""),
@@ -249,7 +255,7 @@ class CompareResult:
                      "levels with the peak reference acceleration:")
         cw = max([9] + [len(c) for _, c in self.pairs])  # controller column width
         for (r, c, f), lv in self.breakdowns.items():
-            fam = FAMILIES[f]
+            fam = self.family(f)
             thr = self.threshold(r, c, f)
             thr_s = f"{math.degrees(thr):.1f}°" if fam.error == "yaw" else f"{100 * thr:.2f} cm"
 
@@ -328,13 +334,15 @@ def compare(
     *,
     robots: Sequence[str] | None = None,
     controllers: Sequence[str] | None = None,
-    families: Sequence[str] = tuple(FAMILIES),
+    families: Sequence[str] | None = None,
     levels: dict[str, Sequence[float]] | None = None,
     seeds: Sequence[int] = DEFAULT_SEEDS,
     conditions: FlightConditions = FlightConditions(),
     workers: int | None = 1,
     factor: float = 2.0,
     progress: Callable[[int, int], None] | None = None,
+    trajectory=None,
+    speeds: Sequence[float] | None = None,
 ) -> CompareResult:
     """Fly the controllers on each robot over families of increasingly aggressive paths.
 
@@ -343,8 +351,9 @@ def compare(
     robots, controllers : sequence of str, optional
         Registered names (:mod:`experiments.registry`); default every robot and controller
         registered when ``compare`` is called (plugins and ``register_robot`` included).
-    families : sequence of str
-        Path families of :data:`experiments.paths.FAMILIES`.
+    families : sequence of str, optional
+        Path families of :data:`experiments.paths.FAMILIES`; default all of them, or none when
+        a ``trajectory`` is given.
     levels : dict, optional
         ``family -> levels`` overriding the families' ``default_levels``.
     seeds : sequence of int
@@ -358,6 +367,12 @@ def compare(
         A pair breaks down where its mean RMS error exceeds ``factor`` times its hover error.
     progress : callable, optional
         ``progress(done, total)`` after each flight.
+    trajectory : trajgen.PiecewisePolynomial or path, optional
+        One's own path (or a file written by ``microflight trajectory --out``), flown faster and
+        faster by time scaling (:func:`experiments.paths.trajectory_family`), as the family
+        ``"trajectory"``.
+    speeds : sequence of float, optional
+        Speed factors of ``trajectory`` (default :data:`experiments.paths.DEFAULT_SPEEDS`).
 
     Returns
     -------
@@ -368,10 +383,23 @@ def compare(
     robots = list(robot_names()) if robots is None else [registry.robot(r).name for r in robots]
     controllers = (list(controller_names()) if controllers is None
                    else [registry.controller(c).name for c in controllers])
+    if speeds is not None and trajectory is None:
+        raise MicroflightError("speeds: give a trajectory to fly at these speeds")
+    if families is None:
+        families = () if trajectory is not None else tuple(FAMILIES)
     fams = [family(f) for f in families]
+    extra = {}
+    if trajectory is not None:
+        own = trajectory_family(_as_trajectory(trajectory),
+                                speeds=DEFAULT_SPEEDS if speeds is None else tuple(speeds))
+        fams.append(own)
+        extra[own.name] = own
+    if not fams:
+        raise MicroflightError("families: nothing to fly; give a family or a trajectory")
     levels = dict(levels or {})
     for k in levels:
-        family(k)
+        if k not in extra:
+            family(k)
     seeds = tuple(int(s) for s in seeds)
     if not seeds:
         raise MicroflightError("seeds: at least one seed is needed")
@@ -383,19 +411,22 @@ def compare(
             skipped.append((r, c, "yaw family not flown: the controller leaves the yaw angle "
                                   "free (Chirarattananon et al. 2014, Sec. III)"))
     specs = [
-        FlightSpec(r, c, f.name, float(lv), s, conditions)
+        FlightSpec(r, c, f.name, float(lv), s, conditions, path=extra.get(f.name))
         for r, c in pairs
         for f in fams
         if registry.controller(c).tracks_yaw or f.error != "yaw"
         for lv in levels.get(f.name, f.default_levels)
         for s in seeds
     ]
+    if not specs:  # every pair skipped: say why instead of an empty table
+        why = "; ".join(f"{r} / {c}: {w}" for r, c, w in skipped) or "no pair given"
+        raise MicroflightError(f"compare: nothing to fly ({why})")
     summaries = run_specs(specs, workers=workers, progress=progress)
     agg = {(f.name, float(lv)): f.aggressiveness(lv)
            for f in fams for lv in levels.get(f.name, f.default_levels)}
-    points = _aggregate(summaries, agg)
+    points = _aggregate(summaries, agg, {f.name: f for f in fams})
     result = CompareResult(points, summaries, pairs, skipped, tuple(f.name for f in fams), seeds,
-                           conditions, factor, baselines)
+                           conditions, factor, baselines, extra_families=extra)
     for r, c in pairs:
         for f in fams:
             if not result.series(r, c, f.name):
@@ -408,7 +439,22 @@ def compare(
     return result
 
 
-def _aggregate(summaries: list[FlightSummary], agg: dict) -> list[ComparePoint]:
+def _as_trajectory(trajectory):
+    """A PiecewisePolynomial, or one read from the file ``trajectory``."""
+    from pathlib import Path
+
+    from trajgen import PiecewisePolynomial
+
+    if isinstance(trajectory, PiecewisePolynomial):
+        return trajectory
+    if isinstance(trajectory, str | Path):
+        return PiecewisePolynomial.load(trajectory)
+    raise MicroflightError(f"trajectory: expected a PiecewisePolynomial or a file, got "
+                           f"{type(trajectory).__name__}")
+
+
+def _aggregate(summaries: list[FlightSummary], agg: dict,
+               fams: dict[str, PathFamily]) -> list[ComparePoint]:
     groups: dict[tuple, list[FlightSummary]] = {}
     for s in summaries:
         sp = s.spec
@@ -416,7 +462,7 @@ def _aggregate(summaries: list[FlightSummary], agg: dict) -> list[ComparePoint]:
     points = []
     for (r, c, f, lv), ss in groups.items():
         ok = [s for s in ss if not s.crashed]
-        yaw = FAMILIES[f].error == "yaw"
+        yaw = fams[f].error == "yaw"
         err = [s.rms_yaw if yaw else s.rms_position for s in ok]
         mx = [s.max_yaw if yaw else s.max_position for s in ok]
         points.append(ComparePoint(

@@ -150,14 +150,12 @@ def plot_compare(result):
     result : CompareResult
         What :func:`experiments.compare` returned.
     """
-    from experiments.paths import FAMILIES
-
     fams = result.families
     fig, axes = plt.subplots(4, len(fams), figsize=(4.2 * len(fams), 9.0), squeeze=False,
                              sharex="col")
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for j, f in enumerate(fams):
-        fam = FAMILIES[f]
+        fam = result.family(f)
         scale, unit = (DEG, "°") if fam.error == "yaw" else (CM, "cm")
         for k, (r, c) in enumerate(result.pairs):
             pts = result.series(r, c, f)

@@ -16,6 +16,10 @@ Every flight lasts :data:`FLIGHT_TIME` (4 s) so that one built simulation serves
   1 in the paper); level = omega, larger is harder; errors from t = 0.5 s on.
 * ``yaw_sine``: hover at the first waypoint while tracking psi_d = (pi/4) sin(omega t) (Bena et al.
   2022, eq. 19 at omega = 4); level = omega; errors from t = 0.5 s on.
+
+:func:`trajectory_family` makes a family of one's own trajectory: level = speed factor, the path
+flown faster and faster by time scaling (``traj.scaled(1 / speed)``: the r-th derivative grows
+as ``speed**r``).
 """
 
 from __future__ import annotations
@@ -165,6 +169,60 @@ FAMILIES: dict[str, PathFamily] = {
         "yaw", _yaw_sine,
     ),
 }
+
+
+#: Speed factors of :func:`trajectory_family` when none are given.
+DEFAULT_SPEEDS = (1.0, 1.5, 2.0, 3.0)
+#: Hover before a user trajectory starts, and after it ends (s).
+TRAJECTORY_PAD = 1.0
+
+
+@dataclass(frozen=True)
+class _SpedUp:
+    """``speed -> Path``: ``traj`` time-scaled by ``1 / speed``, started after a hover of
+    :data:`TRAJECTORY_PAD`; every level lasts ``duration`` (one built simulation for all)."""
+
+    traj: Any
+    duration: float
+
+    def __call__(self, speed: float) -> Path:
+        t = self.traj.scaled(1.0 / speed)
+        t = t.shifted(TRAJECTORY_PAD - float(t.times[0]))
+        end = TRAJECTORY_PAD + t.duration
+        if end > self.duration + 1e-9:
+            raise MicroflightError(f"level: speed {speed:g} is slower than the slowest speed this "
+                                   "family was made for")
+        return Path(t, self.duration, TRAJECTORY_PAD - 0.5, min(end + 0.5, self.duration))
+
+
+def trajectory_family(traj, name: str = "trajectory",
+                      speeds: tuple[float, ...] = DEFAULT_SPEEDS) -> PathFamily:
+    """A family of one's own path: ``traj`` flown faster and faster by time scaling.
+
+    Parameters
+    ----------
+    traj : trajgen.PiecewisePolynomial
+        Dimension 3 (x, y, z) or 4 (x, y, z, yaw), as written by ``microflight trajectory --out``.
+    name : str
+        The family's name in tables and figures.
+    speeds : tuple of float
+        Speed factors (level 1 is the file's timing, 2 twice as fast), the default levels; the
+        flights last as long as the slowest needs (hover pads of :data:`TRAJECTORY_PAD` s).
+    """
+    from trajgen import PiecewisePolynomial
+
+    if not isinstance(traj, PiecewisePolynomial):
+        raise MicroflightError(f"trajectory: expected a trajgen.PiecewisePolynomial, got "
+                               f"{type(traj).__name__}")
+    if traj.dim not in (3, 4):
+        raise MicroflightError(f"trajectory: dimension {traj.dim}; a flight needs 3 (x, y, z) or "
+                               "4 (x, y, z, yaw)")
+    speeds = tuple(float(v) for v in speeds)
+    if not speeds or not all(math.isfinite(v) and v > 0 for v in speeds):
+        raise MicroflightError(f"speeds: must be positive numbers, got {speeds}")
+    duration = 2 * TRAJECTORY_PAD + traj.duration / min(speeds)
+    return PathFamily(name, "speed factor (x the file's timing)", "higher",
+                      tuple(sorted(speeds)), "position", _SpedUp(traj, duration))
 
 
 def family(name: str) -> PathFamily:

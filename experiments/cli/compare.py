@@ -31,8 +31,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="robots to fly (default: all)")
     p.add_argument("--controllers", nargs="+", choices=list(controller_names()),
                    default=list(controller_names()), help="controllers to compare (default: all)")
-    p.add_argument("--families", nargs="+", choices=list(FAMILIES), default=list(FAMILIES),
-                   help="path families (default: all)")
+    p.add_argument("--families", nargs="+", choices=list(FAMILIES), default=None,
+                   help="path families (default: all, or none with --trajectory)")
+    p.add_argument("--trajectory", type=Path, default=None, metavar="FILE",
+                   help="also fly one's own path (a file of `microflight trajectory --out`), "
+                   "faster and faster by time scaling")
+    p.add_argument("--speeds", default=None, metavar="S1,S2,...",
+                   help="speed factors of --trajectory (default 1,1.5,2,3: 1 is the file's "
+                   "timing)")
     p.add_argument("--levels", action="append", default=[], metavar="FAMILY=L1,L2,...",
                    help="override a family's levels, e.g. waypoints=2,1,0.5 (repeatable)")
     p.add_argument("--seeds", type=positive_int, default=3, help="seeds per level (default 3)")
@@ -68,6 +74,18 @@ def parse_levels(items: list[str]) -> dict[str, tuple[float, ...]]:
     return out
 
 
+def _speeds(text: str | None) -> tuple[float, ...] | None:
+    if text is None:
+        return None
+    try:
+        speeds = tuple(float(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        raise UserError(f"--speeds: {text!r} is not a comma-separated list of numbers") from None
+    if not speeds or not all(v > 0 and v < float("inf") for v in speeds):
+        raise UserError(f"--speeds: speed factors must be positive numbers, got {text!r}")
+    return speeds
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the comparison, print the table, write the figure and the JSON summary.
 
@@ -82,12 +100,21 @@ def run(args: argparse.Namespace) -> int:
     levels = dict(QUICK_LEVELS) if args.quick else {}
     levels.update(parse_levels(args.levels))
     seeds = range(1 if args.quick else args.seeds)
+    speeds = _speeds(args.speeds)
+    if speeds is not None and args.trajectory is None:
+        raise UserError("--speeds: give --trajectory FILE to fly at these speeds")
+    trajectory = None
+    if args.trajectory is not None:
+        from experiments.cli.fly import _load_trajectory
+
+        trajectory = _load_trajectory(args.trajectory)
     check_output(args.out, "--out", folder=True)
     start = time.perf_counter()
     result = compare(robots=args.robots, controllers=args.controllers, families=args.families,
                      levels=levels, seeds=seeds, conditions=flight_conditions(args),
                      workers=args.workers,
-                     progress=stderr_progress("compare"))
+                     progress=stderr_progress("compare"), trajectory=trajectory,
+                     speeds=speeds)
     table = result.table()
     print(table)
     (args.out / "compare.txt").write_text(table + "\n")
