@@ -241,3 +241,45 @@ def test_l1_flightlog_refuses_a_folder_and_names_the_real_file(tmp_path):
         log.to_csv(tmp_path)
     written = log.to_npz(tmp_path / "flight")
     assert written == tmp_path / "flight.npz" and written.is_file()
+
+
+def test_m9_compare_flies_ones_own_trajectory_faster_and_faster(tmp_path):
+    """M9: `compare --trajectory FILE --speeds`: time scaling by s multiplies the peak
+    acceleration by s^2 (independent truth: the chain rule)."""
+    import json
+
+    traj = tmp_path / "own.json"
+    assert cli("trajectory", "--waypoints", "0,0,0.15; 0.05,0,0.15", "--times", "0,1", "--out",
+               traj).returncode == 0
+    proc = cli("compare", "--trajectory", traj, "--speeds", "1,3", "--robots", "bee++",
+               "--controllers", "cascaded", "--seeds", "1", "--workers", "1", "--no-figure",
+               "--out", tmp_path / "out")
+    assert proc.returncode == 0, proc.stderr
+    points = json.loads((tmp_path / "out" / "compare.json").read_text())["points"]
+    assert sorted(p["level"] for p in points) == [1.0, 3.0]
+    assert {p["family"] for p in points} == {"trajectory"}
+    slow, fast = sorted(points, key=lambda p: p["level"])
+    assert fast["aggressiveness"] / slow["aggressiveness"] == pytest.approx(9.0, rel=0.02)
+    one_line_error(cli("compare", "--speeds", "1,2", cwd=tmp_path), "--speeds: give --trajectory")
+
+
+def test_m9_trajectory_family_is_time_scaling():
+    import numpy as np
+
+    import trajgen
+    from experiments.paths import TRAJECTORY_PAD, trajectory_family
+
+    traj = trajgen.minimum_derivative(np.array([[0, 0, 0.15], [0.05, 0.02, 0.15]]), [0.0, 2.0])
+    fam = trajectory_family(traj, speeds=(1, 2))
+    p1, p2 = fam.build(1.0), fam.build(2.0)
+    assert p1.duration == p2.duration == pytest.approx(2 * TRAJECTORY_PAD + 2.0)
+    s = np.linspace(0, 1, 7)
+    np.testing.assert_allclose(p2.reference(TRAJECTORY_PAD + s), traj(2 * s), atol=1e-12)
+    np.testing.assert_allclose(p2.reference(TRAJECTORY_PAD + s, derivative=1),
+                               2 * traj(2 * s, derivative=1), atol=1e-12)
+
+
+def test_l7_compare_with_nothing_to_fly_is_refused(tmp_path):
+    proc = cli("compare", "--robots", "bee++", "--controllers", "adaptive", "--families",
+               "yaw_sine", "--seeds", "1", cwd=tmp_path)
+    one_line_error(proc, "nothing to fly")
