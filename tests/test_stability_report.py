@@ -100,9 +100,11 @@ def test_cli_stability_table_and_json(capsys, tmp_path):
     gains = tmp_path / "g.json"
     gains.write_text(json.dumps({"kq": [[4.5e-6, 0, 1e-6], [0, 4.5e-6, 0], [1e-6, 0, 1.6e-6]]}))
     code = main(["stability", "--robot", "bee++", "--no-linear", "--samples", "300",
-                 "--roa-samples", "1", "--gains", str(gains)])
+                 "--roa-samples", "1", "--gains", str(gains), "--verbose"])
     out = capsys.readouterr().out
     assert code == 0
+    assert out.startswith("== Bee++ (gains ")  # the summary comes first
+    assert "NO: " in out  # every NO row is explained in one line
     assert "Equilibria of eq. 12" in out and "asymptotically stable" in out and "unstable" in out
     assert "Kq^-1 J symmetric" in out  # the non-diagonal gain breaks eq. 17 and is named
     code = main(["stability", "--robot", "bee++", "--no-linear", "--samples", "200",

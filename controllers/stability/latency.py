@@ -127,6 +127,7 @@ def latency_limit(robot, make_controller, *, max_latency: float = 0.06, substeps
 def plot_latency_sweep(sweep: list[ClosedLoopLinearization], path,
                        axes=("x", "y", "z", "yaw", "roll|xy open")) -> None:
     """Phase and delay margins against latency (one line per loop), written to ``path``.
+    Latencies at which the loop is unstable have no margins: marked "unstable", not plotted.
 
     Parameters
     ----------
@@ -137,16 +138,22 @@ def plot_latency_sweep(sweep: list[ClosedLoopLinearization], path,
     axes : sequence of str
         Loops drawn.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     lat = np.array([s.latency for s in sweep]) * 1e3
+
+    def values(ax, field, scale=1.0):  # no margins for an unstable loop: a gap, not a number
+        return [getattr(s.margins[ax], field) * scale if s.margins else np.nan for s in sweep]
+
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.5))
     for ax in axes:
-        a1.plot(lat, [s.margins[ax].phase_margin for s in sweep], "o-", label=ax)
-        a2.plot(lat, [s.margins[ax].delay_margin * 1e3 for s in sweep], "o-", label=ax)
+        a1.plot(lat, values(ax, "phase_margin"), "o-", label=ax)
+        a2.plot(lat, values(ax, "delay_margin", 1e3), "o-", label=ax)
+    for s in sweep:
+        if not s.margins:
+            for a in (a1, a2):
+                a.axvline(1e3 * s.latency, color="r", lw=0.8, ls=":")
+                a.text(1e3 * s.latency, 0, " unstable", color="r", fontsize=7, rotation=90)
     a1.set(xlabel="latency (ms)", ylabel="phase margin (deg)")
     a2.set(xlabel="latency (ms)", ylabel="delay margin (ms)")
     a1.axhline(0, color="k", lw=0.5)

@@ -64,7 +64,8 @@ class ClosedLoopLinearization:
         The slowest poles as continuous equivalents ``ln(z)/dt`` (rad/s) with damping ratios,
         rows ``(real, imag, wn, zeta)``.
     margins
-        Per axis :class:`LoopMargins`.
+        Per axis :class:`LoopMargins`; empty for an unstable loop (a margin is a distance from
+        instability, and an unstable loop has none).
     fixed_point_residual
         ``|Φ(x*) - x*|`` of the hover state used (relative).
     robot, controller : str
@@ -263,8 +264,9 @@ def linearize_hover(robot, controller, *, sensing=None, substeps: int = 1,
     wn = np.abs(s)
     zeta = np.where(wn > 0, -s.real / np.where(wn > 0, wn, 1), 1.0)
     dominant = np.column_stack([s.real, s.imag, wn, zeta])
-    margins = loop_margins(sys) if margins else {}
     rho = float(np.abs(poles).max())
+    # A margin is a distance from instability: an unstable loop has none (not -42 deg, not inf).
+    margins = loop_margins(sys) if margins and rho <= 1 + 1e-9 else {}
     if rho < 1 - 1e-9:
         verdict = "asymptotically stable"
     elif rho <= 1 + 1e-9:

@@ -80,7 +80,8 @@ class StabilityReport:
     flights: dict[str, dict] = field(default_factory=dict)
 
     def to_dict(self) -> dict:
-        """JSON-ready nested dictionaries (complex numbers as ``[re, im]``)."""
+        """JSON-ready nested dictionaries (complex numbers as ``[re, im]``; infinities and
+        NaN as ``None``; an unstable loop's ``margins`` is ``None``)."""
         return _jsonable({
             "robot": self.robot, "J": self.J, "Kq": self.Kq, "Kw": self.Kw,
             "equilibria": [_eq_dict(e) for e in self.equilibria],
@@ -116,11 +117,11 @@ def _eq_dict(e: AttitudeEquilibrium) -> dict:
 def _lin_dict(v, margins_only: bool = False):
     if isinstance(v, str):
         return v
-    d = {"latency_s": v.latency, "margins": {k: dataclasses.asdict(m)
-                                             for k, m in v.margins.items()}}
+    d = {"latency_s": v.latency, "verdict": v.verdict,
+         "margins": {k: dataclasses.asdict(m) for k, m in v.margins.items()} or None}
     if not margins_only:
         d.update(controller=v.controller, dt_s=v.dt, n_states=v.system.nstates,
-                 verdict=v.verdict, spectral_radius=v.spectral_radius,
+                 spectral_radius=v.spectral_radius,
                  dominant_poles=v.dominant, fixed_point_residual=v.fixed_point_residual)
     return d
 
@@ -140,14 +141,20 @@ def _jsonable(x):
         return int(x)
     if isinstance(x, float | np.floating):
         f = float(x)
-        return f if math.isfinite(f) else str(f)
+        return f if math.isfinite(f) else None  # JSON has no inf: null, never the string "inf"
     return x
+
+
+def _stage(progress, name: str) -> None:
+    if progress is not None:
+        progress(name.replace("_", " "))
 
 
 def stability_report(robot, *, Kq=None, Kw=None, bee_gains=None, single_loop_gains=None,
                      seed: int = 0, n_samples: int = 2000, roa_per_angle: int = 12,
                      linear: bool = True, latencies=None, adaptive_logs=(),
-                     shortest: bool = True, latency_search: bool = True) -> StabilityReport:
+                     shortest: bool = True, latency_search: bool = True,
+                     progress=None) -> StabilityReport:
     """Run every stability check for ``robot``.
 
     Parameters
@@ -176,6 +183,9 @@ def stability_report(robot, *, Kq=None, Kw=None, bee_gains=None, single_loop_gai
         Initial states per angle of the region of attraction.
     shortest : bool
         Also analyse the shortest-rotation law the controller flies.
+    progress
+        Optional ``progress(stage)`` called with the name of each part as it starts (the whole
+        report takes 15-60 s).
     """
     from controllers import BeeCascaded, SingleLoopAdaptive, default_gains
 
@@ -186,18 +196,22 @@ def stability_report(robot, *, Kq=None, Kw=None, bee_gains=None, single_loop_gai
     Kw = np.diag(g.kw) if Kw is None else np.asarray(Kw, float)
     J = np.asarray(robot.inertia, float)
 
+    _stage(progress, "equilibria")
     t0 = time.perf_counter()
     eqs = attitude_equilibria(J, Kq, Kw)
     eqs_short = attitude_equilibria(J, Kq, Kw, shortest=True) if shortest else []
     t["equilibria"] = time.perf_counter() - t0
 
+    _stage(progress, "lyapunov")
     t0 = time.perf_counter()
     lyap = {k: lyapunov_check(J, Kq, Kw, rng=rng, n_samples=n_samples, n_trajectories=16, **kw)
             for k, kw in LAW_VARIANTS.items()}
     t["lyapunov"] = time.perf_counter() - t0
+    _stage(progress, "reference_dependence")
     t0 = time.perf_counter()
     ref = {k: reference_dependence(J, Kq, Kw, rng=rng, **kw) for k, kw in LAW_VARIANTS.items()}
     t["reference_dependence"] = time.perf_counter() - t0
+    _stage(progress, "attitude_flights")
     t0 = time.perf_counter()
     flights = {}
     for k, kw in LAW_VARIANTS.items():
@@ -208,6 +222,7 @@ def stability_report(robot, *, Kq=None, Kw=None, bee_gains=None, single_loop_gai
                       "worst_t": float(fl.t[fl.worst]), "n_samples": int(fl.t.size)}
     t["attitude_flights"] = time.perf_counter() - t0
 
+    _stage(progress, "region_of_attraction")
     t0 = time.perf_counter()
     region = region_short = None
     if roa_per_angle > 0:
@@ -222,6 +237,7 @@ def stability_report(robot, *, Kq=None, Kw=None, bee_gains=None, single_loop_gai
     sweep: dict[str, list[ClosedLoopLinearization]] = {}
     diagonal = np.allclose(Kq, np.diag(np.diag(Kq))) and np.allclose(Kw, np.diag(np.diag(Kw)))
     if linear:
+        _stage(progress, "linearization")
         t0 = time.perf_counter()
         if diagonal:
             gl = g.replace(kq=tuple(np.diag(Kq)), kw=tuple(np.diag(Kw)))
@@ -234,17 +250,20 @@ def stability_report(robot, *, Kq=None, Kw=None, bee_gains=None, single_loop_gai
         lats = (0.0, robot.sensing.latency, 2 * robot.sensing.latency) if latencies is None \
             else tuple(latencies)
         if lats and diagonal:
+            _stage(progress, "latency_sweep")
             t0 = time.perf_counter()
             gl = g.replace(kq=tuple(np.diag(Kq)), kw=tuple(np.diag(Kw)))
             sweep["BeeCascaded"] = latency_sweep(robot, lambda r: BeeCascaded(r, gains=gl),
                                                  lats)
             t["latency_sweep"] = time.perf_counter() - t0
         if latency_search and diagonal:
+            _stage(progress, "latency_limit")
             t0 = time.perf_counter()
             gl = g.replace(kq=tuple(np.diag(Kq)), kw=tuple(np.diag(Kw)))
             limits["BeeCascaded"] = latency_limit(robot, lambda r: BeeCascaded(r, gains=gl))
             t["latency_limit"] = time.perf_counter() - t0
 
+    _stage(progress, "single_loop_lyapunov")
     t0 = time.perf_counter()
     if robot.n_actuator_state == 0:
         adaptive = ("not applicable: eqs. 24-28 assume the thrust-lag actuator (RoboBee); this "

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +33,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "kq/kw may be 3x3 matrices for the attitude analyses) and optionally "
                    '"single_loop": {SingleLoopGains fields}')
     p.add_argument("--json", action="store_true", help="print the full results as JSON")
+    p.add_argument("--verbose", "-v", action="store_true",
+                   help="every table after the summary (equilibria, Lyapunov, region of "
+                   "attraction, margins of every loop, latency sweep)")
     p.add_argument("--seed", type=int, default=0, help="random seed of the samples (default 0)")
     p.add_argument("--samples", type=int, default=2000,
                    help="sampled states per Lyapunov check (default 2000)")
@@ -88,7 +93,7 @@ def _fmt_eigs(ev, n=6) -> str:
 
 def _print_report(rep) -> None:
     J, Kq, Kw = rep.J, rep.Kq, rep.Kw
-    print(f"== {rep.robot} ==")
+    print(f"-- {rep.robot}: details --")
     print(f"J  = {np.array2string(J, precision=3)} kg m^2")
     print(f"Kq = {np.array2string(Kq, precision=3)} N m,  Kw = {np.array2string(Kw, precision=3)}"
           " N m s")
@@ -112,6 +117,12 @@ def _print_report(rep) -> None:
         print(f"  {label:24s} {_yn(c.positive_definite):>4s} {_yn(c.holds):>8s} "
               f"{_yn(c.identity_holds):>6s} {c.max_vdot:10.3g} {c.max_vdot_trajectories:13.3g}  "
               f"{', '.join(bad) or '-'}")
+        if bad and not (c.holds and c.identity_holds):
+            what = " and ".join(n for n, ok in (("V' <= 0", c.holds),
+                                                ("the eq. 17 identity", c.identity_holds))
+                                if not ok)
+            print(f"    NO: {what} fails here because the paper's derivation assumes "
+                  f"{'; '.join(bad)}, which these gains / this law do not satisfy")
         if c.counterexample is not None:
             ce = c.counterexample
             print(f"    counterexample: q_e={_fmt_vec(ce['q_e'])} "
@@ -125,6 +136,9 @@ def _print_report(rep) -> None:
     for label, d in rep.reference.items():
         print(f"  eq. 12 independent of (q, w_d, dw_d) [{label}]: {_yn(d.autonomous)}"
               f" (max sensitivity {d.max_sensitivity:.2g})")
+        if not d.autonomous:
+            print("    NO: without the omega x J omega cancellation the error dynamics depend on "
+                  "the attitude and the reference, so eq. 12 is not autonomous")
 
     if rep.region is not None:
         r, s = rep.region, rep.region_shortest
@@ -151,6 +165,12 @@ def _print_report(rep) -> None:
                   f"{1e3 * lin.latency:.0f} ms, {lin.verdict}, max|z| = {lin.spectral_radius:.6f}")
             dom = "; ".join(f"{p[2]:.2f} rad/s z={p[3]:.2f}" for p in lin.dominant[:4:2])
             print(f"    slowest poles (wn, damping): {dom}")
+            if lin.verdict.startswith("marginal"):
+                print(f"    {_MARGINAL}")
+            if not lin.margins:
+                print("    no margins: the loop is unstable (a margin is a distance from "
+                      "instability)")
+                continue
             print(f"    {'loop':13s} {'GM up':>7s} {'GM down':>8s} {'PM deg':>7s} {'wc rad/s':>9s} "
                   f"{'delay margin ms':>16s} {'OL unstable':>11s}")
             for ax, m in lin.margins.items():
@@ -158,13 +178,21 @@ def _print_report(rep) -> None:
                 print(f"    {ax:13s} {m.gain_margin_up:7.2f} {down} "
                       f"{m.phase_margin:7.1f} {m.crossover:9.2f} {1e3 * m.delay_margin:16.1f} "
                       f"{m.open_loop_unstable:11d}")
+            odd = [ax for ax, m in lin.margins.items() if m.open_loop_unstable]
+            if odd:
+                print(f"    {', '.join(odd)}: broken there, the rest of the loop is open-loop "
+                      "unstable (OL unstable poles), so a negative phase margin is not "
+                      "instability; the '|xy open' rows are the attitude loop's own margins")
     for name, sw in rep.latency.items():
         print(f"\n  Margins vs latency ({name}): phase margin deg / delay margin ms")
         axes = ("x", "y", "z", "yaw", "roll|xy open")
         print(f"    {'latency ms':>10s} " + " ".join(f"{a:>15s}" for a in axes) + "  verdict")
         for lin in sw:
-            cells = " ".join(f"{lin.margins[a].phase_margin:6.1f} / "
-                             f"{1e3 * lin.margins[a].delay_margin:6.1f}" for a in axes)
+            if not lin.margins:
+                cells = " ".join(f"{'no margins':>15s}" for a in axes)
+            else:
+                cells = " ".join(f"{lin.margins[a].phase_margin:6.1f} / "
+                                 f"{1e3 * lin.margins[a].delay_margin:6.1f}" for a in axes)
             print(f"    {1e3 * lin.latency:10.0f} {cells}  {lin.verdict}")
 
     for name, lim in rep.latency_limits.items():
@@ -184,6 +212,9 @@ def _print_report(rep) -> None:
     else:
         print(f"  V' <= 0 everywhere: {_yn(a.holds)};  eq. 28 matches: {_yn(a.eq28_holds)} "
               f"(max rel. error {a.max_eq28_error:.2g})")
+        if not a.eq28_holds:
+            print("    NO: the printed eq. 28 differs from V' computed from eq. 24 along the plant "
+                  "and controller; the sign of V' (first column), not eq. 28, decides stability")
         print(f"  max V' on {a.n_samples} sampled states: {a.max_vdot:.3g};  along flights "
               f"({a.n_flight_samples} samples): {a.max_vdot_flights:.3g};  V' > 0 on "
               f"{100 * a.fraction_positive:.1f} % of states")
@@ -197,6 +228,82 @@ def _print_report(rep) -> None:
     total = sum(rep.timings.values())
     print("\nTimings: " + ", ".join(f"{k} {v:.2f} s" for k, v in rep.timings.items())
           + f"; total {total:.1f} s\n")
+
+
+_MARGINAL = ("marginal: a pole on the unit circle is an adaptive estimate that hover does not "
+             "excite (a continuum of hover states), not a growing mode")
+
+
+def _best_margins(lin):
+    """The margins that matter: over the loops that are open-loop stable when broken (where a
+    phase margin means what it says), the smallest gain, phase and delay margins."""
+    ms = [m for m in lin.margins.values() if not m.open_loop_unstable]
+    if not ms:
+        return None
+    gm = min(ms, key=lambda m: m.gain_margin_up)
+    pm = min(ms, key=lambda m: m.phase_margin)
+    dm = min(ms, key=lambda m: m.delay_margin)
+    return gm, pm, dm
+
+
+def _print_summary(rep, source: str) -> None:
+    """The answer first: stable or not, the margins that matter, the latency limit."""
+    print(f"== {rep.robot} ({source}) ==")
+    for name, lin in rep.linear.items():
+        if isinstance(lin, str):
+            print(f"  {name}: {lin}")
+            continue
+        verdict = "STABLE" if lin.stable else ("marginal" if lin.verdict.startswith("marginal")
+                                               else "UNSTABLE")
+        print(f"  {name} hover at {1e3 * lin.latency:.0f} ms latency: {verdict} "
+              f"(max |z| = {lin.spectral_radius:.6f})")
+        if verdict == "marginal":
+            print(f"    {_MARGINAL}")
+        best = _best_margins(lin) if lin.margins else None
+        if not lin.margins:
+            print("    no margins: the loop is unstable")
+        elif best is not None:
+            gm, pm, dm = best
+            print(f"    smallest margins: gain x{gm.gain_margin_up:.2f} ({gm.axis}), phase "
+                  f"{pm.phase_margin:.1f} deg ({pm.axis}), delay {1e3 * dm.delay_margin:.1f} ms "
+                  f"({dm.axis})")
+    for name, sw in rep.latency.items():
+        bad = [f"{1e3 * lin.latency:.0f}" for lin in sw if not lin.margins]
+        if bad:
+            print(f"  {name} at {', '.join(bad)} ms latency: UNSTABLE (no margins)")
+    for name, lim in rep.latency_limits.items():
+        if math.isinf(lim.latency):
+            print(f"  {name} latency limit: still stable at {1e3 * lim.searched_up_to:.0f} ms")
+        elif lim.latency == 0:
+            print(f"  {name} latency limit: unstable even without latency")
+        else:
+            print(f"  {name} latency limit: stable up to {1e3 * lim.last_stable:.0f} ms, unstable "
+                  f"from {1e3 * lim.latency:.0f} ms (nominal {1e3 * lim.nominal:.0f} ms)")
+    att = [e for e in rep.equilibria if e.stable]
+    print(f"  attitude law eq. 12: {len(att)} of {len(rep.equilibria)} equilibria stable as "
+          "printed" + (f", {sum(e.stable for e in rep.equilibria_shortest)} of "
+                       f"{len(rep.equilibria_shortest)} with the shortest-way law"
+                       if rep.equilibria_shortest else ""))
+    for label, c in rep.lyapunov.items():
+        bad = [k for k, ok in c.assumptions.items() if not ok]
+        print(f"  Lyapunov eq. 15 [{label}]: V' <= 0 {_yn(c.holds)}, eq. 17 {_yn(c.identity_holds)}"
+              + (f" (assumption not met: {'; '.join(bad)})" if bad else ""))
+    if rep.region is not None:
+        r = rep.region
+        conv = r.fraction_converged.min()
+        unw = [a for a, f in zip(r.angle_deg, r.fraction_unwinding, strict=True) if f > 0]
+        share = "every sampled error converges" if conv == 1 else \
+            f"at least {100 * conv:.0f} % of the sampled errors converge"
+        print(f"  region of attraction: {share} at every angle"
+              + (f"; from {min(unw):g} deg on the printed law unwinds (turns the long way)"
+                 if unw else ""))
+    a = rep.adaptive
+    if isinstance(a, str) or a is None:
+        print(f"  single-loop eqs. 24-28: {a}")
+    else:
+        print(f"  single-loop eqs. 24-28: V' <= 0 {_yn(a.holds)}, eq. 28 {_yn(a.eq28_holds)}"
+              + ("" if a.eq28_holds else " (the printed identity; the sign of V' decides)"))
+    print(f"  ({sum(rep.timings.values()):.1f} s; --verbose for every table)\n")
 
 
 def _yn(flag: bool) -> str:
@@ -214,6 +321,24 @@ def _adaptive_logs(robot):
     log = plant.simulate(robot, SingleLoopAdaptive(robot), R.hover((0.0, 0.0, 0.15)), 2.0,
                          sensing="ideal", position_offset=(0.02, -0.01, 0.01), compile=False)
     return [log]
+
+
+@contextlib.contextmanager
+def _progress(label: str):
+    """``progress(stage)`` for :func:`stability_report`: a tqdm line on stderr, only on a
+    terminal (no carriage returns in logs)."""
+    from tqdm import tqdm
+
+    bar = tqdm(total=None, desc=f"stability {label}", file=sys.stderr, leave=False,
+               disable=not sys.stderr.isatty(), bar_format="{desc}: {postfix} {elapsed}")
+
+    def show(stage: str) -> None:
+        bar.set_postfix_str(stage)
+
+    try:
+        yield show
+    finally:
+        bar.close()
 
 
 def run(args: argparse.Namespace) -> int:
@@ -245,10 +370,12 @@ def run(args: argparse.Namespace) -> int:
     for name in names:
         robot = make_robot(name)
         g, sl, Kq, Kw = _load_gains(args.gains, robot)
-        rep = stability_report(robot, Kq=Kq, Kw=Kw, bee_gains=g, single_loop_gains=sl,
-                               seed=args.seed, n_samples=args.samples,
-                               roa_per_angle=args.roa_samples, linear=not args.no_linear,
-                               latencies=lats, adaptive_logs=_adaptive_logs(robot))
+        with _progress(robot.name) as bar:
+            rep = stability_report(robot, Kq=Kq, Kw=Kw, bee_gains=g, single_loop_gains=sl,
+                                   seed=args.seed, n_samples=args.samples,
+                                   roa_per_angle=args.roa_samples, linear=not args.no_linear,
+                                   latencies=lats, adaptive_logs=_adaptive_logs(robot),
+                                   progress=bar)
         if args.plot is not None and rep.latency.get("BeeCascaded"):
             path = args.plot if len(names) == 1 else args.plot.with_name(
                 f"{args.plot.stem}_{name.replace('+', 'p')}{args.plot.suffix}")
@@ -257,7 +384,9 @@ def run(args: argparse.Namespace) -> int:
         if args.json:
             out.append(rep.to_dict())
         else:
-            _print_report(rep)
+            _print_summary(rep, "default gains" if args.gains is None else f"gains {args.gains}")
+            if args.verbose:
+                _print_report(rep)
     if args.json:
         print(json.dumps(out, indent=1))
     return 0
