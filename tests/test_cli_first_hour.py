@@ -350,3 +350,34 @@ def test_m6_stability_progress_on_a_terminal(tmp_path):
     assert proc.returncode == 0
     text = err.decode(errors="replace")
     assert "stability Bee++" in text and "region of attraction" in text
+
+
+WP6_ARRAY = [[0, 0, 0.15], [0.1, 0.05, 0.2], [0.2, 0, 0.15], [0.1, -0.05, 0.1], [0, 0, 0.15],
+             [0.05, 0.05, 0.15]]
+
+
+def test_m6_fastest_feasible_is_bounded_in_time_with_a_clear_answer():
+    """M6: six Bee++ waypoints took > 12 min; a time limit ends it with what is known."""
+    import plant
+    import trajgen
+    from trajgen.fastest_feasible import TimeLimitError
+
+    with pytest.raises(TimeLimitError, match="no answer within 1 s") as info:
+        trajgen.fastest_feasible(WP6_ARRAY, plant.bee_plus_plus(), time_limit=1.0)
+    assert len(info.value.bracket) == 2
+
+
+def test_m6_fastest_feasible_stops_on_ctrl_c(tmp_path):
+    script = tmp_path / "ff.py"
+    script.write_text(
+        "import plant, trajgen\n"
+        "try:\n"
+        f"    trajgen.fastest_feasible({WP6_ARRAY}, plant.bee_plus_plus(), time_limit=None)\n"
+        "except KeyboardInterrupt:\n"
+        "    print('interrupted')\n")
+    p = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE,
+                         stderr=subprocess.DEVNULL, text=True, env=_env())
+    time.sleep(5.0)
+    p.send_signal(signal.SIGINT)
+    out, _ = p.communicate(timeout=60)
+    assert out.strip() == "interrupted"

@@ -32,7 +32,22 @@ from trajgen.minimum_torque import MinimumTorqueOptions, _with_yaw, build_proble
 from trajgen.polynomial import PiecewisePolynomial
 from trajgen.timing import allocate_times
 
-__all__ = ["FastestFeasibleResult", "fastest_feasible"]
+__all__ = ["FastestFeasibleResult", "TimeLimitError", "fastest_feasible"]
+
+#: IPOPT return statuses of a solve stopped by Ctrl-C (CasADi catches SIGINT during a solve).
+_INTERRUPTED = ("User_Requested_Stop", "NonIpopt_Exception_Thrown")
+
+
+class TimeLimitError(MicroflightError):
+    """:func:`fastest_feasible` found no answer within its ``time_limit``.
+
+    ``bracket`` is ``(infeasible, feasible)``: the longest duration known infeasible and the
+    shortest known feasible (s; ``None`` where none is known yet).
+    """
+
+    def __init__(self, message: str, bracket: tuple[float | None, float | None]):
+        super().__init__(message)
+        self.bracket = bracket
 
 
 @dataclass(frozen=True)
@@ -84,6 +99,7 @@ def fastest_feasible(
     quadrature: int = 16,
     constraint_points: int = 16,
     optimize_split: bool = False,
+    time_limit: float | None = 120.0,
 ) -> FastestFeasibleResult:
     """Shortest total time (and its trajectory) for which ``robot`` can fly ``waypoints``.
 
@@ -107,6 +123,10 @@ def fastest_feasible(
         As for :class:`trajgen.MinimumTorqueOptions` (limits are always on).
     solver_options, quadrature, constraint_points
         As for :class:`trajgen.MinimumTorqueOptions`.
+    time_limit : float or None
+        Wall-clock budget (s, default 120; ``None``: none): past it, :class:`TimeLimitError`
+        says so with the bracket found so far; each IPOPT solve is capped by it too.  Ctrl-C
+        stops the search (``KeyboardInterrupt``) rather than one solve only.
 
     Raises
     ------
@@ -114,6 +134,9 @@ def fastest_feasible(
         Bad input, naming the argument; or no feasible time within a factor 2**12 of the guess.
     """
     tic = time.perf_counter()
+    limit = None if time_limit is None else as_positive(time_limit, "time_limit")
+    if limit is not None:
+        solver_options = {"max_wall_time": limit, **(solver_options or {})}
     w = as_waypoints(waypoints)
     tol = as_positive(rtol, "rtol")
     if tol >= 0.5:
@@ -140,14 +163,29 @@ def fastest_feasible(
     count = [0]
     memo: dict[float, tuple[float, np.ndarray]] = {}
 
+    def check_time() -> None:
+        if limit is None or time.perf_counter() - tic <= limit:
+            return
+        feas = [T for T, (m, _) in memo.items() if m >= 0]
+        infeas = [T for T, (m, _) in memo.items() if m < 0]
+        bracket = (max(infeas) if infeas else None, min(feas) if feas else None)
+        known = ", ".join(f"{k} {v:.4g} s" for k, v in zip(("infeasible at", "feasible at"),
+                                                           bracket, strict=True) if v)
+        raise TimeLimitError(
+            f"time_limit: no answer within {limit:g} s ({count[0]} phase-1 solves"
+            + (f"; so far {known}" if known else "") + "); raise time_limit or rtol", bracket)
+
     def phase_one(T: float, z: np.ndarray) -> tuple[float, np.ndarray]:
         """Phase 1 at duration T from z: (dense-grid smallest margin, z*)."""
+        check_time()
         count[0] += 1
         m_start = _binding(prob, dense_signals(prob, z, T, 200)[1])[1]
         if solver is None:
             return m_start, z
         m0 = _binding(prob, np.array(ev(z, T)[1]).ravel())[1]
         sol = solver(x0=np.append(z.ravel(order="F"), m0), p=T, lbg=lbg, ubg=ubg)
+        if solver.stats().get("return_status") in _INTERRUPTED:
+            raise KeyboardInterrupt  # Ctrl-C during the solve: stop the search, not one solve
         z1 = np.array(sol["x"])[:-1, 0].reshape(prob.nfree, prob.dim, order="F")
         m1 = _binding(prob, dense_signals(prob, z1, T, 200)[1])[1]
         return (m1, z1) if m1 > m_start else (m_start, z)
@@ -227,6 +265,8 @@ def fastest_feasible(
                 solver_options=solver_options,
                 quadrature=quadrature,
                 constraint_points=constraint_points,
+                time_limit=None if limit is None else max(limit - (time.perf_counter() - tic),
+                                                          1e-3),
             )
             if other.duration < result.duration:
                 result = other
