@@ -263,11 +263,7 @@ class FlightLog:
         """Figure in the style of Bena et al. Figs. 6-9: 3-D path with the reference, position
         against time, and roll/pitch/yaw against time (with the yaw reference).  Saved to
         ``path`` when given; the matplotlib Figure is returned."""
-        import matplotlib
-
-        if path is not None:
-            matplotlib.use("Agg", force=False)
-        import matplotlib.pyplot as plt
+        import matplotlib.pyplot as plt  # the backend is the caller's (inline in notebooks)
 
         fig = plt.figure(figsize=(12, 6.5))
         ax3 = fig.add_subplot(1, 2, 1, projection="3d")
