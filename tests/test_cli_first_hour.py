@@ -402,3 +402,63 @@ def test_m10_notebook_01_shows_figures_inline_and_writes_only_under_out(tmp_path
     assert images, "no figure shown inline"
     written = [p.relative_to(tmp_path) for p in tmp_path.rglob("*") if p.is_file()]
     assert written and all(p.parts[0] == "out" for p in written), written
+
+
+def _write(tmp_path, name, text):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+@pytest.mark.parametrize("make, needle", [
+    (lambda d: ["--times", "0,1,1", "--waypoints", "0,0,0.1; 0.1,0,0.1; 0.2,0,0.1"],
+     "--times: must be strictly increasing, but time 3 (1 s) <= time 2 (1 s)"),
+    (lambda d: ["--waypoints="], "--waypoints: empty"),
+    (lambda d: ["--waypoints", _write(d, "e.csv", "")], "e.csv holds no waypoints"),
+    (lambda d: ["--waypoints", _write(d, "c.csv", "0\n1\n")], "c.csv: 1 column; waypoints are"),
+    (lambda d: ["--waypoints", _write(d, "r.json", "[[0, 0, 0], [1, 2]]")],
+     "r.json, row 2: 2 values, but row 1 has 3"),
+    (lambda d: ["--waypoints", _write(d, "b.csv", "0,0,0.1\n\n0.1,zz,0.1\n")],
+     "b.csv, line 3: 'zz' is not a number"),
+    (lambda d: ["--waypoints", _write(d, "j.json", "[[0, 0, 0],\n [1, 2, 3")],
+     "j.json, line 2: not valid JSON"),
+    (lambda d: ["--waypoints", "0,0,0,0,0; 1,1,1,1,1"], "5 columns; waypoints are x,y,z"),
+    (lambda d: ["--waypoints", "0,0; 1,1"], "2 columns"),
+    (lambda d: ["--times=-5,-4,-3", "--waypoints", "0,0,0.1; 0.1,0,0.1; 0.2,0,0.1"],
+     "--times: starts at -5 s"),
+    (lambda d: ["--waypoints", d], "is a folder, not a waypoint file"),
+])
+def test_l2_l4_waypoint_errors_name_the_file_and_line(make, needle, tmp_path):
+    line = one_line_error(cli("trajectory", *make(tmp_path)), needle)
+    assert "array(" not in line and "np.float64" not in line  # no NumPy reprs
+
+
+def test_l2_l4_header_row_accepted_and_outside_the_arena_warned(tmp_path):
+    csv = _write(tmp_path, "h.csv", "x,y,z\n0,0,0.15\n0.1,0,0.15\n")
+    proc = cli("trajectory", "--waypoints", csv)
+    assert proc.returncode == 0 and proc.stderr == ""
+    proc = cli("trajectory", "--waypoints", "0,0,0.15; 10,0,0.15")
+    assert proc.returncode == 0
+    assert "warning: waypoint 2 [10.0, 0.0, 0.15] m lies outside the arena" in proc.stderr
+
+
+def test_l11_trajectory_file_of_an_unknown_version_is_refused(tmp_path):
+    import json
+
+    import trajgen
+    from microflight import MicroflightError
+
+    traj = trajgen.min_snap([[0, 0, 0.15], [0.1, 0, 0.15]], [0.0, 1.0])
+    good = tmp_path / "t.json"
+    traj.save(good)
+    assert trajgen.PiecewisePolynomial.load(good).dim == 3
+    data = json.loads(good.read_text())
+    data["format"] = "microflight.PiecewisePolynomial/99"
+    bad = _write(tmp_path, "v99.json", json.dumps(data))
+    with pytest.raises(MicroflightError, match="not a trajectory format this version reads"):
+        trajgen.PiecewisePolynomial.load(bad)
+    one_line_error(cli("fly", "--trajectory", bad), "PiecewisePolynomial/99")
+    # times before 0 (L4): refused up front instead of a negative duration later
+    early = tmp_path / "early.json"
+    traj.shifted(-5.0).save(early)
+    one_line_error(cli("fly", "--trajectory", early), "starts at t = -5 s")

@@ -25,8 +25,8 @@ def as_times(times: object, name: str = "times", min_size: int = 2) -> np.ndarra
     if np.any(dt <= 0):
         i = int(np.argmax(dt <= 0))
         raise MicroflightError(
-            f"{name}: must be strictly increasing, but {name}[{i + 1}] = {t[i + 1]!r} "
-            f"<= {name}[{i}] = {t[i]!r}"
+            f"{name}: must be strictly increasing, but {name}[{i + 1}] = {float(t[i + 1]):g} "
+            f"<= {name}[{i}] = {float(t[i]):g}"
         )
     return t
 

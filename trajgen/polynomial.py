@@ -25,6 +25,13 @@ from trajgen._validate import as_times
 _FORMAT = "microflight.PiecewisePolynomial/1"
 
 
+def _check_format(fmt: object) -> None:
+    """Refuse a trajectory file of another format or version than :data:`_FORMAT`."""
+    if fmt != _FORMAT:
+        raise MicroflightError(f"format: {fmt!r} is not a trajectory format this version reads "
+                               f"(it reads {_FORMAT!r}); write the file again with this version")
+
+
 class PiecewisePolynomial:
     """A piecewise polynomial trajectory ``R -> R^D``.
 
@@ -361,7 +368,8 @@ class PiecewisePolynomial:
 
     @classmethod
     def from_dict(cls, data: dict) -> PiecewisePolynomial:
-        """Inverse of :meth:`to_dict`.
+        """Inverse of :meth:`to_dict`.  A ``format`` other than this version's is refused
+        (a file without one, from before formats were written, is read as version 1).
 
         Parameters
         ----------
@@ -370,6 +378,7 @@ class PiecewisePolynomial:
         """
         if not isinstance(data, dict) or "times" not in data or "coefficients" not in data:
             raise MicroflightError("data: expected a dict with 'times' and 'coefficients'")
+        _check_format(data.get("format", _FORMAT))
         return cls(np.asarray(data["times"], float), np.asarray(data["coefficients"], float))
 
     def save(self, path: str | Path) -> Path:
@@ -405,6 +414,7 @@ class PiecewisePolynomial:
             return cls.from_dict(json.loads(p.read_text()))
         if p.suffix == ".npz":
             with np.load(p) as z:
+                _check_format(str(z["format"]) if "format" in z.files else _FORMAT)
                 return cls(z["times"], z["coefficients"])
         raise MicroflightError(f"path: unknown suffix {p.suffix!r}; use .json or .npz")
 

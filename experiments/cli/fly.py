@@ -90,6 +90,9 @@ def _load_trajectory(path: Path):
     if traj.dim not in (3, 4):
         raise UserError(f"--trajectory: {path} has dimension {traj.dim}; a flight needs 3 "
                         "(x, y, z) or 4 (x, y, z, yaw)")
+    if traj.times[0] < 0:
+        raise UserError(f"--trajectory: {path} starts at t = {traj.times[0]:g} s; a flight "
+                        "starts at t = 0, so its times must be >= 0")
     return traj
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -61,18 +62,88 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--plot", type=Path, help="write a figure (.png, .pdf, ...)")
 
 
-def _parse_rows(text: str, name: str) -> np.ndarray:
+def _number(text: str, where: str) -> float:
     try:
-        rows = [
-            [float(v) for v in r.replace(",", " ").split()] for r in text.split(";") if r.strip()
-        ]
+        return float(text)
     except ValueError:
-        raise MicroflightError(f"{name}: could not read numbers from {text!r}") from None
-    if not rows or len({len(r) for r in rows}) != 1:
-        raise MicroflightError(
-            f"{name}: rows must all have the same number of values, got {text!r}"
-        )
+        raise MicroflightError(f"{where}: {text!r} is not a number") from None
+
+
+def _parse_rows(text: str, name: str) -> np.ndarray:
+    """``"x,y,z; x,y,z"`` -> rows; messages name the option and the row."""
+    rows = []
+    for i, r in enumerate(t for t in text.split(";") if t.strip()):
+        rows.append([_number(v, f"{name}, row {i + 1}") for v in r.replace(",", " ").split()])
+    if not rows:
+        raise MicroflightError(f"{name}: no numbers given")
+    _check_rows(rows, name, "row")
     return np.array(rows)
+
+
+def _check_rows(rows: list[list[float]], where: str, unit: str, lines=None) -> None:
+    """Every row the same length (messages name the row or line)."""
+    lines = lines or list(range(1, len(rows) + 1))
+    for r, ln in zip(rows, lines, strict=True):
+        if len(r) != len(rows[0]):
+            raise MicroflightError(f"{where}, {unit} {ln}: {len(r)} values, but {unit} "
+                                   f"{lines[0]} has {len(rows[0])}")
+
+
+def _read_table(path: Path) -> np.ndarray:
+    """Rows of numbers from a .csv/.txt file; '#' comments and one header line of names are
+    skipped; messages name the file and the line."""
+    rows, lines = [], []
+    for ln, line in enumerate(path.read_text().splitlines(), start=1):
+        line = line.split("#", 1)[0].strip()
+        if not line:
+            continue
+        cells = line.replace(",", " ").split()
+        if not rows and not lines and all(_is_name(c) for c in cells):
+            lines.append(0)  # a header row such as "x,y,z,yaw"
+            continue
+        rows.append([_number(c, f"--waypoints: {path}, line {ln}") for c in cells])
+        lines.append(ln)
+    lines = [ln for ln in lines if ln]
+    if not rows:
+        raise MicroflightError(f"--waypoints: {path} holds no waypoints")
+    _check_rows(rows, f"--waypoints: {path}", "line", lines)
+    return np.array(rows)
+
+
+def _is_name(cell: str) -> bool:
+    try:
+        float(cell)
+    except ValueError:
+        return True
+    return False
+
+
+def _read_json(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
+    try:
+        data = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise MicroflightError(f"--waypoints: {path}, line {exc.lineno}: not valid JSON "
+                               f"({exc.msg})") from None
+    times = None
+    if isinstance(data, dict):
+        if "waypoints" not in data:
+            raise MicroflightError(f"--waypoints: {path} has no 'waypoints' entry")
+        times = data.get("times")
+        data = data["waypoints"]
+    if not isinstance(data, list) or not data:
+        raise MicroflightError(f"--waypoints: {path} holds no waypoints (expected a list of rows)")
+    rows = []
+    for i, r in enumerate(data):
+        if not isinstance(r, list):
+            raise MicroflightError(f"--waypoints: {path}, row {i + 1}: expected a list of "
+                                   f"numbers, got {r!r}")
+        rows.append([_number(str(v), f"--waypoints: {path}, row {i + 1}") for v in r])
+    _check_rows(rows, f"--waypoints: {path}", "row")
+    if times is not None:
+        if not isinstance(times, list):
+            raise MicroflightError(f"--waypoints: {path}: 'times' must be a list of numbers")
+        times = np.array([_number(str(v), f"--waypoints: {path}, times") for v in times])
+    return np.array(rows), times
 
 
 def read_waypoints(spec: str) -> tuple[np.ndarray, np.ndarray | None]:
@@ -83,22 +154,54 @@ def read_waypoints(spec: str) -> tuple[np.ndarray, np.ndarray | None]:
     spec : str
         Inline ``x,y,z;...`` waypoints or a file path.
     """
+    if not spec.strip():
+        raise MicroflightError("--waypoints: empty; give \"x,y,z; x,y,z; ...\" or a file")
     path = Path(spec)
     if path.suffix in {".json", ".csv", ".txt"} or path.exists():
+        if path.is_dir():
+            raise MicroflightError(f"--waypoints: {spec} is a folder, not a waypoint file")
         if not path.exists():
-            raise FileNotFoundError(f"--waypoints: no such file {spec!r}")
+            raise MicroflightError(f"--waypoints: no such file {spec!r}")
         if path.suffix == ".json":
-            data = json.loads(path.read_text())
-            if isinstance(data, dict):
-                if "waypoints" not in data:
-                    raise MicroflightError(f"--waypoints: {spec} has no 'waypoints' entry")
-                t = data.get("times")
-                return np.array(data["waypoints"], float), None if t is None else np.array(t, float)
-            return np.array(data, float), None
-        return np.atleast_2d(
-            np.loadtxt(path, delimiter="," if path.suffix == ".csv" else None)
-        ), None
+            return _read_json(path)
+        return _read_table(path), None
     return _parse_rows(spec, "--waypoints"), None
+
+
+def check_waypoints(waypoints: np.ndarray, times: np.ndarray | None,
+                    source: str = "--waypoints") -> list[str]:
+    """Validate up front (L4): columns x, y, z[, yaw], times matching, starting at t >= 0.
+    Returns warnings (waypoints outside the arena).  ``source`` names where they came from."""
+    from plant.parameters import ARENA_HIGH, ARENA_LOW
+
+    cols = waypoints.shape[1]
+    if cols not in (3, 4):
+        raise MicroflightError(f"{source}: {cols} column{'s' * (cols != 1)}; waypoints are "
+                               "x,y,z (m) or x,y,z,yaw (m, rad)")
+    if waypoints.shape[0] < 2:
+        raise MicroflightError(f"{source}: {waypoints.shape[0]} waypoint; a trajectory "
+                               "needs at least 2")
+    if not np.all(np.isfinite(waypoints)):
+        raise MicroflightError(f"{source}: contains non-finite values")
+    if times is not None:
+        if times.shape != (waypoints.shape[0],):
+            raise MicroflightError(f"--times: {times.size} times for {waypoints.shape[0]} "
+                                   "waypoints; give one time per waypoint")
+        if times[0] < 0:
+            raise MicroflightError(f"--times: starts at {times[0]:g} s; a flight starts at "
+                                   "t = 0, so the times must be >= 0")
+        for i in range(1, times.size):
+            if not times[i] > times[i - 1]:
+                raise MicroflightError(f"--times: must be strictly increasing, but time {i + 1} "
+                                       f"({times[i]:g} s) <= time {i} ({times[i - 1]:g} s)")
+    low, high = np.array(ARENA_LOW), np.array(ARENA_HIGH)
+    out = (waypoints[:, :3] < low) | (waypoints[:, :3] > high)
+    if np.any(out):
+        i = int(np.argmax(out.any(axis=1)))
+        return [f"waypoint {i + 1} {np.round(waypoints[i, :3], 4).tolist()} m lies outside "
+                f"the arena x, y in [{low[0]:g}, {high[0]:g}] m, z in [{low[2]:g}, "
+                f"{high[2]:g}] m: a flight there ends as a crash"]
+    return []
 
 
 def parse_bounds(text: str) -> dict[int, float]:
@@ -224,6 +327,10 @@ def run(args: argparse.Namespace) -> int:
     order = _order(args.order)
     if args.times is not None:
         times = _parse_rows(args.times, "--times").ravel()
+    source = "--waypoints" if args.waypoints is None or not Path(args.waypoints).is_file() \
+        else f"--waypoints: {args.waypoints}"
+    for warning in check_waypoints(np.asarray(waypoints, float), times, source):
+        print(f"microflight trajectory: warning: {warning}", file=sys.stderr)
     allocated = times is None
     v_max = DEFAULT_V_MAX if args.v_max is None else args.v_max
     if allocated:
