@@ -53,6 +53,8 @@ def test_bad_input_is_one_line_exit_2(capsys):
     assert main(["trajectory", "--waypoints", "0,0,0; 1,0,0", "--times", "0,0"]) == 2
     assert "times" in capsys.readouterr().err
     assert (
-        main(["trajectory", "--waypoints", "0;1;2", "--times", "0,1,2", "--bounds", "v=0.1"]) == 2
+        main(["trajectory", "--waypoints", "0,0,0; 1,0,0; 2,0,0", "--times", "0,1,2",
+              "--bounds", "v=0.1"]) == 2
     )
-    assert "osqp" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "osqp" in err and "the times are fixed" in err  # infeasible with the times given
