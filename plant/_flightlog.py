@@ -92,6 +92,14 @@ class FlightLog:
     controller_name: str = ""
     info: dict = dataclasses.field(default_factory=dict)
 
+    def __repr__(self) -> str:
+        """One line: who flew, how long, the outcome (the arrays are attributes, not printed)."""
+        who = " / ".join(n for n in (self.robot_name, self.controller_name) if n) or "flight"
+        span = f"{self.t.size} samples over {float(self.t[-1]):.3f} s" if self.t.size else \
+            "no samples"
+        end = f"crashed: {self.crash_reason}" if self.crashed else "not crashed"
+        return f"FlightLog({who}, {span}, {end})"
+
     # -- derived signals ------------------------------------------------------------------------
     @property
     def reference_position(self) -> np.ndarray:

@@ -462,3 +462,23 @@ def test_l11_trajectory_file_of_an_unknown_version_is_refused(tmp_path):
     early = tmp_path / "early.json"
     traj.shifted(-5.0).save(early)
     one_line_error(cli("fly", "--trajectory", early), "starts at t = -5 s")
+
+
+def test_l11_flightlog_repr_is_one_short_line():
+    import plant
+    from controllers import BeeCascaded
+    from trajgen import references as R
+
+    robot = plant.bee_plus_plus()
+    log = plant.simulate(robot, BeeCascaded(robot), R.hover((0, 0, 0.15)), 0.1, seed=0,
+                         compile=False)
+    text = repr(log)
+    assert "\n" not in text and len(text) < 120 and "array" not in text
+    assert text.startswith("FlightLog(Bee++ / BeeCascaded, ") and "not crashed" in text
+
+
+def test_l11_long_time_lists_are_abridged():
+    from experiments.cli.trajectory import _fmt_times
+
+    text = _fmt_times([float(i) for i in range(1000)])
+    assert text.count(",") < 12 and "(992 more)" in text and text.endswith("999]")
