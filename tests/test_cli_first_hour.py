@@ -482,3 +482,15 @@ def test_l11_long_time_lists_are_abridged():
 
     text = _fmt_times([float(i) for i in range(1000)])
     assert text.count(",") < 12 and "(992 more)" in text and text.endswith("999]")
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["fly", "yaw-sine", "--controller", "adaptive", "--duration", "0.2"],
+     "--controller adaptive: it leaves the yaw angle free"),
+    (["sweep", "--family", "yaw_sine", "--controller", "adaptive", "--samples", "1"],
+     "--controller adaptive: it leaves the yaw angle free"),
+    (["stability", "--plot", "m.png", "--no-linear"], "--plot: the figure shows the margins"),
+])
+def test_l7_meaningless_requests_are_explained(argv, needle, tmp_path):
+    one_line_error(cli(*argv, cwd=tmp_path), needle)
+    assert not (tmp_path / "m.png").exists()

@@ -128,6 +128,29 @@ def _print_log(log, label: str, robot=None) -> None:
     print(f"  crashed          {'yes: ' + str(log.crash_reason) if log.crashed else 'no'}")
 
 
+#: Built-in paths that command a yaw motion.
+YAW_PATHS = ("yaw-steps", "yaw-sine", "yaw-pointing")
+
+
+def _check_yaw(controller: str, scenario: str | None, ref) -> None:
+    """Refuse a yaw motion for a controller that leaves yaw free (its yaw error means nothing)."""
+    import numpy as np
+
+    from experiments import registry
+
+    if registry.controller(controller).tracks_yaw:
+        return
+    moves = scenario in YAW_PATHS
+    if getattr(ref, "dim", 0) == 4:
+        t = np.linspace(ref.times[0], ref.times[-1], 200)
+        moves = float(np.ptp(ref(t)[:, 3])) > 1e-6
+    if moves:
+        raise UserError(f"--controller {controller}: it leaves the yaw angle free "
+                        "(Chirarattananon et al. 2014, Sec. III), so a path with a yaw motion "
+                        "would report a meaningless yaw error; fly a path without yaw, or "
+                        "--controller cascaded")
+
+
 def run(args: argparse.Namespace) -> int:
     """Fly and print the errors; optionally draw the figures.
 
@@ -169,8 +192,10 @@ def run(args: argparse.Namespace) -> int:
         else:
             raise UserError(f"unknown scenario {args.scenario!r}; choose a paper scenario "
                             f"({', '.join(SCENARIOS)}) or a path ({', '.join(PATHS)})")
+        ctrl_key = args.controller or DEFAULT_CONTROLLER
+        _check_yaw(ctrl_key, args.scenario, ref)
         robot = make_robot(args.robot or DEFAULT_ROBOT)
-        ctrl = make_controller(args.controller or DEFAULT_CONTROLLER, robot)
+        ctrl = make_controller(ctrl_key, robot)
         log = plant.simulate(robot, ctrl, ref, duration, seed=args.seed,
                              **conditions.simulate_options(robot))
         _print_log(log, f"{label}: {robot.name} / {ctrl.name}, {conditions.sensing} sensing, "

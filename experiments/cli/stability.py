@@ -354,6 +354,9 @@ def run(args: argparse.Namespace) -> int:
     from experiments.registry import make_robot
 
     names = list(robot_names()) if args.robot == "all" else [args.robot]
+    if args.plot is not None and args.no_linear:
+        raise UserError("--plot: the figure shows the margins of the linearizations, which "
+                        "--no-linear skips; drop one of them")
     check_output(args.plot, "--plot", suffixes=FIGURE_SUFFIXES)
     if args.samples < 1 or args.roa_samples < 0:
         raise UserError("--samples must be >= 1 and --roa-samples >= 0")

@@ -6,6 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
+from experiments import registry
 from experiments.cli import UserError, check_output, positive_int
 from experiments.cli.flight_options import add_flight_options, flight_conditions
 from experiments.paths import FAMILIES
@@ -76,6 +77,10 @@ def run(args: argparse.Namespace) -> int:
     from experiments.sweep import sweep
 
     check_output(args.json, "--json")
+    if FAMILIES[args.family].error == "yaw" and not registry.controller(args.controller).tracks_yaw:
+        raise UserError(f"--controller {args.controller}: it leaves the yaw angle free, so the "
+                        f"{args.family} family's yaw error would mean nothing; choose another "
+                        "family or --controller cascaded")
     result = sweep(robot=args.robot, controller=args.controller, family_name=args.family,
                    level=args.level, samples=args.samples, vary=parse_vary(args.vary),
                    seed=args.seed, conditions=flight_conditions(args),
