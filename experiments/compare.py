@@ -276,8 +276,21 @@ MIN_POSITION_THRESHOLD = 0.005
 MIN_YAW_THRESHOLD = math.radians(5.0)
 
 
+def _latency_perturbation(robot_name: str, latency: float | None) -> tuple:
+    """``FlightSpec.perturbation`` that sets the sensing latency to ``latency`` (s)."""
+    if latency is None:
+        return ()
+    if not (math.isfinite(latency) and latency >= 0):
+        raise MicroflightError(f"latency: must be finite and >= 0 s, got {latency}")
+    nominal = make_robot(robot_name).sensing.latency
+    if nominal <= 0:
+        raise MicroflightError(f"latency: robot {robot_name!r} has no nominal latency to scale")
+    return (("latency", latency / nominal),)
+
+
 def flyable_pairs(robots: Sequence[str], controllers: Sequence[str],
-                  conditions: FlightConditions = FlightConditions(), seed: int = 0):
+                  conditions: FlightConditions = FlightConditions(), seed: int = 0,
+                  latency: float | None = None):
     """Hover check of every pair: ``(flyable, skipped, baselines)``.
 
     Each pair hovers at [0, 0, 15] cm for ``experiments.paths.FLIGHT_TIME`` s; pairs that crash
@@ -292,6 +305,9 @@ def flyable_pairs(robots: Sequence[str], controllers: Sequence[str],
         Sensing and disturbances of the hover.
     seed : int
         Seed of the hover flights.
+    latency : float, optional
+        Replaces the robots' sensing latency (s); the controllers stay designed for the
+        nominal robot.
 
     Returns
     -------
@@ -300,12 +316,13 @@ def flyable_pairs(robots: Sequence[str], controllers: Sequence[str],
         as ``(robot, controller, reason)``, and ``pair -> (rms_position, rms_yaw)``.
     """
     import plant
+    from experiments.batch import perturbed_robot
     from experiments.paths import FLIGHT_TIME, SETTLE
     from trajgen import references
 
     ok, skipped, baselines = [], [], {}
     for r in robots:
-        robot = make_robot(r)
+        robot = perturbed_robot(r, _latency_perturbation(r, latency))
         for c in controllers:
             try:
                 ctrl = nominal_controller(r, c)
@@ -343,6 +360,7 @@ def compare(
     progress: Callable[[int, int], None] | None = None,
     trajectory=None,
     speeds: Sequence[float] | None = None,
+    latency: float | None = None,
 ) -> CompareResult:
     """Fly the controllers on each robot over families of increasingly aggressive paths.
 
@@ -373,6 +391,9 @@ def compare(
         ``"trajectory"``.
     speeds : sequence of float, optional
         Speed factors of ``trajectory`` (default :data:`experiments.paths.DEFAULT_SPEEDS`).
+    latency : float, optional
+        Motion-capture latency (s) flown instead of each robot's own (the controllers stay
+        designed for the nominal robot).
 
     Returns
     -------
@@ -405,13 +426,14 @@ def compare(
         raise MicroflightError("seeds: at least one seed is needed")
     if not (math.isfinite(factor) and factor > 1):
         raise MicroflightError(f"factor: must be a number above 1, got {factor}")
-    pairs, skipped, baselines = flyable_pairs(robots, controllers, conditions)
+    pairs, skipped, baselines = flyable_pairs(robots, controllers, conditions, latency=latency)
     for r, c in pairs:
         if not registry.controller(c).tracks_yaw and any(f.error == "yaw" for f in fams):
             skipped.append((r, c, "yaw family not flown: the controller leaves the yaw angle "
                                   "free (Chirarattananon et al. 2014, Sec. III)"))
     specs = [
-        FlightSpec(r, c, f.name, float(lv), s, conditions, path=extra.get(f.name))
+        FlightSpec(r, c, f.name, float(lv), s, conditions,
+                   perturbation=_latency_perturbation(r, latency), path=extra.get(f.name))
         for r, c in pairs
         for f in fams
         if registry.controller(c).tracks_yaw or f.error != "yaw"

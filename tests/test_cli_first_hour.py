@@ -494,3 +494,39 @@ def test_l11_long_time_lists_are_abridged():
 def test_l7_meaningless_requests_are_explained(argv, needle, tmp_path):
     one_line_error(cli(*argv, cwd=tmp_path), needle)
     assert not (tmp_path / "m.png").exists()
+
+
+def test_also_fly_log_wind_and_gains(tmp_path):
+    """fly --log keeps the flight (npz: every array; csv: a row per sample); --wind pushes the
+    robot downwind (F = drag (wind - v), +x here); --gains FILE is applied and checked."""
+
+    import plant
+
+    npz = tmp_path / "out" / "flight.npz"
+    proc = cli("fly", "hover", "--duration", "0.4", "--ideal", "--disturbances", "none",
+               "--wind", "1,0,0", "--log", npz)
+    assert proc.returncode == 0, proc.stderr
+    assert f"log: {npz}" in proc.stdout and "wind 1,0,0 m/s" in proc.stdout
+    log = plant.FlightLog.load(npz)
+    err = log.position_error[log.t > 0.1]
+    assert err[:, 0].mean() > 1e-3 and abs(err[:, 1]).max() < 1e-6  # downwind, no side drift
+    gains = _write(tmp_path, "g.json", '{"kp": [0.002, 0.002, 0.002]}')
+    csv = tmp_path / "flight.csv"
+    proc = cli("fly", "hover", "--duration", "0.2", "--gains", gains, "--log", csv)
+    assert proc.returncode == 0, proc.stderr
+    assert csv.read_text().splitlines()[0].startswith("t,p_x,p_y,p_z")
+    one_line_error(cli("fly", "hover", "--gains", _write(tmp_path, "b.json", '{"kpp": 1}')),
+                   "unknown field")
+    one_line_error(cli("fly", "hover", "--latency", "-1"), "--latency: must be")
+    one_line_error(cli("fly", "hover", "--log", tmp_path / "f.txt"), "--log:")
+
+
+def test_also_compare_latency_replaces_the_robots_latency():
+    from experiments.batch import perturbed_robot
+    from experiments.compare import _latency_perturbation
+    from experiments.registry import make_robot
+
+    pert = _latency_perturbation("robobee", 0.03)
+    assert perturbed_robot("robobee", pert).sensing.latency == pytest.approx(0.03)
+    assert make_robot("robobee").sensing.latency != pytest.approx(0.03)
+    assert "--latency MS" in cli("compare", "--help").stdout

@@ -46,6 +46,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=Path("out"),
                    help="folder for compare.png, compare.json, compare.txt (default out/)")
     p.add_argument("--no-figure", action="store_true", help="skip the figure")
+    from experiments.cli import _conditions as C
+
+    C.add_latency(p)
 
 
 def parse_levels(items: list[str]) -> dict[str, tuple[float, ...]]:
@@ -101,6 +104,9 @@ def run(args: argparse.Namespace) -> int:
     levels.update(parse_levels(args.levels))
     seeds = range(1 if args.quick else args.seeds)
     speeds = _speeds(args.speeds)
+    from experiments.cli._conditions import latency_seconds
+
+    latency = latency_seconds(args.latency)
     if speeds is not None and args.trajectory is None:
         raise UserError("--speeds: give --trajectory FILE to fly at these speeds")
     trajectory = None
@@ -114,7 +120,7 @@ def run(args: argparse.Namespace) -> int:
                      levels=levels, seeds=seeds, conditions=flight_conditions(args),
                      workers=args.workers,
                      progress=stderr_progress("compare"), trajectory=trajectory,
-                     speeds=speeds)
+                     speeds=speeds, latency=latency)
     table = result.table()
     print(table)
     (args.out / "compare.txt").write_text(table + "\n")

@@ -52,6 +52,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--animate", type=Path, default=None, metavar="FILE",
                    help="write an animation of the flight to FILE (.gif, or .mp4 with the "
                         "video extra)")
+    p.add_argument("--log", type=Path, default=None, metavar="FILE",
+                   help="keep the flight: FILE.npz (every array; plant.FlightLog.load reads it) "
+                   "or FILE.csv (one row per sample)")
+    from experiments.cli import _conditions as C
+
+    C.add_gains(p)
+    C.add_wind(p)
+    C.add_latency(p)
 
 
 def _reference(args):
@@ -167,10 +175,21 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--duration: must be positive, got {args.duration}")
     conditions = flight_conditions(args)
     check_output(args.plot, "--plot", suffixes=(*FIGURE_SUFFIXES, ""))
+    check_output(args.log, "--log", suffixes=(".npz", ".csv"))
+    check_output(args.animate, "--animate", suffixes=(".gif", ".mp4"))
+    from experiments.cli import _conditions as C
+
+    wind = C.wind_vector(args.wind)
+    C.latency_seconds(args.latency)
     if args.scenario in SCENARIOS:
         if args.robot or args.controller or args.duration:
             raise UserError(f"{args.scenario} is a paper scenario with its own robot, controller "
                             "and duration; use a built-in path or --trajectory to choose them")
+        given = [o for o, v in (("--gains", args.gains), ("--wind", args.wind),
+                                ("--latency", args.latency)) if v is not None]
+        if given:
+            raise UserError(f"{args.scenario} is a paper scenario flown as in the paper; "
+                            f"{', '.join(given)} apply to a built-in path or --trajectory")
         result = run_scenario(args.scenario, conditions=conditions)
         log = result.logs[0]
         _print_log(log, f"{result.description}: {result.robot} / {result.controller}, "
@@ -194,12 +213,22 @@ def run(args: argparse.Namespace) -> int:
                             f"({', '.join(SCENARIOS)}) or a path ({', '.join(PATHS)})")
         ctrl_key = args.controller or DEFAULT_CONTROLLER
         _check_yaw(ctrl_key, args.scenario, ref)
-        robot = make_robot(args.robot or DEFAULT_ROBOT)
-        ctrl = make_controller(ctrl_key, robot)
-        log = plant.simulate(robot, ctrl, ref, duration, seed=args.seed,
-                             **conditions.simulate_options(robot))
+        nominal = make_robot(args.robot or DEFAULT_ROBOT)
+        ctrl = make_controller(ctrl_key, nominal)
+        gains = C.load_gains(args.gains, ctrl.gains)
+        if gains is not None:
+            ctrl = make_controller(ctrl_key, nominal, gains=gains)
+        # the controller is designed for the nominal robot; --latency changes what it flies
+        robot = C.with_latency(nominal, args.latency)
+        options = conditions.simulate_options(robot)
+        options["disturbances"] = C.with_wind(options["disturbances"], wind)
+        log = plant.simulate(robot, ctrl, ref, duration, seed=args.seed, **options)
+        extra = "".join(f", {k} {v}" for k, v, in (
+            ("gains", args.gains), ("wind", f"{args.wind} m/s" if args.wind else None),
+            ("latency", f"{args.latency:g} ms" if args.latency is not None else None))
+            if v is not None)
         _print_log(log, f"{label}: {robot.name} / {ctrl.name}, {conditions.sensing} sensing, "
-                   f"seed {args.seed}", robot)
+                   f"seed {args.seed}{extra}", robot)
     if args.plot is not None:
         from experiments.figures import plot_attitude, plot_path_3d, save
 
@@ -208,4 +237,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"figures: {path}, {att}")
     if args.animate is not None:
         print(f"animation: {log.animate(args.animate, fps=15)}")
+    if args.log is not None:
+        written = log.to_npz(args.log) if args.log.suffix == ".npz" else log.to_csv(args.log)
+        print(f"log: {written}")
     return 0
