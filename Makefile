@@ -7,7 +7,7 @@ export MPLBACKEND := Agg
 # One BLAS thread: the matrices here are small, and threaded OpenBLAS on 2 busy cores is far slower.
 export OPENBLAS_NUM_THREADS := 1
 
-.PHONY: test demo lint bench clean docs docs-check
+.PHONY: test demo lint bench clean docs docs-check notebooks
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -26,6 +26,14 @@ $(VENV)/.installed: pyproject.toml | $(BIN)/python
 test: $(VENV)/.dev-installed
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest
+
+$(VENV)/.notebooks-installed: pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e '.[notebooks]'
+	touch $@
+
+# JupyterLab on the notebooks, figures inline (the Agg backend exported above is for CI only).
+notebooks: $(VENV)/.notebooks-installed
+	env -u MPLBACKEND $(BIN)/jupyter lab notebooks/
 
 demo: $(VENV)/.installed
 	$(BIN)/microflight compare

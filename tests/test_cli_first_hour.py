@@ -530,3 +530,18 @@ def test_also_compare_latency_replaces_the_robots_latency():
     assert perturbed_robot("robobee", pert).sensing.latency == pytest.approx(0.03)
     assert make_robot("robobee").sensing.latency != pytest.approx(0.03)
     assert "--latency MS" in cli("compare", "--help").stdout
+
+
+def test_also_notebooks_extra_and_make_target():
+    import shutil
+    import tomllib
+
+    extras = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"][
+        "optional-dependencies"]
+    assert any(d.startswith("jupyterlab") for d in extras["notebooks"])
+    if shutil.which("make") is None:
+        pytest.skip("make not installed")
+    dry = subprocess.run(["make", "-n", "notebooks"], cwd=ROOT, capture_output=True, text=True)
+    assert dry.returncode == 0, dry.stderr
+    assert "'.[notebooks]'" in dry.stdout
+    assert "env -u MPLBACKEND" in dry.stdout and "jupyter lab notebooks/" in dry.stdout
