@@ -14,6 +14,7 @@ deg (paper units at the edge).
 from __future__ import annotations
 
 import math
+import textwrap
 from pathlib import Path
 
 import matplotlib.pyplot as plt
@@ -26,6 +27,16 @@ REF_COLOR = "tab:red"
 FLIGHT_COLOR = "tab:blue"
 CM = 100.0
 DEG = 180.0 / math.pi
+
+
+def _title(log, title: str, default: str) -> str:
+    """Every flight figure names its robot and controller (and the caller's label: seed, ...)."""
+    who = " / ".join(n for n in (getattr(log, "robot_name", ""),
+                                 getattr(log, "controller_name", "")) if n)
+    text = title or default
+    if who and getattr(log, "robot_name", "") not in text:
+        text = f"{who}: {text}"
+    return textwrap.fill(text, 90)
 
 
 def plot_path_3d(log, *, title: str = "", t0: float | None = None, t1: float | None = None):
@@ -63,7 +74,7 @@ def plot_path_3d(log, *, title: str = "", t0: float | None = None, t1: float | N
                 lw=0.8)
     ax.set(xlim=(lo[0], hi[0]), ylim=(lo[1], hi[1]), zlim=(lo[2], hi[2]),
            xlabel="x (cm)", ylabel="y (cm)", zlabel="z (cm)")
-    ax.set_title(title or "3-D path: reference (red), flight (blue)")
+    ax.set_title(_title(log, title, "3-D path: reference (red), flight (blue)"), fontsize=9)
     axes = [fig.add_subplot(6, 1, 4 + i) for i in range(3)]
     for i, a in enumerate(axes):
         a.plot(t, r[:, i], color=REF_COLOR, lw=1.2, label="reference")
@@ -98,7 +109,7 @@ def plot_attitude(log, *, title: str = ""):
                  label="reference")
     axes[2].legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("t (s)")
-    axes[0].set_title(title or "attitude")
+    axes[0].set_title(_title(log, title, "attitude"), fontsize=9)
     _mark_crash(log, axes)
     fig.tight_layout()
     return fig
@@ -131,7 +142,7 @@ def plot_yaw(log, *, title: str = "", t0: float | None = None):
     if t0 is not None:
         for ax in (a, b):
             ax.axvline(t0, color="0.5", ls=":", lw=1)
-    a.set_title(title or "yaw tracking")
+    a.set_title(_title(log, title, "yaw tracking"), fontsize=9)
     _mark_crash(log, (a, b))
     fig.tight_layout()
     return fig
@@ -151,8 +162,8 @@ def plot_compare(result):
         What :func:`experiments.compare` returned.
     """
     fams = result.families
-    fig, axes = plt.subplots(4, len(fams), figsize=(4.2 * len(fams), 9.0), squeeze=False,
-                             sharex="col")
+    fig, axes = plt.subplots(4, len(fams), figsize=(max(4.2 * len(fams), 6.5), 9.0),
+                             squeeze=False, sharex="col", layout="constrained")
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for j, f in enumerate(fams):
         fam = result.family(f)
@@ -192,12 +203,13 @@ def plot_compare(result):
         for i in range(4):
             axes[i, j].grid(alpha=0.3)
     axes[0, 0].legend(fontsize=8, loc="upper left")
-    fig.suptitle("Controllers on increasingly aggressive paths "
-                 f"({len(result.seeds)} seed{'s' if len(result.seeds) != 1 else ''}, "
-                 f"{result.sensing} sensing, disturbances: "
-                 f"{result.disturbances})\ndash-dot: degradation threshold, dotted: degrades, "
-                 "dashed: breaks down (>= 50 % crashes)")
-    fig.tight_layout()
+    width = int(11 * fig.get_figwidth())  # characters that fit at 10 pt: never clipped
+    head = ("Controllers on increasingly aggressive paths "
+            f"({len(result.seeds)} seed{'s' if len(result.seeds) != 1 else ''}, "
+            f"{result.sensing} sensing, disturbances: {result.disturbances})")
+    legend = ("dash-dot: degradation threshold, dotted: degrades, dashed: breaks down "
+              "(>= 50 % crashes)")
+    fig.suptitle(textwrap.fill(head, width) + "\n" + textwrap.fill(legend, width), fontsize=10)
     return fig
 
 

@@ -545,3 +545,54 @@ def test_also_notebooks_extra_and_make_target():
     assert dry.returncode == 0, dry.stderr
     assert "'.[notebooks]'" in dry.stdout
     assert "env -u MPLBACKEND" in dry.stdout and "jupyter lab notebooks/" in dry.stdout
+
+
+def test_l10_trajectory_figure_units_and_yaw_on_its_own_axis():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import numpy as np
+
+    import trajgen
+
+    wp = np.array([[0, 0, 0.15, 0.0], [0.1, 0, 0.15, 1.0], [0.2, 0.05, 0.15, 0.5]])
+    fig = trajgen.min_snap(wp, [0.0, 1.0, 2.0]).plot()
+    labels = [a.get_ylabel() for a in fig.axes]
+    assert "velocity (m/s)" in labels and "acceleration (m/s^2)" in labels
+    assert "yaw (rad/s)" in labels  # yaw on a twin axis with its own unit
+    for a in fig.axes:
+        names = [ln.get_label() for ln in a.get_lines()]
+        assert not ("yaw" in names and "x" in names)  # never on the x/y/z axes
+
+
+def _fake_compare_result():
+    from experiments.compare import ComparePoint, CompareResult
+
+    key = ("bee++", "cascaded")
+    pts = [ComparePoint("bee++", "cascaded", "infinity", lv, 0.1 * lv, 0.02, 0.03, 0.0, 0.1, 0.0, 1)
+           for lv in (1.0, 2.0)]
+    return CompareResult(pts, [], [key], [], ("infinity",), (0,), "realistic", "lab", 2.0,
+                         {key: (0.02, 0.05)},
+                         breakdowns={(*key, "infinity"): None},
+                         degradations={(*key, "infinity"): None})
+
+
+def test_l10_flight_and_compare_titles_name_everything_and_fit():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import plant
+    from controllers import BeeCascaded
+    from experiments.figures import plot_attitude, plot_compare, plot_path_3d
+    from trajgen import references as R
+
+    robot = plant.bee_plus_plus()
+    log = plant.simulate(robot, BeeCascaded(robot), R.hover((0, 0, 0.15)), 0.05, seed=3,
+                         compile=False)
+    for fig in (plot_path_3d(log, title="hover, seed 3"), plot_attitude(log, title="seed 3")):
+        title = fig.axes[0].get_title()
+        assert "Bee++ / BeeCascaded" in title and "seed 3" in title
+    fig = plot_compare(_fake_compare_result())
+    fig.canvas.draw()
+    box = fig._suptitle.get_window_extent()
+    assert box.x0 >= 0 and box.x1 <= fig.bbox.x1 and box.y1 <= fig.bbox.y1  # not clipped

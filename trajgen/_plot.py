@@ -8,6 +8,11 @@ _NAMES = ("position", "velocity", "acceleration", "jerk", "snap")
 _AXES = ("x", "y", "z", "yaw")
 
 
+def _unit(base: str, r: int) -> str:
+    """``m``, ``m/s``, ``m/s^2``, ... for the r-th derivative."""
+    return base if r == 0 else f"{base}/s" if r == 1 else f"{base}/s^{r}"
+
+
 def plot_trajectory(traj, *, dt: float | None = None, max_derivative: int = 2, waypoints=True):
     """Figure with the 3-D path (or value against time for dim < 3) and derivatives 0..max."""
     import matplotlib.pyplot as plt
@@ -33,18 +38,28 @@ def plot_trajectory(traj, *, dt: float | None = None, max_derivative: int = 2, w
     else:
         ax = fig.add_subplot(grid[:, 0])
         ax.plot(values[0, :, 0], values[0, :, -1] if traj.dim > 1 else t, lw=1.5)
-        ax.set_xlabel("axis 0")
+        ax.set_xlabel("value (axis 0)")
     ax.set_title("path")
+    yaw = traj.dim == 4  # x, y, z (m) and yaw (rad): yaw on its own axis, with its own unit
     for r in range(rows):
         a = fig.add_subplot(grid[r, 1])
-        for j in range(traj.dim):
+        for j in range(3 if yaw else traj.dim):
             a.plot(t, values[r, :, j], label=_AXES[j] if j < 4 else str(j))
         for tk in traj.times:
             a.axvline(tk, color="0.85", lw=0.5, zorder=0)
-        a.set_ylabel(_NAMES[r])
+        a.set_ylabel(f"{_NAMES[r]} ({_unit('m', r)})", fontsize="small")
+        lines, labels = a.get_legend_handles_labels()
+        if yaw:
+            b = a.twinx()
+            b.plot(t, values[r, :, 3], color="C3", ls="--", lw=1.0, label="yaw")
+            b.set_ylabel(f"yaw ({_unit('rad', r)})", fontsize="small", color="C3")
+            more, names = b.get_legend_handles_labels()
+            lines, labels = lines + more, labels + names
         if r == 0:
-            a.legend(loc="best", fontsize="small")
+            a.legend(lines, labels, loc="best", fontsize="small")
         if r == rows - 1:
             a.set_xlabel("t (s)")
+        else:
+            a.tick_params(labelbottom=False)
     fig.tight_layout()
     return fig

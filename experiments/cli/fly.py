@@ -192,8 +192,9 @@ def run(args: argparse.Namespace) -> int:
                             f"{', '.join(given)} apply to a built-in path or --trajectory")
         result = run_scenario(args.scenario, conditions=conditions)
         log = result.logs[0]
-        _print_log(log, f"{result.description}: {result.robot} / {result.controller}, "
+        heading = (f"{result.description}: {result.robot} / {result.controller}, "
                    f"{conditions.sensing} sensing, seed {result.seeds[0]}")
+        _print_log(log, heading)
         for m in result.metrics.values():
             paper = "" if m.paper is None else f"   (paper: {m.paper.value:g} {m.paper.unit})"
             print(f"  {m.name:22s} {m.ours:8.2f} {m.unit}{paper}")
@@ -227,13 +228,15 @@ def run(args: argparse.Namespace) -> int:
             ("gains", args.gains), ("wind", f"{args.wind} m/s" if args.wind else None),
             ("latency", f"{args.latency:g} ms" if args.latency is not None else None))
             if v is not None)
-        _print_log(log, f"{label}: {robot.name} / {ctrl.name}, {conditions.sensing} sensing, "
-                   f"seed {args.seed}{extra}", robot)
+        heading = (f"{label}: {robot.name} / {ctrl.name}, {conditions.sensing} sensing, "
+                   f"seed {args.seed}{extra}")
+        _print_log(log, heading, robot)
     if args.plot is not None:
         from experiments.figures import plot_attitude, plot_path_3d, save
 
-        path = save(plot_path_3d(log), args.plot)
-        att = save(plot_attitude(log), path.with_name(path.stem + "_attitude" + path.suffix))
+        path = save(plot_path_3d(log, title=heading), args.plot)
+        att = save(plot_attitude(log, title=heading),
+                   path.with_name(path.stem + "_attitude" + path.suffix))
         print(f"figures: {path}, {att}")
     if args.animate is not None:
         print(f"animation: {log.animate(args.animate, fps=15)}")
