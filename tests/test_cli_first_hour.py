@@ -571,8 +571,11 @@ def _fake_compare_result():
     key = ("bee++", "cascaded")
     pts = [ComparePoint("bee++", "cascaded", "infinity", lv, 0.1 * lv, 0.02, 0.03, 0.0, 0.1, 0.0, 1)
            for lv in (1.0, 2.0)]
-    return CompareResult(pts, [], [key], [], ("infinity",), (0,), "realistic", "lab", 2.0,
-                         {key: (0.02, 0.05)},
+    from experiments.conditions import FlightConditions
+
+    return CompareResult(points=pts, summaries=[], pairs=[key], skipped=[],
+                         families=("infinity",), seeds=(0,), conditions=FlightConditions(),
+                         factor=2.0, baselines={key: (0.02, 0.05)},
                          breakdowns={(*key, "infinity"): None},
                          degradations={(*key, "infinity"): None})
 
