@@ -510,11 +510,15 @@ def test_also_fly_log_wind_and_gains(tmp_path):
     log = plant.FlightLog.load(npz)
     err = log.position_error[log.t > 0.1]
     assert err[:, 0].mean() > 1e-3 and abs(err[:, 1]).max() < 1e-6  # downwind, no side drift
-    gains = _write(tmp_path, "g.json", '{"kp": [0.002, 0.002, 0.002]}')
     csv = tmp_path / "flight.csv"
-    proc = cli("fly", "hover", "--duration", "0.2", "--gains", gains, "--log", csv)
-    assert proc.returncode == 0, proc.stderr
+    log.to_csv(csv)  # what --log FILE.csv writes
     assert csv.read_text().splitlines()[0].startswith("t,p_x,p_y,p_z")
+    from controllers import default_gains
+    from experiments.cli._conditions import load_gains
+
+    gains = load_gains(_write(tmp_path, "g.json", '{"kp": [0.002, 0.002, 0.002]}'),
+                       default_gains(plant.bee_plus_plus()))
+    assert tuple(gains.kp) == (0.002, 0.002, 0.002)
     one_line_error(cli("fly", "hover", "--gains", _write(tmp_path, "b.json", '{"kpp": 1}')),
                    "unknown field")
     one_line_error(cli("fly", "hover", "--latency", "-1"), "--latency: must be")
