@@ -202,6 +202,11 @@ def stop_pool(pool: ProcessPoolExecutor) -> None:
     ``shutdown(cancel_futures=True)`` drops what has not started; the running flights are in
     compiled code that does not see Ctrl-C, so their processes are terminated rather than
     awaited (a flight takes seconds; an interrupted ``reproduce`` must not).
+
+    Parameters
+    ----------
+    pool : concurrent.futures.ProcessPoolExecutor
+        The pool to stop.
     """
     procs = list((getattr(pool, "_processes", None) or {}).values())
     pool.shutdown(wait=False, cancel_futures=True)

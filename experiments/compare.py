@@ -129,7 +129,18 @@ class CompareResult:
     extra_families: dict[str, PathFamily] = field(default_factory=dict)
 
     def family(self, name: str) -> PathFamily:
-        """The family called ``name``: built in, or one's own trajectory flown here."""
+        """The family called ``name``: built in, or one's own trajectory flown here.
+
+        Parameters
+        ----------
+        name : str
+            The family's name.
+
+        Returns
+        -------
+        PathFamily
+            The family.
+        """
         return self.extra_families.get(name) or family(name)
 
     @property

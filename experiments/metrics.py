@@ -247,9 +247,19 @@ def max_yaw_error(log, t0=None, t1=None) -> float:
 class CommandExcess:
     """How far a flight's torque command went beyond what the actuators can produce.
 
-    ``ratio`` is the largest ``|tau_i| / max_torque_i`` over the samples and axes (above 1: the
-    command could not be produced, the actuators saturated), on body ``axis`` (0, 1, 2) at time
-    ``t`` (s); ``command`` is that torque (N m) and ``limit`` the axis's limit (N m).
+    Parameters
+    ----------
+    ratio : float
+        Largest ``|tau_i| / max_torque_i`` over the samples and axes (above 1: the command could
+        not be produced, the actuators saturated).
+    axis : int
+        Body axis (0, 1, 2) of that peak.
+    t : float
+        Its time (s).
+    command : float
+        That torque command's magnitude (N m).
+    limit : float
+        The axis's torque limit (N m).
     """
 
     ratio: float
@@ -265,6 +275,20 @@ def command_excess(log, robot, t0: float | None = None, t1: float | None = None)
     A command far beyond the actuators is saturation even where it lasts one sample (a
     vanishing trajectory segment's feedforward): the RMS of the command and the fraction of
     saturated steps both hide it, this does not.
+
+    Parameters
+    ----------
+    log : plant.FlightLog
+        The flight.
+    robot : plant.Robot
+        The robot flown (its ``max_torque``).
+    t0, t1 : float, optional
+        Window (s).
+
+    Returns
+    -------
+    CommandExcess
+        The peak and where it happened.
     """
     m = window(log.t, t0, t1)
     limit = np.asarray(robot.max_torque, float)

@@ -41,8 +41,13 @@ _INTERRUPTED = ("User_Requested_Stop", "NonIpopt_Exception_Thrown")
 class TimeLimitError(MicroflightError):
     """:func:`fastest_feasible` found no answer within its ``time_limit``.
 
-    ``bracket`` is ``(infeasible, feasible)``: the longest duration known infeasible and the
-    shortest known feasible (s; ``None`` where none is known yet).
+    Parameters
+    ----------
+    message : str
+        What happened, with the bracket found so far.
+    bracket : tuple
+        ``(infeasible, feasible)``: the longest duration known infeasible and the shortest known
+        feasible (s; ``None`` where none is known yet).
     """
 
     def __init__(self, message: str, bracket: tuple[float | None, float | None]):

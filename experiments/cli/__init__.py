@@ -60,7 +60,23 @@ def check_output(path: Path | None, option: str, *, folder: bool = False,
     A file path must not be an existing folder and must end with one of ``suffixes`` (when
     given); a folder path must not be an existing file. The folder (the path itself or the
     file's parent) is created, and a scratch file is written and removed there to prove it is
-    writable. Returns ``path``; ``None`` passes.
+    writable.
+
+    Parameters
+    ----------
+    path : pathlib.Path or None
+        The output path (``None``: nothing to check).
+    option : str
+        The option's name, for the message (``"--out"``).
+    folder : bool
+        ``path`` is a folder (else a file).
+    suffixes : sequence of str, optional
+        Allowed file suffixes (lower case, with the dot; ``""`` allows none).
+
+    Returns
+    -------
+    pathlib.Path or None
+        ``path``.
     """
     if path is None:
         return None

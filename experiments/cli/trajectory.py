@@ -171,7 +171,21 @@ def read_waypoints(spec: str) -> tuple[np.ndarray, np.ndarray | None]:
 def check_waypoints(waypoints: np.ndarray, times: np.ndarray | None,
                     source: str = "--waypoints") -> list[str]:
     """Validate up front (L4): columns x, y, z[, yaw], times matching, starting at t >= 0.
-    Returns warnings (waypoints outside the arena).  ``source`` names where they came from."""
+
+    Parameters
+    ----------
+    waypoints : (N+1, D) array
+        The waypoints read.
+    times : (N+1,) array or None
+        Their times, when given.
+    source : str
+        Where they came from, for the messages.
+
+    Returns
+    -------
+    list of str
+        Warnings (a waypoint outside the arena).
+    """
     from plant.parameters import ARENA_HIGH, ARENA_LOW
 
     cols = waypoints.shape[1]
