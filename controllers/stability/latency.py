@@ -127,6 +127,7 @@ def latency_limit(robot, make_controller, *, max_latency: float = 0.06, substeps
 def plot_latency_sweep(sweep: list[ClosedLoopLinearization], path,
                        axes=("x", "y", "z", "yaw", "roll|xy open")) -> None:
     """Phase and delay margins against latency (one line per loop), written to ``path``.
+
     Latencies at which the loop is unstable have no margins: marked "unstable", not plotted.
 
     Parameters

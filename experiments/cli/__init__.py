@@ -176,6 +176,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     purpose, :class:`UserError` included) and an :class:`OSError` on a path the user gave become
     one line on stderr and exit status 2; Ctrl-C is one line and exit status 130. Any other
     exception is a bug and shows its traceback.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The exit status.
     """
     cmd = "microflight"
     try:
