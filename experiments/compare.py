@@ -111,6 +111,9 @@ class CompareResult:
         Seconds the comparison took.
     breakdowns, degradations : dict
         ``(robot, controller, family) -> level`` (``None``: never).
+    extra_families : dict
+        ``name -> PathFamily`` of the families flown that are not built in (one's own
+        trajectory, :func:`experiments.paths.trajectory_family`).
     """
 
     points: list[ComparePoint]
@@ -125,7 +128,6 @@ class CompareResult:
     wall_time: float = 0.0
     breakdowns: dict[tuple[str, str, str], float | None] = field(default_factory=dict)
     degradations: dict[tuple[str, str, str], float | None] = field(default_factory=dict)
-    #: Families flown that are not built in (one's own trajectory), by name.
     extra_families: dict[str, PathFamily] = field(default_factory=dict)
 
     def family(self, name: str) -> PathFamily:
