@@ -54,7 +54,26 @@ def solve_hermite(spec: ProblemSpec) -> tuple[np.ndarray, np.ndarray]:
     right-hand sides are built in LAPACK's (column-major) layout so that nothing is copied on
     the way in.
 
-    Returns ``(coefficients (N, 2m, D), z (N+1, m, D))``.
+    Parameters
+    ----------
+    spec : ProblemSpec
+        The checked problem (``trajgen._validate.ProblemSpec``): waypoints (N+1, D), times
+        (N+1,) in s and cost order ``m``, of Hermite type (degree ``2m-1``, continuity
+        ``m-1..2m-2``, end derivatives ``<= m-1``; see ``ProblemSpec.is_hermite``).
+
+    Returns
+    -------
+    coefficients : (N, 2m, D) array
+        Monomial coefficients of each segment in normalized time ``s`` in [0, 1] (as
+        :class:`trajgen.PiecewisePolynomial` takes them), in the waypoints' length unit.
+    z : (N+1, m, D) array
+        The optimal scaled knot derivatives ``z[k, r] = T^r d^r p/dt^r`` at knot ``k``
+        (``z[:, 0]`` are the waypoints), ``T`` the mean duration.
+
+    Raises
+    ------
+    microflight.MicroflightError
+        The banded system is not positive definite or the solve is not finite.
     """
     n, m, dim = spec.num_segments, spec.order, spec.dim
     h = np.diff(spec.times)
@@ -212,6 +231,22 @@ def hermite_coefficients(z: np.ndarray, alpha: np.ndarray, order: int) -> np.nda
     ``c_i = Binv [S_i z_i; S_i z_{i+1}]`` with ``S_i = diag(alpha_i^r)``, computed block by
     block as products of shape (B*D, 2m) x (2m, 2m); the result is returned as a transposed
     view (no copy of the largest array).
+
+    Parameters
+    ----------
+    z : (N+1, m, D) array
+        Scaled knot derivatives ``z[k, r] = T^r d^r p/dt^r`` at knot ``k``, r = 0..m-1
+        (``z[:, 0]`` the positions), ``T`` the time unit of ``alpha``.
+    alpha : (N,) array
+        Segment durations in units of ``T``, ``alpha_i = h_i / T``.
+    order : int
+        ``m``: the number of derivatives per knot; the segments have degree ``2m - 1``.
+
+    Returns
+    -------
+    (N, 2m, D) array
+        Monomial coefficients of each segment in normalized time ``s`` in [0, 1], a
+        transposed (non-contiguous) view.
     """
     with blas_single_thread(alpha.size):
         return _coefficients_from_zt(z.transpose(0, 2, 1), alpha, order)
@@ -223,6 +258,23 @@ def hermite_cost_gradient(spec: ProblemSpec, z: np.ndarray) -> tuple[float, np.n
     By the envelope theorem the derivative of the optimal cost is the partial derivative of the
     cost at the optimal knot derivatives ``z`` (whose fixed entries do not depend on ``h``):
     ``J = T^(1-2m) sum_i sum_ab G_ab alpha_i^p_ab z_a z_b`` with ``alpha_i = h_i / T``.
+
+    Parameters
+    ----------
+    spec : ProblemSpec
+        The checked Hermite-type problem (``trajgen._validate.ProblemSpec``) that ``z`` solves:
+        times (N+1,) in s and cost order ``m``.
+    z : (N+1, m, D) array
+        The optimal scaled knot derivatives of ``spec``, ``z[k, r] = T^r d^r p/dt^r`` with
+        ``T`` the mean duration, as returned by :func:`solve_hermite`.
+
+    Returns
+    -------
+    cost : float
+        The optimal cost ``sum over axes and segments of int (d^m p/dt^m)^2 dt`` (length
+        unit squared per s^(2m-1)).
+    gradient : (N,) array
+        Its derivative with respect to each segment duration ``h_i`` (cost unit per s).
     """
     m = spec.order
     h = np.diff(spec.times)
@@ -245,7 +297,30 @@ class SingularProblemError(MicroflightError):
 
 
 def solve_kkt(spec: ProblemSpec) -> tuple[np.ndarray, np.ndarray]:
-    """Sparse-LU solve of the KKT system. Returns ``(coefficients (N, d+1, D), multipliers)``."""
+    """Sparse-LU solve of the KKT system. Returns ``(coefficients (N, d+1, D), multipliers)``.
+
+    Parameters
+    ----------
+    spec : ProblemSpec
+        The checked problem (``trajgen._validate.ProblemSpec``): waypoints (N+1, D), times
+        (N+1,) in s, cost order, degree ``d``, continuity and end derivatives (any, not only
+        the Hermite type).
+
+    Returns
+    -------
+    coefficients : (N, d+1, D) array
+        Monomial coefficients of each segment in normalized time ``s`` in [0, 1], in the
+        waypoints' length unit.
+    multipliers : (M, D) array
+        Lagrange multipliers of the M rows of :func:`trajgen.constraints.constraints_from_spec`
+        (for the centred waypoints, with the cost Hessian divided by its largest diagonal
+        entry), one column per axis.
+
+    Raises
+    ------
+    SingularProblemError
+        The KKT matrix is singular: the problem is not determined.
+    """
     n, d, dim = spec.num_segments, spec.degree, spec.dim
     offset = spec.waypoints.mean(axis=0)
     centred = ProblemSpec(

@@ -37,6 +37,34 @@ def equality_constraints(
     Rows, in this order: positions at segment starts (N), at segment ends (N), continuity of
     derivatives 1..continuity at each interior knot (knot-major), zero derivatives
     1..end_derivatives at the first knot, then at the last knot.
+
+    Parameters
+    ----------
+    waypoints : (N+1, D) or (N+1,) array
+        Waypoints, one row per knot (a 1-D array is D = 1).
+    times : (N+1,) array
+        Strictly increasing waypoint times (s).
+    order : int
+        Derivative of the cost, 1..6 (4: snap); sets the defaults below.
+    degree : int, optional
+        Segment degree, default ``2*order - 1``.
+    continuity : int, optional
+        Derivatives 1..continuity continuous at interior knots; default
+        ``min(2*order - 2, degree - 1)``.
+    end_derivatives : int, optional
+        Derivatives 1..end_derivatives zero at the first and last knot; default ``order - 1``.
+    time_scale : float, optional
+        Time unit ``T`` (s) of the continuity rows (``alpha_i = h_i / T``); default the mean
+        segment duration.
+
+    Returns
+    -------
+    A : (M, N*(degree+1)) scipy.sparse.csr_matrix
+        Constraint rows on the stacked normalized-time coefficients ``x``, each divided by its
+        largest magnitude.
+    b : (M, D) array
+        Right-hand sides, one column per axis (the waypoints in the position rows, zero
+        elsewhere).
     """
     spec = problem_spec(waypoints, times, order, degree, continuity, end_derivatives)
     return constraints_from_spec(spec, time_scale)
@@ -49,7 +77,24 @@ def _time_scale(spec: ProblemSpec, time_scale: float | None) -> float:
 def constraints_from_spec(
     spec: ProblemSpec, time_scale: float | None = None
 ) -> tuple[sp.csr_matrix, np.ndarray]:
-    """:func:`equality_constraints` for an already checked :class:`ProblemSpec`."""
+    """:func:`equality_constraints` for an already checked :class:`ProblemSpec`.
+
+    Parameters
+    ----------
+    spec : ProblemSpec
+        The checked problem (``trajgen._validate.ProblemSpec``): waypoints (N+1, D), times
+        (N+1,) in s, degree, continuity and end derivatives.
+    time_scale : float, optional
+        Time unit ``T`` (s) of the continuity rows (``alpha_i = h_i / T``); default the mean
+        segment duration.
+
+    Returns
+    -------
+    A : (M, N*(degree+1)) scipy.sparse.csr_matrix
+        Constraint rows, in the order of :func:`equality_constraints`.
+    b : (M, D) array
+        Right-hand sides, one column per axis.
+    """
     n, d, dim = spec.num_segments, spec.degree, spec.dim
     nc = d + 1
     alpha = np.diff(spec.times) / _time_scale(spec, time_scale)
@@ -120,6 +165,23 @@ def cost_hessian(
 
     ``T`` is ``time_scale`` (default the mean duration); the cost is the exact sum of
     ``int (d^order p/dt^order)^2 dt`` over the segments, for one axis column of ``x``.
+
+    Parameters
+    ----------
+    times : (N+1,) array
+        Strictly increasing waypoint times (s).
+    order : int
+        Derivative of the cost (4: snap).
+    degree : int
+        Segment degree; each diagonal block is (degree+1, degree+1).
+    time_scale : float, optional
+        Time unit ``T`` (s), ``alpha_i = h_i / T``; default the mean segment duration.
+
+    Returns
+    -------
+    (N*(degree+1), N*(degree+1)) scipy.sparse.csr_matrix
+        The symmetric positive-semidefinite cost Hessian on the stacked normalized-time
+        coefficients.
     """
     t = np.asarray(times, dtype=float)
     h = np.diff(t)

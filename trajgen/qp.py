@@ -106,6 +106,38 @@ def solve_qp(
 
     ``subdivisions`` equal sub-intervals per segment start the adaptive refinement of the
     bounds (:func:`trajgen._bounds.split_mask`).
+
+    Parameters
+    ----------
+    spec : ProblemSpec
+        The checked problem (``trajgen._validate.ProblemSpec``): waypoints (N+1, D), times
+        (N+1,) in s, cost order, degree ``d``, continuity and end derivatives.  Degree
+        ``2m-1`` problems of Hermite type with order 2..4 take the knot-derivative
+        formulation (:mod:`trajgen.qp_hermite`), all others the coefficient one.
+    bounds : dict or None
+        ``{derivative r: (D,) array}``: the largest allowed ``abs(d^r p/dt^r)`` of each axis
+        (length unit / s^r; r = 0 bounds the position itself), positive and finite, as
+        checked by :func:`trajgen.minimum_derivative`; enforced on the whole of every
+        segment.  None or empty: only the equality constraints.
+    solver : str
+        Name of the ``qpsolvers`` backend (one of ``qpsolvers.available_solvers``); with
+        ``"osqp"`` the rows are passed two-sided and the tolerance ladder
+        :data:`OSQP_LADDER` is used.
+    subdivisions : int
+        Equal sub-intervals per segment that the adaptive refinement of the bounds starts
+        from (ignored without bounds).
+
+    Returns
+    -------
+    (N, d+1, D) array
+        Monomial coefficients of each segment in normalized time ``s`` in [0, 1], in the
+        waypoints' length unit.
+
+    Raises
+    ------
+    trajgen.InfeasibleError
+        The solver found no solution on an axis (bounds infeasible for these waypoints and
+        times, or a backend failure).
     """
     import qpsolvers
 

@@ -50,7 +50,50 @@ def hermite_qp_matrices(
     offset: float,
     length: float,
 ):
-    """``(P, q, G, h, A, b, keep)`` for one axis with centred, scaled waypoints ``w`` (N+1,)."""
+    """``(P, q, G, hu, hl, A, b, keep)`` for one axis with centred, scaled waypoints ``w`` (N+1,).
+
+    The unknowns ``x`` ((N+1)*(m-1),) are the scaled knot derivatives
+    ``z[k, r] = T^r d^r p/dt^r / L``, r = 1..m-1, knot after knot (``x[k*(m-1) + r - 1]``);
+    the cost of the axis is proportional to ``0.5 x^T P x + q^T x`` plus a constant.
+
+    Parameters
+    ----------
+    spec : ProblemSpec
+        The checked Hermite-type problem (``trajgen._validate.ProblemSpec``): times (N+1,) in
+        s, order ``m``, continuity and end derivatives.
+    w : (N+1,) array
+        The axis's waypoints, centred and scaled: ``(waypoints[:, j] - offset) / length``.
+    bounds : dict
+        ``{derivative r: B}``: the largest allowed ``abs(d^r p/dt^r)`` on this axis (length
+        unit / s^r, r = 0 bounds the position); empty for no inequality rows.
+    subdivisions : int
+        Equal sub-intervals per segment on which the Bernstein bound rows are taken.
+    ts : float
+        Time unit ``T`` (s), usually the mean segment duration; ``alpha_i = h_i / T``.
+    offset : float
+        The centre subtracted from the axis's waypoints (length unit); shifts the position
+        bound rows.
+    length : float
+        ``L``, the scale the centred waypoints were divided by (length unit).
+
+    Returns
+    -------
+    P : scipy.sparse.csr_matrix
+        ((N+1)*(m-1), (N+1)*(m-1)) banded, symmetric positive-semidefinite cost matrix.
+    q : ((N+1)*(m-1),) array
+        Linear cost term from the fixed waypoints.
+    G : scipy.sparse.csr_matrix
+        Bound rows, ``-hl <= G x <= hu`` (zero rows without bounds).
+    hu, hl : arrays
+        Upper and (negated) lower limits of the rows of ``G``.
+    A : scipy.sparse.csr_matrix or None
+        Equality rows ``A x = b`` for continuity of derivatives ``m .. continuity`` at the
+        interior knots, each scaled by its largest entry; None when there are none.
+    b : array or None
+        Their right-hand sides.
+    keep : ((N+1)*(m-1),) bool array
+        False for the unknowns fixed to zero by the end derivatives (first and last knot).
+    """
     n, m = spec.num_segments, spec.order
     k = m - 1
     nv = (n + 1) * k
@@ -130,7 +173,24 @@ def hermite_qp_matrices(
 
 
 def coefficients_from_knots(z: np.ndarray, alpha: np.ndarray, order: int) -> np.ndarray:
-    """Normalized coefficients (N, 2m, D) from scaled knot derivatives ``z`` (N+1, m, D)."""
+    """Normalized coefficients (N, 2m, D) from scaled knot derivatives ``z`` (N+1, m, D).
+
+    Parameters
+    ----------
+    z : (N+1, m, D) array
+        Scaled knot derivatives ``z[k, r] = T^r d^r p/dt^r`` at knot ``k``, r = 0..m-1
+        (``z[:, 0]`` the positions), ``T`` the time unit of ``alpha``.
+    alpha : (N,) array
+        Segment durations in units of ``T``, ``alpha_i = h_i / T``.
+    order : int
+        ``m``: the number of derivatives per knot; the segments have degree ``2m - 1``.
+
+    Returns
+    -------
+    (N, 2m, D) array
+        Monomial coefficients of each segment in normalized time ``s`` in [0, 1]
+        (C-contiguous; see :func:`trajgen.closed_form.hermite_coefficients`).
+    """
     from trajgen.closed_form import hermite_coefficients
 
     return np.ascontiguousarray(hermite_coefficients(z, alpha, order))

@@ -23,7 +23,27 @@ def cost_gradient(
     waypoints: np.ndarray, times: np.ndarray, *, order: int = 4
 ) -> tuple[float, np.ndarray]:
     """Optimal minimum-``order`` cost through ``waypoints`` at ``times`` and its exact gradient
-    (N,) with respect to the segment durations (envelope theorem on the banded problem)."""
+    (N,) with respect to the segment durations (envelope theorem on the banded problem).
+
+    Parameters
+    ----------
+    waypoints : (N+1, D) or (N+1,) array
+        Waypoints, one row per knot (a 1-D array is D = 1).
+    times : (N+1,) array
+        Strictly increasing waypoint times (s).
+    order : int
+        Derivative of the cost, 1..6 (4: snap); the problem is the default one of
+        :func:`trajgen.minimum_derivative` (degree ``2*order - 1``, rest-to-rest ends).
+
+    Returns
+    -------
+    cost : float
+        The optimal cost, ``int (d^order p/dt^order)^2 dt`` summed over segments and axes
+        (length unit squared per s^(2*order - 1)).
+    gradient : (N,) array
+        Its derivative with respect to each segment duration ``h_i = times[i+1] - times[i]``
+        (cost unit per s).
+    """
     spec = problem_spec(waypoints, times, order)
     _, z = solve_hermite(spec)
     return hermite_cost_gradient(spec, z)
@@ -51,6 +71,21 @@ def heuristic_durations(
 
     Distances use x, y, z (the first min(D, 3) columns).  A zero-length segment (a repeated
     waypoint: hover in place) gets 10 % of the mean non-zero duration (1 s if all are zero).
+
+    Parameters
+    ----------
+    waypoints : (N+1, D) or (N+1,) array
+        Waypoints, one row per knot (a 1-D array is D = 1).
+    v_max : float
+        Cruise speed (length unit / s), positive.
+    a_max : float, optional
+        Acceleration and deceleration (length unit / s^2), positive; without it each segment
+        is flown at constant speed ``v_max`` (duration ``distance / v_max``).
+
+    Returns
+    -------
+    (N,) array
+        Segment durations (s), all positive.
     """
     w = as_waypoints(waypoints)
     v = as_positive(v_max, "v_max")
@@ -166,6 +201,26 @@ def scale_to_limits(
     scales as ``factor**-r``, so the tightest limit is met with equality.
 
     ``shrink=True`` also speeds up a trajectory that is slower than needed.
+
+    Parameters
+    ----------
+    traj : PiecewisePolynomial
+        The trajectory to retime (:class:`trajgen.PiecewisePolynomial`).
+    v_max : float, optional
+        Speed limit (length unit / s), positive.
+    a_max : float, optional
+        Acceleration limit (length unit / s^2), positive.
+    j_max : float, optional
+        Jerk limit (length unit / s^3), positive.  At least one of the three limits is needed.
+    shrink : bool
+        Also shorten a trajectory that is within the limits, until the tightest one is met
+        with equality; False (default) only ever slows it down.
+
+    Returns
+    -------
+    PiecewisePolynomial
+        The retimed trajectory, same start time and coefficients, durations times the factor
+        (``traj`` itself when every derivative is zero).
     """
     if not isinstance(traj, PiecewisePolynomial):
         raise MicroflightError(f"traj: expected a PiecewisePolynomial, got {type(traj).__name__}")
