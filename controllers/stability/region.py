@@ -88,7 +88,7 @@ def simulate_attitude_error(J, Kq, Kw, x0, *, dt: float | None = None,
     (:func:`controllers.stability.lyapunov_rate_function`); its largest ``V̇`` along each
     trajectory is returned.  ``dt``/``duration`` default to 1/15 of the fastest and 25 times the
     slowest time constant of the linearization.  More than ``max_steps`` steps
-    (:data:`MAX_STEPS` by default) raise :class:`TooSlowToAnalyse`: a loop whose slowest time
+    (``MAX_STEPS`` = 20 000 by default) raise :class:`TooSlowToAnalyse`: a loop whose slowest time
     constant is that far from its fastest cannot be simulated in bounded memory and time.  Other
     keywords go to the dynamics.
 
@@ -103,7 +103,7 @@ def simulate_attitude_error(J, Kq, Kw, x0, *, dt: float | None = None,
     lyapunov : casadi.Function, optional
         ``V`` and ``V̇`` tracked along the paths.
     max_steps : int
-        Most RK4 steps allowed (:data:`MAX_STEPS`).
+        Most RK4 steps allowed (default ``MAX_STEPS`` = 20 000).
     **kwargs
         As for :func:`~controllers.stability.attitude_error_dynamics_general`.
     """
