@@ -1,0 +1,226 @@
+"""One campaign flight on a worker: plan -> robot, controller, conditions -> flight -> row.
+
+A worker process builds each robot, controller, path and compiled flight once and reuses them
+(process-global caches here and in :mod:`plant`): a flight of a robot class and controller
+structure it has flown before starts at once.  With a controller that offers a parametric step
+(:mod:`plant.protocol`), its gains are runtime inputs of the compiled flight, so every point of
+a gain grid reuses one compiled block.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import socket
+import time
+import traceback
+from functools import lru_cache
+
+import numpy as np
+
+from experiments.campaigns.spec import GAIN, SENSING_FIELDS, FlightPlan, parameter_kind
+from microflight import MicroflightError
+
+#: Metric columns of a row (SI; see :class:`experiments.batch.FlightSummary`).
+METRICS = ("rms_position", "max_position", "rms_yaw", "max_yaw", "saturation", "effort")
+
+
+def arena_disturbances(robot: str, mode: str):
+    """The arena's disturbances for robot ``robot`` (``"lab"``) or none (``"none"``): the one
+    place campaigns resolve them."""
+    from experiments.lab import disturbances
+
+    return disturbances(robot, mode)
+
+
+@lru_cache(maxsize=64)
+def _path(path: str, level: float | None):
+    from experiments.paths import FAMILIES, Path
+
+    if level is not None:
+        return FAMILIES[path].build(level)
+    import trajgen
+
+    traj = trajgen.PiecewisePolynomial.load(path)
+    if traj.dim not in (3, 4):
+        raise MicroflightError(f"path: {path} has dimension {traj.dim}; a flight needs 3 "
+                               "(x, y, z) or 4 (x, y, z, yaw)")
+    end = float(traj.times[-1])
+    return Path(traj, end + 0.5, float(traj.times[0]), end + 0.5)
+
+
+def flight_path(plan: FlightPlan):
+    """``(reference, duration, t0, t1)`` of the plan: the path's, with ``plan.duration`` (when
+    given) as the flight time; a periodic path (measured to its end) is then measured to the
+    new end too."""
+    p = _path(plan.path, plan.level)
+    if plan.duration is None:
+        return p.reference, p.duration, p.t0, p.t1
+    t1 = plan.duration if p.t1 >= p.duration else min(p.t1, plan.duration)
+    return p.reference, plan.duration, p.t0, t1
+
+
+_NOMINAL: dict = {}
+
+
+def _nominal(robot: str, controller: str):
+    from experiments.registry import make_controller, make_robot
+
+    key = (robot, controller)
+    if key not in _NOMINAL:
+        _NOMINAL[key] = make_controller(controller, make_robot(robot))
+    return _NOMINAL[key]
+
+
+_CONTROLLERS: dict = {}
+
+
+def flight_controller(robot: str, controller: str, gains: tuple[tuple[str, float], ...]):
+    """The controller designed for the nominal ``robot``, its gain fields scaled by ``gains``
+    (``((field, factor), ...)``); one object per arguments and process."""
+    nominal = _nominal(robot, controller)
+    if not gains:
+        return nominal
+    key = (robot, controller, gains)
+    if key not in _CONTROLLERS:
+        g0 = getattr(nominal, "gains", None)
+        if g0 is None or not dataclasses.is_dataclass(g0):
+            raise MicroflightError(f"grid/vary: controller {controller!r} has no gains to scale")
+        fields = {f.name for f in dataclasses.fields(g0)}
+        changes = {}
+        for name, factor in gains:
+            if name not in fields:
+                raise MicroflightError(f"gain.{name}: controller {controller!r} has no gain "
+                                       f"{name!r}; it has {', '.join(sorted(fields))}")
+            old = getattr(g0, name)
+            new = np.asarray(old, dtype=float) * factor
+            changes[name] = float(new) if np.ndim(new) == 0 else (
+                tuple(float(x) for x in new) if isinstance(old, tuple) else new)
+        from experiments.registry import make_controller, make_robot
+
+        if len(_CONTROLLERS) > 256:  # a long gain grid: keep memory bounded
+            _CONTROLLERS.clear()
+        _CONTROLLERS[key] = make_controller(controller, make_robot(robot),
+                                            gains=dataclasses.replace(g0, **changes))
+    return _CONTROLLERS[key]
+
+
+def flight_setup(plan: FlightPlan):
+    """``(robot, controller, sensing, disturbances)`` of a plan: the grid values set, then the
+    sample's factors applied (module docstring of :mod:`experiments.campaigns.spec`)."""
+    from experiments.registry import make_robot
+
+    robot = make_robot(plan.robot)
+    robot_fields = {f.name for f in dataclasses.fields(robot)}
+    sensing = robot.sensing
+    dist_scale = 1.0
+    gains: dict[str, float] = {}
+    changes: dict = {}
+    for name, value, is_factor in ([(k, v, False) for k, v in plan.values]
+                                   + [(k, f, True) for k, f in plan.factors]):
+        kind = parameter_kind(name)
+        if kind == "sensing":
+            base = getattr(sensing, name)
+            sensing = dataclasses.replace(sensing, **{name: base * value if is_factor
+                                                      else value})
+        elif kind == "disturbance":
+            dist_scale *= value
+        elif kind == "gain":
+            field = name[len(GAIN):]
+            gains[field] = gains.get(field, 1.0) * value
+        else:
+            if name not in robot_fields or name == "sensing":
+                raise MicroflightError(
+                    f"{name}: robot {plan.robot!r} has no parameter {name!r} (robot fields, "
+                    f"{', '.join(SENSING_FIELDS)}, disturbance, gain.<field>)")
+            base = np.asarray(changes.get(name, getattr(robot, name)), dtype=float)
+            if not is_factor and base.ndim:
+                raise MicroflightError(f"grid: {name!r} is an array; vary it (a factor) instead")
+            new = base * value if is_factor else np.asarray(value, dtype=float)
+            changes[name] = float(new) if new.ndim == 0 else new
+    if changes:
+        robot = dataclasses.replace(robot, **changes)
+    if plan.sensing == "realistic":
+        robot = dataclasses.replace(robot, sensing=sensing)
+    dist = arena_disturbances(plan.robot, plan.disturbances)
+    if dist_scale != 1.0:
+        dist = dataclasses.replace(dist, random_torque_std=tuple(
+            dist_scale * s for s in dist.random_torque_std))
+    ctrl = flight_controller(plan.robot, plan.controller, tuple(sorted(gains.items())))
+    return robot, ctrl, plan.sensing, dist
+
+
+def check_plan(plan: FlightPlan) -> None:
+    """Raise the :class:`MicroflightError` a worker would hit setting this plan up."""
+    from experiments.paths import FAMILIES
+
+    if plan.level is not None and plan.path in FAMILIES:
+        FAMILIES[plan.path].build(plan.level)
+    from experiments.flights import check_sensing
+
+    check_sensing(plan.sensing)
+    flight_setup(plan)
+    flight_path(plan)
+
+
+def worker_name() -> str:
+    """The Dask worker's address, else ``host:pid`` of this process."""
+    try:
+        from distributed import get_worker
+
+        return str(get_worker().address)
+    except (ImportError, ValueError):
+        return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def plan_columns(plan: FlightPlan) -> dict:
+    """The spec part of a row."""
+    row = {"flight": plan.index, "point": plan.point, "sample": plan.sample,
+           "robot": plan.robot, "controller": plan.controller, "path": plan.path,
+           "level": math.nan if plan.level is None else plan.level,
+           "sensing": plan.sensing, "disturbances": plan.disturbances, "seed": plan.seed}
+    row.update({k: v for k, v in plan.values})
+    row.update({f"{k}_factor": f for k, f in plan.factors})
+    return row
+
+
+def fly_plan(plan: FlightPlan) -> dict:
+    """Fly one plan and return its row; a flight that raises is a row with its ``error``."""
+    import plant
+    from experiments.batch import normalized_effort
+
+    start = time.perf_counter()
+    row = plan_columns(plan)
+    row.update({k: math.nan for k in METRICS})
+    row.update(crashed=False, crash_reason=None, error=None, flight_time=math.nan)
+    try:
+        robot, ctrl, sensing, dist = flight_setup(plan)
+        reference, duration, t0, t1 = flight_path(plan)
+        log = plant.simulate(robot, ctrl, reference, duration, seed=plan.seed, sensing=sensing,
+                             disturbances=dist)
+        row.update(_metrics(log, robot, t0, t1, normalized_effort))
+    except Exception as exc:  # a flight that raises is a row, not the end of the campaign
+        last = traceback.extract_tb(exc.__traceback__)[-1:]
+        where = f" ({last[0].filename.rsplit('/', 1)[-1]}:{last[0].lineno})" if last else ""
+        row["error"] = f"{type(exc).__name__}: {exc}{where}"
+    row["wall_time"] = time.perf_counter() - start
+    row["worker"] = worker_name()
+    return row
+
+
+def _metrics(log, robot, t0, t1, effort) -> dict:
+    from experiments import metrics as M
+
+    t_end = float(log.t[-1])
+    out = {"crashed": bool(log.crashed), "crash_reason": log.crash_reason,
+           "flight_time": t_end, "saturation": float(log.saturation_fraction())}
+    if t_end < t0:  # crashed before the measuring window: the crash is what counts
+        return out
+    t1 = min(t1, t_end)
+    out.update(rms_position=M.rms_position_norm(log, t0, t1),
+               max_position=M.max_position_error(log, t0, t1),
+               rms_yaw=float(log.rms_yaw_error(t0, t1)), max_yaw=M.max_yaw_error(log, t0, t1),
+               saturation=float(log.saturation_fraction(t0, t1)),
+               effort=float(effort(log, robot, t0, t1)))
+    return out

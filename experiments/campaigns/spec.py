@@ -1,0 +1,208 @@
+"""What a campaign flies: named parameters, the grid, and one picklable spec per flight.
+
+Parameter names (the same names work in ``grid`` and in ``vary``):
+
+==========================  ====================================  ==========================
+name                        grid value                            ``vary`` spreads
+==========================  ====================================  ==========================
+a scalar robot field,       the value (SI: kg, ...)               the field (factor)
+e.g. ``mass``
+an array robot field,       --                                    the field (factor)
+e.g. ``inertia``
+``latency``,                the motion-capture value (s, m, rad)  the sensing value (factor)
+``position_noise``,
+``attitude_noise``
+``disturbance``             factor on the arena's random torque   that factor
+``gain.<field>``, e.g.      factor on the nominal controller's    that factor
+``gain.kq``                 gain field
+==========================  ====================================  ==========================
+
+Flight ``index = point * samples + sample`` flies grid point ``point`` (the product of the grid
+axes, first axis slowest) with sample ``sample``.  Sample ``j`` draws its seed and its
+perturbation factors ``1 + spread * u`` (``u ~ U[-1, 1]``, one per varied name, in order) from
+``numpy.random.SeedSequence([seed, j])``, the same at every grid point (common random numbers:
+a difference between grid points is the parameter's, not the noise's).  The same arguments give
+the same flights, bit for bit, on any machine and any number of workers.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import itertools
+import json
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from microflight import MicroflightError
+
+#: Motion-capture fields a campaign can set or vary (``plant.Sensing``).
+SENSING_FIELDS = ("latency", "position_noise", "attitude_noise")
+#: Factor on the arena's random torque.
+DISTURBANCE = "disturbance"
+#: Prefix of a controller gain factor.
+GAIN = "gain."
+
+
+def parameter_kind(name: str) -> str:
+    """``"sensing"``, ``"disturbance"``, ``"gain"`` or ``"robot"`` for a parameter name."""
+    if name in SENSING_FIELDS:
+        return "sensing"
+    if name == DISTURBANCE:
+        return "disturbance"
+    if name.startswith(GAIN):
+        return "gain"
+    return "robot"
+
+
+@dataclass(frozen=True)
+class FlightPlan:
+    """One flight of a campaign (small and picklable: sent to the workers).
+
+    Attributes
+    ----------
+    index, point, sample : int
+        Flight number, grid point and sample (module docstring).
+    robot, controller : str
+        Registry names.
+    path : str
+        A family name of :data:`experiments.paths.FAMILIES` or a trajectory file.
+    level : float or None
+        The family level (None for a trajectory file).
+    duration : float or None
+        Flight time (s); None: the path's own.
+    sensing : str
+        ``"realistic"`` or ``"ideal"``.
+    disturbances : str
+        ``"lab"`` or ``"none"``.
+    seed : int
+        Seed of the flight's ``numpy.random.Generator``.
+    values : tuple of (name, value)
+        The grid point's parameter values.
+    factors : tuple of (name, factor)
+        The sample's perturbation factors.
+    """
+
+    index: int
+    point: int
+    sample: int
+    robot: str
+    controller: str
+    path: str
+    level: float | None
+    duration: float | None
+    sensing: str
+    disturbances: str
+    seed: int
+    values: tuple[tuple[str, float], ...] = ()
+    factors: tuple[tuple[str, float], ...] = ()
+
+
+@dataclass(frozen=True)
+class CampaignSpec:
+    """Everything that defines a campaign's flights (its rows are a function of this alone)."""
+
+    robot: str
+    controller: str
+    path: str
+    level: float | None
+    duration: float | None
+    grid: tuple[tuple[str, tuple[float, ...]], ...]
+    vary: tuple[tuple[str, float], ...]
+    samples: int
+    seed: int
+    sensing: str
+    disturbances: str
+
+    def to_json(self) -> dict:
+        """JSON-friendly form (written next to the table; ``--resume`` compares it)."""
+        d = dataclasses.asdict(self)
+        d["grid"] = {k: list(v) for k, v in self.grid}
+        d["vary"] = dict(self.vary)
+        return d
+
+    def digest(self) -> str:
+        """Short hash of :meth:`to_json` (names the Dask tasks of this campaign)."""
+        text = json.dumps(self.to_json(), sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+    @property
+    def n_points(self) -> int:
+        """Number of grid points (1 without a grid)."""
+        return math.prod(len(v) for _, v in self.grid)
+
+    def flights(self) -> list[FlightPlan]:
+        """Every flight of the campaign, in index order."""
+        names = [k for k, _ in self.grid]
+        points = list(itertools.product(*(v for _, v in self.grid)))
+        draws = [sample_draw(self.seed, j, self.vary) for j in range(self.samples)]
+        out = []
+        for g, point in enumerate(points):
+            values = tuple(zip(names, (float(x) for x in point), strict=True))
+            for j, (seed, factors) in enumerate(draws):
+                out.append(FlightPlan(g * self.samples + j, g, j, self.robot, self.controller,
+                                      self.path, self.level, self.duration, self.sensing,
+                                      self.disturbances, seed, values, factors))
+        return out
+
+
+def sample_draw(seed: int, sample: int, vary: Sequence[tuple[str, float]]):
+    """``(flight seed, ((name, factor), ...))`` of sample ``sample`` (module docstring)."""
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), int(sample)]))
+    flight_seed = int(rng.integers(0, 2**63 - 1))
+    factors = tuple((k, float(1.0 + v * rng.uniform(-1.0, 1.0))) for k, v in vary)
+    return flight_seed, factors
+
+
+def grid_values(name: str, values) -> tuple[float, ...]:
+    """The grid axis ``values`` of parameter ``name`` as finite floats (at least one)."""
+    try:
+        vals = tuple(float(v) for v in np.atleast_1d(np.asarray(values, dtype=float)))
+    except (TypeError, ValueError):
+        raise MicroflightError(f"grid: {name!r} needs numbers, got {values!r}") from None
+    if not vals or not all(math.isfinite(v) for v in vals):
+        raise MicroflightError(f"grid: {name!r} needs finite numbers, got {values!r}")
+    if parameter_kind(name) in ("disturbance", "gain") and min(vals) < 0:
+        raise MicroflightError(f"grid: {name!r} is a factor and must be >= 0, got {values!r}")
+    return vals
+
+
+def make_spec(*, robot: str, controller: str, path: str | Path, level: float | None,
+              duration: float | None, grid: Mapping[str, Sequence[float]] | None,
+              vary: Mapping[str, float] | None, samples: int, seed: int, sensing: str,
+              disturbances: str) -> CampaignSpec:
+    """A validated :class:`CampaignSpec` (errors name the argument)."""
+    from experiments.campaigns.flight import check_plan
+    from experiments.paths import FAMILIES
+
+    if isinstance(samples, bool) or not isinstance(samples, int | np.integer) or samples < 1:
+        raise MicroflightError(f"samples: must be a whole number >= 1, got {samples!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise MicroflightError(f"seed: must be a whole number >= 0, got {seed!r}")
+    path = str(path)
+    if path in FAMILIES:
+        level = FAMILIES[path].default_levels[0] if level is None else float(level)
+    else:
+        if not Path(path).is_file():
+            raise MicroflightError(f"path: {path!r} is neither a path family "
+                                   f"({', '.join(FAMILIES)}) nor a trajectory file")
+        path, level = str(Path(path).resolve()), None
+    if duration is not None and not (math.isfinite(duration) and duration > 0):
+        raise MicroflightError(f"duration: must be positive seconds, got {duration!r}")
+    g = tuple((str(k), grid_values(str(k), v)) for k, v in (grid or {}).items())
+    vy = []
+    for k, v in (vary or {}).items():
+        if not (isinstance(v, int | float) and math.isfinite(v) and 0 <= v < 1):
+            raise MicroflightError(f"vary: spread of {k!r} must lie in [0, 1), got {v!r}")
+        vy.append((str(k), float(v)))
+    spec = CampaignSpec(robot, controller, path, level, None if duration is None
+                        else float(duration), g, tuple(vy), int(samples), int(seed), sensing,
+                        disturbances)
+    probe = spec.flights()[0]
+    check_plan(dataclasses.replace(probe, values=tuple((k, v[0]) for k, v in g),
+                                   factors=tuple((k, 1.0) for k, _ in vy)))
+    return spec

@@ -1,0 +1,243 @@
+"""The one engine for every multi-flight job: Dask distributed.
+
+:func:`run_tasks` applies a picklable function to picklable items and yields ``(index,
+result, error)`` as each task completes:
+
+* ``workers=1`` (and no ``scheduler``): in the calling process, one item after the other, no
+  cluster (debugging, tiny jobs);
+* otherwise a :class:`distributed.LocalCluster` of ``workers`` processes with one thread each
+  (``None``: every local core), started for the job and stopped after it;
+* ``scheduler="tcp://host:8786"``: an existing cluster (``dask scheduler`` and ``dask worker``
+  on any number of machines, or dask-jobqueue on SLURM/PBS); only the client is ours.
+
+Failures of the infrastructure never end a job: a worker that dies has its tasks rescheduled by
+Dask (``retries``), a task still lost after that comes back as an ``error`` (the exception), and a
+task that runs longer than ``timeout`` seconds on a worker is cancelled and comes back as a
+:class:`FlightTimeout` error (its worker is restarted where the cluster has a nanny, which both
+``LocalCluster`` and ``dask worker`` have).  The timeout needs a cluster: in-process tasks cannot
+be stopped.  ``KeyboardInterrupt`` cancels every pending task, stops the local cluster and is
+re-raised, so the caller keeps what it already received.
+
+Progress is a :mod:`tqdm` bar on stderr, shown only when stderr is a terminal.  Dask's own
+logging is lowered to errors: a library never talks on stdout.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+import sys
+import time
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any
+
+from microflight import MicroflightError
+
+#: Seconds between two looks at the running tasks (completion, timeouts, Ctrl-C).
+POLL = 0.05
+#: Event topic on which a worker announces that it starts a task (for the per-task timeout).
+START_TOPIC = "microflight-task-start"
+
+
+class FlightTimeout(MicroflightError):
+    """A task ran longer than the job's per-task ``timeout`` and was cancelled."""
+
+
+def silence_dask() -> None:
+    """Lower Dask's loggers to errors (it logs cluster start-up and shutdown at INFO/WARNING)."""
+    for name in ("distributed", "dask", "bokeh", "tornado"):
+        logging.getLogger(name).setLevel(logging.ERROR)
+
+
+def check_workers(workers: int | None) -> int:
+    """``workers`` as a whole number >= 1 (``None``: the local cores)."""
+    n = (os.cpu_count() or 1) if workers is None else workers
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise MicroflightError(f"workers: must be a whole number >= 1, got {workers!r}")
+    return n
+
+
+def progress_bar(total: int, label: str):
+    """A tqdm bar on stderr, disabled unless stderr is a terminal."""
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, desc=label, file=sys.stderr, unit="flight",
+                disable=not (hasattr(sys.stderr, "isatty") and sys.stderr.isatty()),
+                dynamic_ncols=True, leave=False)
+
+
+def _announce_and_call(func: Callable, item: Any, index: int) -> Any:
+    """Worker side: tell the client this task starts (for its timeout), then run it."""
+    try:
+        from distributed import get_worker
+
+        get_worker().log_event(START_TOPIC, index)
+    except ValueError:  # not on a worker
+        pass
+    return func(item)
+
+
+@contextlib.contextmanager
+def client_for(workers: int, scheduler: str | None):
+    """A :class:`distributed.Client` of the scheduler at ``scheduler``, or of a new local
+    cluster of ``workers`` processes (one thread each), closed on exit."""
+    silence_dask()
+    import distributed
+
+    if scheduler is not None:
+        if not isinstance(scheduler, str) or "://" not in scheduler:
+            raise MicroflightError(f"scheduler: expected an address like tcp://host:8786, got "
+                                   f"{scheduler!r}")
+        try:
+            client = distributed.Client(scheduler, timeout="20s")
+        except (OSError, TimeoutError) as exc:
+            raise MicroflightError(f"scheduler: cannot reach {scheduler} ({exc})") from None
+        try:
+            yield client
+        finally:
+            client.close()
+        return
+    cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                       dashboard_address=None, silence_logs=logging.ERROR,
+                                       host="127.0.0.1")
+    try:
+        client = distributed.Client(cluster)
+        try:
+            yield client
+        finally:
+            client.close()
+    finally:
+        cluster.close()
+
+
+def run_tasks(
+    func: Callable[[Any], Any],
+    items: Sequence[Any],
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    retries: int = 2,
+    timeout: float | None = None,
+    label: str = "flights",
+    client: Any = None,
+    key_prefix: str = "microflight",
+) -> Iterator[tuple[int, Any, BaseException | None]]:
+    """Run ``func(item)`` for every item; yield ``(index, result, error)`` as each completes.
+
+    Parameters
+    ----------
+    func : callable
+        A module-level (picklable) function of one item.  Exceptions it raises come back as
+        ``error`` (``result`` None); a job never stops on them.
+    items : sequence
+        Picklable arguments.
+    workers : int or None
+        Local worker processes (``None``: the local cores); ``1`` runs in this process.
+        Ignored when ``scheduler`` or ``client`` is given.
+    scheduler : str, optional
+        Address of an existing Dask scheduler, e.g. ``"tcp://127.0.0.1:8786"``.
+    retries : int
+        How often Dask reruns a task whose worker died.
+    timeout : float, optional
+        Seconds a task may run on a worker before it is cancelled (a :class:`FlightTimeout`).
+    label : str
+        Progress-bar label.
+    client : distributed.Client, optional
+        An existing client to use (not closed here).
+    key_prefix : str
+        Prefix of the Dask task keys (unique per job).
+    """
+    items = list(items)
+    if timeout is not None and not (timeout > 0):
+        raise MicroflightError(f"timeout: must be positive seconds, got {timeout!r}")
+    if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
+        raise MicroflightError(f"retries: must be a whole number >= 0, got {retries!r}")
+    n = check_workers(workers) if scheduler is None and client is None else None
+    if not items:
+        return
+    if n == 1:
+        yield from _in_process(func, items, label)
+        return
+    if client is not None:
+        yield from _on_client(client, func, items, retries, timeout, label, key_prefix)
+        return
+    with client_for(n or 1, scheduler) as c:
+        yield from _on_client(c, func, items, retries, timeout, label, key_prefix)
+
+
+def _in_process(func, items, label) -> Iterator[tuple[int, Any, BaseException | None]]:
+    with progress_bar(len(items), label) as bar:
+        for i, item in enumerate(items):
+            try:
+                result, error = func(item), None
+            except Exception as exc:  # a task's failure is a result, not the end of the job
+                result, error = None, exc
+            bar.update(1)
+            yield i, result, error
+
+
+def _on_client(client, func, items, retries, timeout, label, key_prefix):
+    import distributed
+
+    starts: dict[int, float] = {}
+
+    def started(event) -> None:
+        starts.setdefault(int(event[1]), time.monotonic())
+
+    if timeout is not None:
+        client.subscribe_topic(START_TOPIC, started)
+    keys = [f"{key_prefix}-{i}" for i in range(len(items))]
+    futures = client.map(_announce_and_call, [func] * len(items), items, range(len(items)),
+                         key=keys, retries=retries, pure=False)
+    index = {f.key: i for i, f in enumerate(futures)}
+    pending = {f.key: f for f in futures}
+    ac = distributed.as_completed(futures)
+    try:
+        with progress_bar(len(items), label) as bar:
+            while pending:
+                batch = ac.next_batch(block=False)
+                if not batch:
+                    time.sleep(POLL)
+                for fut in batch:
+                    if pending.pop(fut.key, None) is None:
+                        continue
+                    i = index[fut.key]
+                    bar.update(1)
+                    if fut.status == "finished":
+                        yield i, fut.result(), None
+                    else:
+                        yield i, None, _future_error(fut)
+                if timeout is not None:
+                    yield from _expire(client, pending, index, starts, timeout, bar)
+    finally:
+        if pending:
+            client.cancel(list(pending.values()), force=True)
+        if timeout is not None:
+            with contextlib.suppress(Exception):
+                client.unsubscribe_topic(START_TOPIC)
+
+
+def _future_error(fut) -> BaseException:
+    try:
+        exc = fut.exception()
+    except Exception as err:  # cancelled futures raise instead of returning
+        exc = err
+    return exc if isinstance(exc, BaseException) else MicroflightError(f"task {fut.status}")
+
+
+def _expire(client, pending, index, starts, timeout, bar):
+    """Cancel the pending tasks that started more than ``timeout`` s ago; yield their errors."""
+    now = time.monotonic()
+    for key, fut in list(pending.items()):
+        i = index[key]
+        if i in starts and now - starts[i] > timeout:
+            pending.pop(key)
+            processing = [w for w, keys in client.processing().items() if key in keys]
+            fut.cancel(force=True)
+            for w in processing:  # free the worker stuck in the flight (needs a nanny)
+                with contextlib.suppress(Exception):
+                    client.restart_workers([w], raise_for_error=False)
+            bar.update(1)
+            yield i, None, FlightTimeout(f"timeout: the flight ran longer than {timeout:g} s "
+                                         "and was cancelled")
