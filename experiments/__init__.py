@@ -7,11 +7,13 @@ Public API::
     ScenarioResult, Metric, PAPER, PaperValue                # results; the papers' numbers
     compare, CompareResult, FAMILIES, PathFamily             # controllers on aggressive paths
     sweep, SweepResult                                       # Monte Carlo over seeds/parameters
+    campaign, read_table                                     # grids x perturbations on Dask
     FlightConditions                                         # sensing and disturbances of flights
     registry, register_robot, register_controller            # robots/controllers by name
     lab, metrics, figures                                    # arena model, metrics, figures
 
-``figures`` (matplotlib) is imported on first use.
+``figures`` (matplotlib) and ``campaign``/``read_table`` (pandas, Dask) are imported on first
+use.
 """
 
 from __future__ import annotations
@@ -42,11 +44,13 @@ __all__ = [
     "ScenarioResult",
     "SweepResult",
     "bena",
+    "campaign",
     "chirarattananon",
     "compare",
     "figures",
     "lab",
     "metrics",
+    "read_table",
     "register_controller",
     "register_robot",
     "registry",
@@ -60,4 +64,6 @@ __all__ = [
 def __getattr__(name: str) -> Any:
     if name == "figures":
         return importlib.import_module("experiments.figures")
+    if name in ("campaign", "read_table"):
+        return getattr(importlib.import_module("experiments.campaigns"), name)
     raise AttributeError(f"module 'experiments' has no attribute {name!r}")

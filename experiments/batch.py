@@ -1,17 +1,16 @@
-"""Many flights on the local cores: a flight is described by a picklable :class:`FlightSpec`
-and summarized by a :class:`FlightSummary` (numbers only, no logs), so that specs can be sent to
-worker processes and summaries collected back. Used by the comparison and the Monte Carlo sweep.
+"""Many flights on the Dask engine (:mod:`experiments.engine`): a flight is described by a
+picklable :class:`FlightSpec` and summarized by a :class:`FlightSummary` (numbers only, no
+logs), so that specs can be sent to worker processes and summaries collected back. Used by the
+comparison.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-import os
-import sys
 import time
-from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import ProcessPoolExecutor
+import uuid
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -149,12 +148,13 @@ def summarize(
 def fly_spec(spec: FlightSpec) -> FlightSummary:
     """Fly one spec (in this process) and summarize it."""
     import plant
-    from experiments.paths import FAMILIES
+    from experiments.campaigns.flight import flight_path_of
 
     start = time.perf_counter()
     robot = perturbed_robot(spec.robot, spec.perturbation)
     ctrl = nominal_controller(spec.robot, spec.controller)
-    path = (spec.path or FAMILIES[spec.family]).build(spec.level)
+    path = (spec.path.build(spec.level) if spec.path is not None
+            else flight_path_of(spec.family, spec.level))
     log = plant.simulate(
         robot, ctrl, path.reference, path.duration, seed=spec.seed,
         **spec.conditions.simulate_options(robot),
@@ -166,73 +166,36 @@ def run_specs(
     specs: Iterable[FlightSpec],
     *,
     workers: int | None = 1,
-    progress: Callable[[int, int], None] | None = None,
+    scheduler: str | None = None,
+    label: str = "flights",
 ) -> list[FlightSummary]:
-    """Fly every spec, on ``workers`` processes (``None``: all local cores), in order."""
-    specs = list(specs)
-    workers = (os.cpu_count() or 1) if workers is None else int(workers)
-    if workers < 1:
-        raise MicroflightError(f"workers: must be at least 1, got {workers}")
-    out: list[FlightSummary] = []
-    if workers == 1 or len(specs) <= 1:
-        for k, s in enumerate(specs):
-            out.append(fly_spec(s))
-            if progress:
-                progress(k + 1, len(specs))
-        return out
-    # Chunks keep neighbouring specs (same robot, controller, family) in one worker, so each
-    # worker builds each simulation once.
-    pool = ProcessPoolExecutor(max_workers=workers)
-    try:
-        for k, summary in enumerate(pool.map(fly_spec, specs, chunksize=_chunk(len(specs),
-                                                                               workers))):
-            out.append(summary)
-            if progress:
-                progress(k + 1, len(specs))
-    except BaseException:  # Ctrl-C or a failed flight: stop now, not after the running ones
-        stop_pool(pool)
-        raise
-    pool.shutdown()
-    return out
-
-
-def stop_pool(pool: ProcessPoolExecutor) -> None:
-    """Cancel the pending work of ``pool`` and end its worker processes at once.
-
-    ``shutdown(cancel_futures=True)`` drops what has not started; the running flights are in
-    compiled code that does not see Ctrl-C, so their processes are terminated rather than
-    awaited (a flight takes seconds; an interrupted ``reproduce`` must not).
+    """Fly every spec on the Dask engine and return the summaries in the order of ``specs``.
 
     Parameters
     ----------
-    pool : concurrent.futures.ProcessPoolExecutor
-        The pool to stop.
+    specs : iterable of FlightSpec
+        The flights.
+    workers : int or None
+        Local worker processes (:func:`experiments.engine.run_tasks`: ``None`` all local cores,
+        ``1`` this process).
+    scheduler : str, optional
+        Address of an existing Dask scheduler instead.
+    label : str
+        Progress-bar label (shown on a terminal only).
+
+    Returns
+    -------
+    list of FlightSummary
+        One per spec.  A flight that raises stops the job with its error (the other flights
+        are cancelled).
     """
-    procs = list((getattr(pool, "_processes", None) or {}).values())
-    pool.shutdown(wait=False, cancel_futures=True)
-    for proc in procs:
-        if proc.is_alive():
-            proc.terminate()
-    for proc in procs:
-        proc.join(timeout=5)
+    from experiments.engine import run_tasks
 
-
-def _chunk(n: int, workers: int) -> int:
-    return max(1, n // (4 * workers))
-
-
-def stderr_progress(label: str) -> Callable[[int, int], None]:
-    """A one-line progress bar on stderr: ``label [#####     ] 12/40 3.1 s``."""
-    start = time.perf_counter()
-
-    def show(done: int, total: int) -> None:
-        width = 30
-        filled = int(width * done / max(total, 1))
-        bar = "#" * filled + " " * (width - filled)
-        end = "\n" if done >= total else ""
-        sys.stderr.write(
-            f"\r{label} [{bar}] {done}/{total} {time.perf_counter() - start:.1f} s{end}"
-        )
-        sys.stderr.flush()
-
-    return show
+    specs = list(specs)
+    out: list[FlightSummary | None] = [None] * len(specs)
+    for i, summary, error in run_tasks(fly_spec, specs, workers=workers, scheduler=scheduler,
+                                       label=label, key_prefix=f"spec-{uuid.uuid4().hex}"):
+        if error is not None:
+            raise error
+        out[i] = summary
+    return out  # type: ignore[return-value]

@@ -21,7 +21,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -370,10 +370,10 @@ def compare(
     conditions: FlightConditions = FlightConditions(),
     workers: int | None = 1,
     factor: float = 2.0,
-    progress: Callable[[int, int], None] | None = None,
     trajectory=None,
     speeds: Sequence[float] | None = None,
     latency: float | None = None,
+    scheduler: str | None = None,
 ) -> CompareResult:
     """Fly the controllers on each robot over families of increasingly aggressive paths.
 
@@ -396,8 +396,6 @@ def compare(
         Worker processes (``None``: all local cores).
     factor : float
         A pair breaks down where its mean RMS error exceeds ``factor`` times its hover error.
-    progress : callable, optional
-        ``progress(done, total)`` after each flight.
     trajectory : trajgen.PiecewisePolynomial or path, optional
         One's own path (or a file written by ``microflight trajectory --out``), flown faster and
         faster by time scaling (:func:`experiments.paths.trajectory_family`), as the family
@@ -407,6 +405,9 @@ def compare(
     latency : float, optional
         Motion-capture latency (s) flown instead of each robot's own (the controllers stay
         designed for the nominal robot).
+    scheduler : str, optional
+        Address of an existing Dask scheduler to fly on (``tcp://host:8786``); default a
+        local cluster of ``workers`` processes (``1``: this process).
 
     Returns
     -------
@@ -456,7 +457,7 @@ def compare(
     if not specs:  # every pair skipped: say why instead of an empty table
         why = "; ".join(f"{r} / {c}: {w}" for r, c, w in skipped) or "no pair given"
         raise MicroflightError(f"compare: nothing to fly ({why})")
-    summaries = run_specs(specs, workers=workers, progress=progress)
+    summaries = run_specs(specs, workers=workers, scheduler=scheduler, label="compare")
     agg = {(f.name, float(lv)): f.aggressiveness(lv)
            for f in fams for lv in levels.get(f.name, f.default_levels)}
     points = _aggregate(summaries, agg, {f.name: f for f in fams})

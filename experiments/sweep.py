@@ -1,31 +1,35 @@
 """Monte Carlo sweeps: one path flown many times over seeds and perturbed robot parameters.
 
-The controller is always the one designed for the nominal robot (a model error, as in a real
-set-up). Sample ``i`` flies with seed ``seed + i`` (sensing noise, disturbances) and with every
-varied robot parameter multiplied by ``1 + spread * u``, ``u`` uniform on [-1, 1] drawn from
-``numpy.random.default_rng(seed + i)``; the same arguments give the same sweep bit for bit.
-Flights run on the local cores (:func:`experiments.batch.run_specs`).
+A sweep is a campaign without a grid (:func:`experiments.campaign`): the controller is the one
+designed for the nominal robot (a model error, as in a real set-up); sample ``j`` draws its
+flight seed and every varied parameter's factor ``1 + spread * u`` (``u`` uniform on [-1, 1])
+from ``numpy.random.SeedSequence([seed, j])``; the same arguments give the same sweep bit for
+bit, on any number of workers or machines.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from experiments.batch import FlightSpec, FlightSummary, perturbed_robot, run_specs
+from experiments.batch import FlightSpec, FlightSummary
 from experiments.conditions import FlightConditions, accepts_conditions
 from experiments.paths import FAMILIES, family
-from experiments.registry import DEFAULT_CONTROLLER, DEFAULT_ROBOT, make_controller
-from microflight import MicroflightError
+from experiments.registry import DEFAULT_CONTROLLER, DEFAULT_ROBOT
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 
 @dataclass
 class SweepResult:
-    """Result of :func:`sweep`: every flight's summary and the statistics over them (SI)."""
+    """Result of :func:`sweep`: every flight's summary and the statistics over them (SI); ``frame``
+    is the campaign table (:func:`experiments.campaign`)."""
 
     summaries: list[FlightSummary]
     robot: str
@@ -34,6 +38,7 @@ class SweepResult:
     level: float
     vary: dict[str, float]
     wall_time: float = 0.0
+    frame: pd.DataFrame | None = None
 
     @property
     def crash_rate(self) -> float:
@@ -82,15 +87,6 @@ class SweepResult:
                 "flights": [s.as_dict() for s in self.summaries], "wall_time_s": self.wall_time}
 
 
-def perturbations(vary: Mapping[str, float], samples: int, seed: int):
-    """Sample ``i``'s factors ``((name, 1 + spread * u), ...)``, ``u ~ U[-1, 1]``."""
-    out = []
-    for i in range(samples):
-        rng = np.random.default_rng(seed + i)
-        out.append(tuple((k, float(1.0 + v * rng.uniform(-1.0, 1.0))) for k, v in vary.items()))
-    return out
-
-
 @accepts_conditions
 def sweep(
     *,
@@ -103,14 +99,16 @@ def sweep(
     seed: int = 0,
     conditions: FlightConditions = FlightConditions(),
     workers: int | None = None,
-    progress: Callable[[int, int], None] | None = None,
+    scheduler: str | None = None,
+    out: str | None = None,
+    resume: bool = False,
 ) -> SweepResult:
     """Fly one path ``samples`` times with fresh seeds and perturbed robot parameters.
 
     Parameters
     ----------
     robot, controller : str
-        Registered names (:mod:`experiments.registry`).
+        Registry names (``"bee++"``/``"robobee"``, ``"cascaded"``/``"adaptive"``).
     family_name : str
         Path family (:data:`experiments.paths.FAMILIES`).
     level : float, optional
@@ -118,38 +116,50 @@ def sweep(
     samples : int
         Number of flights.
     vary : mapping, optional
-        Robot parameter -> relative spread (e.g. ``{"mass": 0.1, "inertia": 0.2,
-        "latency": 0.5}``); ``latency`` scales the sensing latency.
+        Parameter -> relative spread (e.g. ``{"mass": 0.1, "inertia": 0.2, "latency": 0.5}``;
+        the names of :mod:`experiments.campaigns.spec`).
     seed : int
         Base seed.
     conditions : FlightConditions
         Sensing and the robot's arena disturbances (``sensing=``/``disturbances=`` strings are
         accepted too).
     workers : int or None
-        Worker processes (``None``: all local cores).
-    progress : callable, optional
-        ``progress(done, total)`` after each flight.
-
-    Returns
-    -------
-    SweepResult
-        Every flight's summary and the statistics.
+        Local worker processes (``None``: all local cores; ``1``: this process).
+    scheduler : str, optional
+        Address of an existing Dask scheduler.
+    out : str, optional
+        Directory of the campaign table (:func:`experiments.campaign`).
+    resume : bool
+        Fly only the flights not yet in ``out``.
     """
+    from experiments.campaigns import campaign
+
     start = time.perf_counter()
     fam = family(family_name)
     level = fam.default_levels[0] if level is None else float(level)
-    fam.build(level)
-    if int(samples) < 1:
-        raise MicroflightError(f"samples: must be at least 1, got {samples}")
-    vary = dict(vary or {})
-    for k, v in vary.items():
-        if not (math.isfinite(v) and 0 <= v < 1):
-            raise MicroflightError(f"vary: spread of {k!r} must lie in [0, 1), got {v}")
-    perturbed_robot(robot, tuple((k, 1.0) for k in vary))  # validates names
-    make_controller(controller, perturbed_robot(robot))
-    conditions.disturbances_for(perturbed_robot(robot))  # a robot without an arena raises here
-    specs = [FlightSpec(robot, controller, fam.name, level, seed + i, conditions, pert, i)
-             for i, pert in enumerate(perturbations(vary, int(samples), seed))]
-    summaries = run_specs(specs, workers=workers, progress=progress)
-    return SweepResult(summaries, robot, controller, fam.name, level, vary,
-                       time.perf_counter() - start)
+    frame = campaign(fam.name, robot=robot, controller=controller, level=level, vary=vary,
+                     samples=samples, seed=seed, conditions=conditions,
+                     workers=workers, scheduler=scheduler, out=out, resume=resume)
+    return SweepResult(summaries_of(frame), robot, controller, fam.name, level, dict(vary or {}),
+                       time.perf_counter() - start, frame)
+
+
+def summaries_of(frame) -> list[FlightSummary]:
+    """One :class:`FlightSummary` per row of a campaign frame (a flight that raised: its
+    error as the crash reason)."""
+    from experiments.campaigns.flight import METRICS
+
+    spec = frame.attrs.get("campaign", {})
+    names = list(spec.get("vary", {}))
+    out = []
+    for row in frame.to_dict("records"):
+        pert = tuple((k, float(row[f"{k}_factor"])) for k in names)
+        conditions = FlightConditions(row["sensing"], row["disturbances"])
+        fs = FlightSpec(row["robot"], row["controller"], row["path"], float(row["level"]),
+                        int(row["seed"]), conditions, pert, int(row["flight"]))
+        error = row["error"] if isinstance(row["error"], str) else None
+        reason = row["crash_reason"] if isinstance(row["crash_reason"], str) else error
+        out.append(FlightSummary(fs, *(float(row[k]) for k in METRICS),
+                                 crashed=bool(row["crashed"]) or error is not None,
+                                 crash_reason=reason, wall_time=float(row["wall_time"])))
+    return out

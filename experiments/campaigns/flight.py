@@ -26,16 +26,20 @@ from microflight import MicroflightError
 METRICS = ("rms_position", "max_position", "rms_yaw", "max_yaw", "saturation", "effort")
 
 
-def arena_disturbances(robot: str, mode: str):
-    """The arena's disturbances for robot ``robot`` (``"lab"``) or none (``"none"``): the one
+def arena_disturbances(robot, sensing: str, disturbances: str):
+    """The :class:`plant.Disturbances` of a flight of ``robot`` (a robot object) under the
+    conditions ``sensing``/``disturbances`` (:class:`experiments.FlightConditions`): the one
     place campaigns resolve them."""
-    from experiments.lab import disturbances
+    from experiments.conditions import FlightConditions
 
-    return disturbances(robot, mode)
+    return FlightConditions(sensing, disturbances).disturbances_for(robot)
 
 
 @lru_cache(maxsize=64)
-def _path(path: str, level: float | None):
+def flight_path_of(path: str, level: float | None):
+    """The :class:`experiments.paths.Path` of a family at ``level`` or of a trajectory file
+    (``level`` None: measured from its first waypoint to 0.5 s after its last); built once per
+    process."""
     from experiments.paths import FAMILIES, Path
 
     if level is not None:
@@ -54,7 +58,7 @@ def flight_path(plan: FlightPlan):
     """``(reference, duration, t0, t1)`` of the plan: the path's, with ``plan.duration`` (when
     given) as the flight time; a periodic path (measured to its end) is then measured to the
     new end too."""
-    p = _path(plan.path, plan.level)
+    p = flight_path_of(plan.path, plan.level)
     if plan.duration is None:
         return p.reference, p.duration, p.t0, p.t1
     t1 = plan.duration if p.t1 >= p.duration else min(p.t1, plan.duration)
@@ -143,7 +147,7 @@ def flight_setup(plan: FlightPlan):
         robot = dataclasses.replace(robot, **changes)
     if plan.sensing == "realistic":
         robot = dataclasses.replace(robot, sensing=sensing)
-    dist = arena_disturbances(plan.robot, plan.disturbances)
+    dist = arena_disturbances(robot, plan.sensing, plan.disturbances)
     if dist_scale != 1.0:
         dist = dataclasses.replace(dist, random_torque_std=tuple(
             dist_scale * s for s in dist.random_torque_std))
@@ -157,9 +161,6 @@ def check_plan(plan: FlightPlan) -> None:
 
     if plan.level is not None and plan.path in FAMILIES:
         FAMILIES[plan.path].build(plan.level)
-    from experiments.flights import check_sensing
-
-    check_sensing(plan.sensing)
     flight_setup(plan)
     flight_path(plan)
 

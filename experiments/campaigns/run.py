@@ -13,6 +13,7 @@ import pandas as pd
 from experiments.campaigns.flight import METRICS, fly_plan, plan_columns
 from experiments.campaigns.spec import CampaignSpec, make_spec
 from experiments.campaigns.table import RowWriter, read_table, table_dir
+from experiments.conditions import FlightConditions, accepts_conditions
 from experiments.engine import run_tasks
 from microflight import MicroflightError
 
@@ -66,6 +67,7 @@ def _prepare_out(out: Path, spec: CampaignSpec, resume: bool) -> set[int]:
     return set(int(i) for i in done["flight"]) if len(done) else set()
 
 
+@accepts_conditions
 def campaign(
     path: str | Path = "infinity",
     *,
@@ -77,8 +79,7 @@ def campaign(
     vary: Mapping[str, float] | None = None,
     samples: int = 1,
     seed: int = 0,
-    sensing: str = "realistic",
-    disturbances: str = "lab",
+    conditions: FlightConditions = FlightConditions(),
     workers: int | None = None,
     scheduler: str | None = None,
     out: str | Path | None = None,
@@ -111,8 +112,9 @@ def campaign(
         Flights per grid point (seeds and perturbations).
     seed : int
         Base seed: the same arguments give the same rows, bit for bit, wherever they run.
-    sensing, disturbances : str
-        ``"realistic"``/``"ideal"``; ``"lab"``/``"none"``.
+    conditions : FlightConditions
+        Sensing and the robot's arena disturbances (``sensing=``/``disturbances=`` strings are
+        accepted too).
     workers : int or None
         Local worker processes (``None``: the local cores; ``1``: in this process).
     scheduler : str, optional
@@ -144,7 +146,7 @@ def campaign(
     """
     spec = make_spec(robot=robot, controller=controller, path=path, level=level,
                      duration=duration, grid=grid, vary=vary, samples=samples, seed=seed,
-                     sensing=sensing, disturbances=disturbances)
+                     sensing=conditions.sensing, disturbances=conditions.disturbances)
     plans = spec.flights()
     out_dir = None if out is None else Path(out)
     done: set[int] = set()

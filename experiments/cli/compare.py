@@ -43,6 +43,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="override a family's levels, e.g. waypoints=2,1,0.5 (repeatable)")
     p.add_argument("--seeds", type=positive_int, default=3, help="seeds per level (default 3)")
     add_flight_options(p, quick="two levels per family and one seed (a preview)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run on an existing Dask cluster, e.g. tcp://host:8786")
     p.add_argument("--out", type=Path, default=Path("out"),
                    help="folder for compare.png, compare.json, compare.txt (default out/)")
     p.add_argument("--no-figure", action="store_true", help="skip the figure")
@@ -97,7 +99,6 @@ def run(args: argparse.Namespace) -> int:
     args : argparse.Namespace
         Parsed arguments.
     """
-    from experiments.batch import stderr_progress
     from experiments.compare import compare
 
     levels = dict(QUICK_LEVELS) if args.quick else {}
@@ -119,7 +120,7 @@ def run(args: argparse.Namespace) -> int:
     result = compare(robots=args.robots, controllers=args.controllers, families=args.families,
                      levels=levels, seeds=seeds, conditions=flight_conditions(args),
                      workers=args.workers,
-                     progress=stderr_progress("compare"), trajectory=trajectory,
+                     scheduler=args.scheduler, trajectory=trajectory,
                      speeds=speeds, latency=latency)
     table = result.table()
     print(table)

@@ -31,6 +31,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_flight_options(
         p, workers="worker processes sharing the scenarios (default: all local cores)",
         quick="shortened flights (a smoke test; numbers not comparable to the papers)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run on an existing Dask cluster, e.g. tcp://host:8786")
     p.add_argument("--only", nargs="+", metavar="SCENARIO", default=None,
                    help="run only these scenarios: " + ", ".join(SCENARIOS))
     p.add_argument("--figures", type=Path, default=None, metavar="DIR",
@@ -56,16 +58,9 @@ def run(args: argparse.Namespace) -> int:
     check_output(args.figures, "--figures", folder=True)
     start = time.perf_counter()
 
-    def progress(name: str) -> None:
-        print(f"\rreproduce: {name:28s} {time.perf_counter() - start:6.1f} s", end="",
-              file=sys.stderr, flush=True)
-
-    tty = sys.stderr.isatty()  # no carriage returns in logs and pipes
     conditions = flight_conditions(args)
     results = run_scenarios(names, conditions=conditions, quick=args.quick,
-                            progress=progress if tty else None, workers=args.workers)
-    if tty:
-        print(file=sys.stderr)
+                            workers=args.workers, scheduler=args.scheduler)
     rows = reproduce_rows(results)
     if args.json:
         print(json.dumps(rows, indent=1))

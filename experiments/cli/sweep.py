@@ -1,10 +1,16 @@
-"""``microflight sweep``: Monte Carlo over seeds and robot-parameter perturbations."""
+"""``microflight sweep``: a campaign -- a grid of parameters crossed with seeds and perturbed
+robot parameters -- on Dask, every finished flight a row of a Parquet table."""
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
+import sys
+import time
 from pathlib import Path
+
+import numpy as np
 
 from experiments import registry
 from experiments.cli import UserError, check_output, positive_int
@@ -12,8 +18,8 @@ from experiments.cli.flight_options import add_flight_options, flight_conditions
 from experiments.paths import FAMILIES
 from experiments.registry import DEFAULT_CONTROLLER, DEFAULT_ROBOT, controller_names, robot_names
 
-HELP = ("Monte Carlo sweep: fly one path many times over seeds and perturbed robot "
-        "parameters on the local cores")
+HELP = ("campaign: fly one path over a parameter grid, seeds and perturbed robot parameters, "
+        "on local cores or a Dask cluster, every flight a row on disk")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -30,16 +36,38 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help=f"controller (default {DEFAULT_CONTROLLER})")
     p.add_argument("--family", choices=list(FAMILIES), default="infinity",
                    help="path family (default infinity)")
+    p.add_argument("--trajectory", type=Path, default=None, metavar="FILE",
+                   help="fly a trajectory file written by `microflight trajectory --out` "
+                        "instead of a family")
     p.add_argument("--level", type=float, default=None,
                    help="family level: maneuver time (waypoints) or omega (infinity, yaw_sine); "
                         "default the family's gentlest")
+    p.add_argument("--duration", type=float, default=None,
+                   help="flight time in s (default the path's)")
     p.add_argument("--samples", type=positive_int, default=16,
-                   help="number of flights (default 16)")
+                   help="flights per grid point (default 16)")
     p.add_argument("--vary", action="append", default=[], metavar="PARAM=SPREAD",
-                   help="perturb a robot parameter by a uniform relative spread, e.g. mass=0.1, "
-                        "inertia=0.2, latency=0.5 (repeatable)")
+                   help="perturb a parameter by a uniform relative spread, e.g. mass=0.1, "
+                        "inertia=0.2, latency=0.5, gain.kq=0.2 (repeatable)")
+    p.add_argument("--grid", action="append", default=[], metavar="PARAM=VALUES",
+                   help="a grid axis: PARAM=V1,V2,... or PARAM=START:STOP:N; robot fields and "
+                        "latency/position_noise/attitude_noise in SI (s, m, rad), "
+                        "disturbance and gain.<field> as factors (repeatable: the product)")
     p.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
-    add_flight_options(p)
+    add_flight_options(p, workers="local worker processes (default: all local cores; 1: in this "
+                                  "process)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run on an existing Dask cluster, e.g. tcp://host:8786 (see README)")
+    p.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="write every finished flight to DIR/flights (Parquet: "
+                        "pandas.read_parquet('DIR/flights')), DIR/campaign.json and, with a "
+                        "grid, DIR/campaign.png")
+    p.add_argument("--resume", action="store_true",
+                   help="fly only the flights not yet in --out DIR (same arguments)")
+    p.add_argument("--timeout", type=float, default=None, metavar="S",
+                   help="cancel a flight running longer than S seconds (an error row)")
+    p.add_argument("--retries", type=int, default=2,
+                   help="reruns of a flight whose worker died (default 2)")
     p.add_argument("--json", type=Path, default=None, metavar="FILE",
                    help="write every flight and the statistics to FILE")
 
@@ -65,27 +93,114 @@ def parse_vary(items: list[str]) -> dict[str, float]:
     return out
 
 
+def parse_grid(items: list[str]) -> dict[str, list[float]]:
+    """``["mass=1e-4,2e-4", "gain.kq=0.5:2:4"]`` -> ``{name: values}``, or a UserError.
+
+    Parameters
+    ----------
+    items : list of str
+        The ``--grid`` options.
+
+    Returns
+    -------
+    dict
+        Parameter -> values, in the order given.
+    """
+    out: dict[str, list[float]] = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        try:
+            if not sep or not name or not text:
+                raise ValueError
+            if ":" in text:
+                a, b, n = text.split(":")
+                if int(n) < 1:
+                    raise ValueError
+                values = [float(v) for v in np.linspace(float(a), float(b), int(n))]
+            else:
+                values = [float(v) for v in text.split(",")]
+        except ValueError:
+            raise UserError(f"--grid: expected PARAM=V1,V2,... or PARAM=START:STOP:N, got "
+                            f"{item!r}") from None
+        if name in out:
+            raise UserError(f"--grid: {name!r} given twice")
+        out[name] = values
+    return out
+
+
+def _point_table(frame, grid: list[str], error: str, scale: float, unit: str) -> str:
+    """Crash rate and RMS-error percentiles per grid point."""
+    lines = ["  " + "  ".join(f"{g:>14s}" for g in grid)
+             + f"  {'flights':>7s}  {'crash %':>7s}  {'p50 ' + unit:>9s}  {'p90 ' + unit:>9s}"]
+    for _, part in frame.groupby("point", sort=True):
+        failed = part["crashed"] | part["error"].notna()
+        e = part.loc[~failed, error].to_numpy(float)
+        e = e[np.isfinite(e)] * scale
+        p50, p90 = (np.percentile(e, q) if e.size else math.nan for q in (50, 90))
+        lines.append("  " + "  ".join(f"{part[g].iloc[0]:14.6g}" for g in grid)
+                     + f"  {len(part):7d}  {100 * failed.mean():7.1f}  {p50:9.3f}  {p90:9.3f}")
+    return "\n".join(lines)
+
+
 def run(args: argparse.Namespace) -> int:
-    """Run the sweep with a progress bar and print the statistics.
+    """Run the campaign, print the statistics; on Ctrl-C keep the finished rows, exit 130.
 
     Parameters
     ----------
     args : argparse.Namespace
         Parsed arguments.
-    """
-    from experiments.batch import stderr_progress
-    from experiments.sweep import sweep
 
+    Returns
+    -------
+    int
+        0, or 130 after Ctrl-C.
+    """
+    from experiments.campaigns import CampaignInterrupted, campaign
+    from experiments.sweep import SweepResult, summaries_of
+
+    if args.resume and args.out is None:
+        raise UserError("--resume needs --out DIR (the campaign to finish)")
     check_output(args.json, "--json")
-    if FAMILIES[args.family].error == "yaw" and not registry.controller(args.controller).tracks_yaw:
+    check_output(args.out, "--out", folder=True)
+    if (args.trajectory is None and FAMILIES[args.family].error == "yaw"
+            and not registry.controller(args.controller).tracks_yaw):
         raise UserError(f"--controller {args.controller}: it leaves the yaw angle free, so the "
                         f"{args.family} family's yaw error would mean nothing; choose another "
                         "family or --controller cascaded")
-    result = sweep(robot=args.robot, controller=args.controller, family_name=args.family,
-                   level=args.level, samples=args.samples, vary=parse_vary(args.vary),
-                   seed=args.seed, conditions=flight_conditions(args),
-                   workers=args.workers, progress=stderr_progress("sweep"))
+    if args.trajectory is not None and not args.trajectory.is_file():
+        raise UserError(f"--trajectory: no such file {str(args.trajectory)!r}")
+    path = str(args.trajectory) if args.trajectory is not None else args.family
+    grid = parse_grid(args.grid)
+    vary = parse_vary(args.vary)
+    start = time.perf_counter()
+    try:
+        frame = campaign(path, robot=args.robot, controller=args.controller, level=args.level,
+                         duration=args.duration, grid=grid, vary=vary, samples=args.samples,
+                         seed=args.seed, conditions=flight_conditions(args),
+                         workers=args.workers,
+                         scheduler=args.scheduler, out=args.out, resume=args.resume,
+                         retries=args.retries, timeout=args.timeout)
+    except CampaignInterrupted as stop:
+        where = (f" in {stop.out / 'flights'}; --resume to fly the rest" if stop.out is not None
+                 else " (no --out: nothing saved)")
+        print(f"microflight sweep: interrupted: {stop.saved} of {stop.total} flights saved"
+              f"{where}", file=sys.stderr)
+        return 130
+    family = args.family if args.trajectory is None else "waypoints"
+    level = float(frame["level"].iloc[0]) if math.isfinite(frame["level"].iloc[0]) else math.nan
+    result = SweepResult(summaries_of(frame), args.robot, args.controller, family, level, vary,
+                         time.perf_counter() - start, frame,
+                         None if args.trajectory is None else str(args.trajectory))
     print(result.table())
+    if grid:
+        yaw = FAMILIES[family].error == "yaw"
+        print(_point_table(frame, list(grid), "rms_yaw" if yaw else "rms_position",
+                           180 / math.pi if yaw else 100.0, "deg" if yaw else "cm"))
+    errors = frame["error"].dropna()
+    if len(errors):
+        print(f"  {len(errors)} flights raised, e.g.: {errors.iloc[0]}")
+    if args.out is not None:
+        print(f"wrote {len(frame)} rows to {args.out / 'flights'}", file=sys.stderr)
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(result.to_dict(), indent=1))

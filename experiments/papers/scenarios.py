@@ -9,9 +9,8 @@ flies shortened versions (for tests and previews): its numbers are not comparabl
 
 from __future__ import annotations
 
-import os
+import uuid
 from collections.abc import Callable, Iterable
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from functools import partial
 
 from experiments.conditions import FlightConditions, accepts_conditions
@@ -112,8 +111,7 @@ def run_scenario(
 @accepts_conditions
 def run_scenarios(
     names: Iterable[str] | None = None, *, conditions: FlightConditions = FlightConditions(),
-    quick: bool = False, progress: Callable[[str], None] | None = None,
-    workers: int | None = 1,
+    quick: bool = False, workers: int | None = 1, scheduler: str | None = None,
 ) -> list[ScenarioResult]:
     """Run several scenarios (all by default), returned in registry order.
 
@@ -125,50 +123,33 @@ def run_scenarios(
         Sensing and disturbances (``sensing=``/``disturbances=`` strings are accepted too).
     quick : bool
         Shortened flights.
-    progress : callable, optional
-        ``progress(name)``, called as each scenario starts (``workers == 1``) or finishes.
     workers : int or None
-        Processes sharing the scenarios (``None``: all local cores).
+        Local worker processes of the Dask engine sharing the scenarios
+        (:func:`experiments.engine.run_tasks`; ``None``: all local cores, ``1``: this process).
+    scheduler : str, optional
+        Address of an existing Dask scheduler to run on instead.
 
     Returns
     -------
     list of ScenarioResult
-        In the order of ``names``.
+        In the order of ``names``.  A scenario that raises stops the job with its error.
     """
+    from experiments.engine import run_tasks
+
     names = list(SCENARIOS) if names is None else list(names)
     for n in names:
         if n not in SCENARIOS:
             raise MicroflightError(
                 f"scenario: unknown scenario {n!r}; choose one of {', '.join(SCENARIOS)}"
             )
-    workers = (os.cpu_count() or 1) if workers is None else int(workers)
-    if workers < 1:
-        raise MicroflightError(f"workers: must be at least 1, got {workers}")
-    kw = {"conditions": conditions, "quick": quick}
-    if workers == 1 or len(names) <= 1:
-        out = []
-        for n in names:
-            if progress is not None:
-                progress(n)
-            out.append(run_scenario(n, **kw))
-        return out
-    # The RoboBee scenarios share one trimming flight per process: give them to one worker by
-    # submitting them last, after the Bee++ ones (the pool hands out work in order).
-    order = sorted(range(len(names)), key=lambda i: names[i].startswith("robobee"))
+    task = partial(run_scenario, conditions=conditions, quick=quick)
     done: dict[int, ScenarioResult] = {}
-    pool = ProcessPoolExecutor(max_workers=workers)
-    try:
-        futures = {pool.submit(partial(run_scenario, names[i], **kw)): i for i in order}
-        for fut in as_completed(futures):
-            done[futures[fut]] = fut.result()
-            if progress is not None:
-                progress(names[futures[fut]])
-    except BaseException:  # Ctrl-C or a failed scenario: stop now, not after the running ones
-        from experiments.batch import stop_pool
-
-        stop_pool(pool)
-        raise
-    pool.shutdown()
+    for i, result, error in run_tasks(task, names, workers=workers, scheduler=scheduler,
+                                      label="reproduce",
+                                      key_prefix=f"scenario-{uuid.uuid4().hex}"):
+        if error is not None:
+            raise error
+        done[i] = result
     return [done[i] for i in range(len(names))]
 
 
