@@ -38,6 +38,7 @@ from __future__ import annotations
 import dataclasses
 
 import casadi as ca
+import numpy as np
 
 from microflight import MicroflightError
 from plant import _disturbances as dist
@@ -152,8 +153,28 @@ def floor_contact(z_old, z_rb, floor: float):
                       ca.if_else(contact, 0, vz), z_rb[6:])
 
 
+def _sx_parametric_step(controller) -> ca.Function:
+    f = controller.parametric_step_function()
+    if not isinstance(f, ca.Function) or f.n_in() != 4 or f.n_out() != 2:
+        raise MicroflightError("controller.parametric_step_function() must return a "
+                               "casadi.Function(xc, y, r, pc) -> (xc_next, u)")
+    n_pc = np.asarray(controller.parameter_vector()).size
+    if f.size1_in(3) != n_pc:
+        raise MicroflightError(f"controller.parameter_vector() has {n_pc} entries but its "
+                               f"parametric step takes pc of size {f.size1_in(3)}")
+    return f if f.is_a("SXFunction") else f.expand()
+
+
+def is_parametric(controller) -> bool:
+    """True when ``controller`` offers a parametric step (``plant.protocol``): its numbers are
+    then a runtime input of the closed loop (the tail of ``theta``)."""
+    return all(hasattr(controller, a) for a in ("parametric_step_function", "parameter_vector",
+                                                "structure_key"))
+
+
 def build_closed_loop_step(robot, controller, sensing, parasitic: bool, substeps: int,
-                           diagonal_inertia: bool = False, floor: float | None = None):
+                           diagonal_inertia: bool = False, floor: float | None = None,
+                           parametric: bool = False):
     """Build the step ``Function('closed_loop_step', [x, r, tick, noise, theta, delta],
     [x_next, log])`` and its :class:`ClosedLoopLayout` (module docstring).
 
@@ -162,21 +183,25 @@ def build_closed_loop_step(robot, controller, sensing, parasitic: bool, substeps
     ``floor`` (m): height of the floor the robot rests on and takes off from
     (:func:`floor_contact` after each RK4 step); None: no floor (free space, e.g. for the
     linearizations of the stability tools).
+    ``parametric`` (for a controller with :func:`is_parametric`) calls its parametric step with
+    ``theta``'s last ``controller.parameter_vector().size`` entries as its numbers, so one built
+    step serves every gain set.
     """
-    ctrl = _sx_step(controller)
+    ctrl = _sx_parametric_step(controller) if parametric else _sx_step(controller)
     n_c = int(controller.n_state)
     if ctrl.size1_in(0) != n_c:
         raise MicroflightError(f"controller.n_state = {n_c} but its step takes xc of size "
                                f"{ctrl.size1_in(0)}")
     n_a = robot.n_actuator_state
     n_ta = robot.actuator_parameters().size
-    layout = ClosedLoopLayout(n_a, sensing.state_dim, n_c, rb.PARAM_DIM + n_ta)
+    n_pc = ctrl.size1_in(3) if parametric else 0
+    layout = ClosedLoopLayout(n_a, sensing.state_dim, n_c, rb.PARAM_DIM + n_ta + n_pc)
     h = 1.0 / float(controller.rate)
 
     X, r, tick, noise, theta, delta = input_symbols(ca.SX, layout, 1)
     S = layout.state_slices()
     x_rb, xa, d, f_z, u_prev, s, xc = (X[S[k]] for k in S)
-    p_rb, th_a = theta[0:rb.PARAM_DIM], theta[rb.PARAM_DIM:]
+    p_rb, th_a = theta[0:rb.PARAM_DIM], theta[rb.PARAM_DIM:rb.PARAM_DIM + n_ta]
     mass = p_rb[0]
     J_inv = rb.inverse_inertia(p_rb, diagonal_inertia)
     tau_d = dist.disturbance_torque(d, delta)
@@ -200,7 +225,10 @@ def build_closed_loop_step(robot, controller, sensing, parasitic: bool, substeps
                                    noise[0:sen.NOISE_DIM])
         y = sen.sensor_measurement(sensing, s_next)
     # 2. controller
-    xc_next, u = ctrl(xc, y, r)
+    if parametric:
+        xc_next, u = ctrl(xc, y, r, theta[rb.PARAM_DIM + n_ta:])
+    else:
+        xc_next, u = ctrl(xc, y, r)
     # 3. plant, command held
     _, _, force0, torque0, sat0 = wrench(u, x_rb, xa)
 

@@ -19,7 +19,9 @@ compiler the block is compiled code from an on-disk cache shared by all processe
 (``plant._compiled.cached_external``; the ``compile`` option).  Built functions are cached on
 (robot class, controller step, sensing, options), so a second flight with the same robot type and
 controller -- of any duration -- starts at once.  Robot and disturbance parameters are inputs of
-the built function: other parameter values reuse it.
+the built function: other parameter values reuse it; so are a controller's gains when it offers a
+parametric step (``plant.protocol``): a controller of the same structure with other gains reuses
+the built (and compiled) flight.
 """
 
 from __future__ import annotations
@@ -93,16 +95,21 @@ def _check_controller(controller) -> None:
 
 
 def _step_and_layout(robot: Robot, controller, sensing, opts: SimOptions):
-    step_fn = controller.step_function()
+    parametric = cl.is_parametric(controller)
+    # A parametric controller is keyed by its structure (its numbers are inputs); any other by
+    # its step function object.
+    step_fn = None if parametric else controller.step_function()
+    ident = ("parametric", type(controller), controller.structure_key()) if parametric \
+        else id(step_fn)
     J = np.asarray(robot.inertia)
     diagonal = bool(np.all(J == np.diag(np.diag(J))))
     floor = float(resolve_arena(opts.arena).low[2])
-    key = (type(robot), id(step_fn), float(controller.rate), int(controller.n_state), sensing,
+    key = (type(robot), ident, float(controller.rate), int(controller.n_state), sensing,
            opts.disturbances.parasitic, opts.plant_substeps, diagonal, floor)
     if key not in _STEP_CACHE:
         f, layout = cl.build_closed_loop_step(robot, controller, sensing,
                                               opts.disturbances.parasitic, opts.plant_substeps,
-                                              diagonal, floor=floor)
+                                              diagonal, floor=floor, parametric=parametric)
         _STEP_CACHE[key] = (f, layout, step_fn)  # keep step_fn alive so its id stays unique
     f, layout, _ = _STEP_CACHE[key]
     return key, f, layout
@@ -133,9 +140,13 @@ def closed_loop_parameters(robot: Robot, controller,
                            disturbances: Disturbances | None = None) -> tuple[np.ndarray,
                                                                               np.ndarray]:
     """The constant inputs ``(theta, delta)`` of :func:`closed_loop_step` for this robot and
-    disturbance set (default: none but the ISP force)."""
+    disturbance set (default: none but the ISP force); ``theta`` ends with the controller's
+    numbers when it offers a parametric step (``plant.protocol``)."""
     d = Disturbances() if disturbances is None else disturbances
-    theta = np.concatenate([robot.rigid_body_parameters(), robot.actuator_parameters()])
+    parts = [robot.rigid_body_parameters(), robot.actuator_parameters()]
+    if cl.is_parametric(controller):
+        parts.append(np.asarray(controller.parameter_vector(), dtype=float).ravel())
+    theta = np.concatenate(parts)
     return theta, d.vector(1.0 / float(controller.rate))
 
 

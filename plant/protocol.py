@@ -11,6 +11,18 @@ estimates), ``y`` the measurement (``plant.signals.MEAS_DIM``), ``r`` the refere
 between controller updates.  The step is the controller's one definition: the simulator composes
 it with the plant into a single CasADi function for a whole flight, and the stability tools take
 its Jacobians.
+
+A controller may also offer a *parametric* step, so that its numbers (gains, nominal model) are
+runtime inputs of the built flight instead of constants baked into it -- then a campaign over
+gains builds and compiles one flight for all of them.  ``plant.simulate`` uses it when the
+controller has all three of::
+
+    parameter_vector() -> (n_p,) array            # the numbers of this controller
+    parametric_step_function() -> Function('step', [xc, y, r, pc], [xc_next, u])
+    structure_key() -> hashable                   # equal keys: the same parametric step
+
+with ``step(xc, y, r) == parametric_step(xc, y, r, parameter_vector())``.  ``step_function``
+stays the definition the stability tools and the C export use.
 """
 
 from __future__ import annotations

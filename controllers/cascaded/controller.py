@@ -25,6 +25,7 @@ Actuator mapping
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import Any
 
 import casadi as ca
@@ -55,6 +56,20 @@ __all__ = [
 YAW_MODES = ("track", "off")
 FEEDFORWARD_MODES = ("flatness", "yaw", "none")
 N_STATE = 3
+#: Size of :meth:`BeeCascaded.parameter_vector`.
+N_PARAMETERS = 28
+_PARAMETRIC: dict[tuple, ca.Function] = {}
+
+
+@lru_cache(maxsize=1)
+def _flatness() -> ca.Function:
+    """:func:`plant.flatness.flat_outputs_to_state` with mass and inertia as inputs:
+    ``Function(flat (15), yaw (3), m, J (3, 3)) -> (q, omega, domega, thrust, torque)``."""
+    from plant.flatness import flat_outputs_to_state
+
+    flat, yaw = ca.SX.sym("flat", 15), ca.SX.sym("yaw", 3)
+    m, J = ca.SX.sym("m"), ca.SX.sym("J", 3, 3)
+    return ca.Function("flatness", [flat, yaw, m, J], list(flat_outputs_to_state(flat, yaw, m, J)))
 
 
 def position_force(
@@ -249,27 +264,36 @@ class BeeCascaded:
         return ["xi_x", "xi_y", "xi_z"]
 
     # -- the controller ------------------------------------------------------------------------
-    def _feedforward_rates(self, q, omega, r, psi_d, dpsi_d, ddpsi_d):
+    def _feedforward_rates(self, q, omega, r, psi_d, dpsi_d, ddpsi_d, mass, J):
         """``(omega_d, domega_d)`` in the body frame, per ``self.feedforward``."""
         if self.feedforward == "none":
             return ca.SX.zeros(3), ca.SX.zeros(3)
         if self.feedforward == "yaw":
             return yaw_rate_reference(q, omega, dpsi_d, ddpsi_d)
-        from plant.flatness import flat_function
+        q_ff, w_ff, dw_ff, _, _ = _flatness()(r[0:15], ca.vertcat(psi_d, dpsi_d, ddpsi_d), mass, J)
+        R_ff = rotation_matrix(q_ff)
+        return body_frame_reference(q, omega, ca.mtimes(R_ff, w_ff), ca.mtimes(R_ff, dw_ff))
 
-        flat = flat_function(self.robot)
-        pos = r[0:15]
-        out = flat(**{flat.name_in(0): pos, flat.name_in(1): ca.vertcat(psi_d, dpsi_d, ddpsi_d)})
-        R_ff = rotation_matrix(out["q"])
-        return body_frame_reference(q, omega, ca.mtimes(R_ff, out["omega"]),
-                                    ca.mtimes(R_ff, out["domega"]))
-
-    def _build(self) -> ca.Function:
+    # -- numbers of the step: the nominal model and the gains ---------------------------------
+    def parameter_vector(self) -> np.ndarray:
+        """The step's numbers ``[m, J (9, row-major), kp, ki, kd, kq, kw, integral_limit]``
+        (:data:`N_PARAMETERS` = 28): the nominal model and the gains.  The parametric step
+        takes them as an input, so a campaign over gains reuses one compiled flight."""
         g = self.gains
-        Kp, Ki, Kd = (ca.DM(np.diag(k)) for k in (g.kp, g.ki, g.kd))
-        Kq, Kw = ca.DM(np.diag(g.kq)), ca.DM(np.diag(g.kw))
-        J = ca.DM(self.inertia)
-        lim = ca.DM(np.asarray(g.integral_limit))
+        return np.concatenate([[self.mass], self.inertia.ravel(), g.kp, g.ki, g.kd, g.kq, g.kw,
+                               g.integral_limit])
+
+    def structure_key(self) -> tuple:
+        """What the parametric step depends on besides :meth:`parameter_vector` (options)."""
+        return (type(self).__name__, self.yaw, self.feedforward, self.gyroscopic, self.rate)
+
+    def _build(self, pc) -> ca.Function:
+        """The step with the numbers ``pc`` (:meth:`parameter_vector`): a ``DM`` gives
+        ``step(xc, y, r)``, an ``SX`` symbol the parametric ``step(xc, y, r, pc)``."""
+        mass = pc[0]
+        J = ca.reshape(pc[1:10], 3, 3).T  # row-major
+        Kp, Ki, Kd, Kq, Kw = (ca.diag(pc[10 + 3 * i:13 + 3 * i]) for i in range(5))
+        lim = pc[25:28]
         dt = 1.0 / self.rate
 
         xc = ca.SX.sym("xc", N_STATE)
@@ -283,7 +307,7 @@ class BeeCascaded:
         # Position stage: eqs. 4-5.
         r_e = r[sg.REF_POS] - p
         v_e = r[sg.REF_VEL] - v
-        f_a = position_force(r_e, v_e, xc, r[sg.REF_ACC], self.mass, Kp, Ki, Kd)
+        f_a = position_force(r_e, v_e, xc, r[sg.REF_ACC], mass, Kp, Ki, Kd)
         f = thrust_command(f_a, q)
 
         # Yaw reference.
@@ -294,7 +318,7 @@ class BeeCascaded:
 
         # Attitude stage: eqs. 6-8 (and 18).
         q_d = shortest_desired_quaternion(q, desired_quaternion(f_a, psi_d))
-        omega_d, domega_d = self._feedforward_rates(q, omega, r, psi_d, dpsi_d, ddpsi_d)
+        omega_d, domega_d = self._feedforward_rates(q, omega, r, psi_d, dpsi_d, ddpsi_d, mass, J)
         tau = attitude_torque(q, omega, q_d, omega_d, domega_d, J, Kq, Kw,
                               gyroscopic=self.gyroscopic)
 
@@ -303,10 +327,22 @@ class BeeCascaded:
         ok = all_finite(xc, y, r)
         xc_next = nan_unless(ok, xc_next)
         u = nan_unless(ok, u)
+        if isinstance(pc, ca.SX):
+            return ca.Function("step", [xc, y, r, pc], [xc_next, u],
+                               ["xc", "y", "r", "pc"], ["xc_next", "u"])
         return ca.Function("step", [xc, y, r], [xc_next, u], ["xc", "y", "r"], ["xc_next", "u"])
+
+    def parametric_step_function(self) -> ca.Function:
+        """CasADi ``Function('step', [xc, y, r, pc], [xc_next, u])``: :meth:`step_function` with
+        the numbers of :meth:`parameter_vector` as the input ``pc``; one per
+        :meth:`structure_key` and process."""
+        key = self.structure_key()
+        if key not in _PARAMETRIC:
+            _PARAMETRIC[key] = self._build(ca.SX.sym("pc", N_PARAMETERS))
+        return _PARAMETRIC[key]
 
     def step_function(self) -> ca.Function:
         """CasADi ``Function('step', [xc, y, r], [xc_next, u])``, built once and cached."""
         if self._step is None:
-            self._step = self._build()
+            self._step = self._build(ca.DM(self.parameter_vector()))
         return self._step
