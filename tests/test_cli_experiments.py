@@ -78,7 +78,8 @@ def test_sweep_tiny(capsys, tmp_path):
     code, out, err = _run(capsys, "sweep", "--family", "infinity", "--level", "1", "--samples",
                           "2", "--vary", "mass=0.05", "--workers", "1", "--json", str(out_json))
     assert code == 0
-    assert "crash rate" in out and "2/2" in err  # the progress bar reached the end
+    assert "crash rate" in out
+    assert err == ""  # the progress bar shows on a terminal only; never on stdout
     data = json.loads(out_json.read_text())
     masses = [f["perturbation"]["mass"] for f in data["flights"]]
     assert len(masses) == 2 and all(0.95 <= m <= 1.05 for m in masses)

@@ -74,8 +74,8 @@ class RowWriter:
         A part is written at the latest this long after its first row arrived.
     """
 
-    def __init__(self, directory: Path, spec: CampaignSpec, flush_rows: int = 64,
-                 flush_seconds: float = 5.0) -> None:
+    def __init__(self, directory: Path, spec: CampaignSpec, flush_rows: int = 32,
+                 flush_seconds: float = 2.0) -> None:
         self.directory = Path(directory)
         self.directory.mkdir(parents=True, exist_ok=True)
         self.schema = schema(spec)

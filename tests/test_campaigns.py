@@ -1,0 +1,239 @@
+"""Campaigns on Dask: the same rows in-process, on a LocalCluster and on a real scheduler with
+worker processes; rows survive a killed worker and Ctrl-C; a gain grid compiles one block.
+
+Every process a test starts listens on 127.0.0.1 only and is stopped in a fixture teardown.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from experiments.campaigns import campaign, read_table
+
+#: The ``microflight`` command in this interpreter.
+MICROFLIGHT = [sys.executable, "-c", "import sys; from experiments.cli import main; "
+               "sys.exit(main())"]
+#: Columns that legitimately differ between runs (who flew it, how long it took).
+RUN_COLUMNS = ("wall_time", "worker")
+SMALL = dict(duration=1.0, grid={"mass": [0.09e-3, 0.1e-3]}, vary={"inertia": 0.2, "mass": 0.1},
+             samples=2, seed=7)
+
+
+def _spec_and_results(frame: pd.DataFrame) -> pd.DataFrame:
+    return frame.drop(columns=list(RUN_COLUMNS)).reset_index(drop=True)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _env() -> dict:
+    env = dict(os.environ)
+    root = str(Path(__file__).resolve().parents[1])
+    env["PYTHONPATH"] = root + os.pathsep + env.get("PYTHONPATH", "")
+    return env
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(timeout=10)
+
+
+@pytest.fixture(scope="module")
+def in_process() -> pd.DataFrame:
+    """The small campaign flown in this process: the reference of the distributed runs."""
+    return campaign("infinity", workers=1, **SMALL)
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """A real ``dask scheduler`` and two ``dask worker`` processes (no nanny, one thread each)
+    on 127.0.0.1; yields ``(address, [worker processes])``."""
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    procs = [subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler",
+                               "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                              env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    try:
+        for _ in range(2):
+            procs.append(subprocess.Popen(
+                [sys.executable, "-m", "distributed.cli.dask_worker", address, "--host",
+                 "127.0.0.1", "--nthreads", "1", "--no-nanny", "--no-dashboard"],
+                env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        import distributed
+
+        with distributed.Client(address, timeout="30s") as client:
+            client.wait_for_workers(2, timeout=60)
+        yield address, procs[1:]
+    finally:
+        for p in reversed(procs):
+            _stop(p)
+
+
+def test_local_cluster_table_equals_in_process_bit_for_bit(in_process):
+    on_cluster = campaign("infinity", workers=2, **SMALL)
+    assert len(in_process) == 2 * 2 and in_process["error"].isna().all()
+    assert on_cluster["worker"].str.startswith("tcp://127.0.0.1:").all()
+    pd.testing.assert_frame_equal(_spec_and_results(on_cluster), _spec_and_results(in_process))
+    # common random numbers: sample j has one seed and one perturbation at every grid point
+    by_sample = in_process.groupby("sample")
+    assert (by_sample["seed"].nunique() == 1).all()
+    assert (by_sample["mass_factor"].nunique() == 1).all()
+    assert in_process["seed"].nunique() == 2
+    # the grid value is the mass, then perturbed; the flights really differ
+    assert sorted(in_process["mass"].unique()) == [0.09e-3, 0.1e-3]
+    assert in_process["rms_position"].nunique() == 4
+
+
+def test_sweep_cli_on_a_real_scheduler_writes_every_row(cluster, in_process, tmp_path):
+    address, _ = cluster
+    out = tmp_path / "campaign"
+    cmd = [*MICROFLIGHT, "sweep", "--scheduler", address,
+           "--family", "infinity", "--duration", "1", "--grid", "mass=9e-5,1e-4",
+           "--vary", "inertia=0.2", "--vary", "mass=0.1", "--samples", "2", "--seed", "7",
+           "--out", str(out)]
+    proc = subprocess.run(cmd, env=_env(), capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "crash rate" in proc.stdout
+    table = pd.read_parquet(out / "flights")  # the one documented call
+    assert sorted(table["flight"]) == [0, 1, 2, 3]
+    assert table["error"].isna().all()
+    assert table["worker"].str.startswith("tcp://127.0.0.1:").all()
+    pd.testing.assert_frame_equal(_spec_and_results(read_table(out)),
+                                  _spec_and_results(in_process))
+    assert (out / "campaign.png").stat().st_size > 0
+
+
+def test_a_worker_killed_mid_campaign_loses_no_flight(cluster, tmp_path):
+    address, workers = cluster
+    import distributed
+
+    n = 24
+    killed: dict = {}
+
+    def kill_one_after_some_flights() -> None:
+        with distributed.Client(address, timeout="30s") as c:
+            deadline = time.monotonic() + 120
+            while time.monotonic() < deadline:
+                done = c.run_on_scheduler(lambda dask_scheduler: sum(
+                    ts.state == "memory" for k, ts in dask_scheduler.tasks.items()
+                    if str(k).startswith("flight-")))
+                if done >= 2:
+                    killed["done_at_kill"] = done
+                    workers[0].send_signal(signal.SIGKILL)
+                    workers[0].wait(timeout=10)
+                    return
+                time.sleep(0.02)
+
+    killer = threading.Thread(target=kill_one_after_some_flights, daemon=True)
+    killer.start()
+    frame = campaign("infinity", duration=2.0, samples=n, vary={"mass": 0.1}, seed=1,
+                     scheduler=address, out=tmp_path / "c")
+    killer.join(timeout=30)
+    assert workers[0].poll() is not None, "the worker was not killed"
+    assert killed["done_at_kill"] < n  # it died mid-campaign
+    assert sorted(frame["flight"]) == list(range(n))
+    assert frame["error"].isna().all()
+    assert len(read_table(tmp_path / "c")) == n
+
+
+def test_sigint_keeps_finished_rows_and_resume_flies_only_the_rest(tmp_path):
+    out = tmp_path / "c"
+    n = 120
+    cmd = [*MICROFLIGHT, "sweep", "--workers", "1", "--samples",
+           str(n), "--duration", "1", "--vary", "mass=0.1", "--out", str(out)]
+    proc = subprocess.Popen(cmd, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while not list((out / "flights").glob("part-*.parquet")):
+            assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read()
+            time.sleep(0.02)
+        proc.send_signal(signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        _stop(proc)
+    assert proc.returncode == 130
+    lines = [ln for ln in stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "interrupted" in lines[0] and "--resume" in lines[0], stderr
+    saved = read_table(out)
+    assert 0 < len(saved) < n
+    assert saved["flight"].is_unique and saved["error"].isna().all()
+    first_worker = set(saved["worker"])
+
+    again = subprocess.run(cmd + ["--resume"], env=_env(), capture_output=True, text=True,
+                           timeout=300)
+    assert again.returncode == 0, again.stderr
+    table = read_table(out)
+    assert sorted(table["flight"]) == list(range(n))
+    resumed = table[~table["worker"].isin(first_worker)]
+    assert len(resumed) == n - len(saved)  # the resumed run flew only the rest
+    pd.testing.assert_frame_equal(table[table["worker"].isin(first_worker)]
+                                  .reset_index(drop=True), saved)
+
+
+def test_gain_grid_compiles_exactly_one_block(monkeypatch, tmp_path):
+    import controllers
+    import plant
+    from controllers.cascaded import controller as cascaded
+    from experiments.campaigns import flight
+    from plant import _compiled
+    from plant import _simulator as sim
+    from trajgen import references
+
+    monkeypatch.setenv("MICROFLIGHT_CACHE_DIR", str(tmp_path / "cache"))
+    for module, name in ((sim, "_STEP_CACHE"), (sim, "_BLOCK_CACHE"), (sim, "_FLIGHT_CACHE"),
+                         (_compiled, "_LOADED"), (cascaded, "_PARAMETRIC"),
+                         (flight, "_NOMINAL"), (flight, "_CONTROLLERS")):
+        monkeypatch.setattr(module, name, {})
+    before = _compiled.COMPILES[0]
+    grid = {"gain.kq": [0.5, 1.0, 2.0], "gain.kp": [0.8, 1.25]}
+    frame = campaign("infinity", duration=1.0, grid=grid, samples=1, workers=1,
+                     disturbances="none")
+    assert _compiled.COMPILES[0] - before == 1
+    assert len(frame) == 6 and frame["error"].isna().all()
+    assert frame["rms_position"].nunique() == 6
+
+    # Independent check of one grid point: the same gains baked into an interpreted step.
+    robot = plant.bee_plus_plus()
+    nominal = controllers.BeeCascaded(robot)
+    row = frame[(frame["gain.kq"] == 2.0) & (frame["gain.kp"] == 0.8)].iloc[0]
+    gains = nominal.gains.replace(kq=np.asarray(nominal.gains.kq) * 2.0,
+                                  kp=np.asarray(nominal.gains.kp) * 0.8)
+
+    class Baked:  # the plain protocol only: no parametric step
+        def __init__(self, c):
+            self.c, self.name, self.rate, self.n_state = c, c.name, c.rate, c.n_state
+
+        def step_function(self):
+            return self.c.step_function()
+
+        def initial_state(self, y0, r0):
+            return self.c.initial_state(y0, r0)
+
+    baked = Baked(controllers.BeeCascaded(robot, gains=gains))
+    log = plant.simulate(robot, baked, references.infinity(yaw=0.0, omega=1.0), 1.0,
+                         seed=int(row["seed"]), disturbances=plant.Disturbances(),
+                         compile=False)
+    from experiments import metrics
+
+    ours = metrics.rms_position_norm(log, 0.5, float(log.t[-1]))
+    assert ours == pytest.approx(row["rms_position"], rel=1e-9)
