@@ -490,10 +490,13 @@ def simulate_batch(robot, controller, reference, duration: float, *, seeds=None,
     seeds : list of int, optional
         One seed per flight; default ``0..B-1``.  An empty list is an error.
     parallelization : str
-        CasADi's map mode: ``"serial"``, ``"thread"`` or ``"openmp"`` (else an error).
+        ``"serial"``: one flight at a time through the built flight (the cost of
+        :func:`simulate` per flight); ``"thread"`` or ``"openmp"``: CasADi's ``map`` in that
+        mode over ``chunk`` flights at a time (else an error).  Many flights on many cores:
+        :func:`experiments.campaign`.
     chunk : int
-        Flights per mapped call; the memory guard (``memory_limit`` option) applies to one
-        chunk, so a smaller chunk is the way out of a refused batch.
+        Flights per mapped call (``"thread"``/``"openmp"``); the memory guard (``memory_limit``
+        option) applies to one chunk, so a smaller chunk is the way out of a refused batch.
     **options
         As for :func:`simulate` (``disturbances`` may be a list).
 
@@ -524,6 +527,15 @@ def simulate_batch(robot, controller, reference, duration: float, *, seeds=None,
         raise MicroflightError("simulate_batch needs one value of Disturbances.parasitic")
     jobs = list(zip(robots, refs, seed_list, dists, strict=True))
     logs: list[FlightLog] = []
+    if parallelization == "serial":
+        # One call of the built flight per flight: a serial ``map`` computes the same thing but
+        # stacks every flight's per-step inputs (~10 MB for 20 s of Bee++) into one copy and
+        # allocates the mapped work vectors, which made it cost more per flight than this.
+        for r, ref, s, d in jobs:
+            prep = _prepare(r, controller, ref, duration, s,
+                            make_options({**options, "disturbances": d}))
+            logs.append(_to_log(_fly([prep])[0], prep[2]))
+        return logs
     for start in range(0, B, chunk):
         part = jobs[start:start + chunk]
         preps = [_prepare(r, controller, ref, duration, s,

@@ -276,8 +276,11 @@ def test_batch_equals_single_flights():
     refs = [HoverRef(), HoverRef((0.05, 0, 0.2), yaw=0.5)]
     logs = plant.simulate_batch(BEE, HOVER_BEE, refs, 0.3, seeds=[1, 2], compile=False)
     chunked = plant.simulate_batch(BEE, HOVER_BEE, refs, 0.3, seeds=[1, 2], compile=False,
-                                   chunk=1)
+                                   chunk=1, parallelization="thread")
+    mapped = plant.simulate_batch(BEE, HOVER_BEE, refs, 0.3, seeds=[1, 2], compile=False,
+                                  parallelization="thread")
     assert np.array_equal(chunked[1].position, logs[1].position)
+    assert np.allclose(mapped[0].position, logs[0].position, rtol=0, atol=1e-14)
     for ref, seed, log in zip(refs, [1, 2], logs, strict=True):
         one = plant.simulate(BEE, HOVER_BEE, ref, 0.3, seed=seed, compile=False)
         assert np.allclose(log.position, one.position, rtol=0, atol=1e-14)
