@@ -13,6 +13,7 @@ import dataclasses
 import math
 import os
 import socket
+import sys
 import time
 import traceback
 from functools import lru_cache
@@ -167,12 +168,12 @@ def check_plan(plan: FlightPlan) -> None:
 
 def worker_name() -> str:
     """The Dask worker's address, else ``host:pid`` of this process."""
-    try:
-        from distributed import get_worker
-
-        return str(get_worker().address)
-    except (ImportError, ValueError):
-        return f"{socket.gethostname()}:{os.getpid()}"
+    if "distributed" in sys.modules:  # a Dask worker has it imported; never import it here
+        try:
+            return str(sys.modules["distributed"].get_worker().address)
+        except ValueError:
+            pass
+    return f"{socket.gethostname()}:{os.getpid()}"
 
 
 def plan_columns(plan: FlightPlan) -> dict:

@@ -1,0 +1,164 @@
+"""Campaign throughput on Dask, every figure against a baseline measured in the same run.
+
+    python benchmarks/campaign.py                      # the full benchmark (1000 flights)
+    python benchmarks/campaign.py --flights 40 --ratio-flights 10 --grid-points 9   # a check
+
+Prints, for 20-s Bee++ flights with realistic sensing and perturbed mass and inertia:
+
+1. per-flight wall time inside a campaign (in-process, ``workers=1``; both the flight's own row
+   time and the campaign's wall time per flight) / one built ``plant.simulate`` flight (target
+   <= 1.2);
+2. flights per second on 2 local worker processes / on 1 (both warm LocalClusters; target
+   >= 1.7);
+3. the number of C compilations of a gain grid of ``--grid-points`` points (target: 1), with a
+   fresh compiled-function cache;
+4. the wall time of ``--flights`` flights on 2 local workers, cluster start-up included (goal
+   <= 60 s for 1000).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+VARY = {"mass": 0.1, "inertia": 0.1}
+
+
+def single_flight_time(duration: float, repeats: int) -> float:
+    """Fastest wall time (s) of one warm built flight of the nominal Bee++ with lab
+    disturbances (the minimum: robust to other load on a shared machine)."""
+    import numpy as np
+
+    import plant
+    from experiments.campaigns.flight import arena_disturbances, flight_controller
+    from experiments.paths import family
+
+    robot = plant.bee_plus_plus()
+    ctrl = flight_controller("bee++", "cascaded", ())
+    path = family("infinity").build(1.0)
+    dist = arena_disturbances("bee++", "lab")
+    plant.simulate(robot, ctrl, path.reference, duration, seed=0, disturbances=dist)
+    times = []
+    for s in range(repeats):
+        t = time.perf_counter()
+        plant.simulate(robot, ctrl, path.reference, duration, seed=s + 1, disturbances=dist)
+        times.append(time.perf_counter() - t)
+    return float(np.min(times))
+
+
+def timed_campaign(n: int, duration: float, seed: int, **kw) -> tuple[float, object]:
+    from experiments.campaigns import campaign
+
+    t = time.perf_counter()
+    frame = campaign("infinity", duration=duration, samples=n, vary=VARY, seed=seed, **kw)
+    wall = time.perf_counter() - t
+    bad = frame["error"].notna().sum()
+    if bad:
+        raise SystemExit(f"{bad} flights raised, e.g. {frame['error'].dropna().iloc[0]}")
+    return wall, frame
+
+
+def _plan(duration: float):
+    from experiments.campaigns.spec import make_spec
+
+    return make_spec(robot="bee++", controller="cascaded", path="infinity", level=None,
+                     duration=duration, grid=None, vary=VARY, samples=1, seed=98,
+                     sensing="realistic", disturbances="lab").flights()[0]
+
+
+def throughput(workers: int, n: int, duration: float) -> float:
+    """Flights per second of a warm LocalCluster of ``workers`` processes."""
+    import distributed
+
+    from experiments.campaigns.flight import fly_plan
+    from experiments.engine import silence_dask
+
+    silence_dask()
+    with distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                  dashboard_address=None, host="127.0.0.1",
+                                  silence_logs=40) as cluster:
+        address = cluster.scheduler_address
+        with distributed.Client(address) as client:  # every worker builds its flight first
+            client.run(fly_plan, _plan(duration))
+        wall, _ = timed_campaign(n, duration, 1, scheduler=address)
+    return n / wall
+
+
+def gain_grid_compiles(points: int, duration: float) -> tuple[int, int, float]:
+    """``(compilations, flights, wall s)`` of a gain grid of about ``points`` points, flown in
+    this process with a fresh compiled-function cache."""
+    from controllers.cascaded import controller as cascaded
+    from experiments.campaigns import campaign, flight
+    from plant import _compiled
+    from plant import _simulator as sim
+
+    side = max(1, round(math.sqrt(points)))
+    grid = {"gain.kq": [0.5 + i / side for i in range(side)],
+            "gain.kp": [0.5 + i / side for i in range(math.ceil(points / side))]}
+    with tempfile.TemporaryDirectory() as cache:
+        old = os.environ.get("MICROFLIGHT_CACHE_DIR")
+        os.environ["MICROFLIGHT_CACHE_DIR"] = cache
+        for d in (sim._STEP_CACHE, sim._BLOCK_CACHE, sim._FLIGHT_CACHE, _compiled._LOADED,
+                  cascaded._PARAMETRIC, flight._NOMINAL, flight._CONTROLLERS):
+            d.clear()
+        try:
+            before = _compiled.COMPILES[0]
+            t = time.perf_counter()
+            frame = campaign("infinity", duration=duration, grid=grid, samples=1, workers=1)
+            wall = time.perf_counter() - t
+        finally:
+            if old is None:
+                os.environ.pop("MICROFLIGHT_CACHE_DIR", None)
+            else:
+                os.environ["MICROFLIGHT_CACHE_DIR"] = old
+            for d in (sim._STEP_CACHE, sim._BLOCK_CACHE, sim._FLIGHT_CACHE, _compiled._LOADED):
+                d.clear()
+    return _compiled.COMPILES[0] - before, len(frame), wall
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--flights", type=int, default=1000, help="flights of the 2-worker run")
+    ap.add_argument("--ratio-flights", type=int, default=40,
+                    help="flights of each run of figures 1 and 2 (default 40)")
+    ap.add_argument("--duration", type=float, default=20.0, help="flight time, s (default 20)")
+    ap.add_argument("--grid-points", type=int, default=100, help="gain grid points (100)")
+    ap.add_argument("--grid-duration", type=float, default=0.5,
+                    help="flight time of the gain grid, s (default 0.5)")
+    args = ap.parse_args(argv)
+    n, d = args.ratio_flights, args.duration
+    print(f"# campaign benchmark: Bee++ / cascaded, infinity, {d:g}-s flights, realistic "
+          f"sensing, lab disturbances, vary {VARY}; {os.cpu_count()} CPUs")
+
+    single = single_flight_time(d, max(3, min(n, 10)))
+    wall1, frame = timed_campaign(n, d, 1, workers=1)
+    row = float(frame["wall_time"].min())
+    print(f"1. one built flight {single:.3f} s (fastest of several); inside a campaign "
+          f"(in-process, {n} flights): fastest row {row:.3f} s = {row / single:.2f}x, "
+          f"median row {frame['wall_time'].median() / single:.2f}x, campaign wall/flight "
+          f"{wall1 / n:.3f} s = {wall1 / n / single:.2f}x  (target <= 1.2)")
+
+    f1 = throughput(1, n, d)
+    f2 = throughput(2, n, d)
+    print(f"2. flights/s: 1 worker {f1:.2f}, 2 workers {f2:.2f}: {f2 / f1:.2f}x  "
+          f"(target >= 1.7)")
+
+    compiles, flights, gwall = gain_grid_compiles(args.grid_points, args.grid_duration)
+    print(f"3. gain grid of {flights} points (fresh cache): {compiles} compilation(s), "
+          f"{gwall:.1f} s  (target: 1)")
+
+    wall, _ = timed_campaign(args.flights, d, 2, workers=2)
+    print(f"4. {args.flights} flights on 2 local workers: {wall:.1f} s wall (cluster start "
+          f"included), {args.flights / wall:.1f} flights/s  (goal <= 60 s for 1000)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
