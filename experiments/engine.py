@@ -183,7 +183,7 @@ def _on_client(client, func, items, retries, timeout, label, key_prefix):
     starts: dict[int, float] = {}
 
     def started(event) -> None:
-        starts.setdefault(int(event[1]), time.monotonic())
+        starts[int(event[1])] = time.monotonic()  # a rerun after a lost worker restarts it
 
     if timeout is not None:
         client.subscribe_topic(START_TOPIC, started)
@@ -235,9 +235,17 @@ def _expire(client, pending, index, starts, timeout, bar):
             pending.pop(key)
             processing = [w for w, keys in client.processing().items() if key in keys]
             fut.cancel(force=True)
-            for w in processing:  # free the worker stuck in the flight (needs a nanny)
-                with contextlib.suppress(Exception):
-                    client.restart_workers([w], raise_for_error=False)
+            _restart_with_nanny(client, processing)
             bar.update(1)
             yield i, None, FlightTimeout(f"timeout: the flight ran longer than {timeout:g} s "
                                          "and was cancelled")
+
+
+def _restart_with_nanny(client, workers: list[str]) -> None:
+    """Restart the workers (stuck in a cancelled flight) that have a nanny to bring them back;
+    a worker without one is left alone (Dask would only shut it down)."""
+    with contextlib.suppress(Exception):
+        info = client.scheduler_info().get("workers", {})
+        nannied = [w for w in workers if info.get(w, {}).get("nanny")]
+        if nannied:
+            client.restart_workers(nannied, raise_for_error=False)

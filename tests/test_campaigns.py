@@ -122,6 +122,16 @@ def test_sweep_cli_on_a_real_scheduler_writes_every_row(cluster, in_process, tmp
     assert (out / "campaign.png").stat().st_size > 0
 
 
+def test_a_flight_past_the_timeout_is_an_error_row(cluster):
+    address, _ = cluster
+    start = time.monotonic()
+    frame = campaign("infinity", duration=20.0, samples=2, scheduler=address, timeout=0.02)
+    assert time.monotonic() - start < 60
+    assert len(frame) == 2
+    assert frame["error"].str.contains("FlightTimeout: timeout").all()
+    assert frame["rms_position"].isna().all()
+
+
 def test_a_worker_killed_mid_campaign_loses_no_flight(cluster, tmp_path):
     address, workers = cluster
     import distributed
@@ -237,3 +247,4 @@ def test_gain_grid_compiles_exactly_one_block(monkeypatch, tmp_path):
 
     ours = metrics.rms_position_norm(log, 0.5, float(log.t[-1]))
     assert ours == pytest.approx(row["rms_position"], rel=1e-9)
+
