@@ -26,6 +26,7 @@ the built (and compiled) flight.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import casadi as ca
@@ -273,7 +274,9 @@ def _layout_of(robot: Robot, controller, sensing) -> cl.ClosedLoopLayout:
     return cl.ClosedLoopLayout(robot.n_actuator_state, sensing.state_dim,
                                int(controller.n_state),
                                len(robot.rigid_body_parameters()) +
-                               robot.actuator_parameters().size)
+                               robot.actuator_parameters().size +
+                               (np.asarray(controller.parameter_vector()).size
+                                if cl.is_parametric(controller) else 0))
 
 
 def flight_memory(robot: Robot, controller, duration: float, flights: int = 1,
@@ -323,7 +326,11 @@ def _prepare(robot, controller, reference, duration, seed, opts: SimOptions, fli
     duration = check_duration(duration)
     rate, ratio, n_inner, n_log = _rates(controller, sensing, opts, duration)
     _guard_memory(_layout_of(robot, controller, sensing), n_inner, n_log, flights, opts, rate)
-    key, step, layout = _step_and_layout(robot, controller, sensing, opts)
+    # Built with unit noise, the noise levels scale the noise inputs instead: one built flight
+    # for every noise level (a noise grid compiles once), the same numbers bit for bit.
+    unit = sensing if sensing.ideal else dataclasses.replace(sensing, position_noise=1.0,
+                                                               attitude_noise=1.0)
+    key, step, layout = _step_and_layout(robot, controller, unit, opts)
     N = n_inner * n_log
     r0 = _reference_samples(reference, np.zeros(1))[0]
     rng = seeded_generator(seed)
@@ -331,6 +338,9 @@ def _prepare(robot, controller, reference, duration, seed, opts: SimOptions, fli
                                    sensing, rng, opts.disturbances)
     # The vertical-force row last, drawn after the others: every other stream is unchanged.
     noise = np.vstack([rng.standard_normal((cl.NOISE_DIM - 1, N)), rng.standard_normal((1, N))])
+    if not sensing.ideal:
+        noise[0:3] *= sensing.position_noise
+        noise[3:sen.NOISE_DIM] *= sensing.attitude_noise
     theta, delta = closed_loop_parameters(robot, controller, opts.disturbances)
     use_c = _use_compiled(opts.compile)
     block = _block(key, step, layout, n_inner, use_c, strict=opts.compile is not None)

@@ -6,6 +6,7 @@ Every process a test starts listens on 127.0.0.1 only and is stopped in a fixtur
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import signal
 import socket
@@ -200,7 +201,7 @@ def test_sigint_keeps_finished_rows_and_resume_flies_only_the_rest(tmp_path):
                                   .reset_index(drop=True), saved)
 
 
-def test_gain_grid_compiles_exactly_one_block(monkeypatch, tmp_path):
+def test_gain_and_noise_grid_compiles_exactly_one_block(monkeypatch, tmp_path):
     import controllers
     import plant
     from controllers.cascaded import controller as cascaded
@@ -215,17 +216,20 @@ def test_gain_grid_compiles_exactly_one_block(monkeypatch, tmp_path):
                          (flight, "_NOMINAL"), (flight, "_CONTROLLERS")):
         monkeypatch.setattr(module, name, {})
     before = _compiled.COMPILES[0]
-    grid = {"gain.kq": [0.5, 1.0, 2.0], "gain.kp": [0.8, 1.25]}
+    grid = {"gain.kq": [0.5, 1.0, 2.0], "gain.kp": [0.8, 1.25], "position_noise": [1e-4, 4e-4]}
     frame = campaign("infinity", duration=1.0, grid=grid, samples=1, workers=1,
                      disturbances="none")
     assert _compiled.COMPILES[0] - before == 1
-    assert len(frame) == 6 and frame["error"].isna().all()
-    assert frame["rms_position"].nunique() == 6
+    assert len(frame) == 12 and frame["error"].isna().all()
+    assert frame["rms_position"].nunique() == 12
 
     # Independent check of one grid point: the same gains baked into an interpreted step.
     robot = plant.bee_plus_plus()
     nominal = controllers.BeeCascaded(robot)
-    row = frame[(frame["gain.kq"] == 2.0) & (frame["gain.kp"] == 0.8)].iloc[0]
+    noisy = dataclasses.replace(robot, sensing=dataclasses.replace(robot.sensing,
+                                                                   position_noise=4e-4))
+    row = frame[(frame["gain.kq"] == 2.0) & (frame["gain.kp"] == 0.8)
+                & (frame["position_noise"] == 4e-4)].iloc[0]
     gains = nominal.gains.replace(kq=np.asarray(nominal.gains.kq) * 2.0,
                                   kp=np.asarray(nominal.gains.kp) * 0.8)
 
@@ -240,7 +244,7 @@ def test_gain_grid_compiles_exactly_one_block(monkeypatch, tmp_path):
             return self.c.initial_state(y0, r0)
 
     baked = Baked(controllers.BeeCascaded(robot, gains=gains))
-    log = plant.simulate(robot, baked, references.infinity(yaw=0.0, omega=1.0), 1.0,
+    log = plant.simulate(noisy, baked, references.infinity(yaw=0.0, omega=1.0), 1.0,
                          seed=int(row["seed"]), disturbances=plant.Disturbances(),
                          compile=False)
     from experiments import metrics
