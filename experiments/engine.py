@@ -27,7 +27,9 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import signal
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
@@ -98,9 +100,10 @@ def client_for(workers: int, scheduler: str | None):
         finally:
             client.close()
         return
-    cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                       dashboard_address=None, silence_logs=logging.ERROR,
-                                       host="127.0.0.1")
+    with _workers_ignore_ctrl_c():
+        cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1,
+                                           processes=True, dashboard_address=None,
+                                           silence_logs=logging.ERROR, host="127.0.0.1")
     try:
         client = distributed.Client(cluster)
         try:
@@ -109,6 +112,21 @@ def client_for(workers: int, scheduler: str | None):
             client.close()
     finally:
         cluster.close()
+
+
+@contextlib.contextmanager
+def _workers_ignore_ctrl_c():
+    """Start processes with SIGINT ignored (inherited by the worker processes): Ctrl-C in a
+    terminal reaches the whole process group, and only this process should act on it (cancel,
+    keep the rows, stop the cluster) -- not every worker with a traceback of its own."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
 
 
 def run_tasks(
