@@ -37,13 +37,13 @@ def single_flight_time(duration: float, repeats: int) -> float:
     import numpy as np
 
     import plant
-    from experiments.campaigns.flight import arena_disturbances, flight_controller
+    from experiments.campaigns.flight import flight_controller
     from experiments.paths import family
 
     robot = plant.bee_plus_plus()
     ctrl = flight_controller("bee++", "cascaded", ())
     path = family("infinity").build(1.0)
-    dist = arena_disturbances("bee++", "lab")
+    dist = robot.arena_disturbances()
     plant.simulate(robot, ctrl, path.reference, duration, seed=0, disturbances=dist)
     times = []
     for s in range(repeats):
@@ -94,10 +94,9 @@ def throughput(workers: int, n: int, duration: float) -> float:
 def gain_grid_compiles(points: int, duration: float) -> tuple[int, int, float]:
     """``(compilations, flights, wall s)`` of a gain grid of about ``points`` points, flown in
     this process with a fresh compiled-function cache."""
-    from controllers.cascaded import controller as cascaded
-    from experiments.campaigns import campaign, flight
+    import plant
+    from experiments.campaigns import campaign
     from plant import _compiled
-    from plant import _simulator as sim
 
     side = max(1, round(math.sqrt(points)))
     grid = {"gain.kq": [0.5 + i / side for i in range(side)],
@@ -105,9 +104,7 @@ def gain_grid_compiles(points: int, duration: float) -> tuple[int, int, float]:
     with tempfile.TemporaryDirectory() as cache:
         old = os.environ.get("MICROFLIGHT_CACHE_DIR")
         os.environ["MICROFLIGHT_CACHE_DIR"] = cache
-        for d in (sim._STEP_CACHE, sim._BLOCK_CACHE, sim._FLIGHT_CACHE, _compiled._LOADED,
-                  cascaded._PARAMETRIC, flight._NOMINAL, flight._CONTROLLERS):
-            d.clear()
+        plant.clear_caches()
         try:
             before = _compiled.COMPILES[0]
             t = time.perf_counter()
@@ -118,8 +115,7 @@ def gain_grid_compiles(points: int, duration: float) -> tuple[int, int, float]:
                 os.environ.pop("MICROFLIGHT_CACHE_DIR", None)
             else:
                 os.environ["MICROFLIGHT_CACHE_DIR"] = old
-            for d in (sim._STEP_CACHE, sim._BLOCK_CACHE, sim._FLIGHT_CACHE, _compiled._LOADED):
-                d.clear()
+            plant.clear_caches()
     return _compiled.COMPILES[0] - before, len(frame), wall
 
 

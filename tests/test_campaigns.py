@@ -204,21 +204,18 @@ def test_sigint_keeps_finished_rows_and_resume_flies_only_the_rest(tmp_path):
 def test_gain_and_noise_grid_compiles_exactly_one_block(monkeypatch, tmp_path):
     import controllers
     import plant
-    from controllers.cascaded import controller as cascaded
-    from experiments.campaigns import flight
     from plant import _compiled
-    from plant import _simulator as sim
     from trajgen import references
 
     monkeypatch.setenv("MICROFLIGHT_CACHE_DIR", str(tmp_path / "cache"))
-    for module, name in ((sim, "_STEP_CACHE"), (sim, "_BLOCK_CACHE"), (sim, "_FLIGHT_CACHE"),
-                         (_compiled, "_LOADED"), (cascaded, "_PARAMETRIC"),
-                         (flight, "_NOMINAL"), (flight, "_CONTROLLERS")):
-        monkeypatch.setattr(module, name, {})
+    plant.clear_caches()  # nothing built or loaded: the next flight builds (and compiles) again
     before = _compiled.COMPILES[0]
     grid = {"gain.kq": [0.5, 1.0, 2.0], "gain.kp": [0.8, 1.25], "position_noise": [1e-4, 4e-4]}
-    frame = campaign("infinity", duration=1.0, grid=grid, samples=1, workers=1,
-                     disturbances="none")
+    try:
+        frame = campaign("infinity", duration=1.0, grid=grid, samples=1, workers=1,
+                         disturbances="none")
+    finally:
+        plant.clear_caches()  # forget the libraries of the temporary cache
     assert _compiled.COMPILES[0] - before == 1
     assert len(frame) == 12 and frame["error"].isna().all()
     assert frame["rms_position"].nunique() == 12
