@@ -53,7 +53,18 @@ def silence_dask() -> None:
 
 
 def check_workers(workers: int | None) -> int:
-    """``workers`` as a whole number >= 1 (``None``: the local cores)."""
+    """``workers`` as a whole number >= 1 (``None``: the local cores).
+
+    Parameters
+    ----------
+    workers : int or None
+        The requested number.
+
+    Returns
+    -------
+    int
+        The number of workers.
+    """
     n = (os.cpu_count() or 1) if workers is None else workers
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise MicroflightError(f"workers: must be a whole number >= 1, got {workers!r}")
@@ -61,7 +72,20 @@ def check_workers(workers: int | None) -> int:
 
 
 def progress_bar(total: int, label: str):
-    """A tqdm bar on stderr, disabled unless stderr is a terminal."""
+    """A tqdm bar on stderr, disabled unless stderr is a terminal.
+
+    Parameters
+    ----------
+    total : int
+        Number of tasks.
+    label : str
+        Text before the bar.
+
+    Returns
+    -------
+    tqdm.tqdm
+        The bar (a context manager).
+    """
     from tqdm.auto import tqdm
 
     return tqdm(total=total, desc=label, file=sys.stderr, unit="flight",
@@ -83,7 +107,20 @@ def _announce_and_call(func: Callable, item: Any, index: int) -> Any:
 @contextlib.contextmanager
 def client_for(workers: int, scheduler: str | None):
     """A :class:`distributed.Client` of the scheduler at ``scheduler``, or of a new local
-    cluster of ``workers`` processes (one thread each), closed on exit."""
+    cluster of ``workers`` processes (one thread each), closed on exit.
+
+    Parameters
+    ----------
+    workers : int
+        Local worker processes (ignored with ``scheduler``).
+    scheduler : str or None
+        Address of an existing scheduler.
+
+    Yields
+    ------
+    distributed.Client
+        The client.
+    """
     silence_dask()
     import distributed
 

@@ -146,7 +146,18 @@ def sweep(
 
 def summaries_of(frame) -> list[FlightSummary]:
     """One :class:`FlightSummary` per row of a campaign frame (a flight that raised: its
-    error as the crash reason)."""
+    error as the crash reason).
+
+    Parameters
+    ----------
+    frame : pandas.DataFrame
+        From :func:`experiments.campaign`.
+
+    Returns
+    -------
+    list of FlightSummary
+        In row order.
+    """
     from experiments.campaigns.flight import METRICS
 
     spec = frame.attrs.get("campaign", {})

@@ -27,7 +27,19 @@ def campaign_figure(frame: pd.DataFrame, path: str | Path) -> Path:
 
     One panel per grid parameter: against its values, the crash rate (left axis, %) and the
     50th/90th/99th percentiles of the RMS error of the flights that did not crash (right axis),
-    each value pooling every other parameter's values.  Returns ``path``.
+    each value pooling every other parameter's values.
+
+    Parameters
+    ----------
+    frame : pandas.DataFrame
+        A campaign frame (its ``attrs["campaign"]`` names the grid).
+    path : str or Path
+        The PNG to write.
+
+    Returns
+    -------
+    Path
+        ``path``.
     """
     import matplotlib
 

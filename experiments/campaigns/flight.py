@@ -28,9 +28,21 @@ METRICS = ("rms_position", "max_position", "rms_yaw", "max_yaw", "saturation", "
 
 
 def arena_disturbances(robot, sensing: str, disturbances: str):
-    """The :class:`plant.Disturbances` of a flight of ``robot`` (a robot object) under the
-    conditions ``sensing``/``disturbances`` (:class:`experiments.FlightConditions`): the one
-    place campaigns resolve them."""
+    """The :class:`plant.Disturbances` of a flight of ``robot`` under the conditions
+    ``sensing``/``disturbances``: the one place campaigns resolve them.
+
+    Parameters
+    ----------
+    robot : plant.Robot
+        The robot flown (its arena model).
+    sensing, disturbances : str
+        The fields of :class:`experiments.FlightConditions`.
+
+    Returns
+    -------
+    plant.Disturbances
+        The robot's arena or still air.
+    """
     from experiments.conditions import FlightConditions
 
     return FlightConditions(sensing, disturbances).disturbances_for(robot)
@@ -38,9 +50,22 @@ def arena_disturbances(robot, sensing: str, disturbances: str):
 
 @lru_cache(maxsize=64)
 def flight_path_of(path: str, level: float | None):
-    """The :class:`experiments.paths.Path` of a family at ``level`` or of a trajectory file
-    (``level`` None: measured from its first waypoint to 0.5 s after its last); built once per
-    process."""
+    """The :class:`experiments.paths.Path` of a family at ``level`` or of a trajectory file,
+    built once per process.
+
+    Parameters
+    ----------
+    path : str
+        A family name or a trajectory file (``microflight trajectory --out``).
+    level : float or None
+        The family level; None for a file (measured from its first waypoint to 0.5 s after its
+        last).
+
+    Returns
+    -------
+    experiments.paths.Path
+        Reference, duration and measuring window.
+    """
     from experiments.paths import FAMILIES, Path
 
     if level is not None:
@@ -58,7 +83,18 @@ def flight_path_of(path: str, level: float | None):
 def flight_path(plan: FlightPlan):
     """``(reference, duration, t0, t1)`` of the plan: the path's, with ``plan.duration`` (when
     given) as the flight time; a periodic path (measured to its end) is then measured to the
-    new end too."""
+    new end too.
+
+    Parameters
+    ----------
+    plan : FlightPlan
+        The flight.
+
+    Returns
+    -------
+    tuple
+        Reference, flight time (s), measuring window start and end (s).
+    """
     p = flight_path_of(plan.path, plan.level)
     if plan.duration is None:
         return p.reference, p.duration, p.t0, p.t1
@@ -82,8 +118,21 @@ _CONTROLLERS: dict = {}
 
 
 def flight_controller(robot: str, controller: str, gains: tuple[tuple[str, float], ...]):
-    """The controller designed for the nominal ``robot``, its gain fields scaled by ``gains``
-    (``((field, factor), ...)``); one object per arguments and process."""
+    """The controller designed for the nominal ``robot``, its gain fields scaled; one object
+    per arguments and process.
+
+    Parameters
+    ----------
+    robot, controller : str
+        Registry names.
+    gains : tuple of (field, factor)
+        Factors on fields of the controller's ``gains`` dataclass (empty: the nominal one).
+
+    Returns
+    -------
+    controller
+        The controller (with a parametric step its gains are runtime inputs of the flight).
+    """
     nominal = _nominal(robot, controller)
     if not gains:
         return nominal
@@ -113,7 +162,18 @@ def flight_controller(robot: str, controller: str, gains: tuple[tuple[str, float
 
 def flight_setup(plan: FlightPlan):
     """``(robot, controller, sensing, disturbances)`` of a plan: the grid values set, then the
-    sample's factors applied (module docstring of :mod:`experiments.campaigns.spec`)."""
+    sample's factors applied (module docstring of :mod:`experiments.campaigns.spec`).
+
+    Parameters
+    ----------
+    plan : FlightPlan
+        The flight.
+
+    Returns
+    -------
+    tuple
+        The robot, the controller, the ``sensing`` option and the ``plant.Disturbances``.
+    """
     from experiments.registry import make_robot
 
     robot = make_robot(plan.robot)
@@ -157,7 +217,13 @@ def flight_setup(plan: FlightPlan):
 
 
 def check_plan(plan: FlightPlan) -> None:
-    """Raise the :class:`MicroflightError` a worker would hit setting this plan up."""
+    """Raise the :class:`MicroflightError` a worker would hit setting this plan up.
+
+    Parameters
+    ----------
+    plan : FlightPlan
+        The flight to check (nothing is flown).
+    """
     from experiments.paths import FAMILIES
 
     if plan.level is not None and plan.path in FAMILIES:
@@ -177,7 +243,18 @@ def worker_name() -> str:
 
 
 def plan_columns(plan: FlightPlan) -> dict:
-    """The spec part of a row."""
+    """The spec part of a row.
+
+    Parameters
+    ----------
+    plan : FlightPlan
+        The flight.
+
+    Returns
+    -------
+    dict
+        Column -> value.
+    """
     row = {"flight": plan.index, "point": plan.point, "sample": plan.sample,
            "robot": plan.robot, "controller": plan.controller, "path": plan.path,
            "level": math.nan if plan.level is None else plan.level,
@@ -188,7 +265,18 @@ def plan_columns(plan: FlightPlan) -> dict:
 
 
 def fly_plan(plan: FlightPlan) -> dict:
-    """Fly one plan and return its row; a flight that raises is a row with its ``error``."""
+    """Fly one plan and return its row; a flight that raises is a row with its ``error``.
+
+    Parameters
+    ----------
+    plan : FlightPlan
+        The flight.
+
+    Returns
+    -------
+    dict
+        The row (:func:`experiments.campaigns.table.schema`).
+    """
     import plant
     from experiments.batch import normalized_effort
 

@@ -49,7 +49,18 @@ GAIN = "gain."
 
 
 def parameter_kind(name: str) -> str:
-    """``"sensing"``, ``"disturbance"``, ``"gain"`` or ``"robot"`` for a parameter name."""
+    """``"sensing"``, ``"disturbance"``, ``"gain"`` or ``"robot"`` for a parameter name.
+
+    Parameters
+    ----------
+    name : str
+        A parameter name (module docstring).
+
+    Returns
+    -------
+    str
+        Its kind.
+    """
     if name in SENSING_FIELDS:
         return "sensing"
     if name == DISTURBANCE:
@@ -104,7 +115,29 @@ class FlightPlan:
 
 @dataclass(frozen=True)
 class CampaignSpec:
-    """Everything that defines a campaign's flights (its rows are a function of this alone)."""
+    """Everything that defines a campaign's flights (its rows are a function of this alone).
+
+    Attributes
+    ----------
+    robot, controller : str
+        Registry names.
+    path : str
+        Family name or trajectory file (absolute).
+    level : float or None
+        Family level (None for a file).
+    duration : float or None
+        Flight time (s); None: the path's.
+    grid : tuple of (name, values)
+        The grid axes, first slowest.
+    vary : tuple of (name, spread)
+        Relative spreads of the random perturbations.
+    samples : int
+        Flights per grid point.
+    seed : int
+        Base seed.
+    sensing, disturbances : str
+        The :class:`experiments.FlightConditions` fields.
+    """
 
     robot: str
     controller: str
@@ -151,7 +184,22 @@ class CampaignSpec:
 
 
 def sample_draw(seed: int, sample: int, vary: Sequence[tuple[str, float]]):
-    """``(flight seed, ((name, factor), ...))`` of sample ``sample`` (module docstring)."""
+    """``(flight seed, ((name, factor), ...))`` of sample ``sample`` (module docstring).
+
+    Parameters
+    ----------
+    seed : int
+        The campaign's base seed.
+    sample : int
+        The sample number.
+    vary : sequence of (name, spread)
+        The perturbed parameters, in order.
+
+    Returns
+    -------
+    tuple
+        The flight's seed and its factors.
+    """
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), int(sample)]))
     flight_seed = int(rng.integers(0, 2**63 - 1))
     factors = tuple((k, float(1.0 + v * rng.uniform(-1.0, 1.0))) for k, v in vary)
@@ -159,7 +207,20 @@ def sample_draw(seed: int, sample: int, vary: Sequence[tuple[str, float]]):
 
 
 def grid_values(name: str, values) -> tuple[float, ...]:
-    """The grid axis ``values`` of parameter ``name`` as finite floats (at least one)."""
+    """The grid axis ``values`` of parameter ``name`` as finite floats (at least one).
+
+    Parameters
+    ----------
+    name : str
+        The parameter (factors must be >= 0).
+    values
+        A number or a sequence of numbers.
+
+    Returns
+    -------
+    tuple of float
+        The values.
+    """
     try:
         vals = tuple(float(v) for v in np.atleast_1d(np.asarray(values, dtype=float)))
     except (TypeError, ValueError):
@@ -175,7 +236,34 @@ def make_spec(*, robot: str, controller: str, path: str | Path, level: float | N
               duration: float | None, grid: Mapping[str, Sequence[float]] | None,
               vary: Mapping[str, float] | None, samples: int, seed: int, sensing: str,
               disturbances: str) -> CampaignSpec:
-    """A validated :class:`CampaignSpec` (errors name the argument)."""
+    """A validated :class:`CampaignSpec` (errors name the argument).
+
+    Parameters
+    ----------
+    robot, controller : str
+        Registry names.
+    path : str or Path
+        Family name or trajectory file.
+    level : float or None
+        Family level (default the family's gentlest).
+    duration : float or None
+        Flight time (s).
+    grid : mapping or None
+        Parameter -> values.
+    vary : mapping or None
+        Parameter -> relative spread in [0, 1).
+    samples : int
+        Flights per grid point.
+    seed : int
+        Base seed (>= 0).
+    sensing, disturbances : str
+        The :class:`experiments.FlightConditions` fields.
+
+    Returns
+    -------
+    CampaignSpec
+        The spec; its first flight was set up once to check every name.
+    """
     from experiments.campaigns.flight import check_plan
     from experiments.paths import FAMILIES
 

@@ -26,7 +26,18 @@ _STR = ("robot", "controller", "path", "sensing", "disturbances", "crash_reason"
 
 
 def schema(spec: CampaignSpec):
-    """The pyarrow schema of a campaign's rows (the same for every part file)."""
+    """The pyarrow schema of a campaign's rows (the same for every part file).
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+        The campaign (its grid and varied names are columns).
+
+    Returns
+    -------
+    pyarrow.Schema
+        Column names and types.
+    """
     import pyarrow as pa
 
     cols = [("flight", pa.int64()), ("point", pa.int64()), ("sample", pa.int64()),
@@ -43,13 +54,34 @@ def schema(spec: CampaignSpec):
 
 
 def table_dir(out: str | Path) -> Path:
-    """``out/flights``: the dataset folder of a campaign written to ``out``."""
+    """``out/flights``: the dataset folder of a campaign written to ``out``.
+
+    Parameters
+    ----------
+    out : str or Path
+        The campaign's output directory.
+
+    Returns
+    -------
+    Path
+        The dataset folder.
+    """
     return Path(out) / TABLE
 
 
 def read_table(out: str | Path) -> pd.DataFrame:
-    """Every row written under ``out`` (a campaign's ``out`` or its ``flights`` folder), sorted
-    by flight; an empty frame when there is none yet."""
+    """Every row written under ``out``, sorted by flight.
+
+    Parameters
+    ----------
+    out : str or Path
+        A campaign's output directory or its ``flights`` folder.
+
+    Returns
+    -------
+    pandas.DataFrame
+        The rows; an empty frame when there is none yet.
+    """
     d = Path(out)
     if (d / TABLE).is_dir():
         d = d / TABLE
@@ -87,7 +119,13 @@ class RowWriter:
         self.written = 0
 
     def add(self, row: dict) -> None:
-        """Queue one row; writes a part when enough rows or time have gathered."""
+        """Queue one row; writes a part when enough rows or time have gathered.
+
+        Parameters
+        ----------
+        row : dict
+            Column -> value (missing columns are null).
+        """
         if not self._rows:
             self._since = time.monotonic()
         self._rows.append(row)
