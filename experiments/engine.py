@@ -188,8 +188,8 @@ def run_tasks(
     items : sequence
         Picklable arguments.
     workers : int or None
-        Local worker processes (``None``: the local cores); ``1`` runs in this process.
-        Ignored when ``scheduler`` or ``client`` is given.
+        Local worker processes (``None``: the local cores); ``1`` (or a single item) runs in
+        this process.  Ignored when ``scheduler`` or ``client`` is given.
     scheduler : str, optional
         Address of an existing Dask scheduler, e.g. ``"tcp://127.0.0.1:8786"``.
     retries : int
@@ -211,7 +211,7 @@ def run_tasks(
     n = check_workers(workers) if scheduler is None and client is None else None
     if not items:
         return
-    if n == 1:
+    if n == 1 or (n is not None and len(items) == 1):  # one task: no cluster to start
         yield from _in_process(func, items, label)
         return
     if client is not None:

@@ -170,7 +170,7 @@ def test_sigint_keeps_finished_rows_and_resume_flies_only_the_rest(tmp_path):
     out = tmp_path / "c"
     n = 120
     cmd = [*MICROFLIGHT, "sweep", "--workers", "1", "--samples",
-           str(n), "--duration", "1", "--vary", "mass=0.1", "--out", str(out)]
+           str(n), "--duration", "0.5", "--vary", "mass=0.1", "--out", str(out)]
     proc = subprocess.Popen(cmd, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
     try:
@@ -249,3 +249,23 @@ def test_gain_and_noise_grid_compiles_exactly_one_block(monkeypatch, tmp_path):
     ours = metrics.rms_position_norm(log, 0.5, float(log.t[-1]))
     assert ours == pytest.approx(row["rms_position"], rel=1e-9)
 
+
+
+def test_a_flight_that_raises_is_a_row_and_resume_checks_the_arguments(tmp_path):
+    from microflight import MicroflightError
+
+    out = tmp_path / "c"
+    frame = campaign("infinity", duration=0.3, grid={"mass": [0.1e-3, -1.0]}, workers=1,
+                     out=out, figure=False)
+    assert list(frame["flight"]) == [0, 1]
+    assert frame["error"].iloc[0] is None or pd.isna(frame["error"].iloc[0])
+    assert "mass" in frame["error"].iloc[1] and np.isnan(frame["rms_position"].iloc[1])
+    assert len(pd.read_parquet(out / "flights")) == 2
+    with pytest.raises(MicroflightError, match="already holds a campaign"):
+        campaign("infinity", duration=0.3, grid={"mass": [0.1e-3, -1.0]}, workers=1, out=out)
+    with pytest.raises(MicroflightError, match="different campaign"):
+        campaign("infinity", duration=0.3, grid={"mass": [0.1e-3]}, workers=1, out=out,
+                 resume=True)
+    again = campaign("infinity", duration=0.3, grid={"mass": [0.1e-3, -1.0]}, workers=1,
+                     out=out, resume=True, figure=False)  # nothing left to fly
+    pd.testing.assert_frame_equal(again, frame)
