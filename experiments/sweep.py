@@ -29,7 +29,8 @@ if TYPE_CHECKING:
 @dataclass
 class SweepResult:
     """Result of :func:`sweep`: every flight's summary and the statistics over them (SI); ``frame``
-    is the campaign table (:func:`experiments.campaign`)."""
+    is the campaign table (:func:`experiments.campaign`), ``path_label`` names a path that is
+    not a family level (a trajectory file)."""
 
     summaries: list[FlightSummary]
     robot: str
@@ -39,6 +40,7 @@ class SweepResult:
     vary: dict[str, float]
     wall_time: float = 0.0
     frame: pd.DataFrame | None = None
+    path_label: str | None = None
 
     @property
     def crash_rate(self) -> float:
@@ -68,7 +70,8 @@ class SweepResult:
         s = self.statistics()
         vary = ", ".join(f"{k} ±{100 * v:g} %" for k, v in self.vary.items()) or "nothing"
         lines = [
-            f"{self.robot} / {self.controller} on {self.family} at level {self.level:g} "
+            f"{self.robot} / {self.controller} on "
+            f"{self.path_label or f'{self.family} at level {self.level:g}'} "
             f"({len(self.summaries)} flights, varied: {vary}, {self.wall_time:.1f} s)",
             f"  crash rate           {100 * s['crash_rate']:.1f} %",
         ]
