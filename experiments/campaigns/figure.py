@@ -56,6 +56,7 @@ def campaign_figure(frame: pd.DataFrame, path: str | Path) -> Path:
         crash = [100 * failed[frame[name] == v].mean() for v in values]
         ax.plot(values, crash, "o-", color="tab:red", label="crash rate")
         ax.set_xlabel(name)
+        ax.ticklabel_format(axis="x", style="sci", scilimits=(-3, 4), useMathText=True)
         ax.set_ylabel("crash rate (%)", color="tab:red")
         ax.set_ylim(-2, 102)
         ax2 = ax.twinx()
@@ -68,7 +69,8 @@ def campaign_figure(frame: pd.DataFrame, path: str | Path) -> Path:
             ax2.plot(values, ys, style, marker=".", color="tab:blue", label=f"p{q} RMS error")
         ax2.set_ylabel(f"RMS error ({unit})", color="tab:blue")
         lines = ax.get_lines() + ax2.get_lines()
-        ax.legend(lines, [ln.get_label() for ln in lines], fontsize=7, loc="upper left")
+        ax.legend(lines, [ln.get_label() for ln in lines], fontsize=7, loc="best",
+                  framealpha=0.6)
     spec = frame.attrs.get("campaign", {})
     fig.suptitle(f"{spec.get('robot', '')} / {spec.get('controller', '')}: "
                  f"{len(frame)} flights", fontsize=9)
