@@ -95,8 +95,12 @@ def _check_controller(controller) -> None:
                                f"{controller.rate!r}")
 
 
-def _step_and_layout(robot: Robot, controller, sensing, opts: SimOptions):
-    parametric = cl.is_parametric(controller)
+def _step_and_layout(robot: Robot, controller, sensing, opts: SimOptions,
+                     parametric: bool = False):
+    """The built closed-loop step (cached): with ``parametric`` (the simulator's own flights,
+    for a controller with a parametric step) the controller's numbers are the tail of
+    ``theta``; the public :func:`closed_loop_step` is the step with them baked in."""
+    parametric = parametric and cl.is_parametric(controller)
     # A parametric controller is keyed by its structure (its numbers are inputs); any other by
     # its step function object.
     step_fn = None if parametric else controller.step_function()
@@ -141,13 +145,9 @@ def closed_loop_parameters(robot: Robot, controller,
                            disturbances: Disturbances | None = None) -> tuple[np.ndarray,
                                                                               np.ndarray]:
     """The constant inputs ``(theta, delta)`` of :func:`closed_loop_step` for this robot and
-    disturbance set (default: none but the ISP force); ``theta`` ends with the controller's
-    numbers when it offers a parametric step (``plant.protocol``)."""
+    disturbance set (default: none but the ISP force)."""
     d = Disturbances() if disturbances is None else disturbances
-    parts = [robot.rigid_body_parameters(), robot.actuator_parameters()]
-    if cl.is_parametric(controller):
-        parts.append(np.asarray(controller.parameter_vector(), dtype=float).ravel())
-    theta = np.concatenate(parts)
+    theta = np.concatenate([robot.rigid_body_parameters(), robot.actuator_parameters()])
     return theta, d.vector(1.0 / float(controller.rate))
 
 
@@ -330,7 +330,7 @@ def _prepare(robot, controller, reference, duration, seed, opts: SimOptions, fli
     # for every noise level (a noise grid compiles once), the same numbers bit for bit.
     unit = sensing if sensing.ideal else dataclasses.replace(sensing, position_noise=1.0,
                                                                attitude_noise=1.0)
-    key, step, layout = _step_and_layout(robot, controller, unit, opts)
+    key, step, layout = _step_and_layout(robot, controller, unit, opts, parametric=True)
     N = n_inner * n_log
     r0 = _reference_samples(reference, np.zeros(1))[0]
     rng = seeded_generator(seed)
@@ -342,6 +342,9 @@ def _prepare(robot, controller, reference, duration, seed, opts: SimOptions, fli
         noise[0:3] *= sensing.position_noise
         noise[3:sen.NOISE_DIM] *= sensing.attitude_noise
     theta, delta = closed_loop_parameters(robot, controller, opts.disturbances)
+    if cl.is_parametric(controller):  # the parametric step's numbers: gains are inputs too
+        theta = np.concatenate([theta, np.asarray(controller.parameter_vector(),
+                                                  dtype=float).ravel()])
     use_c = _use_compiled(opts.compile)
     block = _block(key, step, layout, n_inner, use_c, strict=opts.compile is not None)
     if block is None:  # compile=None and the compiled block failed: interpreted
