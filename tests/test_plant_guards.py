@@ -46,7 +46,8 @@ def test_oversized_flights_are_refused_before_allocating():
             lambda: plant.simulate(BEE, HoverController(BEE), HoverRef(), 1e6, compile=False),
             lambda: plant.simulate(RB, HoverController(RB), HoverRef(), 1e4, compile=False),
             lambda: plant.simulate_batch(BEE, HoverController(BEE), HoverRef(), 1000.0,
-                                         seeds=list(range(16)), compile=False),
+                                         seeds=list(range(16)), compile=False,
+                                         parallelization="thread"),  # a mapped chunk
         ]
         for case in cases:
             try:
