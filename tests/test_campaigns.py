@@ -269,3 +269,27 @@ def test_a_flight_that_raises_is_a_row_and_resume_checks_the_arguments(tmp_path)
     again = campaign("infinity", duration=0.3, grid={"mass": [0.1e-3, -1.0]}, workers=1,
                      out=out, resume=True, figure=False)  # nothing left to fly
     pd.testing.assert_frame_equal(again, frame)
+
+
+def test_parametric_step_at_the_controllers_numbers_is_its_step():
+    """The cascaded controller's parametric step (gains as an input) evaluated at its own
+    numbers is, bit for bit, the step the stability tools and the C export use; other numbers
+    give other commands."""
+    from experiments.registry import make_controller, make_robot
+    from plant import signals
+
+    c = make_controller("cascaded", make_robot("bee++"))
+    rng = np.random.default_rng(0)
+    y = np.zeros(signals.MEAS_DIM)
+    y[signals.MEAS_QUAT] = [1.0, 0.0, 0.0, 0.0]
+    y[signals.MEAS_POS] = rng.normal(0, 0.01, 3)
+    y[signals.MEAS_OMEGA] = rng.normal(0, 0.5, 3)
+    r = np.zeros(signals.REF_DIM)
+    xc = c.initial_state(y, r) + rng.normal(0, 1e-3, c.n_state)
+    pc = c.parameter_vector()
+    baked = [np.asarray(v).ravel() for v in c.step_function()(xc, y, r)]
+    param = [np.asarray(v).ravel() for v in c.parametric_step_function()(xc, y, r, pc)]
+    for a, b in zip(baked, param, strict=True):
+        np.testing.assert_array_equal(b, a)
+    other = np.asarray(c.parametric_step_function()(xc, y, r, pc * 1.1)[1]).ravel()
+    assert not np.allclose(other, baked[1])
