@@ -28,6 +28,13 @@ def _euler_function() -> ca.Function:
     return ca.Function("euler", [q], [euler_zyx(q)])
 
 
+@lru_cache(maxsize=8)
+def _euler_map(samples: int) -> ca.Function:
+    """:func:`_euler_function` mapped over ``samples`` columns (a campaign's flights share
+    one length: building the map cost as much as evaluating it)."""
+    return _euler_function().map(samples)
+
+
 @dataclasses.dataclass(eq=False)
 class FlightLog:
     """One flight (``plant.simulate``): K samples at the log rate, time along axis 0.
@@ -111,7 +118,7 @@ class FlightLog:
         """(K, 3) Z-Y-X ``[roll, pitch, yaw]`` (rad), yaw unwrapped."""
         if self.t.size == 0:
             return np.zeros((0, 3))
-        e = np.array(_euler_function().map(self.t.size)(self.quaternion.T)).T
+        e = np.array(_euler_map(self.t.size)(self.quaternion.T)).T
         e[:, 2] = np.unwrap(e[:, 2])
         return e
 
