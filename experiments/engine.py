@@ -18,7 +18,7 @@ task that runs longer than ``timeout`` seconds on a worker is cancelled and come
 be stopped.  ``KeyboardInterrupt`` cancels every pending task, stops the local cluster and is
 re-raised, so the caller keeps what it already received.
 
-Progress is a :mod:`tqdm` bar on stderr, shown only when stderr is a terminal.  Dask's own
+Progress is a tqdm bar on stderr, shown only when stderr is a terminal.  Dask's own
 logging is lowered to errors: a library never talks on stdout.
 """
 

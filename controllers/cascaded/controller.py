@@ -277,7 +277,7 @@ class BeeCascaded:
     # -- numbers of the step: the nominal model and the gains ---------------------------------
     def parameter_vector(self) -> np.ndarray:
         """The step's numbers ``[m, J (9, row-major), kp, ki, kd, kq, kw, integral_limit]``
-        (:data:`N_PARAMETERS` = 28): the nominal model and the gains.  The parametric step
+        (``N_PARAMETERS`` = 28): the nominal model and the gains.  The parametric step
         takes them as an input, so a campaign over gains reuses one compiled flight."""
         g = self.gains
         return np.concatenate([[self.mass], self.inertia.ravel(), g.kp, g.ki, g.kd, g.kq, g.kw,
