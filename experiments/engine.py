@@ -255,8 +255,12 @@ def _on_client(client, func, items, retries, timeout, label, key_prefix):
                 if not batch:
                     time.sleep(POLL)
                 for fut in batch:
-                    if pending.pop(fut.key, None) is None:
+                    if fut.key not in pending:
                         continue
+                    if fut.status not in ("finished", "error", "cancelled"):
+                        ac.add(fut)  # lost with its worker and being recomputed: wait again
+                        continue
+                    del pending[fut.key]
                     i = index[fut.key]
                     bar.update(1)
                     if fut.status == "finished":
