@@ -19,7 +19,10 @@ be stopped.  ``KeyboardInterrupt`` cancels every pending task, stops the local c
 re-raised, so the caller keeps what it already received.
 
 Progress is a tqdm bar on stderr, shown only when stderr is a terminal.  Dask's own
-logging is lowered to errors: a library never talks on stdout.
+logging is lowered to errors in this process, and silenced in the local workers (their shutdown
+races -- a heartbeat to a scheduler that has just closed -- logged tracebacks at the end of long
+campaigns; a flight's own failure comes back through its future, as a row): a library never
+talks on stdout.
 """
 
 from __future__ import annotations
@@ -140,7 +143,7 @@ def client_for(workers: int, scheduler: str | None):
     with _workers_ignore_ctrl_c():
         cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1,
                                            processes=True, dashboard_address=None,
-                                           silence_logs=logging.ERROR, host="127.0.0.1")
+                                           silence_logs=logging.CRITICAL, host="127.0.0.1")
     try:
         client = distributed.Client(cluster)
         try:
