@@ -514,7 +514,7 @@ def test_also_fly_log_wind_and_gains(tmp_path):
     log.to_csv(csv)  # what --log FILE.csv writes
     assert csv.read_text().splitlines()[0].startswith("t,p_x,p_y,p_z")
     from controllers import default_gains
-    from experiments.cli._conditions import load_gains
+    from experiments.cli.flight_options import load_gains
 
     gains = load_gains(_write(tmp_path, "g.json", '{"kp": [0.002, 0.002, 0.002]}'),
                        default_gains(plant.bee_plus_plus()))

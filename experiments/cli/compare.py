@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 from experiments.cli import UserError, check_output, positive_int
-from experiments.cli.flight_options import add_flight_options, flight_conditions
+from experiments.cli.flight_options import add_flight_options, flight_conditions, latency_seconds
 from experiments.paths import FAMILIES
 from experiments.registry import controller_names, robot_names
 
@@ -42,15 +42,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--levels", action="append", default=[], metavar="FAMILY=L1,L2,...",
                    help="override a family's levels, e.g. waypoints=2,1,0.5 (repeatable)")
     p.add_argument("--seeds", type=positive_int, default=3, help="seeds per level (default 3)")
-    add_flight_options(p, quick="two levels per family and one seed (a preview)")
+    add_flight_options(p, quick="two levels per family and one seed (a preview)", latency=True)
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run on an existing Dask cluster, e.g. tcp://host:8786")
     p.add_argument("--out", type=Path, default=Path("out"),
                    help="folder for compare.png, compare.json, compare.txt (default out/)")
     p.add_argument("--no-figure", action="store_true", help="skip the figure")
-    from experiments.cli import _conditions as C
-
-    C.add_latency(p)
 
 
 def parse_levels(items: list[str]) -> dict[str, tuple[float, ...]]:
@@ -105,8 +102,6 @@ def run(args: argparse.Namespace) -> int:
     levels.update(parse_levels(args.levels))
     seeds = range(1 if args.quick else args.seeds)
     speeds = _speeds(args.speeds)
-    from experiments.cli._conditions import latency_seconds
-
     latency = latency_seconds(args.latency)
     if speeds is not None and args.trajectory is None:
         raise UserError("--speeds: give --trajectory FILE to fly at these speeds")

@@ -2,19 +2,39 @@
 
 ``--ideal`` and ``--disturbances`` make the :class:`experiments.FlightConditions` of the flights
 (:func:`flight_conditions` reads them back), ``--workers`` the number of processes, ``--quick``
-a shortened preview.  Each subcommand calls :func:`add_flight_options` with the options it has.
+a shortened preview; ``--latency``, ``--wind`` and ``--gains`` change the robot, the air and the
+controller of ``fly`` and ``compare`` (:func:`latency_seconds`, :func:`wind_vector` and
+:func:`load_gains` check them).  Each subcommand calls :func:`add_flight_options` with the
+options it has.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
+import math
+from pathlib import Path
 
-from experiments.cli import positive_int
+from experiments.cli import UserError, positive_int
 from experiments.conditions import DISTURBANCES, FlightConditions
 
 #: Help of ``--disturbances`` (the same wherever it appears).
 DISTURBANCES_HELP = ("lab: the robot's arena model, a random body torque (Robot.arena, "
                      "default); none: controller and sensing alone")
+
+#: Help of ``--latency``.
+LATENCY_HELP = ("motion-capture latency in ms (default: the robot's own; rounded to whole "
+                "capture periods)")
+
+#: Help of ``--wind``.
+WIND_HELP = ("steady wind (m/s, inertial) acting through the stroke-averaged body drag of a "
+             "flapping-wing robot (plant.parameters.FLAPPING_DRAG)")
+
+#: Help of ``--gains`` where one controller flies (``fly``).
+GAINS_HELP = ("JSON object of the controller's gain fields (BeeCascadedGains: kp, ki, kd, kq, "
+              "kw, ...; SingleLoopGains for the adaptive controller); the others keep their "
+              "designed values")
 
 
 def add_flight_options(
@@ -22,8 +42,11 @@ def add_flight_options(
     *,
     workers: str | None = "worker processes (default: all local cores)",
     quick: str | None = None,
+    latency: bool = False,
+    wind: bool = False,
+    gains: str | None = None,
 ) -> None:
-    """Add ``--ideal``, ``--disturbances`` and, where help is given, ``--workers``/``--quick``.
+    """Add ``--ideal``, ``--disturbances`` and the shared options the subcommand has.
 
     Parameters
     ----------
@@ -33,6 +56,13 @@ def add_flight_options(
         Help line of ``--workers`` (``None``: the subcommand has no such option).
     quick : str or None
         Help line of ``--quick`` (``None``: no such option).
+    latency : bool
+        Add ``--latency MS`` (read with :func:`latency_seconds`).
+    wind : bool
+        Add ``--wind VX,VY,VZ`` (read with :func:`wind_vector`).
+    gains : str or None
+        Help line of ``--gains FILE`` (``None``: no such option; :data:`GAINS_HELP` where one
+        controller flies); read with :func:`load_gains`.
     """
     p.add_argument("--ideal", action="store_true",
                    help="ideal sensing (true state) instead of realistic motion capture")
@@ -41,6 +71,12 @@ def add_flight_options(
         p.add_argument("--workers", type=positive_int, default=None, help=workers)
     if quick is not None:
         p.add_argument("--quick", action="store_true", help=quick)
+    if gains is not None:
+        p.add_argument("--gains", type=Path, default=None, metavar="FILE", help=gains)
+    if wind:
+        p.add_argument("--wind", default=None, metavar="VX,VY,VZ", help=WIND_HELP)
+    if latency:
+        p.add_argument("--latency", type=float, default=None, metavar="MS", help=LATENCY_HELP)
 
 
 def flight_conditions(args: argparse.Namespace) -> FlightConditions:
@@ -58,3 +94,135 @@ def flight_conditions(args: argparse.Namespace) -> FlightConditions:
     """
     return FlightConditions(sensing="ideal" if args.ideal else "realistic",
                             disturbances=args.disturbances)
+
+
+def latency_seconds(ms: float | None) -> float | None:
+    """``--latency`` in s.
+
+    Parameters
+    ----------
+    ms : float or None
+        The option's value, ms (``None``: not given).
+
+    Returns
+    -------
+    float or None
+        The latency in s, ``None`` where not given.
+
+    Raises
+    ------
+    UserError
+        A negative or non-finite latency.
+    """
+    if ms is None:
+        return None
+    if not (math.isfinite(ms) and ms >= 0):
+        raise UserError(f"--latency: must be a number of ms >= 0, got {ms:g}")
+    return ms * 1e-3
+
+
+def with_latency(robot, ms: float | None):
+    """``robot`` with its sensing latency replaced by ``--latency``.
+
+    Parameters
+    ----------
+    robot : plant.Robot
+        The robot.
+    ms : float or None
+        ``--latency``, ms (``None``: the robot unchanged).
+
+    Returns
+    -------
+    plant.Robot
+        The robot flown.
+    """
+    lat = latency_seconds(ms)
+    if lat is None:
+        return robot
+    return dataclasses.replace(robot, sensing=dataclasses.replace(robot.sensing, latency=lat))
+
+
+def wind_vector(text: str | None) -> tuple[float, float, float] | None:
+    """``"0.1,0,0"`` -> ``(0.1, 0.0, 0.0)``.
+
+    Parameters
+    ----------
+    text : str or None
+        ``--wind`` (``None``: not given).
+
+    Returns
+    -------
+    tuple of 3 float or None
+        The wind velocity, m/s, inertial frame; ``None`` where not given.
+
+    Raises
+    ------
+    UserError
+        Not three finite comma-separated numbers.
+    """
+    if text is None:
+        return None
+    try:
+        v = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        raise UserError(f"--wind: expected VX,VY,VZ in m/s, got {text!r}") from None
+    if len(v) != 3 or not all(math.isfinite(x) for x in v):
+        raise UserError(f"--wind: expected three finite numbers VX,VY,VZ in m/s, got {text!r}")
+    return v
+
+
+def with_wind(disturbances, wind: tuple[float, float, float] | None):
+    """``disturbances`` with the wind added (body drag ``FLAPPING_DRAG``).
+
+    Parameters
+    ----------
+    disturbances : plant.Disturbances
+        The disturbances of the flight.
+    wind : tuple of 3 float or None
+        Wind velocity, m/s (``None``: ``disturbances`` unchanged).
+
+    Returns
+    -------
+    plant.Disturbances
+        The disturbances flown.
+    """
+    if wind is None:
+        return disturbances
+    from plant.parameters import FLAPPING_DRAG
+
+    return dataclasses.replace(disturbances, wind=wind, drag=FLAPPING_DRAG)
+
+
+def load_gains(path: Path | None, default):
+    """``default`` with the fields of the JSON file ``--gains``.
+
+    Parameters
+    ----------
+    path : pathlib.Path or None
+        The file (``None``: not given).
+    default : dataclass
+        The controller's gains (a gains dataclass with ``replace``).
+
+    Returns
+    -------
+    dataclass or None
+        ``default`` with the file's fields replaced; ``None`` where no file is given.
+
+    Raises
+    ------
+    UserError
+        A file that is not JSON, not an object, or names a field ``default`` lacks.
+    """
+    if path is None:
+        return None
+    try:
+        data = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise UserError(f"--gains: {path}, line {exc.lineno}: not valid JSON ({exc.msg})") \
+            from None
+    if not isinstance(data, dict):
+        raise UserError(f"--gains: {path} must hold a JSON object of gain fields")
+    try:
+        return default.replace(**data)
+    except (TypeError, ValueError) as exc:
+        raise UserError(f"--gains: {path}: {exc}") from None

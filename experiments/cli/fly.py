@@ -7,7 +7,8 @@ import math
 from pathlib import Path
 
 from experiments.cli import FIGURE_SUFFIXES, UserError, check_output
-from experiments.cli.flight_options import add_flight_options, flight_conditions
+from experiments.cli import flight_options as C
+from experiments.cli.flight_options import GAINS_HELP, add_flight_options, flight_conditions
 from experiments.registry import DEFAULT_CONTROLLER, DEFAULT_ROBOT, controller_names, robot_names
 
 HELP = "fly one scenario of the papers, a built-in path, or a trajectory file, and report errors"
@@ -46,7 +47,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration", type=float, default=None,
                    help="flight time in s (default: the path's; trajectories +1 s)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    add_flight_options(p, workers=None)
+    add_flight_options(p, workers=None, gains=GAINS_HELP, wind=True, latency=True)
     p.add_argument("--plot", type=Path, default=None, metavar="FILE",
                    help="write the 3-D path figure to FILE (and FILE_attitude.png next to it)")
     p.add_argument("--animate", type=Path, default=None, metavar="FILE",
@@ -55,11 +56,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--log", type=Path, default=None, metavar="FILE",
                    help="keep the flight: FILE.npz (every array; plant.FlightLog.load reads it) "
                    "or FILE.csv (one row per sample)")
-    from experiments.cli import _conditions as C
-
-    C.add_gains(p)
-    C.add_wind(p)
-    C.add_latency(p)
 
 
 def _reference(args):
@@ -177,8 +173,6 @@ def run(args: argparse.Namespace) -> int:
     check_output(args.plot, "--plot", suffixes=(*FIGURE_SUFFIXES, ""))
     check_output(args.log, "--log", suffixes=(".npz", ".csv"))
     check_output(args.animate, "--animate", suffixes=(".gif", ".mp4"))
-    from experiments.cli import _conditions as C
-
     wind = C.wind_vector(args.wind)
     C.latency_seconds(args.latency)
     if args.scenario in SCENARIOS:
