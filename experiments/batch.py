@@ -63,10 +63,35 @@ class FlightSpec:
 class FlightSummary:
     """Numbers of one flight (SI; fractions in [0, 1]).
 
-    ``rms_position`` / ``max_position`` are norms of the 3-D error (m), ``rms_yaw`` /
-    ``max_yaw`` in rad, ``saturation`` the fraction of samples the actuators saturated,
-    ``effort`` the RMS torque command normalized by the robot's torque limit,
-    ``crashed``/``crash_reason`` from the log.
+    The errors are measured over the path's scored window ``[t0, t1]`` (:func:`summarize`); a
+    flight that crashed before the window has ``nan`` errors and effort.
+
+    Attributes
+    ----------
+    spec : FlightSpec
+        The flight summarized.
+    rms_position : float
+        RMS over time of the norm of the 3-D position error, m.
+    max_position : float
+        Largest norm of the 3-D position error, m.
+    rms_yaw : float
+        RMS of the yaw error ``psi_d - psi`` (wrapped), rad.
+    max_yaw : float
+        Largest ``|psi_d - psi|`` (wrapped), rad.
+    saturation : float
+        Fraction of controller steps whose command the actuators could not produce, in [0, 1].
+    effort : float
+        RMS torque command, each axis divided by the robot's torque limit at hover, then the
+        norm over the axes divided by sqrt(3) (:func:`normalized_effort`; 1: every axis at its
+        limit), dimensionless.
+    crashed : bool
+        Whether the flight ended in a crash.
+    crash_reason : str or None
+        Why it crashed (``None`` where it did not).
+    wall_time : float
+        Wall-clock time of flying and summarizing it, s.
+    extra : dict
+        Further named numbers of the flight (empty unless a caller adds some).
     """
 
     spec: FlightSpec
@@ -93,7 +118,27 @@ class FlightSummary:
 
 
 def perturbed_robot(name: str, perturbation: Sequence[tuple[str, float]] = ()):
-    """The robot ``name`` with the named fields multiplied by their factors."""
+    """The robot ``name`` with the named fields multiplied by their factors.
+
+    Parameters
+    ----------
+    name : str
+        Robot name registered in :mod:`experiments.registry`.
+    perturbation : sequence of (str, float)
+        ``(field, factor)`` pairs: each robot dataclass field (a scalar or an array, in its own
+        SI unit) is multiplied by its dimensionless factor; ``"latency"`` scales the sensing
+        latency.  Empty: the nominal robot.
+
+    Returns
+    -------
+    plant.Robot
+        The perturbed robot (the nominal one where nothing is perturbed).
+
+    Raises
+    ------
+    MicroflightError
+        A field the robot does not have.
+    """
     robot = make_robot(name)
     changes = {}
     for field_name, factor in perturbation:
@@ -112,7 +157,22 @@ def perturbed_robot(name: str, perturbation: Sequence[tuple[str, float]] = ()):
 
 def normalized_effort(log, robot, t0=None, t1=None) -> float:
     """RMS torque command over ``[t0, t1]``, each axis divided by ``robot``'s torque limit at
-    hover, then the norm over the axes divided by sqrt(3): 1 means every axis at its limit."""
+    hover, then the norm over the axes divided by sqrt(3): 1 means every axis at its limit.
+
+    Parameters
+    ----------
+    log : plant.FlightLog
+        The flight.
+    robot : plant.Robot
+        The robot flown (its ``max_torque``, (3,) N m, normalizes each axis).
+    t0, t1 : float, optional
+        Start and end of the window, s (default: the whole flight).
+
+    Returns
+    -------
+    float
+        The normalized effort, dimensionless (>= 0).
+    """
     rms_tau = np.asarray(log.control_effort(t0, t1))[1:4]
     return float(np.linalg.norm(rms_tau / robot.max_torque) / math.sqrt(3.0))
 
@@ -124,6 +184,25 @@ def summarize(
 
     A flight that crashed before ``t0`` has no errors to measure: they are ``nan`` and the crash
     is what counts.
+
+    Parameters
+    ----------
+    log : plant.FlightLog
+        The flight.
+    spec : FlightSpec
+        What was flown (kept in the summary).
+    robot : plant.Robot
+        The robot flown (normalizes the effort, :func:`normalized_effort`).
+    t0, t1 : float, optional
+        Start and end of the scored window, s (default: the whole flight; ``t1`` is clipped to
+        the end of a shorter flight).
+    wall_time : float
+        Wall-clock time the flight took, s (recorded as is).
+
+    Returns
+    -------
+    FlightSummary
+        The flight's numbers over ``[t0, t1]``.
     """
     t_end = float(log.t[-1])
     if t0 is not None and t_end < t0:
@@ -146,7 +225,21 @@ def summarize(
 
 
 def fly_spec(spec: FlightSpec) -> FlightSummary:
-    """Fly one spec (in this process) and summarize it."""
+    """Fly one spec (in this process) and summarize it.
+
+    The controller is the one designed for the nominal robot; the robot flown is perturbed by
+    ``spec.perturbation`` (a model error, as in a real set-up).
+
+    Parameters
+    ----------
+    spec : FlightSpec
+        The flight.
+
+    Returns
+    -------
+    FlightSummary
+        Its numbers over the path's scored window.
+    """
     import plant
     from experiments.campaigns.flight import flight_path_of
 

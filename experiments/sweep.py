@@ -28,9 +28,30 @@ if TYPE_CHECKING:
 
 @dataclass
 class SweepResult:
-    """Result of :func:`sweep`: every flight's summary and the statistics over them (SI); ``frame``
-    is the campaign table (:func:`experiments.campaign`), ``path_label`` names a path that is
-    not a family level (a trajectory file)."""
+    """Result of :func:`sweep`: every flight's summary and the statistics over them (SI).
+
+    Attributes
+    ----------
+    summaries : list of FlightSummary
+        One per flight, in sample order.
+    robot, controller : str
+        Registry names of the robot and the controller flown.
+    family : str
+        Path family (a key of :data:`experiments.paths.FAMILIES`).
+    level : float
+        The family's level flown (its aggressiveness parameter, with the unit its
+        ``level_name`` gives: a maneuver duration in s, a frequency in rad/s, or a speed
+        factor).
+    vary : dict of str to float
+        Parameter -> relative spread of its random factor ``1 + spread * u``, ``u`` uniform on
+        [-1, 1] (dimensionless; e.g. ``{"mass": 0.1}``: +-10 %).
+    wall_time : float
+        Wall-clock time of the whole sweep, s.
+    frame : pandas.DataFrame or None
+        The campaign table (:func:`experiments.campaign`), one row a flight.
+    path_label : str or None
+        Name of a path that is not a family level (a trajectory file), shown by :meth:`table`.
+    """
 
     summaries: list[FlightSummary]
     robot: str

@@ -16,20 +16,11 @@ import inspect
 import pkgutil
 import re
 import warnings
-from pathlib import Path
 
 import pytest
 from numpydoc.docscrape import NumpyDocString
 
 PACKAGES = ("microflight", "trajgen", "plant", "controllers", "experiments")
-#: Functions and classes that did not document every parameter when this test was written
-#: (one qualified name a line). The list may only shrink: an entry that becomes documented fails
-#: until it is removed, and anything not listed must be documented.
-KNOWN_UNDOCUMENTED = frozenset(
-    line.strip()
-    for line in (Path(__file__).parent / "docstring_backlog.txt").read_text().splitlines()
-    if line.strip() and not line.startswith("#")
-)
 
 
 def _public_modules():
@@ -119,10 +110,6 @@ def test_every_parameter_is_documented(qualname, obj, sections):
         params = _parameters(obj)
         params_doc = _documented(obj.__doc__, sections)
     missing = [p for p in params if p not in params_doc]
-    if qualname in KNOWN_UNDOCUMENTED:
-        assert missing, (f"{qualname} is documented now: remove it from KNOWN_UNDOCUMENTED in "
-                         "tests/docstring_backlog.txt")
-        pytest.xfail(f"known backlog: {missing}")
     assert not missing, f"{qualname}: parameters not in its numpydoc {sections[0]}: {missing}"
 
 
