@@ -10,16 +10,16 @@ import dataclasses
 import math
 import time
 import uuid
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from experiments import metrics as M
-from experiments.conditions import FlightConditions
+from experiments.conditions import FlightConditions, with_wind
 from experiments.flights import nominal_controller
-from experiments.registry import make_robot
+from experiments.registry import make_controller, make_robot
 from microflight import MicroflightError
 
 
@@ -46,6 +46,13 @@ class FlightSpec:
     path : PathFamily, optional
         A family not in :data:`experiments.paths.FAMILIES` (one's own trajectory,
         :func:`experiments.paths.trajectory_family`), flown instead of ``FAMILIES[family]``.
+    gains : tuple of (name, value)
+        Gain fields of the controller's ``gains`` dataclass set to these values (numbers or
+        tuples of numbers, in the field's own units; :func:`frozen_gains` makes them from a
+        mapping); empty: the designed gains.
+    wind : tuple of 3 float, optional
+        Steady wind, m/s, inertial frame, acting through the flapping-wing body drag
+        (:func:`experiments.conditions.with_wind`); ``None``: still air.
     """
 
     robot: str
@@ -57,6 +64,8 @@ class FlightSpec:
     perturbation: tuple[tuple[str, float], ...] = ()
     tag: int = 0
     path: Any = field(default=None, repr=False, compare=False)
+    gains: tuple[tuple[str, Any], ...] = ()
+    wind: tuple[float, float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -112,9 +121,86 @@ class FlightSummary:
              if f.name != "path"}
         d.update(dataclasses.asdict(d.pop("conditions")))  # flat: "sensing", "disturbances"
         d["perturbation"] = dict(self.spec.perturbation)
+        d["gains"] = {k: list(v) if isinstance(v, tuple) else v for k, v in self.spec.gains}
+        d["wind"] = None if self.spec.wind is None else list(self.spec.wind)
         d.update({k: v for k, v in dataclasses.asdict(self).items() if k not in ("spec",)})
         return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
                 for k, v in d.items()}
+
+
+def frozen_gains(gains: Mapping[str, Any] | None) -> tuple[tuple[str, Any], ...]:
+    """``FlightSpec.gains`` of a mapping: sorted ``(name, value)`` pairs, arrays as tuples.
+
+    Parameters
+    ----------
+    gains : mapping of str to number or sequence, optional
+        Gain field -> value (a number, or one per axis), in the field's own units.
+
+    Returns
+    -------
+    tuple of (str, float or tuple of float)
+        Small, hashable and picklable (it travels to the workers in every spec).
+
+    Raises
+    ------
+    MicroflightError
+        A value that is not a finite number or a sequence of them.
+    """
+    out = []
+    for name, value in sorted((gains or {}).items()):
+        arr = np.asarray(value, dtype=float) if not isinstance(value, str) else None
+        if arr is None or arr.ndim > 1 or not np.all(np.isfinite(arr)):
+            raise MicroflightError(f"gains: {name!r} must be a finite number or a list of them, "
+                                   f"got {value!r}")
+        out.append((str(name), float(arr) if arr.ndim == 0 else tuple(float(x) for x in arr)))
+    return tuple(out)
+
+
+_GAINED: dict = {}
+
+
+def spec_controller(robot: str, controller: str, gains: tuple[tuple[str, Any], ...] = ()):
+    """The controller designed for the nominal ``robot``, with gain fields set; one object per
+    arguments and process (so that its built flight is reused).
+
+    Parameters
+    ----------
+    robot, controller : str
+        Registry names.
+    gains : tuple of (name, value)
+        ``FlightSpec.gains`` (empty: the designed gains, :func:`experiments.flights.
+        nominal_controller`).
+
+    Returns
+    -------
+    plant.Controller
+        The shared controller object.
+
+    Raises
+    ------
+    MicroflightError
+        A controller without a gains dataclass, or a name that is not one of its fields.
+    """
+    nominal = nominal_controller(robot, controller)
+    if not gains:
+        return nominal
+    key = (robot, controller, gains)
+    if key not in _GAINED:
+        g0 = getattr(nominal, "gains", None)
+        if g0 is None or not dataclasses.is_dataclass(g0):
+            raise MicroflightError(f"gains: controller {controller!r} has no gains dataclass")
+        fields = {f.name for f in dataclasses.fields(g0)}
+        unknown = sorted(k for k, _ in gains if k not in fields)
+        if unknown:
+            raise MicroflightError(f"gains: controller {controller!r} has no gain field(s) "
+                                   f"{unknown}; it has {', '.join(sorted(fields))}")
+        changes = {k: v for k, v in gains}
+        new = g0.replace(**changes) if hasattr(g0, "replace") else dataclasses.replace(
+            g0, **changes)
+        if len(_GAINED) > 64:  # keep memory bounded
+            _GAINED.clear()
+        _GAINED[key] = make_controller(controller, make_robot(robot), gains=new)
+    return _GAINED[key]
 
 
 def perturbed_robot(name: str, perturbation: Sequence[tuple[str, float]] = ()):
@@ -227,8 +313,9 @@ def summarize(
 def fly_spec(spec: FlightSpec) -> FlightSummary:
     """Fly one spec (in this process) and summarize it.
 
-    The controller is the one designed for the nominal robot; the robot flown is perturbed by
-    ``spec.perturbation`` (a model error, as in a real set-up).
+    The controller is the one designed for the nominal robot (with ``spec.gains`` set); the
+    robot flown is perturbed by ``spec.perturbation`` (a model error, as in a real set-up), in
+    ``spec.wind``.
 
     Parameters
     ----------
@@ -245,13 +332,12 @@ def fly_spec(spec: FlightSpec) -> FlightSummary:
 
     start = time.perf_counter()
     robot = perturbed_robot(spec.robot, spec.perturbation)
-    ctrl = nominal_controller(spec.robot, spec.controller)
+    ctrl = spec_controller(spec.robot, spec.controller, spec.gains)
     path = (spec.path.build(spec.level) if spec.path is not None
             else flight_path_of(spec.family, spec.level))
-    log = plant.simulate(
-        robot, ctrl, path.reference, path.duration, seed=spec.seed,
-        **spec.conditions.simulate_options(robot),
-    )
+    options = spec.conditions.simulate_options(robot)
+    options["disturbances"] = with_wind(options["disturbances"], spec.wind)
+    log = plant.simulate(robot, ctrl, path.reference, path.duration, seed=spec.seed, **options)
     return summarize(log, spec, robot, path.t0, path.t1, time.perf_counter() - start)
 
 

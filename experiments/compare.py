@@ -21,14 +21,14 @@ from __future__ import annotations
 import json
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from experiments import registry
-from experiments.batch import FlightSpec, FlightSummary, run_specs
-from experiments.conditions import FlightConditions, accepts_conditions
+from experiments.batch import FlightSpec, FlightSummary, frozen_gains, run_specs, spec_controller
+from experiments.conditions import FlightConditions, accepts_conditions, with_wind
 from experiments.flights import nominal_controller
 from experiments.paths import DEFAULT_SPEEDS, FAMILIES, PathFamily, family, trajectory_family
 from experiments.registry import controller_names, make_robot, robot_names
@@ -303,7 +303,9 @@ def _latency_perturbation(robot_name: str, latency: float | None) -> tuple:
 
 def flyable_pairs(robots: Sequence[str], controllers: Sequence[str],
                   conditions: FlightConditions = FlightConditions(), seed: int = 0,
-                  latency: float | None = None):
+                  latency: float | None = None,
+                  gains: Mapping[str, tuple] | None = None,
+                  wind: tuple[float, float, float] | None = None):
     """Hover check of every pair: ``(flyable, skipped, baselines)``.
 
     Each pair hovers at [0, 0, 15] cm for ``experiments.paths.FLIGHT_TIME`` s; pairs that crash
@@ -321,6 +323,11 @@ def flyable_pairs(robots: Sequence[str], controllers: Sequence[str],
     latency : float, optional
         Replaces the robots' sensing latency (s); the controllers stay designed for the
         nominal robot.
+    gains : mapping of str to tuple, optional
+        Controller name -> its ``FlightSpec.gains`` (:func:`experiments.batch.frozen_gains`);
+        the others keep their designed gains.
+    wind : tuple of 3 float, optional
+        Steady wind, m/s (:func:`experiments.conditions.with_wind`).
 
     Returns
     -------
@@ -338,12 +345,13 @@ def flyable_pairs(robots: Sequence[str], controllers: Sequence[str],
         robot = perturbed_robot(r, _latency_perturbation(r, latency))
         for c in controllers:
             try:
-                ctrl = nominal_controller(r, c)
+                ctrl = spec_controller(r, c, (gains or {}).get(c, ()))
             except (ValueError, TypeError, NotImplementedError) as exc:
                 skipped.append((r, c, "cannot be built: " + str(exc).splitlines()[0]))
                 continue
             try:
                 options = conditions.simulate_options(robot)
+                options["disturbances"] = with_wind(options["disturbances"], wind)
             except MicroflightError as exc:
                 skipped.append((r, c, "not flown: " + str(exc).splitlines()[0]))
                 continue
@@ -374,6 +382,8 @@ def compare(
     speeds: Sequence[float] | None = None,
     latency: float | None = None,
     scheduler: str | None = None,
+    gains: Mapping[str, Mapping[str, object]] | None = None,
+    wind: Sequence[float] | None = None,
 ) -> CompareResult:
     """Fly the controllers on each robot over families of increasingly aggressive paths.
 
@@ -408,6 +418,13 @@ def compare(
     scheduler : str, optional
         Address of an existing Dask scheduler to fly on (``tcp://host:8786``); default a
         local cluster of ``workers`` processes (``1``: this process).
+    gains : mapping, optional
+        Controller name -> ``{gain field: value}`` set on that controller's designed gains (its
+        ``gains`` dataclass fields, in their own units, on every robot; the hover baseline
+        too); controllers not named keep their designed gains.
+    wind : (3,) sequence of float, optional
+        Steady wind (m/s, inertial) acting through the flapping-wing body drag on every flight
+        and hover baseline (:func:`experiments.conditions.with_wind`).
 
     Returns
     -------
@@ -440,14 +457,33 @@ def compare(
         raise MicroflightError("seeds: at least one seed is needed")
     if not (math.isfinite(factor) and factor > 1):
         raise MicroflightError(f"factor: must be a number above 1, got {factor}")
-    pairs, skipped, baselines = flyable_pairs(robots, controllers, conditions, latency=latency)
+    frozen = {}
+    for c, g in (gains or {}).items():
+        name = registry.controller(c).name
+        if name not in controllers:
+            raise MicroflightError(f"gains: controller {c!r} is not compared "
+                                   f"({', '.join(controllers)})")
+        frozen[name] = frozen_gains(g)
+        for r in robots:  # a field the controller lacks is an error, not a skipped pair
+            try:
+                nominal_controller(r, name)
+            except (ValueError, TypeError, NotImplementedError):
+                continue  # not buildable for this robot: flyable_pairs skips the pair
+            spec_controller(r, name, frozen[name])
+    if wind is not None:
+        wind = tuple(float(w) for w in np.asarray(wind, dtype=float).reshape(-1))
+        if len(wind) != 3 or not all(math.isfinite(w) for w in wind):
+            raise MicroflightError(f"wind: expected three finite numbers (m/s), got {wind}")
+    pairs, skipped, baselines = flyable_pairs(robots, controllers, conditions, latency=latency,
+                                              gains=frozen, wind=wind)
     for r, c in pairs:
         if not registry.controller(c).tracks_yaw and any(f.error == "yaw" for f in fams):
             skipped.append((r, c, "yaw family not flown: the controller leaves the yaw angle "
                                   "free (Chirarattananon et al. 2014, Sec. III)"))
     specs = [
         FlightSpec(r, c, f.name, float(lv), s, conditions,
-                   perturbation=_latency_perturbation(r, latency), path=extra.get(f.name))
+                   perturbation=_latency_perturbation(r, latency), path=extra.get(f.name),
+                   gains=frozen.get(c, ()), wind=wind)
         for r, c in pairs
         for f in fams
         if registry.controller(c).tracks_yaw or f.error != "yaw"

@@ -27,7 +27,7 @@ from typing import Any, TypeVar
 
 from microflight import MicroflightError
 
-__all__ = ["DISTURBANCES", "SENSING", "FlightConditions", "accepts_conditions"]
+__all__ = ["DISTURBANCES", "SENSING", "FlightConditions", "accepts_conditions", "with_wind"]
 
 #: Allowed values of :attr:`FlightConditions.sensing`.
 SENSING = ("realistic", "ideal")
@@ -131,6 +131,32 @@ class FlightConditions:
     def describe(self) -> str:
         """One line for tables: ``"realistic sensing, disturbances: lab"``."""
         return f"{self.sensing} sensing, disturbances: {self.disturbances}"
+
+
+def with_wind(disturbances: Any, wind: Any) -> Any:
+    """``disturbances`` with a steady wind acting through the flapping-wing body drag.
+
+    Parameters
+    ----------
+    disturbances : plant.Disturbances
+        The disturbances of the flight.
+    wind : (3,) sequence of float or None
+        Wind velocity, m/s, inertial frame (``None``: ``disturbances`` unchanged).
+
+    Returns
+    -------
+    plant.Disturbances
+        The disturbances with ``wind`` and the body drag ``plant.parameters.FLAPPING_DRAG``
+        (N s/m): ``F = drag (wind - v)``.
+    """
+    if wind is None:
+        return disturbances
+    import dataclasses
+
+    from plant.parameters import FLAPPING_DRAG
+
+    return dataclasses.replace(disturbances, wind=tuple(float(w) for w in wind),
+                               drag=FLAPPING_DRAG)
 
 
 def accepts_conditions(func: F) -> F:

@@ -536,6 +536,47 @@ def test_also_compare_latency_replaces_the_robots_latency():
     assert "--latency MS" in cli("compare", "--help").stdout
 
 
+def test_also_compare_gains_and_wind_change_the_flights(tmp_path):
+    """compare --gains FILE / --wind (issue 17): each controller takes the file's section of its
+    own gain fields (a `stability` file: BeeCascadedGains at the top, SingleLoopGains under
+    "single_loop"), the wind blows on every flight; both change what is flown."""
+    import json
+
+    def run(name, *extra):
+        out = tmp_path / name
+        proc = cli("compare", "--quick", "--robots", "bee++", "--controllers", "cascaded",
+                   "adaptive", "--families", "waypoints", "--ideal", "--disturbances", "none",
+                   "--workers", "1", "--no-figure", "--out", out, *extra)
+        assert proc.returncode == 0, proc.stderr
+        assert "Traceback" not in proc.stderr
+        flights = json.loads((out / "compare.json").read_text())["flights"]
+        return proc, {(f["controller"], f["level"]): f for f in flights}
+
+    _, base = run("base")
+    # softer position gains (cascaded) and slower lateral poles (s + 4)^3 (adaptive)
+    gains = _write(tmp_path, "gains.json", json.dumps(
+        {"kp": [0.002, 0.002, 0.002], "single_loop": {"lam": [12.0, 48.0, 64.0]}}))
+    proc, tuned = run("gains", "--gains", gains)
+    assert "cascaded (kp)" in proc.stderr and "adaptive (lam)" in proc.stderr
+    _, windy = run("wind", "--wind", "0.3,0,0")
+    assert base.keys() == tuned.keys() == windy.keys() and len(base) == 4
+    for c in ("cascaded", "adaptive"):
+        rows = [k for k in base if k[0] == c]
+        assert all(base[k]["gains"] == {} and base[k]["wind"] is None for k in rows)
+        assert all(set(tuned[k]["gains"]) == ({"kp"} if c == "cascaded" else {"lam"})
+                   for k in rows)
+        # the same flights with other gains: a different error (> 20 % apart somewhere)
+        assert max(abs(tuned[k]["rms_position"] / base[k]["rms_position"] - 1) for k in rows) > 0.2
+        # a 0.3 m/s wind through the body drag: far larger errors than still air
+        assert all(windy[k]["wind"] == [0.3, 0.0, 0.0] for k in rows)
+        assert all(windy[k]["rms_position"] > 5 * base[k]["rms_position"] for k in rows)
+    one_line_error(cli("compare", "--quick", "--controllers", "adaptive", "--gains",
+                       _write(tmp_path, "c.json", '{"kp": 0.003}')), "no section")
+    one_line_error(cli("compare", "--wind", "1,2"), "--wind:")
+    helped = cli("compare", "--help").stdout
+    assert "--gains FILE" in helped and "--wind VX,VY,VZ" in helped
+
+
 def test_also_notebooks_extra_and_make_target():
     import shutil
     import tomllib

@@ -3,12 +3,21 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 from pathlib import Path
 
 from experiments.cli import UserError, check_output, positive_int
-from experiments.cli.flight_options import add_flight_options, flight_conditions, latency_seconds
+from experiments.cli.flight_options import (
+    COMPARE_GAINS_HELP,
+    add_flight_options,
+    flight_conditions,
+    gain_sections,
+    latency_seconds,
+    read_gains_file,
+    wind_vector,
+)
 from experiments.paths import FAMILIES
 from experiments.registry import controller_names, robot_names
 
@@ -42,7 +51,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--levels", action="append", default=[], metavar="FAMILY=L1,L2,...",
                    help="override a family's levels, e.g. waypoints=2,1,0.5 (repeatable)")
     p.add_argument("--seeds", type=positive_int, default=3, help="seeds per level (default 3)")
-    add_flight_options(p, quick="two levels per family and one seed (a preview)", latency=True)
+    add_flight_options(p, quick="two levels per family and one seed (a preview)",
+                       gains=COMPARE_GAINS_HELP, wind=True, latency=True)
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run on an existing Dask cluster, e.g. tcp://host:8786")
     p.add_argument("--out", type=Path, default=Path("out"),
@@ -88,6 +98,63 @@ def _speeds(text: str | None) -> tuple[float, ...] | None:
     return speeds
 
 
+def gains_by_controller(path: Path, robots: list[str], controllers: list[str]) -> dict:
+    """The gain fields ``--gains FILE`` sets on each compared controller.
+
+    Each controller takes the section of the file whose keys are all its gain fields
+    (:func:`experiments.cli.flight_options.gain_sections`, the ``export --gains`` rule); one
+    with no such section keeps its designed gains.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The ``--gains`` file.
+    robots, controllers : list of str
+        The robots and controllers compared (a controller's gains dataclass is that of the
+        first robot it can be built for).
+
+    Returns
+    -------
+    dict of str to dict
+        Controller name -> ``{field: value}``; never empty.
+
+    Raises
+    ------
+    UserError
+        A file that fits none of the controllers, fits one twice, or has a value a
+        controller's gains refuse.
+    """
+    from experiments.flights import nominal_controller
+
+    data = read_gains_file(path)
+    out, seen = {}, []
+    for c in controllers:
+        gains = None
+        for r in robots:
+            try:
+                gains = getattr(nominal_controller(r, c), "gains", None)
+            except (ValueError, TypeError, NotImplementedError):
+                continue
+            break
+        if gains is None or not dataclasses.is_dataclass(gains):
+            continue
+        seen.append(f"{c}: {type(gains).__name__}")
+        sections = gain_sections(data, gains)
+        if len(sections) > 1:
+            raise UserError(f"--gains: {path} has {len(sections)} sections whose keys are all "
+                            f"{type(gains).__name__} fields (controller {c}); keep one")
+        if sections:
+            try:
+                gains.replace(**sections[0])
+            except (TypeError, ValueError) as exc:
+                raise UserError(f"--gains: {path}: controller {c}: {exc}") from None
+            out[c] = sections[0]
+    if not out:
+        raise UserError(f"--gains: no section of {path} has keys that are all gain fields of a "
+                        f"compared controller ({'; '.join(seen) or 'none has a gains dataclass'})")
+    return out
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the comparison, print the table, write the figure and the JSON summary.
 
@@ -103,6 +170,7 @@ def run(args: argparse.Namespace) -> int:
     seeds = range(1 if args.quick else args.seeds)
     speeds = _speeds(args.speeds)
     latency = latency_seconds(args.latency)
+    wind = wind_vector(args.wind)
     if speeds is not None and args.trajectory is None:
         raise UserError("--speeds: give --trajectory FILE to fly at these speeds")
     trajectory = None
@@ -111,12 +179,20 @@ def run(args: argparse.Namespace) -> int:
 
         trajectory = _load_trajectory(args.trajectory)
     check_output(args.out, "--out", folder=True)
+    gains = None
+    if args.gains is not None:
+        gains = gains_by_controller(args.gains, args.robots, args.controllers)
+        kept = [c for c in args.controllers if c not in gains]
+        print(f"--gains {args.gains}: set on "
+              + "; ".join(f"{c} ({', '.join(g)})" for c, g in gains.items())
+              + (f"; {', '.join(kept)} keep their designed gains" if kept else ""),
+              file=sys.stderr)
     start = time.perf_counter()
     result = compare(robots=args.robots, controllers=args.controllers, families=args.families,
                      levels=levels, seeds=seeds, conditions=flight_conditions(args),
                      workers=args.workers,
                      scheduler=args.scheduler, trajectory=trajectory,
-                     speeds=speeds, latency=latency)
+                     speeds=speeds, latency=latency, gains=gains, wind=wind)
     table = result.table()
     print(table)
     (args.out / "compare.txt").write_text(table + "\n")

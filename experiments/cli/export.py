@@ -46,10 +46,10 @@ def _gain_overrides(path: Path, gains) -> dict:
         raise UserError(f"--gains: {path} is not valid JSON ({exc})") from None
     if not isinstance(data, dict):
         raise UserError("--gains: the file must hold a JSON object")
+    from experiments.cli.flight_options import gain_sections
+
     fields = {f.name for f in dataclasses.fields(gains)}
-    flat = {k: v for k, v in data.items() if not isinstance(v, dict)}
-    candidates = [flat] + [v for v in data.values() if isinstance(v, dict)]
-    matching = [c for c in candidates if c and set(c) <= fields]
+    matching = gain_sections(data, gains)
     if len(matching) != 1:
         raise UserError(f"--gains: expected one JSON object whose keys are {type(gains).__name__} "
                         f"fields ({', '.join(sorted(fields))}); found {len(matching)} in {path}")

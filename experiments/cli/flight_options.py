@@ -17,7 +17,10 @@ import math
 from pathlib import Path
 
 from experiments.cli import UserError, positive_int
-from experiments.conditions import DISTURBANCES, FlightConditions
+from experiments.conditions import DISTURBANCES, FlightConditions, with_wind
+
+__all__ = ["add_flight_options", "flight_conditions", "gain_sections", "latency_seconds",
+           "load_gains", "read_gains_file", "wind_vector", "with_latency", "with_wind"]
 
 #: Help of ``--disturbances`` (the same wherever it appears).
 DISTURBANCES_HELP = ("lab: the robot's arena model, a random body torque (Robot.arena, "
@@ -30,6 +33,14 @@ LATENCY_HELP = ("motion-capture latency in ms (default: the robot's own; rounded
 #: Help of ``--wind``.
 WIND_HELP = ("steady wind (m/s, inertial) acting through the stroke-averaged body drag of a "
              "flapping-wing robot (plant.parameters.FLAPPING_DRAG)")
+
+#: Help of ``--gains`` where several controllers fly (``compare``).
+COMPARE_GAINS_HELP = (
+    "JSON object of gain fields; a `microflight stability` gains file works too. Each compared "
+    "controller takes the section whose keys are all its gain fields (BeeCascadedGains: the "
+    "top-level entries; SingleLoopGains: under \"single_loop\"), as `microflight export "
+    "--gains` decides; a controller with no such section keeps its designed gains; a file that "
+    "fits none of them is refused. One file applies to every robot flown")
 
 #: Help of ``--gains`` where one controller flies (``fly``).
 GAINS_HELP = ("JSON object of the controller's gain fields (BeeCascadedGains: kp, ki, kd, kq, "
@@ -171,26 +182,59 @@ def wind_vector(text: str | None) -> tuple[float, float, float] | None:
     return v
 
 
-def with_wind(disturbances, wind: tuple[float, float, float] | None):
-    """``disturbances`` with the wind added (body drag ``FLAPPING_DRAG``).
+def gain_sections(data: dict, gains) -> list[dict]:
+    """The sections of a gains file that set fields of ``gains`` (the ``export --gains`` rule).
+
+    A section is the file's top-level non-object entries, or one of its object-valued entries
+    (e.g. ``"single_loop"`` of a ``microflight stability`` file); it matches where it is not
+    empty and every key is a field of ``gains``.
 
     Parameters
     ----------
-    disturbances : plant.Disturbances
-        The disturbances of the flight.
-    wind : tuple of 3 float or None
-        Wind velocity, m/s (``None``: ``disturbances`` unchanged).
+    data : dict
+        The file's JSON object.
+    gains : dataclass
+        A controller's gains (its field names decide).
 
     Returns
     -------
-    plant.Disturbances
-        The disturbances flown.
+    list of dict
+        The matching sections (one, for a file meant for this controller).
     """
-    if wind is None:
-        return disturbances
-    from plant.parameters import FLAPPING_DRAG
+    fields = {f.name for f in dataclasses.fields(gains)}
+    flat = {k: v for k, v in data.items() if not isinstance(v, dict)}
+    candidates = [flat] + [v for v in data.values() if isinstance(v, dict)]
+    return [c for c in candidates if c and set(c) <= fields]
 
-    return dataclasses.replace(disturbances, wind=wind, drag=FLAPPING_DRAG)
+
+def read_gains_file(path: Path) -> dict:
+    """The JSON object of a ``--gains`` file.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The file.
+
+    Returns
+    -------
+    dict
+        Its object.
+
+    Raises
+    ------
+    UserError
+        No such file, not valid JSON, or not a JSON object.
+    """
+    if not path.is_file():
+        raise UserError(f"--gains: no such file {str(path)!r}")
+    try:
+        data = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise UserError(f"--gains: {path}, line {exc.lineno}: not valid JSON ({exc.msg})") \
+            from None
+    if not isinstance(data, dict):
+        raise UserError(f"--gains: {path} must hold a JSON object of gain fields")
+    return data
 
 
 def load_gains(path: Path | None, default):
