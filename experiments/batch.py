@@ -168,8 +168,8 @@ def spec_controller(robot: str, controller: str, gains: tuple[tuple[str, Any], .
     robot, controller : str
         Registry names.
     gains : tuple of (name, value)
-        ``FlightSpec.gains`` (empty: the designed gains, :func:`experiments.flights.
-        nominal_controller`).
+        ``FlightSpec.gains`` (empty: the designed gains,
+        :func:`experiments.flights.nominal_controller`).
 
     Returns
     -------

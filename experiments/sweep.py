@@ -50,7 +50,7 @@ class SweepResult:
     frame : pandas.DataFrame or None
         The campaign table (:func:`experiments.campaign`), one row a flight.
     path_label : str or None
-        Name of a path that is not a family level (a trajectory file), shown by :meth:`table`.
+        Name of a path that is not a family level (a trajectory file), shown by ``table()``.
     """
 
     summaries: list[FlightSummary]

@@ -72,7 +72,7 @@ def add_flight_options(
     wind : bool
         Add ``--wind VX,VY,VZ`` (read with :func:`wind_vector`).
     gains : str or None
-        Help line of ``--gains FILE`` (``None``: no such option; :data:`GAINS_HELP` where one
+        Help line of ``--gains FILE`` (``None``: no such option; ``GAINS_HELP`` where one
         controller flies); read with :func:`load_gains`.
     """
     p.add_argument("--ideal", action="store_true",
