@@ -140,33 +140,38 @@ def client_for(workers: int, scheduler: str | None):
         finally:
             client.close()
         return
-    with _workers_ignore_ctrl_c():
-        cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1,
-                                           processes=True, dashboard_address=None,
-                                           silence_logs=logging.CRITICAL, host="127.0.0.1")
+    cluster = None
     try:
+        with _workers_ignore_ctrl_c():
+            cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1,
+                                               processes=True, dashboard_address=None,
+                                               silence_logs=logging.CRITICAL, host="127.0.0.1")
         client = distributed.Client(cluster)
         try:
             yield client
         finally:
             client.close()
     finally:
-        cluster.close()
+        if cluster is not None:
+            cluster.close()
 
 
 @contextlib.contextmanager
 def _workers_ignore_ctrl_c():
-    """Start processes with SIGINT ignored (inherited by the worker processes): Ctrl-C in a
-    terminal reaches the whole process group, and only this process should act on it (cancel,
-    keep the rows, stop the cluster) -- not every worker with a traceback of its own."""
+    """Start processes with SIGINT blocked (the mask is inherited through fork and exec by the
+    nannies and worker processes): Ctrl-C in a terminal reaches the whole process group, and only
+    this process should act on it (cancel, keep the rows, stop the cluster) -- not every worker
+    with a traceback of its own.  Blocked rather than ignored, so that a Ctrl-C typed while the
+    cluster starts stays pending in this process and is raised as soon as the block ends
+    (ignoring it lost it, and the job ran on)."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, old)
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 def run_tasks(
