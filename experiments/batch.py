@@ -197,7 +197,7 @@ def spec_controller(robot: str, controller: str, gains: tuple[tuple[str, Any], .
         changes = {k: v for k, v in gains}
         new = g0.replace(**changes) if hasattr(g0, "replace") else dataclasses.replace(
             g0, **changes)
-        if len(_GAINED) > 64:  # keep memory bounded
+        if len(_GAINED) > 256:  # a long gain grid: keep memory bounded
             _GAINED.clear()
         _GAINED[key] = make_controller(controller, make_robot(robot), gains=new)
     return _GAINED[key]

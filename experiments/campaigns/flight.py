@@ -102,24 +102,9 @@ def flight_path(plan: FlightPlan):
     return p.reference, plan.duration, p.t0, t1
 
 
-_NOMINAL: dict = {}
-
-
-def _nominal(robot: str, controller: str):
-    from experiments.registry import make_controller, make_robot
-
-    key = (robot, controller)
-    if key not in _NOMINAL:
-        _NOMINAL[key] = make_controller(controller, make_robot(robot))
-    return _NOMINAL[key]
-
-
-_CONTROLLERS: dict = {}
-
-
 def flight_controller(robot: str, controller: str, gains: tuple[tuple[str, float], ...]):
     """The controller designed for the nominal ``robot``, its gain fields scaled; one object
-    per arguments and process.
+    per arguments and process (:func:`experiments.batch.spec_controller`, which sets values).
 
     Parameters
     ----------
@@ -133,31 +118,23 @@ def flight_controller(robot: str, controller: str, gains: tuple[tuple[str, float
     controller
         The controller (with a parametric step its gains are runtime inputs of the flight).
     """
-    nominal = _nominal(robot, controller)
-    if not gains:
-        return nominal
-    key = (robot, controller, gains)
-    if key not in _CONTROLLERS:
-        g0 = getattr(nominal, "gains", None)
-        if g0 is None or not dataclasses.is_dataclass(g0):
-            raise MicroflightError(f"grid/vary: controller {controller!r} has no gains to scale")
-        fields = {f.name for f in dataclasses.fields(g0)}
-        changes = {}
-        for name, factor in gains:
-            if name not in fields:
-                raise MicroflightError(f"gain.{name}: controller {controller!r} has no gain "
-                                       f"{name!r}; it has {', '.join(sorted(fields))}")
-            old = getattr(g0, name)
-            new = np.asarray(old, dtype=float) * factor
-            changes[name] = float(new) if np.ndim(new) == 0 else (
-                tuple(float(x) for x in new) if isinstance(old, tuple) else new)
-        from experiments.registry import make_controller, make_robot
+    from experiments.batch import spec_controller
+    from experiments.flights import nominal_controller
 
-        if len(_CONTROLLERS) > 256:  # a long gain grid: keep memory bounded
-            _CONTROLLERS.clear()
-        _CONTROLLERS[key] = make_controller(controller, make_robot(robot),
-                                            gains=dataclasses.replace(g0, **changes))
-    return _CONTROLLERS[key]
+    if not gains:
+        return spec_controller(robot, controller)
+    g0 = getattr(nominal_controller(robot, controller), "gains", None)
+    if g0 is None or not dataclasses.is_dataclass(g0):
+        raise MicroflightError(f"grid/vary: controller {controller!r} has no gains to scale")
+    fields = {f.name for f in dataclasses.fields(g0)}
+    values = []
+    for name, factor in gains:
+        if name not in fields:
+            raise MicroflightError(f"gain.{name}: controller {controller!r} has no gain "
+                                   f"{name!r}; it has {', '.join(sorted(fields))}")
+        new = np.asarray(getattr(g0, name), dtype=float) * factor
+        values.append((name, float(new) if new.ndim == 0 else tuple(float(x) for x in new)))
+    return spec_controller(robot, controller, tuple(sorted(values)))
 
 
 def flight_setup(plan: FlightPlan):
