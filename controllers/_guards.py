@@ -11,6 +11,9 @@ from __future__ import annotations
 from typing import Any
 
 import casadi as ca
+import numpy as np
+
+from microflight import MicroflightError
 
 
 def all_finite(*xs: Any) -> Any:
@@ -25,3 +28,36 @@ def all_finite(*xs: Any) -> Any:
 def nan_unless(ok: Any, expr: Any) -> Any:
     """``expr`` where ``ok`` is 1, all-NaN (same shape) where it is 0."""
     return ca.if_else(ok, expr, float("nan") * ca.DM.ones(expr.shape))
+
+
+def finite_vector(name: str, value: Any, n: int) -> np.ndarray:
+    """``value`` as a flat float array of ``n`` finite entries, else a named error.
+
+    The checked NumPy entry points of the controllers (``initial_state``, ``step``) use it;
+    inside the CasADi step :func:`all_finite` / :func:`nan_unless` do the same job.
+
+    Parameters
+    ----------
+    name : str
+        Argument name for the message (``"y0"``, ``"r"``, ...).
+    value : array_like
+        The input.
+    n : int
+        Entries expected.
+
+    Returns
+    -------
+    (n,) ndarray
+        The flattened input.
+
+    Raises
+    ------
+    MicroflightError
+        Wrong number of entries, or a non-finite entry.
+    """
+    arr = np.asarray(value, dtype=float).ravel()
+    if arr.size != n:
+        raise MicroflightError(f"{name} must have {n} entries, got {arr.size}")
+    if not np.all(np.isfinite(arr)):
+        raise MicroflightError(f"{name} contains non-finite values: {arr}")
+    return arr

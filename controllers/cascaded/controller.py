@@ -31,7 +31,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from controllers._guards import all_finite, nan_unless
+from controllers._guards import all_finite, finite_vector, nan_unless
 from controllers.cascaded import gains as _gains
 from controllers.cascaded.attitude import (
     attitude_error,
@@ -242,15 +242,9 @@ class BeeCascaded:
         Raises :class:`microflight.MicroflightError` for a malformed or non-finite ``y0`` or
         ``r0``.
         """
-        for name, arr, dim in (("y0", y0, sg.MEAS_DIM), ("r0", r0, sg.REF_DIM)):
-            a = np.asarray(arr, dtype=float)
-            if a.shape != (dim,):
-                raise MicroflightError(f"{name} must have shape ({dim},), got {a.shape}")
-            if not np.all(np.isfinite(a)):
-                raise MicroflightError(f"{name} contains non-finite values: {a}")
-        f = self.initial_state_function()
-        return np.asarray(f(np.asarray(y0, dtype=float), np.asarray(r0, dtype=float)),
-                          dtype=float).ravel()
+        y0 = finite_vector("y0", y0, sg.MEAS_DIM)
+        r0 = finite_vector("r0", r0, sg.REF_DIM)
+        return np.asarray(self.initial_state_function()(y0, r0), dtype=float).ravel()
 
     def initial_state_function(self) -> ca.Function:
         """``Function('initial_state', [y0, r0], [xc0])``: the integral of eq. 4 starts at zero."""

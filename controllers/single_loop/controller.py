@@ -46,7 +46,7 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from controllers._guards import all_finite, nan_unless
+from controllers._guards import all_finite, finite_vector, nan_unless
 from controllers.single_loop import gains as _gains
 from controllers.single_loop import laws
 from controllers.single_loop.gains import SingleLoopGains, default_gains
@@ -204,8 +204,8 @@ class SingleLoopAdaptive:
         Raises :class:`microflight.MicroflightError` for a malformed or non-finite ``y0`` or
         ``r0``.
         """
-        y0 = self._check("y0", y0, MEAS_DIM)
-        r0 = self._check("r0", r0, REF_DIM)
+        y0 = finite_vector("y0", y0, MEAS_DIM)
+        r0 = finite_vector("r0", r0, REF_DIM)
         return np.asarray(self._initial_state(y0, r0), dtype=float).ravel()
 
     def initial_state_function(self) -> ca.Function:
@@ -244,9 +244,9 @@ class SingleLoopAdaptive:
         r : (22,) array
             Reference sample.
         """
-        xc = self._check("xc", xc, self.n_state)
-        y = self._check("y", y, MEAS_DIM)
-        r = self._check("r", r, REF_DIM)
+        xc = finite_vector("xc", xc, self.n_state)
+        y = finite_vector("y", y, MEAS_DIM)
+        r = finite_vector("r", r, REF_DIM)
         xn, u = self._step(xc, y, r)
         return np.asarray(xn).ravel(), np.asarray(u).ravel()
 
@@ -265,15 +265,6 @@ class SingleLoopAdaptive:
     @staticmethod
     def _unit(q):
         return q / ca.norm_2(q)
-
-    @staticmethod
-    def _check(name: str, value, n: int) -> np.ndarray:
-        arr = np.asarray(value, dtype=float).ravel()
-        if arr.size != n:
-            raise MicroflightError(f"{name} must have {n} entries, got {arr.size}")
-        if not np.all(np.isfinite(arr)):
-            raise MicroflightError(f"{name} contains non-finite values: {arr}")
-        return arr
 
     def _laws(self, xc, y, r) -> dict:
         """Every intermediate quantity of one controller step, as SX expressions."""
