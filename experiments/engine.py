@@ -28,6 +28,8 @@ talks on stdout.
 from __future__ import annotations
 
 import contextlib
+import ctypes
+import functools
 import logging
 import os
 import signal
@@ -96,14 +98,54 @@ def progress_bar(total: int, label: str):
                 dynamic_ncols=True, leave=False)
 
 
-def _announce_and_call(func: Callable, item: Any, index: int) -> Any:
-    """Worker side: tell the client this task starts (for its timeout), then run it."""
+#: glibc ``mallopt`` parameters (``malloc.h``) and the values :func:`tune_allocator` sets.
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+MMAP_THRESHOLD = 32 * 2**20
+TRIM_THRESHOLD = 64 * 2**20
+
+
+@functools.cache
+def tune_allocator() -> bool:
+    """Let this (worker) process keep its freed flight buffers, as a plain Python process does.
+
+    Dask starts its worker processes with ``MALLOC_TRIM_THRESHOLD_=65536``
+    (``distributed.nanny.pre-spawn-environ``), which also freezes glibc's mmap threshold at
+    128 kB: then every array of a flight (noise, reference samples, logs: 0.1-10 MB each) is a
+    fresh ``mmap`` whose pages fault in one by one, and a 20-s Bee++ flight ran 25-40 % slower
+    in a worker than in the calling process (``benchmarks/campaign.py``).  This sets the
+    thresholds glibc's own adaptive rule ends at for such a program (mmap above 32 MB, trim
+    above 64 MB), through ``mallopt``; memory held by a worker grows by at most that.  Once
+    per process; a no-op (False) where the C library is not glibc.
+
+    Returns
+    -------
+    bool
+        True when the thresholds were set.
+    """
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(None)
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):  # musl and others: nothing to tune
+        return False
+    mallopt.argtypes, mallopt.restype = (ctypes.c_int, ctypes.c_int), ctypes.c_int
+    return bool(mallopt(_M_MMAP_THRESHOLD, MMAP_THRESHOLD)
+                and mallopt(_M_TRIM_THRESHOLD, TRIM_THRESHOLD))
+
+
+def _announce_and_call(func: Callable, item: Any, index: int, announce: bool = True) -> Any:
+    """Worker side: tune the allocator (once per process), tell the client this task starts
+    when the job has a timeout, then run it."""
     try:
         from distributed import get_worker
 
-        get_worker().log_event(START_TOPIC, index)
+        worker = get_worker()
     except ValueError:  # not on a worker
-        pass
+        return func(item)
+    tune_allocator()
+    if announce:
+        worker.log_event(START_TOPIC, index)
     return func(item)
 
 
@@ -252,7 +294,7 @@ def _on_client(client, func, items, retries, timeout, label, key_prefix):
         client.subscribe_topic(START_TOPIC, started)
     keys = [f"{key_prefix}-{i}" for i in range(len(items))]
     futures = client.map(_announce_and_call, [func] * len(items), items, range(len(items)),
-                         key=keys, retries=retries, pure=False)
+                         announce=timeout is not None, key=keys, retries=retries, pure=False)
     index = {f.key: i for i, f in enumerate(futures)}
     pending = {f.key: f for f in futures}
     ac = distributed.as_completed(futures)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import platform
 import signal
 import socket
 import subprocess
@@ -293,3 +294,52 @@ def test_parametric_step_at_the_controllers_numbers_is_its_step():
         np.testing.assert_array_equal(b, a)
     other = np.asarray(c.parametric_step_function()(xc, y, r, pc * 1.1)[1]).ravel()
     assert not np.allclose(other, baked[1])
+
+
+def test_sampled_reference_returns_the_references_own_samples():
+    """A campaign's path keeps its samples per time grid: a hit is exactly the wrapped
+    reference's samples, read-only; other grids are sampled anew; the rest is delegated."""
+    from experiments.campaigns.flight import SampledReference, flight_path_of
+    from experiments.paths import FAMILIES
+
+    ref = FAMILIES["infinity"].build(1.0).reference
+    cached = SampledReference(ref, keep=2)
+    t = np.arange(0, 4000) / 2000.0
+    first = cached.reference_samples(t)
+    assert np.array_equal(first, ref.reference_samples(t))
+    assert cached.reference_samples(t.copy()) is first  # the same grid: kept
+    with pytest.raises(ValueError):
+        first[0, 0] = 1.0
+    shifted = t + 0.5 / 2000.0  # another grid of the same size: not confused with the first
+    assert np.array_equal(cached.reference_samples(shifted), ref.reference_samples(shifted))
+    cached.reference_samples(t[:10])
+    assert len(cached._samples) == 2  # least recently used dropped
+    assert np.array_equal(cached.initial_position(), ref.initial_position())
+    assert cached.initial_yaw() == ref.initial_yaw()
+    assert isinstance(flight_path_of("infinity", 1.0).reference, SampledReference)
+
+
+def test_workers_tune_the_allocator_and_the_calling_process_is_left_alone(cluster):
+    """Dask starts workers with MALLOC_TRIM_THRESHOLD_=65536, which made every flight array a
+    fresh mmap (flights 25-40 % slower in a worker than in the calling process): every task
+    on a worker runs after ``tune_allocator``; a job run in this process leaves it alone."""
+    from experiments import engine
+
+    address, _ = cluster
+    if not (sys.platform.startswith("linux") and platform.libc_ver()[0] == "glibc"):
+        pytest.skip("mallopt is glibc's")
+    # On a worker: was the allocator tuned before the task ran?  A lambda travels by value
+    # (the workers cannot import this test module).
+    state = lambda _item: (__import__("experiments.engine").engine.tune_allocator  # noqa: E731
+                           .cache_info().currsize, __import__("os").getpid())
+    results = list(engine.run_tasks(state, range(4), scheduler=address))
+    assert [err for _, _, err in results] == [None] * 4
+    assert {tuned for _, (tuned, _), _ in results} == {1}
+    assert all(pid != os.getpid() for _, (_, pid), _ in results)
+    before = engine.tune_allocator.cache_info().currsize
+    local = list(engine.run_tasks(state, range(2), workers=1))
+    assert {tuned for _, (tuned, _), _ in local} == {before} and before == 0
+    ok = subprocess.run([sys.executable, "-c", "from experiments.engine import tune_allocator; "
+                         "print(tune_allocator())"], env=_env(), capture_output=True, text=True,
+                        timeout=120)
+    assert ok.stdout.strip() == "True", ok.stderr
