@@ -25,6 +25,9 @@ from plant._sensing import Sensing
 from plant.rigid_body import rigid_body_parameters
 from plant.signals import CMD_DIM
 
+#: ``actuator_function(parasitic=False, parametric=True)`` per robot class (``max_torque``).
+_PARAMETRIC_ACTUATOR: dict = {}
+
 
 @dataclasses.dataclass(frozen=True, eq=False, kw_only=True)
 class Robot:
@@ -163,14 +166,21 @@ class Robot:
         Computed from the actuator model itself: the torque it produces when commanded hover
         thrust and a torque far beyond the limit on one axis (the others zero).
         """
-        act = self.actuator_function(parasitic=False)
-        xa = self.hover_actuator_state()
+        # The parametric actuator map, built once per robot class (as the simulator's flights
+        # assume: a robot's numbers enter its actuator model only through actuator_parameters
+        # and mass): a campaign's perturbed robots each need this, and building the map per
+        # instance cost as much as a third of a 20-s flight.
+        key = (type(self), self.n_actuator_state, self.actuator_parameters().size)
+        if key not in _PARAMETRIC_ACTUATOR:
+            _PARAMETRIC_ACTUATOR[key] = self.actuator_function(parasitic=False, parametric=True)
+        act = _PARAMETRIC_ACTUATOR[key]
+        xa, theta = self.hover_actuator_state(), self.actuator_parameters()
         out = np.zeros(3)
         for i in range(3):
             u = np.zeros(CMD_DIM)
             u[0] = self.hover_thrust
             u[1 + i] = 1.0  # 1 N m: orders of magnitude past any limit
-            out[i] = float(act(u, xa)[1][i])
+            out[i] = float(act(u, xa, theta, self.mass)[1][i])
         return out
 
     @property

@@ -71,9 +71,10 @@ def clear_caches() -> None:
     libraries, flat maps); the next :func:`simulate` builds again and reads the on-disk cache of
     compiled blocks (it is not deleted).  For tests and for measuring cold-start costs.
     """
-    from plant import _compiled, flatness
+    from plant import _compiled, _robot, flatness
 
     _STEP_CACHE.clear()
+    _robot._PARAMETRIC_ACTUATOR.clear()
     _BLOCK_CACHE.clear()
     _FLIGHT_CACHE.clear()
     cl._PIECES.clear()

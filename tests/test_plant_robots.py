@@ -198,3 +198,20 @@ def test_bad_input_raises():
         plant.robobee(torque_offset=(1.0, 2.0))
     with pytest.raises(TypeError):
         plant.robobee(no_such_field=1)
+
+
+def test_max_torque_of_changed_robots_uses_their_own_numbers():
+    """The actuator map behind ``max_torque`` is built once per robot class (a campaign's
+    perturbed robots each need it); every instance still gets the torque of its own numbers:
+    the closed forms of the Bee++ at hover (m g d1, m g d3 tan(beta)) and the RoboBee's limit."""
+    import dataclasses
+
+    first = BEE.max_torque  # builds the class's map with the nominal numbers
+    bee = dataclasses.replace(BEE, mass=1.3 * BEE.mass, d1=1.1 * BEE.d1, d3=0.8 * BEE.d3,
+                              beta=math.radians(7.0))
+    g = bee.hover_thrust
+    assert bee.max_torque[0] == pytest.approx(g * bee.d1, rel=1e-12)
+    assert bee.max_torque[2] == pytest.approx(g * bee.d3 * math.tan(bee.beta), rel=1e-12)
+    assert not np.allclose(bee.max_torque, first)
+    rb = dataclasses.replace(plant.robobee(), torque_limit=(2e-6, 3e-6, 4e-7))
+    assert rb.max_torque == pytest.approx([2e-6, 3e-6, 4e-7], rel=1e-12)
