@@ -48,8 +48,12 @@ def compiler_available() -> bool:
     return shutil.which("gcc") is not None or shutil.which("cc") is not None
 
 
-#: Flags of the cached shared libraries (part of the cache key).
-CFLAGS = ("-O1", "-fPIC", "-shared")
+#: Flags of the cached shared libraries (part of the cache key).  ``-O2``: a flight runs 10-20 %
+#: faster than at ``-O1`` (20-s Bee++ cascaded flight 0.13 -> 0.11 s) for a compile of 1-5 s
+#: instead of 1-2 s, paid once per block and cache; no ``-ffast-math`` (it would change the
+#: numbers and the NaN checks) and no ``-march=native`` (a cache folder may be shared by the
+#: machines of a cluster).
+CFLAGS = ("-O2", "-fPIC", "-shared")
 #: Seconds a compiler call may take before it is killed (``$MICROFLIGHT_COMPILE_TIMEOUT``).
 COMPILE_TIMEOUT = 300.0
 #: ``.build_*`` folders older than this (s) belong to a killed compile and are removed.
