@@ -34,7 +34,7 @@ ZD = SX.sym("z_d", 3)
 class _HeldSetPoint(CascadedAdaptive):
     """The implemented controller with its attitude set-point replaced by a free symbol."""
 
-    def _set_point(self, p, v, r):
+    def _set_point(self, k, p, v, r):
         return ZD
 
 

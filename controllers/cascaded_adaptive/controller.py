@@ -58,8 +58,12 @@ class CascadedAdaptive(SingleLoopAdaptive):
     -----
     Command ``u = [m T_c, tau_c]``, sign conventions and guards as
     :class:`controllers.SingleLoopAdaptive`; choices where the paper is silent are listed in
-    :mod:`controllers.cascaded_adaptive.laws`.
+    :mod:`controllers.cascaded_adaptive.laws`.  Its :meth:`parameter_vector` is the single-loop
+    one followed by the cascade factors ``[tilt_rate, k_d, k_p]`` (40 entries).
     """
+
+    #: The single-loop layout and the cascade factors (:class:`~.gains.CascadeFactors`).
+    PARAMETERS = SingleLoopAdaptive.PARAMETERS + (("tilt_rate", 1), ("k_d", 1), ("k_p", 1))
 
     def __init__(self, robot, *, gains: SingleLoopGains | None = None, adaptive: bool = True,
                  rate: float | None = None) -> None:
@@ -69,20 +73,26 @@ class CascadedAdaptive(SingleLoopAdaptive):
         self.name = "CascadedAdaptive" if adaptive else "Cascaded"
         self.factors = cascade_factors(self.gains)
 
-    def _set_point(self, p, v, r):
+    def _parameter_values(self) -> dict:
+        """The single-loop numbers and the cascade factors ``tilt_rate, k_d, k_p``."""
         f = self.factors
-        a_cmd = cascade_laws.lateral_acceleration_command(p, v, r, f.k_d, f.k_p)
-        return cascade_laws.attitude_set_point(a_cmd, self.gains.min_thrust)
+        return {**super()._parameter_values(), "tilt_rate": f.tilt_rate, "k_d": f.k_d,
+                "k_p": f.k_p}
 
-    def _rate_demand(self, p, v, acc, r, R, gam, eps):
+    # The hooks of SingleLoopAdaptive; ``k``: the step's numbers (PARAMETERS, unpacked).
+    def _set_point(self, k, p, v, r):
+        a_cmd = cascade_laws.lateral_acceleration_command(p, v, r, k["k_d"], k["k_p"])
+        return cascade_laws.attitude_set_point(a_cmd, k["min_thrust"])
+
+    def _rate_demand(self, k, p, v, acc, r, R, gam, eps):
         """``rho = Gamma Lambda_R (z_d - d^)`` (:func:`~.laws.tilt_rate_demand`)."""
-        z_d = self._set_point(p, v, r)
-        return cascade_laws.tilt_rate_demand(gam, self.factors.tilt_rate, z_d, R, eps)
+        z_d = self._set_point(k, p, v, r)
+        return cascade_laws.tilt_rate_demand(gam, k["tilt_rate"], z_d, R, eps)
 
-    def _rate_demand_rate(self, v, acc, r, R, w, gam, eps, eps_dot):
+    def _rate_demand_rate(self, k, v, acc, r, R, w, gam, eps, eps_dot):
         """``rho'`` with the set-point held constant (:func:`~.laws.tilt_rate_demand_rate`)."""
-        return cascade_laws.tilt_rate_demand_rate(gam, self.factors.tilt_rate, R, w, eps, eps_dot)
+        return cascade_laws.tilt_rate_demand_rate(gam, k["tilt_rate"], R, w, eps, eps_dot)
 
-    def _lateral_regressor(self, J, w):
+    def _lateral_regressor(self, k, w):
         """``Y_tau = 0``: no true ``eps`` in the inner loop (module docstring)."""
         return ca.DM.zeros(3, 3)

@@ -48,7 +48,7 @@ import numpy as np
 
 from controllers._guards import all_finite, finite_vector, nan_unless
 from controllers.single_loop import gains as _gains
-from controllers.single_loop import laws
+from controllers.single_loop import laws, parametric
 from controllers.single_loop.gains import SingleLoopGains, default_gains
 from controllers.single_loop.laws import lyapunov_function
 from microflight import MicroflightError
@@ -69,7 +69,7 @@ __all__ = ["SingleLoopAdaptive", "SingleLoopGains", "lyapunov_function", "slidin
 _N_PRED = 12
 
 
-class SingleLoopAdaptive:
+class SingleLoopAdaptive(parametric.ParametricStep):
     """Single-loop (adaptive) sliding-mode controller, Chirarattananon et al. 2014, Sec. III.
 
     Parameters
@@ -87,8 +87,9 @@ class SingleLoopAdaptive:
     -----
     Command ``u = [m T_c, tau_c]``.  The robot's torque offset is modelled as
     ``tau = tau_c + tau_o`` (as ``plant.robobee``) and the thrust as ``Gamma' = gamma (T_c - T_o -
-    Gamma)`` (the paper's
-    sign conventions made consistent; see :mod:`controllers.single_loop.laws`).
+    Gamma)`` (the paper's sign conventions made consistent; see
+    :mod:`controllers.single_loop.laws`).  Numbers of the step (baked in, or the input of the
+    parametric step): :meth:`parameter_vector`, :mod:`controllers.single_loop.parametric`.
     """
 
     @classmethod
@@ -266,10 +267,11 @@ class SingleLoopAdaptive:
     def _unit(q):
         return q / ca.norm_2(q)
 
-    def _laws(self, xc, y, r) -> dict:
-        """Every intermediate quantity of one controller step, as SX expressions."""
-        g = self.gains
-        J = ca.DM(self.inertia)
+    def _laws(self, xc, y, r, k: dict | None = None) -> dict:
+        """Every intermediate quantity of one controller step, as SX expressions, with the
+        numbers ``k`` (:func:`~.single_loop.parametric.unpack`; default this controller's)."""
+        k = self._numbers() if k is None else k
+        J = k["inertia"]
         p, v, acc = y[MEAS_POS], y[MEAS_VEL], y[MEAS_ACC]
         R = rotation_matrix(self._unit(y[MEAS_QUAT]))
         w = y[MEAS_OMEGA]
@@ -278,19 +280,19 @@ class SingleLoopAdaptive:
             a_hat, tau_hat = xc[1:4], xc[4:7]
             f1, f2 = xc[7:7 + _N_PRED], xc[7 + _N_PRED:7 + 2 * _N_PRED]
         else:
-            a_hat, tau_hat = ca.DM(g.a0), ca.DM(g.tau_o0)
+            a_hat, tau_hat = k["a0"], k["tau_o0"]
         eps = a_hat[1:3]
-        gam = ca.fmax(t_f - a_hat[0], g.min_thrust)
-        lag = g.thrust_lag
+        gam = ca.fmax(t_f - a_hat[0], k["min_thrust"])
+        lag = k["thrust_lag"]
         # Altitude, eqs. (6), (14).
-        zr, dzr = laws.altitude_reference(p, v, acc, r, g.Lam[0], g.Lam[1])
+        zr, dzr = laws.altitude_reference(p, v, acc, r, k["Lam"][0], k["Lam"][1])
         s_g = laws.altitude_sliding_variable(acc, zr)
         c_hat = ca.fmax(laws.thrust_axis_gain(R, eps), 0.1)
         mu = laws.altitude_feedforward(gam, R, w, eps, dzr)
-        t_c = laws.thrust_command(gam, a_hat[0], lag, c_hat, mu, g.k_gamma, s_g)
+        t_c = laws.thrust_command(gam, a_hat[0], lag, c_hat, mu, k["k_gamma"], s_g)
         # Lateral, eqs. (8), (16)-(17): the rate demand rho (r_r^(3) here; the hooks below are
         # what controllers.cascaded_adaptive replaces).
-        rho = self._rate_demand(p, v, acc, r, R, gam, eps)
+        rho = self._rate_demand(k, p, v, acc, r, R, gam, eps)
         s_t = laws.lateral_sliding_variable(R, w, gam, rho, eps)
         out = {"S_gamma": s_g, "S_tau": s_t, "a_hat": a_hat, "tau_hat": tau_hat, "R": R,
                "rho": rho}
@@ -299,36 +301,36 @@ class SingleLoopAdaptive:
             qv, M = laws.predictor_signals(acc, t_f, R, gam)
             W = ca.reshape(f2[3:], 3, 3)
             epsilon = laws.prediction_error(W, f2[0:3], a_hat)
-            y_g = laws.altitude_regressor(gam, R, w, lag, c_hat, mu, g.k_gamma, s_g)
-            y_t = self._lateral_regressor(J, w)
+            y_g = laws.altitude_regressor(gam, R, w, lag, c_hat, mu, k["k_gamma"], s_g)
+            y_t = self._lateral_regressor(k, w)
             sigma = laws.composite_cross_term_matrix(lag, s_g, R)
-            a_dot = laws.parameter_rate(ca.DM(g.upsilon), ca.DM(g.delta), y_g, s_g, y_t, s_t,
+            a_dot = laws.parameter_rate(k["upsilon"], k["delta"], y_g, s_g, y_t, s_t,
                                         sigma, W, epsilon, reg=1e-9)
             B = laws.torque_offset_input_matrix(J, eps)
-            tau_dot = laws.torque_offset_rate(ca.DM(g.psi), B, s_t)
+            tau_dot = laws.torque_offset_rate(k["psi"], B, s_t)
             out.update(pred_signal=ca.vertcat(qv, ca.reshape(M, 9, 1)), f1=f1, f2=f2,
                        a_dot=a_dot, tau_dot=tau_dot, epsilon=epsilon)
             eps_dot = a_dot[1:3]
         else:
             eps_dot = ca.DM.zeros(2)
-        rho_dot = self._rate_demand_rate(v, acc, r, R, w, gam, eps, eps_dot)
-        tau_c = laws.torque_command(R, w, gam, rho, rho_dot, eps, eps_dot, tau_hat, J,
-                                    ca.DM(g.k_tau))
+        rho_dot = self._rate_demand_rate(k, v, acc, r, R, w, gam, eps, eps_dot)
+        tau_c = laws.torque_command(R, w, gam, rho, rho_dot, eps, eps_dot, tau_hat, J, k["k_tau"])
         out.update(T_c=t_c, tau_c=tau_c, t_f=t_f)
         return out
 
-    def _rate_demand(self, p, v, acc, r, R, gam, eps):
+    # The hooks take the numbers ``k`` (:func:`~.single_loop.parametric.unpack`) first.
+    def _rate_demand(self, k, p, v, acc, r, R, gam, eps):
         """``rho = r_r^(3)``, eq. (8): the jerk the lateral surface asks for."""
-        return laws.lateral_reference_jerk(p, v, acc, r, ca.DM(self.gains.lam))
+        return laws.lateral_reference_jerk(p, v, acc, r, k["lam"])
 
-    def _rate_demand_rate(self, v, acc, r, R, w, gam, eps, eps_dot):
+    def _rate_demand_rate(self, k, v, acc, r, R, w, gam, eps, eps_dot):
         """Estimated ``rho'``, eq. (18) with the jerk estimate of eqs. (9), (16)."""
         r3 = laws.jerk_estimate(gam, R, w, eps)
-        return laws.lateral_reference_jerk_rate(r3, v, acc, r, ca.DM(self.gains.lam))
+        return laws.lateral_reference_jerk_rate(r3, v, acc, r, k["lam"])
 
-    def _lateral_regressor(self, J, w):
+    def _lateral_regressor(self, k, w):
         """``Y_tau`` of eq. (20)."""
-        return laws.lateral_regressor(self.gains.lam[0], J, w)
+        return laws.lateral_regressor(k["lam"][0], k["inertia"], w)
 
     @cached_property
     def _symbols(self):
@@ -336,15 +338,21 @@ class SingleLoopAdaptive:
 
     @cached_property
     def _step(self) -> ca.Function:
+        return self._build(ca.DM(self.parameter_vector()))
+
+    def _build(self, pc) -> ca.Function:
+        """The step with the numbers ``pc`` (:meth:`parameter_vector`): a ``DM`` gives
+        ``step(xc, y, r)``, an ``SX`` symbol the parametric ``step(xc, y, r, pc)``."""
+        k = parametric.unpack(pc, self.PARAMETERS)
         xc, y, r = self._symbols
-        d = self._laws(xc, y, r)
+        d = self._laws(xc, y, r, k)
         dt = 1.0 / self.rate
-        alpha = 1.0 - math.exp(-self.gains.thrust_lag * dt)
+        alpha = 1.0 - ca.exp(-k["thrust_lag"] * dt)
         # The actuator produces clip(T_c - T_o, 0, T_max): T_f follows the predicted produced
         # thrust (plus T^_o), so Gamma^ = T_f - T^_o stays the actuator's even in saturation.
         t_o = d["a_hat"][0]
-        t_prod = ca.fmin(ca.fmax(d["T_c"] - t_o, 0.0), self.max_thrust / self.mass) + t_o
-        u = ca.vertcat(self.mass * d["T_c"], d["tau_c"])
+        t_prod = ca.fmin(ca.fmax(d["T_c"] - t_o, 0.0), k["max_thrust"] / k["mass"]) + t_o
+        u = ca.vertcat(k["mass"] * d["T_c"], d["tau_c"])
         t_f_next = d["t_f"] + alpha * (t_prod - d["t_f"])
         if self.adaptive:
             f1n = d["f1"] + alpha * (d["pred_signal"] - d["f1"])
@@ -356,6 +364,9 @@ class SingleLoopAdaptive:
         ok = all_finite(xc, y, r)
         u = nan_unless(ok, u)
         xn = nan_unless(ok, xn)
+        if isinstance(pc, ca.SX):
+            return ca.Function("step", [xc, y, r, pc], [xn, u], ["xc", "y", "r", "pc"],
+                               ["xc_next", "u"])
         return ca.Function("step", [xc, y, r], [xn, u], ["xc", "y", "r"], ["xc_next", "u"])
 
     @cached_property
