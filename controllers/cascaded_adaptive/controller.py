@@ -58,11 +58,13 @@ class CascadedAdaptive(SingleLoopAdaptive):
     -----
     Command ``u = [m T_c, tau_c]``, sign conventions and guards as
     :class:`controllers.SingleLoopAdaptive`; choices where the paper is silent are listed in
-    :mod:`controllers.cascaded_adaptive.laws`.  Its :meth:`parameter_vector` is the single-loop
-    one followed by the cascade factors ``[tilt_rate, k_d, k_p]`` (40 entries).
+    :mod:`controllers.cascaded_adaptive.laws`.  Its parameter vector
+    (:meth:`~controllers.single_loop.parametric.ParametricStep.parameter_vector`) is the
+    single-loop one followed by the cascade factors ``[tilt_rate, k_d, k_p]`` (40 entries).
     """
 
-    #: The single-loop layout and the cascade factors (:class:`~.gains.CascadeFactors`).
+    #: The single-loop layout and the cascade factors
+    #: (:class:`~controllers.cascaded_adaptive.gains.CascadeFactors`).
     PARAMETERS = SingleLoopAdaptive.PARAMETERS + (("tilt_rate", 1), ("k_d", 1), ("k_p", 1))
 
     def __init__(self, robot, *, gains: SingleLoopGains | None = None, adaptive: bool = True,

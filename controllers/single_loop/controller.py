@@ -89,7 +89,8 @@ class SingleLoopAdaptive(parametric.ParametricStep):
     ``tau = tau_c + tau_o`` (as ``plant.robobee``) and the thrust as ``Gamma' = gamma (T_c - T_o -
     Gamma)`` (the paper's sign conventions made consistent; see
     :mod:`controllers.single_loop.laws`).  Numbers of the step (baked in, or the input of the
-    parametric step): :meth:`parameter_vector`, :mod:`controllers.single_loop.parametric`.
+    parametric step): :meth:`~controllers.single_loop.parametric.ParametricStep.parameter_vector`,
+    :mod:`controllers.single_loop.parametric`.
     """
 
     @classmethod

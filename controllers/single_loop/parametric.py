@@ -30,7 +30,7 @@ from microflight import MicroflightError
 
 __all__ = ["LAYOUT", "ParametricStep", "pack", "unpack"]
 
-#: ``(name, size)`` of the entries of :meth:`SingleLoopAdaptive.parameter_vector`, in order.
+#: ``(name, size)`` of the entries of the single-loop controller's parameter vector, in order.
 LAYOUT: tuple[tuple[str, int], ...] = (
     ("mass", 1), ("inertia", 9), ("max_thrust", 1),
     ("lam", 3), ("Lam", 2), ("k_gamma", 1), ("k_tau", 3), ("thrust_lag", 1), ("upsilon", 3),
@@ -97,16 +97,16 @@ class ParametricStep:
     """The parametric-step protocol (:mod:`plant.protocol`) of
     :class:`controllers.SingleLoopAdaptive` and its subclasses.
 
-    The controller provides :attr:`PARAMETERS` (its layout), ``_parameter_values()`` (``{name:
+    The controller provides ``PARAMETERS`` (its layout), ``_parameter_values()`` (``{name:
     value}`` of every entry) and ``_build(pc)`` (its step from the numbers ``pc``: a ``DM`` bakes
     them in, an ``SX`` symbol makes them the input ``pc``), and has ``adaptive`` and ``rate``.
     """
 
-    #: Layout ``(name, size)`` of :meth:`parameter_vector` (:data:`LAYOUT`; a subclass extends it).
+    #: Layout ``(name, size)`` of the parameter vector (``LAYOUT``; a subclass extends it).
     PARAMETERS: tuple[tuple[str, int], ...] = LAYOUT
 
     def parameter_vector(self) -> np.ndarray:
-        """The step's numbers in the order of :attr:`PARAMETERS`: mass, inertia (row-major), max
+        """The step's numbers in the order of ``PARAMETERS``: mass, inertia (row-major), max
         thrust, then every numeric gain field (module docstring; 37 entries for the single-loop
         controller, 40 for the cascaded one).  The parametric step takes them as an input."""
         return pack(self._parameter_values(), self.PARAMETERS)
@@ -130,7 +130,7 @@ class ParametricStep:
         return unpack(ca.DM(self.parameter_vector()), self.PARAMETERS)
 
     def _parameter_values(self) -> dict:
-        """``{name: value}`` of every entry of :attr:`PARAMETERS` (a subclass adds its own)."""
+        """``{name: value}`` of every entry of ``PARAMETERS`` (a subclass adds its own)."""
         values = {"mass": self.mass, "inertia": self.inertia, "max_thrust": self.max_thrust}
         values.update({name: getattr(self.gains, name) for name, _ in LAYOUT[3:]})
         return values
