@@ -381,10 +381,10 @@ class SingleLoopAdaptive(parametric.ParametricStep):
     def _lyapunov(self) -> ca.Function:
         xc, y, r = self._symbols
         a, tau = ca.SX.sym("a", 3), ca.SX.sym("tau_o", 3)
-        d = self._laws(xc, y, r)
-        g = self.gains
+        k = self._numbers()
+        d = self._laws(xc, y, r, k)
         V = lyapunov_function(d["S_gamma"], d["S_tau"], d["a_hat"] - a, d["tau_hat"] - tau,
-                              ca.DM(self.inertia), ca.DM(g.upsilon), ca.DM(g.psi))
+                              k["inertia"], k["upsilon"], k["psi"])
         return ca.Function("V", [xc, y, r, a, tau], [V], ["xc", "y", "r", "a", "tau_o"], ["V"])
 
 
