@@ -121,3 +121,31 @@ def test_flatness_finite_where_printed_eq6_is_singular():
         assert np.all(np.isfinite(v)) and np.all(np.abs(v) < 1e3)
     assert np.linalg.norm(q) == pytest.approx(1.0, abs=1e-12)
     assert thrust[0] == pytest.approx(BEE.mass * 5.0)
+
+
+def test_time_derivatives_equal_the_full_jacobian_chain_rule():
+    """omega and its derivative come from forward directional derivatives (jtimes); a second
+    method, the whole Jacobian times the derivatives of its arguments, gives the same numbers
+    on random flat outputs (including strong tilts and fast yaw)."""
+    from plant.flatness import flat_outputs_to_state, flat_rotation
+    from plant.quaternion import vee
+
+    flat, yaw = ca.SX.sym("flat", 15), ca.SX.sym("yaw", 3)
+    J = ca.DM(np.diag([1.4e-9, 1.6e-9, 0.9e-9]))
+    _, omega, domega, _, _ = flat_outputs_to_state(flat, yaw, 9.5e-5, J)
+    a, j, s = flat[6:9], flat[9:12], flat[12:15]
+
+    def chain(expr, z, dz):
+        return ca.reshape(ca.jacobian(ca.vec(expr), z) @ dz, expr.shape[0], expr.shape[1])
+
+    R = flat_rotation(a, yaw[0])
+    w2 = vee(R.T @ chain(R, ca.vertcat(a, yaw[0]), ca.vertcat(j, yaw[1])))
+    dw2 = chain(w2, ca.vertcat(a, j, yaw[0], yaw[1]), ca.vertcat(j, s, yaw[1], yaw[2]))
+    f = ca.Function("f", [flat, yaw], [omega, domega, w2, dw2])
+    rng = np.random.default_rng(3)
+    for _ in range(300):
+        x = rng.standard_normal(15) * np.repeat([0.1, 0.5, 8.0, 50.0, 500.0], 3)
+        y = rng.standard_normal(3) * [3.0, 5.0, 50.0]
+        w, dw, w_ref, dw_ref = (np.array(v).ravel() for v in f(x, y))
+        np.testing.assert_allclose(w, w_ref, rtol=1e-12, atol=1e-12 * np.abs(w_ref).max())
+        np.testing.assert_allclose(dw, dw_ref, rtol=1e-12, atol=1e-12 * np.abs(dw_ref).max())
