@@ -11,7 +11,7 @@ Prints, for 20-s Bee++ flights with realistic sensing and perturbed mass and ine
 2. flights per second on 2 local worker processes / on 1 (both warm LocalClusters; target
    >= 1.7);
 3. the number of C compilations of a gain grid of ``--grid-points`` points (target: 1), with a
-   fresh compiled-function cache;
+   fresh compiled-function cache, for the Bee++ cascaded and the RoboBee adaptive controller;
 4. the wall time of ``--flights`` flights on 2 local workers, cluster start-up included (goal
    <= 60 s for 1000).
 """
@@ -91,16 +91,21 @@ def throughput(workers: int, n: int, duration: float) -> float:
     return n / wall
 
 
-def gain_grid_compiles(points: int, duration: float) -> tuple[int, int, float]:
-    """``(compilations, flights, wall s)`` of a gain grid of about ``points`` points, flown in
-    this process with a fresh compiled-function cache."""
+#: The gain grids of figure 3: robot, controller and the two gain fields crossed.
+GRIDS = (("bee++", "cascaded", ("kq", "kp")), ("robobee", "adaptive", ("k_tau", "lam")))
+
+
+def gain_grid_compiles(points: int, duration: float, robot: str, controller: str,
+                       fields: tuple[str, str]) -> tuple[int, int, float]:
+    """``(compilations, flights, wall s)`` of a gain grid of about ``points`` points (factors
+    0.5-1.5 on two gain fields), flown in this process with a fresh compiled-function cache."""
     import plant
     from experiments.campaigns import campaign
     from plant import _compiled
 
     side = max(1, round(math.sqrt(points)))
-    grid = {"gain.kq": [0.5 + i / side for i in range(side)],
-            "gain.kp": [0.5 + i / side for i in range(math.ceil(points / side))]}
+    grid = {f"gain.{fields[0]}": [0.5 + i / side for i in range(side)],
+            f"gain.{fields[1]}": [0.5 + i / side for i in range(math.ceil(points / side))]}
     with tempfile.TemporaryDirectory() as cache:
         old = os.environ.get("MICROFLIGHT_CACHE_DIR")
         os.environ["MICROFLIGHT_CACHE_DIR"] = cache
@@ -108,7 +113,8 @@ def gain_grid_compiles(points: int, duration: float) -> tuple[int, int, float]:
         try:
             before = _compiled.COMPILES[0]
             t = time.perf_counter()
-            frame = campaign("infinity", duration=duration, grid=grid, samples=1, workers=1)
+            frame = campaign("infinity", robot=robot, controller=controller, duration=duration,
+                             grid=grid, samples=1, workers=1)
             wall = time.perf_counter() - t
         finally:
             if old is None:
@@ -146,9 +152,11 @@ def main(argv=None) -> int:
     print(f"2. flights/s: 1 worker {f1:.2f}, 2 workers {f2:.2f}: {f2 / f1:.2f}x  "
           f"(target >= 1.7)")
 
-    compiles, flights, gwall = gain_grid_compiles(args.grid_points, args.grid_duration)
-    print(f"3. gain grid of {flights} points (fresh cache): {compiles} compilation(s), "
-          f"{gwall:.1f} s  (target: 1)")
+    for robot, controller, fields in GRIDS:
+        compiles, flights, gwall = gain_grid_compiles(args.grid_points, args.grid_duration,
+                                                      robot, controller, fields)
+        print(f"3. {robot} / {controller}: gain grid of {flights} points ({' x '.join(fields)}, "
+              f"fresh cache): {compiles} compilation(s), {gwall:.1f} s  (target: 1)")
 
     wall, _ = timed_campaign(args.flights, d, 2, workers=2)
     print(f"4. {args.flights} flights on 2 local workers: {wall:.1f} s wall (cluster start "
