@@ -18,6 +18,10 @@ task that runs longer than ``timeout`` seconds on a worker is cancelled and come
 be stopped.  ``KeyboardInterrupt`` cancels every pending task, stops the local cluster and is
 re-raised, so the caller keeps what it already received.
 
+A worker tunes its C allocator before its first task (:func:`tune_allocator`: Dask's
+``MALLOC_TRIM_THRESHOLD_`` made every flight array a fresh ``mmap``), never the calling
+process.
+
 Progress is a tqdm bar on stderr, shown only when stderr is a terminal.  Dask's own
 logging is lowered to errors in this process, and silenced in the local workers (their shutdown
 races -- a heartbeat to a scheduler that has just closed -- logged tracebacks at the end of long
