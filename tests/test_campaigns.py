@@ -169,9 +169,11 @@ def test_a_worker_killed_mid_campaign_loses_no_flight(cluster, tmp_path):
 
 def test_sigint_keeps_finished_rows_and_resume_flies_only_the_rest(tmp_path):
     out = tmp_path / "c"
-    n = 120
+    # Enough flying left after the first part file (32 rows) for the signal to land mid-way:
+    # 120 flights of 0.5 s (the first version) all finished before it on a fast machine.
+    n = 400
     cmd = [*MICROFLIGHT, "sweep", "--workers", "1", "--samples",
-           str(n), "--duration", "0.5", "--vary", "mass=0.1", "--out", str(out)]
+           str(n), "--duration", "2", "--vary", "mass=0.1", "--out", str(out)]
     proc = subprocess.Popen(cmd, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
     try:
