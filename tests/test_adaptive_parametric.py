@@ -24,19 +24,6 @@ CLASSES = (SingleLoopAdaptive, CascadedAdaptive)
 ROBOTS = {"robobee": plant.robobee, "bee++": plant.bee_plus_plus}
 
 
-class Baked:
-    """The plain protocol only (no parametric step): the simulator flies ``step_function``."""
-
-    def __init__(self, c):
-        self.c, self.name, self.rate, self.n_state = c, c.name, c.rate, c.n_state
-
-    def step_function(self):
-        return self.c.step_function()
-
-    def initial_state(self, y0, r0):
-        return self.c.initial_state(y0, r0)
-
-
 def _samples(rng, ctrl, n=20):
     """``n`` realistic ``(xc, y, r)``: near hover, unit quaternion, estimates near zero."""
     out = []
@@ -135,7 +122,7 @@ def test_parametric_step_is_the_step_at_every_gain_point(cls, robot_name, adapti
 
 
 @pytest.mark.parametrize("cls", CLASSES, ids=lambda c: c.__name__)
-def test_flight_with_changed_gains_is_the_step_function_flight(cls):
+def test_flight_with_changed_gains_is_the_step_function_flight(cls, baked):
     from trajgen import references
 
     robot = plant.robobee()
@@ -144,17 +131,17 @@ def test_flight_with_changed_gains_is_the_step_function_flight(cls):
     ctrl = cls(robot, gains=g.replace(lam=g.lam * 1.25, k_tau=g.k_tau * 0.8, psi=g.psi * 1.5))
     ref = references.hover([0.0, 0.0, 0.05])
     log = plant.simulate(robot, ctrl, ref, 1.0, seed=0, compile=False)
-    baked = plant.simulate(robot, Baked(ctrl), ref, 1.0, seed=0, compile=False)
-    assert not log.crashed and not baked.crashed
-    np.testing.assert_allclose(log.position, baked.position, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(log.quaternion, baked.quaternion, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(log.angular_velocity, baked.angular_velocity, rtol=0, atol=1e-10)
+    flat = plant.simulate(robot, baked(ctrl), ref, 1.0, seed=0, compile=False)
+    assert not log.crashed and not flat.crashed
+    np.testing.assert_allclose(log.position, flat.position, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(log.quaternion, flat.quaternion, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(log.angular_velocity, flat.angular_velocity, rtol=0, atol=1e-10)
     # and the gains did change the flight
     other = plant.simulate(robot, nominal, ref, 1.0, seed=0, compile=False)
     assert np.max(np.abs(other.position - log.position)) > 1e-6
 
 
-def test_adaptive_gain_grid_compiles_exactly_one_block(monkeypatch, tmp_path):
+def test_adaptive_gain_grid_compiles_exactly_one_block(monkeypatch, tmp_path, baked):
     from experiments import campaign, metrics
     from experiments.paths import FAMILIES
     from plant import _compiled
@@ -178,7 +165,7 @@ def test_adaptive_gain_grid_compiles_exactly_one_block(monkeypatch, tmp_path):
     row = frame[(frame["gain.lam"] == 0.8) & (frame["gain.k_tau"] == 1.2)].iloc[0]
     ctrl = SingleLoopAdaptive(robot, gains=g.replace(lam=g.lam * 0.8, k_tau=g.k_tau * 1.2))
     path = FAMILIES["infinity"].build(1.0)
-    log = plant.simulate(robot, Baked(ctrl), path.reference, 0.6, seed=int(row["seed"]),
+    log = plant.simulate(robot, baked(ctrl), path.reference, 0.6, seed=int(row["seed"]),
                          disturbances=plant.Disturbances(), compile=False)
     ours = metrics.rms_position_norm(log, path.t0, float(log.t[-1]))
     assert ours == pytest.approx(row["rms_position"], rel=1e-9)

@@ -204,7 +204,7 @@ def test_sigint_keeps_finished_rows_and_resume_flies_only_the_rest(tmp_path):
                                   .reset_index(drop=True), saved)
 
 
-def test_gain_and_noise_grid_compiles_exactly_one_block(monkeypatch, tmp_path):
+def test_gain_and_noise_grid_compiles_exactly_one_block(monkeypatch, tmp_path, baked):
     import controllers
     import plant
     from plant import _compiled
@@ -233,18 +233,8 @@ def test_gain_and_noise_grid_compiles_exactly_one_block(monkeypatch, tmp_path):
     gains = nominal.gains.replace(kq=np.asarray(nominal.gains.kq) * 2.0,
                                   kp=np.asarray(nominal.gains.kp) * 0.8)
 
-    class Baked:  # the plain protocol only: no parametric step
-        def __init__(self, c):
-            self.c, self.name, self.rate, self.n_state = c, c.name, c.rate, c.n_state
-
-        def step_function(self):
-            return self.c.step_function()
-
-        def initial_state(self, y0, r0):
-            return self.c.initial_state(y0, r0)
-
-    baked = Baked(controllers.BeeCascaded(robot, gains=gains))
-    log = plant.simulate(noisy, baked, references.infinity(yaw=0.0, omega=1.0), 1.0,
+    log = plant.simulate(noisy, baked(controllers.BeeCascaded(robot, gains=gains)),
+                         references.infinity(yaw=0.0, omega=1.0), 1.0,
                          seed=int(row["seed"]), disturbances=plant.Disturbances(),
                          compile=False)
     from experiments import metrics
