@@ -47,8 +47,8 @@ import casadi as ca
 import numpy as np
 
 from controllers._guards import all_finite, finite_vector, nan_unless
+from controllers.single_loop import estimates, laws, parametric
 from controllers.single_loop import gains as _gains
-from controllers.single_loop import laws, parametric
 from controllers.single_loop.gains import SingleLoopGains, default_gains
 from controllers.single_loop.laws import lyapunov_function
 from microflight import MicroflightError
@@ -69,7 +69,7 @@ __all__ = ["SingleLoopAdaptive", "SingleLoopGains", "lyapunov_function", "slidin
 _N_PRED = 12
 
 
-class SingleLoopAdaptive(parametric.ParametricStep):
+class SingleLoopAdaptive(parametric.ParametricStep, estimates.StateEstimates):
     """Single-loop (adaptive) sliding-mode controller, Chirarattananon et al. 2014, Sec. III.
 
     Parameters
@@ -90,7 +90,9 @@ class SingleLoopAdaptive(parametric.ParametricStep):
     Gamma)`` (the paper's sign conventions made consistent; see
     :mod:`controllers.single_loop.laws`).  Numbers of the step (baked in, or the input of the
     parametric step): :meth:`~controllers.single_loop.parametric.ParametricStep.parameter_vector`,
-    :mod:`controllers.single_loop.parametric`.
+    :mod:`controllers.single_loop.parametric`.  The estimates in a state, and a controller that
+    starts from them: :meth:`~controllers.single_loop.estimates.StateEstimates.estimates`,
+    :meth:`~controllers.single_loop.estimates.StateEstimates.with_estimates`.
     """
 
     @classmethod
@@ -150,48 +152,6 @@ class SingleLoopAdaptive(parametric.ParametricStep):
                       "tau_oz_hat"]
             names += [f"f1_{i}" for i in range(_N_PRED)] + [f"f2_{i}" for i in range(_N_PRED)]
         return names
-
-    def estimates(self, xc: np.ndarray) -> dict[str, np.ndarray]:
-        """Parameter estimates in state(s) ``xc`` ((n_state,) or (K, n_state)).
-
-        Returns ``{"thrust_offset": T^_o, "misalignment": (eps^_x, eps^_y), "torque_offset":
-        tau^_o}`` with leading sample axis for a (K, n_state) input.
-
-        Parameters
-        ----------
-        xc : (n_state,) or (K, n_state) array
-            Controller state(s).
-        """
-        xc = np.asarray(xc, dtype=float)
-        if xc.shape[-1] != self.n_state:
-            raise MicroflightError(f"xc must have {self.n_state} entries on its last axis, "
-                                   f"got shape {xc.shape}")
-        if self.adaptive:
-            a, tau = xc[..., 1:4], xc[..., 4:7]
-        else:
-            a = np.broadcast_to(self.gains.a0, xc.shape[:-1] + (3,))
-            tau = np.broadcast_to(self.gains.tau_o0, xc.shape[:-1] + (3,))
-        return {"thrust_offset": a[..., 0], "misalignment": a[..., 1:3], "torque_offset": tau}
-
-    def with_estimates(self, estimates: dict) -> SingleLoopAdaptive:
-        """A controller like this one whose estimates start at ``estimates`` (the dict of
-        :meth:`estimates`, e.g. from the last state of a previous flight's log), as the paper
-        carried its estimates over "several 5-second flights" (Sec. V-B).
-
-        Parameters
-        ----------
-        estimates : dict
-            As returned by :meth:`estimates`.
-        """
-        try:
-            a0 = np.concatenate([np.atleast_1d(estimates["thrust_offset"]),
-                                 np.asarray(estimates["misalignment"]).ravel()])
-            tau0 = np.asarray(estimates["torque_offset"], dtype=float).ravel()
-        except (KeyError, TypeError) as err:
-            raise MicroflightError("estimates must be a dict with thrust_offset, misalignment and "
-                                   f"torque_offset, got {estimates!r}") from err
-        gains = self.gains.replace(a0=a0, tau_o0=tau0)
-        return type(self)(self.robot, gains=gains, adaptive=self.adaptive, rate=self.rate)
 
     def initial_state(self, y0: np.ndarray, r0: np.ndarray) -> np.ndarray:
         """State at t = 0 (:meth:`initial_state_function`) with input validation.
