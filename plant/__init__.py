@@ -1,22 +1,15 @@
 """plant: the Bee++ and RoboBee models, sensing, disturbances and the closed-loop simulator."""
 
 from plant import cache, flatness, parameters, rigid_body, signals
+from plant._builds import clear_caches
 from plant._crash import Arena
 from plant._disturbances import Disturbances
+from plant._flight_inputs import closed_loop_parameters, flight_memory, initial_closed_loop_state
 from plant._flightlog import FlightLog
 from plant._robot import Robot
 from plant._sensing import Sensing
-from plant._simulator import (
-    SimOptions,
-    clear_caches,
-    closed_loop_layout,
-    closed_loop_parameters,
-    closed_loop_step,
-    flight_memory,
-    initial_closed_loop_state,
-    simulate,
-    simulate_batch,
-)
+from plant._sim_options import SimOptions
+from plant._simulator import closed_loop_layout, closed_loop_step, simulate, simulate_batch
 from plant.bee import BeePlusPlus, bee_plus_plus
 from plant.protocol import Controller
 from plant.robobee import RoboBee, robobee

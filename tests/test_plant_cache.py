@@ -22,8 +22,8 @@ import pytest
 
 import plant
 from microflight import MicroflightError
+from plant import _builds as builds
 from plant import _compiled as compiled
-from plant import _simulator as simulator
 from plant import cache
 
 pytestmark = pytest.mark.skipif(not compiled.compiler_available(), reason="no C compiler")
@@ -202,7 +202,7 @@ def test_cache_in_a_file_warns_by_default_and_raises_with_the_remedy(tmp_path, m
     with pytest.raises(MicroflightError, match="MICROFLIGHT_CACHE_DIR"):
         compiled.cached_external(_tiny(2.0))
     monkeypatch.setattr(compiled, "_FALLBACK_WARNED", [False])
-    monkeypatch.setattr(simulator, "_BLOCK_CACHE", {})
+    monkeypatch.setattr(builds, "_BLOCK_CACHE", {})
     from test_plant_simulator import BEE, HoverController, HoverRef
 
     with pytest.warns(RuntimeWarning, match="interpreted.*not a writable directory"):

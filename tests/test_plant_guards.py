@@ -24,8 +24,8 @@ from test_plant_simulator import (
 
 import plant
 from microflight import MicroflightError
+from plant import _builds as builds
 from plant import _closed_loop as closed_loop
-from plant import _simulator as simulator
 from plant.signals import GRAVITY, REF_DIM
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -75,11 +75,11 @@ def test_oversized_flights_are_refused_before_allocating():
 
 def test_memory_estimate_and_limit_option(monkeypatch):
     monkeypatch.delenv("MICROFLIGHT_MEMORY_LIMIT", raising=False)
-    one = simulator.flight_memory(BEE, HOVER_BEE, 10.0)
-    step = simulator.flight_memory(BEE, HOVER_BEE, 20.0) - one
-    assert step > 0 and simulator.flight_memory(BEE, HOVER_BEE, 30.0) - 2 * step == one  # linear
-    assert simulator.flight_memory(BEE, HOVER_BEE, 10.0, flights=4) == 4 * one
-    assert simulator.flight_memory(BEE, HOVER_BEE, 10.0, log_rate=100.0) < one
+    one = plant.flight_memory(BEE, HOVER_BEE, 10.0)
+    step = plant.flight_memory(BEE, HOVER_BEE, 20.0) - one
+    assert step > 0 and plant.flight_memory(BEE, HOVER_BEE, 30.0) - 2 * step == one  # linear
+    assert plant.flight_memory(BEE, HOVER_BEE, 10.0, flights=4) == 4 * one
+    assert plant.flight_memory(BEE, HOVER_BEE, 10.0, log_rate=100.0) < one
     with pytest.raises(MicroflightError, match=r"needs about .* GB.*memory_limit option"):
         plant.simulate(BEE, HOVER_BEE, HoverRef(), 1.0, memory_limit=1e5)
     monkeypatch.setenv("MICROFLIGHT_MEMORY_LIMIT", "100k")
@@ -103,7 +103,7 @@ def test_long_flight_streams_its_inputs(monkeypatch):
     steps = 5000
     all_inputs = 8 * steps * (REF_DIM + 1)
     assert peak < 0.5 * all_inputs + 8 * steps * 9, peak  # the noise is drawn at once
-    assert peak < simulator.flight_memory(RB, ctrl, 0.5, log_rate=100.0)  # the estimate holds
+    assert peak < plant.flight_memory(RB, ctrl, 0.5, log_rate=100.0)  # the estimate holds
     assert np.array_equal(pieces.position, whole.position)
     assert np.array_equal(pieces.measurement, whole.measurement)
 
@@ -228,7 +228,7 @@ def test_floor_model_leaves_flights_that_never_touch_it_bit_for_bit(monkeypatch,
     monkeypatch.setattr(closed_loop, "build_closed_loop_step",
                         lambda *a, **kw: build(*a, **{**kw, "floor": None}))  # no floor at all
     for name in ("_STEP_CACHE", "_BLOCK_CACHE", "_FLIGHT_CACHE"):
-        monkeypatch.setattr(simulator, name, {})
+        monkeypatch.setattr(builds, name, {})
     without = plant.simulate(BEE, HOVER_BEE, ref, 0.3, seed=7, sensing=sensing, compile=False)
     for name in ("position", "velocity", "quaternion", "command", "measurement",
                  "controller_state"):

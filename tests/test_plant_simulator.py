@@ -288,13 +288,13 @@ def test_batch_equals_single_flights():
 
 
 def test_built_flight_is_cached():
-    from plant import _simulator as simulator
+    from plant import _builds as builds
 
     plant.simulate(BEE, HOVER_BEE, HoverRef(), 0.2, compile=False)
-    n = len(simulator._FLIGHT_CACHE)
+    n = len(builds._FLIGHT_CACHE)
     plant.simulate(BEE, HOVER_BEE, HoverRef((0.1, 0, 0.1)), 0.2, seed=9, compile=False)
     plant.simulate(plant.bee_plus_plus(mass=100e-6), HOVER_BEE, HoverRef(), 0.2, compile=False)
-    assert len(simulator._FLIGHT_CACHE) == n
+    assert len(builds._FLIGHT_CACHE) == n
 
 
 def test_robobee_hover_with_thrust_lag_and_offsets():
@@ -386,14 +386,14 @@ def test_default_start_at_rest_and_ideal_measurement_is_the_true_state():
 
 @NEEDS_CC
 def test_default_is_compiled_and_falls_back_with_a_warning(tmp_path, monkeypatch):
+    from plant import _builds as builds
     from plant import _compiled as compiled
-    from plant import _simulator as simulator
 
     monkeypatch.setenv("MICROFLIGHT_CACHE_DIR", str(tmp_path / "cache"))
     ref = HoverRef((0, 0, 0.12))
     ctrl = HoverController(BEE, w_pos=4.0)
     log = plant.simulate(BEE, ctrl, ref, 0.05)
-    kinds = {k[-1] for k in simulator._FLIGHT_CACHE if len(k) == 4 and k[0][1] ==
+    kinds = {k[-1] for k in builds._FLIGHT_CACHE if len(k) == 4 and k[0][1] ==
              id(ctrl.step_function())}
     assert kinds == {True}
     assert list((tmp_path / "cache").glob("*.so"))  # the compiled block went to the cache
@@ -404,7 +404,7 @@ def test_default_is_compiled_and_falls_back_with_a_warning(tmp_path, monkeypatch
     (tmp_path / "file").write_text("")
     monkeypatch.setenv("MICROFLIGHT_CACHE_DIR", str(tmp_path / "file" / "cache"))
     monkeypatch.setattr(compiled, "_FALLBACK_WARNED", [False])
-    monkeypatch.setattr(simulator, "_BLOCK_CACHE", {})  # build the block again
+    monkeypatch.setattr(builds, "_BLOCK_CACHE", {})  # build the block again
     other = HoverController(BEE, w_pos=5.5)
     with pytest.warns(RuntimeWarning, match="interpreted.*10x slower.*not a writable"):
         assert plant.simulate(BEE, other, ref, 0.02).t.size == 20
@@ -451,10 +451,10 @@ def test_long_flights_chain_outer_pieces_exactly(monkeypatch):
 
 
 def test_compile_true_without_a_compiler_names_compile(monkeypatch):
+    from plant import _builds as builds
     from plant import _compiled as compiled
-    from plant import _simulator as simulator
 
-    monkeypatch.setattr(simulator, "compiler_available", lambda: False)
+    monkeypatch.setattr(builds, "compiler_available", lambda: False)
     monkeypatch.setattr(compiled, "_FALLBACK_WARNED", [False])
     with pytest.raises(ValueError, match="compile"):
         plant.simulate(BEE, HOVER_BEE, HoverRef(), 0.01, compile=True)
@@ -480,11 +480,11 @@ def test_robobee_thrust_lag_response_and_saturation_log():
 
 def test_clear_caches_forgets_built_flights_and_rebuilds_the_same():
     """plant.clear_caches() is the public way to start cold; the next flight is the same."""
-    from plant import _simulator as simulator
+    from plant import _builds as builds
 
     a = plant.simulate(BEE, HOVER_BEE, HoverRef(), 0.02, seed=5, compile=False)
-    assert simulator._FLIGHT_CACHE
+    assert builds._FLIGHT_CACHE
     plant.clear_caches()
-    assert not simulator._FLIGHT_CACHE and not simulator._STEP_CACHE
+    assert not builds._FLIGHT_CACHE and not builds._STEP_CACHE and not builds._BLOCK_CACHE
     b = plant.simulate(BEE, HOVER_BEE, HoverRef(), 0.02, seed=5, compile=False)
     assert np.array_equal(a.position, b.position)
