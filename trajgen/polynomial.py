@@ -12,24 +12,15 @@ untouched.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
 from microflight import MicroflightError
+from trajgen import _polynomial_io
 from trajgen._basis import cost_matrix, derivative_factors
 from trajgen._validate import as_times
-
-_FORMAT = "microflight.PiecewisePolynomial/1"
-
-
-def _check_format(fmt: object) -> None:
-    """Refuse a trajectory file of another format or version than :data:`_FORMAT`."""
-    if fmt != _FORMAT:
-        raise MicroflightError(f"format: {fmt!r} is not a trajectory format this version reads "
-                               f"(it reads {_FORMAT!r}); write the file again with this version")
 
 
 class PiecewisePolynomial:
@@ -360,11 +351,7 @@ class PiecewisePolynomial:
     # ------------------------------------------------------------------ persistence
     def to_dict(self) -> dict:
         """Plain-data form (lists of floats) that :meth:`from_dict` reads back exactly."""
-        return {
-            "format": _FORMAT,
-            "times": self._times.tolist(),
-            "coefficients": self._c.tolist(),
-        }
+        return _polynomial_io.to_dict(self)
 
     @classmethod
     def from_dict(cls, data: dict) -> PiecewisePolynomial:
@@ -376,10 +363,7 @@ class PiecewisePolynomial:
         data : dict
             What :meth:`to_dict` returned.
         """
-        if not isinstance(data, dict) or "times" not in data or "coefficients" not in data:
-            raise MicroflightError("data: expected a dict with 'times' and 'coefficients'")
-        _check_format(data.get("format", _FORMAT))
-        return cls(np.asarray(data["times"], float), np.asarray(data["coefficients"], float))
+        return _polynomial_io.from_dict(cls, data)
 
     def save(self, path: str | Path) -> Path:
         """Write to ``.json`` (exact: shortest round-trip float repr) or ``.npz`` (binary).
@@ -389,16 +373,7 @@ class PiecewisePolynomial:
         path : str or pathlib.Path
             Output file (``.json`` or ``.npz``).
         """
-        p = Path(path)
-        if p.suffix == ".json":
-            p.parent.mkdir(parents=True, exist_ok=True)
-            p.write_text(json.dumps(self.to_dict()))
-        elif p.suffix == ".npz":
-            p.parent.mkdir(parents=True, exist_ok=True)
-            np.savez(p, format=np.array(_FORMAT), times=self._times, coefficients=self._c)
-        else:
-            raise MicroflightError(f"path: unknown suffix {p.suffix!r}; use .json or .npz")
-        return p
+        return _polynomial_io.save(self, path)
 
     @classmethod
     def load(cls, path: str | Path) -> PiecewisePolynomial:
@@ -409,14 +384,7 @@ class PiecewisePolynomial:
         path : str or pathlib.Path
             A ``.json`` or ``.npz`` file written by :meth:`save`.
         """
-        p = Path(path)
-        if p.suffix == ".json":
-            return cls.from_dict(json.loads(p.read_text()))
-        if p.suffix == ".npz":
-            with np.load(p) as z:
-                _check_format(str(z["format"]) if "format" in z.files else _FORMAT)
-                return cls(z["times"], z["coefficients"])
-        raise MicroflightError(f"path: unknown suffix {p.suffix!r}; use .json or .npz")
+        return _polynomial_io.load(cls, path)
 
     def plot(self, *, dt: float | None = None, max_derivative: int = 2, waypoints: bool = True):
         """Matplotlib figure: the path (3-D for dim >= 3) and derivatives against time.
