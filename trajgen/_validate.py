@@ -80,6 +80,27 @@ def as_positive(value: object, name: str) -> float:
     return v
 
 
+def as_sample_times(t: object) -> np.ndarray:
+    """Times to sample a reference at: a flat float array (a scalar is one time), finite."""
+    tt = np.atleast_1d(np.asarray(t, dtype=float)).ravel()
+    if not np.all(np.isfinite(tt)):
+        raise MicroflightError("t: contains non-finite values")
+    return tt
+
+
+def as_vector3(value: object, name: str) -> np.ndarray:
+    """A finite (3,) float array (a point or a position); ``ValueError`` naming ``name``."""
+    try:
+        v = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise MicroflightError(f"{name}: must be a 3-vector of numbers, got {value!r}") from None
+    if v.shape != (3,):
+        raise MicroflightError(f"{name}: expected shape (3,), got {v.shape}")
+    if not np.all(np.isfinite(v)):
+        raise MicroflightError(f"{name}: contains non-finite values")
+    return v
+
+
 @dataclass(frozen=True)
 class ProblemSpec:
     """A checked minimum-derivative problem (see :func:`trajgen.minimum_derivative`)."""

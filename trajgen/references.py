@@ -21,15 +21,13 @@ import numpy as np
 
 from microflight import MicroflightError
 from plant import signals
-from trajgen._validate import as_finite
+from trajgen._validate import as_finite, as_sample_times, as_vector3
 from trajgen.yaw_references import (  # noqa: F401  (re-exported: the public yaw references)
     YawConstant,
     YawPointing,
     YawReference,
     YawSine,
     YawSteps,
-    _times,
-    _vector3,
     as_yaw_reference,
     yaw_pointing,
     yaw_sine,
@@ -53,7 +51,7 @@ def assemble(t: np.ndarray, position: np.ndarray, yaw: YawReference) -> np.ndarr
     yaw : YawReference
         The yaw reference.
     """
-    tt = _times(t)
+    tt = as_sample_times(t)
     out = np.zeros((tt.size, signals.REF_DIM))
     for k, sl in enumerate(
         (signals.REF_POS, signals.REF_VEL, signals.REF_ACC, signals.REF_JERK, signals.REF_SNAP)
@@ -76,7 +74,7 @@ class _PositionReference:
 
     def reference_samples(self, t: np.ndarray) -> np.ndarray:
         """Samples (K, 22) in the layout of :mod:`plant.signals`."""
-        tt = _times(t)
+        tt = as_sample_times(t)
         return assemble(tt, self.position_derivatives(tt), self.yaw)
 
     def initial_position(self) -> np.ndarray:
@@ -110,7 +108,7 @@ class Hover(_PositionReference):
         t : float or (K,) array
             Times (s).
         """
-        tt = _times(t)
+        tt = as_sample_times(t)
         out = np.zeros((POSITION_DERIVATIVES, tt.size, 3))
         out[0] = self.position
         return out
@@ -145,7 +143,7 @@ class Infinity(_PositionReference):
         t : float or (K,) array
             Times (s).
         """
-        tt = _times(t)
+        tt = as_sample_times(t)
         k = np.arange(POSITION_DERIVATIVES)[:, None]
         w = self.omega
         out = np.zeros((POSITION_DERIVATIVES, tt.size, 3))
@@ -173,7 +171,7 @@ def hover(position: np.ndarray = (0.0, 0.0, 0.15), yaw: object = 0.0) -> Hover:
     Hover
         A reference for ``plant.simulate``.
     """
-    p = _vector3(position, "position")
+    p = as_vector3(position, "position")
     p.setflags(write=False)
     return Hover(yaw=as_yaw_reference(yaw), position=p)
 
@@ -206,7 +204,7 @@ def infinity(
     w = as_finite(omega, "omega")
     if w <= 0:
         raise MicroflightError(f"omega: must be positive, got {omega!r}")
-    c = _vector3(center, "center")
+    c = as_vector3(center, "center")
     c.setflags(write=False)
     a = tuple(as_finite(v, "amplitudes") for v in amplitudes)
     if len(a) != 2:
@@ -226,7 +224,7 @@ def reference_from_polynomial(traj, t: np.ndarray) -> np.ndarray:
         Times (s).
     """
     traj._check_reference_dim()
-    tt = _times(t)
+    tt = as_sample_times(t)
     der = traj.derivative_samples(tt, POSITION_DERIVATIVES)  # (5, K, D)
     out = assemble(tt, der[:, :, :3], YawConstant(0.0))
     if traj.dim == 4:

@@ -13,7 +13,7 @@ import numpy as np
 
 from microflight import MicroflightError
 from plant import signals
-from trajgen._validate import as_finite, as_times
+from trajgen._validate import as_finite, as_sample_times, as_times, as_vector3
 
 
 class YawReference(Protocol):
@@ -52,25 +52,6 @@ class YawReference(Protocol):
         ...
 
 
-def _times(t: np.ndarray | float) -> np.ndarray:
-    tt = np.atleast_1d(np.asarray(t, dtype=float)).ravel()
-    if not np.all(np.isfinite(tt)):
-        raise MicroflightError("t: contains non-finite values")
-    return tt
-
-
-def _vector3(value: object, name: str) -> np.ndarray:
-    try:
-        v = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise MicroflightError(f"{name}: must be a 3-vector of numbers, got {value!r}") from None
-    if v.shape != (3,):
-        raise MicroflightError(f"{name}: expected shape (3,), got {v.shape}")
-    if not np.all(np.isfinite(v)):
-        raise MicroflightError(f"{name}: contains non-finite values")
-    return v
-
-
 # ---------------------------------------------------------------------- yaw references
 @dataclass(frozen=True)
 class YawConstant:
@@ -92,7 +73,7 @@ class YawConstant:
         t : float or (K,) array
             Times (s).
         """
-        tt = _times(t)
+        tt = as_sample_times(t)
         out = np.zeros((tt.size, 3))
         out[:, 0] = self.angle
         return out
@@ -105,7 +86,7 @@ class YawConstant:
         t : float or (K,) array
             Times (s).
         """
-        return np.zeros((_times(t).size, 4))
+        return np.zeros((as_sample_times(t).size, 4))
 
     def initial_yaw(self, position: np.ndarray, t0: float = 0.0) -> float:
         """Yaw (rad) at ``t0`` for a robot at ``position``.
@@ -143,7 +124,7 @@ class YawSteps:
         t : float or (K,) array
             Times (s).
         """
-        tt = _times(t)
+        tt = as_sample_times(t)
         i = np.clip(np.searchsorted(self.times, tt, side="right") - 1, 0, self.times.size - 1)
         out = np.zeros((tt.size, 3))
         out[:, 0] = self.angles[i]
@@ -157,7 +138,7 @@ class YawSteps:
         t : float or (K,) array
             Times (s).
         """
-        return np.zeros((_times(t).size, 4))
+        return np.zeros((as_sample_times(t).size, 4))
 
     def initial_yaw(self, position: np.ndarray, t0: float = 0.0) -> float:
         """Yaw (rad) at ``t0`` for a robot at ``position``.
@@ -204,7 +185,7 @@ class YawSine:
         """
         from plant.signals import sine_yaw_derivatives
 
-        return sine_yaw_derivatives(_times(t), self.amplitude, self.omega, count)
+        return sine_yaw_derivatives(as_sample_times(t), self.amplitude, self.omega, count)
 
     def yaw_samples(self, t: np.ndarray) -> np.ndarray:
         """Desired yaw (rad) and its first two derivatives at times ``t``: (K, 3).
@@ -224,7 +205,7 @@ class YawSine:
         t : float or (K,) array
             Times (s).
         """
-        return np.zeros((_times(t).size, 4))
+        return np.zeros((as_sample_times(t).size, 4))
 
     def initial_yaw(self, position: np.ndarray, t0: float = 0.0) -> float:
         """Yaw (rad) at ``t0`` for a robot at ``position``.
@@ -270,7 +251,7 @@ class YawPointing:
         t : float or (K,) array
             Times (s).
         """
-        tt = _times(t)
+        tt = as_sample_times(t)
         out = np.zeros((tt.size, 3))
         out[:, 0] = self.yaw_before
         return out
@@ -283,7 +264,7 @@ class YawPointing:
         t : float or (K,) array
             Times (s).
         """
-        tt = _times(t)
+        tt = as_sample_times(t)
         out = np.zeros((tt.size, 4))
         out[:, 0] = (tt >= self.t_on).astype(float)
         out[:, 1:] = self.point
@@ -370,7 +351,7 @@ def yaw_pointing(point: np.ndarray, t_on: float = 0.0, yaw_before: float = 0.0) 
     -------
     YawPointing
     """
-    p = _vector3(point, "point")
+    p = as_vector3(point, "point")
     p.setflags(write=False)
     return YawPointing(p, as_finite(t_on, "t_on"), as_finite(yaw_before, "yaw_before"))
 
@@ -382,12 +363,12 @@ class _DuckYaw:
     inner: object
 
     def yaw_samples(self, t: np.ndarray) -> np.ndarray:
-        return np.asarray(self.inner.yaw_samples(_times(t)), dtype=float).reshape(-1, 3)
+        return np.asarray(self.inner.yaw_samples(as_sample_times(t)), dtype=float).reshape(-1, 3)
 
     def pointing_samples(self, t: np.ndarray) -> np.ndarray:
         if hasattr(self.inner, "pointing_samples"):
-            return np.asarray(self.inner.pointing_samples(_times(t)), float).reshape(-1, 4)
-        return np.zeros((_times(t).size, 4))
+            return np.asarray(self.inner.pointing_samples(as_sample_times(t)), float).reshape(-1, 4)
+        return np.zeros((as_sample_times(t).size, 4))
 
     def initial_yaw(self, position: np.ndarray, t0: float = 0.0) -> float:
         return float(self.yaw_samples(np.array([t0]))[0, 0])
