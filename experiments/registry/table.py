@@ -1,24 +1,9 @@
-"""The one place robots and controllers are known by name.
+"""The registry's one table of robots and controllers: registration, discovery, look-up.
 
-Every tool that takes a robot or a controller by name (``compare``, ``sweep``, ``reproduce``,
-``stability``, campaigns, the ``microflight`` command) resolves it here, and nowhere else. The
-package's own variants are registered below, one line each; a user's own come in two ways:
-
-* in Python: :func:`register_robot` / :func:`register_controller` (a notebook, a script);
-* as a package: Python entry points in the groups ``microflight.robots`` and
-  ``microflight.controllers`` (the packaging convention ``pytest`` plugins use), discovered the
-  first time a name is looked up, so a ``pip install`` makes a robot appear in
-  ``microflight compare --help``::
-
-      [project.entry-points."microflight.robots"]
-      heavy-bee = "mypkg.robots:heavy_bee"          # a zero-argument robot factory ...
-      [project.entry-points."microflight.controllers"]
-      pd = "mypkg.control:PD_ENTRY"                 # ... or a ControllerEntry
-
-An entry point may name a :class:`RobotEntry` / :class:`ControllerEntry` (or a zero-argument
-callable returning one), or directly a factory: ``factory()`` returning a :class:`plant.Robot`
-for robots, ``factory(robot, **options)`` returning a :class:`plant.Controller` for controllers
-(then the entry point's name is the short name and the defaults below apply).
+The process-wide state of :mod:`experiments.registry` lives here and only here (the two tables,
+their lock, whether the entry points were scanned); every function that reads or writes it is in
+this module, so there is one copy of it however the names are imported. Import the names from
+:mod:`experiments.registry`.
 """
 
 from __future__ import annotations
@@ -27,163 +12,19 @@ import logging
 import threading
 import warnings
 from collections.abc import Callable
-from dataclasses import dataclass
 from importlib import metadata
 from typing import Any
 
-from microflight import MicroflightError
+from experiments.registry.entries import ControllerEntry, RegistryError, RobotEntry
 
-__all__ = [
-    "ControllerEntry",
-    "DEFAULT_CONTROLLER",
-    "DEFAULT_ROBOT",
-    "ENTRY_POINT_GROUPS",
-    "RegistryError",
-    "RobotEntry",
-    "controller",
-    "controller_names",
-    "load_entry_points",
-    "make_controller",
-    "make_robot",
-    "register_controller",
-    "register_robot",
-    "robot",
-    "robot_names",
-    "unregister",
-]
-
-log = logging.getLogger(__name__)
+# the registry's log, under the name it had as one module
+log = logging.getLogger("experiments.registry")
 
 #: Entry-point groups scanned for third-party robots and controllers.
 ENTRY_POINT_GROUPS: dict[str, str] = {
     "robot": "microflight.robots",
     "controller": "microflight.controllers",
 }
-
-
-class RegistryError(MicroflightError):
-    """An unknown or conflicting robot/controller name."""
-
-
-@dataclass(frozen=True)
-class RobotEntry:
-    """A robot known by name.
-
-    Parameters
-    ----------
-    name
-        Short name used on the command line and in tables (``"bee++"``).
-    factory
-        Zero-argument callable returning a fresh :class:`plant.Robot`.
-    display_name
-        Name for figures and tables; default ``name``.
-    description
-        One line for ``--help`` listings.
-    """
-
-    name: str
-    factory: Callable[[], Any]
-    display_name: str = ""
-    description: str = ""
-
-    def __post_init__(self) -> None:
-        _check_name("name", self.name)
-        if not callable(self.factory):
-            raise RegistryError(f"factory: robot {self.name!r} needs a callable, got "
-                                f"{type(self.factory).__name__}")
-        if not self.display_name:
-            object.__setattr__(self, "display_name", self.name)
-
-    def make(self) -> Any:
-        """A new robot object from ``factory`` (a :class:`plant.Robot`, checked)."""
-        import plant
-
-        made = self.factory()
-        if not isinstance(made, plant.Robot):
-            raise RegistryError(f"robot {self.name!r}: its factory returned a "
-                                f"{type(made).__name__}, not a plant.Robot")
-        return made
-
-
-@dataclass(frozen=True)
-class ControllerEntry:
-    """A controller known by name, with the facts the experiments need about it.
-
-    Parameters
-    ----------
-    name
-        Short name used on the command line and in tables (``"cascaded"``).
-    factory
-        ``factory(robot, **options)`` returning a controller (:class:`plant.Controller`) designed
-        for ``robot``; usually the controller class itself.
-    display_name
-        Name for figures and tables; default ``name``.
-    tracks_yaw
-        Whether the controller regulates the yaw angle (``compare`` flies yaw paths only with
-        controllers that do).
-    robots
-        Short names of the robots it can fly; ``None`` (default) means any robot for which its
-        factory succeeds (default gains exist or are given).
-    description
-        One line for ``--help`` listings.
-    """
-
-    name: str
-    factory: Callable[..., Any]
-    display_name: str = ""
-    tracks_yaw: bool = True
-    robots: tuple[str, ...] | None = None
-    description: str = ""
-
-    def __post_init__(self) -> None:
-        _check_name("name", self.name)
-        if not callable(self.factory):
-            raise RegistryError(f"factory: controller {self.name!r} needs a callable, got "
-                                f"{type(self.factory).__name__}")
-        if not self.display_name:
-            object.__setattr__(self, "display_name", self.name)
-        object.__setattr__(self, "tracks_yaw", bool(self.tracks_yaw))
-        if self.robots is not None:
-            object.__setattr__(self, "robots", tuple(str(r) for r in self.robots))
-
-    def can_fly(self, robot_name: str) -> bool:
-        """Whether this controller is declared to fly the robot ``robot_name``.
-
-        Parameters
-        ----------
-        robot_name : str
-            A registered robot's short name.
-
-        Returns
-        -------
-        bool
-            True when :attr:`robots` is ``None`` or lists it.
-        """
-        return self.robots is None or robot_name in self.robots
-
-    def make(self, robot: Any, **options: Any) -> Any:
-        """A controller for ``robot`` from ``factory``.
-
-        Parameters
-        ----------
-        robot : plant.Robot
-            The robot it is designed for.
-        **options
-            Passed to the factory (``gains=...``, ``yaw=...``).
-
-        Returns
-        -------
-        plant.Controller
-            The controller.
-        """
-        return self.factory(robot, **options)
-
-
-def _check_name(arg: str, name: Any) -> None:
-    if not isinstance(name, str) or not name or any(c.isspace() or c == "," for c in name):
-        raise RegistryError(f"{arg}: a short name is a non-empty string without spaces or commas, "
-                            f"got {name!r}")
-
 
 _ROBOTS: dict[str, RobotEntry] = {}
 _CONTROLLERS: dict[str, ControllerEntry] = {}
@@ -433,51 +274,3 @@ def make_controller(name: str, robot_obj: Any, **options: Any) -> Any:
     """
     return controller(name).make(robot_obj, **options)
 
-
-# --- the package's own variants: one line each -------------------------------------------------
-
-
-def _bee_plus_plus() -> Any:
-    from plant import bee_plus_plus
-
-    return bee_plus_plus()
-
-
-def _robobee() -> Any:
-    from plant import robobee
-
-    return robobee()
-
-
-def _bee_cascaded(robot_obj: Any, **options: Any) -> Any:
-    from controllers import BeeCascaded
-
-    return BeeCascaded(robot_obj, **options)
-
-
-def _cascaded_adaptive(robot_obj: Any, **options: Any) -> Any:
-    from controllers import CascadedAdaptive
-
-    return CascadedAdaptive(robot_obj, **options)
-
-
-def _single_loop_adaptive(robot_obj: Any, **options: Any) -> Any:
-    from controllers import SingleLoopAdaptive
-
-    return SingleLoopAdaptive(robot_obj, **options)
-
-
-#: What a tool flies when no robot / controller is named (``microflight fly``, ``sweep``).
-DEFAULT_ROBOT = "bee++"
-DEFAULT_CONTROLLER = "cascaded"
-
-register_robot("bee++", _bee_plus_plus, display_name="Bee++",
-               description="95-mg four-wing Bee++ (Bena et al. 2022)")
-register_robot("robobee", _robobee, display_name="RoboBee",
-               description="80-mg two-wing RoboBee (Chirarattananon et al. 2014)")
-register_controller("cascaded", _bee_cascaded, display_name="cascaded PID + quaternion",
-                    tracks_yaw=True, description="Bena et al. 2022, eqs. 4-8 and 18")
-register_controller("adaptive", _single_loop_adaptive, display_name="single-loop adaptive",
-                    tracks_yaw=False, description="Chirarattananon et al. 2014, Sec. III")
-register_controller("cascaded-adaptive", _cascaded_adaptive, display_name="cascaded adaptive",
-                    tracks_yaw=False, description="Chirarattananon et al. 2014, ref. [10], Fig. 3")
