@@ -296,3 +296,28 @@ def test_silencing_from_many_threads_restores_the_terminal(capfd):
     out, err = capfd.readouterr()
     assert out == "visible\n"
     assert err == "visible too\n"
+
+
+
+@pytest.mark.filterwarnings("error")
+def test_overlapping_solves_share_one_warning_region():
+    """Two threads' solves overlap: the first leaves while the second still solves.  With a
+    ``catch_warnings`` per solve, the first one's exit restored the filters under the second,
+    whose backend warnings then escaped (osqp's raise_error PendingDeprecationWarning reached
+    the test summary).  Now the regions are one, shared like the output redirection: what the
+    second solve warns is ignored until the last leaves, then the filters are as before."""
+    import warnings
+
+    from trajgen._quiet import silenced
+
+    before = list(warnings.filters)
+    first, second = silenced("A"), silenced("B")
+    first.__enter__()
+    second.__enter__()
+    first.__exit__(None, None, None)  # the first solve is done, the second is not
+    warnings.warn("a backend's deprecation", PendingDeprecationWarning, stacklevel=1)
+    second.__exit__(None, None, None)
+    assert warnings.filters == before
+    with pytest.raises(PendingDeprecationWarning):
+        warnings.warn("after the solves", PendingDeprecationWarning, stacklevel=1)
+

@@ -8,6 +8,11 @@ for the duration of the call and hands anything caught to :mod:`logging` (logger
 
 File descriptors are process-wide: output written by *other threads* during a solve lands in
 the log too (it is not lost); concurrent solves in several threads share one redirection.
+
+Warnings of the backends (deprecations, conversions) are ignored for the same span, through one
+``warnings.catch_warnings`` region shared the same way: a ``catch_warnings`` per solve is not
+thread-safe (the filters are process-wide, so a thread leaving its region restored them while
+another was still solving, and osqp's ``raise_error`` PendingDeprecationWarning escaped).
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ import os
 import sys
 import tempfile
 import threading
+import warnings
 from collections.abc import Iterator
 
 logger = logging.getLogger("trajgen.qp")
@@ -51,12 +57,16 @@ class _Redirect:
         self.tmp = None
         self.py_out: io.StringIO | None = None
         self.py_saved = None
+        self.warnings: warnings.catch_warnings | None = None
 
     def enter(self) -> None:
         with self.lock:
             self.depth += 1
             if self.depth > 1:
                 return
+            self.warnings = warnings.catch_warnings()
+            self.warnings.__enter__()
+            warnings.simplefilter("ignore")
             _flush_python()
             self.py_out = io.StringIO()
             self.py_saved = (sys.stdout, sys.stderr)
@@ -86,6 +96,8 @@ class _Redirect:
             text = self.tmp.read().decode(errors="replace") + self.py_out.getvalue()
             self.tmp.close()
             self.tmp, self.py_out, self.py_saved = None, None, None
+            self.warnings.__exit__(None, None, None)
+            self.warnings = None
         if text.strip():
             logger.debug("%s output: %s", what, text.strip())
 

@@ -13,7 +13,7 @@ fails, or finds no solution that :func:`_refine` can recover, raises
 
 from __future__ import annotations
 
-import warnings
+import inspect
 
 import numpy as np
 import scipy.sparse as sp
@@ -129,8 +129,7 @@ def _osqp_two_sided(problem, two_sided, settings, initvals):
         lo.append(problem.b)
         up.append(problem.b)
     solver = osqp.OSQP()
-    with warnings.catch_warnings(), silenced("OSQP"):
-        warnings.simplefilter("ignore")
+    with silenced("OSQP"):  # output and warnings
         solver.setup(
             P=sp.triu(problem.P, format="csc"),
             q=problem.q,
@@ -141,7 +140,9 @@ def _osqp_two_sided(problem, two_sided, settings, initvals):
         )
         if initvals is not None:
             solver.warm_start(x=initvals)
-        res = solver.solve()
+        # osqp >= 1.0 warns unless told whether to raise on failure: we read the status.
+        quiet = "raise_error" in inspect.signature(solver.solve).parameters
+        res = solver.solve(raise_error=False) if quiet else solver.solve()
     found = res.info.status_val == osqp.SolverStatus.OSQP_SOLVED
     y = np.asarray(res.y[: g1.shape[0]]) if res.y is not None else np.zeros(g1.shape[0])
     duals = np.concatenate([np.maximum(y, 0.0), np.maximum(-y, 0.0)])
@@ -161,8 +162,7 @@ def _solve_once(problem, solver, axis, spec, settings, initvals, two_sided=None,
             found, status, x, duals = _osqp_two_sided(problem, two_sided, settings, initvals)
         else:
             kwargs = dict(settings) if solver == "osqp" else {"verbose": False}
-            with warnings.catch_warnings(), silenced(solver):
-                warnings.simplefilter("ignore")
+            with silenced(solver):  # output and warnings
                 sol = qpsolvers.solve_problem(problem, solver=solver, initvals=initvals, **kwargs)
             found, x = bool(sol.found), sol.x
             duals = sol.z if problem.G is not None else None
