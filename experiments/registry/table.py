@@ -198,12 +198,7 @@ def robot(name: str) -> RobotEntry:
     RobotEntry
         Its entry.
     """
-    load_entry_points()
-    try:
-        return _ROBOTS[name]
-    except (KeyError, TypeError):
-        raise RegistryError(f"robot: unknown robot {name!r}; choose one of "
-                            f"{', '.join(robot_names())}") from None
+    return _lookup(_ROBOTS, "robot", name)
 
 
 def controller(name: str) -> ControllerEntry:
@@ -219,12 +214,18 @@ def controller(name: str) -> ControllerEntry:
     ControllerEntry
         Its entry.
     """
+    return _lookup(_CONTROLLERS, "controller", name)
+
+
+def _lookup(table: dict, kind: str, name: str):
+    """``table[name]`` after loading the entry points; an unknown name raises
+    :class:`RegistryError` naming the known ones (registration order)."""
     load_entry_points()
     try:
-        return _CONTROLLERS[name]
+        return table[name]
     except (KeyError, TypeError):
-        raise RegistryError(f"controller: unknown controller {name!r}; choose one of "
-                            f"{', '.join(controller_names())}") from None
+        raise RegistryError(f"{kind}: unknown {kind} {name!r}; choose one of "
+                            f"{', '.join(table)}") from None
 
 
 def robot_names() -> tuple[str, ...]:
