@@ -100,9 +100,11 @@ def _band_pattern(m: int) -> tuple[np.ndarray, ...]:
 
     Returns ``(band_left, band_right, rhs_left, rhs_right)``: with ``pw`` (N, 2m-1) the powers
     ``alpha^-1 .. alpha^(1-2m)`` of the segments, ``pw @ band_left`` (N, k*(2k)) are the band
-    entries (slot, band row) the segments put in the columns of their left knot,
-    ``pw @ band_right`` those of their right knot, and ``pw @ rhs_left`` (N, 2k) the couplings
-    of the free slots to the segment's first waypoint (``rhs_right``: its last).
+    entries (slot, band column) the segments put in the rows of their left knot (LAPACK lower
+    storage: row ``j`` holds ``A[j, j + o]``, o = 0..2k-1), ``pw @ band_right`` those of their
+    right knot, and ``pw @ rhs_left`` (N, 2k) the right-hand side couplings (the sign of
+    ``-K_FP`` included) of the free slots to the segment's first waypoint (``rhs_right``: its
+    last).
     """
     _, g = hermite_matrices(m)
     expo = _local_exponents(m)
@@ -115,14 +117,13 @@ def _band_pattern(m: int) -> tuple[np.ndarray, ...]:
     band_right = np.zeros((npow, k * (u + 1)))
     for ia, ib in pairs:
         a, b = free[ia], free[ib]
-        row = u + ia - ib  # band row of the entry (ia, ib), stored in column ib
-        target = band_left if ib < k else band_right
-        target[-expo[a, b] - 1, (ib % k) * (u + 1) + row] += g[a, b]
-    rhs_left = np.zeros((npow, 2 * k))
-    rhs_right = np.zeros((npow, 2 * k))
+        target = band_left if ia < k else band_right
+        target[-expo[a, b] - 1, (ia % k) * (u + 1) + ib - ia] += g[a, b]
+    rhs_left = np.zeros((2, npow, k))  # [0]: the slots of the left knot, [1]: the right
+    rhs_right = np.zeros((2, npow, k))
     for ia, a in enumerate(free):
-        rhs_left[-expo[a, 0] - 1, ia] = g[a, 0]
-        rhs_right[-expo[a, m] - 1, ia] = g[a, m]
+        rhs_left[ia // k, -expo[a, 0] - 1, ia % k] = -g[a, 0]
+        rhs_right[ia // k, -expo[a, m] - 1, ia % k] = -g[a, m]
     return band_left, band_right, rhs_left, rhs_right
 
 
@@ -133,56 +134,66 @@ def _banded_knot_solve(
     with the knot derivatives ``z[:, 1:, j] = y[:, j].reshape(N+1, k) * dsc``.
 
     The band is assembled without loops over its entries: the cost entries of every segment
-    (N, npairs) are mapped to the band entries of its two knots by two constant 0/1 matrices.
+    (N, npairs) are mapped to the band entries of its two knots by two constant matrices.  The
+    right-hand side ``-K_FP w`` is a three-knot stencil (knot ``q`` couples to waypoints
+    ``q-1, q, q+1``) applied to the waypoints repeated once per slot, so every product runs
+    over whole contiguous rows.  LAPACK's lower band storage is used: its unblocked
+    factorization works on contiguous columns (measured: twice as fast as the upper one).
     """
     n, m, dim = spec.num_segments, spec.order, spec.dim
     k = m - 1  # unknowns per knot
     u = 2 * k - 1  # half bandwidth
     nv = (n + 1) * k
     band_left, band_right, rhs_left, rhs_right = _band_pattern(m)
-    # alpha^p for p = -1 .. 1-2m, one column each (products, no pow)
-    pw = np.empty((n, 2 * m - 1))
-    pw[:, 0] = 1.0 / alpha
+    # alpha^p for p = -1 .. 1-2m, one contiguous row each (products, no pow)
+    pwt = np.empty((2 * m - 1, n))
+    np.divide(1.0, alpha, out=pwt[0])
     for p in range(1, 2 * m - 1):
-        np.multiply(pw[:, p - 1], pw[:, 0], out=pw[:, p])
-    # band in LAPACK upper storage, column-major: C layout (knot, slot, band row)
-    band = np.empty((n + 1, k, u + 1))
-    band[:-1] = (pw @ band_left).reshape(n, k, u + 1)
+        np.multiply(pwt[p - 1], pwt[0], out=pwt[p])
+    pw = pwt.T
+    # band in LAPACK lower storage, column-major: C layout (knot, slot, band column)
+    band = np.empty((n + 1, k * (u + 1)))
+    np.matmul(pw, band_left, out=band[:-1])
     band[-1] = 0.0
-    band[1:] += (pw @ band_right).reshape(n, k, u + 1)
-    # right-hand side: -K_FP [w_i, w_{i+1}] per segment, scattered to the knots; (axis, knot,
-    # slot) C layout = column-major (nv, D)
-    cl = pw @ rhs_left  # (N, 2k)
-    cr = pw @ rhs_right
-    rhs3 = np.zeros((dim, n + 1, k))
-    for j in range(dim):
-        loc = cl * w[:-1, j, None]
-        loc += cr * w[1:, j, None]
-        rhs3[j, :-1] -= loc[:, :k]
-        rhs3[j, 1:] -= loc[:, k:]
-    ab = band.reshape(nv, u + 1)  # row j: the band column j (rows u-o hold A[j-o, j])
-    rhs = rhs3.reshape(dim, nv)
+    band[1:] += pw @ band_right
+    # right-hand side -K_FP [w_i, w_{i+1}] per segment, scattered to its two knots (axis,
+    # knot, slot) = column-major (nv, D); every product runs over whole rows of the waypoints
+    # repeated once per slot (the sums in the order of the segment-wise formula)
+    wq = np.repeat(w.T, k, axis=1)  # (D, nv): w[q, j] in every slot of knot q
+    first, last = wq[:, :-k], wq[:, k:]  # w_i, w_{i+1} at the slots of knot i
+    cl, cr = np.matmul(pw, rhs_left), np.matmul(pw, rhs_right)  # (2, N, k) each
+    rhs = np.empty((dim, nv))
+    np.multiply(first, cl[0].reshape(n * k), out=rhs[:, :-k])
+    rhs[:, :-k] += last * cr[0].reshape(n * k)
+    rhs[:, -k:] = 0.0
+    right = first * cl[1].reshape(n * k)
+    right += last * cr[1].reshape(n * k)
+    rhs[:, k:] += right
+    ab = band.reshape(nv, u + 1)  # row j: the band column j (entry o holds A[j + o, j])
     e = spec.end_derivatives
     if e:
         fixed = np.concatenate([np.arange(e), n * k + np.arange(e)])
-        o = np.arange(u + 1)
-        cols, offs = (fixed[:, None] + o[None, :]).ravel(), np.tile(o, fixed.size)
-        ok = cols < nv
-        ab[cols[ok], u - offs[ok]] = 0.0  # row f of A (entries right of the diagonal)
+        rows = fixed[:, None] - np.arange(1, u + 1)
+        cols = np.broadcast_to(np.arange(1, u + 1), rows.shape)
+        ok = rows >= 0
+        ab[rows[ok], cols[ok]] = 0.0  # row f of A (entries left of the diagonal)
         ab[fixed, :] = 0.0  # column f of A
-        ab[fixed, u] = 1.0
+        ab[fixed, 0] = 1.0
         rhs[:, fixed] = 0.0
-    dsc = 1.0 / np.sqrt(ab[:, u])
-    dpad = np.concatenate([np.ones(u), dsc])
+    dsc = 1.0 / np.sqrt(ab[:, 0])
+    dpad = np.ones(nv + u)
+    dpad[:nv] = dsc
+    step = dpad.strides[0]
+    ab *= np.lib.stride_tricks.as_strided(dpad, (nv, u + 1), (step, step), writeable=False)
     ab *= dsc[:, None]
-    ab *= np.lib.stride_tricks.sliding_window_view(dpad, u + 1)
-    rhs *= dsc[None, :]
-    chol, info = lapack.dpbtrf(ab.T, lower=0, overwrite_ab=1)
+    rhs *= dsc
+    chol, info = lapack.dpbtrf(ab.T, lower=1, overwrite_ab=1)
     if info != 0:
         raise MicroflightError(
             "order: the banded minimum-derivative system is not positive definite "
             f"(LAPACK dpbtrf info={info}); the problem is not determined"
         )
+    _lower_to_upper(chol.T, u)
     y, info = lapack.dpbtrs(chol, rhs.T, lower=0, overwrite_b=1)
     if info != 0 or not np.isfinite(y).all():
         raise MicroflightError(
@@ -190,6 +201,21 @@ def _banded_knot_solve(
             "disparate for double precision?)"
         )
     return y, dsc.reshape(n + 1, k)
+
+
+def _lower_to_upper(ab: np.ndarray, u: int) -> None:
+    """Lower band storage of ``L`` (C layout (nv, u+1), ``ab[j, o] = L[j + o, j]``) turned in
+    place into the upper storage of ``L^T`` (``ab[j, u - o] = L[j, j - o]``).
+
+    LAPACK's triangular band solves are faster in the upper storage (and its factorization in
+    the lower one); both factorizations give the same factor bit for bit.
+    """
+    nv = ab.shape[0]
+    for o in range((u + 1) // 2):
+        p = u - o
+        tmp = ab[:, o].copy()
+        ab[p:, o] = ab[: nv - p, p]
+        ab[o:, p] = tmp[: nv - o]
 
 
 #: Segments per block of the coefficient assembly: the temporaries stay in cache instead of
