@@ -235,15 +235,17 @@ def _coefficients_from_zt(
     out = np.empty((n, dim, 2 * m))
     size = min(CHUNK, n)
     q = np.empty((size, dim, 2 * m))
-    ap = np.empty((size, 1, m))
-    ap[:, 0, 0] = 1.0
+    apt = np.empty((m, size))  # alpha_i^r, one contiguous row per r
+    apt[0] = 1.0
     for s in range(0, n, CHUNK):
         e = min(s + CHUNK, n)
         c = e - s
         for r in range(1, m):
-            np.multiply(ap[:c, 0, r - 1], alpha[s:e], out=ap[:c, 0, r])
-        np.multiply(zt[s:e], ap[:c], out=q[:c, :, :m])
-        np.multiply(zt[s + 1 : e + 1], ap[:c], out=q[:c, :, m:])
+            np.multiply(apt[r - 1, :c], alpha[s:e], out=apt[r, :c])
+        # alpha_i^r repeated for every axis: the products below have no broadcast axis
+        ap = np.repeat(apt[:, :c].T, dim, axis=0).reshape(c, dim, m)
+        np.multiply(zt[s:e], ap, out=q[:c, :, :m])
+        np.multiply(zt[s + 1 : e + 1], ap, out=q[:c, :, m:])
         block = out[s:e].reshape(c * dim, 2 * m)
         np.matmul(q[:c].reshape(c * dim, 2 * m), bt, out=block)
         if offset is not None:
