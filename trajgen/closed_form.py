@@ -208,14 +208,22 @@ def _lower_to_upper(ab: np.ndarray, u: int) -> None:
     place into the upper storage of ``L^T`` (``ab[j, u - o] = L[j, j - o]``).
 
     LAPACK's triangular band solves are faster in the upper storage (and its factorization in
-    the lower one); both factorizations give the same factor bit for bit.
+    the lower one); both factorizations give the same factor bit for bit.  Row ``j`` of the
+    result reads rows ``j-u .. j`` only, so blocks of rows are done from the last one up, each
+    from a copy of itself (and the ``u`` rows above) that stays in cache.
     """
     nv = ab.shape[0]
-    for o in range((u + 1) // 2):
-        p = u - o
-        tmp = ab[:, o].copy()
-        ab[p:, o] = ab[: nv - p, p]
-        ab[o:, p] = tmp[: nv - o]
+    for end in range(nv, 0, -ROW_BLOCK):
+        start = max(end - ROW_BLOCK, 0)
+        base = max(start - u, 0)
+        src = ab[base:end].copy()
+        for o in range(u + 1):
+            lo = max(start, o)
+            ab[lo:end, u - o] = src[lo - o - base : end - o - base, o]
+
+
+#: Rows per block of the in-place band conversion (a few hundred kB: in cache).
+ROW_BLOCK = 8192
 
 
 #: Segments per block of the coefficient assembly: the temporaries stay in cache instead of
