@@ -77,7 +77,7 @@ def solve_hermite(spec: ProblemSpec) -> tuple[np.ndarray, np.ndarray]:
     """
     n, m, dim = spec.num_segments, spec.order, spec.dim
     h = np.diff(spec.times)
-    ts = float(np.mean(h))
+    ts = float(h.sum()) / n  # the mean, as np.mean computes it
     alpha = h / ts
     offset = spec.waypoints.mean(axis=0)
     w = spec.waypoints - offset
@@ -172,20 +172,17 @@ def _banded_knot_solve(
     ab = band.reshape(nv, u + 1)  # row j: the band column j (entry o holds A[j + o, j])
     e = spec.end_derivatives
     if e:
-        fixed = np.concatenate([np.arange(e), n * k + np.arange(e)])
-        rows = fixed[:, None] - np.arange(1, u + 1)
-        cols = np.broadcast_to(np.arange(1, u + 1), rows.shape)
-        ok = rows >= 0
-        ab[rows[ok], cols[ok]] = 0.0  # row f of A (entries left of the diagonal)
+        fixed = [*range(e), *range(n * k, n * k + e)]
+        above = [(f - o, o) for f in fixed for o in range(1, u + 1) if f >= o]
+        ab[[r for r, _ in above], [o for _, o in above]] = 0.0  # row f of A (left of diagonal)
         ab[fixed, :] = 0.0  # column f of A
         ab[fixed, 0] = 1.0
         rhs[:, fixed] = 0.0
     dsc = 1.0 / np.sqrt(ab[:, 0])
-    dpad = np.ones(nv + u)
-    dpad[:nv] = dsc
-    step = dpad.strides[0]
-    ab *= np.lib.stride_tricks.as_strided(dpad, (nv, u + 1), (step, step), writeable=False)
-    ab *= dsc[:, None]
+    for o in range(u + 1):  # A[j + o, j] * dsc[j + o] * dsc[j], one band column at a time
+        col = ab[: nv - o, o]
+        col *= dsc[o:]
+        col *= dsc[: nv - o]
     rhs *= dsc
     chol, info = lapack.dpbtrf(ab.T, lower=1, overwrite_ab=1)
     if info != 0:
