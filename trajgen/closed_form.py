@@ -133,42 +133,15 @@ def _banded_knot_solve(
     """Jacobi-scaled banded Cholesky solve; returns ``(y (nv, D) column-major, dsc (N+1, k))``
     with the knot derivatives ``z[:, 1:, j] = y[:, j].reshape(N+1, k) * dsc``.
 
-    The band is assembled without loops over its entries: the cost entries of every segment
-    (N, npairs) are mapped to the band entries of its two knots by two constant matrices.  The
-    right-hand side ``-K_FP w`` is a three-knot stencil (knot ``q`` couples to waypoints
-    ``q-1, q, q+1``) applied to the waypoints repeated once per slot, so every product runs
-    over whole contiguous rows.  LAPACK's lower band storage is used: its unblocked
-    factorization works on contiguous columns (measured: twice as fast as the upper one).
+    The band and the right-hand side are assembled by :func:`_assemble`.  LAPACK's lower band
+    storage is used: its unblocked factorization works on contiguous columns (measured: twice
+    as fast as the upper one).
     """
-    n, m, dim = spec.num_segments, spec.order, spec.dim
+    n, m = spec.num_segments, spec.order
     k = m - 1  # unknowns per knot
     u = 2 * k - 1  # half bandwidth
     nv = (n + 1) * k
-    band_left, band_right, rhs_left, rhs_right = _band_pattern(m)
-    # alpha^p for p = -1 .. 1-2m, one contiguous row each (products, no pow)
-    pwt = np.empty((2 * m - 1, n))
-    np.divide(1.0, alpha, out=pwt[0])
-    for p in range(1, 2 * m - 1):
-        np.multiply(pwt[p - 1], pwt[0], out=pwt[p])
-    pw = pwt.T
-    # band in LAPACK lower storage, column-major: C layout (knot, slot, band column)
-    band = np.empty((n + 1, k * (u + 1)))
-    np.matmul(pw, band_left, out=band[:-1])
-    band[-1] = 0.0
-    band[1:] += pw @ band_right
-    # right-hand side -K_FP [w_i, w_{i+1}] per segment, scattered to its two knots (axis,
-    # knot, slot) = column-major (nv, D); every product runs over whole rows of the waypoints
-    # repeated once per slot (the sums in the order of the segment-wise formula)
-    wq = np.repeat(w.T, k, axis=1)  # (D, nv): w[q, j] in every slot of knot q
-    first, last = wq[:, :-k], wq[:, k:]  # w_i, w_{i+1} at the slots of knot i
-    cl, cr = np.matmul(pw, rhs_left), np.matmul(pw, rhs_right)  # (2, N, k) each
-    rhs = np.empty((dim, nv))
-    np.multiply(first, cl[0].reshape(n * k), out=rhs[:, :-k])
-    rhs[:, :-k] += last * cr[0].reshape(n * k)
-    rhs[:, -k:] = 0.0
-    right = first * cl[1].reshape(n * k)
-    right += last * cr[1].reshape(n * k)
-    rhs[:, k:] += right
+    band, rhs = _assemble(alpha, w, m)
     ab = band.reshape(nv, u + 1)  # row j: the band column j (entry o holds A[j + o, j])
     e = spec.end_derivatives
     if e:
@@ -198,6 +171,47 @@ def _banded_knot_solve(
             "disparate for double precision?)"
         )
     return y, dsc.reshape(n + 1, k)
+
+
+def _assemble(alpha: np.ndarray, w: np.ndarray, m: int) -> tuple[np.ndarray, np.ndarray]:
+    """Band (N+1, k*(2k)) in LAPACK lower storage, C layout (knot, slot, band column), and
+    right-hand side (D, nv) (= column-major (nv, D)) of the knot-derivative system.
+
+    No loops over band entries: the cost entries of every segment are mapped to the band
+    entries of its two knots by two constant matrices (:func:`_band_pattern`), and
+    ``-K_FP [w_i, w_{i+1}]`` is formed over whole rows of the waypoints repeated once per
+    slot, with the sums in the order of the segment-wise formula.  Segments are taken in
+    blocks of :data:`CHUNK`, so that the temporaries stay in cache.
+    """
+    n, dim, k = alpha.size, w.shape[1], m - 1
+    band_left, band_right, rhs_left, rhs_right = _band_pattern(m)
+    # alpha^p for p = -1 .. 1-2m, one contiguous row each (products, no pow)
+    pwt = np.empty((2 * m - 1, n))
+    np.divide(1.0, alpha, out=pwt[0])
+    for p in range(1, 2 * m - 1):
+        np.multiply(pwt[p - 1], pwt[0], out=pwt[p])
+    band = np.zeros((n + 1, band_left.shape[1]))
+    rhs = np.zeros((dim, (n + 1) * k))
+    wt = w.T
+    size = min(CHUNK, n)
+    part = np.empty((size, band_left.shape[1]))
+    cl, cr = np.empty((2, size, k)), np.empty((2, size, k))
+    t1, t2 = np.empty((dim, size * k)), np.empty((dim, size * k))
+    for s in range(0, n, CHUNK):
+        e = min(s + CHUNK, n)
+        c = e - s
+        pw = pwt[:, s:e].T
+        band[s:e] += np.matmul(pw, band_left, out=part[:c])
+        band[s + 1 : e + 1] += np.matmul(pw, band_right, out=part[:c])
+        wq = np.repeat(wt[:, s : e + 1], k, axis=1)  # w[q, j] in every slot of knot q
+        first, last = wq[:, :-k], wq[:, k:]  # w_i, w_{i+1} at the slots of knot i
+        np.matmul(pw, rhs_left, out=cl[:, :c])
+        np.matmul(pw, rhs_right, out=cr[:, :c])
+        for side in (0, 1):  # the slots of the segment's left knot, then of its right one
+            np.multiply(first, cl[side, :c].reshape(c * k), out=t1[:, : c * k])
+            t1[:, : c * k] += np.multiply(last, cr[side, :c].reshape(c * k), out=t2[:, : c * k])
+            rhs[:, (s + side) * k : (e + side) * k] += t1[:, : c * k]
+    return band, rhs
 
 
 def _lower_to_upper(ab: np.ndarray, u: int) -> None:
