@@ -331,3 +331,22 @@ def test_qp_with_free_end_derivatives_matches_closed_form():
     a = trajgen.min_jerk(w, t, end_derivatives=1)
     b = trajgen.min_jerk(w, t, end_derivatives=1, solver="osqp")
     assert b.cost(3) == pytest.approx(a.cost(3), rel=1e-8)
+
+
+@pytest.mark.parametrize("row_block,chunk", [(5, 1), (6, 2), (8, 4), (9, 5), (19, 6)])
+def test_closed_form_blocks_do_not_change_the_answer(monkeypatch, row_block, chunk):
+    """Blocks of rows (band conversion) and of segments (assembly, coefficients) that end
+    anywhere, including a last block shorter than the bandwidth, against the dense KKT."""
+    import trajgen.closed_form as cf
+
+    rng = np.random.default_rng(11)
+    w, t = random_problem(rng, 6, 3)  # 7 knots x 3 unknowns = 21 band rows
+    whole = trajgen.min_snap(w, t)
+    monkeypatch.setattr(cf, "ROW_BLOCK", row_block)
+    monkeypatch.setattr(cf, "CHUNK", chunk)
+    traj = trajgen.min_snap(w, t)
+    cost, evaluate = dense_reference(w, t, 4, 7, 6, 3)
+    assert traj.cost(4) == pytest.approx(cost, rel=1e-8)
+    tt = np.linspace(t[0], t[-1], 41)
+    np.testing.assert_allclose(traj(tt), evaluate(tt), atol=1e-7 * np.abs(w).max())
+    np.testing.assert_allclose(traj.coefficients, whole.coefficients, rtol=0, atol=1e-12)

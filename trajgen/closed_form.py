@@ -228,7 +228,7 @@ def _lower_to_upper(ab: np.ndarray, u: int) -> None:
         start = max(end - ROW_BLOCK, 0)
         base = max(start - u, 0)
         src = ab[base:end].copy()
-        for o in range(u + 1):
+        for o in range(min(u, end - 1) + 1):  # rows j >= o only
             lo = max(start, o)
             ab[lo:end, u - o] = src[lo - o - base : end - o - base, o]
 
