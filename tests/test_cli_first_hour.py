@@ -519,6 +519,10 @@ def test_also_fly_log_wind_and_gains(tmp_path):
     gains = load_gains(_write(tmp_path, "g.json", '{"kp": [0.002, 0.002, 0.002]}'),
                        default_gains(plant.bee_plus_plus()))
     assert tuple(gains.kp) == (0.002, 0.002, 0.002)
+    from experiments.cli import UserError
+
+    with pytest.raises(UserError, match="--gains: no such file"):  # was a bare OSError
+        load_gains(tmp_path / "missing.json", default_gains(plant.bee_plus_plus()))
     one_line_error(cli("fly", "hover", "--gains", _write(tmp_path, "b.json", '{"kpp": 1}')),
                    "unknown field")
     one_line_error(cli("fly", "hover", "--latency", "-1"), "--latency: must be")

@@ -255,17 +255,12 @@ def load_gains(path: Path | None, default):
     Raises
     ------
     UserError
-        A file that is not JSON, not an object, or names a field ``default`` lacks.
+        A missing file, one that is not JSON or not an object (:func:`read_gains_file`), or
+        one that names a field ``default`` lacks.
     """
     if path is None:
         return None
-    try:
-        data = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise UserError(f"--gains: {path}, line {exc.lineno}: not valid JSON ({exc.msg})") \
-            from None
-    if not isinstance(data, dict):
-        raise UserError(f"--gains: {path} must hold a JSON object of gain fields")
+    data = read_gains_file(path)
     try:
         return default.replace(**data)
     except (TypeError, ValueError) as exc:
