@@ -61,3 +61,29 @@ def finite_vector(name: str, value: Any, n: int) -> np.ndarray:
     if not np.all(np.isfinite(arr)):
         raise MicroflightError(f"{name} contains non-finite values: {arr}")
     return arr
+
+
+def checked_initial_state(initial_state: Any, y0: Any, r0: Any) -> np.ndarray:
+    """A controller's ``initial_state(y0, r0)`` from its CasADi ``Function('initial_state',
+    [y0, r0], [xc0])``, with both inputs checked by :func:`finite_vector` first (the shared body
+    of the controllers' ``initial_state`` methods).
+
+    Parameters
+    ----------
+    initial_state : casadi.Function
+        The controller's initial-state function.
+    y0 : (16,) array_like
+        First measurement (:mod:`plant.signals` layout).
+    r0 : (22,) array_like
+        First reference sample.
+
+    Returns
+    -------
+    ndarray
+        The flat initial controller state.
+    """
+    from plant.signals import MEAS_DIM, REF_DIM
+
+    y0 = finite_vector("y0", y0, MEAS_DIM)
+    r0 = finite_vector("r0", r0, REF_DIM)
+    return np.asarray(initial_state(y0, r0), dtype=float).ravel()

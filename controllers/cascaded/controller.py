@@ -31,7 +31,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from controllers._guards import all_finite, finite_vector, nan_unless
+from controllers._guards import all_finite, checked_initial_state, nan_unless
 from controllers.cascaded import gains as _gains
 from controllers.cascaded.attitude import (
     attitude_error,
@@ -242,9 +242,7 @@ class BeeCascaded:
         Raises :class:`microflight.MicroflightError` for a malformed or non-finite ``y0`` or
         ``r0``.
         """
-        y0 = finite_vector("y0", y0, sg.MEAS_DIM)
-        r0 = finite_vector("r0", r0, sg.REF_DIM)
-        return np.asarray(self.initial_state_function()(y0, r0), dtype=float).ravel()
+        return checked_initial_state(self.initial_state_function(), y0, r0)
 
     def initial_state_function(self) -> ca.Function:
         """``Function('initial_state', [y0, r0], [xc0])``: the integral of eq. 4 starts at zero."""

@@ -46,7 +46,7 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from controllers._guards import all_finite, finite_vector, nan_unless
+from controllers._guards import all_finite, checked_initial_state, finite_vector, nan_unless
 from controllers.single_loop import estimates, laws, parametric
 from controllers.single_loop import gains as _gains
 from controllers.single_loop.gains import SingleLoopGains, default_gains
@@ -166,9 +166,7 @@ class SingleLoopAdaptive(parametric.ParametricStep, estimates.StateEstimates):
         Raises :class:`microflight.MicroflightError` for a malformed or non-finite ``y0`` or
         ``r0``.
         """
-        y0 = finite_vector("y0", y0, MEAS_DIM)
-        r0 = finite_vector("r0", r0, REF_DIM)
-        return np.asarray(self._initial_state(y0, r0), dtype=float).ravel()
+        return checked_initial_state(self._initial_state, y0, r0)
 
     def initial_state_function(self) -> ca.Function:
         """``Function('initial_state', [y0, r0], [xc0])``: ``T_f`` at the thrust of the measured
