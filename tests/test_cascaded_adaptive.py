@@ -18,13 +18,13 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 import pytest
+from _adaptive_loop import closed_loop, evaluate, random_inputs
 
 import plant
 from controllers import CascadedAdaptive, SingleLoopAdaptive
 from controllers.cascaded_adaptive.gains import cascade_factors, latency_margins, lateral_axis_loop
 from controllers.single_loop.laws import lyapunov_function
-from plant.quaternion import quat_kinematics, rotation_matrix
-from plant.rigid_body import angular_acceleration, translational_acceleration
+from plant.quaternion import rotation_matrix
 from trajgen import references
 
 SX = ca.SX
@@ -39,63 +39,14 @@ class _HeldSetPoint(CascadedAdaptive):
 
 
 def _closed_loop():
+    """The laws along the plant with the attitude set-point ZD held constant (and Gamma' = 0
+    for the attitude loop, Sec. III-B)."""
     robot = plant.robobee()
-    ctrl = _HeldSetPoint(robot)
-    g = ctrl.gains
-    m, J = robot.mass, ca.DM(robot.inertia)
-    p, v, w, q = SX.sym("p", 3), SX.sym("v", 3), SX.sym("w", 3), SX.sym("q", 4)
-    Gam = SX.sym("Gamma")
-    a_true, tau_true = SX.sym("a", 3), SX.sym("tau_o", 3)
-    r, crackle = SX.sym("r", 22), SX.sym("crackle", 3)
-    xc_free = SX.sym("xc", ctrl.n_state - 1)
-    a_hat = xc_free[0:3]
-    xc = ca.vertcat(Gam + a_hat[0], xc_free)  # Gamma^ = Gamma
-    theta = ca.vertcat(g.thrust_lag, a_true, tau_true, 1e6, 1.0, 1.0, 1.0)
-    act = robot.actuator_function(parametric=True)
-    force0 = act(ca.vertcat(m * 9.81, 0, 0, 0), Gam, theta, m)[0]
-    acc = translational_acceleration(q, force0, SX.zeros(3), m)
-    y = ca.vertcat(p, v, acc, q, w)
-    d = ctrl._laws(xc, y, r)
-    u = ca.vertcat(m * d["T_c"], d["tau_c"])
-    _, torque, dGam, _ = act(u, Gam, theta, m)
-    wdot = angular_acceleration(J, ca.inv(J), w, torque)
-    Z = ca.vertcat(p, v, q, w, Gam, a_hat, r)
-    # The reference moves consistently (its derivatives are its next entries); the attitude
-    # set-point ZD is held constant; Gamma' = 0 for the attitude loop (Sec. III-B).
-    rdot = ca.vertcat(r[3:15], crackle, SX.zeros(7))
-    Zd_full = ca.vertcat(v, acc, quat_kinematics(q, w), wdot, dGam, d["a_dot"], rdot)
-    Zd_lat = ca.vertcat(v, acc, quat_kinematics(q, w), wdot, 0, d["a_dot"], rdot)
-    sym = dict(p=p, v=v, w=w, q=q, Gam=Gam, a=a_true, tau=tau_true, r=r, crackle=crackle,
-               xc=xc_free, zd=ZD)
-    return robot, ctrl, d, Z, Zd_full, Zd_lat, sym, a_hat
+    return closed_loop(robot, _HeldSetPoint(robot), zd=ZD)
 
 
 def _inputs(rng, sym, exact_predictor=False):
-    qq = np.array([1.0, *np.clip(0.2 * rng.standard_normal(3), -0.3, 0.3)])
-    qq /= np.linalg.norm(qq)
-    zd = np.array([*(0.3 * rng.standard_normal(2)), 1.0])
-    vals = {"p": 0.05 * rng.standard_normal(3), "v": 0.3 * rng.standard_normal(3),
-            "w": 3.0 * rng.standard_normal(3), "q": qq, "Gam": 9.81 * (1 + 0.2 * rng.random()),
-            "a": np.array([0.5, 0.03, -0.02]) * (1 + rng.standard_normal(3)),
-            "tau": 1e-7 * rng.standard_normal(3), "r": 0.1 * rng.standard_normal(22),
-            "crackle": rng.standard_normal(3), "zd": zd / np.linalg.norm(zd)}
-    vals["r"][18] = 0.0
-    xc = np.zeros(sym["xc"].numel())
-    xc[0:3] = vals["a"] + np.array([0.2, 0.01, 0.01]) * rng.standard_normal(3)
-    xc[3:6] = vals["tau"] + 5e-8 * rng.standard_normal(3)
-    xc[6:] = rng.standard_normal(xc.size - 6)
-    if exact_predictor:  # f^2(q) = W a with W random and invertible
-        W = np.eye(3) * np.array([-1.0, 9.8, -9.8]) + 0.3 * rng.standard_normal((3, 3))
-        xc[6 + 12 + 3:6 + 24] = W.ravel(order="F")
-        xc[6 + 12:6 + 15] = W @ vals["a"]
-    vals["xc"] = xc
-    return vals
-
-
-def _evaluate(exprs, sym, vals):
-    keys = list(sym)
-    f = ca.Function("f", [sym[k] for k in keys], exprs)
-    return [np.asarray(o, dtype=float) for o in f(*[vals[k] for k in keys])]
+    return random_inputs(rng, sym, exact_predictor=exact_predictor, set_point=True)
 
 
 @pytest.fixture(scope="module")
@@ -116,7 +67,7 @@ def test_inner_loop_identity_has_no_misalignment_term(loop):
     rng = np.random.default_rng(11)
     for _ in range(20):
         vals = _inputs(rng, sym)
-        L, R = _evaluate([lhs, rhs], sym, vals)
+        L, R = evaluate([lhs, rhs], sym, vals)
         assert np.allclose(L, R, rtol=1e-8, atol=1e-9 * (1 + np.abs(vals["w"]).max() ** 2))
 
 
@@ -135,7 +86,7 @@ def test_lyapunov_rate_eq28_with_held_set_point(loop):
              - ca.dot(a_til, ca.DM(g.delta) * a_til))
     rng = np.random.default_rng(12)
     for _ in range(20):
-        L, R = _evaluate([vdot, claim], sym, _inputs(rng, sym, exact_predictor=True))
+        L, R = evaluate([vdot, claim], sym, _inputs(rng, sym, exact_predictor=True))
         assert R <= 0
         assert np.allclose(L, R, rtol=1e-6), (L, R)
 

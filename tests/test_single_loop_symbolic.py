@@ -20,12 +20,13 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 import pytest
+from _adaptive_loop import closed_loop, evaluate, random_inputs
 
 import plant
 from controllers.single_loop import SingleLoopAdaptive
 from controllers.single_loop.laws import composite_cross_term_matrix, lyapunov_function
-from plant.quaternion import quat_kinematics, rotation_matrix
-from plant.rigid_body import angular_acceleration, translational_acceleration
+from plant.quaternion import rotation_matrix
+from plant.rigid_body import translational_acceleration
 
 SX = ca.SX
 
@@ -33,70 +34,11 @@ SX = ca.SX
 def _closed_loop(adaptive: bool):
     """Symbols, the controller quantities and the closed-loop derivatives (full and Gamma' = 0)."""
     robot = plant.robobee()
-    ctrl = SingleLoopAdaptive(robot, adaptive=adaptive)
-    g = ctrl.gains
-    m, J = robot.mass, ca.DM(robot.inertia)
-    p, v, w, q = SX.sym("p", 3), SX.sym("v", 3), SX.sym("w", 3), SX.sym("q", 4)
-    Gam = SX.sym("Gamma")
-    a_true, tau_true = SX.sym("a", 3), SX.sym("tau_o", 3)
-    r, crackle = SX.sym("r", 22), SX.sym("crackle", 3)
-    n = ctrl.n_state
-    xc_free = SX.sym("xc", n - 1)
-    a_hat = xc_free[0:3] if adaptive else ca.DM(g.a0)
-    # Controller thrust model equal to the plant's: Gamma^ = T_f - T^_o = Gamma.
-    xc = ca.vertcat(Gam + a_hat[0], xc_free)
-    # Plant: RoboBee actuator (limits far away) and rigid body.
-    theta = ca.vertcat(g.thrust_lag, a_true, tau_true, 1e6, 1.0, 1.0, 1.0)
-    act = robot.actuator_function(parametric=True)
-    force0 = act(ca.vertcat(m * 9.81, 0, 0, 0), Gam, theta, m)[0]
-    acc = translational_acceleration(q, force0, SX.zeros(3), m)
-    y = ca.vertcat(p, v, acc, q, w)
-    d = ctrl._laws(xc, y, r)
-    u = ca.vertcat(m * d["T_c"], d["tau_c"])
-    _, torque, dGam, _ = act(u, Gam, theta, m)
-    wdot = angular_acceleration(J, ca.inv(J), w, torque)
-    rdot = ca.vertcat(r[3:15], crackle, SX.zeros(7))
-    a_dot = d["a_dot"] if adaptive else SX.zeros(3)
-    Z = ca.vertcat(p, v, q, w, Gam, xc_free[0:3] if adaptive else SX.zeros(0), r)
-    Zd_full = ca.vertcat(v, acc, quat_kinematics(q, w), wdot, dGam,
-                         a_dot if adaptive else SX.zeros(0), rdot)
-    Zd_lat = ca.vertcat(v, acc, quat_kinematics(q, w), wdot, 0,
-                        a_dot if adaptive else SX.zeros(0), rdot)
-    sym = dict(p=p, v=v, w=w, q=q, Gam=Gam, a=a_true, tau=tau_true, r=r, crackle=crackle,
-               xc=xc_free)
-    return robot, ctrl, d, Z, Zd_full, Zd_lat, sym, a_hat
+    return closed_loop(robot, SingleLoopAdaptive(robot, adaptive=adaptive))
 
 
 def _random_inputs(rng, sym, ctrl, W_exact=False, a_val=None):
-    qq = np.array([1.0, *np.clip(0.2 * rng.standard_normal(3), -0.3, 0.3)])
-    qq /= np.linalg.norm(qq)
-    vals = {
-        "p": 0.05 * rng.standard_normal(3), "v": 0.3 * rng.standard_normal(3),
-        "w": 3.0 * rng.standard_normal(3), "q": qq, "Gam": 9.81 * (1 + 0.2 * rng.random()),
-        "a": np.array([0.5, 0.03, -0.02]) * (1 + rng.standard_normal(3)),
-        "tau": 1e-7 * rng.standard_normal(3), "r": rng.standard_normal(22) * 0.1,
-        "crackle": rng.standard_normal(3),
-    }
-    vals["r"][18] = 0.0
-    if a_val is not None:
-        vals["a"] = a_val
-    xc = np.zeros(sym["xc"].numel())
-    if xc.size:
-        xc[0:3] = vals["a"] + np.array([0.2, 0.01, 0.01]) * rng.standard_normal(3)
-        xc[3:6] = vals["tau"] + 5e-8 * rng.standard_normal(3)
-        xc[6:] = rng.standard_normal(xc.size - 6)
-        if W_exact:  # second filter stage: W (random, invertible) and f^2(q) = W a
-            W = np.eye(3) * np.array([-1.0, 9.8, -9.8]) + 0.3 * rng.standard_normal((3, 3))
-            xc[6 + 12 + 3:6 + 24] = W.ravel(order="F")
-            xc[6 + 12:6 + 15] = W @ vals["a"]
-    vals["xc"] = xc
-    return vals
-
-
-def _evaluate(exprs, sym, vals):
-    keys = list(sym)
-    f = ca.Function("f", [sym[k] for k in keys], exprs)
-    return [np.asarray(o, dtype=float) for o in f(*[vals[k] for k in keys])]
+    return random_inputs(rng, sym, exact_predictor=W_exact, a_val=a_val)
 
 
 @pytest.fixture(scope="module")
@@ -124,7 +66,7 @@ def test_altitude_sliding_identity_eq15(adaptive_loop):
     rng = np.random.default_rng(0)
     for _ in range(20):
         vals = _random_inputs(rng, sym, ctrl)
-        L, Rv = _evaluate([lhs, rhs], sym, vals)
+        L, Rv = evaluate([lhs, rhs], sym, vals)
         assert np.allclose(L, Rv, rtol=1e-9, atol=1e-9 * (1 + abs(L).max()))
 
 
@@ -160,7 +102,7 @@ def test_lateral_sliding_identity_eq20(adaptive_loop):
     rng = np.random.default_rng(1)
     for _ in range(20):
         vals = _random_inputs(rng, sym, ctrl)
-        L, Rv = _evaluate([lhs, rhs], sym, vals)
+        L, Rv = evaluate([lhs, rhs], sym, vals)
         scale = 1e-9 * (1 + np.abs(vals["w"]).max() ** 2)
         assert np.allclose(L, Rv, rtol=1e-8, atol=scale), (L, Rv)
 
@@ -186,7 +128,7 @@ def test_lyapunov_derivative_eq28(adaptive_loop):
     rng = np.random.default_rng(2)
     for _ in range(20):
         vals = _random_inputs(rng, sym, ctrl, W_exact=True)
-        L, Rv = _evaluate([vdot, claim], sym, vals)
+        L, Rv = evaluate([vdot, claim], sym, vals)
         assert Rv <= 0
         assert np.allclose(L, Rv, rtol=1e-6), (L, Rv)
 
@@ -216,7 +158,7 @@ def test_non_adaptive_laws_sec3ab():
     for _ in range(20):
         vals = _random_inputs(rng, sym, ctrl, a_val=np.zeros(3))
         vals["tau"] = np.zeros(3)
-        L1, sg, L2, s = _evaluate([sg_dot, d["S_gamma"], vt_dot, st], sym, vals)
+        L1, sg, L2, s = evaluate([sg_dot, d["S_gamma"], vt_dot, st], sym, vals)
         assert np.allclose(L1, -g.k_gamma * sg, rtol=1e-9, atol=1e-9)
         assert np.allclose(L2, -np.dot(s.ravel(), g.k_tau * s.ravel()), rtol=1e-8, atol=1e-16)
 
