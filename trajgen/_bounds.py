@@ -123,17 +123,23 @@ def axis_bounds(
     return AxisBounds(limit, shift)
 
 
+def _by_order(degree: int, ab: AxisBounds, iv: Intervals):
+    """``(r, idx, seg, bern, samp)`` per bounded derivative order ``r`` that has intervals:
+    their indices in ``iv``, their segments and :func:`interval_rows` (the shared loop of
+    :func:`build_rows` and :func:`split_mask`)."""
+    for r in sorted(ab.limit):
+        idx = np.flatnonzero(iv.r == r)
+        if idx.size:
+            bern, samp = interval_rows(degree, r, iv.a[idx], iv.b[idx])
+            yield r, idx, iv.seg[idx], bern, samp
+
+
 def build_rows(
     smap: SegmentMap, degree: int, ab: AxisBounds, iv: Intervals
 ) -> tuple[sp.csr_matrix, np.ndarray, np.ndarray, np.ndarray]:
     """Rows ``-hl <= G x <= hu`` of the Bernstein bounds on ``iv`` and the interval of each row."""
     mats, hus, hls, owners = [], [], [], []
-    for r in sorted(ab.limit):
-        idx = np.flatnonzero(iv.r == r)
-        if idx.size == 0:
-            continue
-        bern, _ = interval_rows(degree, r, iv.a[idx], iv.b[idx])
-        seg = iv.seg[idx]
+    for r, idx, seg, bern, _ in _by_order(degree, ab, iv):
         vals = np.einsum("kpc,kcl->kpl", bern, smap.C[seg])  # (K, nr, nl)
         const = np.einsum("kpc,kc->kp", bern, smap.c0[seg]) + ab.shift[r]
         k, nr = vals.shape[:2]
@@ -164,12 +170,7 @@ def split_mask(smap: SegmentMap, degree: int, ab: AxisBounds, iv: Intervals, x: 
     bound)."""
     c = smap.coefficients(x)
     mask = np.zeros(iv.seg.size, dtype=bool)
-    for r in sorted(ab.limit):
-        idx = np.flatnonzero(iv.r == r)
-        if idx.size == 0:
-            continue
-        bern, samp = interval_rows(degree, r, iv.a[idx], iv.b[idx])
-        seg = iv.seg[idx]
+    for r, idx, seg, bern, samp in _by_order(degree, ab, iv):
         cs = c[seg]
         lim = ab.limit[r][seg]
         hull = np.abs(np.einsum("kpc,kc->kp", bern, cs) + ab.shift[r]).max(axis=1) / lim
