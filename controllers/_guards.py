@@ -13,7 +13,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 
 
 def all_finite(*xs: Any) -> Any:
@@ -57,9 +57,9 @@ def finite_vector(name: str, value: Any, n: int) -> np.ndarray:
     """
     arr = np.asarray(value, dtype=float).ravel()
     if arr.size != n:
-        raise MicroflightError(f"{name} must have {n} entries, got {arr.size}")
+        raise InvalidInput(f"{name} must have {n} entries, got {arr.size}")
     if not np.all(np.isfinite(arr)):
-        raise MicroflightError(f"{name} contains non-finite values: {arr}")
+        raise InvalidInput(f"{name} contains non-finite values: {arr}")
     return arr
 
 

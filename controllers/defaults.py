@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 
 __all__ = ["register_default_gains"]
 
@@ -39,6 +39,6 @@ def register_default_gains(controller_class: type, robot_class: type, gains: Any
     """
     register = getattr(controller_class, "register_default_gains", None)
     if not callable(register):
-        raise MicroflightError(f"controller_class: {controller_class!r} has no default-gains "
+        raise InvalidInput(f"controller_class: {controller_class!r} has no default-gains "
                                "table (a register_default_gains class method)")
     register(robot_class, gains)

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import control
 import numpy as np
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 
 #: Integrator-augmented double integrator, states ``[∫e, e, e']``, input acceleration.
 _A_PID = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 0.0]])
@@ -30,7 +30,7 @@ _B_PD = np.array([[0.0], [1.0]])
 def _positive(name: str, value: float) -> float:
     value = float(value)
     if not np.isfinite(value) or value <= 0:
-        raise MicroflightError(f"{name} must be a finite positive number, got {value!r}")
+        raise InvalidInput(f"{name} must be a finite positive number, got {value!r}")
     return value
 
 
@@ -77,7 +77,7 @@ def integral_pd_gains_place(mass: float, poles: np.ndarray) -> tuple[float, floa
     m = _positive("mass", mass)
     poles = np.asarray(poles)
     if poles.shape != (3,) or not np.all(np.isfinite(poles)) or np.any(poles.real >= 0):
-        raise MicroflightError(
+        raise InvalidInput(
             f"poles must be 3 finite poles in the open left half plane, got {poles}"
         )
     K = np.asarray(control.place(_A_PID, _B_PID, poles)).ravel()
@@ -104,7 +104,7 @@ def integral_pd_gains_lqr(
     m = _positive("mass", mass)
     q = np.asarray(q_weights, dtype=float)
     if q.shape != (3,) or np.any(~np.isfinite(q)) or np.any(q < 0):
-        raise MicroflightError(f"q_weights must be 3 finite non-negative numbers, got {q_weights}")
+        raise InvalidInput(f"q_weights must be 3 finite non-negative numbers, got {q_weights}")
     r = _positive("r_weight", r_weight)
     K, _, _ = control.lqr(_A_PID, _B_PID, np.diag(q), np.array([[r]]))
     ki, kp, kd = (m * np.asarray(K).ravel()).tolist()
@@ -206,7 +206,7 @@ def delayed_loop_check(
     K = np.asarray(K, dtype=float).reshape(B.shape[1], A.shape[0])
     dt = _positive("dt", dt)
     if not np.isfinite(delay) or delay < 0:
-        raise MicroflightError(f"delay must be finite and >= 0, got {delay!r}")
+        raise InvalidInput(f"delay must be finite and >= 0, got {delay!r}")
     sysd = control.c2d(control.ss(A, B, np.eye(A.shape[0]), 0), dt, "zoh")
     Ad, Bd = np.asarray(sysd.A), np.asarray(sysd.B)
     n_delay = int(np.ceil(delay / dt - 1e-9))

@@ -20,7 +20,7 @@ from experiments import metrics as M
 from experiments.conditions import FlightConditions, with_wind
 from experiments.flights import nominal_controller
 from experiments.registry import make_controller, make_robot
-from microflight import MicroflightError
+from microflight import InvalidInput
 
 
 @dataclass(frozen=True)
@@ -150,7 +150,7 @@ def frozen_gains(gains: Mapping[str, Any] | None) -> tuple[tuple[str, Any], ...]
     for name, value in sorted((gains or {}).items()):
         arr = np.asarray(value, dtype=float) if not isinstance(value, str) else None
         if arr is None or arr.ndim > 1 or not np.all(np.isfinite(arr)):
-            raise MicroflightError(f"gains: {name!r} must be a finite number or a list of them, "
+            raise InvalidInput(f"gains: {name!r} must be a finite number or a list of them, "
                                    f"got {value!r}")
         out.append((str(name), float(arr) if arr.ndim == 0 else tuple(float(x) for x in arr)))
     return tuple(out)
@@ -188,11 +188,11 @@ def spec_controller(robot: str, controller: str, gains: tuple[tuple[str, Any], .
     if key not in _GAINED:
         g0 = getattr(nominal, "gains", None)
         if g0 is None or not dataclasses.is_dataclass(g0):
-            raise MicroflightError(f"gains: controller {controller!r} has no gains dataclass")
+            raise InvalidInput(f"gains: controller {controller!r} has no gains dataclass")
         fields = {f.name for f in dataclasses.fields(g0)}
         unknown = sorted(k for k, _ in gains if k not in fields)
         if unknown:
-            raise MicroflightError(f"gains: controller {controller!r} has no gain field(s) "
+            raise InvalidInput(f"gains: controller {controller!r} has no gain field(s) "
                                    f"{unknown}; it has {', '.join(sorted(fields))}")
         changes = {k: v for k, v in gains}
         new = g0.replace(**changes) if hasattr(g0, "replace") else dataclasses.replace(
@@ -234,7 +234,7 @@ def perturbed_robot(name: str, perturbation: Sequence[tuple[str, float]] = ()):
             )
             continue
         if field_name not in {f.name for f in dataclasses.fields(robot)}:
-            raise MicroflightError(f"perturbation: robot {name!r} has no parameter {field_name!r}")
+            raise InvalidInput(f"perturbation: robot {name!r} has no parameter {field_name!r}")
         changes[field_name] = np.asarray(getattr(robot, field_name)) * factor
         if np.ndim(changes[field_name]) == 0:
             changes[field_name] = float(changes[field_name])

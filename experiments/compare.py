@@ -39,7 +39,7 @@ from experiments.conditions import FlightConditions, accepts_conditions, with_wi
 from experiments.flights import nominal_controller
 from experiments.paths import DEFAULT_SPEEDS, FAMILIES, family, trajectory_family
 from experiments.registry import controller_names, make_robot, robot_names
-from microflight import MicroflightError
+from microflight import InvalidInput, MicroflightError
 
 DEFAULT_SEEDS = (0, 1, 2)
 
@@ -49,10 +49,10 @@ def _latency_perturbation(robot_name: str, latency: float | None) -> tuple:
     if latency is None:
         return ()
     if not (math.isfinite(latency) and latency >= 0):
-        raise MicroflightError(f"latency: must be finite and >= 0 s, got {latency}")
+        raise InvalidInput(f"latency: must be finite and >= 0 s, got {latency}")
     nominal = make_robot(robot_name).sensing.latency
     if nominal <= 0:
-        raise MicroflightError(f"latency: robot {robot_name!r} has no nominal latency to scale")
+        raise InvalidInput(f"latency: robot {robot_name!r} has no nominal latency to scale")
     return (("latency", latency / nominal),)
 
 
@@ -191,7 +191,7 @@ def compare(
     controllers = (list(controller_names()) if controllers is None
                    else [registry.controller(c).name for c in controllers])
     if speeds is not None and trajectory is None:
-        raise MicroflightError("speeds: give a trajectory to fly at these speeds")
+        raise InvalidInput("speeds: give a trajectory to fly at these speeds")
     if families is None:
         families = () if trajectory is not None else tuple(FAMILIES)
     fams = [family(f) for f in families]
@@ -202,21 +202,21 @@ def compare(
         fams.append(own)
         extra[own.name] = own
     if not fams:
-        raise MicroflightError("families: nothing to fly; give a family or a trajectory")
+        raise InvalidInput("families: nothing to fly; give a family or a trajectory")
     levels = dict(levels or {})
     for k in levels:
         if k not in extra:
             family(k)
     seeds = tuple(int(s) for s in seeds)
     if not seeds:
-        raise MicroflightError("seeds: at least one seed is needed")
+        raise InvalidInput("seeds: at least one seed is needed")
     if not (math.isfinite(factor) and factor > 1):
-        raise MicroflightError(f"factor: must be a number above 1, got {factor}")
+        raise InvalidInput(f"factor: must be a number above 1, got {factor}")
     frozen = {}
     for c, g in (gains or {}).items():
         name = registry.controller(c).name
         if name not in controllers:
-            raise MicroflightError(f"gains: controller {c!r} is not compared "
+            raise InvalidInput(f"gains: controller {c!r} is not compared "
                                    f"({', '.join(controllers)})")
         frozen[name] = frozen_gains(g)
         for r in robots:  # a field the controller lacks is an error, not a skipped pair
@@ -228,7 +228,7 @@ def compare(
     if wind is not None:
         wind = tuple(float(w) for w in np.asarray(wind, dtype=float).reshape(-1))
         if len(wind) != 3 or not all(math.isfinite(w) for w in wind):
-            raise MicroflightError(f"wind: expected three finite numbers (m/s), got {wind}")
+            raise InvalidInput(f"wind: expected three finite numbers (m/s), got {wind}")
     pairs, skipped, baselines = flyable_pairs(robots, controllers, conditions, latency=latency,
                                               gains=frozen, wind=wind)
     for r, c in pairs:
@@ -247,7 +247,7 @@ def compare(
     ]
     if not specs:  # every pair skipped: say why instead of an empty table
         why = "; ".join(f"{r} / {c}: {w}" for r, c, w in skipped) or "no pair given"
-        raise MicroflightError(f"compare: nothing to fly ({why})")
+        raise InvalidInput(f"compare: nothing to fly ({why})")
     summaries = run_specs(specs, workers=workers, scheduler=scheduler, label="compare")
     agg = {(f.name, float(lv)): f.aggressiveness(lv)
            for f in fams for lv in levels.get(f.name, f.default_levels)}
@@ -276,5 +276,5 @@ def _as_trajectory(trajectory):
         return trajectory
     if isinstance(trajectory, str | Path):
         return PiecewisePolynomial.load(trajectory)
-    raise MicroflightError(f"trajectory: expected a PiecewisePolynomial or a file, got "
+    raise InvalidInput(f"trajectory: expected a PiecewisePolynomial or a file, got "
                            f"{type(trajectory).__name__}")

@@ -25,7 +25,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 
 __all__ = ["DISTURBANCES", "SENSING", "FlightConditions", "accepts_conditions", "with_wind"]
 
@@ -54,10 +54,10 @@ class FlightConditions:
 
     def __post_init__(self) -> None:
         if self.sensing not in SENSING:
-            raise MicroflightError(f"sensing: must be 'realistic' or 'ideal', not "
+            raise InvalidInput(f"sensing: must be 'realistic' or 'ideal', not "
                                    f"{self.sensing!r}")
         if self.disturbances not in DISTURBANCES:
-            raise MicroflightError(f"disturbances: must be 'lab' or 'none', not "
+            raise InvalidInput(f"disturbances: must be 'lab' or 'none', not "
                                    f"{self.disturbances!r}")
 
     @classmethod
@@ -79,10 +79,10 @@ class FlightConditions:
         """
         if conditions is not None:
             if not isinstance(conditions, FlightConditions):
-                raise MicroflightError(f"conditions: must be a FlightConditions, got "
+                raise InvalidInput(f"conditions: must be a FlightConditions, got "
                                        f"{type(conditions).__name__}")
             if sensing is not None or disturbances is not None:
-                raise MicroflightError("conditions: give conditions=FlightConditions(...) or "
+                raise InvalidInput("conditions: give conditions=FlightConditions(...) or "
                                        "sensing=/disturbances=, not both")
             return conditions
         return cls(sensing="realistic" if sensing is None else sensing,

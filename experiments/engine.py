@@ -43,7 +43,7 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
-from microflight import MicroflightError
+from microflight import FlightTimeout, InvalidInput, MicroflightError
 
 #: Seconds between two looks at the running tasks (completion, timeouts, Ctrl-C).
 POLL = 0.05
@@ -51,8 +51,6 @@ POLL = 0.05
 START_TOPIC = "microflight-task-start"
 
 
-class FlightTimeout(MicroflightError):
-    """A task ran longer than the job's per-task ``timeout`` and was cancelled."""
 
 
 def silence_dask() -> None:
@@ -76,7 +74,7 @@ def check_workers(workers: int | None) -> int:
     """
     n = (os.cpu_count() or 1) if workers is None else workers
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-        raise MicroflightError(f"workers: must be a whole number >= 1, got {workers!r}")
+        raise InvalidInput(f"workers: must be a whole number >= 1, got {workers!r}")
     return n
 
 
@@ -175,7 +173,7 @@ def client_for(workers: int, scheduler: str | None):
 
     if scheduler is not None:
         if not isinstance(scheduler, str) or "://" not in scheduler:
-            raise MicroflightError(f"scheduler: expected an address like tcp://host:8786, got "
+            raise InvalidInput(f"scheduler: expected an address like tcp://host:8786, got "
                                    f"{scheduler!r}")
         try:
             client = distributed.Client(scheduler, timeout="20s")
@@ -259,9 +257,9 @@ def run_tasks(
     """
     items = list(items)
     if timeout is not None and not (timeout > 0):
-        raise MicroflightError(f"timeout: must be positive seconds, got {timeout!r}")
+        raise InvalidInput(f"timeout: must be positive seconds, got {timeout!r}")
     if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
-        raise MicroflightError(f"retries: must be a whole number >= 0, got {retries!r}")
+        raise InvalidInput(f"retries: must be a whole number >= 0, got {retries!r}")
     n = check_workers(workers) if scheduler is None and client is None else None
     if not items:
         return

@@ -21,7 +21,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.ticker import NullFormatter
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 
 REF_COLOR = "tab:red"
 FLIGHT_COLOR = "tab:blue"
@@ -287,7 +287,7 @@ def save(fig, path) -> Path:
     if not path.suffix:
         path = path.with_suffix(".png")
     if path.is_dir():
-        raise MicroflightError(f"path: {path} is a folder; give a file name")
+        raise InvalidInput(f"path: {path} is a folder; give a file name")
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -8,7 +8,7 @@ from typing import Any
 import plant
 from experiments.conditions import FlightConditions
 from experiments.registry import make_controller, make_robot
-from microflight import MicroflightError
+from microflight import InvalidInput
 
 _CONTROLLERS: dict[tuple, object] = {}
 
@@ -77,7 +77,7 @@ def fly_seeds(
     """
     seeds = [int(s) for s in seeds]
     if not seeds:
-        raise MicroflightError("seeds: at least one seed is needed")
+        raise InvalidInput("seeds: at least one seed is needed")
     rb = make_robot(robot)
     kw = conditions.simulate_options(rb)
     if len(seeds) > 1:

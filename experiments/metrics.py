@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 from plant.signals import pointing_yaw, wrap_angle
 
 
@@ -33,7 +33,7 @@ def window(t: np.ndarray, t0: float | None = None, t1: float | None = None) -> n
     if t1 is not None:
         m &= t <= t1
     if not m.any():
-        raise MicroflightError(
+        raise InvalidInput(
             f"window [{t0}, {t1}] contains no sample of a flight of {t[-1]:.3f} s"
         )
     return m

@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 from plant.signals import REF_ACC, REF_YAW_ACC
 
 #: Length of every comparison flight (s).
@@ -96,7 +96,7 @@ class PathFamily:
             The family's level (maneuver time or frequency).
         """
         if not (math.isfinite(level) and level > 0):
-            raise MicroflightError(f"level: {self.name} levels must be positive, got {level}")
+            raise InvalidInput(f"level: {self.name} levels must be positive, got {level}")
         return self.builder(float(level))
 
     def aggressiveness(self, level: float, samples: int = 2000) -> float:
@@ -190,7 +190,7 @@ class _SpedUp:
         t = t.shifted(TRAJECTORY_PAD - float(t.times[0]))
         end = TRAJECTORY_PAD + t.duration
         if end > self.duration + 1e-9:
-            raise MicroflightError(f"level: speed {speed:g} is slower than the slowest speed this "
+            raise InvalidInput(f"level: speed {speed:g} is slower than the slowest speed this "
                                    "family was made for")
         return Path(t, self.duration, TRAJECTORY_PAD - 0.5, min(end + 0.5, self.duration))
 
@@ -212,14 +212,14 @@ def trajectory_family(traj, name: str = "trajectory",
     from trajgen import PiecewisePolynomial
 
     if not isinstance(traj, PiecewisePolynomial):
-        raise MicroflightError(f"trajectory: expected a trajgen.PiecewisePolynomial, got "
+        raise InvalidInput(f"trajectory: expected a trajgen.PiecewisePolynomial, got "
                                f"{type(traj).__name__}")
     if traj.dim not in (3, 4):
-        raise MicroflightError(f"trajectory: dimension {traj.dim}; a flight needs 3 (x, y, z) or "
+        raise InvalidInput(f"trajectory: dimension {traj.dim}; a flight needs 3 (x, y, z) or "
                                "4 (x, y, z, yaw)")
     speeds = tuple(float(v) for v in speeds)
     if not speeds or not all(math.isfinite(v) and v > 0 for v in speeds):
-        raise MicroflightError(f"speeds: must be positive numbers, got {speeds}")
+        raise InvalidInput(f"speeds: must be positive numbers, got {speeds}")
     duration = 2 * TRAJECTORY_PAD + traj.duration / min(speeds)
     return PathFamily(name, "speed factor (x the file's timing)", "higher",
                       tuple(sorted(speeds)), "position", _SpedUp(traj, duration))
@@ -234,6 +234,6 @@ def family(name: str) -> PathFamily:
         A key of :data:`FAMILIES`.
     """
     if name not in FAMILIES:
-        raise MicroflightError(f"family: unknown path family {name!r}; choose one of "
+        raise InvalidInput(f"family: unknown path family {name!r}; choose one of "
                                f"{', '.join(FAMILIES)}")
     return FAMILIES[name]

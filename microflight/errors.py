@@ -1,15 +1,34 @@
-"""The toolkit's error base."""
+"""The toolkit's error kinds.
+
+Every error the toolkit raises on purpose derives from :class:`MicroflightError`; the
+``microflight`` command turns exactly these into one line on stderr (exit status 2) and lets any
+other exception show as the bug it is. The kinds say what went wrong, so that a caller can catch
+one without the others: an ``except ValueError`` catches bad arguments (:class:`InvalidInput`),
+never a failed compile or a timed-out flight.
+"""
 
 from __future__ import annotations
 
-__all__ = ["MicroflightError"]
+__all__ = ["CompileError", "FlightTimeout", "InfeasibleError", "InvalidInput", "MicroflightError"]
 
 
-class MicroflightError(ValueError):
-    """Base of every error the toolkit raises on purpose.
+class MicroflightError(Exception):
+    """Base of every error the toolkit raises on purpose."""
 
-    It derives from :class:`ValueError` so that code written against the earlier releases (which
-    raised plain ``ValueError`` for bad input) keeps working. The ``microflight`` command turns
-    exactly these errors into one line on stderr (exit status 2) and lets any other exception
-    show as the bug it is.
-    """
+
+class InvalidInput(MicroflightError, ValueError):
+    """A bad argument: the message names the argument and what is wrong with it."""
+
+
+class InfeasibleError(MicroflightError):
+    """An optimization problem has no solution (infeasible bounds or a solver failure); the
+    message names the solver and its status."""
+
+
+class CompileError(MicroflightError, RuntimeError):
+    """A compiled block could not be built or loaded (compiler missing, failing or hanging,
+    cache directory unusable)."""
+
+
+class FlightTimeout(MicroflightError, TimeoutError):
+    """A task ran longer than its job's per-task ``timeout`` and was cancelled."""

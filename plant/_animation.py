@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 
 #: Suffixes and the writer each one uses.
 FORMATS = {".gif": "pillow", ".mp4": "ffmpeg"}
@@ -48,24 +48,24 @@ def _check(log, path, speed, fps) -> tuple[Path, str]:
     path = Path(path)
     writer = FORMATS.get(path.suffix.lower())
     if writer is None:
-        raise MicroflightError(f"path: an animation is written as {' or '.join(FORMATS)}, got "
+        raise InvalidInput(f"path: an animation is written as {' or '.join(FORMATS)}, got "
                                f"{str(path)!r}")
     for name, v in (("speed", speed), ("fps", fps)):
         if not (isinstance(v, int | float) and np.isfinite(v) and v > 0):
-            raise MicroflightError(f"{name} must be a positive number, got {v!r}")
+            raise InvalidInput(f"{name} must be a positive number, got {v!r}")
     if log.t.size < 2:
-        raise MicroflightError(f"the flight has {log.t.size} log sample(s); an animation needs 2")
+        raise InvalidInput(f"the flight has {log.t.size} log sample(s); an animation needs 2")
     if path.is_dir():
-        raise MicroflightError(f"path: {str(path)!r} is a directory")
+        raise InvalidInput(f"path: {str(path)!r} is a directory")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise MicroflightError(f"path: cannot create the folder of {str(path)!r} ({exc})") from None
+        raise InvalidInput(f"path: cannot create the folder of {str(path)!r} ({exc})") from None
     if writer == "ffmpeg":
         try:
             import imageio_ffmpeg  # noqa: F401
         except ImportError:
-            raise MicroflightError("path: an MP4 needs imageio-ffmpeg (pip install "
+            raise InvalidInput("path: an MP4 needs imageio-ffmpeg (pip install "
                                    "'microflight[video]'); a .gif needs nothing more") from None
     return path, writer
 
@@ -192,7 +192,7 @@ def animate(log, path, *, speed: float = 1.0, fps: float = 30, robot=None,
                 draw(i)
                 writer.grab_frame()
     except OSError as exc:
-        raise MicroflightError(f"path: cannot write {str(path)!r} ({exc})") from None
+        raise InvalidInput(f"path: cannot write {str(path)!r} ({exc})") from None
     finally:
         plt.close(fig)
     return path

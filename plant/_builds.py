@@ -14,7 +14,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 from plant import _closed_loop as cl
 from plant._compiled import CompileError, cached_external, compiler_available, warn_interpreted
 from plant._robot import Robot
@@ -76,7 +76,7 @@ def _use_compiled(compile_option) -> bool:
             return False
         return True
     if compile_option and not compiler_available():
-        raise MicroflightError("compile=True needs a C compiler (gcc or cc) on the PATH; "
+        raise InvalidInput("compile=True needs a C compiler (gcc or cc) on the PATH; "
                                "use compile=False or compile=None")
     return bool(compile_option)
 

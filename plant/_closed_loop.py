@@ -40,7 +40,7 @@ import dataclasses
 import casadi as ca
 import numpy as np
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 from plant import _disturbances as dist
 from plant import _sensing as sen
 from plant import rigid_body as rb
@@ -124,11 +124,11 @@ def input_symbols(sym, layout: ClosedLoopLayout, steps: int,
 def _sx_step(controller) -> ca.Function:
     f = controller.step_function()
     if not isinstance(f, ca.Function):
-        raise MicroflightError("controller.step_function() must return a casadi.Function")
+        raise InvalidInput("controller.step_function() must return a casadi.Function")
     if f.n_in() != 3 or f.n_out() != 2:
-        raise MicroflightError("controller step must be Function(xc, y, r) -> (xc_next, u)")
+        raise InvalidInput("controller step must be Function(xc, y, r) -> (xc_next, u)")
     if f.size1_in(1) != MEAS_DIM or f.size1_in(2) != REF_DIM or f.size1_out(1) != CMD_DIM:
-        raise MicroflightError(
+        raise InvalidInput(
             f"controller step sizes must be y ({MEAS_DIM}), r ({REF_DIM}) -> u ({CMD_DIM}); "
             f"got {f.size1_in(1)}, {f.size1_in(2)} -> {f.size1_out(1)}"
         )
@@ -156,11 +156,11 @@ def floor_contact(z_old, z_rb, floor: float):
 def _sx_parametric_step(controller) -> ca.Function:
     f = controller.parametric_step_function()
     if not isinstance(f, ca.Function) or f.n_in() != 4 or f.n_out() != 2:
-        raise MicroflightError("controller.parametric_step_function() must return a "
+        raise InvalidInput("controller.parametric_step_function() must return a "
                                "casadi.Function(xc, y, r, pc) -> (xc_next, u)")
     n_pc = np.asarray(controller.parameter_vector()).size
     if f.size1_in(3) != n_pc:
-        raise MicroflightError(f"controller.parameter_vector() has {n_pc} entries but its "
+        raise InvalidInput(f"controller.parameter_vector() has {n_pc} entries but its "
                                f"parametric step takes pc of size {f.size1_in(3)}")
     return f if f.is_a("SXFunction") else f.expand()
 
@@ -190,7 +190,7 @@ def build_closed_loop_step(robot, controller, sensing, parasitic: bool, substeps
     ctrl = _sx_parametric_step(controller) if parametric else _sx_step(controller)
     n_c = int(controller.n_state)
     if ctrl.size1_in(0) != n_c:
-        raise MicroflightError(f"controller.n_state = {n_c} but its step takes xc of size "
+        raise InvalidInput(f"controller.n_state = {n_c} but its step takes xc of size "
                                f"{ctrl.size1_in(0)}")
     n_a = robot.n_actuator_state
     n_ta = robot.actuator_parameters().size

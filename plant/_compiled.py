@@ -35,12 +35,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from microflight import MicroflightError
-
-
-class CompileError(MicroflightError):
-    """A compiled block could not be built or loaded (compiler missing, failing or hanging,
-    cache directory unusable)."""
+from microflight import CompileError, InvalidInput
 
 
 def compiler_available() -> bool:
@@ -86,7 +81,7 @@ def compile_timeout() -> float:
     except ValueError:
         value = -1.0
     if not value > 0:
-        raise MicroflightError(f"MICROFLIGHT_COMPILE_TIMEOUT must be a positive number of "
+        raise InvalidInput(f"MICROFLIGHT_COMPILE_TIMEOUT must be a positive number of "
                                f"seconds, got {text!r}")
     return value
 
@@ -350,7 +345,7 @@ def evaluate(f: ca.Function, args) -> list[np.ndarray]:
         if a.ndim == 1:
             a = a[:, None]
         if a.shape != (f.size1_in(i), f.size2_in(i)):
-            raise MicroflightError(f"argument {f.name_in(i)} has shape {a.shape}, expected "
+            raise InvalidInput(f"argument {f.name_in(i)} has shape {a.shape}, expected "
                                    f"{(f.size1_in(i), f.size2_in(i))}")
         a = np.ascontiguousarray(a.T)  # C order of the transpose = CasADi's column-major
         keep.append(a)

@@ -23,7 +23,7 @@ import dataclasses
 
 import numpy as np
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 from plant import parameters as P
 
 #: Fastest touchdown (m/s, downward) the floor absorbs; faster is a crash.  Neither paper gives
@@ -46,14 +46,14 @@ class Arena:
     def __post_init__(self) -> None:
         lo, hi = np.asarray(self.low, float), np.asarray(self.high, float)
         if lo.shape != (3,) or hi.shape != (3,) or not np.all(lo < hi):
-            raise MicroflightError(f"arena needs low < high, 3 numbers each; got {self.low}, "
+            raise InvalidInput(f"arena needs low < high, 3 numbers each; got {self.low}, "
                                    f"{self.high}")
 
     @classmethod
     def cube(cls, size: float) -> Arena:
         """A cube of edge ``size`` standing on the floor z = 0, centred on the n3 axis."""
         if not size > 0:
-            raise MicroflightError(f"arena size must be positive, got {size}")
+            raise InvalidInput(f"arena size must be positive, got {size}")
         return cls((-size / 2, -size / 2, 0.0), (size / 2, size / 2, size))
 
 

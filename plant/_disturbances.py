@@ -32,7 +32,7 @@ import math
 import casadi as ca
 import numpy as np
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 from plant import parameters as P
 
 #: Size of :meth:`Disturbances.vector`.
@@ -43,10 +43,10 @@ def _vec3(value, name: str) -> tuple[float, float, float]:
     try:
         v = np.broadcast_to(np.asarray(value, dtype=float), (3,))
     except (TypeError, ValueError):
-        raise MicroflightError(f"Disturbances.{name} must be a number or 3 numbers, got "
+        raise InvalidInput(f"Disturbances.{name} must be a number or 3 numbers, got "
                                f"{value!r}") from None
     if not np.all(np.isfinite(v)):
-        raise MicroflightError(f"Disturbances.{name} must be finite (a number or 3 numbers)")
+        raise InvalidInput(f"Disturbances.{name} must be finite (a number or 3 numbers)")
     return tuple(float(a) for a in v)
 
 
@@ -90,16 +90,16 @@ class Disturbances:
         for name in ("torque", "random_torque_std", "force", "wind"):
             object.__setattr__(self, name, _vec3(getattr(self, name), name))
         if min(self.random_torque_std) < 0:
-            raise MicroflightError("Disturbances.random_torque_std must be >= 0")
+            raise InvalidInput("Disturbances.random_torque_std must be >= 0")
         if not self.random_torque_time > 0:
-            raise MicroflightError("Disturbances.random_torque_time must be positive")
+            raise InvalidInput("Disturbances.random_torque_time must be positive")
         std_z = self.random_vertical_force_std
         if not (isinstance(std_z, int | float) and math.isfinite(std_z) and std_z >= 0):
-            raise MicroflightError("Disturbances.random_vertical_force_std must be a finite "
+            raise InvalidInput("Disturbances.random_vertical_force_std must be a finite "
                                    f"number >= 0 (N), got {std_z!r}")
         object.__setattr__(self, "random_vertical_force_std", float(std_z))
         if not (self.drag >= 0 and math.isfinite(self.drag)):
-            raise MicroflightError("Disturbances.drag must be finite and >= 0")
+            raise InvalidInput("Disturbances.drag must be finite and >= 0")
 
     @classmethod
     def none(cls) -> Disturbances:

@@ -16,7 +16,7 @@ import math
 import casadi as ca
 import numpy as np
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 from plant import _closed_loop as cl
 from plant import _sensing as sen
 from plant._builds import _block, _step_and_layout, _use_compiled
@@ -38,13 +38,13 @@ from plant.signals import CMD_DIM, REF_DIM
 def _check_controller(controller) -> None:
     for attr in ("step_function", "initial_state", "rate", "n_state"):
         if not hasattr(controller, attr):
-            raise MicroflightError(f"controller lacks '{attr}' (see plant.protocol.Controller)")
+            raise InvalidInput(f"controller lacks '{attr}' (see plant.protocol.Controller)")
     try:
         rate = float(controller.rate)
     except (TypeError, ValueError):
         rate = math.nan
     if not (rate > 0 and math.isfinite(rate)):
-        raise MicroflightError(f"controller.rate must be a positive, finite number of Hz, got "
+        raise InvalidInput(f"controller.rate must be a positive, finite number of Hz, got "
                                f"{controller.rate!r}")
 
 
@@ -62,18 +62,18 @@ def _rates(controller, sensing, opts: SimOptions, duration: float):
     rate = float(controller.rate)
     ratio = rate / sensing.rate
     if not sensing.ideal and abs(ratio - round(ratio)) > 1e-9:
-        raise MicroflightError(f"controller rate {rate} Hz is not a multiple of the capture rate "
+        raise InvalidInput(f"controller rate {rate} Hz is not a multiple of the capture rate "
                                f"{sensing.rate} Hz")
     n_inner = rate / opts.log_rate
     if abs(n_inner - round(n_inner)) > 1e-9:
-        raise MicroflightError(
+        raise InvalidInput(
             f"log_rate {opts.log_rate} Hz must divide the controller rate {rate} Hz"
         )
     n_inner = int(round(n_inner))
     if not (duration > 0 and math.isfinite(duration)):
-        raise MicroflightError(f"duration must be positive and finite, got {duration}")
+        raise InvalidInput(f"duration must be positive and finite, got {duration}")
     if duration * opts.log_rate < 1 - 1e-9:
-        raise MicroflightError(
+        raise InvalidInput(
             f"log_rate {opts.log_rate:g} Hz logs no sample in a {duration:g}-s flight "
             f"(log_rate x duration must be >= 1): raise log_rate to at least "
             f"{1 / duration:g} Hz or fly longer")
@@ -84,14 +84,14 @@ def _rates(controller, sensing, opts: SimOptions, duration: float):
 def _reference_samples(reference, t: np.ndarray) -> np.ndarray:
     for attr in ("reference_samples", "initial_position", "initial_yaw"):
         if not hasattr(reference, attr):
-            raise MicroflightError(f"reference lacks '{attr}()' (needs reference_samples(t), "
+            raise InvalidInput(f"reference lacks '{attr}()' (needs reference_samples(t), "
                                    "initial_position(), initial_yaw())")
     R = np.asarray(reference.reference_samples(t), dtype=float)
     if R.shape != (t.size, REF_DIM):
-        raise MicroflightError(f"reference.reference_samples(t) must be ({t.size}, {REF_DIM}), "
+        raise InvalidInput(f"reference.reference_samples(t) must be ({t.size}, {REF_DIM}), "
                                f"got {R.shape}")
     if not np.all(np.isfinite(R)):
-        raise MicroflightError("reference.reference_samples(t) returned non-finite values")
+        raise InvalidInput("reference.reference_samples(t) returned non-finite values")
     return R
 
 
@@ -105,14 +105,14 @@ def _initial_rigid_body(reference, opts: SimOptions) -> np.ndarray:
         att = (0.0, 0.0, float(reference.initial_yaw()))
     size = np.size(att) if np.ndim(att) == 1 else 0
     if size not in (3, 4):
-        raise MicroflightError(f"initial_attitude must be (3,) Euler angles or a (4,) quaternion, "
+        raise InvalidInput(f"initial_attitude must be (3,) Euler angles or a (4,) quaternion, "
                                f"got shape {np.shape(att)}")
     att = option_vector("initial_attitude", att, size)
     if size == 3:
         q0 = np.array(ca.evalf(quat_from_euler_zyx(*att))).ravel()
     else:
         if abs(np.linalg.norm(att) - 1.0) > 1e-6:
-            raise MicroflightError(f"initial_attitude: a quaternion must have unit norm, got norm "
+            raise InvalidInput(f"initial_attitude: a quaternion must have unit norm, got norm "
                                    f"{np.linalg.norm(att):.6g}")
         q0 = att
     return state_vector(p0, v0, q0, w0)
@@ -138,7 +138,7 @@ def initial_closed_loop_state(robot: Robot, controller, x_rb: np.ndarray, r0: np
         y0 = s0[sen.POSE_DIM * sensing.delay_samples:]
     xc0 = np.asarray(controller.initial_state(y0, r0), float).reshape(-1)
     if xc0.size != int(controller.n_state):
-        raise MicroflightError(f"controller.initial_state returned {xc0.size} values, n_state is "
+        raise InvalidInput(f"controller.initial_state returned {xc0.size} values, n_state is "
                                f"{controller.n_state}")
     return np.concatenate([x_rb, robot.hover_actuator_state(), d0, [0.0], u0, s0, xc0])
 
@@ -194,7 +194,7 @@ def _guard_memory(layout, n_inner: int, n_log: int, flights: int, opts: SimOptio
 
 def _prepare(robot, controller, reference, duration, seed, opts: SimOptions, flights: int = 1):
     if not isinstance(robot, Robot):
-        raise MicroflightError(f"robot must be a plant.Robot, got {type(robot).__name__}")
+        raise InvalidInput(f"robot must be a plant.Robot, got {type(robot).__name__}")
     _check_controller(controller)
     sensing = sen.resolve_sensing(opts.sensing, robot.sensing)
     duration = check_duration(duration)

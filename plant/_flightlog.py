@@ -13,7 +13,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 from plant._compiled import evaluate
 from plant.quaternion import euler_zyx
 from plant.signals import wrap_angle
@@ -144,7 +144,7 @@ class FlightLog:
         hi = np.inf if t1 is None else t1
         m = (self.t >= lo - 1e-12) & (self.t <= hi + 1e-12)
         if not np.any(m):
-            raise MicroflightError(f"no log samples in the window [{t0}, {t1}] (log covers "
+            raise InvalidInput(f"no log samples in the window [{t0}, {t1}] (log covers "
                                    f"{self.t[:1]}..{self.t[-1:]} s)")
         return m
 
@@ -200,7 +200,7 @@ class FlightLog:
         A folder is refused."""
         path = Path(path)
         if path.is_dir():
-            raise MicroflightError(f"path: {path} is a folder; give a file name such as "
+            raise InvalidInput(f"path: {path} is a folder; give a file name such as "
                                    f"{path / 'flight.csv'}")
         cols = [("t", self.t[:, None])]
         for name, arr, labels in (
@@ -223,7 +223,7 @@ class FlightLog:
         path written (``.npz`` appended when ``path`` lacks it).  A folder is refused."""
         path = Path(path)
         if path.is_dir():
-            raise MicroflightError(f"path: {path} is a folder; give a file name such as "
+            raise InvalidInput(f"path: {path} is a folder; give a file name such as "
                                    f"{path / 'flight.npz'}")
         meta = np.array([repr(dict(crashed=self.crashed, crash_reason=self.crash_reason,
                                    robot_name=self.robot_name,

@@ -19,7 +19,7 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 from plant._disturbances import Disturbances
 from plant._sensing import Sensing
 from plant.rigid_body import rigid_body_parameters
@@ -68,11 +68,11 @@ class Robot:
         object.__setattr__(self, "inertia", np.array(self.inertia, dtype=float))
         rigid_body_parameters(self.mass, self.inertia)  # validates
         if not self.controller_rate > 0:
-            raise MicroflightError(f"controller_rate must be positive, got {self.controller_rate}")
+            raise InvalidInput(f"controller_rate must be positive, got {self.controller_rate}")
         if not self.short_name:
             object.__setattr__(self, "short_name", str(self.name).lower())
         if self.arena is not None and not isinstance(self.arena, Disturbances):
-            raise MicroflightError(f"arena must be a plant.Disturbances or None, got "
+            raise InvalidInput(f"arena must be a plant.Disturbances or None, got "
                                    f"{type(self.arena).__name__}")
 
     def arena_disturbances(self) -> Disturbances:
@@ -84,7 +84,7 @@ class Robot:
             :attr:`arena`; a robot without one raises :class:`microflight.MicroflightError`.
         """
         if self.arena is None:
-            raise MicroflightError(
+            raise InvalidInput(
                 f"robot: {self.name!r} ({type(self).__name__}) has no arena disturbance model; "
                 "give it one (arena=plant.Disturbances(...)) or fly with disturbances='none'")
         return self.arena
@@ -212,10 +212,10 @@ class Robot:
             tmax = float(self.max_thrust)  # type: ignore[attr-defined]
             taumax = np.asarray(self.max_torque, dtype=float).reshape(3)
         except (AttributeError, TypeError, ValueError) as exc:
-            raise MicroflightError(f"robot: needs max_thrust and max_torque (3,) ({exc})") from None
+            raise InvalidInput(f"robot: needs max_thrust and max_torque (3,) ({exc})") from None
         if not (np.isfinite(tmax) and tmax > 0 and np.all(np.isfinite(taumax))
                 and np.all(taumax > 0)):
-            raise MicroflightError("robot: max_thrust and max_torque must be positive and finite")
+            raise InvalidInput("robot: max_thrust and max_torque must be positive and finite")
         return ActuatorSignals(
             values=ca.vertcat(thrust, torque), lower=np.array([0.0, *(-taumax)]),
             upper=np.array([tmax, *taumax]),
@@ -246,10 +246,10 @@ class ActuatorSignals:
         hi = np.asarray(self.upper, dtype=float).ravel()
         m = int(self.values.numel())
         if lo.shape != (m,) or hi.shape != (m,) or len(self.names) != m:
-            raise MicroflightError(f"ActuatorSignals: values, lower, upper and names must all "
+            raise InvalidInput(f"ActuatorSignals: values, lower, upper and names must all "
                                    f"have {m} entries")
         if not np.all(hi > lo):
-            raise MicroflightError("ActuatorSignals: every upper bound must exceed its lower one")
+            raise InvalidInput("ActuatorSignals: every upper bound must exceed its lower one")
         object.__setattr__(self, "lower", lo)
         object.__setattr__(self, "upper", hi)
         object.__setattr__(self, "names", tuple(self.names))

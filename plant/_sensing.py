@@ -28,7 +28,7 @@ import math
 
 import casadi as ca
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 from plant import parameters as P
 from plant.quaternion import quat_conjugate, quat_multiply
 from plant.signals import MEAS_DIM
@@ -74,21 +74,21 @@ class Sensing:
         for name in ("rate", "velocity_cutoff", "acceleration_cutoff", "angular_velocity_cutoff"):
             v = getattr(self, name)
             if not (v > 0 and math.isfinite(v)):
-                raise MicroflightError(f"Sensing.{name} must be positive and finite, got {v}")
+                raise InvalidInput(f"Sensing.{name} must be positive and finite, got {v}")
         for name in ("latency", "position_noise", "attitude_noise"):
             v = getattr(self, name)
             if not (v >= 0 and math.isfinite(v)):
-                raise MicroflightError(f"Sensing.{name} must be finite and >= 0, got {v}")
+                raise InvalidInput(f"Sensing.{name} must be finite and >= 0, got {v}")
         if self.ideal:
             return
         if self.latency > MAX_LATENCY:
-            raise MicroflightError(
+            raise InvalidInput(
                 f"Sensing.latency is in seconds: {self.latency:g} s is above the "
                 f"{MAX_LATENCY:g}-s limit (did you mean {self.latency:g} ms = "
                 f"{self.latency / 1000:g} s?)")
         n_d = round(self.latency * self.rate)
         if n_d > MAX_DELAY_SAMPLES:
-            raise MicroflightError(
+            raise InvalidInput(
                 f"Sensing: latency {self.latency:g} s at rate {self.rate:g} Hz is a delay line of "
                 f"{n_d} samples, above {MAX_DELAY_SAMPLES} (latency is in s, rate in Hz; "
                 f"each sample is 7 states of the closed loop)")
@@ -124,7 +124,7 @@ def resolve_sensing(sensing, default: Sensing) -> Sensing:
         return default
     if sensing == "ideal":
         return Sensing.perfect()
-    raise MicroflightError(f"sensing must be 'realistic', 'ideal' or a Sensing, got {sensing!r}")
+    raise InvalidInput(f"sensing must be 'realistic', 'ideal' or a Sensing, got {sensing!r}")
 
 
 def small_rotation(rotvec):

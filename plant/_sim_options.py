@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 from plant._crash import Arena
 from plant._disturbances import Disturbances
 
@@ -77,12 +77,12 @@ def make_options(options: dict) -> SimOptions:
     names = {f.name for f in dataclasses.fields(SimOptions)}
     bad = sorted(set(options) - names)
     if bad:
-        raise MicroflightError(f"unknown simulate option(s) {bad}; known: {sorted(names)}")
+        raise InvalidInput(f"unknown simulate option(s) {bad}; known: {sorted(names)}")
     opts = SimOptions(**options)
     if not isinstance(opts.disturbances, Disturbances):
-        raise MicroflightError("disturbances must be a plant.Disturbances")
+        raise InvalidInput("disturbances must be a plant.Disturbances")
     if not (isinstance(opts.plant_substeps, int) and opts.plant_substeps >= 1):
-        raise MicroflightError(
+        raise InvalidInput(
             f"plant_substeps must be an integer >= 1, got {opts.plant_substeps!r}"
         )
     try:
@@ -90,11 +90,11 @@ def make_options(options: dict) -> SimOptions:
     except (TypeError, ValueError):
         log_rate = math.nan
     if not (log_rate > 0 and math.isfinite(log_rate)):
-        raise MicroflightError(f"log_rate must be a positive, finite number of Hz, got "
+        raise InvalidInput(f"log_rate must be a positive, finite number of Hz, got "
                                f"{opts.log_rate!r}")
     if opts.memory_limit is not None and not (isinstance(opts.memory_limit, int | float)
                                               and opts.memory_limit > 0):
-        raise MicroflightError(f"memory_limit must be a positive number of bytes, got "
+        raise InvalidInput(f"memory_limit must be a positive number of bytes, got "
                                f"{opts.memory_limit!r}")
     resolve_arena(opts.arena)
     return opts
@@ -150,7 +150,7 @@ def check_memory(need: float, what: str, ways: str, option: float | None = None)
     ``what``, the limit and ``ways`` out."""
     limit, source = memory_limit(option)
     if need > limit:
-        raise MicroflightError(f"{what}, above the limit of {limit / 1e9:.3g} GB ({source}): "
+        raise InvalidInput(f"{what}, above the limit of {limit / 1e9:.3g} GB ({source}): "
                                f"{ways}")
 
 
@@ -159,14 +159,14 @@ def resolve_arena(value: object) -> Arena:
     if isinstance(value, Arena):
         return value
     if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-        raise MicroflightError(f"arena must be a plant.Arena or a cube edge (m), got {value!r}")
+        raise InvalidInput(f"arena must be a plant.Arena or a cube edge (m), got {value!r}")
     return Arena.cube(float(value))
 
 
 def seeded_generator(seed: object) -> np.random.Generator:
     """``numpy.random.default_rng(seed)`` for a non-negative integer seed; ValueError else."""
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-        raise MicroflightError(f"seed must be a non-negative integer, got {seed!r}")
+        raise InvalidInput(f"seed must be a non-negative integer, got {seed!r}")
     return np.random.default_rng(int(seed))
 
 
@@ -175,9 +175,9 @@ def check_duration(value: object) -> float:
     try:
         d = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError):
-        raise MicroflightError(f"duration must be a number of seconds, got {value!r}") from None
+        raise InvalidInput(f"duration must be a number of seconds, got {value!r}") from None
     if not (d > 0 and math.isfinite(d)):
-        raise MicroflightError(f"duration must be positive and finite, got {value!r}")
+        raise InvalidInput(f"duration must be positive and finite, got {value!r}")
     return d
 
 
@@ -186,11 +186,11 @@ def option_vector(name: str, value: object, size: int) -> np.ndarray:
     try:
         v = np.array(value, dtype=float)
     except (TypeError, ValueError):
-        raise MicroflightError(f"{name} must be {size} numbers, got {value!r}") from None
+        raise InvalidInput(f"{name} must be {size} numbers, got {value!r}") from None
     if v.shape != (size,):
-        raise MicroflightError(f"{name} must have shape ({size},), got {v.shape}")
+        raise InvalidInput(f"{name} must have shape ({size},), got {v.shape}")
     if not np.all(np.isfinite(v)):
-        raise MicroflightError(f"{name} contains non-finite values: {value!r}")
+        raise InvalidInput(f"{name} contains non-finite values: {value!r}")
     return v
 
 

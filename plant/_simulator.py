@@ -33,7 +33,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 from plant import _closed_loop as cl
 from plant import _sensing as sen
 from plant._builds import _piece_function, _step_and_layout, clear_caches
@@ -181,7 +181,7 @@ def simulate(robot: Robot, controller, reference, duration: float, *, seed: int 
 def _as_list(value, n: int, name: str) -> list:
     if isinstance(value, list | tuple):
         if len(value) not in (1, n):
-            raise MicroflightError(f"{name} has {len(value)} entries, expected 1 or {n}")
+            raise InvalidInput(f"{name} has {len(value)} entries, expected 1 or {n}")
         return list(value) * (n if len(value) == 1 else 1)
     return [value] * n
 
@@ -225,15 +225,15 @@ def simulate_batch(robot, controller, reference, duration: float, *, seeds=None,
         B logs, each identical to the one :func:`simulate` gives for that flight.
     """
     if parallelization not in PARALLELIZATIONS:
-        raise MicroflightError(f"parallelization must be one of {', '.join(PARALLELIZATIONS)}, "
+        raise InvalidInput(f"parallelization must be one of {', '.join(PARALLELIZATIONS)}, "
                                f"got {parallelization!r}")
     if not (isinstance(chunk, int) and not isinstance(chunk, bool) and chunk >= 1):
-        raise MicroflightError(f"chunk must be an integer >= 1, got {chunk!r}")
+        raise InvalidInput(f"chunk must be an integer >= 1, got {chunk!r}")
     lists = {"robot": robot, "reference": reference, "seeds": seeds,
              "disturbances": options.get("disturbances")}
     for name, v in lists.items():
         if isinstance(v, list | tuple) and len(v) == 0:
-            raise MicroflightError(f"simulate_batch: {name} is an empty list (give at least one "
+            raise InvalidInput(f"simulate_batch: {name} is an empty list (give at least one "
                                    f"{'seed' if name == 'seeds' else name}, or None)")
     B = max([len(v) for v in lists.values() if isinstance(v, list | tuple)] or [1])
     robots = _as_list(robot, B, "robot")
@@ -241,9 +241,9 @@ def simulate_batch(robot, controller, reference, duration: float, *, seeds=None,
     seed_list = _as_list(list(range(B)) if seeds is None else seeds, B, "seeds")
     dists = _as_list(options.pop("disturbances", Disturbances()), B, "disturbances")
     if len({type(r) for r in robots}) != 1:
-        raise MicroflightError("simulate_batch needs robots of one class")
+        raise InvalidInput("simulate_batch needs robots of one class")
     if len({d.parasitic for d in dists}) != 1:
-        raise MicroflightError("simulate_batch needs one value of Disturbances.parasitic")
+        raise InvalidInput("simulate_batch needs one value of Disturbances.parasitic")
     jobs = list(zip(robots, refs, seed_list, dists, strict=True))
     logs: list[FlightLog] = []
     if parallelization == "serial":
@@ -262,7 +262,7 @@ def simulate_batch(robot, controller, reference, duration: float, *, seeds=None,
                  for r, ref, s, d in part]
         fkey = preps[0][0]
         if any(p[0] != fkey for p in preps):
-            raise MicroflightError(
+            raise InvalidInput(
                 "simulate_batch flights must share controller, sensing, duration"
             )
         Ls = _fly(preps, parallelization)

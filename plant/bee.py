@@ -20,7 +20,7 @@ import math
 import casadi as ca
 import numpy as np
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 from plant import parameters as P
 from plant._disturbances import Disturbances
 from plant._robot import ActuatorSignals, Robot
@@ -235,9 +235,9 @@ class BeePlusPlus(Robot):
         for name in ("d1", "d2", "d3", "wing_force_max", "flap_frequency", "stroke_max"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-                raise MicroflightError(f"{name} must be a positive finite number, got {v!r}")
+                raise InvalidInput(f"{name} must be a positive finite number, got {v!r}")
         if not (isinstance(self.beta, int | float) and 0 < self.beta < math.pi / 2):
-            raise MicroflightError(f"beta must be an angle in (0, pi/2) rad, got {self.beta!r}")
+            raise InvalidInput(f"beta must be an angle in (0, pi/2) rad, got {self.beta!r}")
 
     @property
     def k_f(self) -> float:
@@ -264,7 +264,7 @@ class BeePlusPlus(Robot):
         """
         F = np.asarray(wing_forces, dtype=float)
         if np.any(F < 0):
-            raise MicroflightError("wing_forces must be non-negative")
+            raise InvalidInput("wing_forces must be non-negative")
         return np.sqrt(F / (self.force_coefficient * self.flap_frequency**2))
 
     def wing_wrench(self, wing_forces) -> tuple[np.ndarray, np.ndarray]:
@@ -283,9 +283,9 @@ class BeePlusPlus(Robot):
         """
         F = np.asarray(wing_forces, dtype=float)
         if F.shape != (4,) or not np.all(np.isfinite(F)):
-            raise MicroflightError(f"wing_forces must be a finite (4,) array, got {wing_forces!r}")
+            raise InvalidInput(f"wing_forces must be a finite (4,) array, got {wing_forces!r}")
         if np.any(F < 0):
-            raise MicroflightError(
+            raise InvalidInput(
                 f"wing_forces are magnitudes and must be >= 0, got {wing_forces!r}"
             )
         force, torque = inclined_stroke_wrench(ca.DM(F), self.beta, self.d1, self.d2, self.d3)
@@ -301,7 +301,7 @@ class BeePlusPlus(Robot):
         """
         u = np.asarray(command, dtype=float)
         if u.shape != (4,):
-            raise MicroflightError(f"command must be (4,), got {u.shape}")
+            raise InvalidInput(f"command must be (4,), got {u.shape}")
         gamma, sat = prioritized_allocation(ca.DM(u), self.k_f, self.beta, self.d1, self.d2,
                                             self.d3)
         F = np.array(ca.evalf(gamma)).ravel() * self.k_f / math.cos(self.beta)

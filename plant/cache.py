@@ -16,7 +16,7 @@ import os
 import re
 from pathlib import Path
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 from plant import _compiled as cc
 
 #: Default size cap of the cache (bytes).
@@ -45,11 +45,11 @@ def parse_size(text: str | int | float) -> int:
         m = re.fullmatch(r"\s*([0-9]*\.?[0-9]+(?:[eE][+-]?[0-9]+)?)\s*([KMGT]i?)?B?\s*",
                          str(text), re.IGNORECASE)
         if m is None:
-            raise MicroflightError(f"size must be a number of bytes with an optional unit "
+            raise InvalidInput(f"size must be a number of bytes with an optional unit "
                                    f"K, M, G, T (e.g. 500M), got {text!r}")
         value, unit = float(m.group(1)), (m.group(2) or "").upper()
     if not value >= 0:
-        raise MicroflightError(f"size must be >= 0, got {text!r}")
+        raise InvalidInput(f"size must be >= 0, got {text!r}")
     return int(value * _UNITS[unit])
 
 

@@ -25,7 +25,7 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 from plant.quaternion import quat_from_rotation_matrix, vee
 from plant.signals import GRAVITY, REF_DIM, REF_POS, REF_SNAP, resolve_yaw
 
@@ -215,7 +215,7 @@ def flat_inputs(robot, ref_samples: np.ndarray) -> FlatInputs:
     """
     R = np.asarray(ref_samples, dtype=float)
     if R.ndim != 2 or R.shape[1] != REF_DIM or not np.all(np.isfinite(R)):
-        raise MicroflightError(f"ref_samples must be a finite (K, {REF_DIM}) array, got {R.shape}")
+        raise InvalidInput(f"ref_samples must be a finite (K, {REF_DIM}) array, got {R.shape}")
     K = R.shape[0]
     yaw = np.array(_ref_yaw_function().map(K)(R.T))
     outs = flat_function(robot).map(K)(R[:, : REF_SNAP.stop].T, yaw)

@@ -19,7 +19,7 @@ from functools import cache
 import casadi as ca
 import numpy as np
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 from plant.quaternion import quat_kinematics, rotation_matrix
 from plant.signals import GRAVITY
 
@@ -71,15 +71,15 @@ def rigid_body_parameters(mass: float, inertia: np.ndarray) -> np.ndarray:
     """
     J = np.asarray(inertia, dtype=float)
     if J.shape != (3, 3) or not np.all(np.isfinite(J)):
-        raise MicroflightError(f"inertia must be a finite (3, 3) array, got shape {J.shape}")
+        raise InvalidInput(f"inertia must be a finite (3, 3) array, got shape {J.shape}")
     scale = float(np.abs(J).max())
     # Relative tolerance: inertias are ~1e-9 kg m^2, far below allclose's default atol.
     if not np.allclose(J, J.T, rtol=1e-9, atol=1e-12 * scale):
-        raise MicroflightError("inertia must be symmetric")
+        raise InvalidInput("inertia must be symmetric")
     if scale == 0 or np.linalg.eigvalsh(J).min() <= 0:
-        raise MicroflightError("inertia must be positive definite")
+        raise InvalidInput("inertia must be positive definite")
     if not (mass > 0 and np.isfinite(mass)):
-        raise MicroflightError(f"mass must be positive and finite, got {mass}")
+        raise InvalidInput(f"mass must be positive and finite, got {mass}")
     return np.array([mass, J[0, 0], J[1, 1], J[2, 2], J[0, 1], J[0, 2], J[1, 2]])
 
 
@@ -192,7 +192,7 @@ def rotational_dynamics(J: np.ndarray) -> ca.Function:
     if Jn.shape == (3,):
         Jn = np.diag(Jn)
     if Jn.shape != (3, 3):
-        raise MicroflightError(f"J must be (3, 3) or (3,), got {Jn.shape}")
+        raise InvalidInput(f"J must be (3, 3) or (3,), got {Jn.shape}")
     q = ca.SX.sym("q", 4)
     omega = ca.SX.sym("omega", 3)
     tau = ca.SX.sym("tau", 3)
@@ -268,11 +268,11 @@ def state_vector(position=(0.0, 0.0, 0.0), velocity=(0.0, 0.0, 0.0),
     """
     q = np.asarray(quaternion, dtype=float)
     if q.shape != (4,) or not np.all(np.isfinite(q)) or np.linalg.norm(q) == 0:
-        raise MicroflightError(f"quaternion must be a finite non-zero (4,) array, got {quaternion}")
+        raise InvalidInput(f"quaternion must be a finite non-zero (4,) array, got {quaternion}")
     parts = [np.asarray(position, float), np.asarray(velocity, float), q / np.linalg.norm(q),
              np.asarray(angular_velocity, float)]
     for name, a in zip(("position", "velocity", "quaternion", "angular_velocity"), parts,
                        strict=True):
         if a.shape != ((4,) if name == "quaternion" else (3,)) or not np.all(np.isfinite(a)):
-            raise MicroflightError(f"{name} must be a finite array of length 3 (4 for quaternion)")
+            raise InvalidInput(f"{name} must be a finite array of length 3 (4 for quaternion)")
     return np.concatenate(parts)

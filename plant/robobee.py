@@ -21,7 +21,7 @@ import dataclasses
 import casadi as ca
 import numpy as np
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 from plant import parameters as P
 from plant._disturbances import Disturbances
 from plant._robot import Robot
@@ -98,12 +98,12 @@ class RoboBee(Robot):
         for name, n in (("torque_limit", 3), ("torque_offset", 3), ("misalignment", 2)):
             v = np.asarray(getattr(self, name), dtype=float)
             if v.shape != (n,) or not np.all(np.isfinite(v)):
-                raise MicroflightError(f"{name} must be a finite sequence of {n} numbers")
+                raise InvalidInput(f"{name} must be a finite sequence of {n} numbers")
             object.__setattr__(self, name, tuple(float(a) for a in v))
         if not self.thrust_lag > 0:
-            raise MicroflightError(f"thrust_lag must be positive, got {self.thrust_lag}")
+            raise InvalidInput(f"thrust_lag must be positive, got {self.thrust_lag}")
         if not self.max_thrust > 0:
-            raise MicroflightError(f"max_thrust must be positive, got {self.max_thrust}")
+            raise InvalidInput(f"max_thrust must be positive, got {self.max_thrust}")
 
     @property
     def wing_positions(self) -> np.ndarray:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 
 _NAMES = ("position", "velocity", "acceleration", "jerk", "snap")
 _AXES = ("x", "y", "z", "yaw")
@@ -18,9 +18,9 @@ def plot_trajectory(traj, *, dt: float | None = None, max_derivative: int = 2, w
     import matplotlib.pyplot as plt
 
     if isinstance(max_derivative, bool) or int(max_derivative) != max_derivative:
-        raise MicroflightError(f"max_derivative: must be an integer, got {max_derivative!r}")
+        raise InvalidInput(f"max_derivative: must be an integer, got {max_derivative!r}")
     if not 0 <= max_derivative <= 4:
-        raise MicroflightError(f"max_derivative: must be in [0, 4], got {max_derivative}")
+        raise InvalidInput(f"max_derivative: must be in [0, 4], got {max_derivative}")
     step = traj.duration / 1000.0 if dt is None else dt
     t, values = traj.sample(step, max_derivative)
     knots = traj(traj.times)

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 
 #: Format tag written into every trajectory file (and ``to_dict``'s ``"format"``).
 FORMAT = "microflight.PiecewisePolynomial/1"
@@ -22,7 +22,7 @@ FORMAT = "microflight.PiecewisePolynomial/1"
 def check_format(fmt: object) -> None:
     """Refuse a trajectory file of another format or version than :data:`FORMAT`."""
     if fmt != FORMAT:
-        raise MicroflightError(f"format: {fmt!r} is not a trajectory format this version reads "
+        raise InvalidInput(f"format: {fmt!r} is not a trajectory format this version reads "
                                f"(it reads {FORMAT!r}); write the file again with this version")
 
 
@@ -38,7 +38,7 @@ def to_dict(traj) -> dict:
 def from_dict(cls, data: dict):
     """A ``cls`` from what :func:`to_dict` returned (no ``format``: version 1)."""
     if not isinstance(data, dict) or "times" not in data or "coefficients" not in data:
-        raise MicroflightError("data: expected a dict with 'times' and 'coefficients'")
+        raise InvalidInput("data: expected a dict with 'times' and 'coefficients'")
     check_format(data.get("format", FORMAT))
     return cls(np.asarray(data["times"], float), np.asarray(data["coefficients"], float))
 
@@ -53,7 +53,7 @@ def save(traj, path: str | Path) -> Path:
         p.parent.mkdir(parents=True, exist_ok=True)
         np.savez(p, format=np.array(FORMAT), times=traj.times, coefficients=traj.coefficients)
     else:
-        raise MicroflightError(f"path: unknown suffix {p.suffix!r}; use .json or .npz")
+        raise InvalidInput(f"path: unknown suffix {p.suffix!r}; use .json or .npz")
     return p
 
 
@@ -66,4 +66,4 @@ def load(cls, path: str | Path):
         with np.load(p) as z:
             check_format(str(z["format"]) if "format" in z.files else FORMAT)
             return cls(z["times"], z["coefficients"])
-    raise MicroflightError(f"path: unknown suffix {p.suffix!r}; use .json or .npz")
+    raise InvalidInput(f"path: unknown suffix {p.suffix!r}; use .json or .npz")

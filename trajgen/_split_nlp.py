@@ -15,7 +15,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 from trajgen._basis import boundary_rows
 from trajgen._torque_nlp import NodeSet, TorqueTranscription, _ipopt_options, _node_matrix
 
@@ -49,7 +49,7 @@ def optimize_split(
         derivs.append(P)
     order = np.argsort(cons.segment, kind="stable")
     if not np.array_equal(order, np.arange(cons.size)):
-        raise MicroflightError("cons: constraint points must be sorted by segment")
+        raise InvalidInput("cons: constraint points must be sorted by segment")
     flat, yaw = prob._flat_inputs(derivs, cons.size)
     out = prob.wrench.map(cons.size)(flat, yaw)
     vals = prob.limits.function.map(cons.size)(out[0], out[1])

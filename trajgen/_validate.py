@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 
 
 def as_times(times: object, name: str = "times", min_size: int = 2) -> np.ndarray:
@@ -14,17 +14,17 @@ def as_times(times: object, name: str = "times", min_size: int = 2) -> np.ndarra
     try:
         t = np.array(times, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise MicroflightError(f"{name}: not a numeric array ({exc})") from None
+        raise InvalidInput(f"{name}: not a numeric array ({exc})") from None
     if t.ndim != 1:
-        raise MicroflightError(f"{name}: expected a 1-D array, got shape {t.shape}")
+        raise InvalidInput(f"{name}: expected a 1-D array, got shape {t.shape}")
     if t.size < min_size:
-        raise MicroflightError(f"{name}: need at least {min_size} entries, got {t.size}")
+        raise InvalidInput(f"{name}: need at least {min_size} entries, got {t.size}")
     if not np.all(np.isfinite(t)):
-        raise MicroflightError(f"{name}: contains non-finite values")
+        raise InvalidInput(f"{name}: contains non-finite values")
     dt = np.diff(t)
     if np.any(dt <= 0):
         i = int(np.argmax(dt <= 0))
-        raise MicroflightError(
+        raise InvalidInput(
             f"{name}: must be strictly increasing, but {name}[{i + 1}] = {float(t[i + 1]):g} "
             f"<= {name}[{i}] = {float(t[i]):g}"
         )
@@ -36,28 +36,28 @@ def as_waypoints(waypoints: object, name: str = "waypoints") -> np.ndarray:
     try:
         w = np.array(waypoints, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise MicroflightError(f"{name}: not a numeric array ({exc})") from None
+        raise InvalidInput(f"{name}: not a numeric array ({exc})") from None
     if w.ndim == 1:
         w = w[:, None]
     if w.ndim != 2:
-        raise MicroflightError(f"{name}: expected shape (N+1, D), got shape {w.shape}")
+        raise InvalidInput(f"{name}: expected shape (N+1, D), got shape {w.shape}")
     if w.shape[0] < 2:
-        raise MicroflightError(f"{name}: need at least 2 waypoints, got {w.shape[0]}")
+        raise InvalidInput(f"{name}: need at least 2 waypoints, got {w.shape[0]}")
     if w.shape[1] < 1:
-        raise MicroflightError(f"{name}: needs at least one dimension, got shape {w.shape}")
+        raise InvalidInput(f"{name}: needs at least one dimension, got shape {w.shape}")
     if not np.all(np.isfinite(w)):
-        raise MicroflightError(f"{name}: contains non-finite values")
+        raise InvalidInput(f"{name}: contains non-finite values")
     return w
 
 
 def as_int(value: object, name: str, low: int, high: int | None = None) -> int:
     """An integer in [low, high]."""
     if isinstance(value, bool) or not isinstance(value, int | np.integer):
-        raise MicroflightError(f"{name}: must be an integer, got {value!r}")
+        raise InvalidInput(f"{name}: must be an integer, got {value!r}")
     v = int(value)
     if v < low or (high is not None and v > high):
         rng = f">= {low}" if high is None else f"in [{low}, {high}]"
-        raise MicroflightError(f"{name}: must be {rng}, got {v}")
+        raise InvalidInput(f"{name}: must be {rng}, got {v}")
     return v
 
 
@@ -66,9 +66,9 @@ def as_finite(value: object, name: str) -> float:
     try:
         v = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError):
-        raise MicroflightError(f"{name}: must be a number, got {value!r}") from None
+        raise InvalidInput(f"{name}: must be a number, got {value!r}") from None
     if not np.isfinite(v):
-        raise MicroflightError(f"{name}: must be finite, got {value!r}")
+        raise InvalidInput(f"{name}: must be finite, got {value!r}")
     return v
 
 
@@ -76,7 +76,7 @@ def as_positive(value: object, name: str) -> float:
     """A positive finite float."""
     v = as_finite(value, name)
     if v <= 0:
-        raise MicroflightError(f"{name}: must be positive, got {value!r}")
+        raise InvalidInput(f"{name}: must be positive, got {value!r}")
     return v
 
 
@@ -84,7 +84,7 @@ def as_sample_times(t: object) -> np.ndarray:
     """Times to sample a reference at: a flat float array (a scalar is one time), finite."""
     tt = np.atleast_1d(np.asarray(t, dtype=float)).ravel()
     if not np.all(np.isfinite(tt)):
-        raise MicroflightError("t: contains non-finite values")
+        raise InvalidInput("t: contains non-finite values")
     return tt
 
 
@@ -93,11 +93,11 @@ def as_vector3(value: object, name: str) -> np.ndarray:
     try:
         v = np.array(value, dtype=float)
     except (TypeError, ValueError):
-        raise MicroflightError(f"{name}: must be a 3-vector of numbers, got {value!r}") from None
+        raise InvalidInput(f"{name}: must be a 3-vector of numbers, got {value!r}") from None
     if v.shape != (3,):
-        raise MicroflightError(f"{name}: expected shape (3,), got {v.shape}")
+        raise InvalidInput(f"{name}: expected shape (3,), got {v.shape}")
     if not np.all(np.isfinite(v)):
-        raise MicroflightError(f"{name}: contains non-finite values")
+        raise InvalidInput(f"{name}: contains non-finite values")
     return v
 
 
@@ -178,7 +178,7 @@ def problem_spec(
     w = as_waypoints(waypoints)
     t = as_times(times)
     if t.size != w.shape[0]:
-        raise MicroflightError(
+        raise InvalidInput(
             f"times: has {t.size} entries but waypoints has {w.shape[0]} rows (they must agree)"
         )
     m = as_int(order, "order", 1, 6)
@@ -196,17 +196,17 @@ def problem_spec(
             spec = _complete(w, t, m, spec.degree + 1, continuity, end_derivatives, bounded)
     d, c, e = spec.degree, spec.continuity, spec.end_derivatives
     if c > d:
-        raise MicroflightError(f"continuity: must be in [0, {d}] (the degree), got {c}")
+        raise InvalidInput(f"continuity: must be in [0, {d}] (the degree), got {c}")
     if e > d:
-        raise MicroflightError(f"end_derivatives: must be in [0, {d}] (the degree), got {e}")
+        raise InvalidInput(f"end_derivatives: must be in [0, {d}] (the degree), got {e}")
     if spec.num_coefficients < spec.num_constraints:
-        raise MicroflightError(
+        raise InvalidInput(
             f"degree: {spec.num_segments} segments of degree {d} have {spec.num_coefficients} "
             f"free coefficients per axis but continuity={c} and end_derivatives={e} impose "
             f"{spec.num_constraints} constraints; raise degree or lower continuity/end_derivatives"
         )
     if spec.is_hermite and spec.num_segments + 1 + 2 * e < m:
-        raise MicroflightError(
+        raise InvalidInput(
             f"end_derivatives: the problem is not determined (a polynomial of degree < order "
             f"{m} through {spec.num_segments + 1} waypoints costs nothing); "
             f"need N+1 + 2*end_derivatives >= order"

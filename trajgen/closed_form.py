@@ -27,7 +27,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.linalg import lapack
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 from trajgen._basis import hermite_matrices
 from trajgen._threads import blas_single_thread
 from trajgen._validate import ProblemSpec
@@ -159,14 +159,14 @@ def _banded_knot_solve(
     rhs *= dsc
     chol, info = lapack.dpbtrf(ab.T, lower=1, overwrite_ab=1)
     if info != 0:
-        raise MicroflightError(
+        raise InvalidInput(
             "order: the banded minimum-derivative system is not positive definite "
             f"(LAPACK dpbtrf info={info}); the problem is not determined"
         )
     _lower_to_upper(chol.T, u)
     y, info = lapack.dpbtrs(chol, rhs.T, lower=0, overwrite_b=1)
     if info != 0 or not np.isfinite(y).all():
-        raise MicroflightError(
+        raise InvalidInput(
             "waypoints/times: the banded solve produced non-finite values (durations too "
             "disparate for double precision?)"
         )
@@ -339,7 +339,7 @@ def hermite_cost_gradient(spec: ProblemSpec, z: np.ndarray) -> tuple[float, np.n
     return cost, grad
 
 
-class SingularProblemError(MicroflightError):
+class SingularProblemError(InvalidInput):
     """The KKT matrix is singular: the problem is not determined."""
 
 

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from microflight import MicroflightError
+from microflight import InvalidInput, MicroflightError
 from trajgen._torque_nlp import uniform_nodes
 from trajgen._torque_solve import _binding, _min_snap, dense_signals, solve_transcription
 from trajgen._validate import as_positive, as_waypoints
@@ -145,14 +145,14 @@ def fastest_feasible(
     w = as_waypoints(waypoints)
     tol = as_positive(rtol, "rtol")
     if tol >= 0.5:
-        raise MicroflightError(f"rtol: must be below 0.5, got {rtol!r}")
+        raise InvalidInput(f"rtol: must be below 0.5, got {rtol!r}")
     if times is None:
         split = allocate_times(w[:, :3], total_time=1.0)
         t_guess = 1.0
     else:
         split = np.asarray(times, dtype=float)
         if split.shape != (w.shape[0],):
-            raise MicroflightError(f"times: expected shape ({w.shape[0]},), got {split.shape}")
+            raise InvalidInput(f"times: expected shape ({w.shape[0]},), got {split.shape}")
         t_guess = float(split[-1] - split[0]) if np.all(np.isfinite(split)) else 1.0
     if initial_duration is not None:
         t_guess = as_positive(initial_duration, "initial_duration")
@@ -249,7 +249,7 @@ def fastest_feasible(
         time.perf_counter() - tic,
     )
     if not isinstance(optimize_split, bool):
-        raise MicroflightError(f"optimize_split: must be True or False, got {optimize_split!r}")
+        raise InvalidInput(f"optimize_split: must be True or False, got {optimize_split!r}")
     if optimize_split and prob.num_segments > 1:
         from trajgen._split_nlp import optimize_split as split_nlp
 
@@ -301,7 +301,7 @@ def _bracket(fun, t0: float) -> tuple[float, float]:
             if fun(t / 2) < 0:
                 return t / 2, t
             t /= 2
-        raise MicroflightError(
+        raise InvalidInput(
             f"initial_duration: still feasible at {t:.3g} s (2**-12 of the guess); "
             "the limits do not bind for these waypoints"
         )
@@ -309,7 +309,7 @@ def _bracket(fun, t0: float) -> tuple[float, float]:
         if fun(2 * t) >= 0:
             return t, 2 * t
         t *= 2
-    raise MicroflightError(
+    raise InvalidInput(
         f"waypoints: no feasible duration up to {t:.3g} s (2**12 times the guess); "
         "a hover at the waypoints already violates a limit?"
     )

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 
 __all__ = ["ActuatorLimits", "Feedforward", "actuator_limits", "feedforward", "flat_map"]
 
@@ -121,7 +121,7 @@ def actuator_limits(robot: object) -> ActuatorLimits:
     """
     signals = getattr(robot, "actuator_limit_signals", None)
     if not callable(signals):
-        raise MicroflightError(f"robot: a {type(robot).__name__} has no actuator_limit_signals "
+        raise InvalidInput(f"robot: a {type(robot).__name__} has no actuator_limit_signals "
                                "(derive it from plant.Robot)")
     f = ca.SX.sym("thrust")
     tau = ca.SX.sym("torque", 3)
@@ -190,7 +190,7 @@ def _flat_samples(traj: object, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Stacked flat inputs (15, K) and yaw inputs (3, K) of ``traj`` at times ``t``."""
     dim = int(traj.dim)  # type: ignore[attr-defined]
     if dim not in (3, 4):
-        raise MicroflightError(
+        raise InvalidInput(
             f"traj: dimension must be 3 (x, y, z) or 4 (x, y, z, yaw), got {dim}"
         )
     d = [np.atleast_2d(traj(t, r)) for r in range(5)]  # type: ignore[operator]
@@ -250,19 +250,19 @@ def feedforward(
     """
     times = np.asarray(getattr(traj, "times", None), dtype=float)
     if times.ndim != 1 or times.size < 2:
-        raise MicroflightError("traj: needs a times array of at least two knots")
+        raise InvalidInput("traj: needs a times array of at least two knots")
     if not isinstance(samples_per_segment, int | np.integer) or samples_per_segment < 1:
-        raise MicroflightError(
+        raise InvalidInput(
             f"samples_per_segment: must be an integer >= 1, got {samples_per_segment}"
         )
     if not isinstance(quadrature_nodes, int | np.integer) or quadrature_nodes < 1:
-        raise MicroflightError(f"quadrature_nodes: must be an integer >= 1, got {quadrature_nodes}")
+        raise InvalidInput(f"quadrature_nodes: must be an integer >= 1, got {quadrature_nodes}")
     if t is None:
         tt = _segment_grid(times, int(samples_per_segment))
     else:
         tt = np.atleast_1d(np.asarray(t, dtype=float)).ravel()
         if tt.size == 0 or not np.all(np.isfinite(tt)):
-            raise MicroflightError("t: must be a non-empty array of finite times")
+            raise InvalidInput("t: must be a non-empty array of finite times")
     fmap = flat_map(robot)
     lim = actuator_limits(robot)
     taumax = lim.upper[1:4]

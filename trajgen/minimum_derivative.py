@@ -6,7 +6,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 from trajgen._validate import as_int, problem_spec
 from trajgen.closed_form import HERMITE_MAX_ORDER, solve_hermite, solve_kkt
 from trajgen.errors import InfeasibleError
@@ -32,23 +32,23 @@ def unwrap_yaw(yaw: np.ndarray) -> np.ndarray:
 
 def _check_bounds(bounds: Mapping, dim: int, degree: int) -> dict[int, np.ndarray]:
     if not isinstance(bounds, Mapping):
-        raise MicroflightError(f"bounds: expected a dict {{derivative: max_abs}}, got {bounds!r}")
+        raise InvalidInput(f"bounds: expected a dict {{derivative: max_abs}}, got {bounds!r}")
     out: dict[int, np.ndarray] = {}
     for key, value in bounds.items():
         r = as_int(key, "bounds (derivative key)", 0, degree)
         try:
             v = np.array(value, dtype=float)
         except (TypeError, ValueError):
-            raise MicroflightError(
+            raise InvalidInput(
                 f"bounds[{key}]: must be a number or (D,) array, got {value!r}"
             ) from None
         v = np.broadcast_to(v, (dim,)).copy() if v.ndim == 0 else v
         if v.shape != (dim,):
-            raise MicroflightError(
+            raise InvalidInput(
                 f"bounds[{key}]: expected a scalar or shape ({dim},), got {v.shape}"
             )
         if not np.all(np.isfinite(v)) or np.any(v <= 0):
-            raise MicroflightError(f"bounds[{key}]: must be positive and finite, got {value!r}")
+            raise InvalidInput(f"bounds[{key}]: must be positive and finite, got {value!r}")
         out[r] = v
     return out
 
@@ -129,19 +129,19 @@ def minimum_derivative(
         )
     checked = _check_bounds(bounds, spec.dim, spec.degree) if bounds is not None else None
     if not isinstance(solver, str):
-        raise MicroflightError(f"solver: must be a string, got {solver!r}")
+        raise InvalidInput(f"solver: must be a string, got {solver!r}")
     if solver == "auto":
         solver = "osqp" if checked else "closed_form"
     if solver == "closed_form":
         if checked:
-            raise MicroflightError(
+            raise InvalidInput(
                 "solver: 'closed_form' takes no bounds; use a QP solver ('osqp')"
             )
         return _direct(spec)
     import qpsolvers
 
     if solver not in qpsolvers.available_solvers:
-        raise MicroflightError(
+        raise InvalidInput(
             f"solver: {solver!r} is neither 'auto', 'closed_form' nor an installed QP solver "
             f"({', '.join(qpsolvers.available_solvers) or 'none installed'})"
         )
@@ -194,7 +194,7 @@ _DERIVATIVE_NAMES = {0: "position", 1: "velocity", 2: "acceleration", 3: "jerk",
 
 def _fixed_order(name: str, order: int, kw: dict) -> None:
     if "order" in kw:
-        raise MicroflightError(f"order: {name} fixes order={order}; call minimum_derivative(..., "
+        raise InvalidInput(f"order: {name} fixes order={order}; call minimum_derivative(..., "
                                f"order={kw['order']!r}) for another order")
 
 

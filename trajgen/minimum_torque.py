@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 from plant.signals import GRAVITY
 from trajgen._torque_nlp import TorqueTranscription
 from trajgen._torque_solve import _binding, dense_signals, solve_transcription
@@ -106,11 +106,11 @@ class MinimumTorqueOptions:
         """
         base = cls() if options is None else options
         if not isinstance(base, cls):
-            raise MicroflightError(f"options: must be a MinimumTorqueOptions, got "
+            raise InvalidInput(f"options: must be a MinimumTorqueOptions, got "
                                    f"{type(options).__name__}")
         unknown = sorted(set(fields) - {f.name for f in dataclasses.fields(cls)})
         if unknown:
-            raise MicroflightError(f"{unknown[0]}: not an option of minimum_torque (options: "
+            raise InvalidInput(f"{unknown[0]}: not an option of minimum_torque (options: "
                                    f"{', '.join(f.name for f in dataclasses.fields(cls))})")
         return dataclasses.replace(base, **fields) if fields else base
 
@@ -155,15 +155,15 @@ def _weights(weights: object) -> tuple[np.ndarray, float]:
     if weights is None:
         return np.ones(3), 0.0
     if not isinstance(weights, dict) or not set(weights) <= {"torque", "thrust_rate"}:
-        raise MicroflightError(
+        raise InvalidInput(
             f"weights: expected a dict with keys 'torque', 'thrust_rate', got {weights!r}"
         )
     w = np.broadcast_to(np.asarray(weights.get("torque", 1.0), dtype=float), (3,)).copy()
     wf = float(weights.get("thrust_rate", 0.0))
     if not (np.all(np.isfinite(w)) and np.all(w >= 0) and np.isfinite(wf) and wf >= 0):
-        raise MicroflightError(f"weights: must be finite and >= 0, got {weights!r}")
+        raise InvalidInput(f"weights: must be finite and >= 0, got {weights!r}")
     if not np.any(w > 0) and wf == 0:
-        raise MicroflightError("weights: at least one weight must be positive")
+        raise InvalidInput("weights: at least one weight must be positive")
     return w, wf
 
 
@@ -194,9 +194,9 @@ def build_problem(
     w = as_waypoints(waypoints)
     t = as_times(times)
     if t.size != w.shape[0]:
-        raise MicroflightError(f"times: has {t.size} entries but waypoints has {w.shape[0]} rows")
+        raise InvalidInput(f"times: has {t.size} entries but waypoints has {w.shape[0]} rows")
     if w.shape[1] not in (3, 4):
-        raise MicroflightError(
+        raise InvalidInput(
             f"waypoints: need 3 (x, y, z) or 4 (with yaw) columns, got {w.shape[1]}"
         )
     deg = as_int(degree, "degree", 1, 20)
@@ -205,7 +205,7 @@ def build_problem(
     yaw_const, const_col = 0.0, False
     if yaw is not None:
         if w.shape[1] == 4:
-            raise MicroflightError(
+            raise InvalidInput(
                 "yaw: waypoints already have a yaw column; pass one or the other"
             )
         y = np.asarray(yaw, dtype=float)
@@ -214,7 +214,7 @@ def build_problem(
         elif y.shape == (w.shape[0],) and np.all(np.isfinite(y)):
             w = np.column_stack([w, y])
         else:
-            raise MicroflightError(
+            raise InvalidInput(
                 f"yaw: expected a finite number or ({w.shape[0]},) array, got {yaw!r}"
             )
     if w.shape[1] == 4:
@@ -224,24 +224,24 @@ def build_problem(
     n = t.size - 1
     need = 2 * n + c * (n - 1) + 2 * e
     if n * (deg + 1) < need:
-        raise MicroflightError(
+        raise InvalidInput(
             f"degree: {n} segments of degree {deg} cannot meet the {need} "
             f"constraints of continuity={c}, end_derivatives={e}"
         )
     if not all(hasattr(robot, a) for a in ("mass", "inertia", "max_thrust", "max_torque")):
-        raise MicroflightError(
+        raise InvalidInput(
             f"robot: expected a plant Robot (mass, inertia, max_thrust, max_torque), got {robot!r}"
         )
     if not isinstance(limits, bool):
-        raise MicroflightError(f"limits: must be True or False, got {limits!r}")
+        raise InvalidInput(f"limits: must be True or False, got {limits!r}")
     weight = float(robot.mass) * GRAVITY  # type: ignore[attr-defined]
     fmin = MIN_THRUST_FRACTION * weight if min_thrust is None else min_thrust
     try:
         fmin = float(fmin)  # type: ignore[arg-type]
     except (TypeError, ValueError):
-        raise MicroflightError(f"min_thrust: must be a number (N), got {min_thrust!r}") from None
+        raise InvalidInput(f"min_thrust: must be a number (N), got {min_thrust!r}") from None
     if not (np.isfinite(fmin) and 0 <= fmin < float(robot.max_thrust)):  # type: ignore[attr-defined]
-        raise MicroflightError(f"min_thrust: must be in [0, robot.max_thrust), got {min_thrust!r}")
+        raise InvalidInput(f"min_thrust: must be in [0, robot.max_thrust), got {min_thrust!r}")
     prob = TorqueTranscription(
         w,
         t,
@@ -293,7 +293,7 @@ def minimum_torque_solve(
     prob, const_col = build_problem(waypoints, times, robot, opts)
     solver_options = opts.solver_options
     if solver_options is not None and not isinstance(solver_options, dict):
-        raise MicroflightError(
+        raise InvalidInput(
             f"solver_options: expected a dict of IPOPT options, got {solver_options!r}"
         )
     q = as_int(opts.quadrature, "quadrature", 2, 200)

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 from trajgen import _polynomial_io
 from trajgen._basis import cost_matrix, derivative_factors
 from trajgen._validate import as_times
@@ -46,18 +46,18 @@ class PiecewisePolynomial:
         if c.ndim == 2:
             c = c[:, :, None]
         if c.ndim != 3:
-            raise MicroflightError(
+            raise InvalidInput(
                 f"coefficients: expected shape (N, degree+1, D), got shape {np.shape(coefficients)}"
             )
         if c.shape[0] != t.size - 1:
-            raise MicroflightError(
+            raise InvalidInput(
                 f"coefficients: {c.shape[0]} segments but times has {t.size} entries "
                 f"(need N+1 = {c.shape[0] + 1})"
             )
         if c.shape[1] < 1 or c.shape[2] < 1:
-            raise MicroflightError(f"coefficients: empty degree or dimension axis, shape {c.shape}")
+            raise InvalidInput(f"coefficients: empty degree or dimension axis, shape {c.shape}")
         if not np.all(np.isfinite(c)):
-            raise MicroflightError("coefficients: contains non-finite values")
+            raise InvalidInput("coefficients: contains non-finite values")
         self._times = t
         self._c = c
         self._times.setflags(write=False)
@@ -132,15 +132,15 @@ class PiecewisePolynomial:
             (D,) for a scalar ``t``, (K, D) for K times.
         """
         if isinstance(derivative, bool) or int(derivative) != derivative or derivative < 0:
-            raise MicroflightError(f"derivative: must be an integer >= 0, got {derivative!r}")
+            raise InvalidInput(f"derivative: must be an integer >= 0, got {derivative!r}")
         derivative = int(derivative)
         scalar = np.ndim(t) == 0
         try:
             tt = np.atleast_1d(np.asarray(t, dtype=float)).ravel()
         except (TypeError, ValueError):
-            raise MicroflightError(f"t: must be a number or an array of times, got {t!r}") from None
+            raise InvalidInput(f"t: must be a number or an array of times, got {t!r}") from None
         if not np.all(np.isfinite(tt)):
-            raise MicroflightError("t: contains non-finite values")
+            raise InvalidInput("t: contains non-finite values")
         out = self._evaluate(tt, derivative)
         return out[0] if scalar else out
 
@@ -192,10 +192,10 @@ class PiecewisePolynomial:
             Highest derivative sampled.
         """
         if not np.isfinite(dt) or dt <= 0:
-            raise MicroflightError(f"dt: must be a positive finite number, got {dt!r}")
+            raise InvalidInput(f"dt: must be a positive finite number, got {dt!r}")
         k = max(int(np.ceil(self.duration / dt - 1e-9)), 1)
         if k > 10_000_000:
-            raise MicroflightError(f"dt: {dt} gives {k} samples (more than 1e7); use a larger dt")
+            raise InvalidInput(f"dt: {dt} gives {k} samples (more than 1e7); use a larger dt")
         t = np.linspace(self._times[0], self._times[-1], k + 1)
         return t, self.derivative_samples(t, max_derivative + 1)
 
@@ -214,7 +214,7 @@ class PiecewisePolynomial:
             Computed from the coefficients (no quadrature).
         """
         if isinstance(order, bool) or int(order) != order or order < 0:
-            raise MicroflightError(f"order: must be an integer >= 0, got {order!r}")
+            raise InvalidInput(f"order: must be an integer >= 0, got {order!r}")
         return float(np.sum(self.segment_costs(int(order))))
 
     def segment_costs(self, order: int) -> np.ndarray:
@@ -241,7 +241,7 @@ class PiecewisePolynomial:
             Time scale, positive.
         """
         if not np.isfinite(factor) or factor <= 0:
-            raise MicroflightError(f"factor: must be a positive finite number, got {factor!r}")
+            raise InvalidInput(f"factor: must be a positive finite number, got {factor!r}")
         t0 = self._times[0]
         return PiecewisePolynomial(t0 + factor * (self._times - t0), self._c)
 
@@ -254,7 +254,7 @@ class PiecewisePolynomial:
             Time shift (s).
         """
         if not np.isfinite(offset):
-            raise MicroflightError(f"offset: must be finite, got {offset!r}")
+            raise InvalidInput(f"offset: must be finite, got {offset!r}")
         return PiecewisePolynomial(self._times + offset, self._c)
 
     def elevated(self, degree: int) -> PiecewisePolynomial:
@@ -266,7 +266,7 @@ class PiecewisePolynomial:
             New degree, at least the current one.
         """
         if degree < self.degree:
-            raise MicroflightError(f"degree: {degree} is below the current degree {self.degree}")
+            raise InvalidInput(f"degree: {degree} is below the current degree {self.degree}")
         pad = np.zeros((self.num_segments, degree - self.degree, self.dim))
         return PiecewisePolynomial(self._times, np.concatenate([self._c, pad], axis=1))
 
@@ -288,12 +288,12 @@ class PiecewisePolynomial:
         """
         trajs = list(trajectories)
         if not trajs:
-            raise MicroflightError("trajectories: need at least one trajectory")
+            raise InvalidInput("trajectories: need at least one trajectory")
         if any(not isinstance(p, PiecewisePolynomial) for p in trajs):
-            raise MicroflightError("trajectories: every item must be a PiecewisePolynomial")
+            raise InvalidInput("trajectories: every item must be a PiecewisePolynomial")
         dims = {p.dim for p in trajs}
         if len(dims) != 1:
-            raise MicroflightError(f"trajectories: dimensions differ ({sorted(dims)})")
+            raise InvalidInput(f"trajectories: dimensions differ ({sorted(dims)})")
         deg = max(p.degree for p in trajs)
         times = [trajs[0].times]
         coeffs = [trajs[0].elevated(deg).coefficients]
@@ -303,7 +303,7 @@ class PiecewisePolynomial:
             start = p(p.times[0])
             scale = max(1.0, float(np.max(np.abs(end_p))), float(np.max(np.abs(start))))
             if np.max(np.abs(start - end_p)) > tol * scale:
-                raise MicroflightError(
+                raise InvalidInput(
                     f"trajectories: item {j} starts at {start} but item {j - 1} ends at {end_p}"
                 )
             q = p.shifted(end_t - p.times[0])
@@ -344,7 +344,7 @@ class PiecewisePolynomial:
 
     def _check_reference_dim(self) -> None:
         if self.dim not in (3, 4):
-            raise MicroflightError(
+            raise InvalidInput(
                 f"reference: a PiecewisePolynomial reference needs dim 3 or 4, got {self.dim}"
             )
 

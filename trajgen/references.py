@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 from plant import signals
 from trajgen._validate import as_finite, as_sample_times, as_vector3
 from trajgen.yaw_references import (  # noqa: F401  (re-exported: the public yaw references)
@@ -203,12 +203,12 @@ def infinity(
     """
     w = as_finite(omega, "omega")
     if w <= 0:
-        raise MicroflightError(f"omega: must be positive, got {omega!r}")
+        raise InvalidInput(f"omega: must be positive, got {omega!r}")
     c = as_vector3(center, "center")
     c.setflags(write=False)
     a = tuple(as_finite(v, "amplitudes") for v in amplitudes)
     if len(a) != 2:
-        raise MicroflightError(f"amplitudes: expected (a_y, a_z), got {amplitudes!r}")
+        raise InvalidInput(f"amplitudes: expected (a_y, a_z), got {amplitudes!r}")
     return Infinity(yaw=as_yaw_reference(yaw), omega=w, center=c, amplitudes=a)  # type: ignore
 
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import minimize
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 from trajgen._validate import as_positive, as_waypoints, problem_spec
 from trajgen.closed_form import hermite_cost_gradient, solve_hermite
 from trajgen.extrema import max_norm_derivative
@@ -138,18 +138,18 @@ def allocate_times(
     """
     w = as_waypoints(waypoints)
     if time_weight is not None and total_time is not None:
-        raise MicroflightError(
+        raise InvalidInput(
             "time_weight: give either time_weight (free total time) or total_time"
         )
     if not np.isfinite(start_time):
-        raise MicroflightError(f"start_time: must be finite, got {start_time!r}")
+        raise InvalidInput(f"start_time: must be finite, got {start_time!r}")
     h0 = heuristic_durations(w, v_max, a_max)
     if total_time is not None:
         h0 = h0 * as_positive(total_time, "total_time") / h0.sum()
     if time_weight is not None:
         tw = float(time_weight)
         if not np.isfinite(tw) or tw <= 0:
-            raise MicroflightError(f"time_weight: must be positive and finite, got {time_weight!r}")
+            raise InvalidInput(f"time_weight: must be positive and finite, got {time_weight!r}")
     problem_spec(w, np.concatenate([[0.0], np.cumsum(h0)]), order)  # checks order & size
     floor = _dwell_floor(w, h0)
     h0 = np.maximum(h0, floor)
@@ -223,7 +223,7 @@ def scale_to_limits(
         (``traj`` itself when every derivative is zero).
     """
     if not isinstance(traj, PiecewisePolynomial):
-        raise MicroflightError(f"traj: expected a PiecewisePolynomial, got {type(traj).__name__}")
+        raise InvalidInput(f"traj: expected a PiecewisePolynomial, got {type(traj).__name__}")
     limits = {1: v_max, 2: a_max, 3: j_max}
     limits = {
         r: as_positive(v, name)
@@ -231,7 +231,7 @@ def scale_to_limits(
         if v is not None
     }
     if not limits:
-        raise MicroflightError("v_max: give at least one of v_max, a_max, j_max")
+        raise InvalidInput("v_max: give at least one of v_max, a_max, j_max")
     factor = 0.0
     for r, lim in limits.items():
         peak = max_norm_derivative(traj, r)

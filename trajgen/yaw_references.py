@@ -11,7 +11,7 @@ from typing import Protocol
 import casadi as ca
 import numpy as np
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 from plant import signals
 from trajgen._validate import as_finite, as_sample_times, as_times, as_vector3
 
@@ -307,11 +307,11 @@ def yaw_steps(times: np.ndarray, angles: np.ndarray) -> YawSteps:
     try:
         a = np.array(angles, dtype=float)
     except (TypeError, ValueError):
-        raise MicroflightError(f"angles: must be numbers, got {angles!r}") from None
+        raise InvalidInput(f"angles: must be numbers, got {angles!r}") from None
     if a.shape != t.shape:
-        raise MicroflightError(f"angles: has shape {a.shape} but times has shape {t.shape}")
+        raise InvalidInput(f"angles: has shape {a.shape} but times has shape {t.shape}")
     if not np.all(np.isfinite(a)):
-        raise MicroflightError("angles: contains non-finite values")
+        raise InvalidInput("angles: contains non-finite values")
     t.setflags(write=False)
     a.setflags(write=False)
     return YawSteps(t, a)
@@ -387,10 +387,10 @@ def as_yaw_reference(yaw: object) -> YawReference:
             return yaw  # type: ignore[return-value]
         return _DuckYaw(yaw)
     if isinstance(yaw, bool):
-        raise MicroflightError(f"yaw: must be a number (rad) or a yaw reference, got {yaw!r}")
+        raise InvalidInput(f"yaw: must be a number (rad) or a yaw reference, got {yaw!r}")
     try:
         return YawConstant(as_finite(yaw, "yaw"))
     except ValueError:
-        raise MicroflightError(
+        raise InvalidInput(
             f"yaw: must be a number (rad) or a yaw reference, got {yaw!r}"
         ) from None

@@ -42,7 +42,7 @@ from controllers.cascaded.attitude import (
     yaw_rate_reference,
 )
 from controllers.cascaded.gains import BeeCascadedGains, default_gains
-from microflight import MicroflightError
+from microflight import InvalidInput
 from plant import signals as sg
 from plant.quaternion import euler_zyx, rotation_matrix
 
@@ -184,32 +184,32 @@ class BeeCascaded:
     ) -> None:
         for attr in ("mass", "inertia"):
             if not hasattr(robot, attr):
-                raise MicroflightError(f"robot must have .{attr}; got {type(robot).__name__}")
+                raise InvalidInput(f"robot must have .{attr}; got {type(robot).__name__}")
         if yaw not in YAW_MODES:
-            raise MicroflightError(f"yaw must be one of {YAW_MODES}, got {yaw!r}")
+            raise InvalidInput(f"yaw must be one of {YAW_MODES}, got {yaw!r}")
         if feedforward not in FEEDFORWARD_MODES:
-            raise MicroflightError(
+            raise InvalidInput(
                 f"feedforward must be one of {FEEDFORWARD_MODES}, got {feedforward!r}"
             )
         if not isinstance(gyroscopic, bool):
-            raise MicroflightError(f"gyroscopic must be a bool, got {gyroscopic!r}")
+            raise InvalidInput(f"gyroscopic must be a bool, got {gyroscopic!r}")
         if gains is None:
             gains = default_gains(robot)
         elif isinstance(gains, dict):
             gains = default_gains(robot).replace(**gains)
         elif not isinstance(gains, BeeCascadedGains):
-            raise MicroflightError(
+            raise InvalidInput(
                 f"gains must be BeeCascadedGains, a dict or None, got {type(gains)}"
             )
         if rate is None:
             rate = getattr(robot, "controller_rate", None)
         if rate is None or not np.isfinite(rate) or rate <= 0:
-            raise MicroflightError(
+            raise InvalidInput(
                 f"rate must be a positive number (or robot.controller_rate): {rate}"
             )
         J = np.asarray(robot.inertia, dtype=float)
         if J.shape != (3, 3) or not np.all(np.isfinite(J)):
-            raise MicroflightError(f"robot.inertia must be a finite (3, 3) array, got {J!r}")
+            raise InvalidInput(f"robot.inertia must be a finite (3, 3) array, got {J!r}")
         self.robot = robot
         self.gains = gains
         self.yaw = yaw

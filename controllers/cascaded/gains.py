@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from controllers import design
-from microflight import MicroflightError
+from microflight import InvalidInput, MicroflightError
 from plant import BeePlusPlus, RoboBee
 from plant.signals import GRAVITY
 
@@ -101,7 +101,7 @@ def _vec3(name: str, value: Any) -> Vec3:
     if arr.shape == ():
         arr = np.full(3, float(arr))
     if arr.shape != (3,) or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
-        raise MicroflightError(
+        raise InvalidInput(
             f"{name} must be a positive finite scalar or (3,) array, got {value!r}"
         )
     return (float(arr[0]), float(arr[1]), float(arr[2]))
@@ -148,7 +148,7 @@ class BeeCascadedGains:
         J = np.asarray(inertia, dtype=float)
         Jd = np.diag(J) if J.ndim == 2 else J
         if Jd.shape != (3,) or np.any(~np.isfinite(Jd)) or np.any(Jd <= 0):
-            raise MicroflightError(f"inertia must be (3, 3) or (3,) positive, got {inertia!r}")
+            raise InvalidInput(f"inertia must be (3, 3) or (3,) positive, got {inertia!r}")
         pid = []
         for bw in (spec.position_bandwidth, spec.position_bandwidth, spec.altitude_bandwidth):
             poles = design.pid_poles(bw, spec.position_damping, spec.integral_ratio)
@@ -174,7 +174,7 @@ class BeeCascadedGains:
         """
         unknown = set(changes) - {f.name for f in dataclasses.fields(self)}
         if unknown:
-            raise MicroflightError(f"gains: unknown field(s) {sorted(unknown)}")
+            raise InvalidInput(f"gains: unknown field(s) {sorted(unknown)}")
         return dataclasses.replace(self, **changes)
 
 
@@ -241,7 +241,7 @@ def register_default_gains(robot_class: type, gains: Any) -> None:
         ``gains(robot) -> BeeCascadedGains``.
     """
     if not isinstance(robot_class, type):
-        raise MicroflightError(f"robot_class: must be a class, got {robot_class!r}")
+        raise InvalidInput(f"robot_class: must be a class, got {robot_class!r}")
     if isinstance(gains, BeeCascadedDesign):
         design_spec.register(robot_class, lambda robot, _spec=gains: _spec)
         default_gains.register(robot_class, default_gains.dispatch(object))
@@ -250,7 +250,7 @@ def register_default_gains(robot_class: type, gains: Any) -> None:
     elif callable(gains):
         default_gains.register(robot_class, gains)
     else:
-        raise MicroflightError(f"gains: must be a BeeCascadedDesign, BeeCascadedGains or a "
+        raise InvalidInput(f"gains: must be a BeeCascadedDesign, BeeCascadedGains or a "
                                f"callable robot -> gains, got {type(gains).__name__}")
 
 

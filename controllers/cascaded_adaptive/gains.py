@@ -33,7 +33,7 @@ import numpy as np
 from controllers.design import DelayedLoopCheck, delayed_loop_check
 from controllers.single_loop.gains import SingleLoopGains
 from controllers.single_loop.gains import default_gains as single_loop_default_gains
-from microflight import MicroflightError
+from microflight import InvalidInput
 
 __all__ = ["CascadeFactors", "cascade_factors", "default_gains", "effective_delay",
            "lateral_axis_loop", "latency_margins"]
@@ -69,7 +69,7 @@ def cascade_factors(gains: SingleLoopGains) -> CascadeFactors:
         Gains whose lateral polynomial the cascade reproduces.
     """
     if not isinstance(gains, SingleLoopGains):
-        raise MicroflightError(f"gains must be a SingleLoopGains, got {type(gains).__name__}")
+        raise InvalidInput(f"gains must be a SingleLoopGains, got {type(gains).__name__}")
     l1, l2, l3 = (float(x) for x in gains.lam)
     return CascadeFactors(tilt_rate=l1, k_d=l2 / l1, k_p=l3 / l1)
 
@@ -105,10 +105,10 @@ def lateral_axis_loop(gains: SingleLoopGains, attitude_bandwidth: float,
         ``(s + w)(s^3 + l1 s^2 + l2 s + l3)``).
     """
     if structure not in STRUCTURES:
-        raise MicroflightError(f"structure must be one of {STRUCTURES}, got {structure!r}")
+        raise InvalidInput(f"structure must be one of {STRUCTURES}, got {structure!r}")
     w = float(attitude_bandwidth)
     if not (math.isfinite(w) and w > 0):
-        raise MicroflightError(f"attitude_bandwidth must be positive, got {attitude_bandwidth!r}")
+        raise InvalidInput(f"attitude_bandwidth must be positive, got {attitude_bandwidth!r}")
     l1, l2, l3 = (float(x) for x in gains.lam)
     A = np.diag(np.ones(3), 1)
     B = np.array([[0.0], [0.0], [0.0], [1.0]])

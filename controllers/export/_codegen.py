@@ -16,7 +16,7 @@ import re
 
 import casadi as ca
 
-from microflight import MicroflightError
+from microflight import CompileError, InvalidInput
 
 #: Headers the exported code may include (C99 standard library, no I/O, no allocation).
 ALLOWED_INCLUDES = ("math.h", "string.h")
@@ -82,7 +82,7 @@ def _section(src: str, start: str, end: str) -> str:
         i = src.index(start) + len(start)
         return src[i:src.index(end, i)]
     except ValueError:
-        raise MicroflightError(f"CasADi {ca.__version__} generated code of an unexpected shape "
+        raise CompileError(f"CasADi {ca.__version__} generated code of an unexpected shape "
                                f"(no {start!r} ... {end!r} section)") from None
 
 
@@ -112,7 +112,7 @@ def generate(functions: list[ca.Function], *, prefix: str, precision: str) -> Ge
     includes = tuple(re.findall(r"^\s*#\s*include\s*[<\"]([^>\"]+)[>\"]", src, re.M))
     bad = [h for h in includes if h not in ALLOWED_INCLUDES]
     if bad:
-        raise MicroflightError(f"the generated code includes {bad}; only {ALLOWED_INCLUDES} are "
+        raise InvalidInput(f"the generated code includes {bad}; only {ALLOWED_INCLUDES} are "
                                "allowed in exported code")
     macros = _section(src, "/* Add prefix to internal symbols */\n",
                       "\n\n").strip("\n")
@@ -124,7 +124,7 @@ def generate(functions: list[ca.Function], *, prefix: str, precision: str) -> Ge
         name, sym, body = m.group("name"), m.group("sym"), m.group("body")
         work = re.search(_WORK.format(name=re.escape(name)), src, re.S)
         if work is None:
-            raise MicroflightError(f"no work-size query for {name!r} in the generated code")
+            raise CompileError(f"no work-size query for {name!r} in the generated code")
         inner = body.split("\n", 1)[1]
         uses_iw = re.search(r"\biw\b", inner) is not None
         uses_w = re.search(r"\bw\b", inner) is not None
@@ -142,7 +142,7 @@ def generate(functions: list[ca.Function], *, prefix: str, precision: str) -> Ge
         texts.append(f"/* {name} */\n" + "\n".join(lines))
     missing = [f.name() for f in functions if f.name() not in bodies]
     if missing:
-        raise MicroflightError(f"no generated body found for {missing}")
+        raise CompileError(f"no generated body found for {missing}")
     head = "\n".join(f"#include <{h}>" for h in sorted(set(includes) | set(ALLOWED_INCLUDES)))
     source = "\n".join([
         head, "",

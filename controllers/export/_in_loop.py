@@ -23,7 +23,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 from plant import (
     Disturbances,
     Sensing,
@@ -132,9 +132,9 @@ def compile_shared(exported, build_dir=None, *, cflags=("-std=c99", "-O2")) -> P
         try:
             subprocess.run(cmd, check=True, capture_output=True, text=True)
         except FileNotFoundError:
-            raise MicroflightError("compiling the exported C needs gcc on the PATH") from None
+            raise InvalidInput("compiling the exported C needs gcc on the PATH") from None
         except subprocess.CalledProcessError as exc:
-            raise MicroflightError(f"{' '.join(cmd)} failed: {exc.stderr.strip()}") from None
+            raise InvalidInput(f"{' '.join(cmd)} failed: {exc.stderr.strip()}") from None
     return lib
 
 
@@ -159,7 +159,7 @@ def load_external(exported, function: str = "step", library: Path | None = None
     """
     if function not in _FUNCTIONS or (function == "actuator_map"
                                       and not exported.has_actuator_map):
-        raise MicroflightError(f"function must be one of the exported {_FUNCTIONS} (the "
+        raise InvalidInput(f"function must be one of the exported {_FUNCTIONS} (the "
                                f"actuator map only for robots with one), got {function!r}")
     lib = compile_shared(exported) if library is None else Path(library)
     return ca.external(f"ext_{function}", str(lib))
@@ -277,7 +277,7 @@ def fly_exported(robot, controller, reference, duration: float, *, step: ca.Func
     one = ca.Function("one", [Z, r, tick, nz, th, de],
                       [ca.vertcat(x_next[:n_base], xc_next), ca.vertcat(base[0:3], u)])
     if x0.size != n_base + n_c:
-        raise MicroflightError(f"controller state size {x0.size - n_base} != n_state {n_c}")
+        raise InvalidInput(f"controller state size {x0.size - n_base} != n_state {n_c}")
     # Two levels of mapaccum (CasADi builds one over >= 10 000 steps slowly): pieces of
     # _PIECE steps, chained; the inputs are padded to whole pieces and the tail dropped.
     m = min(_PIECE, N)

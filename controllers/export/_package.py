@@ -23,7 +23,7 @@ import microflight
 from controllers.export import _templates as tpl
 from controllers.export._codegen import GeneratedBody, generate
 from controllers.export._layout import signal_layout
-from microflight import MicroflightError
+from microflight import InvalidInput
 from plant import signals as sg
 
 PRECISIONS = ("double", "float")
@@ -78,10 +78,10 @@ class ExportedController:
 def check_name(name: Any) -> str:
     """``name`` if it is a usable C prefix, else :class:`microflight.MicroflightError`."""
     if not isinstance(name, str) or re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]{0,40}", name) is None:
-        raise MicroflightError(f"name must be a C identifier (letters, digits, _; not starting "
+        raise InvalidInput(f"name must be a C identifier (letters, digits, _; not starting "
                                f"with a digit; at most 41 characters), got {name!r}")
     if name.lower() in _RESERVED or keyword.iskeyword(name) or name.startswith("__"):
-        raise MicroflightError(f"name {name!r} is reserved in C; choose another")
+        raise InvalidInput(f"name {name!r} is reserved in C; choose another")
     return name
 
 
@@ -106,7 +106,7 @@ def _initial_state_function(controller) -> ca.Function:
     """The controller's CasADi initial state, checked against ``controller.initial_state``."""
     getter = getattr(controller, "initial_state_function", None)
     if getter is None:
-        raise MicroflightError(f"controller: {type(controller).__name__} has no "
+        raise InvalidInput(f"controller: {type(controller).__name__} has no "
                                "initial_state_function() (a CasADi Function (y0, r0) -> xc0), "
                                "so its initial state cannot be exported")
     f = getter()
@@ -114,7 +114,7 @@ def _initial_state_function(controller) -> ca.Function:
     if (not isinstance(f, ca.Function) or f.n_in() != 2 or f.n_out() != 1
             or f.size1_in(0) != sg.MEAS_DIM or f.size1_in(1) != sg.REF_DIM
             or f.numel_out(0) != n):
-        raise MicroflightError("controller.initial_state_function() must be a CasADi Function "
+        raise InvalidInput("controller.initial_state_function() must be a CasADi Function "
                                f"(y0 ({sg.MEAS_DIM}), r0 ({sg.REF_DIM})) -> xc0 ({n})")
     y0 = np.zeros(sg.MEAS_DIM)
     y0[sg.MEAS_QUAT.start] = 1.0
@@ -123,7 +123,7 @@ def _initial_state_function(controller) -> ca.Function:
     expect = np.asarray(controller.initial_state(y0, r0), float).ravel()
     got = np.asarray(f(y0, r0), float).ravel()
     if not np.allclose(expect, got, rtol=1e-12, atol=1e-14):
-        raise MicroflightError("controller.initial_state_function() disagrees with "
+        raise InvalidInput("controller.initial_state_function() disagrees with "
                                "controller.initial_state() at hover; cannot export it")
     ins = [f.mx_in(0), f.mx_in(1)]
     return ca.Function("initial_state", ins, [ca.densify(ca.vec(f(*ins)))], ["y0", "r0"],
@@ -136,7 +136,7 @@ def _step_function(controller) -> ca.Function:
     if (not isinstance(f, ca.Function) or f.n_in() != 3 or f.n_out() != 2
             or f.size1_in(0) != n or f.size1_in(1) != sg.MEAS_DIM
             or f.size1_in(2) != sg.REF_DIM or f.size1_out(1) != sg.CMD_DIM):
-        raise MicroflightError("controller.step_function() must be a CasADi Function (xc "
+        raise InvalidInput("controller.step_function() must be a CasADi Function (xc "
                                f"({n}), y ({sg.MEAS_DIM}), r ({sg.REF_DIM})) -> (xc_next, u "
                                f"({sg.CMD_DIM}))")
     ins = [f.mx_in(i) for i in range(3)]
@@ -210,10 +210,10 @@ def export_c(controller, directory, *, name: str, precision: str = "double"
     """
     name = check_name(name)
     if precision not in PRECISIONS:
-        raise MicroflightError(f"precision must be one of {PRECISIONS}, got {precision!r}")
+        raise InvalidInput(f"precision must be one of {PRECISIONS}, got {precision!r}")
     for attr in ("step_function", "n_state", "rate", "initial_state"):
         if not hasattr(controller, attr):
-            raise MicroflightError(f"controller lacks {attr!r} (see plant.protocol.Controller)")
+            raise InvalidInput(f"controller lacks {attr!r} (see plant.protocol.Controller)")
     robot = getattr(controller, "robot", None)
     step = _step_function(controller)
     init = _initial_state_function(controller)
@@ -237,7 +237,7 @@ def export_c(controller, directory, *, name: str, precision: str = "double"
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise MicroflightError(f"directory: cannot create {str(out)!r} ({exc})") from None
+        raise InvalidInput(f"directory: cannot create {str(out)!r} ({exc})") from None
     files = {"c": out / f"{name}.c", "h": out / f"{name}.h", "json": out / f"{name}.json",
              "example": out / "example_main.c", "makefile": out / "Makefile"}
     meta = _metadata(controller, robot, facts, code.includes)

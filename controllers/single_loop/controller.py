@@ -51,7 +51,7 @@ from controllers.single_loop import estimates, laws, parametric
 from controllers.single_loop import gains as _gains
 from controllers.single_loop.gains import SingleLoopGains, default_gains
 from controllers.single_loop.laws import lyapunov_function
-from microflight import MicroflightError
+from microflight import InvalidInput
 from plant.quaternion import rotation_matrix
 from plant.signals import (
     GRAVITY,
@@ -113,21 +113,21 @@ class SingleLoopAdaptive(parametric.ParametricStep, estimates.StateEstimates):
                  rate: float | None = None) -> None:
         for attr in ("mass", "inertia", "controller_rate"):
             if not hasattr(robot, attr):
-                raise MicroflightError(
+                raise InvalidInput(
                     f"robot must be a plant.Robot (missing .{attr}), got {robot!r}"
                 )
         if gains is None:
             gains = default_gains(robot)
         if not isinstance(gains, SingleLoopGains):
-            raise MicroflightError(f"gains must be a SingleLoopGains, got {type(gains).__name__}")
+            raise InvalidInput(f"gains must be a SingleLoopGains, got {type(gains).__name__}")
         if not isinstance(adaptive, bool):
-            raise MicroflightError(f"adaptive must be True or False, got {adaptive!r}")
+            raise InvalidInput(f"adaptive must be True or False, got {adaptive!r}")
         rate = robot.controller_rate if rate is None else rate
         if not (isinstance(rate, int | float) and math.isfinite(rate) and rate > 0):
-            raise MicroflightError(f"rate must be a positive number of Hz, got {rate!r}")
+            raise InvalidInput(f"rate must be a positive number of Hz, got {rate!r}")
         J = np.asarray(robot.inertia, dtype=float)
         if not np.allclose(J, np.diag(np.diag(J))):
-            raise MicroflightError("robot.inertia must be diagonal for this controller (Sec. II-B)")
+            raise InvalidInput("robot.inertia must be diagonal for this controller (Sec. II-B)")
         self.robot = robot
         self.gains = gains
         self.adaptive = adaptive
@@ -218,7 +218,7 @@ class SingleLoopAdaptive(parametric.ParametricStep, estimates.StateEstimates):
         """``Function('V', [xc, y, r, a, tau_o], [V])``: eq. (24) for true parameters ``a =
         [T_o, eps_x, eps_y]`` and ``tau_o`` (adaptive controller only)."""
         if not self.adaptive:
-            raise MicroflightError("adaptive: the Lyapunov function (24) is for adaptive=True")
+            raise InvalidInput("adaptive: the Lyapunov function (24) is for adaptive=True")
         return self._lyapunov
 
     # -- construction ----------------------------------------------------------------------------
@@ -366,7 +366,7 @@ def sliding_variables(controller: SingleLoopAdaptive, xc, y, r):
         Reference sample.
     """
     if not isinstance(controller, SingleLoopAdaptive):
-        raise MicroflightError("controller must be a SingleLoopAdaptive")
+        raise InvalidInput("controller must be a SingleLoopAdaptive")
     f = controller.sliding_function()
     if any(isinstance(a, ca.SX | ca.MX) for a in (xc, y, r)):
         return f(xc, y, r)

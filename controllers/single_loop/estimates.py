@@ -14,7 +14,7 @@ from typing import Self
 
 import numpy as np
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 
 __all__ = ["StateEstimates"]
 
@@ -40,7 +40,7 @@ class StateEstimates:
         """
         xc = np.asarray(xc, dtype=float)
         if xc.shape[-1] != self.n_state:
-            raise MicroflightError(f"xc must have {self.n_state} entries on its last axis, "
+            raise InvalidInput(f"xc must have {self.n_state} entries on its last axis, "
                                    f"got shape {xc.shape}")
         if self.adaptive:
             a, tau = xc[..., 1:4], xc[..., 4:7]
@@ -64,7 +64,7 @@ class StateEstimates:
                                  np.asarray(estimates["misalignment"]).ravel()])
             tau0 = np.asarray(estimates["torque_offset"], dtype=float).ravel()
         except (KeyError, TypeError) as err:
-            raise MicroflightError("estimates must be a dict with thrust_offset, misalignment and "
+            raise InvalidInput("estimates must be a dict with thrust_offset, misalignment and "
                                    f"torque_offset, got {estimates!r}") from err
         gains = self.gains.replace(a0=a0, tau_o0=tau0)
         return type(self)(self.robot, gains=gains, adaptive=self.adaptive, rate=self.rate)

@@ -46,7 +46,7 @@ import functools
 import control
 import numpy as np
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 from plant import BeePlusPlus, RoboBee
 
 #: Triple integrator of one translational axis, states ``[e, e', e'']``, input jerk.
@@ -57,7 +57,7 @@ _B3 = np.array([[0.0], [0.0], [1.0]])
 def _vec(name: str, value, n: int) -> np.ndarray:
     arr = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
     if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
-        raise MicroflightError(f"{name} must be finite and positive, got {value!r}")
+        raise InvalidInput(f"{name} must be finite and positive, got {value!r}")
     return arr
 
 
@@ -101,7 +101,7 @@ class SingleLoopGains:
         for name in ("a0", "tau_o0"):
             arr = np.asarray(getattr(self, name), dtype=float)
             if arr.shape != (3,) or not np.all(np.isfinite(arr)):
-                raise MicroflightError(
+                raise InvalidInput(
                     f"{name} must be 3 finite numbers, got {getattr(self, name)!r}"
                 )
             object.__setattr__(self, name, arr)
@@ -180,7 +180,7 @@ def design_single_loop_gains(
     """
     J = np.asarray(inertia, dtype=float)
     if J.shape != (3, 3) or not np.all(np.isfinite(J)):
-        raise MicroflightError(f"inertia must be a finite (3, 3) array, got shape {J.shape}")
+        raise InvalidInput(f"inertia must be a finite (3, 3) array, got shape {J.shape}")
     jd = np.diag(J)
     k_lat = jerk_feedback_lqr(position_bandwidth)
     k_alt = jerk_feedback_lqr(altitude_bandwidth)
@@ -273,7 +273,7 @@ def default_gains(robot) -> SingleLoopGains:
     SingleLoopGains
         Its default gains.
     """
-    raise MicroflightError(
+    raise InvalidInput(
         f"robot: no default single-loop gains for a {type(robot).__name__} "
         f"({getattr(robot, 'name', robot)!r}); pass gains=SingleLoopGains(...) or register them: "
         f"controllers.register_default_gains(SingleLoopAdaptive, {type(robot).__name__}, ...)")
@@ -291,13 +291,13 @@ def register_default_gains(robot_class: type, gains) -> None:
         :func:`design_single_loop_gains` with the robot's inertia).
     """
     if not isinstance(robot_class, type):
-        raise MicroflightError(f"robot_class: must be a class, got {robot_class!r}")
+        raise InvalidInput(f"robot_class: must be a class, got {robot_class!r}")
     if isinstance(gains, SingleLoopGains):
         default_gains.register(robot_class, lambda robot, _g=gains: _g)
     elif callable(gains):
         default_gains.register(robot_class, gains)
     else:
-        raise MicroflightError(f"gains: must be a SingleLoopGains or a callable robot -> gains, "
+        raise InvalidInput(f"gains: must be a SingleLoopGains or a callable robot -> gains, "
                                f"got {type(gains).__name__}")
 
 

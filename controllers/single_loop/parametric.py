@@ -26,7 +26,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 
 __all__ = ["LAYOUT", "ParametricStep", "pack", "unpack"]
 
@@ -57,7 +57,7 @@ def pack(values: dict, layout: tuple[tuple[str, int], ...]) -> np.ndarray:
     for name, size in layout:
         arr = np.asarray(values[name], dtype=float).ravel()
         if arr.size != size:
-            raise MicroflightError(f"{name}: the parameter vector holds {size} numbers, got "
+            raise InvalidInput(f"{name}: the parameter vector holds {size} numbers, got "
                                    f"{arr.size}")
         parts.append(arr)
     return np.concatenate(parts)
@@ -80,7 +80,7 @@ def unpack(pc, layout: tuple[tuple[str, int], ...]) -> dict:
     """
     n = sum(size for _, size in layout)
     if pc.shape != (n, 1):
-        raise MicroflightError(f"pc: the parameter vector must be ({n}, 1), got {pc.shape}")
+        raise InvalidInput(f"pc: the parameter vector must be ({n}, 1), got {pc.shape}")
     out, i = {}, 0
     for name, size in layout:
         out[name] = pc[i:i + size]

@@ -7,7 +7,7 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 from plant.quaternion import quat_from_axis_angle
 
 #: Most RK4 steps one simulated trajectory may take (the default horizons need about 1 000): a
@@ -16,7 +16,7 @@ from plant.quaternion import quat_from_axis_angle
 MAX_STEPS = 20_000
 
 
-class TooSlowToAnalyse(MicroflightError):
+class TooSlowToAnalyse(InvalidInput):
     """A loop whose time scales are too far apart to be simulated in bounded time and memory."""
 
 
@@ -35,31 +35,31 @@ def as_matrix(name: str, value: object) -> np.ndarray:
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
-        raise MicroflightError(f"{name} must be a (3, 3) array or a (3,) diagonal of numbers, "
+        raise InvalidInput(f"{name} must be a (3, 3) array or a (3,) diagonal of numbers, "
                                f"got {value!r}") from None
     if arr.shape == (3,):
         arr = np.diag(arr)
     if arr.shape != (3, 3):
-        raise MicroflightError(
+        raise InvalidInput(
             f"{name} must be a (3, 3) array or a (3,) diagonal, got shape {arr.shape}"
         )
     if not np.all(np.isfinite(arr)):
-        raise MicroflightError(f"{name} contains non-finite entries")
+        raise InvalidInput(f"{name} contains non-finite entries")
     return arr
 
 
 def check_inertia(J: np.ndarray) -> None:
     """An inertia must be symmetric positive definite (a physical rigid body)."""
     if not np.allclose(J, J.T, rtol=1e-9, atol=1e-12 * np.abs(J).max()):
-        raise MicroflightError("J must be symmetric (an inertia matrix)")
+        raise InvalidInput("J must be symmetric (an inertia matrix)")
     if np.linalg.eigvalsh(J).min() <= 0:
-        raise MicroflightError("J must be positive definite (an inertia matrix)")
+        raise InvalidInput("J must be positive definite (an inertia matrix)")
 
 
 def check_invertible(name: str, K: np.ndarray) -> None:
     """``K`` must be invertible (eq. 15 uses K_q^-1)."""
     if np.linalg.cond(K) > 1e12:
-        raise MicroflightError(
+        raise InvalidInput(
             f"{name} must be invertible (condition number {np.linalg.cond(K):.3g})"
         )
 

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 from plant import signals as sg
 
 #: Only the thrust-lag model (RoboBee) gives an acceleration that does not depend on the command
@@ -87,13 +87,13 @@ def adaptive_lyapunov_rate_function(robot, controller) -> ca.Function:
     from plant import rigid_body as rb
 
     if robot.n_actuator_state == 0:
-        raise MicroflightError(
+        raise InvalidInput(
             "robot: the single-loop Lyapunov check needs an actuator state (thrust "
             "lag); with a direct thrust the ideal acceleration depends on the "
             "command being computed"
         )
     if not getattr(controller, "adaptive", False):
-        raise MicroflightError(
+        raise InvalidInput(
             "controller: eq. 24 is defined for SingleLoopAdaptive(adaptive=True)"
         )
     x_rb = ca.SX.sym("x_rb", rb.STATE_DIM)
@@ -179,7 +179,7 @@ def adaptive_lyapunov_check(robot, controller, *, rng: np.random.Generator, logs
         base_xc = logs[0].controller_state[-1]
     K = int(n_samples)
     if K < 1:
-        raise MicroflightError(f"n_samples must be >= 1, got {n_samples}")
+        raise InvalidInput(f"n_samples must be >= 1, got {n_samples}")
     axis = rng.normal(size=(K, 3))
     axis /= np.linalg.norm(axis, axis=1, keepdims=True)
     ang = rng.normal(scale=0.1, size=K)

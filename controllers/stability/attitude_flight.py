@@ -25,7 +25,7 @@ from controllers.stability._inputs import (
     rate_scale,
 )
 from controllers.stability.lyapunov import bena_lyapunov_function, bena_lyapunov_rate_claim
-from microflight import MicroflightError
+from microflight import InvalidInput
 from plant.quaternion import quat_from_axis_angle
 
 
@@ -123,7 +123,7 @@ def attitude_flight(J, Kq, Kw, *, gyroscopic: bool = True, duration: float = 2.0
     J, Kq, Kw = as_matrix("J", J), as_matrix("Kq", Kq), as_matrix("Kw", Kw)
     check_inertia(J)
     if not (duration > 0 and np.isfinite(duration)):
-        raise MicroflightError(f"duration must be positive, got {duration}")
+        raise InvalidInput(f"duration must be positive, got {duration}")
     s = rate_scale(J, Kq, Kw)
     dt = 1.0 / (20 * max(s, frequency)) if dt is None else float(dt)
     n = max(1, int(np.ceil(duration / dt)))
@@ -159,7 +159,7 @@ def attitude_flight(J, Kq, Kw, *, gyroscopic: bool = True, duration: float = 2.0
     q_d0 = np.array(yaw_sine_reference(0.0, amplitude, frequency)[0].full()).ravel()
     ax = np.asarray(initial_axis, float)
     if ax.shape != (3,) or not np.linalg.norm(ax) > 0:
-        raise MicroflightError("initial_axis must be a non-zero (3,) vector")
+        raise InvalidInput("initial_axis must be a non-zero (3,) vector")
     dq0 = np.array(quat_from_axis_angle(ca.DM(ax / np.linalg.norm(ax)),
                                         np.deg2rad(initial_error_deg)).full()).ravel()
     from plant.quaternion import quat_multiply

@@ -32,7 +32,7 @@ from controllers.stability.attitude import (
     attitude_jacobian,
     attitude_vector_field,
 )
-from microflight import MicroflightError
+from microflight import InvalidInput
 from plant.quaternion import rotation_matrix
 
 #: Where the unit-quaternion constraint shows up, attached to every equilibrium.
@@ -174,7 +174,7 @@ def attitude_equilibria(J, Kq, Kw, *, n_starts: int = 64, seed: int = 0, tol: fl
     J, Kq, Kw = as_matrix("J", J), as_matrix("Kq", Kq), as_matrix("Kw", Kw)
     check_inertia(J)
     if n_starts < 1:
-        raise MicroflightError(f"n_starts must be >= 1, got {n_starts}")
+        raise InvalidInput(f"n_starts must be >= 1, got {n_starts}")
     s = rate_scale(J, Kq, Kw)
     field = attitude_vector_field(J, Kq, Kw, **kwargs)
     jac = attitude_jacobian(J, Kq, Kw, **kwargs)

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controllers.stability.linear import ClosedLoopLinearization, linearize_hover
-from microflight import MicroflightError
+from microflight import InvalidInput
 
 
 def latency_sweep(robot, make_controller, latencies, *, substeps: int = 1
@@ -40,7 +40,7 @@ def latency_sweep(robot, make_controller, latencies, *, substeps: int = 1
     out = []
     for lat in latencies:
         if not (lat >= 0 and math.isfinite(lat)):
-            raise MicroflightError(f"latencies must be finite and >= 0, got {lat}")
+            raise InvalidInput(f"latencies must be finite and >= 0, got {lat}")
         sens = dataclasses.replace(robot.sensing, latency=float(lat))
         out.append(linearize_hover(robot, ctrl, sensing=sens, substeps=substeps))
     return out

@@ -36,7 +36,7 @@ import control
 import numpy as np
 
 from controllers.stability.margins import LoopMargins, loop_margins
-from microflight import MicroflightError
+from microflight import InvalidInput
 from plant import signals as sg
 
 #: Default hover point (m): Bena et al. 2022 hover at [0, 0, 15] cm.
@@ -132,7 +132,7 @@ def _lifted_loop(robot, controller, sensing, substeps: int) -> _LiftedLoop:
     if not sensing.ideal:
         ratio = controller.rate / sensing.rate
         if abs(ratio - round(ratio)) > 1e-9 or ratio < 1:
-            raise MicroflightError(
+            raise InvalidInput(
                 f"controller rate {controller.rate} Hz must be a whole multiple of "
                 f"the capture rate {sensing.rate} Hz"
             )

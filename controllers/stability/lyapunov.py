@@ -27,7 +27,7 @@ from controllers.stability.attitude import (
     _random_unit_quaternions,
     attitude_error_dynamics_general,
 )
-from microflight import MicroflightError
+from microflight import InvalidInput
 
 
 def bena_lyapunov_function(q_e, omega_e, J, Kq):
@@ -188,7 +188,7 @@ def lyapunov_check(
     check_inertia(J)
     check_invertible("Kq", Kq)
     if n_samples < 1 or n_trajectories < 0:
-        raise MicroflightError("n_samples must be >= 1 and n_trajectories >= 0")
+        raise InvalidInput("n_samples must be >= 1 and n_trajectories >= 0")
     s = rate_scale(J, Kq, Kw)
     F = lyapunov_rate_function(J, Kq, Kw, **kwargs)
     q = _random_unit_quaternions(rng, n_samples)

@@ -25,7 +25,7 @@ from controllers.stability._inputs import (
 )
 from controllers.stability.attitude import attitude_vector_field
 from controllers.stability.equilibria import attitude_equilibria
-from microflight import MicroflightError
+from microflight import InvalidInput
 
 #: Convergence ball: ``2 (1 - |m_e|) + |ω_e / s|^2`` below this (zero *physical* error: q_e = ±1).
 CONVERGED = 1e-6
@@ -111,13 +111,13 @@ def simulate_attitude_error(J, Kq, Kw, x0, *, dt: float | None = None,
     check_inertia(J)
     x0 = np.atleast_2d(np.asarray(x0, float))
     if x0.shape[1] != 7 or not np.all(np.isfinite(x0)):
-        raise MicroflightError(f"x0 must be a finite (K, 7) array, got shape {x0.shape}")
+        raise InvalidInput(f"x0 must be a finite (K, 7) array, got shape {x0.shape}")
     if dt is None or duration is None:
         dt0, dur0 = _default_horizon(J, Kq, Kw, x0, **kwargs)
         dt = dt0 if dt is None else dt
         duration = dur0 if duration is None else duration
     if not (dt > 0 and duration > 0 and np.isfinite(dt) and np.isfinite(duration)):
-        raise MicroflightError(f"dt and duration must be positive and finite, got dt={dt}, "
+        raise InvalidInput(f"dt and duration must be positive and finite, got dt={dt}, "
                                f"duration={duration}")
     n_steps = max(1, int(np.ceil(duration / dt)))
     check_steps("simulating eq. 12", n_steps, max_steps,
@@ -233,9 +233,9 @@ def region_of_attraction(J, Kq, Kw, *, rng: np.random.Generator,
     """
     angles = np.asarray(angles_deg, float).ravel()
     if angles.size == 0 or np.any((angles < 0) | (angles > 360)):
-        raise MicroflightError("angles_deg must be angles in [0, 360] degrees")
+        raise InvalidInput("angles_deg must be angles in [0, 360] degrees")
     if n_per_angle < 1:
-        raise MicroflightError(f"n_per_angle must be >= 1, got {n_per_angle}")
+        raise InvalidInput(f"n_per_angle must be >= 1, got {n_per_angle}")
     J_, Kq_, Kw_ = as_matrix("J", J), as_matrix("Kq", Kq), as_matrix("Kw", Kw)
     s = rate_scale(J_, Kq_, Kw_)
     th = np.repeat(np.deg2rad(angles), n_per_angle)

@@ -23,7 +23,7 @@ from functools import lru_cache
 import numpy as np
 
 from experiments.campaigns.spec import GAIN, SENSING_FIELDS, FlightPlan, parameter_kind
-from microflight import MicroflightError
+from microflight import InvalidInput
 
 #: Metric columns of a row (SI; see :class:`experiments.batch.FlightSummary`).
 METRICS = ("rms_position", "max_position", "rms_yaw", "max_yaw", "saturation", "effort")
@@ -133,7 +133,7 @@ def flight_path_of(path: str, level: float | None):
 
     traj = trajgen.PiecewisePolynomial.load(path)
     if traj.dim not in (3, 4):
-        raise MicroflightError(f"path: {path} has dimension {traj.dim}; a flight needs 3 "
+        raise InvalidInput(f"path: {path} has dimension {traj.dim}; a flight needs 3 "
                                "(x, y, z) or 4 (x, y, z, yaw)")
     end = float(traj.times[-1])
     return Path(SampledReference(traj), end + 0.5, float(traj.times[0]), end + 0.5)
@@ -184,12 +184,12 @@ def flight_controller(robot: str, controller: str, gains: tuple[tuple[str, float
         return spec_controller(robot, controller)
     g0 = getattr(nominal_controller(robot, controller), "gains", None)
     if g0 is None or not dataclasses.is_dataclass(g0):
-        raise MicroflightError(f"grid/vary: controller {controller!r} has no gains to scale")
+        raise InvalidInput(f"grid/vary: controller {controller!r} has no gains to scale")
     fields = {f.name for f in dataclasses.fields(g0)}
     values = []
     for name, factor in gains:
         if name not in fields:
-            raise MicroflightError(f"gain.{name}: controller {controller!r} has no gain "
+            raise InvalidInput(f"gain.{name}: controller {controller!r} has no gain "
                                    f"{name!r}; it has {', '.join(sorted(fields))}")
         new = np.asarray(getattr(g0, name), dtype=float) * factor
         values.append((name, float(new) if new.ndim == 0 else tuple(float(x) for x in new)))
@@ -232,12 +232,12 @@ def flight_setup(plan: FlightPlan):
             gains[field] = gains.get(field, 1.0) * value
         else:
             if name not in robot_fields or name == "sensing":
-                raise MicroflightError(
+                raise InvalidInput(
                     f"{name}: robot {plan.robot!r} has no parameter {name!r} (robot fields, "
                     f"{', '.join(SENSING_FIELDS)}, disturbance, gain.<field>)")
             base = np.asarray(changes.get(name, getattr(robot, name)), dtype=float)
             if not is_factor and base.ndim:
-                raise MicroflightError(f"grid: {name!r} is an array; vary it (a factor) instead")
+                raise InvalidInput(f"grid: {name!r} is an array; vary it (a factor) instead")
             new = base * value if is_factor else np.asarray(value, dtype=float)
             changes[name] = float(new) if new.ndim == 0 else new
     if changes:

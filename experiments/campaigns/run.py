@@ -15,7 +15,7 @@ from experiments.campaigns.spec import CampaignSpec, make_spec
 from experiments.campaigns.table import RowWriter, read_table, table_dir
 from experiments.conditions import FlightConditions, accepts_conditions
 from experiments.engine import run_tasks
-from microflight import MicroflightError
+from microflight import InvalidInput
 
 #: The campaign's arguments, written next to its table (``--resume`` checks them).
 SPEC_FILE = "campaign.json"
@@ -53,14 +53,14 @@ def _prepare_out(out: Path, spec: CampaignSpec, resume: bool) -> set[int]:
     done = read_table(out)
     if spec_file.exists() or len(done):
         if not resume:
-            raise MicroflightError(f"out: {out} already holds a campaign; pass resume=True "
+            raise InvalidInput(f"out: {out} already holds a campaign; pass resume=True "
                                    "(--resume) to finish it, or choose another directory")
         try:
             old = json.loads(spec_file.read_text())
         except (OSError, ValueError):
             old = None
         if old != json.loads(json.dumps(spec.to_json())):
-            raise MicroflightError(f"resume: {out} holds a different campaign ({spec_file}); "
+            raise InvalidInput(f"resume: {out} holds a different campaign ({spec_file}); "
                                    "give the same arguments, or another directory")
     out.mkdir(parents=True, exist_ok=True)
     spec_file.write_text(json.dumps(spec.to_json(), indent=1))

@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 
 #: Motion-capture fields a campaign can set or vary (``plant.Sensing``).
 SENSING_FIELDS = ("latency", "position_noise", "attitude_noise")
@@ -224,11 +224,11 @@ def grid_values(name: str, values) -> tuple[float, ...]:
     try:
         vals = tuple(float(v) for v in np.atleast_1d(np.asarray(values, dtype=float)))
     except (TypeError, ValueError):
-        raise MicroflightError(f"grid: {name!r} needs numbers, got {values!r}") from None
+        raise InvalidInput(f"grid: {name!r} needs numbers, got {values!r}") from None
     if not vals or not all(math.isfinite(v) for v in vals):
-        raise MicroflightError(f"grid: {name!r} needs finite numbers, got {values!r}")
+        raise InvalidInput(f"grid: {name!r} needs finite numbers, got {values!r}")
     if parameter_kind(name) in ("disturbance", "gain") and min(vals) < 0:
-        raise MicroflightError(f"grid: {name!r} is a factor and must be >= 0, got {values!r}")
+        raise InvalidInput(f"grid: {name!r} is a factor and must be >= 0, got {values!r}")
     return vals
 
 
@@ -268,24 +268,24 @@ def make_spec(*, robot: str, controller: str, path: str | Path, level: float | N
     from experiments.paths import FAMILIES
 
     if isinstance(samples, bool) or not isinstance(samples, int | np.integer) or samples < 1:
-        raise MicroflightError(f"samples: must be a whole number >= 1, got {samples!r}")
+        raise InvalidInput(f"samples: must be a whole number >= 1, got {samples!r}")
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-        raise MicroflightError(f"seed: must be a whole number >= 0, got {seed!r}")
+        raise InvalidInput(f"seed: must be a whole number >= 0, got {seed!r}")
     path = str(path)
     if path in FAMILIES:
         level = FAMILIES[path].default_levels[0] if level is None else float(level)
     else:
         if not Path(path).is_file():
-            raise MicroflightError(f"path: {path!r} is neither a path family "
+            raise InvalidInput(f"path: {path!r} is neither a path family "
                                    f"({', '.join(FAMILIES)}) nor a trajectory file")
         path, level = str(Path(path).resolve()), None
     if duration is not None and not (math.isfinite(duration) and duration > 0):
-        raise MicroflightError(f"duration: must be positive seconds, got {duration!r}")
+        raise InvalidInput(f"duration: must be positive seconds, got {duration!r}")
     g = tuple((str(k), grid_values(str(k), v)) for k, v in (grid or {}).items())
     vy = []
     for k, v in (vary or {}).items():
         if not (isinstance(v, int | float) and math.isfinite(v) and 0 <= v < 1):
-            raise MicroflightError(f"vary: spread of {k!r} must lie in [0, 1), got {v!r}")
+            raise InvalidInput(f"vary: spread of {k!r} must lie in [0, 1), got {v!r}")
         vy.append((str(k), float(v)))
     spec = CampaignSpec(robot, controller, path, level, None if duration is None
                         else float(duration), g, tuple(vy), int(samples), int(seed), sensing,

@@ -20,14 +20,14 @@ import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
-from microflight import MicroflightError
+from microflight import InvalidInput, MicroflightError
 
 #: Subcommands in the order ``--help`` lists them.
 SUBCOMMANDS: tuple[str, ...] = ("trajectory", "compare", "reproduce", "fly", "stability", "sweep",
                                "cache", "export")
 
 
-class UserError(MicroflightError):
+class UserError(InvalidInput):
     """An error in the user's input, reported as one line without a traceback."""
 
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from experiments.cli import FIGURE_SUFFIXES, check_output
-from microflight import MicroflightError
+from microflight import InvalidInput
 
 HELP = "generate a minimum-snap (or -jerk, ...) trajectory through waypoints; plot and save it"
 
@@ -66,7 +66,7 @@ def _number(text: str, where: str) -> float:
     try:
         return float(text)
     except ValueError:
-        raise MicroflightError(f"{where}: {text!r} is not a number") from None
+        raise InvalidInput(f"{where}: {text!r} is not a number") from None
 
 
 def _parse_rows(text: str, name: str) -> np.ndarray:
@@ -75,7 +75,7 @@ def _parse_rows(text: str, name: str) -> np.ndarray:
     for i, r in enumerate(t for t in text.split(";") if t.strip()):
         rows.append([_number(v, f"{name}, row {i + 1}") for v in r.replace(",", " ").split()])
     if not rows:
-        raise MicroflightError(f"{name}: no numbers given")
+        raise InvalidInput(f"{name}: no numbers given")
     _check_rows(rows, name, "row")
     return np.array(rows)
 
@@ -85,7 +85,7 @@ def _check_rows(rows: list[list[float]], where: str, unit: str, lines=None) -> N
     lines = lines or list(range(1, len(rows) + 1))
     for r, ln in zip(rows, lines, strict=True):
         if len(r) != len(rows[0]):
-            raise MicroflightError(f"{where}, {unit} {ln}: {len(r)} values, but {unit} "
+            raise InvalidInput(f"{where}, {unit} {ln}: {len(r)} values, but {unit} "
                                    f"{lines[0]} has {len(rows[0])}")
 
 
@@ -105,7 +105,7 @@ def _read_table(path: Path) -> np.ndarray:
         lines.append(ln)
     lines = [ln for ln in lines if ln]
     if not rows:
-        raise MicroflightError(f"--waypoints: {path} holds no waypoints")
+        raise InvalidInput(f"--waypoints: {path} holds no waypoints")
     _check_rows(rows, f"--waypoints: {path}", "line", lines)
     return np.array(rows)
 
@@ -122,26 +122,26 @@ def _read_json(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
     try:
         data = json.loads(path.read_text())
     except json.JSONDecodeError as exc:
-        raise MicroflightError(f"--waypoints: {path}, line {exc.lineno}: not valid JSON "
+        raise InvalidInput(f"--waypoints: {path}, line {exc.lineno}: not valid JSON "
                                f"({exc.msg})") from None
     times = None
     if isinstance(data, dict):
         if "waypoints" not in data:
-            raise MicroflightError(f"--waypoints: {path} has no 'waypoints' entry")
+            raise InvalidInput(f"--waypoints: {path} has no 'waypoints' entry")
         times = data.get("times")
         data = data["waypoints"]
     if not isinstance(data, list) or not data:
-        raise MicroflightError(f"--waypoints: {path} holds no waypoints (expected a list of rows)")
+        raise InvalidInput(f"--waypoints: {path} holds no waypoints (expected a list of rows)")
     rows = []
     for i, r in enumerate(data):
         if not isinstance(r, list):
-            raise MicroflightError(f"--waypoints: {path}, row {i + 1}: expected a list of "
+            raise InvalidInput(f"--waypoints: {path}, row {i + 1}: expected a list of "
                                    f"numbers, got {r!r}")
         rows.append([_number(str(v), f"--waypoints: {path}, row {i + 1}") for v in r])
     _check_rows(rows, f"--waypoints: {path}", "row")
     if times is not None:
         if not isinstance(times, list):
-            raise MicroflightError(f"--waypoints: {path}: 'times' must be a list of numbers")
+            raise InvalidInput(f"--waypoints: {path}: 'times' must be a list of numbers")
         times = np.array([_number(str(v), f"--waypoints: {path}, times") for v in times])
     return np.array(rows), times
 
@@ -155,13 +155,13 @@ def read_waypoints(spec: str) -> tuple[np.ndarray, np.ndarray | None]:
         Inline ``x,y,z;...`` waypoints or a file path.
     """
     if not spec.strip():
-        raise MicroflightError("--waypoints: empty; give \"x,y,z; x,y,z; ...\" or a file")
+        raise InvalidInput("--waypoints: empty; give \"x,y,z; x,y,z; ...\" or a file")
     path = Path(spec)
     if path.suffix in {".json", ".csv", ".txt"} or path.exists():
         if path.is_dir():
-            raise MicroflightError(f"--waypoints: {spec} is a folder, not a waypoint file")
+            raise InvalidInput(f"--waypoints: {spec} is a folder, not a waypoint file")
         if not path.exists():
-            raise MicroflightError(f"--waypoints: no such file {spec!r}")
+            raise InvalidInput(f"--waypoints: no such file {spec!r}")
         if path.suffix == ".json":
             return _read_json(path)
         return _read_table(path), None
@@ -190,23 +190,23 @@ def check_waypoints(waypoints: np.ndarray, times: np.ndarray | None,
 
     cols = waypoints.shape[1]
     if cols not in (3, 4):
-        raise MicroflightError(f"{source}: {cols} column{'s' * (cols != 1)}; waypoints are "
+        raise InvalidInput(f"{source}: {cols} column{'s' * (cols != 1)}; waypoints are "
                                "x,y,z (m) or x,y,z,yaw (m, rad)")
     if waypoints.shape[0] < 2:
-        raise MicroflightError(f"{source}: {waypoints.shape[0]} waypoint; a trajectory "
+        raise InvalidInput(f"{source}: {waypoints.shape[0]} waypoint; a trajectory "
                                "needs at least 2")
     if not np.all(np.isfinite(waypoints)):
-        raise MicroflightError(f"{source}: contains non-finite values")
+        raise InvalidInput(f"{source}: contains non-finite values")
     if times is not None:
         if times.shape != (waypoints.shape[0],):
-            raise MicroflightError(f"--times: {times.size} times for {waypoints.shape[0]} "
+            raise InvalidInput(f"--times: {times.size} times for {waypoints.shape[0]} "
                                    "waypoints; give one time per waypoint")
         if times[0] < 0:
-            raise MicroflightError(f"--times: starts at {times[0]:g} s; a flight starts at "
+            raise InvalidInput(f"--times: starts at {times[0]:g} s; a flight starts at "
                                    "t = 0, so the times must be >= 0")
         for i in range(1, times.size):
             if not times[i] > times[i - 1]:
-                raise MicroflightError(f"--times: must be strictly increasing, but time {i + 1} "
+                raise InvalidInput(f"--times: must be strictly increasing, but time {i + 1} "
                                        f"({times[i]:g} s) <= time {i} ({times[i - 1]:g} s)")
     low, high = np.array(ARENA_LOW), np.array(ARENA_HIGH)
     out = (waypoints[:, :3] < low) | (waypoints[:, :3] > high)
@@ -233,18 +233,18 @@ def parse_bounds(text: str) -> dict[int, float]:
         key, sep, value = item.partition("=")
         key = key.strip().lower()
         if not sep:
-            raise MicroflightError(f"--bounds: expected derivative=value, got {item!r}")
+            raise InvalidInput(f"--bounds: expected derivative=value, got {item!r}")
         r = DERIVATIVE_NAMES.get(key)
         if r is None:
             if not key.isdigit():
-                raise MicroflightError(
+                raise InvalidInput(
                     f"--bounds: unknown derivative {key!r} (use v, a, j, s or 1..)"
                 )
             r = int(key)
         try:
             out[r] = float(value)
         except ValueError:
-            raise MicroflightError(f"--bounds: {value!r} is not a number") from None
+            raise InvalidInput(f"--bounds: {value!r} is not a number") from None
     return out
 
 
@@ -253,7 +253,7 @@ def _order(text: str) -> int:
         return ORDERS[text.lower()]
     if text.isdigit():
         return int(text)
-    raise MicroflightError(f"--order: expected snap, jerk, acc or 1..6, got {text!r}")
+    raise InvalidInput(f"--order: expected snap, jerk, acc or 1..6, got {text!r}")
 
 
 #: Unit of each bounded derivative, for the printout.
@@ -264,7 +264,7 @@ MAX_STRETCH = 1e3
 
 def _positive(name: str, value: float | None) -> float | None:
     if value is not None and not (np.isfinite(value) and value > 0):
-        raise MicroflightError(f"{name}: must be a positive number, got {value}")
+        raise InvalidInput(f"{name}: must be a positive number, got {value}")
     return value
 
 
@@ -274,12 +274,12 @@ def _check_limits(args: argparse.Namespace, file_times: bool) -> None:
     _positive("--a-max", args.a_max)
     fixed = "--times" if args.times is not None else "the times in --waypoints"
     if args.a_max is not None and (args.times is not None or file_times):
-        raise MicroflightError(
+        raise InvalidInput(
             f"--a-max: the timing is fixed by {fixed}, so an acceleration limit cannot be met "
             "by choosing it; drop the times to let them be allocated, or bound each axis with "
             "--bounds a=VALUE")
     if args.v_max is not None and file_times and args.times is None:
-        raise MicroflightError(
+        raise InvalidInput(
             f"--v-max: the timing is fixed by {fixed}, so a cruise speed cannot be met by "
             "choosing it; remove 'times' from the file, or bound each axis with --bounds v=VALUE")
 
@@ -294,11 +294,11 @@ def _solve(trajgen, waypoints, times, allocated: bool, **kw):
             return trajgen.minimum_derivative(waypoints, t, **kw), stretch
         except trajgen.InfeasibleError as exc:
             if not allocated:
-                raise MicroflightError(
+                raise InvalidInput(
                     f"--bounds: {exc}; the times are fixed (--times or the file): lengthen them, "
                     "or drop them so that they are chosen to fit the bounds") from None
             if stretch * 1.5 > MAX_STRETCH:
-                raise MicroflightError(
+                raise InvalidInput(
                     f"--bounds: still infeasible with the times stretched {stretch:.0f}-fold "
                     f"({exc}); loosen the bounds") from None
             stretch *= 1.5

@@ -37,7 +37,7 @@ from experiments import metrics as M
 from experiments.conditions import FlightConditions, accepts_conditions
 from experiments.flights import fly_seeds, nominal_controller
 from experiments.results import ScenarioResult, scenario_result
-from microflight import MicroflightError
+from microflight import InvalidInput
 
 #: What the paper flies, by registered name (experiments.registry).
 ROBOT = "bee++"
@@ -59,7 +59,7 @@ CONFIGURATIONS: dict[str, dict] = {
 def _controller(configuration: str, **options):
     """The nominal cascaded controller in ``configuration`` (plus ``options``, e.g. ``yaw``)."""
     if configuration not in CONFIGURATIONS:
-        raise MicroflightError(f"configuration: must be one of {', '.join(CONFIGURATIONS)}, "
+        raise InvalidInput(f"configuration: must be one of {', '.join(CONFIGURATIONS)}, "
                                f"not {configuration!r}")
     return nominal_controller(ROBOT, CONTROLLER, **CONFIGURATIONS[configuration], **options)
 
@@ -369,7 +369,7 @@ def infinity(
         printed with the full flatness feedforward.
     """
     if yaw not in ("track", "off"):
-        raise MicroflightError(f"yaw: must be 'track' or 'off', not {yaw!r}")
+        raise InvalidInput(f"yaw: must be 'track' or 'off', not {yaw!r}")
     start = time.perf_counter()
     ctrl = _controller(configuration, yaw=yaw)
     ref = _references().infinity(yaw=0.0, omega=omega)

@@ -36,7 +36,7 @@ import numpy as np
 from experiments.conditions import FlightConditions, accepts_conditions
 from experiments.flights import fly_seeds, nominal_controller
 from experiments.results import ScenarioResult, scenario_result
-from microflight import MicroflightError
+from microflight import InvalidInput
 
 #: What the paper flies, by registered name (experiments.registry).
 ROBOT = "robobee"
@@ -117,12 +117,12 @@ def paper_trajectory(duration: float, method: str = "min_snap", waypoints: np.nd
     if method == "min_snap":
         return min_snap_trajectory(duration, waypoints, t_start)
     if method != "min_torque":
-        raise MicroflightError(f"method: must be one of {TRAJECTORY_METHODS}, not {method!r}")
+        raise InvalidInput(f"method: must be one of {TRAJECTORY_METHODS}, not {method!r}")
     import plant
     import trajgen
 
     if not duration > 0:
-        raise MicroflightError(f"duration: must be positive, got {duration}")
+        raise InvalidInput(f"duration: must be positive, got {duration}")
     times = t_start + duration * np.linspace(0.0, 1.0, len(waypoints))
     return trajgen.minimum_torque(np.asarray(waypoints, float), times, plant.robobee(),
                                   end_derivatives=4)
@@ -146,7 +146,7 @@ def min_snap_trajectory(duration: float, waypoints: np.ndarray = WAYPOINTS, t_st
     import trajgen
 
     if not duration > 0:
-        raise MicroflightError(f"duration: must be positive, got {duration}")
+        raise InvalidInput(f"duration: must be positive, got {duration}")
     n = len(waypoints) - 1
     times = t_start + duration * np.linspace(0.0, 1.0, n + 1)
     return trajgen.min_snap(np.asarray(waypoints, float), times, end_derivatives=4, degree=9)
@@ -190,9 +190,9 @@ def hover(
     from trajgen import references
 
     if flight not in (1, 2):
-        raise MicroflightError(f"flight: Table I has hovering flights 1 and 2, not {flight}")
+        raise InvalidInput(f"flight: Table I has hovering flights 1 and 2, not {flight}")
     if not 0 <= settle < duration:
-        raise MicroflightError(f"settle: must lie in [0, duration), got {settle}")
+        raise InvalidInput(f"settle: must lie in [0, duration), got {settle}")
     start = time.perf_counter()
     seeds = (flight - 1 if seed is None else seed,)
     ctrl = trimmed_controller(conditions=conditions)

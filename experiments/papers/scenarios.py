@@ -16,7 +16,7 @@ from functools import partial
 from experiments.conditions import FlightConditions, accepts_conditions
 from experiments.papers import bena, chirarattananon, claim
 from experiments.results import ScenarioResult
-from microflight import MicroflightError
+from microflight import InvalidInput
 
 
 def _quick(quick: bool, **short):
@@ -102,7 +102,7 @@ def run_scenario(
         Its flights and metrics.
     """
     if name not in SCENARIOS:
-        raise MicroflightError(
+        raise InvalidInput(
             f"scenario: unknown scenario {name!r}; choose one of {', '.join(SCENARIOS)}"
         )
     return SCENARIOS[name](conditions=conditions, quick=quick)
@@ -139,7 +139,7 @@ def run_scenarios(
     names = list(SCENARIOS) if names is None else list(names)
     for n in names:
         if n not in SCENARIOS:
-            raise MicroflightError(
+            raise InvalidInput(
                 f"scenario: unknown scenario {n!r}; choose one of {', '.join(SCENARIOS)}"
             )
     task = partial(run_scenario, conditions=conditions, quick=quick)

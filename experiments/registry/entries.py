@@ -11,10 +11,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from microflight import MicroflightError
+from microflight import InvalidInput
 
 
-class RegistryError(MicroflightError):
+class RegistryError(InvalidInput):
     """An unknown or conflicting robot/controller name."""
 
 
