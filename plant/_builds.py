@@ -11,6 +11,8 @@ them all.
 
 from __future__ import annotations
 
+import functools
+
 import casadi as ca
 import numpy as np
 
@@ -23,6 +25,9 @@ from plant._sim_options import SimOptions, resolve_arena
 _STEP_CACHE: dict = {}
 _BLOCK_CACHE: dict = {}
 _FLIGHT_CACHE: dict = {}
+#: What each step flies (robot, controller, latency), by step key: the manifest of its compiled
+#: blocks says it, for ``microflight cache info``.
+_LABELS: dict = {}
 
 
 def clear_caches() -> None:
@@ -33,6 +38,7 @@ def clear_caches() -> None:
     from plant import _compiled, _robot, flatness
 
     _STEP_CACHE.clear()
+    _LABELS.clear()
     _robot._PARAMETRIC_ACTUATOR.clear()
     _BLOCK_CACHE.clear()
     _FLIGHT_CACHE.clear()
@@ -63,8 +69,16 @@ def _step_and_layout(robot: Robot, controller, sensing, opts: SimOptions,
                                               opts.disturbances.parasitic, opts.plant_substeps,
                                               diagonal, floor=floor, parametric=parametric)
         _STEP_CACHE[key] = (f, layout, step_fn)  # keep step_fn alive so its id stays unique
+        _LABELS[key] = _label(robot, controller, sensing)
     f, layout, _ = _STEP_CACHE[key]
     return key, f, layout
+
+
+def _label(robot: Robot, controller, sensing) -> dict:
+    """What a step flies, in words: robot, controller and sensing latency."""
+    latency = "ideal sensing" if sensing.ideal else f"{sensing.latency * 1e3:g} ms"
+    name = getattr(controller, "name", None) or type(controller).__name__
+    return dict(robot=robot.short_name, controller=str(name), latency=latency)
 
 
 def _use_compiled(compile_option) -> bool:
@@ -90,8 +104,9 @@ def _block(key, step, layout, n_inner: int, use_c: bool, strict: bool) -> ca.Fun
     bkey = (key, n_inner, use_c)
     if bkey not in _BLOCK_CACHE:
         try:
+            compile_block = functools.partial(cached_external, label=_LABELS.get(key))
             _BLOCK_CACHE[bkey] = cl.build_block(step, layout, n_inner,
-                                                cached_external if use_c else None)
+                                                compile_block if use_c else None)
         except (CompileError, OSError, RuntimeError) as exc:
             if strict or not use_c:
                 raise

@@ -1,31 +1,41 @@
 """Fast evaluation of built CasADi functions: compiled blocks cached on disk, zero-copy buffers.
 
-The cache (:func:`cache_dir`) is a small database of entries ``microflight_<key>``:
+The cache (:func:`cache_dir`) is a small database of entries ``microflight_<key>``
+(:mod:`plant._entries`):
 
 - ``.so``: the shared library, written in a private ``.build_*`` folder, fsynced and moved into
   place with ``os.replace`` (a reader never sees a half-written file);
-- ``.json``: its manifest (SHA-256 and size of the library, key, CasADi version, compiler, CPU),
-  written the same way after the library; its modification time is the entry's last use;
+- ``.json``: its manifest (SHA-256 and size of the library, key, CasADi version, compiler, CPU,
+  and what the block flies: robot, controller, latency), written the same way after the library;
+  its modification time is the entry's last use;
 - ``.lock``: the per-key lock (``fcntl.flock``): one process compiles a block, the others wait
   for it and load its library.
 
-A library is verified against its manifest *before* ``casadi.external`` opens it (``dlopen`` of a
-truncated file can kill the process with SIGBUS).  One that fails verification or loading is
-deleted and rebuilt once, with a warning; a build that still fails raises :class:`CompileError`,
-which ``plant.simulate`` turns into the interpreted fallback (``compile=None``, with one warning
-per process saying why and that it costs about ten times the time) or an error (``compile=True``).
+The cache is the user's alone (:mod:`plant._private`): the folder is created ``0o700``, the files
+``0o600`` (libraries ``0o700``) whatever the umask, and a folder that is a symbolic link, owned
+by another user or writable by its group or others is not used at all (not even written to):
+:class:`CompileError`.  Inside the folder, files are opened with ``O_NOFOLLOW`` and checked with
+``fstat``; a library is verified against its manifest on that descriptor *before* it is
+``dlopen``-ed (a truncated file can kill the process with SIGBUS), and then loaded through the
+same descriptor (``/proc/self/fd``), so the file checked is the file loaded.  An entry that fails
+(a link, another owner, a loose mode, a wrong checksum, a load error) is deleted and rebuilt once,
+with a warning; a build that still fails raises :class:`CompileError`, which ``plant.simulate``
+turns into the interpreted fallback (``compile=None``, with one warning per process saying why
+and that it costs about ten times the time) or an error (``compile=True``).
 """
 
 from __future__ import annotations
 
 import contextlib
-import fcntl
+import ctypes
+import errno
 import hashlib
 import json
 import os
 import platform
 import shutil
 import signal
+import stat
 import subprocess
 import tempfile
 import time
@@ -36,6 +46,8 @@ import casadi as ca
 import numpy as np
 
 from microflight import CompileError, InvalidInput
+from plant import _entries as entries
+from plant import _private as private
 
 
 def compiler_available() -> bool:
@@ -51,12 +63,12 @@ def compiler_available() -> bool:
 CFLAGS = ("-O2", "-fPIC", "-shared")
 #: Seconds a compiler call may take before it is killed (``$MICROFLIGHT_COMPILE_TIMEOUT``).
 COMPILE_TIMEOUT = 300.0
-#: ``.build_*`` folders older than this (s) belong to a killed compile and are removed.
-STALE_BUILD_AGE = 3600.0
 #: Number of C compilations this process ran (tests check that a warm cache compiles nothing).
 COMPILES = [0]
 PREFIX = "microflight_"
 _LOADED: dict[str, ca.Function] = {}
+#: Libraries this process opened: (device, inode) -> (dlopen name, descriptor, handle).
+_OPENED: dict[tuple[int, int], tuple[str, int, ctypes.CDLL]] = {}
 _VERSIONS: dict[str, str] = {}
 _FALLBACK_WARNED = [False]
 
@@ -145,99 +157,13 @@ def _source_key(f: ca.Function, args, name: str, cc: str) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:24]
 
 
-def entry_paths(directory: Path, name: str) -> tuple[Path, Path, Path]:
-    """``(library, manifest, lock)`` of the cache entry ``name`` (``microflight_<key>``)."""
-    return (directory / f"{name}.so", directory / f"{name}.json", directory / f"{name}.lock")
-
-
-def sha256_file(path: Path) -> str:
-    """SHA-256 of a file's bytes."""
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
-def verify(directory: Path, name: str, checksum: bool = True) -> str | None:
-    """None when the entry's library matches its manifest (size, and SHA-256 when
-    ``checksum``), else what is wrong (a missing library gives ``"missing"``)."""
-    lib, manifest, _ = entry_paths(directory, name)
-    if not lib.exists():
-        return "missing"
-    try:
-        meta = json.loads(manifest.read_text())
-        size, digest = int(meta["size"]), str(meta["sha256"])
-    except (OSError, ValueError, KeyError, TypeError):
-        return "has no readable manifest"
-    if meta.get("name") != name:
-        return "has the manifest of another block"
-    if lib.stat().st_size != size:
-        return f"is {lib.stat().st_size} bytes, its manifest says {size} (truncated?)"
-    if checksum and sha256_file(lib) != digest:
-        return "does not match its checksum"
-    return None
-
-
-def remove_entry(directory: Path, name: str) -> None:
-    """Delete an entry's library and manifest (the lock file stays: others may hold it)."""
-    lib, manifest, _ = entry_paths(directory, name)
-    for path in (lib, manifest):
-        with contextlib.suppress(FileNotFoundError):
-            path.unlink()
-
-
-@contextlib.contextmanager
-def entry_lock(directory: Path, name: str, blocking: bool = True):
-    """Hold the entry's exclusive ``flock``; yields False (without waiting) when not
-    ``blocking`` and another process holds it."""
-    with open(entry_paths(directory, name)[2], "a") as fh:
-        try:
-            fcntl.flock(fh, fcntl.LOCK_EX | (0 if blocking else fcntl.LOCK_NB))
-        except BlockingIOError:
-            yield False
-            return
-        except OSError:  # a file system without locks: still correct (os.replace), maybe twice
-            yield True
-            return
-        try:
-            yield True
-        finally:
-            fcntl.flock(fh, fcntl.LOCK_UN)
-
-
-def remove_stale_builds(directory: Path, age: float = STALE_BUILD_AGE) -> int:
-    """Remove ``.build_*`` folders older than ``age`` seconds (left by killed compiles)."""
-    n, now = 0, time.time()
-    for p in directory.glob(".build_*"):
-        with contextlib.suppress(OSError):
-            if now - p.stat().st_mtime > age:
-                shutil.rmtree(p, ignore_errors=True)
-                n += 1
-    return n
-
-
-def _fsync_write(path: Path, data: bytes) -> None:
-    with open(path, "wb") as fh:
-        fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-
-
-def _fsync_dir(directory: Path) -> None:
-    with contextlib.suppress(OSError):
-        fd = os.open(directory, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-
-
-def _build(f: ca.Function, args, directory: Path, name: str, cc: str) -> None:
-    """Compile ``f`` into the entry ``name``: library, then manifest, each fsynced and moved
-    into place with ``os.replace``."""
-    lib, manifest, _ = entry_paths(directory, name)
-    remove_stale_builds(directory)
+def _build(f: ca.Function, args, directory: Path, name: str, cc: str,
+           label: dict | None = None) -> None:
+    """Compile ``f`` into the entry ``name``: library (mode ``0o700``), then manifest
+    (``0o600``, with ``label``: what the block flies, for ``cache info``), each fsynced and
+    moved into place with ``os.replace``."""
+    lib, manifest, _ = entries.entry_paths(directory, name)
+    entries.remove_stale_builds(directory)
     with tempfile.TemporaryDirectory(dir=directory, prefix=".build_") as tmp:
         src = Path(tmp) / f"{name}.c"
         src.write_text(_source(f, args, name))
@@ -246,41 +172,82 @@ def _build(f: ca.Function, args, directory: Path, name: str, cc: str) -> None:
         if proc.returncode != 0 or not out.exists():
             raise CompileError(f"compiling {src.name} failed:\n{proc.stderr[-2000:]}")
         COMPILES[0] += 1
-        with open(out, "rb+") as fh:
-            os.fsync(fh.fileno())
-        meta = dict(name=name, sha256=sha256_file(out), size=out.stat().st_size,
-                    casadi=ca.__version__, compiler=compiler_version(cc),
-                    machine=platform.machine(), created=time.time())
+        fd = os.open(out, os.O_RDONLY | os.O_NOFOLLOW)
+        try:
+            os.fchmod(fd, private.LIBRARY_MODE)  # gcc made it 0o777 & ~umask
+            os.fsync(fd)
+            meta = dict(name=name, sha256=entries.sha256_file(fd), size=os.fstat(fd).st_size,
+                        casadi=ca.__version__, compiler=compiler_version(cc),
+                        machine=platform.machine(), created=time.time(), **(label or {}))
+        finally:
+            os.close(fd)
         tmp_manifest = Path(tmp) / f"{name}.json"
-        _fsync_write(tmp_manifest, json.dumps(meta, indent=1).encode())
+        entries.fsync_write(tmp_manifest, json.dumps(meta, indent=1).encode())
         os.replace(out, lib)
         os.replace(tmp_manifest, manifest)
-        _fsync_dir(directory)
+        entries.fsync_dir(directory)
+
+
+def _dlopen(fd: int, lib: Path) -> str:
+    """``dlopen`` the checked library open as ``fd`` ourselves and give the name it is loaded
+    under (:func:`plant._private.load_path`).  The descriptor stays open for the process (and a
+    second descriptor of a file already loaded is closed): a ``/proc/self/fd`` name must never
+    be reused for another library, as ``dlopen`` of a name already loaded returns the old one.
+    Our own ``dlopen`` first makes an error ours to report, and CasADi's ``dlopen`` of the name
+    then finds it loaded instead of searching other folders (the working directory among them).
+    Raises OSError when it cannot be loaded."""
+    st = os.fstat(fd)
+    ident = (st.st_dev, st.st_ino)
+    if ident in _OPENED:
+        os.close(fd)
+        return _OPENED[ident][0]
+    path = private.load_path(fd, lib)
+    try:
+        handle = ctypes.CDLL(path)
+    except OSError:
+        os.close(fd)
+        raise
+    _OPENED[ident] = (path, fd, handle)
+    return path
 
 
 def _load(f: ca.Function, directory: Path, name: str) -> ca.Function | str:
     """The verified library of entry ``name`` loaded with ``casadi.external``, or what is wrong
-    with it.  The checksum is verified first: a truncated library is never ``dlopen``-ed."""
-    problem = verify(directory, name)
-    if problem is not None:
-        return problem
-    lib, manifest, _ = entry_paths(directory, name)
-    try:
-        ext = ca.external(name, str(lib))
-    except RuntimeError as exc:
-        return f"cannot be loaded ({str(exc).strip().splitlines()[-1][:200]})"
-    shapes = [(ext.size_in(i), f.size_in(i)) for i in range(min(ext.n_in(), f.n_in()))]
-    if ext.n_in() != f.n_in() or ext.n_out() != f.n_out() or any(a != b for a, b in shapes):
-        return "has the inputs of another block"
-    with contextlib.suppress(OSError):
-        os.utime(manifest)  # last use, for least-recently-used pruning
+    with it.  Folder and files are checked (:mod:`plant._private`) and the checksum verified on
+    the open descriptor, which is the file then loaded (``/proc/self/fd``): a truncated or
+    foreign library is never ``dlopen``-ed."""
+    with private.open_dir(directory) as dir_fd:
+        fd = entries.checked_library(dir_fd, name)
+        if isinstance(fd, str):
+            return fd
+        try:
+            ext = ca.external(name, _dlopen(fd, entries.entry_paths(directory, name)[0]))
+        except (OSError, RuntimeError) as exc:
+            return f"cannot be loaded ({str(exc).strip().splitlines()[-1][:200]})"
+        shapes = [(ext.size_in(i), f.size_in(i)) for i in range(min(ext.n_in(), f.n_in()))]
+        if ext.n_in() != f.n_in() or ext.n_out() != f.n_out() or any(a != b for a, b in shapes):
+            return "has the inputs of another block"
+        manifest = private.open_file(dir_fd, f"{name}.json")
+        if isinstance(manifest, int):
+            with contextlib.suppress(OSError):
+                os.utime(manifest)  # last use (LRU pruning); on the descriptor: no link followed
+            os.close(manifest)
     return ext
 
 
 def _usable_dir() -> Path:
+    """The cache folder, created ``0o700`` where missing; CompileError when it is not a
+    writable folder, or not the user's alone (:mod:`plant._private`: nothing is written to,
+    let alone loaded from, a folder another user could write)."""
     directory = cache_dir()
     try:
-        directory.mkdir(parents=True, exist_ok=True)
+        private.make_private_dir(directory)
+        st = os.lstat(directory)
+        if not stat.S_ISDIR(st.st_mode) and not stat.S_ISLNK(st.st_mode):
+            raise NotADirectoryError(errno.ENOTDIR, os.strerror(errno.ENOTDIR))
+        problem = private.untrusted(st)
+        if problem is not None:
+            raise CompileError(private.refusal(directory, problem))
         probe = tempfile.NamedTemporaryFile(dir=directory, prefix=".probe_")
         probe.close()
     except OSError as exc:
@@ -290,14 +257,16 @@ def _usable_dir() -> Path:
     return directory
 
 
-def cached_external(f: ca.Function) -> ca.Function:
+def cached_external(f: ca.Function, label: dict | None = None) -> ca.Function:
     """``f`` as generated C compiled into a shared library in :func:`cache_dir`, loaded with
-    ``casadi.external`` (module docstring: manifest, verification, repair, lock).
+    ``casadi.external`` (module docstring: manifest, verification, ownership, repair, lock).
 
     The library is keyed by a hash of the generated source, the CasADi version, the compiler,
     its version and flags and the CPU architecture: a second build of the same function -- in
     this process or another -- loads the library without compiling.  Raises
-    :class:`CompileError` when no library can be built or loaded.
+    :class:`CompileError` when no library can be built or loaded, or the cache folder is not
+    the user's alone.  ``label`` (JSON-able; e.g. robot, controller, latency) goes into the
+    manifest of a new build, for ``microflight cache info``.
     """
     cc = _compiler()
     args = f.sx_in() if f.is_a("SXFunction") else f.mx_in()
@@ -307,18 +276,18 @@ def cached_external(f: ca.Function) -> ca.Function:
         return _LOADED[key]
     directory = _usable_dir()
     built = False
-    with entry_lock(directory, name):
+    with entries.entry_lock(directory, name):
         ext = _load(f, directory, name)
         if isinstance(ext, str):
             if ext != "missing":
                 warnings.warn(f"microflight: the cached library {name}.so in {directory} {ext}; "
                               f"deleting and rebuilding it", RuntimeWarning, stacklevel=2)
-            remove_entry(directory, name)
-            _build(f, args, directory, name, cc)
+            entries.remove_entry(directory, name)
+            _build(f, args, directory, name, cc, label)
             built = True
             ext = _load(f, directory, name)
             if isinstance(ext, str):
-                remove_entry(directory, name)
+                entries.remove_entry(directory, name)
                 raise CompileError(f"the freshly built library {name}.so {ext}")
     _LOADED[key] = ext
     if built:

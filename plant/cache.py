@@ -5,6 +5,8 @@ Every compiled block (``plant.simulate``'s default when a C compiler is present)
 capped at :func:`max_size` bytes (default :data:`DEFAULT_MAX_SIZE`, 500 MB, or
 ``$MICROFLIGHT_CACHE_MAX_SIZE`` such as ``"2G"``): after each new compile the least recently used
 entries are deleted until it fits.  ``microflight cache info|clear|prune`` is the command line.
+A folder that is not the user's alone (:mod:`plant._private`) is reported by :func:`info` and
+left untouched by :func:`clear` and :func:`prune` (CompileError).
 """
 
 from __future__ import annotations
@@ -16,8 +18,10 @@ import os
 import re
 from pathlib import Path
 
-from microflight import InvalidInput
+from microflight import CompileError, InvalidInput
 from plant import _compiled as cc
+from plant import _entries as entries
+from plant import _private as private
 
 #: Default size cap of the cache (bytes).
 DEFAULT_MAX_SIZE = 500 * 10**6
@@ -72,13 +76,20 @@ class CacheEntry:
     last_used
         Time of the last load (UTC).
     valid
-        Whether the library matches its manifest.
+        Whether the library is the user's alone and matches its manifest.
+    robot, controller, latency
+        What the block flies, from its manifest (``"unknown"`` for an entry written before
+        manifests said): the robot it was built for (robots of one class share blocks), the
+        controller, and the sensing latency (``"ideal sensing"``, ``"4 ms"``).
     """
 
     name: str
     size: int
     last_used: datetime.datetime
     valid: bool
+    robot: str = "unknown"
+    controller: str = "unknown"
+    latency: str = "unknown"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -95,12 +106,16 @@ class CacheInfo:
         The size cap (bytes).
     entries
         The entries, most recently used first.
+    problem
+        Why the folder is not used (a symbolic link, another owner, writable by others), or
+        None.
     """
 
     location: Path
     size: int
     max_size: int
     entries: tuple[CacheEntry, ...]
+    problem: str | None = None
 
 
 def _names(directory: Path) -> list[str]:
@@ -108,47 +123,71 @@ def _names(directory: Path) -> list[str]:
     return sorted(found)
 
 
+def _label(directory: Path, name: str) -> dict:
+    """What the entry's manifest says it flies (empty when unreadable or not the user's)."""
+    with contextlib.suppress(CompileError):
+        with private.open_dir(directory) as dir_fd:
+            meta = entries.read_manifest(dir_fd, name)
+            if isinstance(meta, dict):
+                return {k: str(meta[k]) for k in ("robot", "controller", "latency") if k in meta}
+    return {}
+
+
 def _entry(directory: Path, name: str, checksum: bool = True) -> CacheEntry:
-    lib, manifest, _ = cc.entry_paths(directory, name)
+    lib, manifest, _ = entries.entry_paths(directory, name)
     size, stamps = 0, {}
     for p in (lib, manifest):
         with contextlib.suppress(OSError):
-            st = p.stat()
+            st = p.lstat()
             size += st.st_size
             stamps[p] = st.st_mtime
     stamp = stamps.get(manifest, stamps.get(lib, 0.0))  # the manifest is touched on each load
     used = datetime.datetime.fromtimestamp(stamp, tz=datetime.UTC)
-    return CacheEntry(name, size, used, cc.verify(directory, name, checksum) is None)
+    return CacheEntry(name, size, used, entries.verify(directory, name, checksum) is None,
+                      **_label(directory, name))
 
 
 def info() -> CacheInfo:
-    """What the cache holds (an empty or missing directory gives no entries)."""
+    """What the cache holds (an empty or missing directory gives no entries; a folder that is
+    not the user's alone is listed with its ``problem``, every entry invalid)."""
     directory = cc.cache_dir()
-    entries = [_entry(directory, n) for n in _names(directory)] if directory.is_dir() else []
-    entries.sort(key=lambda e: e.last_used, reverse=True)
-    return CacheInfo(directory, sum(e.size for e in entries), max_size(), tuple(entries))
+    found = [_entry(directory, n) for n in _names(directory)] if directory.is_dir() else []
+    found.sort(key=lambda e: e.last_used, reverse=True)
+    return CacheInfo(directory, sum(e.size for e in found), max_size(), tuple(found),
+                     private.dir_problem(directory))
+
+
+def _private_dir() -> Path | None:
+    """The cache folder when it exists, None when it does not; CompileError when it is not the
+    user's alone (nothing is deleted from a folder others write)."""
+    directory = cc.cache_dir()
+    problem = private.dir_problem(directory)
+    if problem is not None:
+        raise CompileError(private.refusal(directory, problem))
+    return directory if directory.is_dir() else None
 
 
 def _delete(directory: Path, name: str, wait: bool) -> bool:
-    with cc.entry_lock(directory, name, blocking=wait) as held:
+    with entries.entry_lock(directory, name, blocking=wait) as held:
         if not held:
             return False  # another process is building or loading it
-        cc.remove_entry(directory, name)
+        entries.remove_entry(directory, name)
     return True
 
 
 def clear() -> int:
     """Delete every entry, lock file and leftover build folder (one older than the compile
     timeout: no compile in progress); returns the number of entries deleted.  Libraries already
-    loaded by running processes stay usable by them."""
-    directory = cc.cache_dir()
-    if not directory.is_dir():
+    loaded by running processes stay usable by them.  Raises CompileError for a folder that is
+    not the user's alone."""
+    directory = _private_dir()
+    if directory is None:
         return 0
     n = sum(_delete(directory, name, wait=True) for name in _names(directory))
     for p in directory.glob(cc.PREFIX + "*.lock"):
         with contextlib.suppress(OSError):
             p.unlink()
-    cc.remove_stale_builds(directory, age=cc.compile_timeout() + 60)
+    entries.remove_stale_builds(directory, age=cc.compile_timeout() + 60)
     return n
 
 
@@ -169,16 +208,21 @@ def prune(max_bytes: int | str | None = None, keep: tuple[str, ...] = ()) -> int
     -------
     int
         The number of entries deleted.
+
+    Raises
+    ------
+    CompileError
+        When the folder is not the user's alone.
     """
     limit = max_size() if max_bytes is None else parse_size(max_bytes)
-    directory = cc.cache_dir()
-    if not directory.is_dir():
+    directory = _private_dir()
+    if directory is None:
         return 0
-    cc.remove_stale_builds(directory)
-    entries = sorted((_entry(directory, n, checksum=False) for n in _names(directory)),
-                     key=lambda e: e.last_used)  # sizes only: a load verifies the checksum
-    n, total = 0, sum(e.size for e in entries)
-    for e in entries:  # oldest first
+    entries.remove_stale_builds(directory)
+    found = sorted((_entry(directory, n, checksum=False) for n in _names(directory)),
+                   key=lambda e: e.last_used)  # sizes only: a load verifies the checksum
+    n, total = 0, sum(e.size for e in found)
+    for e in found:  # oldest first
         if e.name in keep or (e.valid and total <= limit):
             continue
         if _delete(directory, e.name, wait=False):

@@ -24,6 +24,7 @@ import plant
 from microflight import MicroflightError
 from plant import _builds as builds
 from plant import _compiled as compiled
+from plant import _entries as entries
 from plant import cache
 
 pytestmark = pytest.mark.skipif(not compiled.compiler_available(), reason="no C compiler")
@@ -93,7 +94,7 @@ def _corrupt(lib: Path, how: str, other: Path | None) -> None:
         lib.write_bytes(other.read_bytes())
         manifest = lib.with_suffix(".json")
         meta = json.loads(manifest.read_text())
-        meta.update(sha256=compiled.sha256_file(lib), size=lib.stat().st_size)
+        meta.update(sha256=entries.sha256_file(lib), size=lib.stat().st_size)
         manifest.write_text(json.dumps(meta))
 
 
@@ -117,7 +118,7 @@ def test_broken_library_is_rebuilt_and_the_flight_is_the_clean_one(clean, tmp_pa
     again = np.load(tmp_path / "again.npz")
     for key, value in expected.items():
         assert np.array_equal(again[key], value), key
-    assert compiled.verify(d, name) is None
+    assert entries.verify(d, name) is None
     # and a third process finds a good library: nothing to compile, nothing to say
     proc = _fly_in_subprocess(d, tmp_path / "third.npz")
     assert "COMPILES 0" in proc.stdout and "WARNING" not in proc.stdout

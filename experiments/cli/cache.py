@@ -71,10 +71,20 @@ def run(args: argparse.Namespace) -> int:
         return 0
     i = cache.info()
     print(f"location   {i.location}")
+    if i.problem is not None:
+        print(f"NOT USED   {i.location} {i.problem}: another user could plant a library there; "
+              f"flights run interpreted until it is yours alone (chmod 700) or "
+              f"MICROFLIGHT_CACHE_DIR names a private folder")
     print(f"size       {_human(i.size)} of {_human(i.max_size)} "
           f"({len(i.entries)} entr{'y' if len(i.entries) == 1 else 'ies'})")
-    for e in i.entries:
-        state = "" if e.valid else "  (invalid: rebuilt on next use)"
-        print(f"  {e.name}  {_human(e.size):>9}  last used "
-              f"{e.last_used:%Y-%m-%d %H:%M:%S} UTC{state}")
+    if i.entries:
+        rows = [("robot", "controller", "latency", "size", "last used (UTC)", "entry")]
+        rows += [(e.robot, e.controller, e.latency, _human(e.size),
+                  f"{e.last_used:%Y-%m-%d %H:%M:%S}",
+                  e.name + ("" if e.valid else "  (invalid: rebuilt on next use)"))
+                 for e in i.entries]
+        widths = [max(len(r[k]) for r in rows) for k in range(5)]
+        for r in rows:
+            print("  " + "  ".join(c.ljust(w) for c, w in zip(r, widths, strict=False)) + "  "
+                  + r[5])
     return 0
