@@ -100,9 +100,10 @@ def _block(key, step, layout, n_inner: int, use_c: bool, strict: bool) -> ca.Fun
     blocks come from the on-disk cache of ``plant._compiled.cached_external``.  A compiled block
     that cannot be built (unwritable cache directory, compiler error or timeout) raises when
     ``strict``, else gives None with a warning (remembered: the caller falls back to the
-    interpreted block)."""
+    interpreted block; a later ``strict`` call tries again, so ``compile=True`` never flies
+    interpreted because an earlier ``compile=None`` did)."""
     bkey = (key, n_inner, use_c)
-    if bkey not in _BLOCK_CACHE:
+    if bkey not in _BLOCK_CACHE or (strict and _BLOCK_CACHE[bkey] is None):
         try:
             compile_block = functools.partial(cached_external, label=_LABELS.get(key))
             _BLOCK_CACHE[bkey] = cl.build_block(step, layout, n_inner,
