@@ -293,7 +293,7 @@ def cached_external(f: ca.Function, label: dict | None = None) -> ca.Function:
     if built:
         from plant import cache  # noqa: PLC0415 (cache imports this module)
 
-        with contextlib.suppress(OSError):  # pruning is housekeeping: never fail a flight
+        with contextlib.suppress(OSError, CompileError):  # housekeeping: never fail a flight
             cache.prune(keep=(name,))
     return ext
 

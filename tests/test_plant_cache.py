@@ -308,3 +308,36 @@ def test_a_compiler_that_builds_garbage_gives_a_compile_error_not_a_crash(tmp_pa
     with pytest.raises(compiled.CompileError, match="freshly built library .* cannot be loaded"):
         compiled.cached_external(_tiny(9.0))
     assert _entries(tmp_path / "cache") == []
+
+
+def test_cache_info_says_what_each_entry_flies(clean, tmp_path, monkeypatch):
+    """Issue 27 L13: robot, controller, latency, size and last use per entry, not bare hashes;
+    an entry written before manifests said shows "unknown"."""
+    d = tmp_path / "cache"
+    shutil.copytree(clean[0], d)
+    monkeypatch.setenv("MICROFLIGHT_CACHE_DIR", str(d))
+    (name,) = _entries(d)
+    out = _cli(d, "info")
+    assert out.returncode == 0, out.stderr
+    (row,) = [line for line in out.stdout.splitlines() if name in line]
+    size = (d / f"{name}.so").stat().st_size + (d / f"{name}.json").stat().st_size
+    used = time.strftime("%Y-%m-%d %H:%M", time.gmtime((d / f"{name}.json").stat().st_mtime))
+    assert row.split()[:4] == ["bee++", "TestHover", "ideal", "sensing"]
+    assert f"{size / 1000:.1f} kB" in row and used in row
+    (entry,) = cache.info().entries
+    assert (entry.robot, entry.controller, entry.latency) == ("bee++", "TestHover",
+                                                             "ideal sensing")
+    manifest = d / f"{name}.json"  # as the previous version wrote it
+    meta = json.loads(manifest.read_text())
+    manifest.write_text(json.dumps({k: v for k, v in meta.items()
+                                    if k not in ("robot", "controller", "latency")}))
+    out = _cli(d, "info")
+    (row,) = [line for line in out.stdout.splitlines() if name in line]
+    assert row.split()[:3] == ["unknown"] * 3 and "invalid" not in row
+
+
+def test_a_block_label_names_the_latency_in_milliseconds():
+    from test_plant_simulator import BEE, HoverController
+
+    label = builds._label(BEE, HoverController(BEE), plant.Sensing(latency=0.006))
+    assert label == dict(robot="bee++", controller="TestHover", latency="6 ms")
