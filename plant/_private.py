@@ -28,7 +28,9 @@ from microflight import CompileError
 
 #: Modes of what the cache creates.
 DIR_MODE, FILE_MODE, LIBRARY_MODE = 0o700, 0o600, 0o700
-_NOFOLLOW = getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_CLOEXEC", 0)
+#: Added to every open: never through a link, not inherited by a child program, and never
+#: waiting (a FIFO planted as a manifest would block a read open forever).
+_NOFOLLOW = getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_CLOEXEC", 0) | os.O_NONBLOCK
 
 
 def untrusted(st: os.stat_result) -> str | None:
@@ -131,7 +133,7 @@ def open_file(dir_fd: int, name: str, flags: int = os.O_RDONLY,
     name
         File name.
     flags
-        ``os.open`` flags (``O_NOFOLLOW`` and ``O_CLOEXEC`` are added).
+        ``os.open`` flags (``O_NOFOLLOW``, ``O_CLOEXEC`` and ``O_NONBLOCK`` are added).
     mode
         Mode of a file these flags create.
 

@@ -341,3 +341,36 @@ def test_an_unprivileged_victim_refuses_another_users_cache(area):
     assert "OWN 17.0 1" in proc.stdout
     assert os.listdir(folder) == []
     assert os.lstat(own).st_uid == NOBODY and _mode(own) == _mode(own.parent) == 0o700
+
+
+FIFO = textwrap.dedent("""
+    import warnings
+    import casadi as ca
+    from plant import _compiled
+    x = ca.SX.sym("x", 2)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        g = _compiled.cached_external(ca.Function("tiny18", [x], [ca.cos(x) * 18.0]))
+    print("VALUE", float(g([0.0, 1.0])[0]))
+    for w in caught:
+        print("WARNING", w.message)
+""")
+
+
+def test_a_fifo_in_place_of_the_manifest_does_not_hang_the_flight(tmp_path):
+    """A FIFO as the manifest (left from a time the folder was loose): a plain read open
+    would wait forever for a writer; it is refused and rebuilt."""
+    d = tmp_path / "cache"
+    d.mkdir(mode=0o700)
+    x = ca.SX.sym("x", 2)
+    name = _name(ca.Function("tiny18", [x], [ca.cos(x) * 18.0]))
+    lib, _ = _evil(tmp_path)
+    shutil.copy(lib, d / f"{name}.so")
+    os.mkfifo(d / f"{name}.json", 0o600)
+    env = dict(os.environ, MICROFLIGHT_CACHE_DIR=str(d), PYTHONPATH=str(ROOT))
+    proc = subprocess.run([sys.executable, "-c", FIFO], env=env, text=True,
+                          capture_output=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "VALUE 18.0" in proc.stdout
+    assert "has a manifest that is not a regular file; deleting and rebuilding" in proc.stdout
+    assert not (tmp_path / "ran").exists()
