@@ -23,6 +23,7 @@ import microflight
 from controllers.export import _templates as tpl
 from controllers.export._codegen import GeneratedBody, generate
 from controllers.export._layout import signal_layout
+from controllers.export._single import single_precision
 from microflight import InvalidInput
 from plant import signals as sg
 
@@ -232,6 +233,8 @@ def export_c(controller, directory, *, name: str, precision: str = "double"
     init_call = _call(b["initial_state"], real, ["y0", "r0"], ["xc0"]) if n else ""
     map_call = _call(b["actuator_map"], real, ["u"], ["wing"]) if amap is not None else ""
     c_text = tpl.source(facts, code.source, step_call, init_call, map_call)
+    if precision == "float":
+        c_text = single_precision(c_text)
     h_text = tpl.header(facts, _layout_comment())
     out = Path(directory)
     try:
