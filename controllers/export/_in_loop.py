@@ -53,9 +53,9 @@ def _adapter(name: str, real: str, n: int, has_map: bool) -> str:
                 f"  OUT(b0, 0, {n}); OUT(b1, 1, {CMD_DIM});",
         "initial_state": f"{real} a0[{MEAS_DIM}], a1[{REF_DIM}], b0[{m}];\n"
                          f"  CP(a0, 0, {MEAS_DIM}); CP(a1, 1, {REF_DIM});\n"
-                         f"  {name}_initial_state(a0, a1, b0);\n  OUT(b0, 0, {n});",
+                         f"  (void){name}_initial_state(a0, a1, b0);\n  OUT(b0, 0, {n});",
         "actuator_map": f"{real} a0[{CMD_DIM}], b0[4];\n  CP(a0, 0, {CMD_DIM});\n"
-                        f"  {name}_actuator_map(a0, b0);\n  OUT(b0, 0, 4);",
+                        f"  (void){name}_actuator_map(a0, b0);\n  OUT(b0, 0, 4);",
     }
     out = [f'#include "{name}.h"', "typedef long long int ext_int; /* casadi_int */",
            "#define CP(dst, k, len) do { int i_; for (i_ = 0; i_ < (len); ++i_) "

@@ -11,7 +11,9 @@ from __future__ import annotations
 import dataclasses
 import json
 import keyword
+import os
 import re
+import tempfile
 import textwrap
 from pathlib import Path
 from typing import Any
@@ -23,11 +25,14 @@ import microflight
 from controllers.export import _templates as tpl
 from controllers.export._codegen import GeneratedBody, generate
 from controllers.export._layout import signal_layout
+from controllers.export._sanity import check_near_hover
 from controllers.export._single import single_precision
 from microflight import InvalidInput
 from plant import signals as sg
 
 PRECISIONS = ("double", "float")
+#: Build targets of the written Makefile.
+TARGETS = ("host", "cortex-m4f")
 
 #: C99 keywords and names the generated file defines itself: not usable as NAME.
 _RESERVED = {"auto", "break", "case", "char", "const", "continue", "default", "do", "double",
@@ -55,6 +60,8 @@ class ExportedController:
         Whether ``NAME_actuator_map`` (the robot's drive-level map) is exported.
     files : dict[str, Path]
         ``"c"``, ``"h"``, ``"json"``, ``"example"``, ``"makefile"``.
+    target : str
+        ``"host"`` or ``"cortex-m4f"``: what the Makefile builds.
     """
 
     directory: Path
@@ -64,6 +71,7 @@ class ExportedController:
     rate: float
     has_actuator_map: bool
     files: dict[str, Path]
+    target: str = "host"
 
     @property
     def source(self) -> Path:
@@ -81,7 +89,10 @@ def check_name(name: Any) -> str:
     if not isinstance(name, str) or re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]{0,40}", name) is None:
         raise InvalidInput(f"name must be a C identifier (letters, digits, _; not starting "
                                f"with a digit; at most 41 characters), got {name!r}")
-    if name.lower() in _RESERVED or keyword.iskeyword(name) or name.startswith("__"):
+    if name.startswith("_"):
+        raise InvalidInput(f"name {name!r} starts with '_': such names are reserved for the C "
+                           "implementation; choose one starting with a letter")
+    if name.lower() in _RESERVED or keyword.iskeyword(name):
         raise InvalidInput(f"name {name!r} is reserved in C; choose another")
     return name
 
@@ -173,8 +184,45 @@ def _call(body: GeneratedBody, real: str, args: list[str], results: list[str]) -
     return "\n".join(lines)
 
 
-def export_c(controller, directory, *, name: str, precision: str = "double"
-             ) -> ExportedController:
+def _is_ours(path: Path) -> bool:
+    """Whether ``path`` is a regular file (not a link) carrying the export's marker line."""
+    if path.is_symlink() or not path.is_file():
+        return False
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(4096)
+    except OSError:
+        return False
+    return tpl.MARKER.encode() in head
+
+
+def _check_overwrite(files: dict[str, Path], force: bool) -> None:
+    """Refuse to replace a file the export did not write, unless ``force``."""
+    if force:
+        return
+    for path in files.values():
+        if os.path.lexists(path) and not _is_ours(path):
+            raise InvalidInput(f"directory: {str(path)!r} exists and was not written by "
+                               "microflight export; not overwriting it (move it, choose "
+                               "another directory, or force=True / --force)")
+
+
+def _write(path: Path, text: str) -> None:
+    """``text`` into ``path`` through a temporary file renamed over it (a link is replaced,
+    never followed; a half-written file is never left under the final name)."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        os.unlink(tmp)
+        raise
+
+
+def export_c(controller, directory, *, name: str, precision: str = "double",
+             target: str = "host", force: bool = False) -> ExportedController:
     """Write ``controller`` as self-contained C99 into ``directory``.
 
     Files: ``NAME.c`` / ``NAME.h`` (only ``<math.h>`` and ``<string.h>``; no allocation, no
@@ -182,13 +230,16 @@ def export_c(controller, directory, *, name: str, precision: str = "double"
     controller, gains, toolkit version), ``example_main.c`` and a ``Makefile`` whose default
     target builds and runs the example (one step on a hover measurement).  Entry points::
 
-        int  NAME_step(const real *xc, const real *y, const real *r, real *xc_next, real *u);
-        void NAME_initial_state(const real *y0, const real *r0, real *xc0);
-        void NAME_actuator_map(const real *u, real *wing);   /* robots with a drive map */
+        int NAME_step(const real *xc, const real *y, const real *r, real *xc_next, real *u);
+        int NAME_initial_state(const real *y0, const real *r0, real *xc0);
+        int NAME_actuator_map(const real *u, real *wing);   /* robots with a drive map */
 
-    with ``real`` = ``double`` (or ``float``).  ``NAME_step`` returns 0 on success, 1 when an
-    output is not finite (the controller's guard against a non-finite input tripped) and -1
-    for a NULL pointer; ``xc_next`` may be ``xc`` (updated in place).
+    with ``real`` = ``double`` (or ``float``: then single precision throughout, see
+    :func:`controllers.export._single.single_precision`).  Each returns 0 on success, 1 when
+    an input or an output is not finite (the outputs are written but must not be used) and -1
+    for a NULL pointer; ``xc_next`` may be ``xc`` (updated in place).  Every file written
+    carries a marker line; a file of the same name without it (the user's own ``Makefile``)
+    is never replaced unless ``force``.
 
     Parameters
     ----------
@@ -198,11 +249,19 @@ def export_c(controller, directory, *, name: str, precision: str = "double"
         ``NAME_actuator_map``: for the Bee++, Bena et al. 2022 eqs. (9)-(11) with the
         prioritized saturation of :func:`plant.bee.prioritized_allocation`).
     directory : str or Path
-        Output directory (created; files of the same names are replaced).
+        Output directory (created; files of a previous export are replaced, other files of
+        the same names only with ``force``).
     name : str
         C identifier prefixed to every entry point and macro.
     precision : str
         ``"double"`` (default) or ``"float"`` (every real of the interface and the computation).
+    target : str
+        ``"host"`` (default: the Makefile builds and runs the example with ``cc``) or
+        ``"cortex-m4f"`` (the Makefile cross-compiles ``NAME.o`` / ``libNAME.a`` with
+        ``arm-none-eabi-gcc -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard -O2``;
+        ``make run-host`` still runs the example on the host).
+    force : bool
+        Replace files of the same names that the export did not write.
 
     Returns
     -------
@@ -212,6 +271,8 @@ def export_c(controller, directory, *, name: str, precision: str = "double"
     name = check_name(name)
     if precision not in PRECISIONS:
         raise InvalidInput(f"precision must be one of {PRECISIONS}, got {precision!r}")
+    if target not in TARGETS:
+        raise InvalidInput(f"target must be one of {TARGETS}, got {target!r}")
     for attr in ("step_function", "n_state", "rate", "initial_state"):
         if not hasattr(controller, attr):
             raise InvalidInput(f"controller lacks {attr!r} (see plant.protocol.Controller)")
@@ -219,6 +280,7 @@ def export_c(controller, directory, *, name: str, precision: str = "double"
     step = _step_function(controller)
     init = _initial_state_function(controller)
     amap = _actuator_map_function(robot) if robot is not None else None
+    check_near_hover(step, init, robot)
     n = int(controller.n_state)
     rate = float(controller.rate)
     # A stateless controller has nothing to initialize: no body (an unused static would warn).
@@ -243,12 +305,17 @@ def export_c(controller, directory, *, name: str, precision: str = "double"
         raise InvalidInput(f"directory: cannot create {str(out)!r} ({exc})") from None
     files = {"c": out / f"{name}.c", "h": out / f"{name}.h", "json": out / f"{name}.json",
              "example": out / "example_main.c", "makefile": out / "Makefile"}
-    meta = _metadata(controller, robot, facts, code.includes)
+    meta = _metadata(controller, robot, facts, code.includes, target)
     texts = {"c": c_text, "h": h_text, "json": json.dumps(meta, indent=1) + "\n",
-             "example": tpl.example(facts, _hover_indices()), "makefile": tpl.makefile(facts)}
+             "example": tpl.example(facts, _hover_indices()),
+             "makefile": tpl.makefile(facts, target)}
+    _check_overwrite(files, force)
     for key, path in files.items():
-        path.write_text(texts[key])
-    return ExportedController(out, name, precision, n, rate, amap is not None, files)
+        try:
+            _write(path, texts[key])
+        except OSError as exc:
+            raise InvalidInput(f"directory: cannot write {str(path)!r} ({exc})") from None
+    return ExportedController(out, name, precision, n, rate, amap is not None, files, target)
 
 
 def _hover_indices() -> dict[str, int]:
@@ -264,7 +331,7 @@ def _layout_comment() -> str:
     return "\n".join(rows)
 
 
-def _metadata(controller, robot, facts: dict, includes) -> dict:
+def _metadata(controller, robot, facts: dict, includes, target: str) -> dict:
     name = facts["name"]
     real = facts["real"]
     state_names = list(getattr(controller, "state_names", None) or
@@ -275,20 +342,22 @@ def _metadata(controller, robot, facts: dict, includes) -> dict:
     entry = {
         "step": f"int {name}_step(const {real} *xc, const {real} *y, const {real} *r, "
                 f"{real} *xc_next, {real} *u)",
-        "initial_state": f"void {name}_initial_state(const {real} *y0, const {real} *r0, "
+        "initial_state": f"int {name}_initial_state(const {real} *y0, const {real} *r0, "
                          f"{real} *xc0)",
     }
     if facts["has_map"]:
-        entry["actuator_map"] = f"void {name}_actuator_map(const {real} *u, {real} *wing)"
+        entry["actuator_map"] = f"int {name}_actuator_map(const {real} *u, {real} *wing)"
         layout["wing"] = [{"index": i, "name": f"gamma_{i + 1}", "unit": "1"}
                           for i in range(4)]
     return {
+        "generated": tpl.MARKER,
         "name": name,
         "precision": real,
+        "target": target,
         "rate_hz": facts["rate"],
         "n_state": facts["n"],
         "entry_points": entry,
-        "returns": {"0": "success", "1": "an output is not finite (non-finite input)",
+        "returns": {"0": "success", "1": "an input or an output is not finite",
                     "-1": "a NULL pointer"},
         "layout": layout,
         "robot": {"name": getattr(robot, "name", None), "class": type(robot).__name__,

@@ -12,7 +12,8 @@ name of the controller is special-cased:
 * every floating literal gets the ``f`` suffix (``5.0e-04`` -> ``5.0e-04f``).  One that
   overflows ``float`` is refused (a gain that single precision cannot carry), instead of
   compiling to inf; a nonzero one below the smallest normal float (the models' ``1e-300``
-  "tiny positive" guards, ``fmax(x, 1e-300)``) becomes that smallest normal, ``FLT_MIN``, so it stays a tiny nonzero guard instead of flushing to 0;
+  "tiny positive" guards, ``fmax(x, 1e-300)``) becomes that smallest normal, ``FLT_MIN``, so
+  it stays a tiny nonzero guard instead of flushing to 0;
 * the type ``double`` becomes ``float`` and the ``DBL_`` limits of ``<float.h>`` their ``FLT_``
   counterparts;
 

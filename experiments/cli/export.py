@@ -5,13 +5,15 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import sys
 from pathlib import Path
 
 from experiments.cli import UserError
 from experiments.registry import controller_names, robot_names
 
 HELP = ("export a controller as self-contained C99 (NAME.c, NAME.h, NAME.json, example_main.c, "
-        "Makefile): NAME_step, NAME_initial_state and, for the Bee++, NAME_actuator_map")
+        "Makefile): NAME_step, NAME_initial_state and, for the Bee++, NAME_actuator_map; "
+        "--float --target cortex-m4f for a single-precision flight computer")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -33,7 +35,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "gains file (BeeCascadedGains fields, SingleLoopGains under \"single_loop\") "
                    "works too: the section whose keys are this controller's gains is used")
     p.add_argument("--float", action="store_true",
-                   help="single precision (float) instead of double everywhere")
+                   help="single precision (float) instead of double everywhere: float math "
+                   "functions and literals, no promotion to double (for a single-precision "
+                   "FPU such as the Cortex-M4F's)")
+    p.add_argument("--target", choices=["host", "cortex-m4f"], default="host",
+                   help="what the written Makefile builds: host (default; builds and runs the "
+                   "example with cc) or cortex-m4f (cross-compiles NAME.o/libNAME.a with "
+                   "arm-none-eabi-gcc -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 "
+                   "-mfloat-abi=hard -O2; `make run-host` runs the example here)")
+    p.add_argument("--force", action="store_true",
+                   help="overwrite files in DIR that an earlier export did not write (by "
+                   "default such a file, e.g. your own Makefile, stops the export)")
 
 
 def _gain_overrides(path: Path, gains) -> dict:
@@ -86,8 +98,16 @@ def run(args: argparse.Namespace) -> int:
     if args.out.exists() and not args.out.is_dir():
         raise UserError(f"--out: {str(args.out)!r} exists and is not a directory")
     exported = export_c(controller, args.out, name=args.name,
-                        precision="float" if args.float else "double")
+                        precision="float" if args.float else "double", target=args.target,
+                        force=args.force)
     for path in exported.files.values():
         print(path)
-    print(f"build and run: make -C {exported.directory}")
+    if args.target == "cortex-m4f":
+        print(f"cross-compile: make -C {exported.directory}; run the example here: "
+              f"make -C {exported.directory} run-host")
+        if not args.float:
+            print("note: a double export on the Cortex-M4F's single-precision FPU runs every "
+                  "operation in software; --float for the FPU", file=sys.stderr)
+    else:
+        print(f"build and run: make -C {exported.directory}")
     return 0
