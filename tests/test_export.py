@@ -19,6 +19,8 @@ from types import SimpleNamespace
 import casadi as ca
 import numpy as np
 import pytest
+from _export_cases import CASES, IDS
+from _export_cases import assert_close as _assert_close
 
 import plant
 from controllers import export_c
@@ -35,8 +37,6 @@ from trajgen import references as R
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
 
 STRICT = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2")
-CASES = [("bee++", "cascaded"), ("bee++", "adaptive"), ("robobee", "cascaded"),
-         ("robobee", "adaptive")]
 NAME = "mf_ctl"
 N_SAMPLES = 1000
 DP = ctypes.POINTER(ctypes.c_double)
@@ -46,15 +46,7 @@ def _p(a: np.ndarray):
     return a.ctypes.data_as(DP)
 
 
-def _assert_close(got: np.ndarray, expect: np.ndarray, rel: float = 1e-12) -> None:
-    """``|got - expect| <= rel (|expect| + max |expect| of its column)`` everywhere: relative,
-    with each signal's own scale as the floor (torques are ~1e-7 N m, thrusts ~1e-3 N)."""
-    scale = np.abs(expect) + np.abs(expect).max(axis=0, keepdims=True)
-    err = np.abs(got - expect)
-    assert np.all(err <= rel * scale), f"max error {err.max():.3g}, scale {scale.max():.3g}"
-
-
-@pytest.fixture(scope="module", params=CASES, ids=[f"{r}-{c}" for r, c in CASES])
+@pytest.fixture(scope="module", params=CASES, ids=IDS)
 def case(request, tmp_path_factory):
     robot_name, ctrl_name = request.param
     robot = make_robot(robot_name)

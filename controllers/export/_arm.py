@@ -10,6 +10,8 @@ figure of ``benchmarks/export_arm.py``.  The toolchain is Debian's (:data:`APT_P
 
 from __future__ import annotations
 
+import atexit
+import functools
 import os
 import re
 import shutil
@@ -95,6 +97,21 @@ def _run(cmd: list[str], what: str) -> None:
         raise CompileError(f"{what} failed: {done.stderr.strip()[:2000]}")
 
 
+@functools.lru_cache(maxsize=1)
+def _m4f_libraries() -> tuple[str, ...]:
+    """newlib's libm and the M4F libgcc with their ARM build attributes removed (once per
+    process, in a temporary directory removed at exit)."""
+    d = tempfile.mkdtemp(prefix="mf-m4f-libs-")
+    atexit.register(shutil.rmtree, d, True)
+    out = []
+    for k, query in enumerate(("-print-file-name=libm.a", "-print-libgcc-file-name")):
+        lib = subprocess.run([M_CC, *CORTEX_M4F, query], capture_output=True,
+                             text=True).stdout.strip()
+        out.append(os.path.join(d, f"m4f_lib{k}.a"))
+        _run(["arm-linux-gnueabihf-objcopy", "-R", ".ARM.attributes", lib, out[-1]], "objcopy")
+    return tuple(out)
+
+
 def _m4f_objects(exported, d: Path, cflags, obj) -> list[str]:
     """``NAME.o`` as ``arm-none-eabi-gcc`` builds it for the Cortex-M4F, with newlib's libm and
     the M4F libgcc (the routines the firmware would link), their ARM build attributes removed
@@ -104,19 +121,12 @@ def _m4f_objects(exported, d: Path, cflags, obj) -> list[str]:
     if obj is None:
         obj = d / f"{exported.name}_m4f.o"
         _run([M_CC, *CORTEX_M4F, *cflags, "-c", str(exported.source), "-o", str(obj)], M_CC)
-    out = []
-    libs = [subprocess.run([M_CC, *CORTEX_M4F, "-print-file-name=libm.a"], capture_output=True,
-                           text=True).stdout.strip(),
-            subprocess.run([M_CC, *CORTEX_M4F, "-print-libgcc-file-name"], capture_output=True,
-                           text=True).stdout.strip()]
-    for k, lib in enumerate([str(obj)] + libs):
-        stripped = d / (f"{exported.name}_m4f_na.o" if k == 0 else f"m4f_lib{k}.a")
-        _run(["arm-linux-gnueabihf-objcopy", "-R", ".ARM.attributes", lib, str(stripped)],
-             "objcopy")
-        out.append(str(stripped))
+    stripped = d / f"{exported.name}_m4f_na.o"
+    _run(["arm-linux-gnueabihf-objcopy", "-R", ".ARM.attributes", str(obj), str(stripped)],
+         "objcopy")
     shim = d / "errno_shim.c"
     shim.write_text(_ERRNO_SHIM)
-    return out + [str(shim)]
+    return [str(stripped), *_m4f_libraries(), str(shim)]
 
 
 def build_emulated(exported, build_dir=None, *, core: str = "armhf",

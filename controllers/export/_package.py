@@ -298,6 +298,8 @@ def export_c(controller, directory, *, name: str, precision: str = "double",
     if precision == "float":
         c_text = single_precision(c_text)
     h_text = tpl.header(facts, _layout_comment())
+    if precision == "float":  # NAME_RATE_HZ a float constant too
+        h_text = single_precision(h_text)
     out = Path(directory)
     try:
         out.mkdir(parents=True, exist_ok=True)
