@@ -52,7 +52,8 @@ _FLT_MIN = float(np.finfo(np.float32).tiny)
 def _float_literal(text: str) -> str:
     digits = text.rstrip("lL")
     value = float(digits)
-    single = np.float32(value)
+    with np.errstate(over="ignore"):
+        single = np.float32(value)
     if not np.isfinite(single):
         raise InvalidInput(f"the constant {digits} of the exported code exceeds the range of "
                            f"single precision (float: at most {_FLT_MAX:.7g} in magnitude); a "
