@@ -235,7 +235,7 @@ def export_c(controller, directory, *, name: str, precision: str = "double",
         int NAME_actuator_map(const real *u, real *wing);   /* robots with a drive map */
 
     with ``real`` = ``double`` (or ``float``: then single precision throughout, see
-    :func:`controllers.export._single.single_precision`).  Each returns 0 on success, 1 when
+    ``controllers.export._single.single_precision``).  Each returns 0 on success, 1 when
     an input or an output is not finite (the outputs are written but must not be used) and -1
     for a NULL pointer; ``xc_next`` may be ``xc`` (updated in place).  Every file written
     carries a marker line; a file of the same name without it (the user's own ``Makefile``)
