@@ -67,8 +67,12 @@ def test_export_never_overwrites_the_users_files_without_force(tmp_path, capsys)
     assert "my own build" not in (out / "Makefile").read_text()
     assert not (out / "rb.h").is_symlink() and victim.read_text() == "keep me\n"
     # The files of an earlier export are ours: exporting again needs no --force.
-    assert main(_export_cli(out, "--float")) == 0
-    assert json.loads((out / "rb.json").read_text())["precision"] == "float"
+    assert main(_export_cli(out, "--float", "--target", "cortex-m4f")) == 0
+    meta = json.loads((out / "rb.json").read_text())
+    assert (meta["precision"], meta["target"]) == ("float", "cortex-m4f")
+    makefile = (out / "Makefile").read_text()
+    assert "arm-none-eabi-" in makefile and "-mfpu=fpv4-sp-d16 -mfloat-abi=hard" in makefile
+    assert "run-host:" in makefile
     for name in ("rb.c", "rb.h", "rb.json", "Makefile", "example_main.c"):
         assert "microflight-export: generated file" in (out / name).read_text()
 
