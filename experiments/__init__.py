@@ -43,6 +43,7 @@ __all__ = [
     "PathFamily",
     "ScenarioResult",
     "SweepResult",
+    "TuneResult",
     "bena",
     "campaign",
     "chirarattananon",
@@ -58,6 +59,7 @@ __all__ = [
     "run_scenario",
     "run_scenarios",
     "sweep",
+    "tune",
 ]
 
 
@@ -66,4 +68,6 @@ def __getattr__(name: str) -> Any:
         return importlib.import_module("experiments.figures")
     if name in ("campaign", "read_table"):
         return getattr(importlib.import_module("experiments.campaigns"), name)
+    if name in ("tune", "TuneResult"):
+        return getattr(importlib.import_module("experiments.tuning"), name)
     raise AttributeError(f"module 'experiments' has no attribute {name!r}")

@@ -6,6 +6,7 @@ from plant._crash import Arena
 from plant._disturbances import Disturbances
 from plant._flight_inputs import closed_loop_parameters, flight_memory, initial_closed_loop_state
 from plant._flightlog import FlightLog
+from plant._gradient import FlightGradient, flight_gradient
 from plant._robot import Robot
 from plant._sensing import Sensing
 from plant._sim_options import SimOptions
@@ -19,12 +20,14 @@ __all__ = [
     "GRAVITY",
     "Arena",
     "Disturbances",
+    "FlightGradient",
     "FlightLog",
     "SimOptions",
     "clear_caches",
     "closed_loop_layout",
     "closed_loop_parameters",
     "closed_loop_step",
+    "flight_gradient",
     "flight_memory",
     "initial_closed_loop_state",
     "simulate",

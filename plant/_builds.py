@@ -81,17 +81,20 @@ def _use_compiled(compile_option) -> bool:
     return bool(compile_option)
 
 
-def _block(key, step, layout, n_inner: int, use_c: bool, strict: bool) -> ca.Function | None:
+def _block(key, step, layout, n_inner: int, use_c: bool, strict: bool,
+           reverse: bool = False) -> ca.Function | None:
     """The one-log-sample block (``plant._closed_loop.build_block``), cached in memory; compiled
-    blocks come from the on-disk cache of ``plant._compiled.cached_external``.  A compiled block
+    blocks come from the on-disk cache of ``plant._compiled.cached_external`` (with
+    ``reverse``: compiled with their reverse derivative, for gradients).  A compiled block
     that cannot be built (unwritable cache directory, compiler error or timeout) raises when
     ``strict``, else gives None with a warning (remembered: the caller falls back to the
     interpreted block)."""
-    bkey = (key, n_inner, use_c)
+    bkey = (key, n_inner, use_c) + (("reverse",) if reverse else ())
     if bkey not in _BLOCK_CACHE:
+        compiler = (lambda f: cached_external(f, reverse=True)) if reverse else cached_external
         try:
             _BLOCK_CACHE[bkey] = cl.build_block(step, layout, n_inner,
-                                                cached_external if use_c else None)
+                                                compiler if use_c else None)
         except (CompileError, OSError, RuntimeError) as exc:
             if strict or not use_c:
                 raise
@@ -103,7 +106,7 @@ def _block(key, step, layout, n_inner: int, use_c: bool, strict: bool) -> ca.Fun
 def _piece_function(fkey, block: ca.Function, n: int, flights: int, parallelization: str):
     """The outer ``mapaccum`` of ``n`` log samples (``plant._closed_loop``), mapped over
     ``flights`` flights; cached in ``_FLIGHT_CACHE``."""
-    pkey = (fkey[0], fkey[1], n, fkey[3])
+    pkey = (fkey[0], fkey[1], n, *fkey[3:])
     if pkey not in _FLIGHT_CACHE:
         _FLIGHT_CACHE[pkey] = cl._piece(block, n)
     if flights == 1:

@@ -129,18 +129,22 @@ def compiler_version(cc: str) -> str:
     return _VERSIONS[cc]
 
 
-def _source(f: ca.Function, args, name: str) -> str:
-    """The C source of ``f`` renamed ``name`` (CasADi's code generator, no header)."""
+def _source(f: ca.Function, args, name: str, reverse: bool = False) -> str:
+    """The C source of ``f`` renamed ``name`` (CasADi's code generator, no header); with
+    ``reverse`` also its first-order reverse derivative ``adj1_<name>``, which
+    ``casadi.external`` then uses for reverse mode (gradients through a compiled flight)."""
     g = ca.Function(name, args, f.call(args), f.name_in(), f.name_out())
     cg = ca.CodeGenerator(name + ".c", {"with_header": False})
     cg.add(g)
+    if reverse:
+        cg.add(g.reverse(1))
     return cg.dump()
 
 
-def _source_key(f: ca.Function, args, name: str, cc: str) -> str:
+def _source_key(f: ca.Function, args, name: str, cc: str, reverse: bool = False) -> str:
     """Cache key: hash of the generated source, the CasADi version, the compiler and its
     version, the flags and the CPU architecture."""
-    text = "\n".join([_source(f, args, name), ca.__version__, os.path.basename(cc),
+    text = "\n".join([_source(f, args, name, reverse), ca.__version__, os.path.basename(cc),
                       compiler_version(cc), platform.machine(), *CFLAGS])
     return hashlib.sha256(text.encode()).hexdigest()[:24]
 
@@ -233,14 +237,15 @@ def _fsync_dir(directory: Path) -> None:
             os.close(fd)
 
 
-def _build(f: ca.Function, args, directory: Path, name: str, cc: str) -> None:
+def _build(f: ca.Function, args, directory: Path, name: str, cc: str,
+           reverse: bool = False) -> None:
     """Compile ``f`` into the entry ``name``: library, then manifest, each fsynced and moved
     into place with ``os.replace``."""
     lib, manifest, _ = entry_paths(directory, name)
     remove_stale_builds(directory)
     with tempfile.TemporaryDirectory(dir=directory, prefix=".build_") as tmp:
         src = Path(tmp) / f"{name}.c"
-        src.write_text(_source(f, args, name))
+        src.write_text(_source(f, args, name, reverse))
         out = Path(tmp) / f"{name}.so"
         proc = _run([cc, *CFLAGS, "-o", str(out), str(src), "-lm"], f"compiling {src.name}")
         if proc.returncode != 0 or not out.exists():
@@ -290,9 +295,11 @@ def _usable_dir() -> Path:
     return directory
 
 
-def cached_external(f: ca.Function) -> ca.Function:
+def cached_external(f: ca.Function, reverse: bool = False) -> ca.Function:
     """``f`` as generated C compiled into a shared library in :func:`cache_dir`, loaded with
-    ``casadi.external`` (module docstring: manifest, verification, repair, lock).
+    ``casadi.external`` (module docstring: manifest, verification, repair, lock).  With
+    ``reverse`` the library also holds ``f``'s reverse derivative, so that gradients through
+    the loaded function are exact and compiled (another cache entry).
 
     The library is keyed by a hash of the generated source, the CasADi version, the compiler,
     its version and flags and the CPU architecture: a second build of the same function -- in
@@ -301,7 +308,7 @@ def cached_external(f: ca.Function) -> ca.Function:
     """
     cc = _compiler()
     args = f.sx_in() if f.is_a("SXFunction") else f.mx_in()
-    key = _source_key(f, args, "microflight_block", cc)
+    key = _source_key(f, args, "microflight_block", cc, reverse)
     name = f"{PREFIX}{key}"  # unique exported symbols: any number of blocks in one process
     if key in _LOADED:
         return _LOADED[key]
@@ -314,7 +321,7 @@ def cached_external(f: ca.Function) -> ca.Function:
                 warnings.warn(f"microflight: the cached library {name}.so in {directory} {ext}; "
                               f"deleting and rebuilding it", RuntimeWarning, stacklevel=2)
             remove_entry(directory, name)
-            _build(f, args, directory, name, cc)
+            _build(f, args, directory, name, cc, reverse)
             built = True
             ext = _load(f, directory, name)
             if isinstance(ext, str):

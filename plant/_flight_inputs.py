@@ -192,7 +192,8 @@ def _guard_memory(layout, n_inner: int, n_log: int, flights: int, opts: SimOptio
                         f"log_rate {opts.log_rate:g} Hz)", ways, opts.memory_limit)
 
 
-def _prepare(robot, controller, reference, duration, seed, opts: SimOptions, flights: int = 1):
+def _prepare(robot, controller, reference, duration, seed, opts: SimOptions, flights: int = 1,
+             reverse: bool = False):
     if not isinstance(robot, Robot):
         raise InvalidInput(f"robot must be a plant.Robot, got {type(robot).__name__}")
     _check_controller(controller)
@@ -220,11 +221,12 @@ def _prepare(robot, controller, reference, duration, seed, opts: SimOptions, fli
         theta = np.concatenate([theta, np.asarray(controller.parameter_vector(),
                                                   dtype=float).ravel()])
     use_c = _use_compiled(opts.compile)
-    block = _block(key, step, layout, n_inner, use_c, strict=opts.compile is not None)
+    block = _block(key, step, layout, n_inner, use_c, strict=opts.compile is not None,
+                   reverse=reverse)
     if block is None:  # compile=None and the compiled block failed: interpreted
         use_c = False
         block = _block(key, step, layout, n_inner, False, strict=True)
-    fkey = (key, n_inner, n_log, use_c)
+    fkey = (key, n_inner, n_log, use_c, reverse)
     args = dict(x0=x0, noise=noise, theta=theta, delta=delta, reference=reference,
                 block=block, ratio=ratio, n_inner=n_inner, n_log=n_log)
     meta = dict(t=np.arange(0, N, n_inner) / rate, layout=layout, sensing=sensing, opts=opts,

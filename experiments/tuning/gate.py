@@ -1,0 +1,109 @@
+"""The stability gate: a candidate's linearized loop about hover, with the mocap delay.
+
+Every candidate is linearized with the existing tools
+(:func:`controllers.stability.linearize_hover`:
+plant, sensing with its latency, controller) before it flies.  It is
+
+* **unstable** when the discrete closed loop has a pole on or outside the unit circle;
+* **fragile** when a loop that is stable when broken has a phase margin below
+  :data:`MIN_PHASE_MARGIN`, or when some loop's delay margin is below the robot's own mocap
+  latency (doubling the latency would destabilize it).
+
+Gate ``"robust"`` (the default) rejects both; gate ``"stable"`` rejects only the unstable and
+flags the fragile.  A rejected candidate is not flown: its flights would count against the
+budget for gains the result may never return.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from microflight import InvalidInput
+
+__all__ = ["GATES", "MIN_PHASE_MARGIN", "StabilityVerdict", "stability_verdict"]
+
+#: The gate's modes.
+GATES = ("robust", "stable")
+#: Smallest phase margin (deg) of an open-loop-stable loop that is not fragile.
+MIN_PHASE_MARGIN = 20.0
+
+
+@dataclass(frozen=True)
+class StabilityVerdict:
+    """The gate's view of one candidate.
+
+    Attributes
+    ----------
+    stable : bool
+        All closed-loop poles inside the unit circle.
+    fragile : bool
+        A margin below the gate's bounds (module docstring).
+    spectral_radius : float
+        Largest closed-loop pole magnitude.
+    phase_margin : float
+        Smallest phase margin of the loops that are stable when broken (deg).
+    delay_margin : float
+        Smallest delay margin over the loops (s).
+    latency : float
+        The mocap latency the loop was linearized with (s).
+    """
+
+    stable: bool
+    fragile: bool
+    spectral_radius: float
+    phase_margin: float
+    delay_margin: float
+    latency: float
+
+    def passes(self, gate: str) -> bool:
+        """Whether the candidate passes ``gate`` (``"robust"`` or ``"stable"``)."""
+        return self.stable and (gate == "stable" or not self.fragile)
+
+    def describe(self) -> str:
+        """One line: the verdict and the margins behind it."""
+        if not self.stable:
+            return f"unstable (spectral radius {self.spectral_radius:.4f})"
+        word = "stable, fragile margins" if self.fragile else "stable"
+        return (f"{word}: phase margin {self.phase_margin:.1f} deg, delay margin "
+                f"{1e3 * self.delay_margin:.1f} ms at {1e3 * self.latency:.0f} ms latency")
+
+
+def check_gate(gate: str) -> str:
+    """``gate`` checked against :data:`GATES`."""
+    if gate not in GATES:
+        raise InvalidInput(f"gate: must be one of {', '.join(GATES)}, got {gate!r}")
+    return gate
+
+
+def stability_verdict(robot, controller) -> StabilityVerdict:
+    """Linearize ``controller`` on ``robot`` about hover and judge it (module docstring).
+
+    Parameters
+    ----------
+    robot : plant.Robot
+        The robot (its sensing, with its latency).
+    controller
+        The candidate.
+
+    Returns
+    -------
+    StabilityVerdict
+    """
+    from controllers.stability import linearize_hover
+
+    try:
+        lin = linearize_hover(robot, controller)
+    except InvalidInput:  # too slow to analyse: the loop is nearly undamped
+        return StabilityVerdict(False, True, math.inf, -math.inf, 0.0,
+                                float(robot.sensing.latency))
+    latency = float(getattr(lin, "latency", robot.sensing.latency))
+    if not lin.stable:
+        return StabilityVerdict(False, True, float(lin.spectral_radius), -math.inf, 0.0,
+                                latency)
+    margins = list(lin.margins.values())
+    pm = min((m.phase_margin for m in margins if m.open_loop_unstable == 0), default=math.inf)
+    dm = min((m.delay_margin for m in margins), default=math.inf)
+    fragile = pm < MIN_PHASE_MARGIN or dm < latency
+    return StabilityVerdict(True, bool(fragile), float(lin.spectral_radius), float(pm),
+                            float(dm), latency)
