@@ -24,7 +24,7 @@ from microflight import InvalidInput, MicroflightError
 
 #: Subcommands in the order ``--help`` lists them.
 SUBCOMMANDS: tuple[str, ...] = ("trajectory", "compare", "reproduce", "fly", "stability", "sweep",
-                               "cache", "export")
+                               "tune", "cache", "export")
 
 
 class UserError(InvalidInput):
