@@ -112,7 +112,8 @@ def tune(robot: str, controller: str, paths: Sequence[Any], *,
          gate: str = "robust", conditions: FlightConditions | None = None,
          controller_options: Mapping[str, Any] | None = None, workers: int | None = None,
          scheduler: str | None = None, seed: int = 0,
-         start: Mapping[str, Any] | None = None) -> TuneResult:
+         start: Mapping[str, Any] | None = None,
+         iterations: int | None = None) -> TuneResult:
     """Tune ``controller``'s gains on ``robot`` along training ``paths``.
 
     The objective (:mod:`experiments.tuning.objective`) is the mean over the training paths and
@@ -157,6 +158,8 @@ def tune(robot: str, controller: str, paths: Sequence[Any], *,
     start : mapping, optional
         Gain fields replacing the designed gains at the start (e.g. a ``--gains`` file's
         object); the search is relative to them.
+    iterations : int, optional
+        Most iterations of the gradient method (default: as the budget allows).
 
     Returns
     -------
@@ -187,10 +190,7 @@ def tune(robot: str, controller: str, paths: Sequence[Any], *,
     except (TypeError, ValueError) as exc:
         raise InvalidInput(f"start: {exc}") from None
 
-    def make(gains):
-        return setup.make(gains)
-
-    space = gain_space(nominal, make, parameters, bounds)
+    space = gain_space(nominal, setup.with_gains, parameters, bounds)
     evaluations = check_budget(budget, len(train) * len(seeds))
     start = space.gains(np.zeros(space.dim))
     robot_obj = setup.robot_object()
@@ -200,7 +200,10 @@ def tune(robot: str, controller: str, paths: Sequence[Any], *,
                            f"{start_verdict.describe()}; start from gains that pass it"
                            + (", or use gate='stable'" if start_verdict.stable else ""))
     if method == "gradient":
-        rec = run_gradient(setup, space, train, seeds, evaluations, gate)
+        if iterations is not None and (isinstance(iterations, bool) or not isinstance(
+                iterations, int) or iterations < 1):
+            raise InvalidInput(f"iterations: must be a whole number >= 1, got {iterations!r}")
+        rec = run_gradient(setup, space, train, seeds, evaluations, gate, iterations)
     else:
         rec = run_bayes(setup, space, train, seeds, evaluations, gate, workers=workers,
                         scheduler=scheduler, seed=seed)

@@ -66,7 +66,7 @@ class TuneSetup:
         """The controller with ``gains`` (a gains dataclass; ``None``: its designed gains)."""
         from experiments.registry import make_controller
 
-        key = (self.robot, self.controller, self.options, gains)
+        key = (self.robot, self.controller, self.options, _gains_key(gains))
         if key not in _CONTROLLERS:
             if len(_CONTROLLERS) > 64:
                 _CONTROLLERS.clear()
@@ -108,6 +108,19 @@ class TuneSetup:
             high=tuple(map(float, arena.high)),
             max_torque=tuple(float(v) for v in np.asarray(robot.max_torque).ravel()),
             k0=int(math.ceil(path.t0 * rate - 1e-9)), k1=int(math.floor(path.t1 * rate)) + 1)
+
+
+def _gains_key(gains: Any) -> Any:
+    """A hashable key of a gains dataclass (its arrays as tuples)."""
+    if gains is None:
+        return None
+    import dataclasses
+
+    out = []
+    for f in dataclasses.fields(gains):
+        v = getattr(gains, f.name)
+        out.append((f.name, tuple(np.ravel(v).tolist()) if isinstance(v, np.ndarray) else v))
+    return (type(gains), tuple(out))
 
 
 @dataclass(frozen=True)

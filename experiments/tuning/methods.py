@@ -89,9 +89,10 @@ class _Recorder:
 
 
 def run_gradient(setup: TuneSetup, space: GainSpace, paths: Sequence[Path],
-                 seeds: Sequence[int], evaluations: int, gate: str) -> _Recorder:
+                 seeds: Sequence[int], evaluations: int, gate: str,
+                 iterations: int | None = None) -> _Recorder:
     """L-BFGS-B with exact gradients (module docstring); at most ``evaluations`` flown
-    candidates."""
+    candidates and ``iterations`` iterations (default as many as evaluations)."""
     from scipy.optimize import minimize
 
     rec = _Recorder()
@@ -126,7 +127,8 @@ def run_gradient(setup: TuneSetup, space: GainSpace, paths: Sequence[Path],
     try:
         minimize(fun, z0, jac=True, method="L-BFGS-B",
                  bounds=list(zip(space.lower, space.upper, strict=True)),
-                 options=dict(maxfun=10 * evaluations, maxiter=evaluations, ftol=1e-9,
+                 options=dict(maxfun=10 * evaluations, maxiter=iterations or evaluations,
+                              ftol=1e-9,
                               gtol=1e-9))
     except _Spent:
         pass

@@ -1,12 +1,15 @@
-"""The tuned gains as a box of log factors, and where they sit in the controller's numbers.
+"""The tuned gains as a box of log factors, and how they enter the controller's numbers.
 
 A candidate is ``z`` (one entry per tuned gain element): the gains are ``g = g0 exp(z)``, so
 they stay positive and a bound ``[lo, hi]`` on a gain is the box ``[log(lo/g0), log(hi/g0)]``.
-The gradient of the flight's cost with respect to the controller's parameter vector (exact,
-:func:`plant.flight_gradient`) maps onto ``z`` by ``dJ/dz = g dJ/dp[index]``: where each gain
-element sits in the parameter vector is found once by setting every element to a distinct
-value and reading them back (an element that does not appear unchanged is not a plain entry of
-the vector, and cannot be tuned by gradient).
+The gradient of the flight's cost with respect to the controller's parameter vector ``p``
+(exact, :func:`plant.flight_gradient`) maps onto ``z`` by the chain rule ``dJ/dz = (dp/dz)^T
+dJ/dp``.  Most gains are plain entries of ``p`` (``dp_i/dz_j = g_j`` where entry ``i`` holds
+element ``j``, found once by setting every element to a distinct value and reading it back);
+where a gain enters ``p`` through an algebraic map (the cascaded adaptive baseline's cascade
+factors ``k_d = lambda_2 / lambda_1``, ...), that column of ``dp/dz`` is the central difference
+of ``parameter_vector()`` with a step of 1e-6 in ``z``: the map is a few arithmetic operations,
+so the difference is exact to about 1e-12 relative.
 """
 
 from __future__ import annotations
@@ -39,9 +42,12 @@ class GainSpace:
     start : numpy.ndarray
         ``g0``: the starting value of every element (fields concatenated).
     index : numpy.ndarray
-        Position of every element in the controller's ``parameter_vector()``.
+        Position of every element in the controller's ``parameter_vector()``, or -1 where the
+        element enters it through a map (module docstring).
     lower, upper : numpy.ndarray
         The box of ``z`` (log factors against ``start``).
+    make : callable or None
+        ``make(gains) -> controller``: what the mapped columns are differenced with.
     """
 
     fields: tuple[str, ...]
@@ -50,6 +56,7 @@ class GainSpace:
     index: np.ndarray
     lower: np.ndarray
     upper: np.ndarray
+    make: Callable[[dict], Any] | None = None
 
     @property
     def dim(self) -> int:
@@ -81,17 +88,21 @@ class GainSpace:
         d_parameters : numpy.ndarray
             The gradient with respect to the whole parameter vector.
         """
-        return self.start * np.exp(np.asarray(z, dtype=float)) * d_parameters[self.index]
+        z = np.asarray(z, dtype=float)
+        d_parameters = np.asarray(d_parameters, dtype=float).ravel()
+        out = self.start * np.exp(z) * d_parameters[np.maximum(self.index, 0)]
+        h = 1e-6
+        for j in np.flatnonzero(self.index < 0):
+            e = np.zeros(self.dim)
+            e[j] = h
+            up, down = (np.asarray(self.make(self.gains(z + s * e)).parameter_vector(),
+                                   dtype=float).ravel() for s in (1, -1))
+            out[j] = float((up - down) @ d_parameters) / (2 * h)
+        return out
 
 
 def _field_values(gains: Any, name: str) -> np.ndarray:
     return np.atleast_1d(np.asarray(getattr(gains, name), dtype=float)).ravel()
-
-
-def _with(gains: Any, changes: dict) -> Any:
-    shaped = {k: (v[0] if np.ndim(getattr(gains, k)) == 0 else v) for k, v in changes.items()}
-    return gains.replace(**shaped) if hasattr(gains, "replace") else dataclasses.replace(
-        gains, **shaped)
 
 
 def gain_space(controller: Any, make: Callable[[Any], Any],
@@ -104,7 +115,8 @@ def gain_space(controller: Any, make: Callable[[Any], Any],
     controller
         The starting controller: a parametric step and a gains dataclass.
     make : callable
-        ``make(gains) -> controller`` with those gains (same robot and options).
+        ``make(values) -> controller`` with the tuned fields set to ``values`` (``{field:
+        list}``; same robot, options and other gains).
     parameters : sequence of str, optional
         Gain fields to tune; default every numeric field whose start is positive in every
         element.
@@ -157,16 +169,13 @@ def gain_space(controller: Any, make: Callable[[Any], Any],
         v = _field_values(g0, name)
         # distinct values no other entry of the vector holds: read back where they land
         probe = v * (1.0 + 1e-3 * (np.arange(v.size) + 1) + 1e-4 * k)
-        p1 = np.asarray(make(_with(g0, {name: probe.tolist()})).parameter_vector(),
+        p1 = np.asarray(make({name: probe.tolist()}).parameter_vector(),
                         dtype=float).ravel()
+        plain = np.count_nonzero(p1 != p0) == v.size
         idx = []
         for j in range(v.size):
             hit = np.flatnonzero((p1 == probe[j]) & (p0 == v[j]))
-            if hit.size != 1 or np.count_nonzero(p1 != p0) != v.size:
-                raise InvalidInput(f"parameters: gain {name!r} is not a plain entry of "
-                                   f"{type(controller).__name__}'s parameter vector; it cannot "
-                                   "be tuned by gradient")
-            idx.append(int(hit[0]))
+            idx.append(int(hit[0]) if plain and hit.size == 1 else -1)
         b = (bounds or {}).get(name)
         if b is None:
             blo, bhi = v * DEFAULT_RANGE[0], v * DEFAULT_RANGE[1]
@@ -187,7 +196,7 @@ def gain_space(controller: Any, make: Callable[[Any], Any],
         sizes.append(v.size)
     return GainSpace(fields=tuple(names), sizes=tuple(sizes), start=np.concatenate(start),
                      index=np.asarray(index), lower=np.concatenate(lo),
-                     upper=np.concatenate(hi))
+                     upper=np.concatenate(hi), make=make)
 
 
 def check_budget(budget: Any, per_evaluation: int) -> int:
