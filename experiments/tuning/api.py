@@ -38,6 +38,7 @@ def resolve_paths(paths: Any, what: str, tracks_yaw: bool) -> tuple[Path, ...]:
     -------
     tuple of experiments.paths.Path
     """
+    from experiments.campaigns.flight import SampledReference
     from experiments.paths import FAMILIES
 
     if isinstance(paths, Path | str) or (isinstance(paths, tuple) and len(paths) == 2
@@ -68,7 +69,9 @@ def resolve_paths(paths: Any, what: str, tracks_yaw: bool) -> tuple[Path, ...]:
         except (TypeError, ValueError):
             raise InvalidInput(f"{what}: level of {name} must be a number, got "
                                f"{level!r}") from None
-        out.append(fam.build(level))
+        built = fam.build(level)
+        # every candidate flies the same time grid: sample the reference once
+        out.append(Path(SampledReference(built.reference), built.duration, built.t0, built.t1))
     if not out and what == "paths":
         raise InvalidInput("paths: at least one training path is needed")
     return tuple(out)
