@@ -62,6 +62,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=None, metavar="FILE",
                    help="write the tuned gains to FILE (JSON: every --gains option reads it)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.add_argument("--every-controller", action="store_true",
+                   help="the fair comparison: tune every controller of --robot alike on "
+                        "--family --levels, then compare designed and tuned gains on the "
+                        "--held-out levels (seeds 10, 11, 12)")
 
 
 def _numbers(text: str | None, option: str, cast=float) -> list:
@@ -124,6 +128,8 @@ def run(args: argparse.Namespace) -> int:
     """
     from experiments.tuning import tune
 
+    if args.every_controller:
+        return _fair(args)
     check_output(args.out, "--out", suffixes=(".json",))
     train, held = _paths(args)
     start = read_gains_file(args.start) if args.start is not None else None
@@ -157,3 +163,23 @@ def res_json(res) -> dict:
                 verdict=dataclasses.asdict(res.verdict), gate=res.gate, flights=res.flights,
                 seconds=res.seconds, rejected=res.rejected,
                 curve=[[f, v] for f, v in res.curve()])
+
+
+def _fair(args: argparse.Namespace) -> int:
+    """``--every-controller``: :func:`experiments.tuning.fair.fair_comparison`."""
+    from experiments.tuning.fair import fair_comparison
+
+    if args.family is None or not args.held_out:
+        raise UserError("--every-controller needs --family and --held-out levels")
+    for option, value in (("--out", args.out), ("--start", args.start),
+                          ("--parameters", args.parameters), ("--option", args.option),
+                          ("--trajectory", args.trajectory)):
+        if value:
+            raise UserError(f"{option} does not go with --every-controller")
+    levels = _numbers(args.levels, "--levels") or list(FAMILIES[args.family].default_levels[:2])
+    res = fair_comparison(args.robot, args.family, levels, _numbers(args.held_out, "--held-out"),
+                          method=args.method, budget=args.budget,
+                          seeds=_numbers(args.seeds, "--seeds", int), gate=args.gate,
+                          conditions=flight_conditions(args), workers=args.workers or 1)
+    print(res.table())
+    return 0
