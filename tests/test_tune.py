@@ -111,7 +111,7 @@ def test_gradient_tuning_improves_a_detuned_start_and_passes_the_gate():
     assert res.train.value < res.train.start_value
     assert res.flights <= 12
     assert res.verdict.passes("stable")
-    assert all(p.accepted == (p.verdict.startswith("stable")) for p in res.history)
+    assert all(p.accepted == (not p.verdict.startswith("unstable")) for p in res.history)
     accepted = [p for p in res.history if p.accepted]
     assert accepted[0].value == pytest.approx(res.train.start_value)
     assert min(p.value for p in accepted) == pytest.approx(res.train.value)

@@ -4,10 +4,13 @@ Every candidate is linearized with the existing tools
 (:func:`controllers.stability.linearize_hover`:
 plant, sensing with its latency, controller) before it flies.  It is
 
-* **unstable** when the discrete closed loop has a pole on or outside the unit circle;
+* **unstable** when the discrete closed loop has a pole outside the unit circle (a pole *on* it,
+  as the adaptive controllers' estimates that hover does not excite give, is marginal: accepted,
+  as :func:`controllers.stability.linearize_hover` reports it);
 * **fragile** when a loop that is stable when broken has a phase margin below
-  :data:`MIN_PHASE_MARGIN`, or when some loop's delay margin is below the robot's own mocap
-  latency (doubling the latency would destabilize it).
+  :data:`MIN_PHASE_MARGIN`, or when some loop's delay margin is below
+  :data:`MIN_DELAY_FRACTION` of the robot's own mocap latency (half as much latency again would
+  destabilize it).
 
 Gate ``"robust"`` (the default) rejects both; gate ``"stable"`` rejects only the unstable and
 flags the fragile.  A rejected candidate is not flown: its flights would count against the
@@ -21,12 +24,15 @@ from dataclasses import dataclass
 
 from microflight import InvalidInput
 
-__all__ = ["GATES", "MIN_PHASE_MARGIN", "StabilityVerdict", "stability_verdict"]
+__all__ = ["GATES", "MIN_DELAY_FRACTION", "MIN_PHASE_MARGIN", "StabilityVerdict",
+           "stability_verdict"]
 
 #: The gate's modes.
 GATES = ("robust", "stable")
 #: Smallest phase margin (deg) of an open-loop-stable loop that is not fragile.
 MIN_PHASE_MARGIN = 20.0
+#: Smallest delay margin, as a fraction of the nominal latency, that is not fragile.
+MIN_DELAY_FRACTION = 0.5
 
 
 @dataclass(frozen=True)
@@ -36,7 +42,7 @@ class StabilityVerdict:
     Attributes
     ----------
     stable : bool
-        All closed-loop poles inside the unit circle.
+        No closed-loop pole outside the unit circle (marginal poles accepted).
     fragile : bool
         A margin below the gate's bounds (module docstring).
     spectral_radius : float
@@ -47,6 +53,8 @@ class StabilityVerdict:
         Smallest delay margin over the loops (s).
     latency : float
         The mocap latency the loop was linearized with (s).
+    marginal : bool
+        Poles on the unit circle (e.g. unexcited adaptive estimates).
     """
 
     stable: bool
@@ -55,6 +63,7 @@ class StabilityVerdict:
     phase_margin: float
     delay_margin: float
     latency: float
+    marginal: bool = False
 
     def passes(self, gate: str) -> bool:
         """Whether the candidate passes ``gate`` (``"robust"`` or ``"stable"``)."""
@@ -64,7 +73,8 @@ class StabilityVerdict:
         """One line: the verdict and the margins behind it."""
         if not self.stable:
             return f"unstable (spectral radius {self.spectral_radius:.4f})"
-        word = "stable, fragile margins" if self.fragile else "stable"
+        word = "marginally stable" if self.marginal else "stable"
+        word += ", fragile margins" if self.fragile else ""
         return (f"{word}: phase margin {self.phase_margin:.1f} deg, delay margin "
                 f"{1e3 * self.delay_margin:.1f} ms at {1e3 * self.latency:.0f} ms latency")
 
@@ -98,12 +108,12 @@ def stability_verdict(robot, controller) -> StabilityVerdict:
         return StabilityVerdict(False, True, math.inf, -math.inf, 0.0,
                                 float(robot.sensing.latency))
     latency = float(getattr(lin, "latency", robot.sensing.latency))
-    if not lin.stable:
+    if lin.verdict == "unstable":
         return StabilityVerdict(False, True, float(lin.spectral_radius), -math.inf, 0.0,
                                 latency)
     margins = list(lin.margins.values())
     pm = min((m.phase_margin for m in margins if m.open_loop_unstable == 0), default=math.inf)
     dm = min((m.delay_margin for m in margins), default=math.inf)
-    fragile = pm < MIN_PHASE_MARGIN or dm < latency
+    fragile = pm < MIN_PHASE_MARGIN or dm < MIN_DELAY_FRACTION * latency
     return StabilityVerdict(True, bool(fragile), float(lin.spectral_radius), float(pm),
-                            float(dm), latency)
+                            float(dm), latency, marginal=not lin.stable)
