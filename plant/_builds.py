@@ -95,17 +95,20 @@ def _use_compiled(compile_option) -> bool:
     return bool(compile_option)
 
 
-def _block(key, step, layout, n_inner: int, use_c: bool, strict: bool) -> ca.Function | None:
+def _block(key, step, layout, n_inner: int, use_c: bool, strict: bool,
+           reverse: bool = False) -> ca.Function | None:
     """The one-log-sample block (``plant._closed_loop.build_block``), cached in memory; compiled
-    blocks come from the on-disk cache of ``plant._compiled.cached_external``.  A compiled block
+    blocks come from the on-disk cache of ``plant._compiled.cached_external`` (with
+    ``reverse``: compiled with their reverse derivative, for gradients).  A compiled block
     that cannot be built (unwritable cache directory, compiler error or timeout) raises when
     ``strict``, else gives None with a warning (remembered: the caller falls back to the
     interpreted block; a later ``strict`` call tries again, so ``compile=True`` never flies
     interpreted because an earlier ``compile=None`` did)."""
-    bkey = (key, n_inner, use_c)
+    bkey = (key, n_inner, use_c) + (("reverse",) if reverse else ())
     if bkey not in _BLOCK_CACHE or (strict and _BLOCK_CACHE[bkey] is None):
         try:
-            compile_block = functools.partial(cached_external, label=_LABELS.get(key))
+            compile_block = functools.partial(cached_external, label=_LABELS.get(key),
+                                              reverse=reverse)
             _BLOCK_CACHE[bkey] = cl.build_block(step, layout, n_inner,
                                                 compile_block if use_c else None)
         except (CompileError, OSError, RuntimeError) as exc:
@@ -119,7 +122,7 @@ def _block(key, step, layout, n_inner: int, use_c: bool, strict: bool) -> ca.Fun
 def _piece_function(fkey, block: ca.Function, n: int, flights: int, parallelization: str):
     """The outer ``mapaccum`` of ``n`` log samples (``plant._closed_loop``), mapped over
     ``flights`` flights; cached in ``_FLIGHT_CACHE``."""
-    pkey = (fkey[0], fkey[1], n, fkey[3])
+    pkey = (fkey[0], fkey[1], n, *fkey[3:])
     if pkey not in _FLIGHT_CACHE:
         _FLIGHT_CACHE[pkey] = cl._piece(block, n)
     if flights == 1:
