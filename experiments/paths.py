@@ -17,6 +17,12 @@ Every flight lasts :data:`FLIGHT_TIME` (4 s) so that one built simulation serves
 * ``yaw_sine``: hover at the first waypoint while tracking psi_d = (pi/4) sin(omega t) (Bena et al.
   2022, eq. 19 at omega = 4); level = omega; errors from t = 0.5 s on.
 
+Campaigns and sweeps (:func:`experiments.campaign`, ``microflight sweep``) also fly
+:data:`HOVER`, in :data:`CAMPAIGN_FAMILIES`: a hover at the first waypoint, level = hover time
+(s), errors from t = 0.5 s on.  It is the first campaign most users run (how often does the robot
+crash while hovering, against latency or a mass error?), but it is no family of the comparison:
+its reference does not move, so every level has the same aggressiveness (zero).
+
 :func:`trajectory_family` makes a family of one's own trajectory: level = speed factor, the path
 flown faster and faster by time scaling (``traj.scaled(1 / speed)``: the r-th derivative grows
 as ``speed**r``).
@@ -171,6 +177,24 @@ FAMILIES: dict[str, PathFamily] = {
 }
 
 
+def _hover(level: float) -> Path:
+    from experiments.papers.chirarattananon import HOVER_POSITION
+    from trajgen import references
+
+    if level <= SETTLE:
+        raise InvalidInput(f"level: a hover is measured from t = {SETTLE:g} s on, so it must "
+                           f"last longer than that, got {level:g} s")
+    return Path(references.hover(HOVER_POSITION), level, SETTLE, level)
+
+
+#: Hover at the first waypoint (Chirarattananon et al. 2014, Sec. V-C) for ``level`` seconds:
+#: a campaign family, not one of the comparison (module docstring).
+HOVER = PathFamily("hover", "hover time (s)", "higher", (FLIGHT_TIME, 10.0, 20.0), "position",
+                   _hover)
+#: Every family a campaign or a sweep can fly: :data:`FAMILIES` and :data:`HOVER`.
+CAMPAIGN_FAMILIES: dict[str, PathFamily] = {**FAMILIES, HOVER.name: HOVER}
+
+
 #: Speed factors of :func:`trajectory_family` when none are given.
 DEFAULT_SPEEDS = (1.0, 1.5, 2.0, 3.0)
 #: Hover before a user trajectory starts, and after it ends (s).
@@ -225,15 +249,17 @@ def trajectory_family(traj, name: str = "trajectory",
                       tuple(sorted(speeds)), "position", _SpedUp(traj, duration))
 
 
-def family(name: str) -> PathFamily:
+def family(name: str, families: dict[str, PathFamily] = FAMILIES) -> PathFamily:
     """The family called ``name``, or a ValueError listing the families.
 
     Parameters
     ----------
     name : str
-        A key of :data:`FAMILIES`.
+        A key of ``families``.
+    families : dict
+        Where to look: :data:`FAMILIES` (the comparison's) or :data:`CAMPAIGN_FAMILIES`.
     """
-    if name not in FAMILIES:
+    if name not in families:
         raise InvalidInput(f"family: unknown path family {name!r}; choose one of "
-                               f"{', '.join(FAMILIES)}")
-    return FAMILIES[name]
+                               f"{', '.join(families)}")
+    return families[name]

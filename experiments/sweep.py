@@ -19,7 +19,7 @@ import numpy as np
 
 from experiments.batch import FlightSpec, FlightSummary
 from experiments.conditions import FlightConditions, accepts_conditions
-from experiments.paths import FAMILIES, family
+from experiments.paths import CAMPAIGN_FAMILIES, family
 from experiments.registry import DEFAULT_CONTROLLER, DEFAULT_ROBOT
 
 if TYPE_CHECKING:
@@ -37,7 +37,7 @@ class SweepResult:
     robot, controller : str
         Registry names of the robot and the controller flown.
     family : str
-        Path family (a key of :data:`experiments.paths.FAMILIES`).
+        Path family (a key of :data:`experiments.paths.CAMPAIGN_FAMILIES`).
     level : float
         The family's level flown (its aggressiveness parameter, with the unit its
         ``level_name`` gives: a maneuver duration in s, a frequency in rad/s, or a speed
@@ -70,7 +70,7 @@ class SweepResult:
 
     def errors(self) -> np.ndarray:
         """The family's RMS error (m or rad) of each flight that did not crash."""
-        yaw = FAMILIES[self.family].error == "yaw"
+        yaw = CAMPAIGN_FAMILIES[self.family].error == "yaw"
         return np.array([s.rms_yaw if yaw else s.rms_position
                          for s in self.summaries if not s.crashed])
 
@@ -86,7 +86,7 @@ class SweepResult:
 
     def table(self) -> str:
         """Statistics as text (cm or deg)."""
-        yaw = FAMILIES[self.family].error == "yaw"
+        yaw = CAMPAIGN_FAMILIES[self.family].error == "yaw"
         scale, unit = (180 / math.pi, "deg") if yaw else (100.0, "cm")
         s = self.statistics()
         vary = ", ".join(f"{k} ±{100 * v:g} %" for k, v in self.vary.items()) or "nothing"
@@ -99,9 +99,9 @@ class SweepResult:
         for k in ("mean", "std", "median", "p95", "worst"):
             if k in s:
                 lines.append(f"  RMS error {k:10s} {s[k] * scale:.3f} {unit}")
-        reasons = sorted({str(x.crash_reason) for x in self.summaries if x.crashed})
+        reasons = counted_reasons(str(x.crash_reason) for x in self.summaries if x.crashed)
         if reasons:
-            lines.append("  crash reasons: " + "; ".join(reasons))
+            lines.append("  crash reasons: " + ", ".join(f"{r} × {n}" for r, n in reasons))
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
@@ -134,7 +134,7 @@ def sweep(
     robot, controller : str
         Registry names (``"bee++"``/``"robobee"``, ``"cascaded"``/``"adaptive"``).
     family_name : str
-        Path family (:data:`experiments.paths.FAMILIES`).
+        Path family (:data:`experiments.paths.CAMPAIGN_FAMILIES`).
     level : float, optional
         Family level; default the family's first (gentlest) default level.
     samples : int
@@ -159,13 +159,54 @@ def sweep(
     from experiments.campaigns import campaign
 
     start = time.perf_counter()
-    fam = family(family_name)
+    fam = family(family_name, CAMPAIGN_FAMILIES)
     level = fam.default_levels[0] if level is None else float(level)
     frame = campaign(fam.name, robot=robot, controller=controller, level=level, vary=vary,
                      samples=samples, seed=seed, conditions=conditions,
                      workers=workers, scheduler=scheduler, out=out, resume=resume)
     return SweepResult(summaries_of(frame), robot, controller, fam.name, level, dict(vary or {}),
                        time.perf_counter() - start, frame)
+
+
+def crash_kind(reason: str) -> str:
+    """What a crash reason or a flight's error says, without its time or details:
+    ``"attitude past 90 deg at t = 1.2345 s"`` -> ``"attitude past 90°"``, ``"InvalidInput:
+    mass: ..."`` -> ``"raised InvalidInput"``.
+
+    Parameters
+    ----------
+    reason : str
+        A ``crash_reason`` (:mod:`plant`) or an ``error`` of a campaign row.
+
+    Returns
+    -------
+    str
+        The kind.
+    """
+    kind, at, _ = reason.partition(" at t = ")
+    if at:
+        return kind.replace(" 90 deg", " 90°")
+    head, sep, _ = reason.partition(":")
+    return f"raised {head}" if sep and head.isidentifier() else reason
+
+
+def counted_reasons(reasons) -> list[tuple[str, int]]:
+    """``[(kind, count), ...]`` of crash reasons (:func:`crash_kind`), the commonest first.
+
+    Parameters
+    ----------
+    reasons : iterable of str
+        Crash reasons or errors.
+
+    Returns
+    -------
+    list of (str, int)
+        Each kind and how many flights it ended.
+    """
+    from collections import Counter
+
+    counts = Counter(crash_kind(r) for r in reasons)
+    return sorted(counts.items(), key=lambda kv: (-kv[1], kv[0]))
 
 
 def summaries_of(frame) -> list[FlightSummary]:

@@ -14,7 +14,7 @@ PERCENTILES = (50, 90, 99)
 
 def _error_column(frame: pd.DataFrame) -> tuple[str, float, str]:
     """``(column, scale, unit)`` of the error that matters for the campaign's path."""
-    from experiments.paths import FAMILIES
+    from experiments.paths import CAMPAIGN_FAMILIES as FAMILIES
 
     path = frame.attrs.get("campaign", {}).get("path")
     if path in FAMILIES and FAMILIES[path].error == "yaw":
@@ -46,6 +46,8 @@ def campaign_figure(frame: pd.DataFrame, path: str | Path) -> Path:
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
+    from experiments.campaigns.spec import display_unit
+
     grid = list(frame.attrs.get("campaign", {}).get("grid", {}))
     column, scale, unit = _error_column(frame)
     fig, axes = plt.subplots(1, max(1, len(grid)), figsize=(4.2 * max(1, len(grid)), 3.4),
@@ -54,8 +56,9 @@ def campaign_figure(frame: pd.DataFrame, path: str | Path) -> Path:
     for ax, name in zip(axes[0], grid, strict=False):
         values = np.sort(frame[name].unique())
         crash = [100 * failed[frame[name] == v].mean() for v in values]
-        ax.plot(values, crash, "o-", color="tab:red", label="crash rate")
-        ax.set_xlabel(name)
+        x_unit, x_scale = display_unit(name)
+        ax.plot(values * x_scale, crash, "o-", color="tab:red", label="crash rate")
+        ax.set_xlabel(f"{name} ({x_unit})" if x_unit else name)
         ax.ticklabel_format(axis="x", style="sci", scilimits=(-3, 4), useMathText=True)
         ax.set_ylabel("crash rate (%)", color="tab:red")
         ax.set_ylim(-2, 102)
@@ -66,7 +69,8 @@ def campaign_figure(frame: pd.DataFrame, path: str | Path) -> Path:
                 e = frame.loc[(frame[name] == v) & ~failed, column].to_numpy(float)
                 e = e[np.isfinite(e)]
                 ys.append(np.percentile(e, q) * scale if e.size else np.nan)
-            ax2.plot(values, ys, style, marker=".", color="tab:blue", label=f"p{q} RMS error")
+            ax2.plot(values * x_scale, ys, style, marker=".", color="tab:blue",
+                     label=f"p{q} RMS error")
         ax2.set_ylabel(f"RMS error ({unit})", color="tab:blue")
         lines = ax.get_lines() + ax2.get_lines()
         ax.legend(lines, [ln.get_label() for ln in lines], fontsize=7, loc="best",

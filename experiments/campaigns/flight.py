@@ -25,8 +25,13 @@ import numpy as np
 from experiments.campaigns.spec import GAIN, SENSING_FIELDS, FlightPlan, parameter_kind
 from microflight import InvalidInput
 
-#: Metric columns of a row (SI; see :class:`experiments.batch.FlightSummary`).
+#: Metric columns of a row (SI; see :class:`experiments.batch.FlightSummary`): NaN for a
+#: flight that crashed (or raised), so that a mean over the table is a mean over flights that
+#: flew the whole window (a crashed flight's error before its crash is no error of the path).
 METRICS = ("rms_position", "max_position", "rms_yaw", "max_yaw", "saturation", "effort")
+#: The same metrics measured from the window's start to the crash: set for a crashed flight that
+#: reached the window, NaN for every other.
+CRASH_METRICS = tuple(f"{k}_until_crash" for k in METRICS)
 
 
 def arena_disturbances(robot, sensing: str, disturbances: str):
@@ -124,10 +129,10 @@ def flight_path_of(path: str, level: float | None):
     experiments.paths.Path
         Reference, duration and measuring window.
     """
-    from experiments.paths import FAMILIES, Path
+    from experiments.paths import CAMPAIGN_FAMILIES, Path
 
     if level is not None:
-        p = FAMILIES[path].build(level)
+        p = CAMPAIGN_FAMILIES[path].build(level)
         return Path(SampledReference(p.reference), p.duration, p.t0, p.t1)
     import trajgen
 
@@ -260,7 +265,7 @@ def check_plan(plan: FlightPlan) -> None:
     plan : FlightPlan
         The flight to check (nothing is flown).
     """
-    from experiments.paths import FAMILIES
+    from experiments.paths import CAMPAIGN_FAMILIES as FAMILIES
 
     if plan.level is not None and plan.path in FAMILIES:
         FAMILIES[plan.path].build(plan.level)
@@ -318,7 +323,7 @@ def fly_plan(plan: FlightPlan) -> dict:
 
     start = time.perf_counter()
     row = plan_columns(plan)
-    row.update({k: math.nan for k in METRICS})
+    row.update({k: math.nan for k in METRICS + CRASH_METRICS})
     row.update(crashed=False, crash_reason=None, error=None, flight_time=math.nan)
     try:
         robot, ctrl, sensing, dist = flight_setup(plan)
@@ -336,17 +341,21 @@ def fly_plan(plan: FlightPlan) -> dict:
 
 
 def _metrics(log, robot, t0, t1, effort) -> dict:
+    """The row's metrics of a flown log: in :data:`METRICS` for a flight that did not crash, in
+    :data:`CRASH_METRICS` (up to the crash) for one that did."""
     from experiments import metrics as M
 
     t_end = float(log.t[-1])
     out = {"crashed": bool(log.crashed), "crash_reason": log.crash_reason,
-           "flight_time": t_end, "saturation": float(log.saturation_fraction())}
+           "flight_time": t_end}
     if t_end < t0:  # crashed before the measuring window: the crash is what counts
         return out
     t1 = min(t1, t_end)
-    out.update(rms_position=M.rms_position_norm(log, t0, t1),
-               max_position=M.max_position_error(log, t0, t1),
-               rms_yaw=float(log.rms_yaw_error(t0, t1)), max_yaw=M.max_yaw_error(log, t0, t1),
-               saturation=float(log.saturation_fraction(t0, t1)),
-               effort=float(effort(log, robot, t0, t1)))
-    return out
+    values = dict(rms_position=M.rms_position_norm(log, t0, t1),
+                  max_position=M.max_position_error(log, t0, t1),
+                  rms_yaw=float(log.rms_yaw_error(t0, t1)), max_yaw=M.max_yaw_error(log, t0, t1),
+                  saturation=float(log.saturation_fraction(t0, t1)),
+                  effort=float(effort(log, robot, t0, t1)))
+    if log.crashed:
+        return out | {f"{k}_until_crash": v for k, v in values.items()}
+    return out | values

@@ -1,10 +1,22 @@
-"""``experiments.campaign``: thousands of flights on Dask, every finished one a row on disk."""
+"""``experiments.campaign``: thousands of flights on Dask, every finished one a row on disk.
+
+A campaign folder ``D`` has one writer: the campaign holds an exclusive lock on ``D/.lock`` (an
+``flock``, released by the kernel however the process ends) from its first look at ``D`` to its
+last row and figure; a second campaign on ``D`` stops at once with "another campaign is writing
+D (pid N)".  ``D/campaign.json`` records the arguments, the SHA-256 of a trajectory file and the
+toolkit version; it is created once, whole or not at all (written aside, then linked into place,
+which fails if the name exists), and ``--resume`` checks the arguments and the file against it.
+"""
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import json
 import math
+import os
 import uuid
+import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -12,13 +24,21 @@ import pandas as pd
 
 from experiments.campaigns.flight import METRICS, fly_plan, plan_columns
 from experiments.campaigns.spec import CampaignSpec, make_spec
-from experiments.campaigns.table import RowWriter, read_table, table_dir
+from experiments.campaigns.table import (
+    RowWriter,
+    TableWriteError,
+    fsync_folder,
+    read_table,
+    table_dir,
+)
 from experiments.conditions import FlightConditions, accepts_conditions
 from experiments.engine import run_tasks
-from microflight import InvalidInput
+from microflight import InvalidInput, MicroflightError
 
 #: The campaign's arguments, written next to its table (``--resume`` checks them).
 SPEC_FILE = "campaign.json"
+#: The campaign folder's lock file (module docstring).
+LOCK_FILE = ".lock"
 #: The campaign figure (:func:`experiments.campaigns.figure.campaign_figure`).
 FIGURE_FILE = "campaign.png"
 
@@ -47,24 +67,178 @@ def _error_row(plan, error: BaseException) -> dict:
     return row
 
 
+class CampaignWarning(UserWarning):
+    """Something about a campaign folder worth one line (resumed with another toolkit version,
+    a record without a trajectory checksum)."""
+
+
+class FolderLock:
+    """The exclusive lock of a campaign folder (module docstring), taken on construction.
+
+    Parameters
+    ----------
+    out : Path
+        The campaign folder (created).
+
+    Raises
+    ------
+    MicroflightError
+        When another process holds it.
+    """
+
+    def __init__(self, out: Path) -> None:
+        out.mkdir(parents=True, exist_ok=True)
+        self.path = out / LOCK_FILE
+        self._fd: int | None = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC
+                                       | getattr(os, "O_NOFOLLOW", 0), 0o600)
+        try:
+            import fcntl
+        except ImportError:  # pragma: no cover - not POSIX: no lock
+            return
+        try:
+            fcntl.flock(self._fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            pid = os.pread(self._fd, 32, 0).decode(errors="replace").strip() or "unknown"
+            self.release()
+            raise MicroflightError(f"out: another campaign is writing {out} (pid {pid}); wait "
+                                   "for it to finish, or choose another directory") from None
+        except BaseException:
+            self.release()
+            raise
+        os.ftruncate(self._fd, 0)
+        os.pwrite(self._fd, f"{os.getpid()}\n".encode(), 0)
+
+    def release(self) -> None:
+        """Let the next campaign in (closing the file releases the lock)."""
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+
+
+def file_sha256(path: str | Path) -> str:
+    """The SHA-256 (hex) of a file's bytes.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+
+    Returns
+    -------
+    str
+        64 hex digits.
+    """
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def campaign_record(spec: CampaignSpec) -> dict:
+    """What ``campaign.json`` holds: the spec's arguments, ``trajectory_sha256`` (a trajectory
+    file's SHA-256; absent for a family) and ``microflight`` (the toolkit version).
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+        The campaign.
+
+    Returns
+    -------
+    dict
+        JSON-friendly.
+    """
+    import microflight
+
+    record = json.loads(json.dumps(spec.to_json()))
+    if spec.level is None:  # a trajectory file
+        record["trajectory_sha256"] = file_sha256(spec.path)
+    record["microflight"] = microflight.__version__
+    return record
+
+
+_META = ("trajectory_sha256", "microflight")
+
+
+def _check_record(spec_file: Path, record: dict, out: Path) -> None:
+    """Refuse to resume unless ``spec_file`` records this campaign (module docstring)."""
+    again = ("; give the same arguments, or choose another directory")
+    if not spec_file.exists():
+        raise InvalidInput(f"resume: {spec_file} is missing, so the rows in {out} cannot be "
+                           "checked against these arguments; choose another directory")
+    try:
+        old = json.loads(spec_file.read_text())
+        if not isinstance(old, dict):
+            raise ValueError("not a JSON object")
+    except (OSError, ValueError) as exc:
+        reason = getattr(exc, "strerror", None) or str(exc)
+        raise InvalidInput(f"resume: {spec_file} is unreadable ({reason}), so {out} cannot be "
+                           "checked against these arguments; choose another directory") from None
+    if {k: v for k, v in old.items() if k not in _META} != {
+            k: v for k, v in record.items() if k not in _META}:
+        raise InvalidInput(f"resume: {out} holds a different campaign ({spec_file}){again}")
+    if "trajectory_sha256" in record:
+        was = old.get("trajectory_sha256")
+        if was is None:
+            warnings.warn(f"{spec_file} has no checksum of {record['path']} (written by an older "
+                          "microflight): the file cannot be checked", CampaignWarning,
+                          stacklevel=4)
+        elif was != record["trajectory_sha256"]:
+            raise InvalidInput(
+                f"resume: the trajectory file {record['path']} changed since {out} was started "
+                f"(SHA-256 {was[:12]}... then, {record['trajectory_sha256'][:12]}... now): its "
+                "rows would mix two paths; restore the file, or fly it into another directory")
+    if old.get("microflight") != record["microflight"]:
+        warnings.warn(f"{out} was started with microflight {old.get('microflight', '(older)')}, "
+                      f"this is {record['microflight']}: its rows may differ from the new ones",
+                      CampaignWarning, stacklevel=4)
+
+
+def _create_record(spec_file: Path, record: dict) -> None:
+    """Create ``spec_file`` whole or not at all; FileExistsError if it exists."""
+    text = json.dumps(record, indent=1)
+    tmp = spec_file.with_name(f".{spec_file.name}.{os.getpid()}-{uuid.uuid4().hex[:8]}.tmp")
+    with open(tmp, "x") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+    try:
+        os.link(tmp, spec_file)  # fails if it exists: exclusive, and never half-written
+    except FileExistsError:
+        raise
+    except OSError:  # no hard links here: an exclusive create instead
+        with open(spec_file, "x") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+    finally:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+    fsync_folder(spec_file.parent)
+
+
 def _prepare_out(out: Path, spec: CampaignSpec, resume: bool) -> set[int]:
-    """Check ``out`` against ``spec``; the flight numbers already there (with ``resume``)."""
+    """Check ``out`` against ``spec`` (the caller holds its lock); the flight numbers already
+    there (with ``resume``)."""
     spec_file = out / SPEC_FILE
     done = read_table(out)
+    record = campaign_record(spec)
     if spec_file.exists() or len(done):
         if not resume:
             raise InvalidInput(f"out: {out} already holds a campaign; pass resume=True "
                                    "(--resume) to finish it, or choose another directory")
-        try:
-            old = json.loads(spec_file.read_text())
-        except (OSError, ValueError):
-            old = None
-        if old != json.loads(json.dumps(spec.to_json())):
-            raise InvalidInput(f"resume: {out} holds a different campaign ({spec_file}); "
-                                   "give the same arguments, or another directory")
-    out.mkdir(parents=True, exist_ok=True)
-    spec_file.write_text(json.dumps(spec.to_json(), indent=1))
+        _check_record(spec_file, record, out)
+    else:
+        out.mkdir(parents=True, exist_ok=True)
+        _create_record(spec_file, record)
     return set(int(i) for i in done["flight"]) if len(done) else set()
+
+
+def _write_failed(exc: TableWriteError, saved: int, total: int, out: Path) -> MicroflightError:
+    """The one line of a campaign whose rows could not be written (disk full, read-only)."""
+    return MicroflightError(f"{exc}: {saved} of {total} flights saved in {table_dir(out)}; "
+                            "make room (or make it writable), then --resume to fly the rest")
 
 
 @accepts_conditions
@@ -93,8 +267,10 @@ def campaign(
     Parameters
     ----------
     path : str or Path
-        A path family (``"infinity"``, ``"waypoints"``, ``"yaw_sine"``) or a trajectory file
-        written by ``microflight trajectory --out``.
+        A path family (``"infinity"``, ``"waypoints"``, ``"yaw_sine"``, ``"hover"``:
+        :data:`experiments.paths.CAMPAIGN_FAMILIES`) or a trajectory file written by
+        ``microflight trajectory --out`` (its SHA-256 is recorded: ``resume`` refuses a changed
+        file).
     robot, controller : str
         Registry names (:mod:`experiments.registry`); the controller is designed for the
         nominal robot.
@@ -136,13 +312,21 @@ def campaign(
     -------
     pandas.DataFrame
         One row per flight, sorted by ``flight``: the spec (grid values, ``<name>_factor``
-        perturbations, seed), the metrics (SI), ``crashed``/``crash_reason``, ``error`` (None
-        unless the flight raised or was lost), ``wall_time`` (s) and ``worker``.
+        perturbations, seed), the metrics (SI; NaN for a flight that crashed or raised: a mean
+        over a column is a mean over the flights that flew the whole window), the same metrics
+        up to the crash in ``<metric>_until_crash`` (NaN unless the flight crashed),
+        ``crashed``/``crash_reason``, ``error`` (None unless the flight raised or was lost),
+        ``flight_time`` and ``wall_time`` (s) and ``worker``.
 
     Raises
     ------
     CampaignInterrupted
         On Ctrl-C, after cancelling the pending flights; the finished rows are in ``out``.
+    MicroflightError
+        When another campaign is writing ``out``; when a part file cannot be written (disk
+        full, read-only folder: the message says how many rows are saved); ``InvalidInput``
+        when ``resume`` finds another campaign, a changed trajectory file, or no readable
+        ``campaign.json``.
     """
     spec = make_spec(robot=robot, controller=controller, path=path, level=level,
                      duration=duration, grid=grid, vary=vary, samples=samples, seed=seed,
@@ -150,11 +334,19 @@ def campaign(
     plans = spec.flights()
     out_dir = None if out is None else Path(out)
     done: set[int] = set()
+    lock = None
     if out_dir is not None:
-        done = _prepare_out(out_dir, spec, resume)
+        lock = FolderLock(out_dir)  # held to the end of the run (released in the finally)
+        try:
+            done = _prepare_out(out_dir, spec, resume)
+        except BaseException:
+            lock.release()
+            raise
     todo = [p for p in plans if p.index not in done]
     rows: list[dict] = []
     writer = RowWriter(table_dir(out_dir), spec) if out_dir is not None else None
+    if writer is not None:
+        writer.remove_temporaries()
     try:
         for i, row, error in run_tasks(fly_plan, todo, workers=workers, scheduler=scheduler,
                                        retries=retries, timeout=timeout, label="campaign",
@@ -163,19 +355,31 @@ def campaign(
             rows.append(row)
             if writer is not None:
                 writer.add(row)
-    except KeyboardInterrupt:
         if writer is not None:
             writer.close()
+        frame = _frame(rows, spec, out_dir)
+        if out_dir is not None and figure and spec.grid:
+            from experiments.campaigns.figure import campaign_figure
+
+            campaign_figure(frame, out_dir / FIGURE_FILE)
+    except KeyboardInterrupt:
         saved = len(done) + len(rows)
+        if writer is not None:
+            try:
+                writer.close()
+            except TableWriteError as exc:
+                raise _write_failed(exc, len(done) + writer.written, len(plans),
+                                    out_dir) from None
+            saved = len(done) + writer.written
         raise CampaignInterrupted(saved, len(plans), out_dir) from None
+    except TableWriteError as exc:
+        raise _write_failed(exc, len(done) + writer.written, len(plans), out_dir) from None
     finally:
         if writer is not None:
-            writer.close()
-    frame = _frame(rows, spec, out_dir)
-    if out_dir is not None and figure and spec.grid:
-        from experiments.campaigns.figure import campaign_figure
-
-        campaign_figure(frame, out_dir / FIGURE_FILE)
+            with contextlib.suppress(TableWriteError):  # reported above
+                writer.close()
+        if lock is not None:
+            lock.release()
     return frame
 
 

@@ -48,6 +48,33 @@ DISTURBANCE = "disturbance"
 GAIN = "gain."
 
 
+#: Units parameters are shown in (tables, figures): name -> (unit, factor from SI).
+DISPLAY_UNITS: dict[str, tuple[str, float]] = {
+    "mass": ("mg", 1e6), "controller_rate": ("Hz", 1.0), "latency": ("ms", 1e3),
+    "position_noise": ("mm", 1e3), "attitude_noise": ("deg", 180 / math.pi),
+    DISTURBANCE: ("×", 1.0),
+}
+
+
+def display_unit(name: str) -> tuple[str, float]:
+    """``(unit, factor)``: parameter ``name`` is shown as ``factor * value`` ``unit`` (paper
+    units at the edges; ``"×"`` for a factor, ``""`` where the unit is not known: SI).
+
+    Parameters
+    ----------
+    name : str
+        A parameter name (module docstring).
+
+    Returns
+    -------
+    tuple
+        The unit's symbol and the factor from the SI value.
+    """
+    if parameter_kind(name) == "gain":
+        return "×", 1.0
+    return DISPLAY_UNITS.get(name, ("", 1.0))
+
+
 def parameter_kind(name: str) -> str:
     """``"sensing"``, ``"disturbance"``, ``"gain"`` or ``"robot"`` for a parameter name.
 
@@ -81,7 +108,7 @@ class FlightPlan:
     robot, controller : str
         Registry names.
     path : str
-        A family name of :data:`experiments.paths.FAMILIES` or a trajectory file.
+        A family name of :data:`experiments.paths.CAMPAIGN_FAMILIES` or a trajectory file.
     level : float or None
         The family level (None for a trajectory file).
     duration : float or None
@@ -265,7 +292,7 @@ def make_spec(*, robot: str, controller: str, path: str | Path, level: float | N
         The spec; its first flight was set up once to check every name.
     """
     from experiments.campaigns.flight import check_plan
-    from experiments.paths import FAMILIES
+    from experiments.paths import CAMPAIGN_FAMILIES as FAMILIES
 
     if isinstance(samples, bool) or not isinstance(samples, int | np.integer) or samples < 1:
         raise InvalidInput(f"samples: must be a whole number >= 1, got {samples!r}")

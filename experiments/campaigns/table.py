@@ -1,25 +1,38 @@
 """The campaign table on disk: a Parquet dataset, one row per finished flight, never lost.
 
-``DIR/flights/`` holds part files ``part-<start>-<n>.parquet``; :class:`RowWriter` writes a part
-every ``flush_rows`` rows or ``flush_seconds`` seconds, and on close (also after Ctrl-C or an
-error).  Each part is written under a dot-name and renamed into place, so a reader never sees a
-half-written file (pyarrow skips dot-files).  ``pandas.read_parquet("DIR/flights")`` reads the
-whole table in one call; :func:`read_table` does the same and sorts by flight.
+``DIR/flights/`` holds part files ``part-<n>-<pid>-<token>.parquet``; :class:`RowWriter` writes a
+part every ``flush_rows`` rows or ``flush_seconds`` seconds, and on close (also after Ctrl-C or
+an error).  Each part is written under a dot-name, fsync-ed, renamed into place and the
+folder fsync-ed: a reader never sees a half-written file (pyarrow skips dot-files), and a
+part that was renamed survives a power loss.  ``pandas.read_parquet("DIR/flights")`` reads the
+whole table in one call; :func:`read_table` does the same, sorts by flight and repairs:
+
+* a part that cannot be read (truncated, empty, garbled: a disk that failed, a copy cut short)
+  is moved to ``DIR/flights/.corrupt/`` with one :class:`UnreadablePartWarning`; its flights are
+  then missing, and ``--resume`` flies them again;
+* a flight found twice (two writers at once, before campaigns locked their folder) counts once:
+  the row of the first part (in name order, which is write order) is kept.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
+import uuid
+import warnings
 from pathlib import Path
 
 import pandas as pd
 
-from experiments.campaigns.flight import METRICS
+from experiments.campaigns.flight import CRASH_METRICS, METRICS
 from experiments.campaigns.spec import CampaignSpec
+from microflight import MicroflightError
 
 #: Folder of the part files under a campaign's output directory.
 TABLE = "flights"
+#: Where unreadable part files are moved (a dot-name: pyarrow and pandas skip it).
+CORRUPT = ".corrupt"
 _INT = ("flight", "point", "sample", "seed")
 _STR = ("robot", "controller", "path", "sensing", "disturbances", "crash_reason", "error",
         "worker")
@@ -46,7 +59,7 @@ def schema(spec: CampaignSpec):
             ("seed", pa.int64())]
     cols += [(k, pa.float64()) for k, _ in spec.grid]
     cols += [(f"{k}_factor", pa.float64()) for k, _ in spec.vary]
-    cols += [(k, pa.float64()) for k in METRICS]
+    cols += [(k, pa.float64()) for k in METRICS + CRASH_METRICS]
     cols += [("crashed", pa.bool_()), ("crash_reason", pa.string()), ("error", pa.string()),
              ("flight_time", pa.float64()), ("wall_time", pa.float64()),
              ("worker", pa.string())]
@@ -69,8 +82,31 @@ def table_dir(out: str | Path) -> Path:
     return Path(out) / TABLE
 
 
+class UnreadablePartWarning(UserWarning):
+    """A part file of a campaign table could not be read and was moved aside (module
+    docstring)."""
+
+
+class TableWriteError(MicroflightError):
+    """A part file could not be written (disk full, folder read-only, ...); its rows are not in
+    the table.
+
+    Attributes
+    ----------
+    path : Path
+        The file that could not be written.
+    reason : str
+        The operating system's reason.
+    """
+
+    def __init__(self, path: Path, reason: str) -> None:
+        super().__init__(f"cannot write {path}: {reason}")
+        self.path, self.reason = Path(path), reason
+
+
 def read_table(out: str | Path) -> pd.DataFrame:
-    """Every row written under ``out``, sorted by flight.
+    """Every row written under ``out``, each flight once, sorted by flight (module docstring:
+    unreadable parts are moved aside, duplicates dropped).
 
     Parameters
     ----------
@@ -82,13 +118,49 @@ def read_table(out: str | Path) -> pd.DataFrame:
     pandas.DataFrame
         The rows; an empty frame when there is none yet.
     """
+    import pyarrow as pa
+
     d = Path(out)
     if (d / TABLE).is_dir():
         d = d / TABLE
-    if not d.is_dir() or not any(d.glob("part-*.parquet")):
+    tables = [t for t in (_read_part(p) for p in sorted(d.glob("part-*.parquet"))
+                          if d.is_dir()) if t is not None]
+    if not tables:
         return pd.DataFrame()
-    df = pd.read_parquet(d)
+    df = pa.concat_tables(tables, promote_options="default").to_pandas()
+    df = df.drop_duplicates("flight", keep="first")
     return df.sort_values("flight", kind="stable").reset_index(drop=True)
+
+
+def _read_part(part: Path):
+    """The part's table, or None after moving an unreadable part to :data:`CORRUPT`."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    try:
+        return pq.read_table(part)
+    except FileNotFoundError:  # moved aside by another reader meanwhile
+        return None
+    except (pa.ArrowException, OSError) as exc:
+        reason = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        reason = reason.rsplit(": ", 1)[-1].split(". ")[0][:120]
+    try:
+        dest_dir = part.parent / CORRUPT
+        dest_dir.mkdir(exist_ok=True)
+        dest = dest_dir / part.name
+        n = 0
+        while dest.exists():
+            n += 1
+            dest = dest_dir / f"{part.name}.{n}"
+        os.replace(part, dest)
+        where = f"moved to {dest}"
+    except FileNotFoundError:
+        return None
+    except OSError as exc:
+        where = f"left in place ({exc.strerror or exc})"
+    warnings.warn(f"{part}: unreadable part file ({reason}); {where}; its flights count as not "
+                  "flown (--resume flies them again)", UnreadablePartWarning, stacklevel=3)
+    return None
 
 
 class RowWriter:
@@ -116,6 +188,7 @@ class RowWriter:
         self._rows: list[dict] = []
         self._since = 0.0
         self._parts = len(list(self.directory.glob("part-*.parquet")))
+        self._token = f"{os.getpid()}-{uuid.uuid4().hex[:8]}"
         self.written = 0
 
     def add(self, row: dict) -> None:
@@ -134,7 +207,13 @@ class RowWriter:
             self.flush()
 
     def flush(self) -> None:
-        """Write the queued rows as one part file (atomically)."""
+        """Write the queued rows as one part file, durably (module docstring).
+
+        Raises
+        ------
+        TableWriteError
+            When the part cannot be written (the queued rows are dropped: not saved).
+        """
         if not self._rows:
             return
         import pyarrow as pa
@@ -142,20 +221,65 @@ class RowWriter:
 
         cols = {f.name: [r.get(f.name) for r in self._rows] for f in self.schema}
         table = pa.table(cols, schema=self.schema)
-        name = f"part-{self._parts:05d}-{os.getpid()}.parquet"
+        name = f"part-{self._parts:05d}-{self._token}.parquet"
         tmp = self.directory / f".{name}.tmp"
-        pq.write_table(table, tmp)
-        os.replace(tmp, self.directory / name)
-        self._parts += 1
-        self.written += len(self._rows)
-        self._rows = []
+        n, self._rows = len(self._rows), []
+        try:
+            with open(tmp, "xb") as f:
+                pq.write_table(table, f)
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, self.directory / name)
+            self._parts += 1
+            self.written += n
+            fsync_folder(self.directory)
+        except (OSError, pa.ArrowException) as exc:
+            with contextlib.suppress(OSError):
+                tmp.unlink()
+            reason = getattr(exc, "strerror", None) or str(exc).strip().splitlines()[0]
+            raise TableWriteError(self.directory / name, reason) from exc
 
     def close(self) -> None:
         """Write what is queued."""
         self.flush()
+
+    def remove_temporaries(self) -> int:
+        """Remove the dot-named part files a writer left when it died mid-write (call only
+        while holding the campaign folder's lock: no other writer is at work).
+
+        Returns
+        -------
+        int
+            Files removed.
+        """
+        gone = 0
+        for tmp in self.directory.glob(".part-*.parquet.tmp"):
+            with contextlib.suppress(FileNotFoundError):
+                tmp.unlink()
+                gone += 1
+        return gone
 
     def __enter__(self) -> RowWriter:
         return self
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def fsync_folder(directory: Path) -> None:
+    """``fsync`` a folder, so that a file renamed into it survives a power loss (a no-op where
+    folders cannot be opened, e.g. Windows).
+
+    Parameters
+    ----------
+    directory : Path
+        The folder.
+    """
+    try:
+        fd = os.open(directory, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    except (PermissionError, IsADirectoryError):  # pragma: no cover - not POSIX
+        return
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)

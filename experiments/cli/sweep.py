@@ -4,10 +4,12 @@ robot parameters -- on Dask, every finished flight a row of a Parquet table."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +17,7 @@ import numpy as np
 from experiments import registry
 from experiments.cli import UserError, check_output, positive_int
 from experiments.cli.flight_options import add_flight_options, flight_conditions
-from experiments.paths import FAMILIES
+from experiments.paths import CAMPAIGN_FAMILIES as FAMILIES
 from experiments.registry import DEFAULT_CONTROLLER, DEFAULT_ROBOT, controller_names, robot_names
 
 HELP = ("campaign: fly one path over a parameter grid, seeds and perturbed robot parameters, "
@@ -40,8 +42,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="fly a trajectory file written by `microflight trajectory --out` "
                         "instead of a family")
     p.add_argument("--level", type=float, default=None,
-                   help="family level: maneuver time (waypoints) or omega (infinity, yaw_sine); "
-                        "default the family's gentlest")
+                   help="family level: maneuver time (waypoints), omega (infinity, yaw_sine) "
+                        "or hover time in s (hover); default the family's gentlest")
     p.add_argument("--duration", type=float, default=None,
                    help="flight time in s (default the path's)")
     p.add_argument("--samples", type=positive_int, default=16,
@@ -129,17 +131,52 @@ def parse_grid(items: list[str]) -> dict[str, list[float]]:
 
 
 def _point_table(frame, grid: list[str], error: str, scale: float, unit: str) -> str:
-    """Crash rate and RMS-error percentiles per grid point."""
-    lines = ["  " + "  ".join(f"{g:>14s}" for g in grid)
-             + f"  {'flights':>7s}  {'crash %':>7s}  {'p50 ' + unit:>9s}  {'p90 ' + unit:>9s}"]
+    """Crash rate, RMS-error percentiles and counted crash reasons per grid point; grid values
+    in display units (:func:`experiments.campaigns.spec.display_unit`)."""
+    from experiments.campaigns.spec import display_unit
+    from experiments.sweep import counted_reasons
+
+    units = [display_unit(g) for g in grid]
+    heads = [f"{g} ({u})" if u else g for g, (u, _) in zip(grid, units, strict=True)]
+    width = [max(10, len(h)) for h in heads]
+    lines = ["  " + "  ".join(f"{h:>{w}s}" for h, w in zip(heads, width, strict=True))
+             + f"  {'flights':>7s}  {'crash %':>7s}  {'p50 ' + unit:>9s}  {'p90 ' + unit:>9s}"
+             + "  crash reasons"]
     for _, part in frame.groupby("point", sort=True):
         failed = part["crashed"] | part["error"].notna()
         e = part.loc[~failed, error].to_numpy(float)
         e = e[np.isfinite(e)] * scale
         p50, p90 = (np.percentile(e, q) if e.size else math.nan for q in (50, 90))
-        lines.append("  " + "  ".join(f"{part[g].iloc[0]:14.6g}" for g in grid)
-                     + f"  {len(part):7d}  {100 * failed.mean():7.1f}  {p50:9.3f}  {p90:9.3f}")
+        why = [r if isinstance(r, str) else x for r, x in
+               zip(part.loc[failed, "crash_reason"], part.loc[failed, "error"], strict=True)]
+        reasons = ", ".join(f"{r} × {n}" for r, n in counted_reasons(why))
+        lines.append("  " + "  ".join(f"{part[g].iloc[0] * f:{w}.6g}" for g, (_, f), w
+                                      in zip(grid, units, width, strict=True))
+                     + f"  {len(part):7d}  {100 * failed.mean():7.1f}  {p50:9.3f}  {p90:9.3f}"
+                     + (f"  {reasons}" if reasons else ""))
     return "\n".join(lines)
+
+
+@contextlib.contextmanager
+def _one_line_warnings():
+    """Show the campaign's own warnings (an unreadable part moved aside, another toolkit
+    version) as one line each: ``microflight sweep: warning: ...``."""
+    from experiments.campaigns.run import CampaignWarning
+    from experiments.campaigns.table import UnreadablePartWarning
+
+    previous = warnings.showwarning
+
+    def show(message, category, filename, lineno, file=None, line=None) -> None:
+        if issubclass(category, (UnreadablePartWarning, CampaignWarning)):
+            print(f"microflight sweep: warning: {message}", file=sys.stderr)
+        else:
+            previous(message, category, filename, lineno, file, line)
+
+    warnings.showwarning = show
+    try:
+        yield
+    finally:
+        warnings.showwarning = previous
 
 
 def run(args: argparse.Namespace) -> int:
@@ -155,6 +192,12 @@ def run(args: argparse.Namespace) -> int:
     int
         0, or 130 after Ctrl-C.
     """
+    with _one_line_warnings():
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
+    """:func:`run` (its warnings one line each)."""
     from experiments.campaigns import CampaignInterrupted, campaign
     from experiments.sweep import SweepResult, summaries_of
 
@@ -162,6 +205,8 @@ def run(args: argparse.Namespace) -> int:
         raise UserError("--resume needs --out DIR (the campaign to finish)")
     check_output(args.json, "--json")
     check_output(args.out, "--out", folder=True)
+    if args.out is not None:  # where the rows go (it may be read-only in a writable --out)
+        check_output(args.out / "flights", "--out", folder=True)
     if (args.trajectory is None and FAMILIES[args.family].error == "yaw"
             and not registry.controller(args.controller).tracks_yaw):
         raise UserError(f"--controller {args.controller}: it leaves the yaw angle free, so the "
