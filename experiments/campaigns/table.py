@@ -11,7 +11,7 @@ whole table in one call; :func:`read_table` does the same, sorts by flight and r
   is moved to ``DIR/flights/.corrupt/`` with one :class:`UnreadablePartWarning`; its flights are
   then missing, and ``--resume`` flies them again;
 * a flight found twice (two writers at once, before campaigns locked their folder) counts once:
-  the row of the first part (in name order, which is write order) is kept.
+  the row of the part written first (by modification time) is kept.
 """
 
 from __future__ import annotations
@@ -123,13 +123,23 @@ def read_table(out: str | Path) -> pd.DataFrame:
     d = Path(out)
     if (d / TABLE).is_dir():
         d = d / TABLE
-    tables = [t for t in (_read_part(p) for p in sorted(d.glob("part-*.parquet"))
-                          if d.is_dir()) if t is not None]
+    parts = sorted(d.glob("part-*.parquet")) if d.is_dir() else []
+    tables = [t for t in (_read_part(p) for p in sorted(parts, key=_written_at))
+              if t is not None]
     if not tables:
         return pd.DataFrame()
     df = pa.concat_tables(tables, promote_options="default").to_pandas()
     df = df.drop_duplicates("flight", keep="first")
     return df.sort_values("flight", kind="stable").reset_index(drop=True)
+
+
+def _written_at(part: Path) -> tuple[int, str]:
+    """Sort key of the parts in the order they were written (their modification time; the
+    rename into place keeps it)."""
+    try:
+        return part.stat().st_mtime_ns, part.name
+    except FileNotFoundError:
+        return 0, part.name
 
 
 def _read_part(part: Path):
