@@ -285,7 +285,7 @@ def test_d5_disk_full_is_one_line_with_the_rows_saved(tmp_path):
     script = (f"set -e; mkdir -p {tmp_path / 'disk'}; "
               f"mount -t tmpfs -o size=64k tmpfs {tmp_path / 'disk'}; "
               # leave a few pages: campaign.json and the lock fit, no part does
-              f"dd if=/dev/zero of={tmp_path / 'disk' / 'filler'} bs=4k count=13 2>/dev/null; "
+              f"dd if=/dev/zero of={tmp_path / 'disk' / 'filler'} bs=4k count=14 2>/dev/null; "
               f"{_shell([*SMALL_CLI, '--out', str(out)])}")
     proc = _in_mount_namespace(script)
     assert proc.returncode == 2, proc.stderr
