@@ -1,6 +1,6 @@
 """plant: the Bee++ and RoboBee models, sensing, disturbances and the closed-loop simulator."""
 
-from plant import cache, flatness, parameters, rigid_body, signals
+from plant import cache, flatness, parameters, rigid_body, signals, tether
 from plant._builds import clear_caches
 from plant._crash import Arena
 from plant._disturbances import Disturbances
@@ -14,6 +14,7 @@ from plant.bee import BeePlusPlus, bee_plus_plus
 from plant.protocol import Controller
 from plant.robobee import RoboBee, robobee
 from plant.signals import GRAVITY, wrap_angle
+from plant.tether import Tether
 
 __all__ = [
     "GRAVITY",
@@ -21,6 +22,7 @@ __all__ = [
     "Disturbances",
     "FlightLog",
     "SimOptions",
+    "Tether",
     "clear_caches",
     "closed_loop_layout",
     "closed_loop_parameters",
@@ -41,5 +43,6 @@ __all__ = [
     "rigid_body",
     "robobee",
     "signals",
+    "tether",
     "wrap_angle",
 ]

@@ -58,10 +58,14 @@ def _step_and_layout(robot: Robot, controller, sensing, opts: SimOptions,
     floor = float(resolve_arena(opts.arena).low[2])
     key = (type(robot), ident, float(controller.rate), int(controller.n_state), sensing,
            opts.disturbances.parasitic, opts.plant_substeps, diagonal, floor)
+    tethered = opts.disturbances.tether is not None
+    if tethered:  # a tether is built in (plant.tether); untethered keys are as before
+        key = (*key, "tether")
     if key not in _STEP_CACHE:
         f, layout = cl.build_closed_loop_step(robot, controller, sensing,
                                               opts.disturbances.parasitic, opts.plant_substeps,
-                                              diagonal, floor=floor, parametric=parametric)
+                                              diagonal, floor=floor, parametric=parametric,
+                                              tether=tethered)
         _STEP_CACHE[key] = (f, layout, step_fn)  # keep step_fn alive so its id stays unique
     f, layout, _ = _STEP_CACHE[key]
     return key, f, layout

@@ -17,18 +17,19 @@ State ``x`` (``ClosedLoopLayout.n_state``), in this order::
     [x_rb (13: p, v, q, omega), xa (robot.n_actuator_state), d (3: random torque),
      f_z (1: random vertical force), u_prev (4: the command applied during the previous step),
      s (sensor state: delay line 7 n_d then the held measurement 16; empty for ideal sensing),
-     xc (controller.n_state)]
+     xc (controller.n_state), tether twist (1, only with a tether: ``plant.tether``)]
 
 Inputs ``r`` (22, reference sample), ``tick`` (1: 1 on capture ticks), ``noise`` (10: standard
 normal -- 6 for motion capture, 3 for the random torque, 1 for the vertical force), ``theta``
 (rigid-body parameters 7 then the robot's actuator parameters) and ``delta``
-(``plant._disturbances.PARAM_DIM``).
+(``plant._disturbances.param_dim``: ``PARAM_DIM``, then the tether's numbers with a tether).
 
 Output ``log`` (``ClosedLoopLayout.n_log``)::
 
     [x_rb (13), xa, u (4), force (3, body actuator force), torque (3, body actuator torque),
-     disturbance torque (3), saturated (1), y (16, what the controller saw), xc+ (controller state
-     after the step), reference yaw (1, ``resolve_yaw`` at the measured position)]
+     disturbance torque (3, with a tether's body torque), saturated (1),
+     y (16, what the controller saw), xc+ (controller state after the step),
+     reference yaw (1, ``resolve_yaw`` at the measured position)]
 
 all at the start of the step (time ``k h``) except ``xc+``.
 """
@@ -44,6 +45,7 @@ from microflight import InvalidInput
 from plant import _disturbances as dist
 from plant import _sensing as sen
 from plant import rigid_body as rb
+from plant import tether as tth
 from plant._crash import TOUCHDOWN_SPEED
 from plant.signals import CMD_DIM, MEAS_DIM, REF_DIM, resolve_yaw
 
@@ -58,16 +60,23 @@ class ClosedLoopLayout:
     n_sensor: int
     n_controller: int
     n_theta: int
+    n_tether: int = 0
 
     @property
     def n_state(self) -> int:
-        return rb.STATE_DIM + self.n_actuator + 4 + CMD_DIM + self.n_sensor + self.n_controller
+        return (rb.STATE_DIM + self.n_actuator + 4 + CMD_DIM + self.n_sensor + self.n_controller
+                + self.n_tether)
+
+    @property
+    def n_delta(self) -> int:
+        """Size of the disturbance vector ``delta`` (``plant._disturbances.param_dim``)."""
+        return dist.param_dim(self.n_tether > 0)
 
     def state_slices(self) -> dict[str, slice]:
         sizes = [("rigid_body", rb.STATE_DIM), ("actuator", self.n_actuator),
                  ("random_torque", 3), ("random_force", 1), ("u_prev", CMD_DIM),
                  ("sensor", self.n_sensor),
-                 ("controller", self.n_controller)]
+                 ("controller", self.n_controller), ("tether", self.n_tether)]
         return _slices(sizes)
 
     def log_slices(self) -> dict[str, slice]:
@@ -113,12 +122,12 @@ def input_symbols(sym, layout: ClosedLoopLayout, steps: int,
     -------
     tuple
         Symbols shaped ``(n_state,)``, ``(REF_DIM, steps)``, ``(1, steps)``,
-        ``(NOISE_DIM, steps)``, ``(n_theta,)``, ``(PARAM_DIM,)``.
+        ``(NOISE_DIM, steps)``, ``(n_theta,)``, ``(n_delta,)``.
     """
     x, r, t, nz, th, de = names
     return (sym.sym(x, layout.n_state), sym.sym(r, REF_DIM, steps), sym.sym(t, 1, steps),
             sym.sym(nz, NOISE_DIM, steps), sym.sym(th, layout.n_theta),
-            sym.sym(de, dist.PARAM_DIM))
+            sym.sym(de, layout.n_delta))
 
 
 def _sx_step(controller) -> ca.Function:
@@ -174,7 +183,7 @@ def is_parametric(controller) -> bool:
 
 def build_closed_loop_step(robot, controller, sensing, parasitic: bool, substeps: int,
                            diagonal_inertia: bool = False, floor: float | None = None,
-                           parametric: bool = False):
+                           parametric: bool = False, tether: bool = False):
     """Build the step ``Function('closed_loop_step', [x, r, tick, noise, theta, delta],
     [x_next, log])`` and its :class:`ClosedLoopLayout` (module docstring).
 
@@ -186,6 +195,8 @@ def build_closed_loop_step(robot, controller, sensing, parasitic: bool, substeps
     ``parametric`` (for a controller with :func:`is_parametric`) calls its parametric step with
     ``theta``'s last ``controller.parameter_vector().size`` entries as its numbers, so one built
     step serves every gain set.
+    ``tether`` builds the power tether in (``plant.tether``: one more state, the twist, and its
+    numbers at the tail of ``delta``); without it the step is built exactly as before.
     """
     ctrl = _sx_parametric_step(controller) if parametric else _sx_step(controller)
     n_c = int(controller.n_state)
@@ -195,21 +206,31 @@ def build_closed_loop_step(robot, controller, sensing, parasitic: bool, substeps
     n_a = robot.n_actuator_state
     n_ta = robot.actuator_parameters().size
     n_pc = ctrl.size1_in(3) if parametric else 0
-    layout = ClosedLoopLayout(n_a, sensing.state_dim, n_c, rb.PARAM_DIM + n_ta + n_pc)
+    layout = ClosedLoopLayout(n_a, sensing.state_dim, n_c, rb.PARAM_DIM + n_ta + n_pc,
+                              int(tether))
     h = 1.0 / float(controller.rate)
 
     X, r, tick, noise, theta, delta = input_symbols(ca.SX, layout, 1)
     S = layout.state_slices()
-    x_rb, xa, d, f_z, u_prev, s, xc = (X[S[k]] for k in S)
+    x_rb, xa, d, f_z, u_prev, s, xc, phi = (X[S[k]] for k in S)
     p_rb, th_a = theta[0:rb.PARAM_DIM], theta[rb.PARAM_DIM:rb.PARAM_DIM + n_ta]
     mass = p_rb[0]
     J_inv = rb.inverse_inertia(p_rb, diagonal_inertia)
     tau_d = dist.disturbance_torque(d, delta)
+    # --- tether (plant.tether): only when built in; without it these add nothing ------------
+    tp = delta[dist.PARAM_DIM:]
 
-    def wrench(u, z_rb, z_a):
+    def with_tether(w, z_rb, z_phi):
+        if not tether:
+            return w
+        f_t, tau_t = tth.tether_wrench(z_rb, z_phi, tp)
+        return ca.vertcat(w[0:3], w[3:6] + tau_t, w[6:9] + f_t)
+    # -------------------------------------------------------------------------------------
+
+    def wrench(u, z_rb, z_a, z_phi=phi):
         force, torque, dxa, sat = robot.actuator_wrench(u, z_a, th_a, mass, parasitic)
         w = ca.vertcat(force, torque + tau_d, dist.external_force(z_rb[rb.X_VEL], delta, f_z))
-        return w, dxa, force, torque, sat
+        return with_tether(w, z_rb, z_phi), dxa, force, torque, sat
 
     # 1. sensing
     if sensing.ideal:
@@ -233,16 +254,19 @@ def build_closed_loop_step(robot, controller, sensing, parasitic: bool, substeps
     _, _, force0, torque0, sat0 = wrench(u, x_rb, xa)
 
     def rhs(z):
-        z_rb, z_a = z[0:rb.STATE_DIM], z[rb.STATE_DIM:]
+        z_rb, z_a = z[0:rb.STATE_DIM], z[rb.STATE_DIM:rb.STATE_DIM + n_a]
+        z_phi = z[rb.STATE_DIM + n_a:]
         if n_a == 0:  # no actuator dynamics: the held command gives a constant body wrench
-            w = ca.vertcat(force0, torque0 + tau_d,
-                           dist.external_force(z_rb[rb.X_VEL], delta, f_z))
+            w = with_tether(ca.vertcat(force0, torque0 + tau_d,
+                                       dist.external_force(z_rb[rb.X_VEL], delta, f_z)),
+                            z_rb, z_phi)
             dxa = ca.SX(0, 1)
         else:
-            w, dxa, *_ = wrench(u, z_rb, z_a)
-        return ca.vertcat(rb.rigid_body_rhs(z_rb, w, p_rb, J_inv, diagonal_inertia), dxa)
+            w, dxa, *_ = wrench(u, z_rb, z_a, z_phi)
+        dphi = tth.tether_twist_rate(z_rb, tp) if tether else ca.SX(0, 1)
+        return ca.vertcat(rb.rigid_body_rhs(z_rb, w, p_rb, J_inv, diagonal_inertia), dxa, dphi)
 
-    z = ca.vertcat(x_rb, xa)
+    z = ca.vertcat(x_rb, xa, phi)
     for _ in range(substeps):
         z_old = z[2]
         z = rb.rk4(rhs, z, h / substeps)
@@ -253,8 +277,10 @@ def build_closed_loop_step(robot, controller, sensing, parasitic: bool, substeps
     # 4. random torque
     d_next = dist.random_torque_update(d, delta, noise[sen.NOISE_DIM:sen.NOISE_DIM + 3])
     f_z_next = dist.random_vertical_force_update(f_z, delta, noise[sen.NOISE_DIM + 3])
-    X_next = ca.vertcat(z, d_next, f_z_next, u, s_next, xc_next)
-    log = ca.vertcat(x_rb, xa, u, force0, torque0, tau_d, sat0, y, xc_next,
+    n_z = rb.STATE_DIM + n_a
+    X_next = ca.vertcat(z[0:n_z], d_next, f_z_next, u, s_next, xc_next, z[n_z:])
+    tau_log = tau_d + tth.tether_wrench(x_rb, phi, tp)[1] if tether else tau_d
+    log = ca.vertcat(x_rb, xa, u, force0, torque0, tau_log, sat0, y, xc_next,
                      resolve_yaw(r, y[0:3])[0])
     f = ca.Function("closed_loop_step", [X, r, tick, noise, theta, delta], [X_next, log],
                     list(INPUT_NAMES), ["x_next", "log"])

@@ -18,7 +18,11 @@ physics of the robot rather than a disturbance and is on unless ``parasitic=Fals
   versions bit for bit,
 - constant inertial force ``force`` (N), e.g. a tether pull,
 - wind ``wind`` (m/s, inertial) with linear body drag ``drag`` (N s/m): ``F = drag (wind - v)``
-  (flapping-wing drag is linear in airspeed, see ``plant.parameters.FLAPPING_DRAG``).
+  (flapping-wing drag is linear in airspeed, see ``plant.parameters.FLAPPING_DRAG``),
+- the power tether ``tether`` (a :class:`plant.Tether`, ``plant.tether``): bending, torsion and
+  hanging weight of the wire bundle.  ``None`` (default) builds the flight without it, exactly as
+  before; with one, the flight has one more state (the accumulated twist, last in the state) and
+  the tether's numbers are the tail of the parameter vector.
 
 The numeric values enter the simulation as a parameter vector (``vector``), so one built flight
 serves every disturbance set and ``simulate_batch`` can sweep them.
@@ -34,6 +38,7 @@ import numpy as np
 
 from microflight import InvalidInput
 from plant import parameters as P
+from plant.tether import TETHER_PARAM_DIM, Tether
 
 #: Size of :meth:`Disturbances.vector`.
 PARAM_DIM = 15
@@ -75,6 +80,8 @@ class Disturbances:
     random_vertical_force_std : float
         Standard deviation of the random (Gauss-Markov) vertical force on ``n3`` (N); 0 (off)
         by default, and then every flight is that of the toolkit without it, bit for bit.
+    tether : Tether or None
+        The power tether (``plant.tether``); ``None`` (default): no tether.
     """
 
     torque: tuple = (0.0, 0.0, 0.0)
@@ -85,8 +92,12 @@ class Disturbances:
     drag: float = 0.0
     parasitic: bool = True
     random_vertical_force_std: float = 0.0
+    tether: Tether | None = None
 
     def __post_init__(self) -> None:
+        if self.tether is not None and not isinstance(self.tether, Tether):
+            raise InvalidInput(f"Disturbances.tether must be a plant.Tether or None, got "
+                               f"{type(self.tether).__name__}")
         for name in ("torque", "random_torque_std", "force", "wind"):
             object.__setattr__(self, name, _vec3(getattr(self, name), name))
         if min(self.random_torque_std) < 0:
@@ -108,10 +119,16 @@ class Disturbances:
 
     def vector(self, step: float) -> np.ndarray:
         """``[torque (3), sigma (3), force (3), wind (3), drag, a, sigma_z]`` for controller step
-        ``h``."""
+        ``h``, then :meth:`Tether.vector` when there is a tether (:func:`param_dim`)."""
         a = math.exp(-step / self.random_torque_time)
-        return np.array([*self.torque, *self.random_torque_std, *self.force, *self.wind,
-                         self.drag, a, self.random_vertical_force_std])
+        v = np.array([*self.torque, *self.random_torque_std, *self.force, *self.wind,
+                      self.drag, a, self.random_vertical_force_std])
+        return v if self.tether is None else np.concatenate([v, self.tether.vector()])
+
+
+def param_dim(tethered: bool) -> int:
+    """Size of :meth:`Disturbances.vector`: :data:`PARAM_DIM`, plus the tether's numbers."""
+    return PARAM_DIM + (TETHER_PARAM_DIM if tethered else 0)
 
 
 def random_torque_update(d, delta, w):

@@ -123,7 +123,8 @@ def initial_closed_loop_state(robot: Robot, controller, x_rb: np.ndarray, r0: np
                               disturbances: Disturbances | None = None) -> np.ndarray:
     """Closed-loop state at t = 0: actuator at hover, hover command, sensor filled with the
     initial pose, controller from ``controller.initial_state(y0, r0)``; the random torque is
-    drawn from its stationary distribution when ``rng`` is given."""
+    drawn from its stationary distribution when ``rng`` is given; a tether's twist (last,
+    ``disturbances.tether``) starts at zero."""
     d0 = np.zeros(3)
     if rng is not None and disturbances is not None:
         d0 = np.asarray(disturbances.random_torque_std) * rng.standard_normal(3)
@@ -140,7 +141,8 @@ def initial_closed_loop_state(robot: Robot, controller, x_rb: np.ndarray, r0: np
     if xc0.size != int(controller.n_state):
         raise InvalidInput(f"controller.initial_state returned {xc0.size} values, n_state is "
                                f"{controller.n_state}")
-    return np.concatenate([x_rb, robot.hover_actuator_state(), d0, [0.0], u0, s0, xc0])
+    twist = np.zeros(0 if disturbances is None or disturbances.tether is None else 1)
+    return np.concatenate([x_rb, robot.hover_actuator_state(), d0, [0.0], u0, s0, xc0, twist])
 
 
 def _layout_of(robot: Robot, controller, sensing) -> cl.ClosedLoopLayout:
