@@ -10,6 +10,13 @@ forward, so each wing has a b3 part ``F_i cos(beta)`` and a b1 part ``+-F_i sin(
 Actuator variables: eq. (9) ``f_i = k_f gamma_i`` with ``f_i = F_i cos(beta)`` the b3 part (the
 "thrust" of each wing), so eq. (10) is exact for this plant; we scale ``k_f`` so that the drive
 level ``gamma_i`` is 1 at the largest stroke (per-wing force limit).
+
+Trim offsets (off by default, :func:`trimmed_wrench`): a body torque offset ``tau_o`` and a
+misalignment ``(eps_x, eps_y)`` of the thrust from b3, the unknowns Chirarattananon et al. 2014
+(Sec. III-C) identify on the RoboBee, carried here the same way (``plant.robobee``): the body
+force ``[f_x + eps_x f_z, f_y - eps_y f_z, f_z]`` and torque ``tau + tau_o``.  Bena et al. give
+no values for the Bee++; :data:`plant.parameters.BEE_TORQUE_OFFSET_RANGE` and
+:data:`plant.parameters.BEE_MISALIGNMENT_RANGE` size them from the assembly tolerances.
 """
 
 from __future__ import annotations
@@ -141,6 +148,28 @@ def direct_actuator_mapping(u, k_f, beta, d1, d2, d3):
     return ca.vertcat(a - r + p + y, a - r - p - y, a + r + p - y, a + r - p + y)
 
 
+def trimmed_wrench(force, torque, tau_o, eps_x, eps_y):
+    """Body wrench with the trim offsets: ``[f_x + eps_x f_z, f_y - eps_y f_z, f_z]``,
+    ``tau + tau_o`` (Chirarattananon et al. 2014, eq. (13) and Sec. III-C.3, for the Bee++).
+
+    Parameters
+    ----------
+    force, torque : (3,) casadi vector
+        The wings' body force (N) and torque (N m).
+    tau_o : (3,) casadi vector
+        Torque offset (N m).
+    eps_x, eps_y : casadi.SX
+        Thrust misalignment (rad), the signs of eq. (13).
+
+    Returns
+    -------
+    force, torque : (3,) casadi vector
+        With the offsets; zero offsets give the inputs back exactly.
+    """
+    fz = force[2]
+    return ca.vertcat(force[0] + eps_x * fz, force[1] - eps_y * fz, fz), torque + tau_o
+
+
 def _largest_feasible_step(base, direction, upper):
     """Largest ``s`` in [0, 1] with ``0 <= base + s direction <= upper`` element-wise."""
     s = 1
@@ -218,6 +247,10 @@ class BeePlusPlus(Robot):
         Flapping frequency nu (Hz).
     stroke_max : float
         Largest wingstroke angle, peak to peak (rad).
+    torque_offset : tuple
+        Body torque offset tau_o (N m); zero by default (module docstring).
+    misalignment : tuple
+        Thrust misalignment (eps_x, eps_y) (rad); zero by default.
     """
 
     beta: float = P.BEE_BETA
@@ -227,11 +260,18 @@ class BeePlusPlus(Robot):
     wing_force_max: float = P.BEE_WING_FORCE_MAX
     flap_frequency: float = P.BEE_FLAP_FREQUENCY
     stroke_max: float = P.BEE_STROKE_MAX
+    torque_offset: tuple = (0.0, 0.0, 0.0)
+    misalignment: tuple = (0.0, 0.0)
 
     n_actuator_state = 0
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        for name, n in (("torque_offset", 3), ("misalignment", 2)):
+            v = np.asarray(getattr(self, name), dtype=float)
+            if v.shape != (n,) or not np.all(np.isfinite(v)):
+                raise InvalidInput(f"{name} must be a finite sequence of {n} numbers")
+            object.__setattr__(self, name, tuple(float(a) for a in v))
         for name in ("d1", "d2", "d3", "wing_force_max", "flap_frequency", "stroke_max"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
@@ -329,8 +369,9 @@ class BeePlusPlus(Robot):
         return np.column_stack([s[:, 0] * self.d2, s[:, 1] * self.d1, np.zeros(4)])
 
     def actuator_parameters(self) -> np.ndarray:
-        """``theta = [beta, d1, d2, d3, F_max]``."""
-        return np.array([self.beta, self.d1, self.d2, self.d3, self.wing_force_max])
+        """``theta = [beta, d1, d2, d3, F_max, tau_o (3), eps_x, eps_y]``."""
+        return np.array([self.beta, self.d1, self.d2, self.d3, self.wing_force_max,
+                         *self.torque_offset, *self.misalignment])
 
     def actuator_limit_signals(self, thrust: ca.SX, torque: ca.SX) -> ActuatorSignals:
         """Thrust and torque limits (base class) and the force of each wing in ``[0, F_max]``.
@@ -361,19 +402,21 @@ class BeePlusPlus(Robot):
             [f"wing_force_{i + 1}" for i in range(4)])
 
     def actuator_wrench(self, u, xa, theta, mass, parasitic: bool = True):
-        """Command -> eq. (11) with prioritized saturation -> wing forces -> eq. (2) wrench.
+        """Command -> eq. (11) with prioritized saturation -> wing forces -> eq. (2) wrench,
+        then the trim offsets (:func:`trimmed_wrench`).
 
         Parameters
         ----------
         u, xa, theta, mass, parasitic
             See :meth:`plant.Robot.actuator_wrench`; ``theta`` is
-            :meth:`actuator_parameters`'s ``[beta, d1, d2, d3, F_max]``.
+            :meth:`actuator_parameters`'s ``[beta, d1, d2, d3, F_max, tau_o, eps_x, eps_y]``.
         """
         beta, d1, d2, d3, fmax = (theta[i] for i in range(5))
         k_f = fmax * ca.cos(beta)
         gamma, saturated = prioritized_allocation(u, k_f, beta, d1, d2, d3)
         F = gamma * fmax
         force, torque = inclined_stroke_wrench(F, beta, d1, d2, d3, parasitic)
+        force, torque = trimmed_wrench(force, torque, theta[5:8], theta[8], theta[9])
         return force, torque, ca.SX(0, 1), saturated
 
 

@@ -51,6 +51,21 @@ BEE_WING_FORCE_MAX = 0.7e-3
 #: Flapping frequency nu and the largest wingstroke angle (peak to peak) [Bena22, Sec. II-B, IV-B].
 BEE_FLAP_FREQUENCY = 150.0
 BEE_STROKE_MAX = math.radians(75.0)
+#: Trim offsets of the Bee++ (``BeePlusPlus.torque_offset``, ``.misalignment``; zero by default,
+#: so the calibrated rows keep their meaning).  Bena et al. print none; Chirarattananon et al.
+#: identify such offsets on every RoboBee and say they "vary considerably from robot to robot as a
+#: result of manufacturing imperfections" [Chir14, Sec. V-A].  Ranges from the assembly
+#: tolerances (stated, not fitted; ``experiments.papers.hypotheses`` flies their ends):
+#: * roll/pitch: the centre of mass 0.1-0.3 mm off the thrust line (as for the RoboBee below),
+#:   ``e m g`` = 0.9-2.8e-7 N m; a 5 % force mismatch of one wing gives the same order
+#:   (0.05 F_hover d1 = 1.1e-7 N m, F_hover = m g / (4 cos beta) = 0.23 mN);
+#: * yaw: a stroke plane inclined by beta + 0.5 deg on one wing to beta + 1 deg on all four in the
+#:   yaw-adding sense (the 5-deg inclination is set by hand at assembly), ``F_hover d3 cos(beta)
+#:   d(beta)`` per wing = 1.9e-8 to 1.5e-7 N m;
+#: * thrust misalignment: a 0.5-2 deg tilt of the mean stroke plane, 0.01-0.035 rad (the RoboBee's
+#:   1-2 deg, below).
+BEE_TORQUE_OFFSET_RANGE = ((0.9e-7, 2.8e-7), (0.9e-7, 2.8e-7), (1.9e-8, 1.5e-7))
+BEE_MISALIGNMENT_RANGE = ((0.01, 0.035), (0.01, 0.035))
 #: Bena et al. run the controller at 2 kHz [Bena22, Sec. IV-A].
 BEE_CONTROLLER_RATE = 2000.0
 #: Loop latency of the Bee++ set-up: not in the paper.  Vicon Tracker's processing latency is
