@@ -170,6 +170,28 @@ def trimmed_wrench(force, torque, tau_o, eps_x, eps_y):
     return ca.vertcat(force[0] + eps_x * fz, force[1] - eps_y * fz, fz), torque + tau_o
 
 
+def clipped_allocation(u, k_f, beta, d1, d2, d3, gamma_max=1.0):
+    """Drive levels of eq. (11) clipped wing by wing to ``[0, gamma_max]``, and the flag.
+
+    The allocation without priorities: each wing's amplitude limit clips its own drive level,
+    so a yaw demand that saturates a wing also changes the thrust, roll and pitch it produces
+    (the alternative to :func:`prioritized_allocation` that ``BeePlusPlus(allocation="clipped")``
+    flies, for the saturation hypothesis of Bena et al. 2022, Sec. V).
+
+    Parameters
+    ----------
+    u : (4,) casadi vector
+        Command ``[f, tau_1, tau_2, tau_3]``.
+    k_f, beta, d1, d2, d3 : float or casadi.SX
+        As in :func:`prioritized_allocation`.
+    gamma_max : float
+        Largest drive level.
+    """
+    full = direct_actuator_mapping(u, k_f, beta, d1, d2, d3)
+    gamma = ca.fmin(ca.fmax(full, 0), gamma_max)
+    return gamma, ca.logic_or(ca.mmin(full) < 0, ca.mmax(full) > gamma_max)
+
+
 def _largest_feasible_step(base, direction, upper):
     """Largest ``s`` in [0, 1] with ``0 <= base + s direction <= upper`` element-wise."""
     s = 1
@@ -251,6 +273,9 @@ class BeePlusPlus(Robot):
         Body torque offset tau_o (N m); zero by default (module docstring).
     misalignment : tuple
         Thrust misalignment (eps_x, eps_y) (rad); zero by default.
+    allocation : {"prioritized", "clipped"}
+        How a command beyond the wings' limits is produced: :func:`prioritized_allocation`
+        (default) or :func:`clipped_allocation` (a runtime parameter, not a rebuild).
     """
 
     beta: float = P.BEE_BETA
@@ -262,6 +287,7 @@ class BeePlusPlus(Robot):
     stroke_max: float = P.BEE_STROKE_MAX
     torque_offset: tuple = (0.0, 0.0, 0.0)
     misalignment: tuple = (0.0, 0.0)
+    allocation: str = "prioritized"
 
     n_actuator_state = 0
 
@@ -272,6 +298,9 @@ class BeePlusPlus(Robot):
             if v.shape != (n,) or not np.all(np.isfinite(v)):
                 raise InvalidInput(f"{name} must be a finite sequence of {n} numbers")
             object.__setattr__(self, name, tuple(float(a) for a in v))
+        if self.allocation not in ("prioritized", "clipped"):
+            raise InvalidInput(f"allocation must be 'prioritized' or 'clipped', got "
+                               f"{self.allocation!r}")
         for name in ("d1", "d2", "d3", "wing_force_max", "flap_frequency", "stroke_max"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
@@ -342,8 +371,8 @@ class BeePlusPlus(Robot):
         u = np.asarray(command, dtype=float)
         if u.shape != (4,):
             raise InvalidInput(f"command must be (4,), got {u.shape}")
-        gamma, sat = prioritized_allocation(ca.DM(u), self.k_f, self.beta, self.d1, self.d2,
-                                            self.d3)
+        gamma, sat = self._allocation(ca.DM(u), self.k_f, self.beta, self.d1, self.d2,
+                                      self.d3)
         F = np.array(ca.evalf(gamma)).ravel() * self.k_f / math.cos(self.beta)
         return F, bool(float(ca.evalf(sat)))
 
@@ -352,15 +381,19 @@ class BeePlusPlus(Robot):
         (4,) in ``[0, 1]`` that the actuator model produces for command ``u = [f, tau]``.
 
         Bena et al. 2022, eqs. (9)-(11) with the prioritized saturation of
-        :func:`prioritized_allocation`, with this robot's parameters: the same allocation the
-        simulator's :meth:`actuator_wrench` applies (``F_i = gamma_i F_max``).  This is the
+        :func:`prioritized_allocation` (or :func:`clipped_allocation`, per :attr:`allocation`),
+        with this robot's parameters: the same allocation the simulator's
+        :meth:`actuator_wrench` applies (``F_i = gamma_i F_max``).  This is the
         on-board map from command to wing drive levels that ``controllers.export_c`` exports.
         """
         u = ca.SX.sym("u", 4)
-        gamma, saturated = prioritized_allocation(u, self.k_f, self.beta, self.d1, self.d2,
-                                                  self.d3)
+        gamma, saturated = self._allocation(u, self.k_f, self.beta, self.d1, self.d2, self.d3)
         return ca.Function("actuator_map", [u], [gamma, saturated], ["u"],
                            ["gamma", "saturated"])
+
+    @property
+    def _allocation(self):
+        return prioritized_allocation if self.allocation == "prioritized" else clipped_allocation
 
     @property
     def wing_positions(self) -> np.ndarray:
@@ -369,9 +402,10 @@ class BeePlusPlus(Robot):
         return np.column_stack([s[:, 0] * self.d2, s[:, 1] * self.d1, np.zeros(4)])
 
     def actuator_parameters(self) -> np.ndarray:
-        """``theta = [beta, d1, d2, d3, F_max, tau_o (3), eps_x, eps_y]``."""
+        """``theta = [beta, d1, d2, d3, F_max, tau_o (3), eps_x, eps_y, prioritized]``."""
         return np.array([self.beta, self.d1, self.d2, self.d3, self.wing_force_max,
-                         *self.torque_offset, *self.misalignment])
+                         *self.torque_offset, *self.misalignment,
+                         float(self.allocation == "prioritized")])
 
     def actuator_limit_signals(self, thrust: ca.SX, torque: ca.SX) -> ActuatorSignals:
         """Thrust and torque limits (base class) and the force of each wing in ``[0, F_max]``.
@@ -409,11 +443,16 @@ class BeePlusPlus(Robot):
         ----------
         u, xa, theta, mass, parasitic
             See :meth:`plant.Robot.actuator_wrench`; ``theta`` is
-            :meth:`actuator_parameters`'s ``[beta, d1, d2, d3, F_max, tau_o, eps_x, eps_y]``.
+            :meth:`actuator_parameters`'s ``[beta, d1, d2, d3, F_max, tau_o, eps_x, eps_y,
+            prioritized]``.
         """
         beta, d1, d2, d3, fmax = (theta[i] for i in range(5))
         k_f = fmax * ca.cos(beta)
         gamma, saturated = prioritized_allocation(u, k_f, beta, d1, d2, d3)
+        gamma_c, saturated_c = clipped_allocation(u, k_f, beta, d1, d2, d3)
+        prioritized = theta[10] > 0.5
+        gamma = ca.if_else(prioritized, gamma, gamma_c)
+        saturated = ca.if_else(prioritized, saturated, saturated_c)
         F = gamma * fmax
         force, torque = inclined_stroke_wrench(F, beta, d1, d2, d3, parasitic)
         force, torque = trimmed_wrench(force, torque, theta[5:8], theta[8], theta[9])

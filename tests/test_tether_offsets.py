@@ -53,3 +53,24 @@ def test_integral_action_holds_the_set_point_against_the_offsets():
     roll, pitch = np.mean(log.euler[late, 0]), np.mean(log.euler[late, 1])
     assert pitch == pytest.approx(-EPS[0], abs=3e-3)
     assert roll == pytest.approx(-EPS[1], abs=3e-3)
+
+
+def test_clipped_allocation_clips_eq_11_wing_by_wing_and_loses_thrust():
+    from plant.bee import direct_actuator_mapping
+
+    pri = plant.bee_plus_plus()
+    clip = plant.bee_plus_plus(allocation="clipped")
+    inside = np.array([pri.hover_thrust, 2e-7, -1e-7, 1e-7])
+    assert np.allclose(pri.wing_forces(inside)[0], clip.wing_forces(inside)[0], rtol=1e-12)
+    big_yaw = np.array([pri.hover_thrust, 0.0, 0.0, 3e-6])
+    g11 = np.array(direct_actuator_mapping(big_yaw, pri.k_f, pri.beta, pri.d1, pri.d2,
+                                           pri.d3)).ravel()
+    F_clip, sat = clip.wing_forces(big_yaw)
+    assert sat
+    assert F_clip == pytest.approx(np.clip(g11, 0, 1) * clip.wing_force_max, rel=1e-12)
+    # prioritized keeps the thrust (yaw last); clipping does not
+    thrust = [float(np.sum(r.wing_forces(big_yaw)[0]) * np.cos(r.beta)) for r in (pri, clip)]
+    assert thrust[0] == pytest.approx(pri.hover_thrust, rel=1e-9)
+    assert abs(thrust[1] - pri.hover_thrust) > 0.05 * pri.hover_thrust
+    with pytest.raises(MicroflightError, match="allocation"):
+        plant.bee_plus_plus(allocation="best")
