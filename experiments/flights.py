@@ -49,14 +49,14 @@ def fly_seeds(
     conditions: FlightConditions = FlightConditions(),
     **options: Any,
 ) -> list:
-    """One ``FlightLog`` per seed of the nominal robot ``robot`` (short name).
+    """One ``FlightLog`` per seed of the robot ``robot`` (a short name: the nominal robot).
 
     Uses ``plant.simulate_batch`` for several seeds.
 
     Parameters
     ----------
-    robot : str
-        Registered robot name.
+    robot : str or plant.Robot
+        Registered robot name, or a robot object (e.g. a variant of the nominal robot).
     controller : plant.Controller
         The controller flown.
     reference : object
@@ -78,7 +78,7 @@ def fly_seeds(
     seeds = [int(s) for s in seeds]
     if not seeds:
         raise InvalidInput("seeds: at least one seed is needed")
-    rb = make_robot(robot)
+    rb = make_robot(robot) if isinstance(robot, str) else robot
     kw = conditions.simulate_options(rb)
     if len(seeds) > 1:
         return list(plant.simulate_batch(rb, controller, reference, duration, seeds=seeds,

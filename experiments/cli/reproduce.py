@@ -37,6 +37,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="run only these scenarios: " + ", ".join(SCENARIOS))
     p.add_argument("--figures", type=Path, default=None, metavar="DIR",
                    help="also draw the papers' figures from the flights into DIR")
+    p.add_argument("--hypotheses", nargs="*", metavar="CANDIDATE", default=None,
+                   help="instead of the scenario table, fly the candidate causes of the Bee++ "
+                        "results we do not reproduce (tether, trim offsets, saturation, airflow; "
+                        "all, or these) through the paper's scenarios and print what each "
+                        "explains (experiments.papers.hypotheses)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -50,6 +55,8 @@ def run(args: argparse.Namespace) -> int:
     from experiments.papers.scenarios import SCENARIOS, reproduce_rows, run_scenarios
     from experiments.results import format_rows, prediction_summary
 
+    if args.hypotheses is not None:
+        return _run_hypotheses(args)
     names = args.only or list(SCENARIOS)
     unknown = [n for n in names if n not in SCENARIOS]
     if unknown:
@@ -83,4 +90,22 @@ def run(args: argparse.Namespace) -> int:
             for stem, fig in scenario_figures(r).items():
                 save(fig, args.figures / f"{stem}.png")
         print(f"figures written to {args.figures}/", file=sys.stderr)
+    return 0
+
+
+def _run_hypotheses(args: argparse.Namespace) -> int:
+    """``--hypotheses``: fly the candidates and print their table (or JSON rows)."""
+    from experiments.papers import hypotheses as H
+
+    if args.only or args.figures is not None:
+        raise UserError("--hypotheses: flies the candidates only; leave out --only and --figures")
+    conditions = flight_conditions(args)
+    result = H.hypotheses(quick=args.quick, conditions=conditions, names=args.hypotheses or None,
+                          workers=args.workers, scheduler=args.scheduler)
+    if args.json:
+        print(json.dumps(H.hypotheses_rows(result), indent=1))
+    else:
+        print(H.hypotheses_table(result))
+        print(f"{len(result['results'])} candidates, {conditions.describe()}, "
+              f"{result['wall_time']:.1f} s")
     return 0

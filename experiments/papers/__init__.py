@@ -2,11 +2,12 @@
 
 :mod:`~experiments.papers.bena` and :mod:`~experiments.papers.chirarattananon` hold the scenarios,
 :mod:`~experiments.papers.claim` tests the RoboBee paper's claim against its cascaded baseline,
+:mod:`~experiments.papers.hypotheses` tests candidate causes of the Bee++ results we miss,
 :mod:`~experiments.papers.paper_values` the papers' printed numbers (the only typed-in data), and
 :mod:`~experiments.papers.scenarios` the table of every scenario by name.
 """
 
-from experiments.papers import bena, chirarattananon, claim
+from experiments.papers import bena, chirarattananon, claim, hypotheses
 from experiments.papers.paper_values import PAPER, PaperValue
 from experiments.papers.scenarios import SCENARIOS, reproduce_rows, run_scenario, run_scenarios
 
@@ -17,6 +18,7 @@ __all__ = [
     "bena",
     "chirarattananon",
     "claim",
+    "hypotheses",
     "reproduce_rows",
     "run_scenario",
     "run_scenarios",

@@ -38,6 +38,7 @@ from experiments.conditions import FlightConditions, accepts_conditions
 from experiments.flights import fly_seeds, nominal_controller
 from experiments.results import ScenarioResult, scenario_result
 from microflight import InvalidInput
+from plant import Robot
 
 #: What the paper flies, by registered name (experiments.registry).
 ROBOT = "bee++"
@@ -96,6 +97,7 @@ def hover(
     *, duration: float = 20.0, seeds: Sequence[int] = (0, 1, 2, 3, 4),
     conditions: FlightConditions = FlightConditions(),
     configuration: str = "as-flown",
+    robot: Robot | None = None,
 ) -> ScenarioResult:
     """20-s hover at [0, 0, 15] cm with psi_d = 0 (Bena et al. 2022, Sec. IV-C, Fig. 6).
 
@@ -113,11 +115,15 @@ def hover(
     configuration : {"as-flown", "full"}
         Controller set-up (module docstring): Sec. IV-A's as flown (default) or eq. (8) as
         printed with the full flatness feedforward.
+    robot : plant.Robot or None
+        The robot flown (a variant of the Bee++, e.g. with a tether or trim offsets, flown by
+        :mod:`experiments.papers.hypotheses`); ``None``: the nominal Bee++.  The controller is
+        the one designed for the nominal Bee++ either way.
     """
     start = time.perf_counter()
     ctrl = _controller(configuration)
     ref = _references().hover(HOVER_POSITION, yaw=0.0)
-    logs = fly_seeds(ROBOT, ctrl, ref, duration, seeds, conditions=conditions)
+    logs = fly_seeds(robot or ROBOT, ctrl, ref, duration, seeds, conditions=conditions)
     values = _position_metrics(logs)
     rp = np.array([M.rms_roll_pitch(log) for log in logs])
     values["rms_roll"] = (list(rp[:, 0]), "deg", "RMS roll angle")
@@ -136,6 +142,7 @@ def yaw_off(
     *, duration: float = 20.0, seeds: Sequence[int] = (0,),
     conditions: FlightConditions = FlightConditions(),
     configuration: str = "as-flown",
+    robot: Robot | None = None,
 ) -> ScenarioResult:
     """Hover with yaw control off, psi_d = psi (Bena et al. 2022, Sec. IV-C, Fig. 7).
 
@@ -155,13 +162,17 @@ def yaw_off(
     configuration : {"as-flown", "full"}
         Controller set-up (module docstring): Sec. IV-A's as flown (default) or eq. (8) as
         printed with the full flatness feedforward.
+    robot : plant.Robot or None
+        The robot flown (a variant of the Bee++, e.g. with a tether or trim offsets, flown by
+        :mod:`experiments.papers.hypotheses`); ``None``: the nominal Bee++.  The controller is
+        the one designed for the nominal Bee++ either way.
     """
     start = time.perf_counter()
     ref = _references().hover(HOVER_POSITION, yaw=0.0)
     off = _controller(configuration, yaw="off")
     on = _controller(configuration)
-    logs = fly_seeds(ROBOT, off, ref, duration, seeds, conditions=conditions)
-    logs_on = fly_seeds(ROBOT, on, ref, duration, seeds, conditions=conditions)
+    logs = fly_seeds(robot or ROBOT, off, ref, duration, seeds, conditions=conditions)
+    logs_on = fly_seeds(robot or ROBOT, on, ref, duration, seeds, conditions=conditions)
     values = {
         "yaw_drift": (
             [float(np.max(np.abs(log.euler[:, 2] - log.euler[0, 2]))) for log in logs],
@@ -261,6 +272,7 @@ def yaw_sine(
     *, duration: float = 20.0, seeds: Sequence[int] = (0,),
     conditions: FlightConditions = FlightConditions(),
     configuration: str = "as-flown",
+    robot: Robot | None = None,
 ) -> ScenarioResult:
     """Yaw sine psi_d = (pi/4) sin(4 t) at [0, 0, 15] cm (Bena et al. 2022, eq. 19, Fig. 8(b)).
 
@@ -277,12 +289,16 @@ def yaw_sine(
     configuration : {"as-flown", "full"}
         Controller set-up (module docstring): Sec. IV-A's as flown (default) or eq. (8) as
         printed with the full flatness feedforward.
+    robot : plant.Robot or None
+        The robot flown (a variant of the Bee++, e.g. with a tether or trim offsets, flown by
+        :mod:`experiments.papers.hypotheses`); ``None``: the nominal Bee++.  The controller is
+        the one designed for the nominal Bee++ either way.
     """
     start = time.perf_counter()
     refs = _references()
     ctrl = _controller(configuration)
     ref = refs.hover(HOVER_POSITION, yaw=refs.yaw_sine(amplitude=math.pi / 4, omega=4.0))
-    logs = fly_seeds(ROBOT, ctrl, ref, duration, seeds, conditions=conditions)
+    logs = fly_seeds(robot or ROBOT, ctrl, ref, duration, seeds, conditions=conditions)
     values = {"rms_yaw": ([log.rms_yaw_error() for log in logs], "deg", "RMS yaw error")}
     values.update(_position_metrics(logs))
     return _result(
@@ -346,6 +362,7 @@ def infinity(
     *, yaw: str = "track", duration: float = 20.0, seeds: Sequence[int] = (0,),
     conditions: FlightConditions = FlightConditions(), omega: float = 1.0,
     configuration: str = "as-flown",
+    robot: Robot | None = None,
 ) -> ScenarioResult:
     """The infinity path of eq. (21) with yaw control on or off (Bena et al. 2022, Table II).
 
@@ -367,13 +384,17 @@ def infinity(
     configuration : {"as-flown", "full"}
         Controller set-up (module docstring): Sec. IV-A's as flown (default) or eq. (8) as
         printed with the full flatness feedforward.
+    robot : plant.Robot or None
+        The robot flown (a variant of the Bee++, e.g. with a tether or trim offsets, flown by
+        :mod:`experiments.papers.hypotheses`); ``None``: the nominal Bee++.  The controller is
+        the one designed for the nominal Bee++ either way.
     """
     if yaw not in ("track", "off"):
         raise InvalidInput(f"yaw: must be 'track' or 'off', not {yaw!r}")
     start = time.perf_counter()
     ctrl = _controller(configuration, yaw=yaw)
     ref = _references().infinity(yaw=0.0, omega=omega)
-    logs = fly_seeds(ROBOT, ctrl, ref, duration, seeds, conditions=conditions)
+    logs = fly_seeds(robot or ROBOT, ctrl, ref, duration, seeds, conditions=conditions)
     values = _position_metrics(logs)
     values["rms_yaw_angle"] = (
         [float(M.rms(log.euler[:, 2])) for log in logs], "deg", "RMS yaw angle (psi_d = 0)",
