@@ -41,9 +41,9 @@ Rest configuration (zero elastic wrench): the attachment point at ``A + L a``, t
 (any yaw: the bending part is symmetric about ``a``) and ``phi + phi_0 = 0``.  Only the hanging
 weight acts there (a pure force through the attachment point).
 
-Parameters come from the hardware (gauge, material; :data:`AWG_52`, :data:`COPPER_*`); the papers
-give neither the free length nor where the anchor is, so they are stated ranges
-(:data:`FREE_LENGTH_RANGE`), never fitted.
+Parameters come from the hardware (gauge and material: :func:`awg_diameter` and the ``COPPER_*``
+constants); the papers give neither the free length nor where the anchor is, so they are stated
+ranges (``FREE_LENGTH_RANGE``), never fitted.
 """
 
 from __future__ import annotations
