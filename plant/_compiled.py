@@ -48,6 +48,7 @@ import numpy as np
 from microflight import CompileError, InvalidInput
 from plant import _entries as entries
 from plant import _private as private
+from plant._entries import PREFIX, cache_dir, compile_timeout
 
 
 def compiler_available() -> bool:
@@ -61,41 +62,13 @@ def compiler_available() -> bool:
 #: numbers and the NaN checks) and no ``-march=native`` (a cache folder may be shared by the
 #: machines of a cluster).
 CFLAGS = ("-O2", "-fPIC", "-shared")
-#: Seconds a compiler call may take before it is killed (``$MICROFLIGHT_COMPILE_TIMEOUT``).
-COMPILE_TIMEOUT = 300.0
 #: Number of C compilations this process ran (tests check that a warm cache compiles nothing).
 COMPILES = [0]
-PREFIX = "microflight_"
 _LOADED: dict[str, ca.Function] = {}
 #: Libraries this process opened: (device, inode) -> (dlopen name, descriptor, handle).
 _OPENED: dict[tuple[int, int], tuple[str, int, ctypes.CDLL]] = {}
 _VERSIONS: dict[str, str] = {}
 _FALLBACK_WARNED = [False]
-
-
-def cache_dir() -> Path:
-    """Directory of the compiled-function cache: ``$MICROFLIGHT_CACHE_DIR``, else
-    ``$XDG_CACHE_HOME/microflight``, else ``~/.cache/microflight``."""
-    env = os.environ.get("MICROFLIGHT_CACHE_DIR")
-    if env:
-        return Path(env)
-    xdg = os.environ.get("XDG_CACHE_HOME")
-    return Path(xdg) / "microflight" if xdg else Path.home() / ".cache" / "microflight"
-
-
-def compile_timeout() -> float:
-    """Compiler time limit (s): ``$MICROFLIGHT_COMPILE_TIMEOUT`` or :data:`COMPILE_TIMEOUT`."""
-    text = os.environ.get("MICROFLIGHT_COMPILE_TIMEOUT")
-    if not text:
-        return COMPILE_TIMEOUT
-    try:
-        value = float(text)
-    except ValueError:
-        value = -1.0
-    if not value > 0:
-        raise InvalidInput(f"MICROFLIGHT_COMPILE_TIMEOUT must be a positive number of "
-                               f"seconds, got {text!r}")
-    return value
 
 
 def warn_interpreted(reason: str) -> None:
@@ -298,7 +271,7 @@ def cached_external(f: ca.Function, label: dict | None = None,
                 raise CompileError(f"the freshly built library {name}.so {ext}")
     _LOADED[key] = ext
     if built:
-        from plant import cache  # noqa: PLC0415 (cache imports this module)
+        from plant import cache
 
         with contextlib.suppress(OSError, CompileError):  # housekeeping: never fail a flight
             cache.prune(keep=(name,))

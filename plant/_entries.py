@@ -19,8 +19,38 @@ import time
 import warnings
 from pathlib import Path
 
-from microflight import CompileError
+from microflight import CompileError, InvalidInput
 from plant import _private as private
+
+#: Seconds a compiler call may take before it is killed (``$MICROFLIGHT_COMPILE_TIMEOUT``).
+COMPILE_TIMEOUT = 300.0
+PREFIX = "microflight_"
+
+
+def cache_dir() -> Path:
+    """Directory of the compiled-function cache: ``$MICROFLIGHT_CACHE_DIR``, else
+    ``$XDG_CACHE_HOME/microflight``, else ``~/.cache/microflight``."""
+    env = os.environ.get("MICROFLIGHT_CACHE_DIR")
+    if env:
+        return Path(env)
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    return Path(xdg) / "microflight" if xdg else Path.home() / ".cache" / "microflight"
+
+
+def compile_timeout() -> float:
+    """Compiler time limit (s): ``$MICROFLIGHT_COMPILE_TIMEOUT`` or :data:`COMPILE_TIMEOUT`."""
+    text = os.environ.get("MICROFLIGHT_COMPILE_TIMEOUT")
+    if not text:
+        return COMPILE_TIMEOUT
+    try:
+        value = float(text)
+    except ValueError:
+        value = -1.0
+    if not value > 0:
+        raise InvalidInput(f"MICROFLIGHT_COMPILE_TIMEOUT must be a positive number of "
+                               f"seconds, got {text!r}")
+    return value
+
 
 #: ``.build_*`` folders older than this (s) belong to a killed compile and are removed.
 STALE_BUILD_AGE = 3600.0

@@ -19,7 +19,6 @@ import re
 from pathlib import Path
 
 from microflight import CompileError, InvalidInput
-from plant import _compiled as cc
 from plant import _entries as entries
 from plant import _private as private
 
@@ -119,7 +118,7 @@ class CacheInfo:
 
 
 def _names(directory: Path) -> list[str]:
-    found = {p.stem for pat in ("*.so", "*.json") for p in directory.glob(cc.PREFIX + pat)}
+    found = {p.stem for pat in ("*.so", "*.json") for p in directory.glob(entries.PREFIX + pat)}
     return sorted(found)
 
 
@@ -150,7 +149,7 @@ def _entry(directory: Path, name: str, checksum: bool = True) -> CacheEntry:
 def info() -> CacheInfo:
     """What the cache holds (an empty or missing directory gives no entries; a folder that is
     not the user's alone is listed with its ``problem``, every entry invalid)."""
-    directory = cc.cache_dir()
+    directory = entries.cache_dir()
     found = [_entry(directory, n) for n in _names(directory)] if directory.is_dir() else []
     found.sort(key=lambda e: e.last_used, reverse=True)
     return CacheInfo(directory, sum(e.size for e in found), max_size(), tuple(found),
@@ -160,7 +159,7 @@ def info() -> CacheInfo:
 def _private_dir() -> Path | None:
     """The cache folder when it exists, None when it does not; CompileError when it is not the
     user's alone (nothing is deleted from a folder others write)."""
-    directory = cc.cache_dir()
+    directory = entries.cache_dir()
     problem = private.dir_problem(directory)
     if problem is not None:
         raise CompileError(private.refusal(directory, problem))
@@ -184,10 +183,10 @@ def clear() -> int:
     if directory is None:
         return 0
     n = sum(_delete(directory, name, wait=True) for name in _names(directory))
-    for p in directory.glob(cc.PREFIX + "*.lock"):
+    for p in directory.glob(entries.PREFIX + "*.lock"):
         with contextlib.suppress(OSError):
             p.unlink()
-    entries.remove_stale_builds(directory, age=cc.compile_timeout() + 60)
+    entries.remove_stale_builds(directory, age=entries.compile_timeout() + 60)
     return n
 
 
