@@ -37,11 +37,11 @@ def single_flight_time(duration: float, repeats: int) -> float:
     import numpy as np
 
     import plant
-    from experiments.campaigns.flight import flight_controller
     from experiments.paths import family
+    from experiments.pipeline.setup import flight_controller
 
     robot = plant.bee_plus_plus()
-    ctrl = flight_controller("bee++", "cascaded", ())
+    ctrl = flight_controller("bee++", "cascaded")
     path = family("infinity").build(1.0)
     dist = robot.arena_disturbances()
     plant.simulate(robot, ctrl, path.reference, duration, seed=0, disturbances=dist)
@@ -69,16 +69,15 @@ def _plan(duration: float):
     from experiments.campaigns.spec import make_spec
 
     return make_spec(robot="bee++", controller="cascaded", path="infinity", level=None,
-                     duration=duration, grid=None, vary=VARY, samples=1, seed=98,
-                     sensing="realistic", disturbances="lab").flights()[0]
+                     duration=duration, grid=None, vary=VARY, samples=1, seed=98).flights()[0]
 
 
 def throughput(workers: int, n: int, duration: float) -> float:
     """Flights per second of a warm LocalCluster of ``workers`` processes."""
     import distributed
 
-    from experiments.campaigns.flight import fly_plan
     from experiments.engine import silence_dask
+    from experiments.pipeline import fly
 
     silence_dask()
     with distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
@@ -86,7 +85,7 @@ def throughput(workers: int, n: int, duration: float) -> float:
                                   silence_logs=40) as cluster:
         address = cluster.scheduler_address
         with distributed.Client(address) as client:  # every worker builds its flight first
-            client.run(fly_plan, _plan(duration))
+            client.run(fly, _plan(duration))
         wall, _ = timed_campaign(n, duration, 1, scheduler=address)
     return n / wall
 

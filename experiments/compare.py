@@ -28,7 +28,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from experiments import registry
-from experiments.batch import FlightSpec, frozen_gains, run_specs, spec_controller
+from experiments.batch import run_specs
 
 # ComparePoint and the threshold floors are re-exported: importable from here as before
 from experiments.compare_result import MIN_POSITION_THRESHOLD as MIN_POSITION_THRESHOLD
@@ -38,6 +38,8 @@ from experiments.compare_result import CompareResult, _aggregate, _first_level
 from experiments.conditions import FlightConditions, accepts_conditions, with_wind
 from experiments.flights import nominal_controller
 from experiments.paths import DEFAULT_SPEEDS, FAMILIES, family, trajectory_family
+from experiments.pipeline import FlightSpec, apply_parameters, frozen_gains
+from experiments.pipeline.setup import flight_controller
 from experiments.registry import controller_names, make_robot, robot_names
 from microflight import InvalidInput, MicroflightError
 
@@ -79,7 +81,7 @@ def flyable_pairs(robots: Sequence[str], controllers: Sequence[str],
         Replaces the robots' sensing latency (s); the controllers stay designed for the
         nominal robot.
     gains : mapping of str to tuple, optional
-        Controller name -> its ``FlightSpec.gains`` (:func:`experiments.batch.frozen_gains`);
+        Controller name -> its ``FlightSpec.gains`` (:func:`experiments.pipeline.frozen_gains`);
         the others keep their designed gains.
     wind : tuple of 3 float, optional
         Steady wind, m/s (:func:`experiments.conditions.with_wind`).
@@ -91,16 +93,15 @@ def flyable_pairs(robots: Sequence[str], controllers: Sequence[str],
         as ``(robot, controller, reason)``, and ``pair -> (rms_position, rms_yaw)``.
     """
     import plant
-    from experiments.batch import perturbed_robot
     from experiments.paths import FLIGHT_TIME, SETTLE
     from trajgen import references
 
     ok, skipped, baselines = [], [], {}
     for r in robots:
-        robot = perturbed_robot(r, _latency_perturbation(r, latency))
+        robot = apply_parameters(make_robot(r), perturbation=_latency_perturbation(r, latency))
         for c in controllers:
             try:
-                ctrl = spec_controller(r, c, (gains or {}).get(c, ()))
+                ctrl = flight_controller(r, c, (gains or {}).get(c, ()))
             except (ValueError, TypeError, NotImplementedError) as exc:
                 skipped.append((r, c, "cannot be built: " + str(exc).splitlines()[0]))
                 continue
@@ -224,7 +225,7 @@ def compare(
                 nominal_controller(r, name)
             except (ValueError, TypeError, NotImplementedError):
                 continue  # not buildable for this robot: flyable_pairs skips the pair
-            spec_controller(r, name, frozen[name])
+            flight_controller(r, name, frozen[name])
     if wind is not None:
         wind = tuple(float(w) for w in np.asarray(wind, dtype=float).reshape(-1))
         if len(wind) != 3 or not all(math.isfinite(w) for w in wind):
@@ -237,7 +238,7 @@ def compare(
                                   "free (Chirarattananon et al. 2014, Sec. III)"))
     specs = [
         FlightSpec(r, c, f.name, float(lv), s, conditions,
-                   perturbation=_latency_perturbation(r, latency), path=extra.get(f.name),
+                   perturbation=_latency_perturbation(r, latency), family=extra.get(f.name),
                    gains=frozen.get(c, ()), wind=wind)
         for r, c in pairs
         for f in fams

@@ -16,9 +16,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from experiments.batch import FlightSummary
 from experiments.conditions import FlightConditions
 from experiments.paths import PathFamily, family
+from experiments.pipeline import FlightSummary
 
 
 @dataclass(frozen=True)
@@ -39,9 +39,9 @@ class ComparePoint:
     rms_error, max_error : float
         Mean RMS error and largest error over the flights that did not crash.
     saturation : float
-        Mean fraction of saturated samples.
+        Mean fraction of saturated samples (of a crashed flight: up to its crash).
     effort : float
-        Mean normalized control effort.
+        Mean normalized control effort (of a crashed flight: up to its crash).
     crash_rate : float
         Fraction of the flights that crashed.
     n_flights : int
@@ -278,7 +278,7 @@ def _aggregate(summaries: list[FlightSummary], agg: dict,
     groups: dict[tuple, list[FlightSummary]] = {}
     for s in summaries:
         sp = s.spec
-        groups.setdefault((sp.robot, sp.controller, sp.family, sp.level), []).append(s)
+        groups.setdefault((sp.robot, sp.controller, sp.path, sp.level), []).append(s)
     points = []
     for (r, c, f, lv), ss in groups.items():
         ok = [s for s in ss if not s.crashed]
@@ -289,8 +289,8 @@ def _aggregate(summaries: list[FlightSummary], agg: dict,
             r, c, f, lv, agg[(f, lv)],
             float(np.mean(err)) if err else math.nan,
             float(np.max(mx)) if mx else math.nan,
-            _nanmean([s.saturation for s in ss]),
-            _nanmean([s.effort for s in ss]),
+            _nanmean([s.flown("saturation") for s in ss]),
+            _nanmean([s.flown("effort") for s in ss]),
             sum(s.crashed for s in ss) / len(ss), len(ss),
             tuple(sorted({str(s.crash_reason) for s in ss if s.crashed})),
         ))

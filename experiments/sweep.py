@@ -17,9 +17,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from experiments.batch import FlightSpec, FlightSummary
 from experiments.conditions import FlightConditions, accepts_conditions
 from experiments.paths import CAMPAIGN_FAMILIES, family
+from experiments.pipeline import FlightSummary
 from experiments.registry import DEFAULT_CONTROLLER, DEFAULT_ROBOT
 
 if TYPE_CHECKING:
@@ -28,7 +28,9 @@ if TYPE_CHECKING:
 
 @dataclass
 class SweepResult:
-    """Result of :func:`sweep`: every flight's summary and the statistics over them (SI).
+    """Result of :func:`sweep` (or of any campaign, :meth:`of_campaign`): every flight's
+    summary and the statistics over them (SI); :meth:`table` and :meth:`point_table` are the
+    text ``microflight sweep`` prints.
 
     Attributes
     ----------
@@ -51,6 +53,9 @@ class SweepResult:
         The campaign table (:func:`experiments.campaign`), one row a flight.
     path_label : str or None
         Name of a path that is not a family level (a trajectory file), shown by ``table()``.
+    grid : tuple of str
+        The campaign's grid axes (empty for a plain sweep), the columns of
+        :meth:`point_table`.
     """
 
     summaries: list[FlightSummary]
@@ -62,17 +67,55 @@ class SweepResult:
     wall_time: float = 0.0
     frame: pd.DataFrame | None = None
     path_label: str | None = None
+    grid: tuple[str, ...] = ()
+
+    @classmethod
+    def of_campaign(cls, frame: pd.DataFrame, wall_time: float = 0.0,
+                    path_label: str | None = None) -> SweepResult:
+        """The result of a campaign's table (:func:`experiments.campaign`): one summary per
+        row, its spec the campaign's flight of that number.
+
+        Parameters
+        ----------
+        frame : pandas.DataFrame
+            The campaign's rows, with the campaign's arguments in ``frame.attrs["campaign"]``
+            (as :func:`experiments.campaign` returns it).
+        wall_time : float
+            Wall-clock time of the campaign, s.
+        path_label : str, optional
+            How to name a trajectory file in :meth:`table` (default its path).
+
+        Returns
+        -------
+        SweepResult
+            Summaries in row order.
+        """
+        from experiments.campaigns.spec import CampaignSpec
+
+        spec = CampaignSpec.from_json(frame.attrs["campaign"])
+        flights = spec.flights()
+        summaries = [FlightSummary.from_row(row, flights[int(row["flight"])])
+                     for row in frame.to_dict("records")]
+        own = spec.level is None  # a trajectory file: measured as the waypoints family is
+        return cls(summaries, spec.robot, spec.controller, "waypoints" if own else spec.path,
+                   math.nan if own else spec.level, dict(spec.vary), wall_time, frame,
+                   (path_label or spec.path) if own else None, tuple(k for k, _ in spec.grid))
 
     @property
     def crash_rate(self) -> float:
-        """Fraction of flights that crashed."""
-        return sum(s.crashed for s in self.summaries) / len(self.summaries)
+        """Fraction of flights that crashed (or raised)."""
+        return sum(s.failed for s in self.summaries) / len(self.summaries)
+
+    def _error_kind(self) -> tuple[str, float, str]:
+        """``(metric, display factor, unit)`` of the family's error (cm or deg)."""
+        if CAMPAIGN_FAMILIES[self.family].error == "yaw":
+            return "rms_yaw", 180 / math.pi, "deg"
+        return "rms_position", 100.0, "cm"
 
     def errors(self) -> np.ndarray:
         """The family's RMS error (m or rad) of each flight that did not crash."""
-        yaw = CAMPAIGN_FAMILIES[self.family].error == "yaw"
-        return np.array([s.rms_yaw if yaw else s.rms_position
-                         for s in self.summaries if not s.crashed])
+        metric = self._error_kind()[0]
+        return np.array([getattr(s, metric) for s in self.summaries if not s.failed])
 
     def statistics(self) -> dict[str, float]:
         """Mean, standard deviation, median, 95th percentile and worst RMS error, crash rate."""
@@ -86,8 +129,7 @@ class SweepResult:
 
     def table(self) -> str:
         """Statistics as text (cm or deg)."""
-        yaw = CAMPAIGN_FAMILIES[self.family].error == "yaw"
-        scale, unit = (180 / math.pi, "deg") if yaw else (100.0, "cm")
+        _, scale, unit = self._error_kind()
         s = self.statistics()
         vary = ", ".join(f"{k} ±{100 * v:g} %" for k, v in self.vary.items()) or "nothing"
         lines = [
@@ -99,9 +141,43 @@ class SweepResult:
         for k in ("mean", "std", "median", "p95", "worst"):
             if k in s:
                 lines.append(f"  RMS error {k:10s} {s[k] * scale:.3f} {unit}")
-        reasons = counted_reasons(str(x.crash_reason) for x in self.summaries if x.crashed)
+        reasons = counted_reasons(str(x.why) for x in self.summaries if x.failed)
         if reasons:
             lines.append("  crash reasons: " + ", ".join(f"{r} × {n}" for r, n in reasons))
+        return "\n".join(lines)
+
+    def point_table(self) -> str:
+        """Per grid point: the grid values (display units,
+        :func:`experiments.campaigns.spec.display_unit`), flights, crash rate, the median and
+        90th percentile of the family's RMS error over the flights that flew, and the counted
+        crash reasons; ``""`` without a grid.
+        """
+        from experiments.campaigns.spec import display_unit
+
+        if not self.grid:
+            return ""
+        metric, scale, unit = self._error_kind()
+        units = [display_unit(g) for g in self.grid]
+        heads = [f"{g} ({u})" if u else g for g, (u, _) in zip(self.grid, units, strict=True)]
+        width = [max(10, len(h)) for h in heads]
+        lines = ["  " + "  ".join(f"{h:>{w}s}" for h, w in zip(heads, width, strict=True))
+                 + f"  {'flights':>7s}  {'crash %':>7s}  {'p50 ' + unit:>9s}  "
+                 + f"{'p90 ' + unit:>9s}  crash reasons"]
+        points: dict[int, list[FlightSummary]] = {}
+        for s in self.summaries:
+            points.setdefault(s.spec.point, []).append(s)
+        for _, part in sorted(points.items()):
+            values = dict(part[0].spec.parameters)
+            e = np.array([getattr(s, metric) for s in part if not s.failed], dtype=float)
+            e = e[np.isfinite(e)] * scale
+            p50, p90 = (np.percentile(e, q) if e.size else math.nan for q in (50, 90))
+            failed = sum(s.failed for s in part)
+            reasons = ", ".join(f"{r} × {n}" for r, n in
+                                counted_reasons(str(s.why) for s in part if s.failed))
+            lines.append("  " + "  ".join(f"{values[g] * f:{w}.6g}" for g, (_, f), w
+                                          in zip(self.grid, units, width, strict=True))
+                         + f"  {len(part):7d}  {100 * failed / len(part):7.1f}  {p50:9.3f}  "
+                         + f"{p90:9.3f}" + (f"  {reasons}" if reasons else ""))
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
@@ -164,8 +240,7 @@ def sweep(
     frame = campaign(fam.name, robot=robot, controller=controller, level=level, vary=vary,
                      samples=samples, seed=seed, conditions=conditions,
                      workers=workers, scheduler=scheduler, out=out, resume=resume)
-    return SweepResult(summaries_of(frame), robot, controller, fam.name, level, dict(vary or {}),
-                       time.perf_counter() - start, frame)
+    return SweepResult.of_campaign(frame, time.perf_counter() - start)
 
 
 def crash_kind(reason: str) -> str:
@@ -207,35 +282,3 @@ def counted_reasons(reasons) -> list[tuple[str, int]]:
 
     counts = Counter(crash_kind(r) for r in reasons)
     return sorted(counts.items(), key=lambda kv: (-kv[1], kv[0]))
-
-
-def summaries_of(frame) -> list[FlightSummary]:
-    """One :class:`FlightSummary` per row of a campaign frame (a flight that raised: its
-    error as the crash reason).
-
-    Parameters
-    ----------
-    frame : pandas.DataFrame
-        From :func:`experiments.campaign`.
-
-    Returns
-    -------
-    list of FlightSummary
-        In row order.
-    """
-    from experiments.campaigns.flight import METRICS
-
-    spec = frame.attrs.get("campaign", {})
-    names = list(spec.get("vary", {}))
-    out = []
-    for row in frame.to_dict("records"):
-        pert = tuple((k, float(row[f"{k}_factor"])) for k in names)
-        conditions = FlightConditions(row["sensing"], row["disturbances"])
-        fs = FlightSpec(row["robot"], row["controller"], row["path"], float(row["level"]),
-                        int(row["seed"]), conditions, pert, int(row["flight"]))
-        error = row["error"] if isinstance(row["error"], str) else None
-        reason = row["crash_reason"] if isinstance(row["crash_reason"], str) else error
-        out.append(FlightSummary(fs, *(float(row[k]) for k in METRICS),
-                                 crashed=bool(row["crashed"]) or error is not None,
-                                 crash_reason=reason, wall_time=float(row["wall_time"])))
-    return out

@@ -324,8 +324,9 @@ def test_d5_a_read_only_table_folder_is_refused_up_front(tmp_path):
 def test_m4_a_crashed_rows_errors_are_nan_and_kept_until_the_crash(tmp_path):
     import plant
     from experiments import metrics
-    from experiments.campaigns.flight import flight_path, flight_setup
     from experiments.campaigns.spec import make_spec
+    from experiments.pipeline.path import flight_path
+    from experiments.pipeline.setup import flight_setup
 
     frame = campaign("hover", duration=1.5, grid={"gain.kq": [0.01, 1.0]}, samples=1, seed=0,
                      workers=1, figure=False)
@@ -339,12 +340,11 @@ def test_m4_a_crashed_rows_errors_are_nan_and_kept_until_the_crash(tmp_path):
     assert frame.groupby("gain.kq")["rms_position"].mean().isna().tolist() == [True, False]
     # the value kept is the crashed flight's error up to its crash, flown again here
     plan = make_spec(robot="bee++", controller="cascaded", path="hover", level=None,
-                     duration=1.5, grid={"gain.kq": [0.01, 1.0]}, vary=None, samples=1, seed=0,
-                     sensing="realistic", disturbances="lab").flights()[0]
-    robot, ctrl, sensing, dist = flight_setup(plan)
+                     duration=1.5, grid={"gain.kq": [0.01, 1.0]}, vary=None, samples=1,
+                     seed=0).flights()[0]
+    robot, ctrl, options = flight_setup(plan)
     reference, duration, t0, _ = flight_path(plan)
-    log = plant.simulate(robot, ctrl, reference, duration, seed=plan.seed, sensing=sensing,
-                         disturbances=dist)
+    log = plant.simulate(robot, ctrl, reference, duration, seed=plan.seed, **options)
     assert log.crashed
     assert crashed["rms_position_until_crash"] == pytest.approx(
         metrics.rms_position_norm(log, t0, float(log.t[-1])), rel=1e-12)

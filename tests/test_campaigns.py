@@ -291,8 +291,8 @@ def test_parametric_step_at_the_controllers_numbers_is_its_step():
 def test_sampled_reference_returns_the_references_own_samples():
     """A campaign's path keeps its samples per time grid: a hit is exactly the wrapped
     reference's samples, read-only; other grids are sampled anew; the rest is delegated."""
-    from experiments.campaigns.flight import SampledReference, flight_path_of
     from experiments.paths import FAMILIES
+    from experiments.pipeline.path import SampledReference, flight_path_of
 
     ref = FAMILIES["infinity"].build(1.0).reference
     cached = SampledReference(ref, keep=2)

@@ -7,13 +7,13 @@ Public API::
     campaign(path, robot=..., controller=..., grid=..., vary=..., samples=..., out=...)
     read_table(out)          # the table as a pandas DataFrame (= pandas.read_parquet(out/flights))
     campaign_figure(frame, path)
-    CampaignSpec, FlightPlan, CampaignInterrupted
+    CampaignSpec, CampaignInterrupted      # each flight an experiments.pipeline.FlightSpec
 """
 
 from experiments.campaigns.figure import campaign_figure
 from experiments.campaigns.run import CampaignInterrupted, campaign
-from experiments.campaigns.spec import CampaignSpec, FlightPlan
+from experiments.campaigns.spec import CampaignSpec
 from experiments.campaigns.table import read_table
 
-__all__ = ["CampaignInterrupted", "CampaignSpec", "FlightPlan", "campaign", "campaign_figure",
+__all__ = ["CampaignInterrupted", "CampaignSpec", "campaign", "campaign_figure",
            "read_table"]

@@ -11,9 +11,9 @@ which fails if the name exists), and ``--resume`` checks the arguments and the f
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import json
-import math
 import os
 import uuid
 import warnings
@@ -22,7 +22,6 @@ from pathlib import Path
 
 import pandas as pd
 
-from experiments.campaigns.flight import METRICS, fly_plan, plan_columns
 from experiments.campaigns.spec import CampaignSpec, make_spec
 from experiments.campaigns.table import (
     RowWriter,
@@ -33,6 +32,7 @@ from experiments.campaigns.table import (
 )
 from experiments.conditions import FlightConditions, accepts_conditions
 from experiments.engine import run_tasks
+from experiments.pipeline import FlightSummary, fly
 from microflight import InvalidInput, MicroflightError
 
 #: The campaign's arguments, written next to its table (``--resume`` checks them).
@@ -57,14 +57,6 @@ class CampaignInterrupted(KeyboardInterrupt):
     def __init__(self, saved: int, total: int, out: Path | None) -> None:
         super().__init__(f"interrupted: {saved} of {total} flights saved")
         self.saved, self.total, self.out = saved, total, out
-
-
-def _error_row(plan, error: BaseException) -> dict:
-    row = plan_columns(plan)
-    row.update({k: math.nan for k in METRICS})
-    row.update(crashed=False, crash_reason=None, flight_time=math.nan, wall_time=math.nan,
-               worker=None, error=f"{type(error).__name__}: {error}")
-    return row
 
 
 class CampaignWarning(UserWarning):
@@ -325,12 +317,13 @@ def campaign(
     MicroflightError
         When another campaign is writing ``out``; when a part file cannot be written (disk
         full, read-only folder: the message says how many rows are saved); ``InvalidInput``
-        when ``resume`` finds another campaign, a changed trajectory file, or no readable
-        ``campaign.json``.
+        for a bad argument (a family scored by its yaw error with a controller that leaves the
+        yaw free, :func:`experiments.campaigns.spec.check_yaw_family`), and when ``resume``
+        finds another campaign, a changed trajectory file, or no readable ``campaign.json``.
     """
     spec = make_spec(robot=robot, controller=controller, path=path, level=level,
                      duration=duration, grid=grid, vary=vary, samples=samples, seed=seed,
-                     sensing=conditions.sensing, disturbances=conditions.disturbances)
+                     conditions=conditions)
     plans = spec.flights()
     out_dir = None if out is None else Path(out)
     done: set[int] = set()
@@ -348,10 +341,13 @@ def campaign(
     if writer is not None:
         writer.remove_temporaries()
     try:
-        for i, row, error in run_tasks(fly_plan, todo, workers=workers, scheduler=scheduler,
-                                       retries=retries, timeout=timeout, label="campaign",
-                                       key_prefix=f"flight-{spec.digest()}-{uuid.uuid4().hex[:8]}"):
-            row = _error_row(todo[i], error) if error is not None else row
+        for i, summary, error in run_tasks(
+                functools.partial(fly, catch=True), todo, workers=workers, scheduler=scheduler,
+                retries=retries, timeout=timeout, label="campaign",
+                key_prefix=f"flight-{spec.digest()}-{uuid.uuid4().hex[:8]}"):
+            if error is not None:  # lost (its worker died, a timeout): a row with the reason
+                summary = FlightSummary(todo[i], error=f"{type(error).__name__}: {error}")
+            row = summary.row()
             rows.append(row)
             if writer is not None:
                 writer.add(row)

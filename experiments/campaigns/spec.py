@@ -1,21 +1,11 @@
-"""What a campaign flies: named parameters, the grid, and one picklable spec per flight.
+"""What a campaign flies: the grid, the random perturbations, and one
+:class:`~experiments.pipeline.FlightSpec` per flight.
 
-Parameter names (the same names work in ``grid`` and in ``vary``):
-
-==========================  ====================================  ==========================
-name                        grid value                            ``vary`` spreads
-==========================  ====================================  ==========================
-a scalar robot field,       the value (SI: kg, ...)               the field (factor)
-e.g. ``mass``
-an array robot field,       --                                    the field (factor)
-e.g. ``inertia``
-``latency``,                the motion-capture value (s, m, rad)  the sensing value (factor)
-``position_noise``,
-``attitude_noise``
-``disturbance``             factor on the arena's random torque   that factor
-``gain.<field>``, e.g.      factor on the nominal controller's    that factor
-``gain.kq``                 gain field
-==========================  ====================================  ==========================
+Parameter names: those of :mod:`experiments.pipeline.spec` (the same names work in ``grid``,
+as set values, and in ``vary``, as factors): a robot field (``mass``; an array field such as
+``inertia`` only in ``vary``), ``latency``/``position_noise``/``attitude_noise`` (SI in a grid),
+``disturbance`` (a factor on the arena's random torque) and ``gain.<field>`` (a factor on the
+nominal controller's gain field).
 
 Flight ``index = point * samples + sample`` flies grid point ``point`` (the product of the grid
 axes, first axis slowest) with sample ``sample``.  Sample ``j`` draws its seed and its
@@ -38,15 +28,9 @@ from pathlib import Path
 
 import numpy as np
 
+from experiments.conditions import FlightConditions
+from experiments.pipeline.spec import DISTURBANCE, FlightSpec, parameter_kind
 from microflight import InvalidInput
-
-#: Motion-capture fields a campaign can set or vary (``plant.Sensing``).
-SENSING_FIELDS = ("latency", "position_noise", "attitude_noise")
-#: Factor on the arena's random torque.
-DISTURBANCE = "disturbance"
-#: Prefix of a controller gain factor.
-GAIN = "gain."
-
 
 #: Units parameters are shown in (tables, figures): name -> (unit, factor from SI).
 DISPLAY_UNITS: dict[str, tuple[str, float]] = {
@@ -73,71 +57,6 @@ def display_unit(name: str) -> tuple[str, float]:
     if parameter_kind(name) == "gain":
         return "×", 1.0
     return DISPLAY_UNITS.get(name, ("", 1.0))
-
-
-def parameter_kind(name: str) -> str:
-    """``"sensing"``, ``"disturbance"``, ``"gain"`` or ``"robot"`` for a parameter name.
-
-    Parameters
-    ----------
-    name : str
-        A parameter name (module docstring).
-
-    Returns
-    -------
-    str
-        Its kind.
-    """
-    if name in SENSING_FIELDS:
-        return "sensing"
-    if name == DISTURBANCE:
-        return "disturbance"
-    if name.startswith(GAIN):
-        return "gain"
-    return "robot"
-
-
-@dataclass(frozen=True)
-class FlightPlan:
-    """One flight of a campaign (small and picklable: sent to the workers).
-
-    Attributes
-    ----------
-    index, point, sample : int
-        Flight number, grid point and sample (module docstring).
-    robot, controller : str
-        Registry names.
-    path : str
-        A family name of :data:`experiments.paths.CAMPAIGN_FAMILIES` or a trajectory file.
-    level : float or None
-        The family level (None for a trajectory file).
-    duration : float or None
-        Flight time (s); None: the path's own.
-    sensing : str
-        ``"realistic"`` or ``"ideal"``.
-    disturbances : str
-        ``"lab"`` or ``"none"``.
-    seed : int
-        Seed of the flight's ``numpy.random.Generator``.
-    values : tuple of (name, value)
-        The grid point's parameter values.
-    factors : tuple of (name, factor)
-        The sample's perturbation factors.
-    """
-
-    index: int
-    point: int
-    sample: int
-    robot: str
-    controller: str
-    path: str
-    level: float | None
-    duration: float | None
-    sensing: str
-    disturbances: str
-    seed: int
-    values: tuple[tuple[str, float], ...] = ()
-    factors: tuple[tuple[str, float], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -178,12 +97,27 @@ class CampaignSpec:
     sensing: str
     disturbances: str
 
+    @property
+    def conditions(self) -> FlightConditions:
+        """The flights' :class:`experiments.FlightConditions`."""
+        return FlightConditions(self.sensing, self.disturbances)
+
     def to_json(self) -> dict:
         """JSON-friendly form (written next to the table; ``--resume`` compares it)."""
         d = dataclasses.asdict(self)
         d["grid"] = {k: list(v) for k, v in self.grid}
         d["vary"] = dict(self.vary)
         return d
+
+    @classmethod
+    def from_json(cls, record: Mapping) -> CampaignSpec:
+        """The spec whose :meth:`to_json` is ``record`` (``campaign.json``, or a frame's
+        ``attrs["campaign"]``; other keys are ignored)."""
+        names = [f.name for f in dataclasses.fields(cls)]
+        d = {k: record[k] for k in names}
+        d["grid"] = tuple((k, tuple(float(x) for x in v)) for k, v in record["grid"].items())
+        d["vary"] = tuple((k, float(v)) for k, v in record["vary"].items())
+        return cls(**d)
 
     def digest(self) -> str:
         """Short hash of :meth:`to_json` (names the Dask tasks of this campaign)."""
@@ -195,18 +129,20 @@ class CampaignSpec:
         """Number of grid points (1 without a grid)."""
         return math.prod(len(v) for _, v in self.grid)
 
-    def flights(self) -> list[FlightPlan]:
-        """Every flight of the campaign, in index order."""
+    def flights(self) -> list[FlightSpec]:
+        """Every flight of the campaign, in index order (``FlightSpec.index``)."""
         names = [k for k, _ in self.grid]
         points = list(itertools.product(*(v for _, v in self.grid)))
         draws = [sample_draw(self.seed, j, self.vary) for j in range(self.samples)]
+        conditions = self.conditions
         out = []
         for g, point in enumerate(points):
             values = tuple(zip(names, (float(x) for x in point), strict=True))
             for j, (seed, factors) in enumerate(draws):
-                out.append(FlightPlan(g * self.samples + j, g, j, self.robot, self.controller,
-                                      self.path, self.level, self.duration, self.sensing,
-                                      self.disturbances, seed, values, factors))
+                out.append(FlightSpec(self.robot, self.controller, self.path, self.level, seed,
+                                      conditions, self.duration, parameters=values,
+                                      perturbation=factors, index=g * self.samples + j,
+                                      point=g, sample=j))
         return out
 
 
@@ -261,8 +197,8 @@ def grid_values(name: str, values) -> tuple[float, ...]:
 
 def make_spec(*, robot: str, controller: str, path: str | Path, level: float | None,
               duration: float | None, grid: Mapping[str, Sequence[float]] | None,
-              vary: Mapping[str, float] | None, samples: int, seed: int, sensing: str,
-              disturbances: str) -> CampaignSpec:
+              vary: Mapping[str, float] | None, samples: int, seed: int,
+              conditions: FlightConditions = FlightConditions()) -> CampaignSpec:
     """A validated :class:`CampaignSpec` (errors name the argument).
 
     Parameters
@@ -283,16 +219,23 @@ def make_spec(*, robot: str, controller: str, path: str | Path, level: float | N
         Flights per grid point.
     seed : int
         Base seed (>= 0).
-    sensing, disturbances : str
-        The :class:`experiments.FlightConditions` fields.
+    conditions : FlightConditions
+        Sensing and the robot's arena disturbances.
 
     Returns
     -------
     CampaignSpec
         The spec; its first flight was set up once to check every name.
+
+    Raises
+    ------
+    InvalidInput
+        A bad argument, named; a family scored by its yaw error with a controller that leaves
+        the yaw free (:func:`check_yaw_family`).
     """
-    from experiments.campaigns.flight import check_plan
     from experiments.paths import CAMPAIGN_FAMILIES as FAMILIES
+    from experiments.pipeline.path import flight_path
+    from experiments.pipeline.setup import flight_setup
 
     if isinstance(samples, bool) or not isinstance(samples, int | np.integer) or samples < 1:
         raise InvalidInput(f"samples: must be a whole number >= 1, got {samples!r}")
@@ -300,6 +243,7 @@ def make_spec(*, robot: str, controller: str, path: str | Path, level: float | N
         raise InvalidInput(f"seed: must be a whole number >= 0, got {seed!r}")
     path = str(path)
     if path in FAMILIES:
+        check_yaw_family(path, controller)
         level = FAMILIES[path].default_levels[0] if level is None else float(level)
     else:
         if not Path(path).is_file():
@@ -315,9 +259,37 @@ def make_spec(*, robot: str, controller: str, path: str | Path, level: float | N
             raise InvalidInput(f"vary: spread of {k!r} must lie in [0, 1), got {v!r}")
         vy.append((str(k), float(v)))
     spec = CampaignSpec(robot, controller, path, level, None if duration is None
-                        else float(duration), g, tuple(vy), int(samples), int(seed), sensing,
-                        disturbances)
-    probe = spec.flights()[0]
-    check_plan(dataclasses.replace(probe, values=tuple((k, v[0]) for k, v in g),
-                                   factors=tuple((k, 1.0) for k, _ in vy)))
+                        else float(duration), g, tuple(vy), int(samples), int(seed),
+                        conditions.sensing, conditions.disturbances)
+    probe = dataclasses.replace(spec.flights()[0], parameters=tuple((k, v[0]) for k, v in g),
+                                perturbation=tuple((k, 1.0) for k, _ in vy))
+    flight_setup(probe)
+    flight_path(probe)
     return spec
+
+
+def check_yaw_family(path: str, controller: str) -> None:
+    """Refuse a family scored by its yaw error (``yaw_sine``) with a controller that leaves the
+    yaw angle free (its registry entry's ``tracks_yaw``): the error would mean nothing.
+
+    Parameters
+    ----------
+    path : str
+        A family name (:data:`experiments.paths.CAMPAIGN_FAMILIES`) or a trajectory file (never
+        refused).
+    controller : str
+        Registry name.
+
+    Raises
+    ------
+    InvalidInput
+        Naming the controller.
+    """
+    from experiments import registry
+    from experiments.paths import CAMPAIGN_FAMILIES as FAMILIES
+
+    fam = FAMILIES.get(path)
+    if fam is not None and fam.error == "yaw" and not registry.controller(controller).tracks_yaw:
+        raise InvalidInput(f"controller {controller}: it leaves the yaw angle free, so the "
+                           f"{path} family's yaw error would mean nothing; choose another "
+                           "family or a controller that tracks yaw (cascaded)")

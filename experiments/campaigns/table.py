@@ -25,21 +25,29 @@ from pathlib import Path
 
 import pandas as pd
 
-from experiments.campaigns.flight import CRASH_METRICS, METRICS
 from experiments.campaigns.spec import CampaignSpec
+from experiments.pipeline.summary import FlightSummary
 from microflight import MicroflightError
 
 #: Folder of the part files under a campaign's output directory.
 TABLE = "flights"
 #: Where unreadable part files are moved (a dot-name: pyarrow and pandas skip it).
 CORRUPT = ".corrupt"
-_INT = ("flight", "point", "sample", "seed")
-_STR = ("robot", "controller", "path", "sensing", "disturbances", "crash_reason", "error",
-        "worker")
+#: The spec columns of every row (:meth:`experiments.pipeline.FlightSpec.columns`) before the
+#: grid values and the factors: name -> pyarrow type name.
+SPEC_COLUMNS = (("flight", "int64"), ("point", "int64"), ("sample", "int64"),
+                ("robot", "string"), ("controller", "string"), ("path", "string"),
+                ("level", "float64"), ("sensing", "string"), ("disturbances", "string"),
+                ("seed", "int64"))
+#: pyarrow type of each annotation of a :class:`~experiments.pipeline.FlightSummary` field.
+FIELD_TYPES = {"float": "float64", "bool": "bool_", "str | None": "string"}
 
 
 def schema(spec: CampaignSpec):
-    """The pyarrow schema of a campaign's rows (the same for every part file).
+    """The pyarrow schema of a campaign's rows (the same for every part file): the spec
+    columns (:data:`SPEC_COLUMNS`, the grid values, ``<name>_factor`` of each varied name), then
+    one column per field of :class:`~experiments.pipeline.FlightSummary` after ``spec``, typed by
+    its annotation (:data:`FIELD_TYPES`).
 
     Parameters
     ----------
@@ -51,18 +59,15 @@ def schema(spec: CampaignSpec):
     pyarrow.Schema
         Column names and types.
     """
+    import dataclasses
+
     import pyarrow as pa
 
-    cols = [("flight", pa.int64()), ("point", pa.int64()), ("sample", pa.int64()),
-            ("robot", pa.string()), ("controller", pa.string()), ("path", pa.string()),
-            ("level", pa.float64()), ("sensing", pa.string()), ("disturbances", pa.string()),
-            ("seed", pa.int64())]
+    cols = [(k, getattr(pa, t)()) for k, t in SPEC_COLUMNS]
     cols += [(k, pa.float64()) for k, _ in spec.grid]
     cols += [(f"{k}_factor", pa.float64()) for k, _ in spec.vary]
-    cols += [(k, pa.float64()) for k in METRICS + CRASH_METRICS]
-    cols += [("crashed", pa.bool_()), ("crash_reason", pa.string()), ("error", pa.string()),
-             ("flight_time", pa.float64()), ("wall_time", pa.float64()),
-             ("worker", pa.string())]
+    cols += [(f.name, getattr(pa, FIELD_TYPES[f.type])())
+             for f in dataclasses.fields(FlightSummary)[1:]]
     return pa.schema(cols)
 
 

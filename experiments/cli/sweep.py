@@ -6,7 +6,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
-import math
 import sys
 import time
 import warnings
@@ -14,11 +13,11 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments import registry
 from experiments.cli import UserError, check_output, positive_int
 from experiments.cli.flight_options import add_flight_options, flight_conditions
 from experiments.paths import CAMPAIGN_FAMILIES as FAMILIES
 from experiments.registry import DEFAULT_CONTROLLER, DEFAULT_ROBOT, controller_names, robot_names
+from microflight import InvalidInput
 
 HELP = ("campaign: fly one path over a parameter grid, seeds and perturbed robot parameters, "
         "on local cores or a Dask cluster, every flight a row on disk")
@@ -130,33 +129,6 @@ def parse_grid(items: list[str]) -> dict[str, list[float]]:
     return out
 
 
-def _point_table(frame, grid: list[str], error: str, scale: float, unit: str) -> str:
-    """Crash rate, RMS-error percentiles and counted crash reasons per grid point; grid values
-    in display units (:func:`experiments.campaigns.spec.display_unit`)."""
-    from experiments.campaigns.spec import display_unit
-    from experiments.sweep import counted_reasons
-
-    units = [display_unit(g) for g in grid]
-    heads = [f"{g} ({u})" if u else g for g, (u, _) in zip(grid, units, strict=True)]
-    width = [max(10, len(h)) for h in heads]
-    lines = ["  " + "  ".join(f"{h:>{w}s}" for h, w in zip(heads, width, strict=True))
-             + f"  {'flights':>7s}  {'crash %':>7s}  {'p50 ' + unit:>9s}  {'p90 ' + unit:>9s}"
-             + "  crash reasons"]
-    for _, part in frame.groupby("point", sort=True):
-        failed = part["crashed"] | part["error"].notna()
-        e = part.loc[~failed, error].to_numpy(float)
-        e = e[np.isfinite(e)] * scale
-        p50, p90 = (np.percentile(e, q) if e.size else math.nan for q in (50, 90))
-        why = [r if isinstance(r, str) else x for r, x in
-               zip(part.loc[failed, "crash_reason"], part.loc[failed, "error"], strict=True)]
-        reasons = ", ".join(f"{r} × {n}" for r, n in counted_reasons(why))
-        lines.append("  " + "  ".join(f"{part[g].iloc[0] * f:{w}.6g}" for g, (_, f), w
-                                      in zip(grid, units, width, strict=True))
-                     + f"  {len(part):7d}  {100 * failed.mean():7.1f}  {p50:9.3f}  {p90:9.3f}"
-                     + (f"  {reasons}" if reasons else ""))
-    return "\n".join(lines)
-
-
 @contextlib.contextmanager
 def _one_line_warnings():
     """Show the campaign's own warnings (an unreadable part moved aside, another toolkit
@@ -199,7 +171,8 @@ def run(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace) -> int:
     """:func:`run` (its warnings one line each)."""
     from experiments.campaigns import CampaignInterrupted, campaign
-    from experiments.sweep import SweepResult, summaries_of
+    from experiments.campaigns.spec import check_yaw_family
+    from experiments.sweep import SweepResult
 
     if args.resume and args.out is None:
         raise UserError("--resume needs --out DIR (the campaign to finish)")
@@ -207,11 +180,11 @@ def _run(args: argparse.Namespace) -> int:
     check_output(args.out, "--out", folder=True)
     if args.out is not None:  # where the rows go (it may be read-only in a writable --out)
         check_output(args.out / "flights", "--out", folder=True)
-    if (args.trajectory is None and FAMILIES[args.family].error == "yaw"
-            and not registry.controller(args.controller).tracks_yaw):
-        raise UserError(f"--controller {args.controller}: it leaves the yaw angle free, so the "
-                        f"{args.family} family's yaw error would mean nothing; choose another "
-                        "family or --controller cascaded")
+    if args.trajectory is None:
+        try:  # the library's rule, refused before anything starts, named by its option
+            check_yaw_family(args.family, args.controller)
+        except InvalidInput as exc:
+            raise UserError(f"--{exc}") from None
     if args.trajectory is not None and not args.trajectory.is_file():
         raise UserError(f"--trajectory: no such file {str(args.trajectory)!r}")
     path = str(args.trajectory) if args.trajectory is not None else args.family
@@ -231,16 +204,11 @@ def _run(args: argparse.Namespace) -> int:
         print(f"microflight sweep: interrupted: {stop.saved} of {stop.total} flights saved"
               f"{where}", file=sys.stderr)
         return 130
-    family = args.family if args.trajectory is None else "waypoints"
-    level = float(frame["level"].iloc[0]) if math.isfinite(frame["level"].iloc[0]) else math.nan
-    result = SweepResult(summaries_of(frame), args.robot, args.controller, family, level, vary,
-                         time.perf_counter() - start, frame,
-                         None if args.trajectory is None else str(args.trajectory))
+    result = SweepResult.of_campaign(frame, time.perf_counter() - start,
+                                     None if args.trajectory is None else str(args.trajectory))
     print(result.table())
     if grid:
-        yaw = FAMILIES[family].error == "yaw"
-        print(_point_table(frame, list(grid), "rms_yaw" if yaw else "rms_position",
-                           180 / math.pi if yaw else 100.0, "deg" if yaw else "cm"))
+        print(result.point_table())
     errors = frame["error"].dropna()
     if len(errors):
         print(f"  {len(errors)} flights raised, e.g.: {errors.iloc[0]}")

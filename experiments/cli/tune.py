@@ -88,7 +88,7 @@ def _options(items: list[str]) -> dict:
 
 
 def _paths(args: argparse.Namespace) -> tuple[list, list]:
-    from experiments.campaigns.flight import flight_path_of
+    from experiments.pipeline.path import flight_path_of
 
     if args.family is None and not args.trajectory:
         raise UserError("give a training --family (with --levels) or --trajectory FILE")

@@ -38,8 +38,8 @@ def resolve_paths(paths: Any, what: str, tracks_yaw: bool) -> tuple[Path, ...]:
     -------
     tuple of experiments.paths.Path
     """
-    from experiments.campaigns.flight import SampledReference
     from experiments.paths import FAMILIES
+    from experiments.pipeline.path import SampledReference
 
     if isinstance(paths, Path | str) or (isinstance(paths, tuple) and len(paths) == 2
                                          and isinstance(paths[0], str)):
