@@ -121,3 +121,27 @@ def test_cli_stability_bad_gains(capsys, tmp_path):
     bad.write_text(json.dumps({"nonsense": 1}))
     assert main(["stability", "--robot", "bee++", "--gains", str(bad)]) == 2
     assert "--gains" in capsys.readouterr().err
+
+
+def test_report_prints_itself_as_the_cli_does(capsys):
+    """``StabilityReport.summary()``/``table()`` are the text ``microflight stability`` prints
+    (a notebook gets the terminal's text), and they carry the report's own numbers."""
+    from controllers.stability.report import stability_report
+
+    robot = plant.bee_plus_plus()
+    rep = stability_report(robot, seed=0, n_samples=200, roa_per_angle=1, linear=False)
+    summary, table = rep.summary(), rep.table()
+    assert summary.startswith("== Bee++ (default gains) ==")
+    stable = sum(e.stable for e in rep.equilibria)
+    assert f"{stable} of {len(rep.equilibria)} equilibria stable" in summary
+    assert table.startswith("-- Bee++: details --") and "Equilibria of eq. 12" in table
+    assert f"{rep.region.fraction_converged[0]:9.2f}" in table
+    assert main(["stability", "--robot", "bee++", "--no-linear", "--samples", "200",
+                 "--roa-samples", "1", "--verbose"]) == 0
+    out = capsys.readouterr().out
+
+    def strip_timings(text: str) -> list[str]:  # wall-clock times differ from run to run
+        return [ln for ln in text.splitlines()
+                if "Timings:" not in ln and " s; --verbose" not in ln]
+
+    assert strip_timings(out) == strip_timings(f"{summary}\n{table}\n")

@@ -79,6 +79,38 @@ class StabilityReport:
     latency_limits: dict[str, LatencyLimit] = field(default_factory=dict)
     flights: dict[str, dict] = field(default_factory=dict)
 
+    def summary(self, source: str = "default gains") -> str:
+        """The answer first, as text: each loop's verdict and the margins that matter, the
+        latency limits, the attitude, Lyapunov, region-of-attraction and single-loop verdicts.
+
+        Parameters
+        ----------
+        source : str
+            Where the gains came from (shown in the heading).
+
+        Returns
+        -------
+        str
+            What ``microflight stability`` prints for this robot.
+        """
+        from controllers.stability.report_text import summary_text
+
+        return summary_text(self, source)
+
+    def table(self) -> str:
+        """Every table after the summary, as text: equilibria, Lyapunov checks, region of
+        attraction, the margins of every loop, the latency sweep, the single-loop check and the
+        timings (``microflight stability --verbose``).
+
+        Returns
+        -------
+        str
+            The tables.
+        """
+        from controllers.stability.report_text import details_table
+
+        return details_table(self)
+
     def to_dict(self) -> dict:
         """JSON-ready nested dictionaries (complex numbers as ``[re, im]``; infinities and
         NaN as ``None``; an unstable loop's ``margins`` is ``None``)."""
