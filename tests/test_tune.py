@@ -140,6 +140,9 @@ def test_tuned_gains_file_round_trips_through_the_gains_options(tmp_path):
          "--roa-samples", "0"],
         ["export", "--robot", "bee++", "--controller", "cascaded", "--name", "tuned", "--out",
          tmp_path / "c", "--gains", out],
+        ["compare", "--robots", "bee++", "--controllers", "cascaded", "--families", "waypoints",
+         "--levels", "waypoints=1.0", "--seeds", "1", "--workers", "1", "--no-figure",
+         "--gains", out],
     ]
     for argv in checks:
         proc = subprocess.run([*run, *map(str, argv)], capture_output=True, text=True,
