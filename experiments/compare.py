@@ -27,6 +27,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from experiments import metrics as M
 from experiments import registry
 from experiments.batch import run_specs
 
@@ -46,16 +47,13 @@ from microflight import InvalidInput, MicroflightError
 DEFAULT_SEEDS = (0, 1, 2)
 
 
-def _latency_perturbation(robot_name: str, latency: float | None) -> tuple:
-    """``FlightSpec.perturbation`` that sets the sensing latency to ``latency`` (s)."""
+def _latency_parameters(latency: float | None) -> tuple:
+    """``FlightSpec.parameters`` that set the sensing latency to ``latency`` (s)."""
     if latency is None:
         return ()
     if not (math.isfinite(latency) and latency >= 0):
         raise InvalidInput(f"latency: must be finite and >= 0 s, got {latency}")
-    nominal = make_robot(robot_name).sensing.latency
-    if nominal <= 0:
-        raise InvalidInput(f"latency: robot {robot_name!r} has no nominal latency to scale")
-    return (("latency", latency / nominal),)
+    return (("latency", float(latency)),)
 
 
 def flyable_pairs(robots: Sequence[str], controllers: Sequence[str],
@@ -98,7 +96,7 @@ def flyable_pairs(robots: Sequence[str], controllers: Sequence[str],
 
     ok, skipped, baselines = [], [], {}
     for r in robots:
-        robot = apply_parameters(make_robot(r), perturbation=_latency_perturbation(r, latency))
+        robot = apply_parameters(make_robot(r), _latency_parameters(latency))
         for c in controllers:
             try:
                 ctrl = flight_controller(r, c, (gains or {}).get(c, ()))
@@ -118,7 +116,7 @@ def flyable_pairs(robots: Sequence[str], controllers: Sequence[str],
                                       f"t = {log.t[-1]:.2f} s ({log.crash_reason})"))
                 continue
             ok.append((r, c))
-            baselines[(r, c)] = (float(np.linalg.norm(log.rms_position_error(SETTLE))),
+            baselines[(r, c)] = (M.rms_position_norm(log, SETTLE),
                                  float(log.rms_yaw_error(SETTLE)))
     return ok, skipped, baselines
 
@@ -238,7 +236,7 @@ def compare(
                                   "free (Chirarattananon et al. 2014, Sec. III)"))
     specs = [
         FlightSpec(r, c, f.name, float(lv), s, conditions,
-                   perturbation=_latency_perturbation(r, latency), family=extra.get(f.name),
+                   parameters=_latency_parameters(latency), family=extra.get(f.name),
                    gains=frozen.get(c, ()), wind=wind)
         for r, c in pairs
         for f in fams

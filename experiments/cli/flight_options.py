@@ -147,10 +147,12 @@ def with_latency(robot, ms: float | None):
     plant.Robot
         The robot flown.
     """
+    from experiments.pipeline import apply_parameters  # not at import: the CLI starts lean
+
     lat = latency_seconds(ms)
     if lat is None:
         return robot
-    return dataclasses.replace(robot, sensing=dataclasses.replace(robot.sensing, latency=lat))
+    return apply_parameters(robot, (("latency", lat),))
 
 
 def wind_vector(text: str | None) -> tuple[float, float, float] | None:

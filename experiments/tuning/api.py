@@ -39,7 +39,7 @@ def resolve_paths(paths: Any, what: str, tracks_yaw: bool) -> tuple[Path, ...]:
     tuple of experiments.paths.Path
     """
     from experiments.paths import FAMILIES
-    from experiments.pipeline.path import SampledReference
+    from experiments.pipeline.path import flight_path_of
 
     if isinstance(paths, Path | str) or (isinstance(paths, tuple) and len(paths) == 2
                                          and isinstance(paths[0], str)):
@@ -69,9 +69,9 @@ def resolve_paths(paths: Any, what: str, tracks_yaw: bool) -> tuple[Path, ...]:
         except (TypeError, ValueError):
             raise InvalidInput(f"{what}: level of {name} must be a number, got "
                                f"{level!r}") from None
-        built = fam.build(level)
-        # every candidate flies the same time grid: sample the reference once
-        out.append(Path(SampledReference(built.reference), built.duration, built.t0, built.t1))
+        # the pipeline's path (built once per process; every candidate flies the same time
+        # grid, so its reference samples once)
+        out.append(flight_path_of(name, level))
     if not out and what == "paths":
         raise InvalidInput("paths: at least one training path is needed")
     return tuple(out)

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from experiments import metrics as M
 from experiments.conditions import FlightConditions
 from experiments.paths import Path
 from experiments.tuning.objective import FlightCost, TuneObjective
@@ -180,7 +181,7 @@ def fly_trial(setup: TuneSetup, gains: dict[str, list[float]], path: Path, seed:
     value = res.value + setup.objective.crash * (1.0 - flown / window)
     rms = math.nan
     if not log.crashed:
-        rms = float(np.linalg.norm(log.rms_position_error(path.t0, path.t1)))
+        rms = M.rms_position_norm(log, path.t0, path.t1)
     return FlightScore(cost=value, rms_position=rms, crashed=bool(log.crashed),
                        gradient=res.gradient if gradient else None)
 
