@@ -28,9 +28,11 @@ if TYPE_CHECKING:
 
 @dataclass
 class SweepResult:
-    """Result of :func:`sweep` (or of any campaign, :meth:`of_campaign`): every flight's
-    summary and the statistics over them (SI); :meth:`table` and :meth:`point_table` are the
-    text ``microflight sweep`` prints.
+    """Result of :func:`sweep` or of any campaign: every flight's summary and the
+    statistics over them (SI), and the text ``microflight sweep`` prints.
+
+    :meth:`of_campaign` builds it from a campaign's table; :meth:`table` (the statistics) and
+    :meth:`point_table` (one line per grid point) are the terminal's text.
 
     Attributes
     ----------

@@ -1,6 +1,8 @@
-"""One flight, one pipeline: every multi-flight tool (``compare``, ``sweep``, campaigns)
-describes a flight by a :class:`FlightSpec` and flies it with :func:`fly`, which returns a
-:class:`FlightSummary`::
+"""One flight, one pipeline: every multi-flight tool describes a flight by a frozen spec and
+flies it to a summary.
+
+``compare``, ``sweep`` and campaigns describe each flight by a :class:`FlightSpec` and fly it
+with :func:`fly`, which returns a :class:`FlightSummary`::
 
     spec = FlightSpec("bee++", "cascaded", "infinity", level=1.0, seed=3,
                       perturbation=(("mass", 1.05),))
