@@ -161,6 +161,7 @@ def res_json(res) -> dict:
     return dict(robot=res.robot, controller=res.controller, method=res.method, gains=res.gains,
                 start=res.start, train=scores(res.train), held_out=scores(res.held_out),
                 verdict=dataclasses.asdict(res.verdict), gate=res.gate, flights=res.flights,
+                reference=None if res.reference is None else dataclasses.asdict(res.reference),
                 seconds=res.seconds, rejected=res.rejected,
                 curve=[[f, v] for f, v in res.curve()])
 

@@ -3,6 +3,7 @@ paths."""
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -147,7 +148,9 @@ def tune(robot: str, controller: str, paths: Sequence[Any], *,
     bounds : mapping, optional
         ``{field: (low, high)}`` absolute bounds (default a tenth to ten times the start).
     gate : {"robust", "stable"}
-        Reject unstable and fragile candidates, or only unstable ones.
+        Reject unstable and fragile candidates, or only unstable ones.  When the designed
+        gains are fragile themselves, the robust gate rejects candidates more fragile than
+        the design (:mod:`experiments.tuning.gate`), a ``start`` of the user's included.
     conditions : FlightConditions, optional
         Sensing and disturbances (default realistic sensing, the lab arena).
     controller_options : mapping, optional
@@ -198,7 +201,11 @@ def tune(robot: str, controller: str, paths: Sequence[Any], *,
     start = space.gains(np.zeros(space.dim))
     robot_obj = setup.robot_object()
     start_verdict = stability_verdict(robot_obj, setup.with_gains(start))
-    if not start_verdict.passes(gate):
+    # the published design is the robust gate's reference when it is fragile itself (gate.py)
+    design = (start_verdict if not setup.start else
+              stability_verdict(robot_obj, dataclasses.replace(setup, start=()).with_gains({})))
+    reference = design if (design.stable and design.fragile and gate == "robust") else None
+    if not start_verdict.passes(gate, reference):
         raise InvalidInput(f"the starting gains fail the stability gate ({gate}): "
                            f"{start_verdict.describe()}; start from gains that pass it"
                            + (", or use gate='stable'" if start_verdict.stable else ""))
@@ -206,10 +213,11 @@ def tune(robot: str, controller: str, paths: Sequence[Any], *,
         if iterations is not None and (isinstance(iterations, bool) or not isinstance(
                 iterations, int) or iterations < 1):
             raise InvalidInput(f"iterations: must be a whole number >= 1, got {iterations!r}")
-        rec = run_gradient(setup, space, train, seeds, evaluations, gate, iterations)
+        rec = run_gradient(setup, space, train, seeds, evaluations, gate, iterations,
+                           reference=reference)
     else:
         rec = run_bayes(setup, space, train, seeds, evaluations, gate, workers=workers,
-                        scheduler=scheduler, seed=seed)
+                        scheduler=scheduler, seed=seed, reference=reference)
     z = rec.best_z if rec.best_z is not None else np.zeros(space.dim)
     tuned = space.gains(z)
     verdict = stability_verdict(robot_obj, setup.with_gains(tuned))
@@ -217,5 +225,5 @@ def tune(robot: str, controller: str, paths: Sequence[Any], *,
         robot=robot, controller=controller, method=method, gains=tuned, start=start,
         history=tuple(rec.points), train=_scores(setup, start, tuned, train, seeds),
         held_out=_scores(setup, start, tuned, test, seeds) if test else None,
-        verdict=verdict, gate=gate, flights=rec.flights,
+        verdict=verdict, gate=gate, reference=reference, flights=rec.flights,
         seconds=rec.points[-1].seconds if rec.points else 0.0)

@@ -13,8 +13,13 @@ plant, sensing with its latency, controller) before it flies.  It is
   destabilize it).
 
 Gate ``"robust"`` (the default) rejects both; gate ``"stable"`` rejects only the unstable and
-flags the fragile.  A rejected candidate is not flown: its flights would count against the
-budget for gains the result may never return.
+flags the fragile.  A published design that is itself fragile by these bounds (the RoboBee
+adaptive designs at the 12-ms mocap latency keep a 4-5 ms delay margin) is the robust gate's
+*reference*: its candidates may be no more fragile than the design (each margin at least the
+smaller of the bound and the design's own), so the gate never rejects what the paper flew and
+tuning cannot buy accuracy with robustness the design did not give up.  A rejected candidate
+is not flown: its flights would count against the budget for gains the result may never
+return.
 """
 
 from __future__ import annotations
@@ -65,9 +70,26 @@ class StabilityVerdict:
     latency: float
     marginal: bool = False
 
-    def passes(self, gate: str) -> bool:
-        """Whether the candidate passes ``gate`` (``"robust"`` or ``"stable"``)."""
-        return self.stable and (gate == "stable" or not self.fragile)
+    def passes(self, gate: str, reference: StabilityVerdict | None = None) -> bool:
+        """Whether the candidate passes ``gate`` (``"robust"`` or ``"stable"``).
+
+        Parameters
+        ----------
+        gate : {"robust", "stable"}
+            The gate.
+        reference : StabilityVerdict, optional
+            A fragile design's verdict that the robust gate's bounds relax to (module
+            docstring); ignored when it is not fragile.
+        """
+        if not self.stable:
+            return False
+        if gate == "stable" or not self.fragile:
+            return True
+        if reference is None or not reference.fragile:
+            return False
+        return (self.phase_margin >= min(MIN_PHASE_MARGIN, reference.phase_margin)
+                and self.delay_margin >= min(MIN_DELAY_FRACTION * self.latency,
+                                             reference.delay_margin))
 
     def describe(self) -> str:
         """One line: the verdict and the margins behind it."""

@@ -90,9 +90,11 @@ class _Recorder:
 
 def run_gradient(setup: TuneSetup, space: GainSpace, paths: Sequence[Path],
                  seeds: Sequence[int], evaluations: int, gate: str,
-                 iterations: int | None = None) -> _Recorder:
+                 iterations: int | None = None, *,
+                 reference: StabilityVerdict | None = None) -> _Recorder:
     """L-BFGS-B with exact gradients (module docstring); at most ``evaluations`` flown
-    candidates and ``iterations`` iterations (default as many as evaluations)."""
+    candidates and ``iterations`` iterations (default as many as evaluations); ``reference``
+    as for :meth:`StabilityVerdict.passes`."""
     from scipy.optimize import minimize
 
     rec = _Recorder()
@@ -110,7 +112,7 @@ def run_gradient(setup: TuneSetup, space: GainSpace, paths: Sequence[Path],
             return seen[key]
         gains = space.gains(z)
         verdict = stability_verdict(robot, setup.with_gains(gains))
-        if not verdict.passes(gate):
+        if not verdict.passes(gate, reference):
             rec.add(z, verdict, False, None)
             seen[key] = (penalty[0], np.zeros_like(z))
             return seen[key]
@@ -137,18 +139,19 @@ def run_gradient(setup: TuneSetup, space: GainSpace, paths: Sequence[Path],
 
 def _bayes_task(item: tuple) -> tuple[StabilityVerdict, Evaluation | None]:
     """A Dask task: gate, then fly one trial on every path and seed."""
-    setup, gains, paths, seeds, gate = item
+    setup, gains, paths, seeds, gate, reference = item
     verdict = stability_verdict(setup.robot_object(), setup.with_gains(gains))
-    if not verdict.passes(gate):
+    if not verdict.passes(gate, reference):
         return verdict, None
     return verdict, fly_candidate(setup, gains, paths, seeds)
 
 
 def run_bayes(setup: TuneSetup, space: GainSpace, paths: Sequence[Path], seeds: Sequence[int],
               evaluations: int, gate: str, *, workers: int | None = None,
-              scheduler: str | None = None, seed: int = 0) -> _Recorder:
+              scheduler: str | None = None, seed: int = 0,
+              reference: StabilityVerdict | None = None) -> _Recorder:
     """Optuna TPE with trials flown on the Dask engine (module docstring); at most
-    ``evaluations`` flown trials."""
+    ``evaluations`` flown trials; ``reference`` as for :meth:`StabilityVerdict.passes`."""
     import logging
 
     import optuna
@@ -188,7 +191,8 @@ def run_bayes(setup: TuneSetup, space: GainSpace, paths: Sequence[Path], seeds: 
     def loop(run) -> None:
         while flown() < evaluations:
             trials, zs = ask_batch(min(batch, evaluations - flown()))
-            items = [(setup, space.gains(z), tuple(paths), tuple(seeds), gate) for z in zs]
+            items = [(setup, space.gains(z), tuple(paths), tuple(seeds), gate, reference)
+                     for z in zs]
             results = run(items)
             for trial, z, (verdict, ev) in zip(trials, zs, results, strict=True):
                 tell(trial, z, verdict, ev)

@@ -67,6 +67,9 @@ class TuneResult:
         The tuned gains' stability verdict.
     gate : str
         The gate in force (``"robust"`` or ``"stable"``).
+    reference : StabilityVerdict or None
+        The fragile design whose margins the robust gate relaxed to (None: the gate's own
+        bounds held).
     flights : int
         Training flights the tuner flew (the budget spent).
     seconds : float
@@ -85,6 +88,7 @@ class TuneResult:
     gate: str
     flights: int
     seconds: float
+    reference: StabilityVerdict | None = None
 
     @property
     def rejected(self) -> int:
@@ -119,7 +123,11 @@ class TuneResult:
 
         lines = [f"# tune {self.robot} / {self.controller}: method {self.method}, "
                  f"{self.flights} training flights, {self.seconds:.1f} s, "
-                 f"{self.rejected} candidate(s) rejected by the stability gate ({self.gate})",
+                 f"{self.rejected} candidate(s) rejected by the stability gate ({self.gate}"
+                 + (", no more fragile than the design: "
+                    f"phase margin {self.reference.phase_margin:.1f} deg, delay margin "
+                    f"{1e3 * self.reference.delay_margin:.1f} ms)"
+                    if self.reference is not None else ")"),
                  "| paths | objective (start -> tuned) | RMS position error cm "
                  "(start -> tuned) | crashed | improvement |",
                  "| --- | --- | --- | --- | --- |"]
