@@ -530,13 +530,13 @@ def test_also_fly_log_wind_and_gains(tmp_path):
 
 
 def test_also_compare_latency_replaces_the_robots_latency():
-    from experiments.compare import _latency_perturbation
+    from experiments.compare import _latency_parameters
     from experiments.pipeline import apply_parameters
     from experiments.registry import make_robot
 
-    pert = _latency_perturbation("robobee", 0.03)
-    assert apply_parameters(make_robot("robobee"), perturbation=pert).sensing.latency == \
-        pytest.approx(0.03)
+    # a set value, not a factor on the nominal latency: the very number asked for
+    changed = apply_parameters(make_robot("robobee"), _latency_parameters(0.03))
+    assert changed.sensing.latency == 0.03
     assert make_robot("robobee").sensing.latency != pytest.approx(0.03)
     assert "--latency MS" in cli("compare", "--help").stdout
 
