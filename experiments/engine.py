@@ -187,8 +187,11 @@ def client_for(workers: int, scheduler: str | None):
     cluster = None
     try:
         with _workers_ignore_ctrl_c():
+            # no dashboard; the scheduler's HTTP routes (health) on a free port, not on 8787,
+            # where another cluster's dashboard would make it warn on the user's terminal
             cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1,
                                                processes=True, dashboard_address=None,
+                                               scheduler_kwargs={"dashboard_address": ":0"},
                                                silence_logs=logging.CRITICAL, host="127.0.0.1")
         client = distributed.Client(cluster)
         try:

@@ -335,3 +335,23 @@ def test_workers_tune_the_allocator_and_the_calling_process_is_left_alone(cluste
                          "print(tune_allocator())"], env=_env(), capture_output=True, text=True,
                         timeout=120)
     assert ok.stdout.strip() == "True", ok.stderr
+
+
+def test_a_local_cluster_beside_another_dashboard_warns_nothing(recwarn):
+    """With port 8787 taken (another Dask cluster's dashboard, a shared machine), starting the
+    local workers printed distributed's 'Port 8787 is already in use' UserWarning on the user's
+    terminal (and broke ``reproduce``'s one-line Ctrl-C); the scheduler now takes a free port."""
+    from experiments.engine import run_tasks
+
+    taken = socket.socket()
+    try:
+        taken.bind(("127.0.0.1", 8787))
+        taken.listen()
+    except OSError:
+        pass  # already taken by someone else: the same situation
+    try:
+        results = sorted((i, r) for i, r, e in run_tasks(abs, [-1, -2], workers=2))
+    finally:
+        taken.close()
+    assert results == [(0, 1), (1, 2)]
+    assert not [w for w in recwarn if "already in use" in str(w.message)]
