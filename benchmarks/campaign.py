@@ -5,11 +5,11 @@
 
 Prints, for 20-s Bee++ flights with realistic sensing and perturbed mass and inertia:
 
-1. per-flight wall time inside a campaign (in-process, ``workers=1``; both the flight's own row
-   time and the campaign's wall time per flight) / one built ``plant.simulate`` flight (target
-   <= 1.2);
+1. per-flight wall time inside a campaign (in-process, ``workers=1``: the median row's own
+   time, target <= 1.15, and the campaign's wall time per flight, target <= 1.2) / one built
+   ``plant.simulate`` flight;
 2. flights per second on 2 local worker processes / on 1 (both warm LocalClusters; target
-   >= 1.7);
+   >= 1.8: needs two idle cores);
 3. the number of C compilations of a gain grid of ``--grid-points`` points (target: 1), with a
    fresh compiled-function cache, for the Bee++ cascaded and the RoboBee adaptive controller;
 4. the wall time of ``--flights`` flights on 2 local workers, cluster start-up included (goal
@@ -82,6 +82,7 @@ def throughput(workers: int, n: int, duration: float) -> float:
     silence_dask()
     with distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                   dashboard_address=None, host="127.0.0.1",
+                                  scheduler_kwargs={"dashboard_address": ":0"},
                                   silence_logs=40) as cluster:
         address = cluster.scheduler_address
         with distributed.Client(address) as client:  # every worker builds its flight first
@@ -143,13 +144,13 @@ def main(argv=None) -> int:
     row = float(frame["wall_time"].min())
     print(f"1. one built flight {single:.3f} s (fastest of several); inside a campaign "
           f"(in-process, {n} flights): fastest row {row:.3f} s = {row / single:.2f}x, "
-          f"median row {frame['wall_time'].median() / single:.2f}x, campaign wall/flight "
-          f"{wall1 / n:.3f} s = {wall1 / n / single:.2f}x  (target <= 1.2)")
+          f"median row {frame['wall_time'].median() / single:.2f}x (target <= 1.15), campaign "
+          f"wall/flight {wall1 / n:.3f} s = {wall1 / n / single:.2f}x  (target <= 1.2)")
 
     f1 = throughput(1, n, d)
     f2 = throughput(2, n, d)
     print(f"2. flights/s: 1 worker {f1:.2f}, 2 workers {f2:.2f}: {f2 / f1:.2f}x  "
-          f"(target >= 1.7)")
+          f"(target >= 1.8)")
 
     for robot, controller, fields in GRIDS:
         compiles, flights, gwall = gain_grid_compiles(args.grid_points, args.grid_duration,
