@@ -7,7 +7,8 @@ Prints, for 20-s Bee++ flights with realistic sensing and perturbed mass and ine
 
 1. per-flight wall time inside a campaign (in-process, ``workers=1``: the median row's own
    time, target <= 1.15, and the campaign's wall time per flight, target <= 1.2) / one built
-   ``plant.simulate`` flight;
+   ``plant.simulate`` flight; then (1b) the same ratios in this process's CPU time, which other
+   load on a shared machine hardly changes;
 2. flights per second on 2 local worker processes / on 1 (both warm LocalClusters; target
    >= 1.8: needs two idle cores);
 3. the number of C compilations of a gain grid of ``--grid-points`` points (target: 1), with a
@@ -31,9 +32,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 VARY = {"mass": 0.1, "inertia": 0.1}
 
 
-def single_flight_time(duration: float, repeats: int) -> float:
-    """Fastest wall time (s) of one warm built flight of the nominal Bee++ with lab
-    disturbances (the minimum: robust to other load on a shared machine)."""
+def single_flight_time(duration: float, repeats: int,
+                       clock=time.perf_counter) -> float:
+    """Fastest time (s; wall, or ``clock``'s) of one warm built flight of the nominal Bee++
+    with lab disturbances (the minimum: robust to other load on a shared machine)."""
     import numpy as np
 
     import plant
@@ -47,10 +49,30 @@ def single_flight_time(duration: float, repeats: int) -> float:
     plant.simulate(robot, ctrl, path.reference, duration, seed=0, disturbances=dist)
     times = []
     for s in range(repeats):
-        t = time.perf_counter()
+        t = clock()
         plant.simulate(robot, ctrl, path.reference, duration, seed=s + 1, disturbances=dist)
-        times.append(time.perf_counter() - t)
+        times.append(clock() - t)
     return float(np.min(times))
+
+
+def row_cpu_times(n: int, duration: float) -> tuple[list[float], float]:
+    """CPU time (s, this process) of each of ``n`` campaign flights flown one by one with
+    :func:`experiments.pipeline.fly` (what a campaign runs for a row), and of the whole
+    in-process campaign of the same flights: unlike wall times, hardly changed by other
+    processes on a shared machine."""
+    from experiments.campaigns.spec import make_spec
+    from experiments.pipeline import fly
+
+    specs = make_spec(robot="bee++", controller="cascaded", path="infinity", level=None,
+                      duration=duration, grid=None, vary=VARY, samples=n, seed=1).flights()
+    rows = []
+    for spec in specs:
+        t = time.process_time()
+        fly(spec)
+        rows.append(time.process_time() - t)
+    t = time.process_time()
+    timed_campaign(n, duration, 1, workers=1)
+    return rows, time.process_time() - t
 
 
 def timed_campaign(n: int, duration: float, seed: int, **kw) -> tuple[float, object]:
@@ -146,6 +168,15 @@ def main(argv=None) -> int:
           f"(in-process, {n} flights): fastest row {row:.3f} s = {row / single:.2f}x, "
           f"median row {frame['wall_time'].median() / single:.2f}x (target <= 1.15), campaign "
           f"wall/flight {wall1 / n:.3f} s = {wall1 / n / single:.2f}x  (target <= 1.2)")
+
+    import numpy as np
+
+    cpu_single = single_flight_time(d, max(3, min(n, 10)), clock=time.process_time)
+    cpu_rows, cpu_campaign = row_cpu_times(n, d)
+    print(f"1b. the same in CPU time of this process (other load hardly counts): one flight "
+          f"{cpu_single:.3f} s; median row {np.median(cpu_rows) / cpu_single:.2f}x "
+          f"(target <= 1.15), campaign CPU/flight {cpu_campaign / n / cpu_single:.2f}x "
+          f"(target <= 1.2)")
 
     f1 = throughput(1, n, d)
     f2 = throughput(2, n, d)
