@@ -127,6 +127,7 @@ def test_bayes_tuning_runs_on_a_local_cluster():
 
 
 def test_tuned_gains_file_round_trips_through_the_gains_options(tmp_path):
+    # fly, stability, export, compare and sweep read the file tune --out writes
     out = tmp_path / "tuned.json"
     res = tune("bee++", "cascaded", [_offset_path(0.5)], parameters=["kp"], budget=2,
                seeds=(0,), conditions=QUIET)
@@ -142,6 +143,8 @@ def test_tuned_gains_file_round_trips_through_the_gains_options(tmp_path):
          tmp_path / "c", "--gains", out],
         ["compare", "--robots", "bee++", "--controllers", "cascaded", "--families", "waypoints",
          "--levels", "waypoints=1.0", "--seeds", "1", "--workers", "1", "--no-figure",
+         "--gains", out],
+        ["sweep", "--family", "hover", "--level", "0.6", "--samples", "1", "--workers", "1",
          "--gains", out],
     ]
     for argv in checks:

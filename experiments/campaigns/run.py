@@ -19,6 +19,7 @@ import uuid
 import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
 
@@ -246,6 +247,7 @@ def campaign(
     samples: int = 1,
     seed: int = 0,
     conditions: FlightConditions = FlightConditions(),
+    gains: Mapping[str, Any] | None = None,
     workers: int | None = None,
     scheduler: str | None = None,
     out: str | Path | None = None,
@@ -283,6 +285,10 @@ def campaign(
     conditions : FlightConditions
         Sensing and the robot's arena disturbances (``sensing=``/``disturbances=`` strings are
         accepted too).
+    gains : mapping, optional
+        Gain fields set on the controller before any ``gain.<field>`` factor (``{field:
+        value}`` in the field's own units, e.g. the object of a ``microflight tune --out``
+        file); default the designed gains.
     workers : int or None
         Local worker processes (``None``: the local cores; ``1``: in this process).
     scheduler : str, optional
@@ -323,7 +329,7 @@ def campaign(
     """
     spec = make_spec(robot=robot, controller=controller, path=path, level=level,
                      duration=duration, grid=grid, vary=vary, samples=samples, seed=seed,
-                     conditions=conditions)
+                     conditions=conditions, gains=gains)
     plans = spec.flights()
     out_dir = None if out is None else Path(out)
     done: set[int] = set()

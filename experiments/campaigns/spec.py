@@ -25,11 +25,12 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from experiments.conditions import FlightConditions
-from experiments.pipeline.spec import DISTURBANCE, FlightSpec, parameter_kind
+from experiments.pipeline.spec import DISTURBANCE, FlightSpec, frozen_gains, parameter_kind
 from microflight import InvalidInput
 
 #: Units parameters are shown in (tables, figures): name -> (unit, factor from SI).
@@ -83,6 +84,10 @@ class CampaignSpec:
         Base seed.
     sensing, disturbances : str
         The :class:`experiments.FlightConditions` fields.
+    gains : tuple of (name, value)
+        Gain fields of the controller set before any ``gain.<field>`` factor
+        (:func:`experiments.pipeline.frozen_gains`; a tuned gains file's object); empty: the
+        designed gains.
     """
 
     robot: str
@@ -96,6 +101,7 @@ class CampaignSpec:
     seed: int
     sensing: str
     disturbances: str
+    gains: tuple[tuple[str, Any], ...] = ()
 
     @property
     def conditions(self) -> FlightConditions:
@@ -107,6 +113,7 @@ class CampaignSpec:
         d = dataclasses.asdict(self)
         d["grid"] = {k: list(v) for k, v in self.grid}
         d["vary"] = dict(self.vary)
+        d["gains"] = {k: list(v) if isinstance(v, tuple) else v for k, v in self.gains}
         return d
 
     @classmethod
@@ -114,7 +121,8 @@ class CampaignSpec:
         """The spec whose :meth:`to_json` is ``record`` (``campaign.json``, or a frame's
         ``attrs["campaign"]``; other keys are ignored)."""
         names = [f.name for f in dataclasses.fields(cls)]
-        d = {k: record[k] for k in names}
+        d = {k: record[k] for k in names if k != "gains"}
+        d["gains"] = frozen_gains(record.get("gains"))
         d["grid"] = tuple((k, tuple(float(x) for x in v)) for k, v in record["grid"].items())
         d["vary"] = tuple((k, float(v)) for k, v in record["vary"].items())
         return cls(**d)
@@ -141,8 +149,8 @@ class CampaignSpec:
             for j, (seed, factors) in enumerate(draws):
                 out.append(FlightSpec(self.robot, self.controller, self.path, self.level, seed,
                                       conditions, self.duration, parameters=values,
-                                      perturbation=factors, index=g * self.samples + j,
-                                      point=g, sample=j))
+                                      perturbation=factors, gains=self.gains,
+                                      index=g * self.samples + j, point=g, sample=j))
         return out
 
 
@@ -198,7 +206,8 @@ def grid_values(name: str, values) -> tuple[float, ...]:
 def make_spec(*, robot: str, controller: str, path: str | Path, level: float | None,
               duration: float | None, grid: Mapping[str, Sequence[float]] | None,
               vary: Mapping[str, float] | None, samples: int, seed: int,
-              conditions: FlightConditions = FlightConditions()) -> CampaignSpec:
+              conditions: FlightConditions = FlightConditions(),
+              gains: Mapping[str, Any] | None = None) -> CampaignSpec:
     """A validated :class:`CampaignSpec` (errors name the argument).
 
     Parameters
@@ -221,6 +230,8 @@ def make_spec(*, robot: str, controller: str, path: str | Path, level: float | N
         Base seed (>= 0).
     conditions : FlightConditions
         Sensing and the robot's arena disturbances.
+    gains : mapping, optional
+        Gain fields set on the controller (``{field: value}``, a tuned gains file's object).
 
     Returns
     -------
@@ -260,7 +271,7 @@ def make_spec(*, robot: str, controller: str, path: str | Path, level: float | N
         vy.append((str(k), float(v)))
     spec = CampaignSpec(robot, controller, path, level, None if duration is None
                         else float(duration), g, tuple(vy), int(samples), int(seed),
-                        conditions.sensing, conditions.disturbances)
+                        conditions.sensing, conditions.disturbances, frozen_gains(gains))
     probe = dataclasses.replace(spec.flights()[0], parameters=tuple((k, v[0]) for k, v in g),
                                 perturbation=tuple((k, 1.0) for k, _ in vy))
     flight_setup(probe)

@@ -55,6 +55,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "latency/position_noise/attitude_noise in SI (s, m, rad), "
                         "disturbance and gain.<field> as factors (repeatable: the product)")
     p.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
+    p.add_argument("--gains", type=Path, default=None, metavar="FILE",
+                   help="JSON object of gain fields set on the controller (a `microflight "
+                        "tune --out` file; the section whose keys are all its gain fields, as "
+                        "for compare --gains); gain.<field> grid factors apply on top")
     add_flight_options(p, workers="local worker processes (default: all local cores; 1: in this "
                                   "process)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
@@ -172,6 +176,7 @@ def _run(args: argparse.Namespace) -> int:
     """:func:`run` (its warnings one line each)."""
     from experiments.campaigns import CampaignInterrupted, campaign
     from experiments.campaigns.spec import check_yaw_family
+    from experiments.cli.compare import gains_by_controller
     from experiments.sweep import SweepResult
 
     if args.resume and args.out is None:
@@ -190,11 +195,13 @@ def _run(args: argparse.Namespace) -> int:
     path = str(args.trajectory) if args.trajectory is not None else args.family
     grid = parse_grid(args.grid)
     vary = parse_vary(args.vary)
+    gains = (None if args.gains is None else
+             gains_by_controller(args.gains, [args.robot], [args.controller])[args.controller])
     start = time.perf_counter()
     try:
         frame = campaign(path, robot=args.robot, controller=args.controller, level=args.level,
                          duration=args.duration, grid=grid, vary=vary, samples=args.samples,
-                         seed=args.seed, conditions=flight_conditions(args),
+                         seed=args.seed, conditions=flight_conditions(args), gains=gains,
                          workers=args.workers,
                          scheduler=args.scheduler, out=args.out, resume=args.resume,
                          retries=args.retries, timeout=args.timeout)
