@@ -6,27 +6,33 @@ result, error)`` as each task completes:
 * ``workers=1`` (and no ``scheduler``): in the calling process, one item after the other, no
   cluster (debugging, tiny jobs);
 * otherwise a :class:`distributed.LocalCluster` of ``workers`` processes with one thread each
-  (``None``: every local core), started for the job and stopped after it;
-* ``scheduler="tcp://host:8786"``: an existing cluster (``dask scheduler`` and ``dask worker``
+  (``None``: every local core), started for the job and stopped after it, authenticated with a
+  throw-away TLS certificate (:mod:`experiments.cluster`);
+* ``scheduler="tls://host:8786"``: an existing cluster (``dask scheduler`` and ``dask worker``
   on any number of machines, or dask-jobqueue on SLURM/PBS); only the client is ours.
 
-Failures of the infrastructure never end a job: a worker that dies has its tasks rescheduled by
-Dask (``retries``), a task still lost after that comes back as an ``error`` (the exception), and a
-task that runs longer than ``timeout`` seconds on a worker is cancelled and comes back as a
+A task's own exception is a result (its ``error``); a failure of the infrastructure is not: a
+worker that dies has its tasks rescheduled by Dask (``retries``), and a task lost all the same --
+the scheduler gone, the task cancelled by the cluster, its workers dead after the retries
+(``KilledWorker``) -- gets no result: the other tasks finish, then the job raises
+:class:`microflight.ClusterLost` with the lost indices, so the caller can run them again.  A task
+that runs longer than ``timeout`` seconds on a worker is cancelled and comes back as a
 :class:`FlightTimeout` error (its worker is restarted where the cluster has a nanny, which both
-``LocalCluster`` and ``dask worker`` have).  The timeout needs a cluster: in-process tasks cannot
-be stopped.  ``KeyboardInterrupt`` cancels every pending task, stops the local cluster and is
-re-raised, so the caller keeps what it already received.
+``LocalCluster`` and ``dask worker`` have): the limit is the caller's, so its expiry is a result.
+The timeout needs a cluster: in-process tasks cannot be stopped.  ``KeyboardInterrupt`` cancels
+every pending task, stops the local cluster and is re-raised, so the caller keeps what it already
+received; the local workers ignore it.
 
 A worker tunes its C allocator before its first task (:func:`tune_allocator`: Dask's
 ``MALLOC_TRIM_THRESHOLD_`` made every flight array a fresh ``mmap``), never the calling
-process.
+process, and shares the memory guard's default limit with the other workers of its host
+(:func:`experiments.cluster.share_memory`).
 
 Progress is a tqdm bar on stderr, shown only when stderr is a terminal.  Dask's own
-logging is lowered to errors in this process, and silenced in the local workers (their shutdown
-races -- a heartbeat to a scheduler that has just closed -- logged tracebacks at the end of long
-campaigns; a flight's own failure comes back through its future, as a row): a library never
-talks on stdout.
+logging is lowered to critical errors in this process, and silenced in the local workers (their
+shutdown races -- a heartbeat to a scheduler that has just closed -- logged tracebacks at the end
+of long campaigns; a flight's own failure comes back through its future, as a row): a library
+never talks on stdout.
 """
 
 from __future__ import annotations
@@ -34,29 +40,22 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import functools
-import logging
 import os
-import signal
 import sys
-import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
-from microflight import FlightTimeout, InvalidInput, MicroflightError
+from experiments.cluster import client_for, share_memory, silence_dask
+from microflight import ClusterLost, FlightTimeout, InvalidInput
+
+__all__ = ["ClusterLost", "check_workers", "client_for", "run_tasks", "silence_dask",
+           "tune_allocator"]
 
 #: Seconds between two looks at the running tasks (completion, timeouts, Ctrl-C).
 POLL = 0.05
 #: Event topic on which a worker announces that it starts a task (for the per-task timeout).
 START_TOPIC = "microflight-task-start"
-
-
-
-
-def silence_dask() -> None:
-    """Lower Dask's loggers to errors (it logs cluster start-up and shutdown at INFO/WARNING)."""
-    for name in ("distributed", "dask", "bokeh", "tornado"):
-        logging.getLogger(name).setLevel(logging.ERROR)
 
 
 def check_workers(workers: int | None) -> int:
@@ -137,8 +136,9 @@ def tune_allocator() -> bool:
 
 
 def _announce_and_call(func: Callable, item: Any, index: int, announce: bool = True) -> Any:
-    """Worker side: tune the allocator (once per process), tell the client this task starts
-    when the job has a timeout, then run it."""
+    """Worker side: tune the allocator (once per process), share the memory guard's limit with
+    the host's other workers, tell the client this task starts when the job has a timeout, then
+    run it."""
     try:
         from distributed import get_worker
 
@@ -146,76 +146,10 @@ def _announce_and_call(func: Callable, item: Any, index: int, announce: bool = T
     except ValueError:  # not on a worker
         return func(item)
     tune_allocator()
+    share_memory(worker)
     if announce:
         worker.log_event(START_TOPIC, index)
     return func(item)
-
-
-@contextlib.contextmanager
-def client_for(workers: int, scheduler: str | None):
-    """A :class:`distributed.Client` of the scheduler at ``scheduler``, or of a new local
-    cluster of ``workers`` processes (one thread each), closed on exit.
-
-    Parameters
-    ----------
-    workers : int
-        Local worker processes (ignored with ``scheduler``).
-    scheduler : str or None
-        Address of an existing scheduler.
-
-    Yields
-    ------
-    distributed.Client
-        The client.
-    """
-    silence_dask()
-    import distributed
-
-    if scheduler is not None:
-        if not isinstance(scheduler, str) or "://" not in scheduler:
-            raise InvalidInput(f"scheduler: expected an address like tcp://host:8786, got "
-                                   f"{scheduler!r}")
-        try:
-            client = distributed.Client(scheduler, timeout="20s")
-        except (OSError, TimeoutError) as exc:
-            raise MicroflightError(f"scheduler: cannot reach {scheduler} ({exc})") from None
-        try:
-            yield client
-        finally:
-            client.close()
-        return
-    cluster = None
-    try:
-        with _workers_ignore_ctrl_c():
-            cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1,
-                                               processes=True, dashboard_address=None,
-                                               silence_logs=logging.CRITICAL, host="127.0.0.1")
-        client = distributed.Client(cluster)
-        try:
-            yield client
-        finally:
-            client.close()
-    finally:
-        if cluster is not None:
-            cluster.close()
-
-
-@contextlib.contextmanager
-def _workers_ignore_ctrl_c():
-    """Start processes with SIGINT blocked (the mask is inherited through fork and exec by the
-    nannies and worker processes): Ctrl-C in a terminal reaches the whole process group, and only
-    this process should act on it (cancel, keep the rows, stop the cluster) -- not every worker
-    with a traceback of its own.  Blocked rather than ignored, so that a Ctrl-C typed while the
-    cluster starts stays pending in this process and is raised as soon as the block ends
-    (ignoring it lost it, and the job ran on)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 def run_tasks(
@@ -243,7 +177,8 @@ def run_tasks(
         Local worker processes (``None``: the local cores); ``1`` (or a single item) runs in
         this process.  Ignored when ``scheduler`` or ``client`` is given.
     scheduler : str, optional
-        Address of an existing Dask scheduler, e.g. ``"tcp://127.0.0.1:8786"``.
+        Address of an existing Dask scheduler, e.g. ``"tls://host:8786"`` (certificates from
+        Dask's configuration, :mod:`experiments.cluster`).
     retries : int
         How often Dask reruns a task whose worker died.
     timeout : float, optional
@@ -254,6 +189,12 @@ def run_tasks(
         An existing client to use (not closed here).
     key_prefix : str
         Prefix of the Dask task keys (unique per job).
+
+    Raises
+    ------
+    microflight.ClusterLost
+        After the other tasks, when some were lost to the cluster (scheduler gone, cancelled,
+        ``KilledWorker``); its ``lost`` are their indices.
     """
     items = list(items)
     if timeout is not None and not (timeout > 0):
@@ -300,6 +241,7 @@ def _on_client(client, func, items, retries, timeout, label, key_prefix):
     index = {f.key: i for i, f in enumerate(futures)}
     pending = {f.key: f for f in futures}
     ac = distributed.as_completed(futures)
+    lost: dict[int, str] = {}
     try:
         with progress_bar(len(items), label) as bar:
             while pending:
@@ -316,11 +258,25 @@ def _on_client(client, func, items, retries, timeout, label, key_prefix):
                     i = index[fut.key]
                     bar.update(1)
                     if fut.status == "finished":
-                        yield i, fut.result(), None
+                        try:
+                            result = fut.result()
+                        except Exception as exc:  # it ran; its result is gone with the cluster
+                            lost[i] = lost_to_cluster(exc) or f"result lost ({exc!r:.60})"
+                            continue
+                        yield i, result, None
+                        continue
+                    error = _future_error(fut)
+                    reason = lost_to_cluster(error)
+                    if reason is None:
+                        yield i, None, error
                     else:
-                        yield i, None, _future_error(fut)
+                        lost[i] = reason
                 if timeout is not None:
                     yield from _expire(client, pending, index, starts, timeout, bar)
+            if lost:
+                reasons = sorted(set(lost.values()))
+                raise ClusterLost(f"{'; '.join(reasons)}: {len(lost)} of {len(items)} tasks "
+                                  "got no result", reasons[0], tuple(sorted(lost)))
     finally:
         if pending:
             client.cancel(list(pending.values()), force=True)
@@ -334,7 +290,44 @@ def _future_error(fut) -> BaseException:
         exc = fut.exception()
     except Exception as err:  # cancelled futures raise instead of returning
         exc = err
-    return exc if isinstance(exc, BaseException) else MicroflightError(f"task {fut.status}")
+    if isinstance(exc, BaseException):
+        return exc
+    import concurrent.futures
+
+    return concurrent.futures.CancelledError(f"task {fut.status}")
+
+
+def lost_to_cluster(error: BaseException) -> str | None:
+    """Why a task that ended with ``error`` was lost to the cluster, or None when ``error`` is
+    the task's own exception (a result).
+
+    Parameters
+    ----------
+    error : BaseException
+        What the task's future holds.
+
+    Returns
+    -------
+    str or None
+        ``"scheduler lost"``, ``"cancelled by the cluster (REASON)"``, ``"workers lost
+        (KilledWorker)"`` or ``"connection to the cluster lost"``; None for the task's own.
+    """
+    import asyncio
+    import concurrent.futures
+
+    from distributed.comm import CommClosedError
+    from distributed.scheduler import KilledWorker
+
+    if isinstance(error, (asyncio.CancelledError, concurrent.futures.CancelledError)):
+        reason = getattr(error, "reason", None)
+        if reason == "scheduler-connection-lost":
+            return "scheduler lost"
+        return f"cancelled by the cluster ({reason or 'no reason given'})"
+    if isinstance(error, KilledWorker):
+        return "workers lost (KilledWorker: the task's workers died after every retry)"
+    if isinstance(error, CommClosedError):
+        return "connection to the cluster lost"
+    return None
 
 
 def _expire(client, pending, index, starts, timeout, bar):

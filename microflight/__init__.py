@@ -10,6 +10,7 @@ from __future__ import annotations
 from importlib import metadata as _metadata
 
 from microflight.errors import (
+    ClusterLost,
     CompileError,
     FlightTimeout,
     InfeasibleError,
@@ -23,6 +24,7 @@ except _metadata.PackageNotFoundError:  # pragma: no cover - run from a source t
     __version__ = "0+unknown"
 
 __all__ = [
+    "ClusterLost",
     "CompileError",
     "FlightTimeout",
     "InfeasibleError",

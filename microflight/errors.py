@@ -9,7 +9,8 @@ never a failed compile or a timed-out flight.
 
 from __future__ import annotations
 
-__all__ = ["CompileError", "FlightTimeout", "InfeasibleError", "InvalidInput", "MicroflightError"]
+__all__ = ["ClusterLost", "CompileError", "FlightTimeout", "InfeasibleError", "InvalidInput",
+           "MicroflightError"]
 
 
 class MicroflightError(Exception):
@@ -32,3 +33,22 @@ class CompileError(MicroflightError, RuntimeError):
 
 class FlightTimeout(MicroflightError, TimeoutError):
     """A task ran longer than its job's per-task ``timeout`` and was cancelled."""
+
+
+class ClusterLost(MicroflightError):
+    """Tasks of a job were lost to its cluster, not to their own failure: the scheduler went
+    away, the cluster cancelled them, or their workers kept dying (Dask's ``KilledWorker``
+    after the retries).  The job stopped; every result it yielded before is sound, and the lost
+    tasks are to be run again (a campaign's ``--resume`` flies them).
+
+    Attributes
+    ----------
+    reason : str
+        What was lost, e.g. ``"scheduler lost"``.
+    lost : tuple of int
+        Indices of the tasks that got no result.
+    """
+
+    def __init__(self, message: str, reason: str = "", lost: tuple[int, ...] = ()) -> None:
+        super().__init__(message)
+        self.reason, self.lost = reason or message, tuple(lost)

@@ -56,7 +56,9 @@ class SimOptions:
         estimated before anything is allocated (``plant.flight_memory``) and a larger flight is
         refused with the estimate and the way out.  Default: ``$MICROFLIGHT_MEMORY_LIMIT``
         (bytes, or with a unit such as ``8G``), else :data:`MEMORY_FRACTION` of the memory
-        available now (``/proc/meminfo``, bounded by the process's ``RLIMIT_AS``).
+        available now (``/proc/meminfo``, bounded by the process's ``RLIMIT_AS``), divided
+        among the Dask workers of the host (``$MICROFLIGHT_MEMORY_SHARE``, which the engine
+        sets in its workers).
     """
 
     sensing: Any = "realistic"
@@ -140,9 +142,28 @@ def memory_limit(option: float | None = None) -> tuple[float, str]:
         from plant.cache import parse_size
 
         return float(parse_size(env)), "MICROFLIGHT_MEMORY_LIMIT"
-    return MEMORY_FRACTION * available_memory(), (f"{MEMORY_FRACTION:.0%} of the available "
-                                                  "memory; raise it with the memory_limit option "
-                                                  "or MICROFLIGHT_MEMORY_LIMIT")
+    share = memory_share()
+    shared = f", shared by {share} worker processes of this host" if share > 1 else ""
+    return MEMORY_FRACTION * available_memory() / share, (
+        f"{MEMORY_FRACTION:.0%} of the available memory{shared}; raise it with the "
+        "memory_limit option or MICROFLIGHT_MEMORY_LIMIT")
+
+
+def memory_share() -> int:
+    """How many processes of this host share the default memory limit:
+    ``$MICROFLIGHT_MEMORY_SHARE`` (a whole number >= 1, set by ``experiments``' engine in its
+    Dask workers: N workers starting long flights together would otherwise each take
+    :data:`MEMORY_FRACTION` of the same memory), else 1."""
+    env = os.environ.get("MICROFLIGHT_MEMORY_SHARE")
+    if not env:
+        return 1
+    try:
+        share = int(env)
+    except ValueError:
+        share = 0
+    if share < 1:
+        raise InvalidInput(f"MICROFLIGHT_MEMORY_SHARE: expected a whole number >= 1, got {env!r}")
+    return share
 
 
 def check_memory(need: float, what: str, ways: str, option: float | None = None) -> None:

@@ -15,7 +15,7 @@ from experiments.campaigns.spec import CampaignSpec, make_spec
 from experiments.campaigns.table import RowWriter, read_table, table_dir
 from experiments.conditions import FlightConditions, accepts_conditions
 from experiments.engine import run_tasks
-from microflight import InvalidInput
+from microflight import ClusterLost, InvalidInput
 
 #: The campaign's arguments, written next to its table (``--resume`` checks them).
 SPEC_FILE = "campaign.json"
@@ -143,6 +143,9 @@ def campaign(
     ------
     CampaignInterrupted
         On Ctrl-C, after cancelling the pending flights; the finished rows are in ``out``.
+    microflight.ClusterLost
+        When flights were lost to the cluster (scheduler gone, cancelled, ``KilledWorker``),
+        after the others finished: no row is written for them, so ``resume`` flies them.
     """
     spec = make_spec(robot=robot, controller=controller, path=path, level=level,
                      duration=duration, grid=grid, vary=vary, samples=samples, seed=seed,
@@ -168,6 +171,9 @@ def campaign(
             writer.close()
         saved = len(done) + len(rows)
         raise CampaignInterrupted(saved, len(plans), out_dir) from None
+    except ClusterLost as lost:  # lost flights are no rows: --resume flies them
+        flights = tuple(todo[i].index for i in lost.lost)
+        raise _campaign_lost(lost, flights, len(done) + len(rows), len(plans), out_dir) from None
     finally:
         if writer is not None:
             writer.close()
@@ -177,6 +183,16 @@ def campaign(
 
         campaign_figure(frame, out_dir / FIGURE_FILE)
     return frame
+
+
+def _campaign_lost(lost: ClusterLost, flights: tuple[int, ...], saved: int, total: int,
+                   out: Path | None) -> ClusterLost:
+    """The engine's :class:`ClusterLost` told as the campaign's: the rows saved and the way on
+    (``lost``: the lost flights' numbers)."""
+    where = ("; --resume to finish" if out is not None
+             else " (no --out: nothing saved); run it again")
+    return ClusterLost(f"{lost.reason}: {saved} of {total} flights saved{where}", lost.reason,
+                       flights)
 
 
 def _frame(rows: list[dict], spec: CampaignSpec, out_dir: Path | None) -> pd.DataFrame:

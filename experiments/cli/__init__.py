@@ -13,6 +13,7 @@ line on stderr with exit status 2, never a traceback.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
 import sys
@@ -102,6 +103,41 @@ def check_output(path: Path | None, option: str, *, folder: bool = False,
             reason = "a file stands where a folder is needed"
         raise UserError(f"{option}: cannot write {path}: {reason}") from None
     return path
+
+
+def add_cluster_options(p: argparse.ArgumentParser) -> None:
+    """``--scheduler`` and ``--security`` of the subcommands that run on the engine.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The subcommand's parser.
+    """
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run on an existing Dask cluster, e.g. tls://host:8786 with --security "
+                        "(a cluster runs code as you: use only one you trust; see README)")
+    p.add_argument("--security", type=Path, default=None, metavar="FILE",
+                   help="the TLS certificates of a tls:// --scheduler: a JSON/YAML file of "
+                        "ca-file, cert and key paths (default: Dask's distributed.comm.tls "
+                        "config)")
+
+
+@contextlib.contextmanager
+def _cluster_config(args: argparse.Namespace):
+    """Dask's TLS settings from ``--security FILE`` while the subcommand runs."""
+    path = getattr(args, "security", None)
+    if path is None:
+        yield
+        return
+    if getattr(args, "scheduler", None) is None:
+        raise UserError("--security: only for a --scheduler (the local cluster makes its own "
+                        "throw-away certificates)")
+    import dask
+
+    from experiments.cluster import read_security_file
+
+    with dask.config.set(read_security_file(path)):
+        yield
 
 
 class _OneLineParser(argparse.ArgumentParser):
@@ -196,7 +232,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 0
         cmd = f"microflight {args.command}"
         try:
-            return int(args._run(args) or 0)
+            with _cluster_config(args):
+                return int(args._run(args) or 0)
         except MicroflightError as exc:
             print(f"{cmd}: error: {exc}", file=sys.stderr)
             return 2

@@ -8,7 +8,7 @@ import sys
 import time
 from pathlib import Path
 
-from experiments.cli import UserError, check_output, positive_int
+from experiments.cli import UserError, add_cluster_options, check_output, positive_int
 from experiments.cli.flight_options import (
     COMPARE_GAINS_HELP,
     add_flight_options,
@@ -53,8 +53,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seeds", type=positive_int, default=3, help="seeds per level (default 3)")
     add_flight_options(p, quick="two levels per family and one seed (a preview)",
                        gains=COMPARE_GAINS_HELP, wind=True, latency=True)
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="run on an existing Dask cluster, e.g. tcp://host:8786")
+    add_cluster_options(p)
     p.add_argument("--out", type=Path, default=Path("out"),
                    help="folder for compare.png, compare.json, compare.txt (default out/)")
     p.add_argument("--no-figure", action="store_true", help="skip the figure")

@@ -8,7 +8,7 @@ import sys
 import time
 from pathlib import Path
 
-from experiments.cli import UserError, check_output
+from experiments.cli import UserError, add_cluster_options, check_output
 from experiments.cli.flight_options import add_flight_options, flight_conditions
 
 HELP = ("fly every experiment of Bena et al. 2022 and Chirarattananon et al. 2014 and print "
@@ -31,8 +31,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_flight_options(
         p, workers="worker processes sharing the scenarios (default: all local cores)",
         quick="shortened flights (a smoke test; numbers not comparable to the papers)")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="run on an existing Dask cluster, e.g. tcp://host:8786")
+    add_cluster_options(p)
     p.add_argument("--only", nargs="+", metavar="SCENARIO", default=None,
                    help="run only these scenarios: " + ", ".join(SCENARIOS))
     p.add_argument("--figures", type=Path, default=None, metavar="DIR",

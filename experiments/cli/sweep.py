@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from experiments import registry
-from experiments.cli import UserError, check_output, positive_int
+from experiments.cli import UserError, add_cluster_options, check_output, positive_int
 from experiments.cli.flight_options import add_flight_options, flight_conditions
 from experiments.paths import FAMILIES
 from experiments.registry import DEFAULT_CONTROLLER, DEFAULT_ROBOT, controller_names, robot_names
@@ -56,8 +56,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
     add_flight_options(p, workers="local worker processes (default: all local cores; 1: in this "
                                   "process)")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="run on an existing Dask cluster, e.g. tcp://host:8786 (see README)")
+    add_cluster_options(p)
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help="write every finished flight to DIR/flights (Parquet: "
                         "pandas.read_parquet('DIR/flights')), DIR/campaign.json and, with a "

@@ -1,0 +1,348 @@
+"""Who may use a campaign's cluster, and what a lost cluster or Ctrl-C does to a run.
+
+Real ``dask scheduler``/``dask worker`` processes and local clusters on 127.0.0.1 only, each
+bounded in time and stopped in a teardown: the local cluster refuses every client but its own
+(mutual TLS with a throw-away certificate) and serves no HTTP route on port 8787; a ``tls://``
+scheduler is reached with ``--security FILE``; a killed scheduler stops a sweep with one line and
+a non-zero exit, and ``--resume`` flies the lost flights; Ctrl-C on a local cluster is one line,
+exit 130; the workers of one host share the memory guard's limit.
+"""
+
+from __future__ import annotations
+
+import datetime
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+import urllib.error
+import urllib.request
+import warnings
+from pathlib import Path
+
+import pytest
+
+from experiments.campaigns import read_table
+from experiments.cluster import client_for
+from experiments.engine import run_tasks
+
+MICROFLIGHT = [sys.executable, "-c", "import sys; from experiments.cli import main; "
+               "sys.exit(main())"]
+#: Seconds any one cluster process or command of these tests may take.
+BOUND = 240
+
+
+def _env() -> dict:
+    env = dict(os.environ)
+    root = str(Path(__file__).resolve().parents[1])
+    env["PYTHONPATH"] = root + os.pathsep + env.get("PYTHONPATH", "")
+    return env
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(timeout=10)
+
+
+def _dask(*args: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", *args], env=_env(),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def _refused(address: str, **kwargs) -> bool:
+    """Whether a client at ``address`` (with ``kwargs``) is refused within a few seconds."""
+    import distributed
+
+    try:
+        client = distributed.Client(address, timeout="5s", **kwargs)
+    except (OSError, TimeoutError):
+        return True
+    client.close()
+    return False
+
+
+def _memory_of_worker(_item):
+    from plant._sim_options import memory_limit
+
+    return memory_limit(), os.environ.get("MICROFLIGHT_MEMORY_SHARE")
+
+
+@pytest.fixture(scope="module")
+def local_cluster():
+    """The engine's own local cluster of 2 workers, started while port 8787 is taken (as by a
+    first campaign, or anyone); yields ``(client, warnings while it started)``."""
+    with socket.socket() as taken:
+        try:
+            taken.bind(("127.0.0.1", 8787))
+            taken.listen()
+        except OSError:  # someone else holds it: the same situation
+            pass
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            with client_for(2, None) as client:
+                client.wait_for_workers(2, timeout=60)
+                yield client, [str(w.message) for w in caught]
+
+
+def test_the_local_cluster_accepts_no_other_client(local_cluster):
+    client, _ = local_cluster
+    address = client.scheduler.address
+    host = address.split("://")[1].rsplit(":", 1)[0]
+    assert address.startswith("tls://") and host == "127.0.0.1"
+    from distributed.security import Security
+
+    assert _refused(address.replace("tls://", "tcp://"))  # plain TCP: no run_on_scheduler
+    assert _refused(address, security=Security.temporary())  # TLS with another certificate
+    assert client.run_on_scheduler(lambda: 1) == 1  # ours works
+
+
+def test_the_local_cluster_serves_no_http_route_and_leaves_8787_alone(local_cluster):
+    client, caught = local_cluster
+    assert not [m for m in caught if "8787" in m], caught
+    port = client.cluster.scheduler.http_server.port
+    assert port != 8787
+    for route in ("/json/identity.json", "/info/main/workers.html", "/health"):
+        with pytest.raises(urllib.error.HTTPError) as err:
+            urllib.request.urlopen(f"http://127.0.0.1:{port}{route}", timeout=5)
+        assert err.value.code == 404
+
+
+def test_the_workers_of_a_host_share_the_memory_limit(local_cluster):
+    from plant._sim_options import memory_limit
+
+    client, _ = local_cluster
+    alone, _ = memory_limit()
+    results = list(run_tasks(_memory_of_worker, range(4), client=client))
+    assert len(results) == 4 and all(e is None for _, _, e in results)
+    for _, ((limit, source), share), _ in results:
+        assert share == "2" and "shared by 2 worker processes" in source
+        # half of what one process alone may take (available memory moves a little meanwhile)
+        assert 0.35 < limit / alone < 0.65
+
+
+def test_the_memory_share_divides_the_default_limit_only(monkeypatch):
+    from plant._sim_options import memory_limit
+
+    monkeypatch.delenv("MICROFLIGHT_MEMORY_LIMIT", raising=False)
+    monkeypatch.setenv("MICROFLIGHT_MEMORY_SHARE", "4")
+    quarter, source = memory_limit()
+    monkeypatch.delenv("MICROFLIGHT_MEMORY_SHARE")
+    whole, _ = memory_limit()
+    assert "shared by 4" in source and 0.15 < quarter / whole < 0.35
+    monkeypatch.setenv("MICROFLIGHT_MEMORY_SHARE", "4")
+    monkeypatch.setenv("MICROFLIGHT_MEMORY_LIMIT", "1G")
+    assert memory_limit()[0] == 1e9  # a limit the user set is the user's, per flight
+
+
+# -- a tls:// scheduler -------------------------------------------------------------------------
+
+def _certificates(folder: Path) -> dict[str, Path]:
+    """A self-signed CA certificate and its key (Dask's own temporary scheme: one certificate
+    for every role), written with the key readable by its owner only."""
+    from cryptography import x509
+    from cryptography.hazmat.primitives import hashes, serialization
+    from cryptography.hazmat.primitives.asymmetric import ec
+    from cryptography.x509.oid import NameOID
+
+    key = ec.generate_private_key(ec.SECP256R1())
+    name = x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, "microflight-test")])
+    now = datetime.datetime.now(datetime.UTC)
+    cert = (x509.CertificateBuilder().subject_name(name).issuer_name(name)
+            .public_key(key.public_key()).serial_number(x509.random_serial_number())
+            .not_valid_before(now - datetime.timedelta(minutes=5))
+            .not_valid_after(now + datetime.timedelta(hours=1))
+            .add_extension(x509.BasicConstraints(ca=True, path_length=None), critical=True)
+            .sign(key, hashes.SHA256()))
+    files = {"cert": folder / "cert.pem", "key": folder / "key.pem"}
+    files["cert"].write_bytes(cert.public_bytes(serialization.Encoding.PEM))
+    fd = os.open(files["key"], os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    with os.fdopen(fd, "wb") as fh:
+        fh.write(key.private_bytes(serialization.Encoding.PEM,
+                                   serialization.PrivateFormat.PKCS8,
+                                   serialization.NoEncryption()))
+    return files
+
+
+@pytest.fixture(scope="module")
+def tls_cluster(tmp_path_factory):
+    """A ``dask scheduler`` and a ``dask worker`` speaking TLS on 127.0.0.1 as the README sets
+    them up; yields ``(address, security file)``."""
+    folder = tmp_path_factory.mktemp("tls")
+    files = _certificates(folder)
+    tls = ["--tls-ca-file", str(files["cert"]), "--tls-cert", str(files["cert"]),
+           "--tls-key", str(files["key"])]
+    port = _free_port()
+    address = f"tls://127.0.0.1:{port}"
+    procs = [_dask("distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", str(port),
+                   "--protocol", "tls", "--no-dashboard", *tls)]
+    try:
+        procs.append(_dask("distributed.cli.dask_worker", address, "--host", "127.0.0.1",
+                           "--nthreads", "1", "--no-dashboard", *tls))
+        security = folder / "security.yaml"
+        security.write_text(f"ca-file: {files['cert'].name}\ncert: {files['cert'].name}\n"
+                            "key: key.pem\n")
+        import dask
+        import distributed
+
+        from experiments.cluster import read_security_file
+
+        with dask.config.set(read_security_file(security)), \
+                distributed.Client(address, timeout="60s") as client:
+            client.wait_for_workers(1, timeout=60)
+        yield address, security
+    finally:
+        for p in reversed(procs):
+            _stop(p)
+
+
+def test_sweep_runs_on_a_tls_scheduler_with_security_file(tls_cluster, tmp_path):
+    address, security = tls_cluster
+    from distributed.security import Security
+
+    assert _refused(address.replace("tls://", "tcp://"))
+    assert _refused(address, security=Security.temporary())  # mutual: a stranger's certificate
+    proc = subprocess.run([*MICROFLIGHT, "sweep", "--scheduler", address, "--security",
+                           str(security), "--samples", "2", "--duration", "0.3", "--out",
+                           str(tmp_path / "c")], env=_env(), capture_output=True, text=True,
+                          timeout=BOUND)
+    assert proc.returncode == 0, proc.stderr
+    assert sorted(read_table(tmp_path / "c")["flight"]) == [0, 1]
+
+
+def test_a_tls_scheduler_without_or_with_unsafe_certificates_is_one_line(tls_cluster, tmp_path,
+                                                                          capsys):
+    from experiments.cli import main
+
+    address, security = tls_cluster
+    base = ["sweep", "--scheduler", address, "--samples", "2", "--duration", "0.3"]
+    assert main(base) == 2
+    assert "no certificates are configured" in capsys.readouterr().err
+    folder = security.parent
+    loose = tmp_path / "loose.key"
+    loose.write_bytes((folder / "key.pem").read_bytes())
+    loose.chmod(0o644)
+    unsafe = tmp_path / "unsafe.yaml"
+    unsafe.write_text(f'{{"ca-file": "{folder / "cert.pem"}", "cert": "{folder / "cert.pem"}", '
+                      f'"key": "{loose}"}}')  # JSON
+    assert main([*base, "--security", str(unsafe)]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "chmod 600" in err, err
+
+
+# -- a lost scheduler ---------------------------------------------------------------------------
+
+def test_a_killed_scheduler_stops_the_sweep_and_resume_flies_the_lost_flights(tmp_path):
+    import distributed
+
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    scheduler = _dask("distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port",
+                      str(port), "--no-dashboard")
+    workers = []
+    out, n = tmp_path / "c", 24
+    cmd = [*MICROFLIGHT, "sweep", "--samples", str(n), "--duration", "1", "--vary",
+           "mass=0.1", "--out", str(out)]
+    try:
+        workers = [_dask("distributed.cli.dask_worker", address, "--host", "127.0.0.1",
+                         "--nthreads", "1", "--no-nanny", "--no-dashboard") for _ in range(2)]
+        with distributed.Client(address, timeout="60s") as c:
+            c.wait_for_workers(2, timeout=60)
+        sweep = subprocess.Popen([*cmd, "--scheduler", address], env=_env(),
+                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            with distributed.Client(address, timeout="60s") as c:
+                deadline = time.monotonic() + BOUND
+                while c.run_on_scheduler(lambda dask_scheduler: sum(
+                        ts.state == "memory" for k, ts in dask_scheduler.tasks.items()
+                        if str(k).startswith("flight-"))) < 3:
+                    assert sweep.poll() is None and time.monotonic() < deadline
+                    time.sleep(0.05)
+                scheduler.kill()
+            stdout, stderr = sweep.communicate(timeout=BOUND)
+        finally:
+            _stop(sweep)
+    finally:
+        for p in [*workers, scheduler]:
+            _stop(p)
+    lines = [ln for ln in stderr.splitlines() if ln.strip()]
+    assert sweep.returncode == 2, stderr
+    assert len(lines) == 1 and "scheduler lost:" in lines[0] and "--resume" in lines[0], stderr
+    saved = read_table(out)
+    assert 0 < len(saved) < n and saved["error"].isna().all()
+    assert f"{len(saved)} of {n} flights saved" in lines[0]
+    again = subprocess.run([*cmd, "--workers", "1", "--resume"], env=_env(),
+                           capture_output=True, text=True, timeout=BOUND)
+    assert again.returncode == 0, again.stderr
+    table = read_table(out)
+    assert sorted(table["flight"]) == list(range(n)) and table["error"].isna().all()
+
+
+# -- Ctrl-C -------------------------------------------------------------------------------------
+
+def _workers_up(pid: int, count: int) -> bool:
+    import psutil
+
+    try:
+        kids = psutil.Process(pid).children(recursive=True)
+    except psutil.NoSuchProcess:
+        return False
+    return sum("python" in (k.name() or "") for k in kids) >= count
+
+
+@pytest.mark.parametrize("args", [
+    ["sweep", "--workers", "2", "--samples", "200", "--duration", "1"],
+    ["compare", "--workers", "2", "--quick", "--robots", "bee++", "--controllers", "cascaded",
+     "--families", "infinity", "--no-figure"],
+], ids=["sweep", "compare"])
+def test_ctrl_c_on_the_local_cluster_is_one_line_and_exit_130(args, tmp_path):
+    extra = ["--out", str(tmp_path / "o")]
+    proc = subprocess.Popen([*MICROFLIGHT, *args, *extra], env=_env(), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        deadline = time.monotonic() + BOUND
+        while not _workers_up(proc.pid, 2):  # the two workers (the resource tracker besides)
+            assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read()
+            time.sleep(0.05)
+        time.sleep(3.0)  # the workers fly
+        assert proc.poll() is None
+        os.killpg(proc.pid, signal.SIGINT)  # as a terminal does: the whole process group
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        _stop(proc)
+    lines = [ln for ln in stderr.splitlines() if ln.strip()]
+    assert proc.returncode == 130, stderr
+    assert len(lines) == 1 and "interrupted" in lines[0], stderr
+    assert "Traceback" not in stderr
+
+
+def test_ctrl_c_while_the_cluster_starts_is_held_not_lost():
+    """A SIGINT that lands while the cluster starts (its worker processes inherit the ignored
+    signal) still stops the job once the cluster is up."""
+    script = ("import sys, time\nfrom experiments.engine import run_tasks\n"
+              "print('starting', flush=True)\n"
+              "try:\n    list(run_tasks(time.sleep, [30.0] * 4, workers=2))\n"
+              "    print('finished')\nexcept KeyboardInterrupt:\n    print('interrupted')\n")
+    proc = subprocess.Popen([sys.executable, "-c", script], env=_env(), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        assert proc.stdout.readline().strip() == "starting"
+        time.sleep(0.3)  # inside the cluster's start (seconds)
+        os.killpg(proc.pid, signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=40)  # the job itself would take 60 s
+    finally:
+        _stop(proc)
+    assert stdout.strip() == "interrupted", (stdout, stderr)
+    assert "Traceback" not in stderr, stderr
