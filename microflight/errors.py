@@ -41,12 +41,14 @@ class ClusterLost(MicroflightError):
     after the retries).  The job stopped; every result it yielded before is sound, and the lost
     tasks are to be run again (a campaign's ``--resume`` flies them).
 
-    Attributes
+    Parameters
     ----------
+    message : str
+        The whole line.
     reason : str
-        What was lost, e.g. ``"scheduler lost"``.
+        What was lost, e.g. ``"scheduler lost"`` (default: ``message``).
     lost : tuple of int
-        Indices of the tasks that got no result.
+        Indices of the tasks (a campaign's: flight numbers) that got no result.
     """
 
     def __init__(self, message: str, reason: str = "", lost: tuple[int, ...] = ()) -> None:
