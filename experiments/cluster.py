@@ -53,7 +53,13 @@ def silence_dask() -> None:
     traceback of its reconnection attempts; what matters of these comes back through the futures
     (a lost task, a lost scheduler: :class:`microflight.ClusterLost`).
     """
-    for name in ("distributed", "dask", "bokeh", "tornado"):
+    import distributed  # noqa: F401  (its import sets the levels of its configuration)
+
+    prefixes = ("distributed", "dask", "bokeh", "tornado")
+    # Dask's configuration gives some children levels of their own (distributed.client: warning)
+    names = [n for n in list(logging.root.manager.loggerDict)
+             if n.split(".")[0] in prefixes]
+    for name in {*prefixes, *names}:
         logging.getLogger(name).setLevel(logging.CRITICAL)
 
 

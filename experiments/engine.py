@@ -274,15 +274,25 @@ def _on_client(client, func, items, retries, timeout, label, key_prefix):
                 if timeout is not None:
                     yield from _expire(client, pending, index, starts, timeout, bar)
             if lost:
-                reasons = sorted(set(lost.values()))
-                raise ClusterLost(f"{'; '.join(reasons)}: {len(lost)} of {len(items)} tasks "
-                                  "got no result", reasons[0], tuple(sorted(lost)))
+                reason = _main_reason(client, lost)
+                raise ClusterLost(f"{reason}: {len(lost)} of {len(items)} tasks got no result",
+                                  reason, tuple(sorted(lost)))
     finally:
         if pending:
             client.cancel(list(pending.values()), force=True)
         if timeout is not None:
             with contextlib.suppress(Exception):
                 client.unsubscribe_topic(START_TOPIC)
+
+
+def _main_reason(client, lost: dict[int, str]) -> str:
+    """The one reason of a job's lost tasks: ``"scheduler lost"`` when the client lost its
+    scheduler (every other loss then follows from it: a result being fetched is cancelled with
+    no reason), else the first of their reasons."""
+    reasons = set(lost.values())
+    if "scheduler lost" in reasons or client.status != "running":
+        return "scheduler lost"
+    return sorted(reasons)[0]
 
 
 def _future_error(fut) -> BaseException:

@@ -11,6 +11,8 @@ them all.
 
 from __future__ import annotations
 
+import functools
+
 import casadi as ca
 import numpy as np
 
@@ -23,6 +25,9 @@ from plant._sim_options import SimOptions, resolve_arena
 _STEP_CACHE: dict = {}
 _BLOCK_CACHE: dict = {}
 _FLIGHT_CACHE: dict = {}
+#: What each step flies (robot, controller, latency), by step key: the manifest of its compiled
+#: blocks says it, for ``microflight cache info``.
+_LABELS: dict = {}
 
 
 def clear_caches() -> None:
@@ -33,6 +38,7 @@ def clear_caches() -> None:
     from plant import _compiled, _robot, flatness
 
     _STEP_CACHE.clear()
+    _LABELS.clear()
     _robot._PARAMETRIC_ACTUATOR.clear()
     _BLOCK_CACHE.clear()
     _FLIGHT_CACHE.clear()
@@ -58,13 +64,25 @@ def _step_and_layout(robot: Robot, controller, sensing, opts: SimOptions,
     floor = float(resolve_arena(opts.arena).low[2])
     key = (type(robot), ident, float(controller.rate), int(controller.n_state), sensing,
            opts.disturbances.parasitic, opts.plant_substeps, diagonal, floor)
+    tethered = opts.disturbances.tether is not None
+    if tethered:  # a tether is built in (plant.tether); untethered keys are as before
+        key = (*key, "tether")
     if key not in _STEP_CACHE:
         f, layout = cl.build_closed_loop_step(robot, controller, sensing,
                                               opts.disturbances.parasitic, opts.plant_substeps,
-                                              diagonal, floor=floor, parametric=parametric)
+                                              diagonal, floor=floor, parametric=parametric,
+                                              tether=tethered)
         _STEP_CACHE[key] = (f, layout, step_fn)  # keep step_fn alive so its id stays unique
+        _LABELS[key] = _label(robot, controller, sensing)
     f, layout, _ = _STEP_CACHE[key]
     return key, f, layout
+
+
+def _label(robot: Robot, controller, sensing) -> dict:
+    """What a step flies, in words: robot, controller and sensing latency."""
+    latency = "ideal sensing" if sensing.ideal else f"{sensing.latency * 1e3:g} ms"
+    name = getattr(controller, "name", None) or type(controller).__name__
+    return dict(robot=robot.short_name, controller=str(name), latency=latency)
 
 
 def _use_compiled(compile_option) -> bool:
@@ -81,17 +99,22 @@ def _use_compiled(compile_option) -> bool:
     return bool(compile_option)
 
 
-def _block(key, step, layout, n_inner: int, use_c: bool, strict: bool) -> ca.Function | None:
+def _block(key, step, layout, n_inner: int, use_c: bool, strict: bool,
+           reverse: bool = False) -> ca.Function | None:
     """The one-log-sample block (``plant._closed_loop.build_block``), cached in memory; compiled
-    blocks come from the on-disk cache of ``plant._compiled.cached_external``.  A compiled block
+    blocks come from the on-disk cache of ``plant._compiled.cached_external`` (with
+    ``reverse``: compiled with their reverse derivative, for gradients).  A compiled block
     that cannot be built (unwritable cache directory, compiler error or timeout) raises when
     ``strict``, else gives None with a warning (remembered: the caller falls back to the
-    interpreted block)."""
-    bkey = (key, n_inner, use_c)
-    if bkey not in _BLOCK_CACHE:
+    interpreted block; a later ``strict`` call tries again, so ``compile=True`` never flies
+    interpreted because an earlier ``compile=None`` did)."""
+    bkey = (key, n_inner, use_c) + (("reverse",) if reverse else ())
+    if bkey not in _BLOCK_CACHE or (strict and _BLOCK_CACHE[bkey] is None):
         try:
+            compile_block = functools.partial(cached_external, label=_LABELS.get(key),
+                                              reverse=reverse)
             _BLOCK_CACHE[bkey] = cl.build_block(step, layout, n_inner,
-                                                cached_external if use_c else None)
+                                                compile_block if use_c else None)
         except (CompileError, OSError, RuntimeError) as exc:
             if strict or not use_c:
                 raise
@@ -103,7 +126,7 @@ def _block(key, step, layout, n_inner: int, use_c: bool, strict: bool) -> ca.Fun
 def _piece_function(fkey, block: ca.Function, n: int, flights: int, parallelization: str):
     """The outer ``mapaccum`` of ``n`` log samples (``plant._closed_loop``), mapped over
     ``flights`` flights; cached in ``_FLIGHT_CACHE``."""
-    pkey = (fkey[0], fkey[1], n, fkey[3])
+    pkey = (fkey[0], fkey[1], n, *fkey[3:])
     if pkey not in _FLIGHT_CACHE:
         _FLIGHT_CACHE[pkey] = cl._piece(block, n)
     if flights == 1:

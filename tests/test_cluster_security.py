@@ -252,25 +252,22 @@ def test_a_killed_scheduler_stops_the_sweep_and_resume_flies_the_lost_flights(tm
     scheduler = _dask("distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port",
                       str(port), "--no-dashboard")
     workers = []
-    out, n = tmp_path / "c", 24
-    cmd = [*MICROFLIGHT, "sweep", "--samples", str(n), "--duration", "1", "--vary",
+    out, n = tmp_path / "c", 40  # 10-s flights: ~0.2 s each, some finish after the first part
+    cmd = [*MICROFLIGHT, "sweep", "--samples", str(n), "--duration", "10", "--vary",
            "mass=0.1", "--out", str(out)]
     try:
         workers = [_dask("distributed.cli.dask_worker", address, "--host", "127.0.0.1",
-                         "--nthreads", "1", "--no-nanny", "--no-dashboard") for _ in range(2)]
+                         "--nthreads", "1", "--no-nanny", "--no-dashboard")]
         with distributed.Client(address, timeout="60s") as c:
-            c.wait_for_workers(2, timeout=60)
+            c.wait_for_workers(1, timeout=60)
         sweep = subprocess.Popen([*cmd, "--scheduler", address], env=_env(),
                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         try:
-            with distributed.Client(address, timeout="60s") as c:
-                deadline = time.monotonic() + BOUND
-                while c.run_on_scheduler(lambda dask_scheduler: sum(
-                        ts.state == "memory" for k, ts in dask_scheduler.tasks.items()
-                        if str(k).startswith("flight-"))) < 3:
-                    assert sweep.poll() is None and time.monotonic() < deadline
-                    time.sleep(0.05)
-                scheduler.kill()
+            deadline = time.monotonic() + BOUND
+            while not list((out / "flights").glob("part-*.parquet")):  # some rows are saved
+                assert sweep.poll() is None and time.monotonic() < deadline, sweep.stderr.read()
+                time.sleep(0.05)
+            scheduler.kill()
             stdout, stderr = sweep.communicate(timeout=BOUND)
         finally:
             _stop(sweep)
