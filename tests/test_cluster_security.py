@@ -10,8 +10,10 @@ exit 130; the workers of one host share the memory guard's limit.
 
 from __future__ import annotations
 
+import contextlib
 import datetime
 import os
+import shutil
 import signal
 import socket
 import subprocess
@@ -75,37 +77,75 @@ def _refused(address: str, **kwargs) -> bool:
 
 
 def _memory_of_worker(_item):
-    from plant._sim_options import memory_limit
+    """A worker's memory-guard limit, the host's available memory read with it, and the share
+    it was told."""
+    from plant._sim_options import available_memory, memory_limit
 
-    return memory_limit(), os.environ.get("MICROFLIGHT_MEMORY_SHARE")
+    before = available_memory()
+    limit = memory_limit()
+    return limit, (before + available_memory()) / 2, os.environ.get("MICROFLIGHT_MEMORY_SHARE")
 
 
 @pytest.fixture(scope="module")
 def local_cluster():
     """The engine's own local cluster of 2 workers, started while port 8787 is taken (as by a
-    first campaign, or anyone); yields ``(client, warnings while it started)``."""
-    with socket.socket() as taken:
-        try:
-            taken.bind(("127.0.0.1", 8787))
-            taken.listen()
-        except OSError:  # someone else holds it: the same situation
-            pass
-        with warnings.catch_warnings(record=True) as caught:
+    first campaign, or anyone; freed once it is up); yields ``(client, warnings while it
+    started)``."""
+    # the workers start with the default memory limit (not one a user set for this run)
+    user = {k: os.environ.pop(k) for k in ("MICROFLIGHT_MEMORY_LIMIT", "MICROFLIGHT_MEMORY_SHARE")
+            if k in os.environ}
+    with contextlib.ExitStack() as stack:
+        stack.callback(os.environ.update, user)
+        with socket.socket() as taken, warnings.catch_warnings(record=True) as caught:
+            try:
+                taken.bind(("127.0.0.1", 8787))
+                taken.listen()
+            except OSError:  # someone else holds it: the same situation
+                pass
             warnings.simplefilter("always")
-            with client_for(2, None) as client:
-                client.wait_for_workers(2, timeout=60)
-                yield client, [str(w.message) for w in caught]
+            client = stack.enter_context(client_for(2, None))
+            client.wait_for_workers(2, timeout=60)
+        yield client, [str(w.message) for w in caught]
+
+
+#: Another user's attempt on a scheduler: a plain client (no certificate) at the address as given
+#: and as plain TCP; prints what it could run there.
+STRANGER = """
+import os, sys
+import distributed
+for address in (sys.argv[1], sys.argv[1].replace("tls://", "tcp://")):
+    try:
+        client = distributed.Client(address, timeout="5s")
+    except Exception as exc:
+        print("refused", type(exc).__name__)
+        continue
+    print("ran as uid", client.run_on_scheduler(os.getuid), client.run(os.getuid))
+    client.close()
+"""
+
+
+def _as_another_user() -> list[str]:
+    """The command prefix that runs a program as another, unprivileged user (``nobody``) where
+    this runs as root and has ``setpriv``; else none (the same user: a client without the
+    certificate is refused all the same)."""
+    if os.geteuid() == 0 and shutil.which("setpriv"):
+        return ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups"]
+    return []
 
 
 def test_the_local_cluster_accepts_no_other_client(local_cluster):
     client, _ = local_cluster
     address = client.scheduler.address
-    host = address.split("://")[1].rsplit(":", 1)[0]
-    assert address.startswith("tls://") and host == "127.0.0.1"
+    stranger = subprocess.run([*_as_another_user(), sys.executable, "-c", STRANGER, address],
+                              capture_output=True, text=True, timeout=BOUND, env=_env(), cwd="/")
+    attempts = stranger.stdout.splitlines()
+    assert len(attempts) == 2 and all(a.startswith("refused") for a in attempts), (
+        stranger.stdout, stranger.stderr)
     from distributed.security import Security
 
-    assert _refused(address.replace("tls://", "tcp://"))  # plain TCP: no run_on_scheduler
     assert _refused(address, security=Security.temporary())  # TLS with another certificate
+    host = address.split("://")[1].rsplit(":", 1)[0]
+    assert address.startswith("tls://") and host == "127.0.0.1"
     assert client.run_on_scheduler(lambda: 1) == 1  # ours works
 
 
@@ -120,17 +160,81 @@ def test_the_local_cluster_serves_no_http_route_and_leaves_8787_alone(local_clus
         assert err.value.code == 404
 
 
+def _listening(pid: int) -> set[tuple[str, int]]:
+    """The (address, port) of every listening socket of process ``pid`` and its children."""
+    import psutil
+
+    try:
+        root = psutil.Process(pid)
+        procs = [root, *root.children(recursive=True)]
+    except psutil.Error:  # gone meanwhile
+        return set()
+    found = set()
+    for proc in procs:
+        try:
+            conns = proc.net_connections(kind="inet")
+        except psutil.Error:  # gone meanwhile
+            continue
+        found |= {(c.laddr.ip, c.laddr.port) for c in conns if c.status == psutil.CONN_LISTEN}
+    return found
+
+
+def _wait_for_rows(proc: subprocess.Popen, out: Path) -> None:
+    """Wait until the campaign ``proc`` has saved a part of its table in ``out``: its workers
+    are up and flying."""
+    deadline = time.monotonic() + BOUND
+    while not list((out / "flights").glob("part-*.parquet")):
+        assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read()
+        time.sleep(0.05)
+
+
+def _one_line_exit_130(proc: subprocess.Popen) -> None:
+    """Ctrl-C to ``proc``'s process group, as a terminal sends it; then one line and exit 130."""
+    os.killpg(proc.pid, signal.SIGINT)
+    _, stderr = proc.communicate(timeout=60)
+    lines = [ln for ln in stderr.splitlines() if ln.strip()]
+    assert proc.returncode == 130, stderr
+    assert len(lines) == 1 and "interrupted" in lines[0], stderr  # no worker's traceback
+    assert "Traceback" not in stderr and "8787" not in stderr
+
+
+def test_two_campaigns_at_once_leave_port_8787_alone_and_ctrl_c_is_one_line(tmp_path):
+    """While a campaign flies (far from done), it listens on 127.0.0.1 only and not on 8787,
+    and a second one runs with no word about the port; Ctrl-C then stops the first with one
+    line (its workers, which were flying, ignore it)."""
+    sweep = [*MICROFLIGHT, "sweep", "--workers", "2", "--duration", "1"]
+    first = subprocess.Popen([*sweep, "--samples", "3000", "--out", str(tmp_path / "a")],
+                             env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             text=True, start_new_session=True)
+    try:
+        _wait_for_rows(first, tmp_path / "a")
+        sockets = _listening(first.pid)
+        assert sockets and {ip for ip, _ in sockets} == {"127.0.0.1"}, sockets
+        assert 8787 not in {port for _, port in sockets}, sockets
+        second = subprocess.run([*sweep, "--samples", "2", "--out", str(tmp_path / "b")],
+                                env=_env(), capture_output=True, text=True, timeout=BOUND)
+        assert second.returncode == 0, second.stderr
+        assert "8787" not in second.stderr and "already in use" not in second.stderr
+        assert sorted(read_table(tmp_path / "b")["flight"]) == [0, 1]
+        assert first.poll() is None
+        _one_line_exit_130(first)
+    finally:
+        _stop(first)
+    saved = read_table(tmp_path / "a")
+    assert 0 < len(saved) < 3000 and saved["flight"].is_unique
+
+
 def test_the_workers_of_a_host_share_the_memory_limit(local_cluster):
-    from plant._sim_options import memory_limit
+    from plant._sim_options import MEMORY_FRACTION
 
     client, _ = local_cluster
-    alone, _ = memory_limit()
     results = list(run_tasks(_memory_of_worker, range(4), client=client))
     assert len(results) == 4 and all(e is None for _, _, e in results)
-    for _, ((limit, source), share), _ in results:
+    for _, ((limit, source), available, share), _ in results:
         assert share == "2" and "shared by 2 worker processes" in source
-        # half of what one process alone may take (available memory moves a little meanwhile)
-        assert 0.35 < limit / alone < 0.65
+        # half of what one process alone may take: MEMORY_FRACTION of the available memory
+        # (which other processes move a little between two reads)
+        assert limit == pytest.approx(MEMORY_FRACTION * available / 2, rel=0.1)
 
 
 def test_the_memory_share_divides_the_default_limit_only(monkeypatch):
@@ -252,7 +356,9 @@ def test_a_killed_scheduler_stops_the_sweep_and_resume_flies_the_lost_flights(tm
     scheduler = _dask("distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port",
                       str(port), "--no-dashboard")
     workers = []
-    out, n = tmp_path / "c", 40  # 10-s flights: ~0.2 s each, some finish after the first part
+    # 10-s flights (~0.1 s each): a part is saved at 32 rows or 2 s, so at least 28 are still
+    # to fly when the scheduler is killed
+    out, n = tmp_path / "c", 60
     cmd = [*MICROFLIGHT, "sweep", "--samples", str(n), "--duration", "10", "--vary",
            "mass=0.1", "--out", str(out)]
     try:
@@ -263,10 +369,7 @@ def test_a_killed_scheduler_stops_the_sweep_and_resume_flies_the_lost_flights(tm
         sweep = subprocess.Popen([*cmd, "--scheduler", address], env=_env(),
                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         try:
-            deadline = time.monotonic() + BOUND
-            while not list((out / "flights").glob("part-*.parquet")):  # some rows are saved
-                assert sweep.poll() is None and time.monotonic() < deadline, sweep.stderr.read()
-                time.sleep(0.05)
+            _wait_for_rows(sweep, out)
             scheduler.kill()
             stdout, stderr = sweep.communicate(timeout=BOUND)
         finally:
@@ -289,40 +392,50 @@ def test_a_killed_scheduler_stops_the_sweep_and_resume_flies_the_lost_flights(tm
 
 # -- Ctrl-C -------------------------------------------------------------------------------------
 
-def _workers_up(pid: int, count: int) -> bool:
+def _flying(pid: int) -> bool:
+    """Whether a child process of ``pid`` (a local worker) has a compiled flight's library
+    loaded: it flies (a worker that did not ignore Ctrl-C printed tracebacks then)."""
     import psutil
 
     try:
         kids = psutil.Process(pid).children(recursive=True)
-    except psutil.NoSuchProcess:
+    except psutil.Error:
         return False
-    return sum("python" in (k.name() or "") for k in kids) >= count
+    for kid in kids:
+        try:
+            with open(f"/proc/{kid.pid}/maps") as maps:
+                if any("microflight_" in line for line in maps):
+                    return True
+        except OSError:  # gone meanwhile
+            continue
+    return False
 
 
 @pytest.mark.parametrize("args", [
-    ["sweep", "--workers", "2", "--samples", "200", "--duration", "1"],
     ["compare", "--workers", "2", "--quick", "--robots", "bee++", "--controllers", "cascaded",
      "--families", "infinity", "--no-figure"],
-], ids=["sweep", "compare"])
+    ["reproduce", "--workers", "2", "--quick", "--only", "bena_hover", "robobee_hover_1"],
+], ids=["compare", "reproduce"])
 def test_ctrl_c_on_the_local_cluster_is_one_line_and_exit_130(args, tmp_path):
-    extra = ["--out", str(tmp_path / "o")]
-    proc = subprocess.Popen([*MICROFLIGHT, *args, *extra], env=_env(), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    """Ctrl-C while the workers fly (sweep: the two-campaigns test above)."""
+    from plant._compiled import compiler_available
+
+    if not compiler_available():
+        pytest.skip("a compiled flight's library shows when the workers fly; no C compiler")
+    out = ["--out", str(tmp_path / "o")] if args[0] == "compare" else []
+    proc = subprocess.Popen([*MICROFLIGHT, *args, *out], env=_env(),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
     try:
         deadline = time.monotonic() + BOUND
-        while not _workers_up(proc.pid, 2):  # the two workers (the resource tracker besides)
+        while not _flying(proc.pid):
             assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read()
             time.sleep(0.05)
-        time.sleep(3.0)  # the workers fly
+        time.sleep(1.0)  # well into the flights (one takes seconds)
         assert proc.poll() is None
-        os.killpg(proc.pid, signal.SIGINT)  # as a terminal does: the whole process group
-        stdout, stderr = proc.communicate(timeout=60)
+        _one_line_exit_130(proc)
     finally:
         _stop(proc)
-    lines = [ln for ln in stderr.splitlines() if ln.strip()]
-    assert proc.returncode == 130, stderr
-    assert len(lines) == 1 and "interrupted" in lines[0], stderr
-    assert "Traceback" not in stderr
 
 
 def test_ctrl_c_while_the_cluster_starts_is_held_not_lost():
