@@ -93,7 +93,7 @@ def cluster():
 def test_local_cluster_table_equals_in_process_bit_for_bit(in_process):
     on_cluster = campaign("infinity", workers=2, **SMALL)
     assert len(in_process) == 2 * 2 and in_process["error"].isna().all()
-    assert on_cluster["worker"].str.startswith("tcp://127.0.0.1:").all()
+    assert on_cluster["worker"].str.startswith("tls://127.0.0.1:").all()  # authenticated
     pd.testing.assert_frame_equal(_spec_and_results(on_cluster), _spec_and_results(in_process))
     # common random numbers: sample j has one seed and one perturbation at every grid point
     by_sample = in_process.groupby("sample")

@@ -13,6 +13,8 @@ from __future__ import annotations
 import contextlib
 import datetime
 import os
+import re
+import shlex
 import shutil
 import signal
 import socket
@@ -59,8 +61,8 @@ def _stop(proc: subprocess.Popen) -> None:
             proc.wait(timeout=10)
 
 
-def _dask(*args: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", *args], env=_env(),
+def _dask(*args: str, cwd: Path | None = None) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", *args], env=_env(), cwd=cwd,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
@@ -203,7 +205,8 @@ def test_two_campaigns_at_once_leave_port_8787_alone_and_ctrl_c_is_one_line(tmp_
     and a second one runs with no word about the port; Ctrl-C then stops the first with one
     line (its workers, which were flying, ignore it)."""
     sweep = [*MICROFLIGHT, "sweep", "--workers", "2", "--duration", "1"]
-    first = subprocess.Popen([*sweep, "--samples", "3000", "--out", str(tmp_path / "a")],
+    first = subprocess.Popen(["nice", "-n", "19", *sweep, "--samples", "3000", "--out",
+                              str(tmp_path / "a")],  # niced: the second gets the cores
                              env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                              text=True, start_new_session=True)
     try:
@@ -280,48 +283,88 @@ def _certificates(folder: Path) -> dict[str, Path]:
     return files
 
 
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+
+def _readme_cluster_set_up() -> tuple[str, dict[str, str]]:
+    """The README's secure cluster set-up ('Where it runs'): its certificate command, and the
+    command lines of its block by their first words (continuation lines joined, comments
+    dropped)."""
+    text = README.read_text()
+    part = text[text.index("Where it runs:"):]
+    cert = re.search(r"`(openssl req [^`]+)`", part)
+    start = part.index("```\n") + 4
+    block = part[start:part.index("```", start)].replace("\\\n", " ")
+    commands = {}
+    for line in block.splitlines():
+        line = re.sub(r"\s+#\s.*$", "", line).strip()
+        if line:
+            words = line.split()
+            commands[" ".join(words[:2]) if words[0] == "dask" else words[0]] = line
+    return (" ".join(cert.group(1).split()) if cert else ""), commands
+
+
 @pytest.fixture(scope="module")
 def tls_cluster(tmp_path_factory):
-    """A ``dask scheduler`` and a ``dask worker`` speaking TLS on 127.0.0.1 as the README sets
-    them up; yields ``(address, security file)``."""
+    """The README's secure set-up run as it is written, in one folder, with HOST 127.0.0.1, a
+    free port for 8786 and the scheduler and worker bound to 127.0.0.1: its certificate (Python's
+    where there is no openssl), ``dask scheduler``, ``dask worker`` and security file; yields
+    ``(address, folder, the README's microflight command)``."""
+    cert, commands = _readme_cluster_set_up()
+    assert {"dask scheduler", "dask worker", "printf", "microflight"} <= set(commands), commands
     folder = tmp_path_factory.mktemp("tls")
-    files = _certificates(folder)
-    tls = ["--tls-ca-file", str(files["cert"]), "--tls-cert", str(files["cert"]),
-           "--tls-key", str(files["key"])]
+    if cert and shutil.which("openssl"):
+        subprocess.run(["bash", "-c", cert], cwd=folder, check=True, capture_output=True,
+                       timeout=60)
+    else:
+        files = _certificates(folder)
+        shutil.copy(files["cert"], folder / "ca.pem")
+    subprocess.run(["bash", "-c", commands["printf"]], cwd=folder, check=True, timeout=60)
     port = _free_port()
     address = f"tls://127.0.0.1:{port}"
-    procs = [_dask("distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", str(port),
-                   "--protocol", "tls", "--no-dashboard", *tls)]
+
+    def local(line: str) -> list[str]:
+        words = [w.replace("HOST:8786", f"127.0.0.1:{port}").replace("127.0.0.1:8787",
+                                                                     "127.0.0.1:0")
+                 for w in shlex.split(line)]
+        return [str(port) if w == "8786" else w for w in words]
+
+    loopback = ["--host", "127.0.0.1", "--no-dashboard"]
+    procs = [_dask("distributed.cli.dask_scheduler",
+                   *local(commands["dask scheduler"])[2:], *loopback, cwd=folder)]
     try:
-        procs.append(_dask("distributed.cli.dask_worker", address, "--host", "127.0.0.1",
-                           "--nthreads", "1", "--no-dashboard", *tls))
-        security = folder / "security.yaml"
-        security.write_text(f"ca-file: {files['cert'].name}\ncert: {files['cert'].name}\n"
-                            "key: key.pem\n")
+        procs.append(_dask("distributed.cli.dask_worker", *local(commands["dask worker"])[2:],
+                           *loopback, cwd=folder))
         import dask
         import distributed
 
         from experiments.cluster import read_security_file
 
-        with dask.config.set(read_security_file(security)), \
+        with dask.config.set(read_security_file(folder / "security.yaml")), \
                 distributed.Client(address, timeout="60s") as client:
             client.wait_for_workers(1, timeout=60)
-        yield address, security
+        yield address, folder, local(commands["microflight"])
     finally:
         for p in reversed(procs):
             _stop(p)
 
 
-def test_sweep_runs_on_a_tls_scheduler_with_security_file(tls_cluster, tmp_path):
-    address, security = tls_cluster
+def test_the_readme_cluster_refuses_others_and_runs_its_sweep(tls_cluster, tmp_path):
+    address, folder, readme_sweep = tls_cluster
+    stranger = subprocess.run([*_as_another_user(), sys.executable, "-c", STRANGER, address],
+                              capture_output=True, text=True, timeout=BOUND, env=_env(), cwd="/")
+    attempts = stranger.stdout.splitlines()
+    assert len(attempts) == 2 and all(a.startswith("refused") for a in attempts), (
+        stranger.stdout, stranger.stderr)
     from distributed.security import Security
 
-    assert _refused(address.replace("tls://", "tcp://"))
     assert _refused(address, security=Security.temporary())  # mutual: a stranger's certificate
-    proc = subprocess.run([*MICROFLIGHT, "sweep", "--scheduler", address, "--security",
-                           str(security), "--samples", "2", "--duration", "0.3", "--out",
-                           str(tmp_path / "c")], env=_env(), capture_output=True, text=True,
-                          timeout=BOUND)
+    argv = []
+    for word in readme_sweep[1:]:
+        argv += (["--samples", "2", "--duration", "0.3"] if word == "..."
+                 else [str(tmp_path / "c")] if word == "out/big" else [word])
+    proc = subprocess.run([*MICROFLIGHT, *argv], env=_env(), cwd=folder, capture_output=True,
+                          text=True, timeout=BOUND)
     assert proc.returncode == 0, proc.stderr
     assert sorted(read_table(tmp_path / "c")["flight"]) == [0, 1]
 
@@ -330,11 +373,10 @@ def test_a_tls_scheduler_without_or_with_unsafe_certificates_is_one_line(tls_clu
                                                                           capsys):
     from experiments.cli import main
 
-    address, security = tls_cluster
+    address, folder, _ = tls_cluster
     base = ["sweep", "--scheduler", address, "--samples", "2", "--duration", "0.3"]
     assert main(base) == 2
     assert "no certificates are configured" in capsys.readouterr().err
-    folder = security.parent
     loose = tmp_path / "loose.key"
     loose.write_bytes((folder / "key.pem").read_bytes())
     loose.chmod(0o644)
@@ -388,6 +430,13 @@ def test_a_killed_scheduler_stops_the_sweep_and_resume_flies_the_lost_flights(tm
     assert again.returncode == 0, again.stderr
     table = read_table(out)
     assert sorted(table["flight"]) == list(range(n)) and table["error"].isna().all()
+    import pandas as pd
+
+    raw = pd.read_parquet(out / "flights")  # every part as written: nothing flown twice
+    assert len(raw) == n
+    before = saved.set_index("flight").sort_index()
+    kept = table.set_index("flight").loc[before.index]
+    pd.testing.assert_frame_equal(kept, before, check_like=True)  # the saved rows untouched
 
 
 # -- Ctrl-C -------------------------------------------------------------------------------------
