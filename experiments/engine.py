@@ -43,6 +43,7 @@ import functools
 import os
 import sys
 import time
+import uuid
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
@@ -188,7 +189,8 @@ def run_tasks(
     client : distributed.Client, optional
         An existing client to use (not closed here).
     key_prefix : str
-        Prefix of the Dask task keys (unique per job).
+        Prefix of the Dask task keys (a job's own token follows it: two jobs on one cluster,
+        or one after the other on one client, never share a key, and so never a result).
 
     Raises
     ------
@@ -235,7 +237,8 @@ def _on_client(client, func, items, retries, timeout, label, key_prefix):
 
     if timeout is not None:
         client.subscribe_topic(START_TOPIC, started)
-    keys = [f"{key_prefix}-{i}" for i in range(len(items))]
+    job = uuid.uuid4().hex[:12]  # a same key would be handed the other job's result
+    keys = [f"{key_prefix}-{job}-{i}" for i in range(len(items))]
     futures = client.map(_announce_and_call, [func] * len(items), items, range(len(items)),
                          announce=timeout is not None, key=keys, retries=retries, pure=False)
     index = {f.key: i for i, f in enumerate(futures)}

@@ -240,6 +240,48 @@ def test_the_workers_of_a_host_share_the_memory_limit(local_cluster):
         assert limit == pytest.approx(MEMORY_FRACTION * available / 2, rel=0.1)
 
 
+def _kills_its_worker_at_1(item):
+    if item == 1:
+        os._exit(1)  # as a segfault or the OOM killer would
+    return 10 * item
+
+
+def test_a_task_whose_workers_keep_dying_is_lost_not_a_row(local_cluster):
+    """KilledWorker (the task's workers died more often than the cluster allows) is no result
+    of the task: the others come back, then the job raises ClusterLost naming what was lost."""
+    from microflight import ClusterLost
+
+    client, _ = local_cluster
+    scheduler = client.cluster.scheduler
+    allowed, scheduler.allowed_failures = scheduler.allowed_failures, 0  # the first death
+    got = {}
+    try:
+        with pytest.raises(ClusterLost) as lost:
+            for i, result, error in run_tasks(_kills_its_worker_at_1, range(4), client=client,
+                                              retries=0):
+                assert error is None
+                got[i] = result
+    finally:
+        scheduler.allowed_failures = allowed
+        client.wait_for_workers(2, timeout=BOUND)  # the nanny restarts the worker
+    assert 1 in lost.value.lost and "KilledWorker" in lost.value.reason
+    assert set(got) | set(lost.value.lost) == {0, 1, 2, 3} and not set(got) & {1}
+    assert all(got[i] == 10 * i for i in got)  # a worker that died with a task took only it
+
+
+def test_two_jobs_on_one_client_never_share_a_key(local_cluster):
+    """A job started while another with the same key prefix still runs gets its own results
+    (Dask hands a same key the existing task's result: flights counted for other flights)."""
+    client, _ = local_cluster
+    first = run_tasks(str, [1, 2, 3], client=client, key_prefix="same")
+    got = [next(first)]  # its tasks are on the cluster
+    second = sorted((i, r) for i, r, _ in run_tasks(repr, ["a", "b", "c"], client=client,
+                                                    key_prefix="same"))
+    got += list(first)
+    assert second == [(0, "'a'"), (1, "'b'"), (2, "'c'")]
+    assert sorted((i, r) for i, r, _ in got) == [(0, "1"), (1, "2"), (2, "3")]
+
+
 def test_the_memory_share_divides_the_default_limit_only(monkeypatch):
     from plant._sim_options import memory_limit
 
