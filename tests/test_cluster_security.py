@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import datetime
+import functools
 import os
 import re
 import shlex
@@ -126,13 +127,21 @@ for address in (sys.argv[1], sys.argv[1].replace("tls://", "tcp://")):
 """
 
 
-def _as_another_user() -> list[str]:
-    """The command prefix that runs a program as another, unprivileged user (``nobody``) where
-    this runs as root and has ``setpriv``; else none (the same user: a client without the
-    certificate is refused all the same)."""
-    if os.geteuid() == 0 and shutil.which("setpriv"):
-        return ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups"]
-    return []
+@functools.cache
+def _as_another_user() -> tuple[str, ...]:
+    """The command prefix that runs this Python as another, unprivileged user (``nobody``)
+    where this runs as root, has ``setpriv`` and that user can import Dask (the checkout may be
+    in a folder only root enters); else none: the same user, whom a client without the
+    certificate must not get past either."""
+    if os.geteuid() != 0 or not shutil.which("setpriv"):
+        return ()
+    prefix = ("setpriv", "--reuid=65534", "--regid=65534", "--clear-groups")
+    try:
+        probe = subprocess.run([*prefix, sys.executable, "-c", "import distributed"], cwd="/",
+                               env=_env(), capture_output=True, timeout=BOUND)
+    except (OSError, subprocess.TimeoutExpired):
+        return ()
+    return prefix if probe.returncode == 0 else ()
 
 
 def test_the_local_cluster_accepts_no_other_client(local_cluster):
