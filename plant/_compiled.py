@@ -233,6 +233,29 @@ def _fsync_dir(directory: Path) -> None:
             os.close(fd)
 
 
+def solver_flags(source: str) -> list[str]:
+    """Compiler flags for the solver libraries a generated source calls.
+
+    CasADi generates a call into DAQP (``#include <daqp/api.h>``) for a ``daqp`` conic solver
+    inside a function (``controllers.ModelPredictive``); its headers and static library ship
+    with CasADi (``casadi/include``, ``casadi/libdaqpstat.a``), so the flags point there.
+
+    Parameters
+    ----------
+    source : str
+        The generated C.
+
+    Returns
+    -------
+    list of str
+        Extra flags (empty for a source that calls no such library).
+    """
+    if "#include <daqp/" not in source:
+        return []
+    root = Path(ca.__file__).parent
+    return [f"-I{root / 'include'}", str(root / "libdaqpstat.a")]
+
+
 def _build(f: ca.Function, args, directory: Path, name: str, cc: str) -> None:
     """Compile ``f`` into the entry ``name``: library, then manifest, each fsynced and moved
     into place with ``os.replace``."""
@@ -242,7 +265,8 @@ def _build(f: ca.Function, args, directory: Path, name: str, cc: str) -> None:
         src = Path(tmp) / f"{name}.c"
         src.write_text(_source(f, args, name))
         out = Path(tmp) / f"{name}.so"
-        proc = _run([cc, *CFLAGS, "-o", str(out), str(src), "-lm"], f"compiling {src.name}")
+        proc = _run([cc, *CFLAGS, "-o", str(out), str(src), *solver_flags(src.read_text()),
+                     "-lm"], f"compiling {src.name}")
         if proc.returncode != 0 or not out.exists():
             raise CompileError(f"compiling {src.name} failed:\n{proc.stderr[-2000:]}")
         COMPILES[0] += 1

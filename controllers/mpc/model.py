@@ -4,7 +4,8 @@ Nothing here is a second copy of the physics: the continuous-time matrices are C
 of the simulator's own right-hand side (:func:`plant.rigid_body.rigid_body_rhs` driven by the
 robot's actuator model, :meth:`plant.Robot.actuator_function`, parasitic forces included), and
 the reference states and inputs along a path are the Jacobian, at hover, of the differential
-flatness map the cascaded controller's feedforward uses (:func:`plant.flatness.flat_outputs_to_state`).
+flatness map the cascaded controller's feedforward uses
+(:func:`plant.flatness.flat_outputs_to_state`).
 
 Reduced state ``z`` (``12 + n_a``) about hover at yaw 0::
 

@@ -34,6 +34,12 @@ def _cascaded_adaptive(robot_obj: Any, **options: Any) -> Any:
     return CascadedAdaptive(robot_obj, **options)
 
 
+def _model_predictive(robot_obj: Any, **options: Any) -> Any:
+    from controllers import ModelPredictive
+
+    return ModelPredictive(robot_obj, **options)
+
+
 def _single_loop_adaptive(robot_obj: Any, **options: Any) -> Any:
     from controllers import SingleLoopAdaptive
 
@@ -50,3 +56,6 @@ register_controller("adaptive", _single_loop_adaptive, display_name="single-loop
                     tracks_yaw=False, description="Chirarattananon et al. 2014, Sec. III")
 register_controller("cascaded-adaptive", _cascaded_adaptive, display_name="cascaded adaptive",
                     tracks_yaw=False, description="Chirarattananon et al. 2014, ref. [10], Fig. 3")
+register_controller("mpc", _model_predictive, display_name="model-predictive (linear MPC)",
+                    tracks_yaw=True, description="linear MPC on the hover linearization, "
+                    "actuator limits as QP constraints (issue 23)")
