@@ -11,9 +11,12 @@ the steps a fresh capture arrives (the capture ticks are the steps ``k = 0 mod n
 first move in between: the measurement is sampled and held at the capture rate, so solving at
 every 2-kHz step would re-solve the same data, and the prediction model is the exact zero-order
 hold at the MPC period, which is what the hold does.  The control period budget is therefore
-the MPC period, 2 ms (benchmarks/mpc.py measures the step).  The in-between steps hand the
-solver a trivial problem (no gradient, no bounds: zero iterations) because CasADi cannot skip a
-call inside an SX graph -- it inlines a ``Function.if_else`` of SX branches into both (measured).
+the MPC period, 2 ms (benchmarks/mpc.py measures the step).  The in-between steps do not call
+the solver: the QP is called through an MX function holding a ``Function.conditional`` (solve or
+hold), embedded in the SX step as one call node (``never_inline``), so only the branch taken
+runs, in Python and in the generated C alike.  An SX ``if_else`` or a conditional called with SX
+arguments evaluates both branches, and DAQP's set-up (factorizing ``H``, forming its dual) costs
+as much on a trivial problem as on the real one (measured: a hold step cost 80 % of a solve).
 
 Each solve (:mod:`controllers.mpc.qp` for the problem):
 
@@ -257,6 +260,32 @@ class ModelPredictive:
             opts = {"error_on_fail": False, "daqp": {"iter_limit": self.max_iter}}
         return ca.conic("mpc_qp", self.solver, spec, opts)
 
+    def solve_or_hold(self) -> ca.Function:
+        """``Function('mpc_solve_or_hold', [tick, h, g, lba, uba, lbx, ubx, x0],
+        [x, lam_a, lam_x])``: the conic solver's solution when ``tick`` is non-zero, else
+        ``x0`` with zero multipliers, without calling the solver (module docstring: an MX
+        conditional, ``never_inline``, so that an SX step holds it as one call).
+
+        Returns
+        -------
+        casadi.Function
+        """
+        st = self.structure
+        nv, na = st.n_v, st.A_qp.shape[0]
+        args = [ca.MX.sym("h", nv, nv), ca.MX.sym("g", nv), ca.MX.sym("lba", na),
+                ca.MX.sym("uba", na), ca.MX.sym("lbx", nv), ca.MX.sym("ubx", nv),
+                ca.MX.sym("x0", nv)]
+        h, g, lba, uba, lbx, ubx, x0 = args
+        sol = self.conic()(h=h, g=g, a=ca.DM(st.A_qp), lba=lba, uba=uba, lbx=lbx, ubx=ubx,
+                           x0=x0)
+        solve = ca.Function("mpc_solve", args, [sol["x"], sol["lam_a"], sol["lam_x"]])
+        hold = ca.Function("mpc_hold", args, [x0, ca.MX.zeros(na), ca.MX.zeros(nv)])
+        switch = ca.Function.conditional("mpc_switch", [hold], solve)
+        tick = ca.MX.sym("tick")
+        return ca.Function("mpc_solve_or_hold", [tick, *args], switch(tick, *args),
+                           ["tick", "h", "g", "lba", "uba", "lbx", "ubx", "x0"],
+                           ["x", "lam_a", "lam_x"], {"never_inline": True})
+
     def qp_data(self, eps0, rho, pc) -> dict:
         """The QP of one solve as CasADi expressions: ``h, g, a, lba, uba, lbx, ubx``.
 
@@ -336,21 +365,16 @@ class ModelPredictive:
         plan = xc[S["plan"]]
         shifted = ca.vertcat(plan[4:4 * N], plan[4 * N - 4:4 * N], plan[4 * N])
         tick = xc[S["count"]][0] == 0
-        gated = {k: d[k] if k in ("h", "a") else ca.if_else(tick, d[k], 0 * d[k])
-                 for k in d}  # hold steps: a trivial problem (module docstring)
-        for k, sign in (("lba", -1), ("uba", 1), ("lbx", -1), ("ubx", 1)):
-            gated[k] = ca.if_else(tick, d[k], sign * ca.inf * ca.DM.ones(d[k].shape))
-        sol = self.conic()(**gated, x0=shifted)
-        x = sol["x"]
+        x, lam_a, lam_x = self.solve_or_hold()(tick, d["h"], d["g"], d["lba"], d["uba"],
+                                               d["lbx"], d["ubx"], shifted)
         A = ca.DM(st.A_qp)
         ax = ca.mtimes(A, x)
         viol = ca.mmax(ca.vertcat(ax - d["uba"], d["lba"] - ax, x - d["ubx"], d["lbx"] - x, 0))
         grad = d["g"]
-        res = ca.mmax(ca.fabs(ca.mtimes(d["h"], x) + grad + ca.mtimes(A.T, sol["lam_a"])
-                              + sol["lam_x"]))
+        res = ca.mmax(ca.fabs(ca.mtimes(d["h"], x) + grad + ca.mtimes(A.T, lam_a) + lam_x))
         ok = ca.logic_and(ca.logic_and(viol <= PRIMAL_TOL,
                                        res <= DUAL_TOL * (1 + ca.mmax(ca.fabs(grad)))),
-                          all_finite(x, sol["lam_a"], sol["lam_x"]))
+                          all_finite(x, lam_a, lam_x))
         v_new = ca.if_else(ok, x, shifted)
         w0 = v_new[0:4]
         u = ca.DM(mdl.u_hover) + ca.DM(st.D) * w0
