@@ -263,13 +263,40 @@ def normalized_effort(log, robot, t0=None, t1=None) -> float:
     return float(np.linalg.norm(rms_tau / robot.max_torque) / math.sqrt(3.0))
 
 
+def flight_extras(log, robot, controller=None) -> dict:
+    """The numbers of a flight that every summary carries in ``extra``: ``limit_excess``, the
+    largest relative excess of a command over the robot's actuator limits over the whole flight
+    (:func:`experiments.metrics.limit_excess`; 0: every command within every limit), and, for a
+    controller with a fallback counter in its state (``n_fallback``, the MPC's QP failures),
+    ``qp_fallbacks``, the number of steps it fell back.
+
+    Parameters
+    ----------
+    log : plant.FlightLog
+        The flight.
+    robot : plant.Robot
+        The robot flown.
+    controller : optional
+        The controller flown (its ``state_names``).
+
+    Returns
+    -------
+    dict
+    """
+    out = {"limit_excess": M.limit_excess(log, robot)}
+    names = list(getattr(controller, "state_names", ()) or ())
+    if "n_fallback" in names and log.controller_state.shape[0]:
+        out["qp_fallbacks"] = int(log.controller_state[-1, names.index("n_fallback")])
+    return out
+
+
 def summarize(
-    log, spec: FlightSpec, robot, t0=None, t1=None, wall_time: float = 0.0
+    log, spec: FlightSpec, robot, t0=None, t1=None, wall_time: float = 0.0, controller=None
 ) -> FlightSummary:
     """A :class:`FlightSummary` of ``log`` (flown by ``robot``) over ``[t0, t1]``.
 
     A flight that crashed before ``t0`` has no errors to measure: they are ``nan`` and the crash
-    is what counts.
+    is what counts.  ``extra`` holds :func:`flight_extras` (whole flight).
 
     Parameters
     ----------
@@ -284,6 +311,8 @@ def summarize(
         the end of a shorter flight).
     wall_time : float
         Wall-clock time the flight took, s (recorded as is).
+    controller : optional
+        The controller flown (its fallback counter, :func:`flight_extras`).
 
     Returns
     -------
@@ -294,7 +323,8 @@ def summarize(
     if t0 is not None and t_end < t0:
         nan = math.nan
         return FlightSummary(spec, nan, nan, nan, nan, log.saturation_fraction(), nan,
-                             bool(log.crashed), log.crash_reason, wall_time)
+                             bool(log.crashed), log.crash_reason, wall_time,
+                             flight_extras(log, robot, controller))
     t1 = None if t1 is None else min(t1, t_end)
     return FlightSummary(
         spec=spec,
@@ -307,6 +337,7 @@ def summarize(
         crashed=bool(log.crashed),
         crash_reason=log.crash_reason,
         wall_time=wall_time,
+        extra=flight_extras(log, robot, controller),
     )
 
 
@@ -338,7 +369,7 @@ def fly_spec(spec: FlightSpec) -> FlightSummary:
     options = spec.conditions.simulate_options(robot)
     options["disturbances"] = with_wind(options["disturbances"], spec.wind)
     log = plant.simulate(robot, ctrl, path.reference, path.duration, seed=spec.seed, **options)
-    return summarize(log, spec, robot, path.t0, path.t1, time.perf_counter() - start)
+    return summarize(log, spec, robot, path.t0, path.t1, time.perf_counter() - start, ctrl)
 
 
 def run_specs(

@@ -48,6 +48,12 @@ class ComparePoint:
         Number of flights (seeds).
     crash_reasons : tuple of str
         Distinct crash reasons.
+    limit_excess : float
+        Largest relative excess of a command over the robot's actuator limits in any of the
+        flights (``FlightSummary.extra``; 0: the limits held on every logged command).
+    qp_fallbacks : int
+        Steps of all the flights where the controller's QP failed and it fell back (MPC only;
+        0 for the others).
     """
 
     robot: str
@@ -62,6 +68,8 @@ class ComparePoint:
     crash_rate: float
     n_flights: int
     crash_reasons: tuple[str, ...] = ()
+    limit_excess: float = math.nan
+    qp_fallbacks: int = 0
 
 
 @dataclass
@@ -261,6 +269,14 @@ class CompareResult:
                          f"{self._at(f, lv)}")
         for r, c, why in self.skipped:
             lines.append(f"  {r:8s} {c:{cw}s} {why}")
+        lines.append("actuator limits (largest command excess over the robot's limits, "
+                     "relative; QP fallback steps):")
+        for r, c in self.pairs:
+            pts = [p for p in self.points if (p.robot, p.controller) == (r, c)]
+            ex = [p.limit_excess for p in pts if math.isfinite(p.limit_excess)]
+            held = "-" if not ex else ("held" if max(ex) == 0 else f"exceeded by {max(ex):.3g}")
+            fb = sum(p.qp_fallbacks for p in pts)
+            lines.append(f"  {r:8s} {c:{cw}s} {held}" + (f", {fb} fallback steps" if fb else ""))
         return "\n".join(lines)
 
 
@@ -293,8 +309,15 @@ def _aggregate(summaries: list[FlightSummary], agg: dict,
             _nanmean([s.effort for s in ss]),
             sum(s.crashed for s in ss) / len(ss), len(ss),
             tuple(sorted({str(s.crash_reason) for s in ss if s.crashed})),
+            _nanmax([s.extra.get("limit_excess", math.nan) for s in ss]),
+            sum(int(s.extra.get("qp_fallbacks", 0)) for s in ss),
         ))
     return points
+
+
+def _nanmax(x: list[float]) -> float:
+    x = [v for v in x if not math.isnan(v)]
+    return float(max(x)) if x else math.nan
 
 
 def _nanmean(x: list[float]) -> float:

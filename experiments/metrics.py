@@ -297,3 +297,50 @@ def command_excess(log, robot, t0: float | None = None, t1: float | None = None)
     k, i = np.unravel_index(int(np.argmax(r)), r.shape)
     return CommandExcess(float(r[k, i]), int(i), float(log.t[m][k]), float(tau[k, i]),
                          float(limit[i]))
+
+
+def _limit_function(robot) -> ca.Function:
+    """``Function('limit_excess', [u], [excess])`` over one command ``u = [f, tau]``: each of
+    the robot's ``actuator_limit_signals`` beyond its bound, relative to the bound's size."""
+    f, tau = ca.SX.sym("f"), ca.SX.sym("tau", 3)
+    sig = robot.actuator_limit_signals(f, tau)
+    scale = np.maximum(np.maximum(np.abs(sig.lower), np.abs(sig.upper)), 1e-300)
+    lo, hi = ca.DM(sig.lower / scale), ca.DM(sig.upper / scale)
+    rel = sig.values / ca.DM(scale)
+    excess = ca.fmax(ca.fmax(rel - hi, lo - rel), 0)
+    return ca.Function("limit_excess", [ca.vertcat(f, tau)], [excess])
+
+
+def limit_excess(log, robot, t0: float | None = None, t1: float | None = None) -> float:
+    """Largest excess of the commands of ``log`` over the robot's actuator limits.
+
+    Every limited signal of :meth:`plant.Robot.actuator_limit_signals` (thrust, torques, and
+    the Bee++'s per-wing forces) is evaluated on every logged command ``[f, tau]``; the excess
+    of a signal beyond its bound is divided by the bound's magnitude.  ``0`` means every
+    command lay within every limit (a controller that holds the limits, the MPC, shows it on
+    every sample; the command is held between controller updates, and the log samples each
+    held command when the log rate is at least the controller's update rate).
+
+    Parameters
+    ----------
+    log : plant.FlightLog
+        The flight.
+    robot : plant.Robot
+        The robot flown.
+    t0, t1 : float, optional
+        Window (s).
+
+    Returns
+    -------
+    float
+        ``max`` over samples and signals of the relative excess; samples with a non-finite
+        command (the last ones of a crash, where a controller's guard returns ``nan``) are
+        left out, ``nan`` if every one is.
+    """
+    m = window(log.t, t0, t1)
+    u = np.asarray(log.command, float)[m]
+    u = u[np.all(np.isfinite(u), axis=1)]
+    if not u.shape[0]:
+        return float("nan")
+    ex = np.array(_limit_function(robot).map(u.shape[0])(u.T).full())
+    return float(ex.max()) if ex.size else 0.0

@@ -25,7 +25,8 @@ Each solve (:mod:`controllers.mpc.qp` for the problem):
 2. delay compensation: the measurement is ``round(latency * rate)`` steps old (the robot's
    nominal ``sensing.latency``); the model predicts it forward with the moves applied since,
    which the controller state keeps;
-3. the condensed QP (moves within the robot's ``actuator_limit_signals``, soft tilt bound),
+3. the condensed QP (moves within the robot's ``actuator_limit_signals``, tightened by
+   :data:`BACKOFF`; soft tilt bound),
    started from the previous plan shifted by one step, at most ``max_iter`` iterations;
 4. acceptance: the solution is used when it is finite, primal feasible to ``1e-6`` and
    stationary (``|H v + g + A' lam_a + lam_x|_inf <= 1e-6 (1 + |g|_inf)``); otherwise the
@@ -70,6 +71,12 @@ SOLVERS = ("daqp", "qrqp")
 #: Acceptance tolerances of a QP solution (scaled units, module docstring).
 PRIMAL_TOL = 1e-6
 DUAL_TOL = 1e-6
+#: Back-off of every actuator-limit bound (scaled units: rows of unit largest coefficient, moves
+#: in units of ``D``), ten times ``PRIMAL_TOL``: an accepted solution, primal feasible to
+#: ``PRIMAL_TOL`` for the tightened bounds, holds the robot's limits exactly.  Without it the
+#: moves the QP puts on a bound overshoot it by rounding (1e-13) and the plant's exact
+#: feasibility test reports them saturated (measured: 66 % of a fast Bee++ infinity).
+BACKOFF = 1e-5
 #: Clamp of the integral states (m s, rad s): anti-windup.
 INTEGRAL_LIMIT = (0.05, 0.05, 0.05, 0.5)
 _PARAMETRIC: dict[tuple, ca.Function] = {}
@@ -308,11 +315,11 @@ class ModelPredictive:
         tilt, H, Fe, Fr = self._unpack(pc)
         g = ca.mtimes(Fe, eps0) + ca.mtimes(Fr, rho)
         c = ca.mtimes(ca.DM(st.tilt_eps), eps0) + ca.mtimes(ca.DM(st.tilt_rho), rho)
-        inf = ca.inf
-        lba = ca.vertcat(ca.DM(np.tile(st.lower_w, N)), -inf * ca.DM.ones(2 * N), -tilt - c)
-        uba = ca.vertcat(ca.DM(np.tile(st.upper_w, N)), tilt - c, inf * ca.DM.ones(2 * N))
-        lbx = ca.DM(np.concatenate([np.tile(st.box_lower, N), [0.0]]))
-        ubx = ca.DM(np.concatenate([np.tile(st.box_upper, N), [np.inf]]))
+        inf, b = ca.inf, BACKOFF  # limits tightened: an accepted move lies strictly within
+        lba = ca.vertcat(ca.DM(np.tile(st.lower_w + b, N)), -inf * ca.DM.ones(2 * N), -tilt - c)
+        uba = ca.vertcat(ca.DM(np.tile(st.upper_w - b, N)), tilt - c, inf * ca.DM.ones(2 * N))
+        lbx = ca.DM(np.concatenate([np.tile(st.box_lower + b, N), [0.0]]))
+        ubx = ca.DM(np.concatenate([np.tile(st.box_upper - b, N), [np.inf]]))
         return {"h": H, "g": g, "a": ca.DM(st.A_qp), "lba": lba, "uba": uba, "lbx": lbx,
                 "ubx": ubx}
 
