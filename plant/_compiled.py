@@ -33,6 +33,7 @@ import hashlib
 import json
 import os
 import platform
+import re
 import shutil
 import signal
 import stat
@@ -150,7 +151,38 @@ def _source(f: ca.Function, args, name: str, reverse: bool = False) -> str:
     cg.add(g)
     if reverse:
         cg.add(g.reverse(1))
-    return cg.dump()
+    return solver_source_fix(cg.dump())
+
+
+#: CasADi 3.8's generated DAQP call ends ``if (!d_qp.success) { return -1; }`` whatever the
+#: conic's ``error_on_fail`` says (its interpreted call honours it and returns the iterate).
+_DAQP_FAIL_RETURN = re.compile(r"if \(!d_qp\.success\) \{\s*return -1;\s*\}")
+
+
+def solver_source_fix(source: str) -> str:
+    """The generated C with a failed DAQP solve returning its iterate, as the interpreted
+    conic does with ``error_on_fail=False``.
+
+    CasADi 3.8 generates a failure return into the DAQP call regardless of ``error_on_fail``:
+    a failed solve (iteration limit) then aborts the whole generated function, its outputs
+    left unwritten, so a compiled flight went on with garbage where the interpreted one applied
+    its fallback (measured: ``ModelPredictive(max_iter=1)`` fell back on 500 of 500 solves
+    interpreted, 0 compiled).  Removing the return leaves the decision to the caller's own
+    test of the solution (the MPC's acceptance test), the same in C as in Python.
+
+    Parameters
+    ----------
+    source : str
+        Generated C.
+
+    Returns
+    -------
+    str
+        The source with each such return removed (unchanged when it calls no DAQP).
+    """
+    if "daqp" not in source:
+        return source
+    return _DAQP_FAIL_RETURN.sub("/* failure left to the caller (microflight) */", source)
 
 
 def _source_key(f: ca.Function, args, name: str, cc: str, reverse: bool = False) -> str:
