@@ -96,3 +96,26 @@ def test_bad_arguments_raise_invalid_input():
                {"weights": MPCWeights(), "gains": MPCWeights()}):
         with pytest.raises(InvalidInput):
             ModelPredictive(robot, **kw)
+
+
+def test_a_counter_off_by_rounding_still_ticks():
+    """Regression: the stability tools' Newton polish moved the tick counter by rounding and the
+    step compared it with 0 exactly, so it never solved again (RoboBee: 83 held modes)."""
+    from plant import signals as sg
+
+    robot = plant.robobee()
+    ctrl = ModelPredictive(robot)
+    y = np.zeros(sg.MEAS_DIM)
+    y[sg.MEAS_QUAT] = [1.0, 0.0, 0.0, 0.0]
+    y[sg.MEAS_POS] = [0.01, -0.02, 0.15]
+    r = np.zeros(sg.REF_DIM)
+    r[sg.REF_POS] = [0.0, 0.0, 0.15]
+    xc = ctrl.initial_state(y, r)
+    step = ctrl.step_function()
+    xn0, u0 = (np.array(v.full()).ravel() for v in step(xc, y, r))
+    xc[0] = 1e-15
+    xn1, u1 = (np.array(v.full()).ravel() for v in step(xc, y, r))
+    np.testing.assert_allclose(u1, u0, rtol=1e-12)
+    assert not np.allclose(u0, ctrl.model.u_hover)  # it solved: a move off hover
+    xc[0] = ctrl.ratio - 1 + 1e-12  # the last hold step: the counter wraps to 0
+    assert step(xc, y, r)[0][0] == 0

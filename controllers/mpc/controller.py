@@ -198,6 +198,9 @@ class ModelPredictive:
         fallback counter (:attr:`state_names`)."""
         return sum(n for _, n in self._sizes())
 
+    #: States that only count (the stability tools leave their decoupled pole at 1 out).
+    bookkeeping_states = ("n_fallback",)
+
     @property
     def state_names(self) -> list[str]:
         """Names of the controller-state entries (``n_fallback`` last)."""
@@ -371,7 +374,9 @@ class ModelPredictive:
         d = self.qp_data(eps0, rho, pc)
         plan = xc[S["plan"]]
         shifted = ca.vertcat(plan[4:4 * N], plan[4 * N - 4:4 * N], plan[4 * N])
-        tick = xc[S["count"]][0] == 0
+        # half-step thresholds: a counter perturbed by rounding (the stability tools' Newton
+        # polish of the hover state) still ticks (regression: RoboBee hover, 83 held modes)
+        tick = xc[S["count"]][0] < 0.5
         x, lam_a, lam_x = self.solve_or_hold()(tick, d["h"], d["g"], d["lba"], d["uba"],
                                                d["lbx"], d["ubx"], shifted)
         A = ca.DM(st.A_qp)
@@ -395,7 +400,7 @@ class ModelPredictive:
         count = xc[S["count"]][0]
         solved = ca.vertcat(xi_next, xa_next, hist_next, v_new, u,
                             xc[S["n_fallback"]] + ca.if_else(ok, 0, 1))
-        xc_next = ca.vertcat(ca.if_else(count + 1 >= self.ratio, 0, count + 1),
+        xc_next = ca.vertcat(ca.if_else(count + 1 > self.ratio - 0.5, 0, count + 1),
                              ca.if_else(tick, solved, xc[1:]))
         return xc_next, ca.if_else(tick, u, xc[S["u_hold"]])
 

@@ -192,6 +192,31 @@ def _hover_guess(robot, controller, sensing, layout) -> np.ndarray:
     return x
 
 
+def _without_bookkeeping(controller, offset: int, A, B, C):
+    """``(A, B, C)`` without the controller's bookkeeping states.
+
+    A controller may name states that only count (``controller.bookkeeping_states``, e.g. the
+    MPC's QP-fallback counter): carried unchanged and read by nothing, each is a decoupled mode
+    with its pole at 1, which says nothing about stability.  They are removed after checking
+    that they are decoupled (their row and column of ``A`` the unit vector, no input).
+    """
+    names = list(getattr(controller, "bookkeeping_states", ()) or ())
+    if not names:
+        return A, B, C
+    all_names = list(controller.state_names)
+    idx = [offset + all_names.index(n) for n in names]
+    for j in idx:
+        e = np.zeros(A.shape[0])
+        e[j] = 1.0
+        if not (np.allclose(A[:, j], e, rtol=0, atol=1e-12)
+                and np.allclose(A[j, :], e, rtol=0, atol=1e-12)
+                and np.allclose(B[j], 0, rtol=0, atol=1e-12)):
+            raise InvalidInput(f"controller: its bookkeeping state {all_names[j - offset]!r} is "
+                               "not decoupled from the loop")
+    keep = np.setdiff1d(np.arange(A.shape[0]), idx)
+    return A[np.ix_(keep, keep)], B[keep], C[:, keep]
+
+
 def linearize_hover(robot, controller, *, sensing=None, substeps: int = 1,
                     settle_time: float = 3.0, margins: bool = True) -> ClosedLoopLinearization:
     """Linearize the full closed loop (plant + sensing + controller) about hover.
@@ -255,6 +280,7 @@ def linearize_hover(robot, controller, *, sensing=None, substeps: int = 1,
     C[0:3, rb0:rb0 + 3] = np.eye(3)
     # Attitude rotation vector 2 vec(q) about the hover attitude (q ≈ [1, 0, 0, 0]).
     C[3:6, rb0 + 7:rb0 + 10] = 2 * np.eye(3)
+    A, B, C = _without_bookkeeping(controller, S["controller"].start, A, B, C)
     sys = control.StateSpace(A, B, C, np.eye(6), dt)
     poles = np.linalg.eigvals(A)
     nz = poles[np.abs(poles) > 1e-12]
