@@ -112,8 +112,11 @@ def generate(functions: list[ca.Function], *, prefix: str, precision: str) -> Ge
     includes = tuple(re.findall(r"^\s*#\s*include\s*[<\"]([^>\"]+)[>\"]", src, re.M))
     bad = [h for h in includes if h not in ALLOWED_INCLUDES]
     if bad:
+        why = ("; the step calls the DAQP QP solver, a library (the MPC: "
+               "controllers.mpc.export.export_step_c writes its step with a Makefile that links "
+               "DAQP and says so)" if "daqp/api.h" in bad else "")
         raise InvalidInput(f"the generated code includes {bad}; only {ALLOWED_INCLUDES} are "
-                               "allowed in exported code")
+                           f"allowed in exported code{why}")
     macros = _section(src, "/* Add prefix to internal symbols */\n",
                       "\n\n").strip("\n")
     aux = _section(src, macros, "/* Configuration this file was compiled with */")
