@@ -344,9 +344,30 @@ class ModelPredictive:
                            ["eps0", "rho"], ["v", "h", "g", "lba", "uba", "lbx", "ubx"])
 
     # -- the step ----------------------------------------------------------------------------
+    def step_qp_function(self) -> ca.Function:
+        """``Function('step_qp', [xc, y, r], [h, g, lba, uba, lbx, ubx, x0])``: the QP a solve
+        step hands its solver (``a`` is ``structure.A_qp``; ``x0`` the shifted previous plan,
+        the fallback), for checks and for other solvers on the same problem
+        (benchmarks/mpc.py).
+
+        Returns
+        -------
+        casadi.Function
+        """
+        xc, y, r = (ca.SX.sym("xc", self.n_state), ca.SX.sym("y", sg.MEAS_DIM),
+                    ca.SX.sym("r", sg.REF_DIM))
+        d, shifted = self._solve_branch(xc, y, r, None)
+        keys = ["h", "g", "lba", "uba", "lbx", "ubx"]
+        return ca.Function("step_qp", [xc, y, r], [d[k] for k in keys] + [shifted],
+                           ["xc", "y", "r"], [*keys, "x0"])
+
     def _solve_branch(self, xc, y, r, pc):
-        """``(xc_next, u)`` of a solve step (module docstring, steps 1-4)."""
+        """``(xc_next, u)`` of a solve step (module docstring, steps 1-4); with ``pc=None`` the
+        QP data and the shifted plan instead (:meth:`step_qp_function`)."""
         st, S, mdl = self.structure, self._slices(), self.model
+        qp_only = pc is None
+        if qp_only:
+            pc = ca.DM(self.parameter_vector())
         nz, N, dly = mdl.n_state, st.horizon, self.delay_steps
         Ad, BD = st.A[:nz, :nz], st.B[:nz]
         p, v = y[sg.MEAS_POS], y[sg.MEAS_VEL]
@@ -374,6 +395,8 @@ class ModelPredictive:
         d = self.qp_data(eps0, rho, pc)
         plan = xc[S["plan"]]
         shifted = ca.vertcat(plan[4:4 * N], plan[4 * N - 4:4 * N], plan[4 * N])
+        if qp_only:
+            return d, shifted
         # half-step thresholds: a counter perturbed by rounding (the stability tools' Newton
         # polish of the hover state) still ticks (regression: RoboBee hover, 83 held modes)
         tick = xc[S["count"]][0] < 0.5
