@@ -105,8 +105,11 @@ def _fly(preps, parallelization: str = "serial") -> list[np.ndarray]:
         for b in range(B):
             refs[b][k:k + n] = R[b][::n_inner]
         noise = np.hstack([a["noise"][:, steps[0]:steps[-1] + 1] for _, a, _ in preps])
+        # the per-sample copies of theta and delta built sample-major, so that evaluate's
+        # column-major view of them is this memory (no transposing copy: with an MPC's
+        # 3486 numbers that copy cost a quarter of a flight)
         xe, L = evaluate(f, [x, np.hstack([r.T for r in R]), ticks, noise,
-                             np.repeat(theta, n, axis=1), np.repeat(delta, n, axis=1)])
+                             np.repeat(theta.T, n, axis=0).T, np.repeat(delta.T, n, axis=0).T])
         del R, noise
         x = xe[:, n - 1::n]
         for b in range(B):
