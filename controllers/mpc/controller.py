@@ -2,21 +2,18 @@
 
 The step is one CasADi SX function like every controller's; its QP solver is a CasADi conic
 function (``daqp`` by default, a dense dual active-set method; ``qrqp`` on request) called from
-inside the SX graph, so the whole flight stays one compiled call and the C export carries the
-solver's code.
+inside the SX graph, so the whole flight stays one compiled call; the step's C links the DAQP
+library shipped with CasADi (:mod:`controllers.mpc.export`: ``export_c`` refuses it and says so).
 
 Rate.  The controller steps at ``rate`` (default ``robot.controller_rate``: 2 kHz Bee++,
 10 kHz RoboBee) and solves its QP at ``mpc_rate`` (default the motion-capture rate, 500 Hz), on
 the steps a fresh capture arrives (the capture ticks are the steps ``k = 0 mod n``), holding the
 first move in between: the measurement is sampled and held at the capture rate, so solving at
 every 2-kHz step would re-solve the same data, and the prediction model is the exact zero-order
-hold at the MPC period, which is what the hold does.  The control period budget is therefore
-the MPC period, 2 ms (benchmarks/mpc.py measures the step).  The in-between steps do not call
-the solver: the QP is called through an MX function holding a ``Function.conditional`` (solve or
-hold), embedded in the SX step as one call node (``never_inline``), so only the branch taken
-runs, in Python and in the generated C alike.  An SX ``if_else`` or a conditional called with SX
-arguments evaluates both branches, and DAQP's set-up (factorizing ``H``, forming its dual) costs
-as much on a trivial problem as on the real one (measured: a hold step cost 80 % of a solve).
+hold at the MPC period, which is what the hold does.  The QP's budget is therefore the MPC
+period, 2 ms, where the solve runs beside the 2-kHz loop; a single-threaded loop must fit a solve
+step in one controller period (benchmarks/mpc.py gives both ratios).  The in-between steps do not call
+the solver (:mod:`controllers.mpc.solver`: only the branch taken runs).
 
 Each solve (:mod:`controllers.mpc.qp` for the problem):
 
@@ -26,8 +23,10 @@ Each solve (:mod:`controllers.mpc.qp` for the problem):
    nominal ``sensing.latency``); the model predicts it forward with the moves applied since,
    which the controller state keeps;
 3. the condensed QP (moves within the robot's ``actuator_limit_signals``, tightened by
-   :data:`BACKOFF`; soft tilt bound),
-   started from the previous plan shifted by one step, at most ``max_iter`` iterations;
+   :data:`BACKOFF`; soft tilt bound), at most ``max_iter`` iterations.  The previous plan
+   shifted by one step is handed to the solver as ``x0``; DAQP, a dual active-set method,
+   starts from the unconstrained optimum and does not use it (CasADi's daqp interface takes no
+   warm start), so the shifted plan serves as the fallback;
 4. acceptance: the solution is used when it is finite, primal feasible to ``1e-6`` and
    stationary (``|H v + g + A' lam_a + lam_x|_inf <= 1e-6 (1 + |g|_inf)``); otherwise the
    previous plan shifted by one step (feasible for the same move limits) is applied and the
@@ -56,6 +55,7 @@ import numpy as np
 
 from controllers._guards import all_finite, checked_initial_state, nan_unless
 from controllers.mpc import qp as _qp
+from controllers.mpc import solver as _solver
 from controllers.mpc.model import N_BODY, N_JET, hover_model
 from controllers.mpc.weights import MPCWeights, default_weights
 from microflight import InvalidInput
@@ -260,41 +260,12 @@ class ModelPredictive:
 
     # -- the QP ------------------------------------------------------------------------------
     def conic(self) -> ca.Function:
-        """The CasADi conic solver of the QP (silenced, ``max_iter`` bounded)."""
-        st = self.structure
-        spec = {"h": ca.Sparsity.dense(st.n_v, st.n_v), "a": ca.DM(st.A_qp).sparsity()}
-        if self.solver == "qrqp":
-            opts = {"print_iter": False, "print_header": False, "print_info": False,
-                    "max_iter": self.max_iter, "error_on_fail": False}
-        else:
-            opts = {"error_on_fail": False, "daqp": {"iter_limit": self.max_iter}}
-        return ca.conic("mpc_qp", self.solver, spec, opts)
+        """The CasADi conic solver of the QP (:func:`controllers.mpc.solver.conic`)."""
+        return _solver.conic(self.structure, self.solver, self.max_iter)
 
     def solve_or_hold(self) -> ca.Function:
-        """``Function('mpc_solve_or_hold', [tick, h, g, lba, uba, lbx, ubx, x0],
-        [x, lam_a, lam_x])``: the conic solver's solution when ``tick`` is non-zero, else
-        ``x0`` with zero multipliers, without calling the solver (module docstring: an MX
-        conditional, ``never_inline``, so that an SX step holds it as one call).
-
-        Returns
-        -------
-        casadi.Function
-        """
-        st = self.structure
-        nv, na = st.n_v, st.A_qp.shape[0]
-        args = [ca.MX.sym("h", nv, nv), ca.MX.sym("g", nv), ca.MX.sym("lba", na),
-                ca.MX.sym("uba", na), ca.MX.sym("lbx", nv), ca.MX.sym("ubx", nv),
-                ca.MX.sym("x0", nv)]
-        h, g, lba, uba, lbx, ubx, x0 = args
-        sol = self.conic()(h=h, g=g, a=ca.DM(st.A_qp), lba=lba, uba=uba, lbx=lbx, ubx=ubx,
-                           x0=x0)
-        solve = ca.Function("mpc_solve", args, [sol["x"], sol["lam_a"], sol["lam_x"]])
-        hold = ca.Function("mpc_hold", args, [x0, ca.MX.zeros(na), ca.MX.zeros(nv)])
-        switch = ca.Function.conditional("mpc_switch", [hold], solve)
-        tick = ca.MX.sym("tick")
-        return ca.Function("mpc_solve_or_hold", [tick, *args], switch(tick, *args),
-                           ["tick", "h", "g", "lba", "uba", "lbx", "ubx", "x0"],
-                           ["x", "lam_a", "lam_x"], {"never_inline": True})
+        """The solver call of the step (:func:`controllers.mpc.solver.solve_or_hold`)."""
+        return _solver.solve_or_hold(self.structure, self.solver, self.max_iter)
 
     def qp_data(self, eps0, rho, pc) -> dict:
         """The QP of one solve as CasADi expressions: ``h, g, a, lba, uba, lbx, ubx``.
