@@ -12,8 +12,8 @@ first move in between: the measurement is sampled and held at the capture rate, 
 every 2-kHz step would re-solve the same data, and the prediction model is the exact zero-order
 hold at the MPC period, which is what the hold does.  The QP's budget is therefore the MPC
 period, 2 ms, where the solve runs beside the 2-kHz loop; a single-threaded loop must fit a solve
-step in one controller period (benchmarks/mpc.py gives both ratios).  The in-between steps do not call
-the solver (:mod:`controllers.mpc.solver`: only the branch taken runs).
+step in one controller period (benchmarks/mpc.py gives both ratios).  The in-between steps do
+not call the solver (:mod:`controllers.mpc.solver`: only the branch taken runs).
 
 Each solve (:mod:`controllers.mpc.qp` for the problem):
 
