@@ -66,7 +66,7 @@ __all__ = ["ModelPredictive"]
 
 #: Conic solvers accepted for ``solver``: ``daqp`` (dense dual active set; CasADi generates its
 #: call and links the DAQP library shipped with CasADi) and ``qrqp`` (CasADi's own active set,
-#: fully self-contained C, 10-50x slower on this QP: benchmarks/mpc.py).
+#: generated into the C, which then needs <stdio.h>; not benchmarked).
 SOLVERS = ("daqp", "qrqp")
 #: Acceptance tolerances of a QP solution (scaled units, module docstring).
 PRIMAL_TOL = 1e-6
