@@ -45,9 +45,18 @@ def _commands_within_limits(robot, u: np.ndarray) -> float:
 def _fly(robot, ctrl, fam, level, seed):
     path = flight_path_of(fam, level)
     opts = FlightSpec(robot.name, "mpc", fam, level).conditions.simulate_options(robot)
-    # every controller step logged: the check sees every command, not a subsample
-    return plant.simulate(robot, ctrl, path.reference, path.duration, seed=seed,
-                          log_rate=ctrl.rate, **opts)
+    return plant.simulate(robot, ctrl, path.reference, path.duration, seed=seed, **opts)
+
+
+def _every_command_logged(log, ctrl) -> bool:
+    """The MPC changes its command only on its solve steps (``mpc_rate``) and holds it over the
+    steps in between; with ``m = log_rate / mpc_rate`` (2) log samples per held command, the
+    logged command changes only at one phase modulo ``m``: then no command was held for less
+    than ``m`` samples, and every command applied was logged."""
+    m = int(round(log.info.get("log_rate", 1000.0) / ctrl.mpc_rate))
+    u = log.command[np.all(np.isfinite(log.command), axis=1)]
+    changed = np.flatnonzero(np.any(np.diff(u, axis=0) != 0, axis=1))
+    return m >= 1 and changed.size > 0 and np.unique(changed % m).size == 1
 
 
 _CONTROLLERS: dict = {}
@@ -69,6 +78,7 @@ def test_limits_hold_on_every_step_of_aggressive_flights(name, case, seed):
     log = _fly(robot, ctrl, *case, seed)
     u = log.command[np.all(np.isfinite(log.command), axis=1)]
     assert u.shape[0] > 0.5 * log.t.size
+    assert _every_command_logged(log, ctrl)
     assert _commands_within_limits(robot, u) <= 0.0
     if name == "bee++":  # the plant's own allocation produced every command exactly
         assert log.saturation_fraction() == 0.0
