@@ -5,11 +5,12 @@
 
 Prints, for 20-s Bee++ flights with realistic sensing and perturbed mass and inertia:
 
-1. per-flight wall time inside a campaign (in-process, ``workers=1``; both the flight's own row
-   time and the campaign's wall time per flight) / one built ``plant.simulate`` flight (target
-   <= 1.2);
+1. per-flight wall time inside a campaign (in-process, ``workers=1``: the median row's own
+   time, target <= 1.15, and the campaign's wall time per flight, target <= 1.2) / one built
+   ``plant.simulate`` flight; then (1b) the same ratios in this process's CPU time, which other
+   load on a shared machine hardly changes;
 2. flights per second on 2 local worker processes / on 1 (both warm LocalClusters; target
-   >= 1.7);
+   >= 1.8: needs two idle cores);
 3. the number of C compilations of a gain grid of ``--grid-points`` points (target: 1), with a
    fresh compiled-function cache, for the Bee++ cascaded and the RoboBee adaptive controller;
 4. the wall time of ``--flights`` flights on 2 local workers, cluster start-up included (goal
@@ -31,26 +32,47 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 VARY = {"mass": 0.1, "inertia": 0.1}
 
 
-def single_flight_time(duration: float, repeats: int) -> float:
-    """Fastest wall time (s) of one warm built flight of the nominal Bee++ with lab
-    disturbances (the minimum: robust to other load on a shared machine)."""
+def single_flight_time(duration: float, repeats: int,
+                       clock=time.perf_counter) -> float:
+    """Fastest time (s; wall, or ``clock``'s) of one warm built flight of the nominal Bee++
+    with lab disturbances (the minimum: robust to other load on a shared machine)."""
     import numpy as np
 
     import plant
-    from experiments.campaigns.flight import flight_controller
     from experiments.paths import family
+    from experiments.pipeline.setup import flight_controller
 
     robot = plant.bee_plus_plus()
-    ctrl = flight_controller("bee++", "cascaded", ())
+    ctrl = flight_controller("bee++", "cascaded")
     path = family("infinity").build(1.0)
     dist = robot.arena_disturbances()
     plant.simulate(robot, ctrl, path.reference, duration, seed=0, disturbances=dist)
     times = []
     for s in range(repeats):
-        t = time.perf_counter()
+        t = clock()
         plant.simulate(robot, ctrl, path.reference, duration, seed=s + 1, disturbances=dist)
-        times.append(time.perf_counter() - t)
+        times.append(clock() - t)
     return float(np.min(times))
+
+
+def row_cpu_times(n: int, duration: float) -> tuple[list[float], float]:
+    """CPU time (s, this process) of each of ``n`` campaign flights flown one by one with
+    :func:`experiments.pipeline.fly` (what a campaign runs for a row), and of the whole
+    in-process campaign of the same flights: unlike wall times, hardly changed by other
+    processes on a shared machine."""
+    from experiments.campaigns.spec import make_spec
+    from experiments.pipeline import fly
+
+    specs = make_spec(robot="bee++", controller="cascaded", path="infinity", level=None,
+                      duration=duration, grid=None, vary=VARY, samples=n, seed=1).flights()
+    rows = []
+    for spec in specs:
+        t = time.process_time()
+        fly(spec)
+        rows.append(time.process_time() - t)
+    t = time.process_time()
+    timed_campaign(n, duration, 1, workers=1)
+    return rows, time.process_time() - t
 
 
 def timed_campaign(n: int, duration: float, seed: int, **kw) -> tuple[float, object]:
@@ -69,24 +91,24 @@ def _plan(duration: float):
     from experiments.campaigns.spec import make_spec
 
     return make_spec(robot="bee++", controller="cascaded", path="infinity", level=None,
-                     duration=duration, grid=None, vary=VARY, samples=1, seed=98,
-                     sensing="realistic", disturbances="lab").flights()[0]
+                     duration=duration, grid=None, vary=VARY, samples=1, seed=98).flights()[0]
 
 
 def throughput(workers: int, n: int, duration: float) -> float:
     """Flights per second of a warm LocalCluster of ``workers`` processes."""
     import distributed
 
-    from experiments.campaigns.flight import fly_plan
     from experiments.engine import silence_dask
+    from experiments.pipeline import fly
 
     silence_dask()
     with distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                   dashboard_address=None, host="127.0.0.1",
+                                  scheduler_kwargs={"dashboard_address": ":0"},
                                   silence_logs=40) as cluster:
         address = cluster.scheduler_address
         with distributed.Client(address) as client:  # every worker builds its flight first
-            client.run(fly_plan, _plan(duration))
+            client.run(fly, _plan(duration))
         wall, _ = timed_campaign(n, duration, 1, scheduler=address)
     return n / wall
 
@@ -144,13 +166,22 @@ def main(argv=None) -> int:
     row = float(frame["wall_time"].min())
     print(f"1. one built flight {single:.3f} s (fastest of several); inside a campaign "
           f"(in-process, {n} flights): fastest row {row:.3f} s = {row / single:.2f}x, "
-          f"median row {frame['wall_time'].median() / single:.2f}x, campaign wall/flight "
-          f"{wall1 / n:.3f} s = {wall1 / n / single:.2f}x  (target <= 1.2)")
+          f"median row {frame['wall_time'].median() / single:.2f}x (target <= 1.15), campaign "
+          f"wall/flight {wall1 / n:.3f} s = {wall1 / n / single:.2f}x  (target <= 1.2)")
+
+    import numpy as np
+
+    cpu_single = single_flight_time(d, max(3, min(n, 10)), clock=time.process_time)
+    cpu_rows, cpu_campaign = row_cpu_times(n, d)
+    print(f"1b. the same in CPU time of this process (other load hardly counts): one flight "
+          f"{cpu_single:.3f} s; median row {np.median(cpu_rows) / cpu_single:.2f}x "
+          f"(target <= 1.15), campaign CPU/flight {cpu_campaign / n / cpu_single:.2f}x "
+          f"(target <= 1.2)")
 
     f1 = throughput(1, n, d)
     f2 = throughput(2, n, d)
     print(f"2. flights/s: 1 worker {f1:.2f}, 2 workers {f2:.2f}: {f2 / f1:.2f}x  "
-          f"(target >= 1.7)")
+          f"(target >= 1.8)")
 
     for robot, controller, fields in GRIDS:
         compiles, flights, gwall = gain_grid_compiles(args.grid_points, args.grid_duration,

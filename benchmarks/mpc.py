@@ -40,8 +40,8 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 import plant  # noqa: E402
 from controllers import BeeCascaded, ModelPredictive  # noqa: E402
 from controllers.mpc.export import export_step_c  # noqa: E402
-from experiments.batch import FlightSpec  # noqa: E402
-from experiments.campaigns.flight import flight_path_of  # noqa: E402
+from experiments.pipeline import FlightSpec  # noqa: E402
+from experiments.pipeline.path import flight_path_of  # noqa: E402
 from plant import _compiled  # noqa: E402
 
 BUDGET_US = {"Bee++": 500.0, "RoboBee": 100.0}

@@ -27,8 +27,9 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from experiments import metrics as M
 from experiments import registry
-from experiments.batch import FlightSpec, frozen_gains, run_specs, spec_controller
+from experiments.batch import run_specs
 
 # ComparePoint and the threshold floors are re-exported: importable from here as before
 from experiments.compare_result import MIN_POSITION_THRESHOLD as MIN_POSITION_THRESHOLD
@@ -38,22 +39,21 @@ from experiments.compare_result import CompareResult, _aggregate, _first_level
 from experiments.conditions import FlightConditions, accepts_conditions, with_wind
 from experiments.flights import nominal_controller
 from experiments.paths import DEFAULT_SPEEDS, FAMILIES, family, trajectory_family
+from experiments.pipeline import FlightSpec, apply_parameters, frozen_gains
+from experiments.pipeline.setup import flight_controller
 from experiments.registry import controller_names, make_robot, robot_names
 from microflight import InvalidInput, MicroflightError
 
 DEFAULT_SEEDS = (0, 1, 2)
 
 
-def _latency_perturbation(robot_name: str, latency: float | None) -> tuple:
-    """``FlightSpec.perturbation`` that sets the sensing latency to ``latency`` (s)."""
+def _latency_parameters(latency: float | None) -> tuple:
+    """``FlightSpec.parameters`` that set the sensing latency to ``latency`` (s)."""
     if latency is None:
         return ()
     if not (math.isfinite(latency) and latency >= 0):
         raise InvalidInput(f"latency: must be finite and >= 0 s, got {latency}")
-    nominal = make_robot(robot_name).sensing.latency
-    if nominal <= 0:
-        raise InvalidInput(f"latency: robot {robot_name!r} has no nominal latency to scale")
-    return (("latency", latency / nominal),)
+    return (("latency", float(latency)),)
 
 
 def flyable_pairs(robots: Sequence[str], controllers: Sequence[str],
@@ -79,7 +79,7 @@ def flyable_pairs(robots: Sequence[str], controllers: Sequence[str],
         Replaces the robots' sensing latency (s); the controllers stay designed for the
         nominal robot.
     gains : mapping of str to tuple, optional
-        Controller name -> its ``FlightSpec.gains`` (:func:`experiments.batch.frozen_gains`);
+        Controller name -> its ``FlightSpec.gains`` (:func:`experiments.pipeline.frozen_gains`);
         the others keep their designed gains.
     wind : tuple of 3 float, optional
         Steady wind, m/s (:func:`experiments.conditions.with_wind`).
@@ -91,16 +91,15 @@ def flyable_pairs(robots: Sequence[str], controllers: Sequence[str],
         as ``(robot, controller, reason)``, and ``pair -> (rms_position, rms_yaw)``.
     """
     import plant
-    from experiments.batch import perturbed_robot
     from experiments.paths import FLIGHT_TIME, SETTLE
     from trajgen import references
 
     ok, skipped, baselines = [], [], {}
     for r in robots:
-        robot = perturbed_robot(r, _latency_perturbation(r, latency))
+        robot = apply_parameters(make_robot(r), _latency_parameters(latency))
         for c in controllers:
             try:
-                ctrl = spec_controller(r, c, (gains or {}).get(c, ()))
+                ctrl = flight_controller(r, c, (gains or {}).get(c, ()))
             except (ValueError, TypeError, NotImplementedError) as exc:
                 skipped.append((r, c, "cannot be built: " + str(exc).splitlines()[0]))
                 continue
@@ -117,7 +116,7 @@ def flyable_pairs(robots: Sequence[str], controllers: Sequence[str],
                                       f"t = {log.t[-1]:.2f} s ({log.crash_reason})"))
                 continue
             ok.append((r, c))
-            baselines[(r, c)] = (float(np.linalg.norm(log.rms_position_error(SETTLE))),
+            baselines[(r, c)] = (M.rms_position_norm(log, SETTLE),
                                  float(log.rms_yaw_error(SETTLE)))
     return ok, skipped, baselines
 
@@ -224,7 +223,7 @@ def compare(
                 nominal_controller(r, name)
             except (ValueError, TypeError, NotImplementedError):
                 continue  # not buildable for this robot: flyable_pairs skips the pair
-            spec_controller(r, name, frozen[name])
+            flight_controller(r, name, frozen[name])
     if wind is not None:
         wind = tuple(float(w) for w in np.asarray(wind, dtype=float).reshape(-1))
         if len(wind) != 3 or not all(math.isfinite(w) for w in wind):
@@ -237,7 +236,7 @@ def compare(
                                   "free (Chirarattananon et al. 2014, Sec. III)"))
     specs = [
         FlightSpec(r, c, f.name, float(lv), s, conditions,
-                   perturbation=_latency_perturbation(r, latency), path=extra.get(f.name),
+                   parameters=_latency_parameters(latency), family=extra.get(f.name),
                    gains=frozen.get(c, ()), wind=wind)
         for r, c in pairs
         for f in fams

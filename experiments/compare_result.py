@@ -16,9 +16,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from experiments.batch import FlightSummary
 from experiments.conditions import FlightConditions
 from experiments.paths import PathFamily, family
+from experiments.pipeline import FlightSummary
 
 
 @dataclass(frozen=True)
@@ -39,9 +39,9 @@ class ComparePoint:
     rms_error, max_error : float
         Mean RMS error and largest error over the flights that did not crash.
     saturation : float
-        Mean fraction of saturated samples.
+        Mean fraction of saturated samples (of a crashed flight: up to its crash).
     effort : float
-        Mean normalized control effort.
+        Mean normalized control effort (of a crashed flight: up to its crash).
     crash_rate : float
         Fraction of the flights that crashed.
     n_flights : int
@@ -50,7 +50,7 @@ class ComparePoint:
         Distinct crash reasons.
     limit_excess : float
         Largest relative excess of a command over the robot's actuator limits in any of the
-        flights (``FlightSummary.extra``; 0: the limits held on every logged command).
+        flights (``FlightSummary.limit_excess``; 0: the limits held on every logged command).
     qp_fallbacks : int
         Steps of all the flights where the controller's QP failed and it fell back (MPC only;
         0 for the others).
@@ -294,7 +294,7 @@ def _aggregate(summaries: list[FlightSummary], agg: dict,
     groups: dict[tuple, list[FlightSummary]] = {}
     for s in summaries:
         sp = s.spec
-        groups.setdefault((sp.robot, sp.controller, sp.family, sp.level), []).append(s)
+        groups.setdefault((sp.robot, sp.controller, sp.path, sp.level), []).append(s)
     points = []
     for (r, c, f, lv), ss in groups.items():
         ok = [s for s in ss if not s.crashed]
@@ -305,12 +305,12 @@ def _aggregate(summaries: list[FlightSummary], agg: dict,
             r, c, f, lv, agg[(f, lv)],
             float(np.mean(err)) if err else math.nan,
             float(np.max(mx)) if mx else math.nan,
-            _nanmean([s.saturation for s in ss]),
-            _nanmean([s.effort for s in ss]),
+            _nanmean([s.flown("saturation") for s in ss]),
+            _nanmean([s.flown("effort") for s in ss]),
             sum(s.crashed for s in ss) / len(ss), len(ss),
             tuple(sorted({str(s.crash_reason) for s in ss if s.crashed})),
-            _nanmax([s.extra.get("limit_excess", math.nan) for s in ss]),
-            sum(int(s.extra.get("qp_fallbacks", 0)) for s in ss),
+            _nanmax([s.limit_excess for s in ss]),
+            int(sum(s.qp_fallbacks for s in ss if math.isfinite(s.qp_fallbacks))),
         ))
     return points
 

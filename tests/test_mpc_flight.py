@@ -13,9 +13,9 @@ from hypothesis import strategies as st
 
 import plant
 from controllers import ModelPredictive
-from experiments.batch import FlightSpec, fly_spec
 from experiments.campaigns import campaign
-from experiments.campaigns.flight import flight_path_of
+from experiments.pipeline import FlightSpec, fly
+from experiments.pipeline.path import flight_path_of
 
 ROBOTS = {"bee++": plant.bee_plus_plus, "robobee": plant.robobee}
 #: The most aggressive levels of the comparison's families (experiments.paths.FAMILIES).
@@ -103,8 +103,8 @@ def test_failed_solves_fall_back_count_keep_the_limits_and_fly_the_same_compiled
     u = logs[1].command[np.all(np.isfinite(logs[1].command), axis=1)]
     assert _commands_within_limits(robot, u) <= 0.0
     # a well-posed controller does not fall back on that path; the summary carries both counts
-    s = fly_spec(FlightSpec("bee++", "mpc", "infinity", 8.0, 0))
-    assert s.extra["qp_fallbacks"] == 0 and s.extra["limit_excess"] == 0.0
+    s = fly(FlightSpec("bee++", "mpc", "infinity", 8.0, 0))
+    assert s.qp_fallbacks == 0 and s.limit_excess == 0.0
 
 
 def test_weight_grid_compiles_one_block_and_each_point_is_its_baked_flight(

@@ -88,7 +88,7 @@ def _options(items: list[str]) -> dict:
 
 
 def _paths(args: argparse.Namespace) -> tuple[list, list]:
-    from experiments.campaigns.flight import flight_path_of
+    from experiments.pipeline.path import flight_path_of
 
     if args.family is None and not args.trajectory:
         raise UserError("give a training --family (with --levels) or --trajectory FILE")
@@ -161,6 +161,7 @@ def res_json(res) -> dict:
     return dict(robot=res.robot, controller=res.controller, method=res.method, gains=res.gains,
                 start=res.start, train=scores(res.train), held_out=scores(res.held_out),
                 verdict=dataclasses.asdict(res.verdict), gate=res.gate, flights=res.flights,
+                reference=None if res.reference is None else dataclasses.asdict(res.reference),
                 seconds=res.seconds, rejected=res.rejected,
                 curve=[[f, v] for f, v in res.curve()])
 
