@@ -23,7 +23,7 @@ Each solve (:mod:`controllers.mpc.qp` for the problem):
    nominal ``sensing.latency``); the model predicts it forward with the moves applied since,
    which the controller state keeps;
 3. the condensed QP (moves within the robot's ``actuator_limit_signals``, tightened by
-   :data:`BACKOFF`; soft tilt bound), at most ``max_iter`` iterations.  The previous plan
+   ``BACKOFF``; soft tilt bound), at most ``max_iter`` iterations.  The previous plan
    shifted by one step is handed to the solver as ``x0``; DAQP, a dual active-set method,
    starts from the unconstrained optimum and does not use it (CasADi's daqp interface takes no
    warm start), so the shifted plan serves as the fallback;
@@ -103,7 +103,7 @@ class ModelPredictive:
     gains : MPCWeights or dict, optional
         The same as ``weights`` (the name the experiments' gain grids use); give one of them.
     solver : str
-        CasADi conic plugin: ``"daqp"`` (default) or ``"qrqp"`` (:data:`SOLVERS`).
+        CasADi conic plugin: ``"daqp"`` (default) or ``"qrqp"`` (``SOLVERS``).
     max_iter : int
         Iteration bound of the solver (bounded step time): active-set changes.
     delay_compensation : bool

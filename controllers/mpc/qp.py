@@ -106,7 +106,7 @@ class Structure:
 
 
 def limit_rows(robot, u_hover: np.ndarray):
-    """The robot's actuator limits as linear rows in the command (:meth:`actuator_limit_signals`).
+    """The robot's actuator limits as linear rows in the command (``robot.actuator_limit_signals``).
 
     Parameters
     ----------
