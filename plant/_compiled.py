@@ -33,6 +33,7 @@ import hashlib
 import json
 import os
 import platform
+import re
 import shutil
 import signal
 import stat
@@ -123,7 +124,38 @@ def _source(f: ca.Function, args, name: str, reverse: bool = False) -> str:
     cg.add(g)
     if reverse:
         cg.add(g.reverse(1))
-    return cg.dump()
+    return solver_source_fix(cg.dump())
+
+
+#: CasADi 3.8's generated DAQP call ends ``if (!d_qp.success) { return -1; }`` whatever the
+#: conic's ``error_on_fail`` says (its interpreted call honours it and returns the iterate).
+_DAQP_FAIL_RETURN = re.compile(r"if \(!d_qp\.success\) \{\s*return -1;\s*\}")
+
+
+def solver_source_fix(source: str) -> str:
+    """The generated C with a failed DAQP solve returning its iterate, as the interpreted
+    conic does with ``error_on_fail=False``.
+
+    CasADi 3.8 generates a failure return into the DAQP call regardless of ``error_on_fail``:
+    a failed solve (iteration limit) then aborts the whole generated function, its outputs
+    left unwritten, so a compiled flight went on with garbage where the interpreted one applied
+    its fallback (measured: ``ModelPredictive(max_iter=1)`` fell back on 500 of 500 solves
+    interpreted, 0 compiled).  Removing the return leaves the decision to the caller's own
+    test of the solution (the MPC's acceptance test), the same in C as in Python.
+
+    Parameters
+    ----------
+    source : str
+        Generated C.
+
+    Returns
+    -------
+    str
+        The source with each such return removed (unchanged when it calls no DAQP).
+    """
+    if "daqp" not in source:
+        return source
+    return _DAQP_FAIL_RETURN.sub("/* failure left to the caller (microflight) */", source)
 
 
 def _source_key(f: ca.Function, args, name: str, cc: str, reverse: bool = False) -> str:
@@ -132,6 +164,29 @@ def _source_key(f: ca.Function, args, name: str, cc: str, reverse: bool = False)
     text = "\n".join([_source(f, args, name, reverse), ca.__version__, os.path.basename(cc),
                       compiler_version(cc), platform.machine(), *CFLAGS])
     return hashlib.sha256(text.encode()).hexdigest()[:24]
+
+
+def solver_flags(source: str) -> list[str]:
+    """Compiler flags for the solver libraries a generated source calls.
+
+    CasADi generates a call into DAQP (``#include <daqp/api.h>``) for a ``daqp`` conic solver
+    inside a function (``controllers.ModelPredictive``); its headers and static library ship
+    with CasADi (``casadi/include``, ``casadi/libdaqpstat.a``), so the flags point there.
+
+    Parameters
+    ----------
+    source : str
+        The generated C.
+
+    Returns
+    -------
+    list of str
+        Extra flags (empty for a source that calls no such library).
+    """
+    if "#include <daqp/" not in source:
+        return []
+    root = Path(ca.__file__).parent
+    return [f"-I{root / 'include'}", str(root / "libdaqpstat.a")]
 
 
 def _build(f: ca.Function, args, directory: Path, name: str, cc: str,
@@ -145,7 +200,8 @@ def _build(f: ca.Function, args, directory: Path, name: str, cc: str,
         src = Path(tmp) / f"{name}.c"
         src.write_text(_source(f, args, name, reverse))
         out = Path(tmp) / f"{name}.so"
-        proc = _run([cc, *CFLAGS, "-o", str(out), str(src), "-lm"], f"compiling {src.name}")
+        proc = _run([cc, *CFLAGS, "-o", str(out), str(src), *solver_flags(src.read_text()),
+                     "-lm"], f"compiling {src.name}")
         if proc.returncode != 0 or not out.exists():
             raise CompileError(f"compiling {src.name} failed:\n{proc.stderr[-2000:]}")
         COMPILES[0] += 1
