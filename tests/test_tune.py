@@ -37,6 +37,7 @@ def _offset_path(duration: float) -> FlightPath:
     ("bee++", "cascaded", ("kp", "kq"), 0.5),
     ("robobee", "adaptive", ("lam", "k_tau"), 0.25),
     ("robobee", "cascaded-adaptive", ("lam", "k_tau"), 0.25),
+    ("bee++", "mpc", ("position", "velocity"), 0.25),  # through the QP solver in the step
 ])
 def test_objective_gradient_equals_central_differences(robot, controller, fields, duration):
     setup = TuneSetup(robot, controller, conditions=QUIET)
