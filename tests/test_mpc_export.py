@@ -52,3 +52,25 @@ def test_compiled_c_step_equals_the_casadi_step_on_random_inputs(make, tmp_path)
         ref = [np.array(v.full()).ravel() for v in step(xc, y, r)]
         for a, b in zip(ours, ref, strict=True):
             np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-15)
+
+
+def test_cli_export_refuses_the_mpc_in_one_line_and_links_it_with_link_solver(tmp_path):
+    import subprocess
+    import sys
+
+    run = [sys.executable, "-m", "experiments.cli", "export", "--robot", "robobee",
+           "--controller", "mpc", "--name", "m", "--out", str(tmp_path / "c")]
+    refused = subprocess.run(run, capture_output=True, text=True, timeout=600)
+    assert refused.returncode != 0 and "--link-solver" in refused.stderr
+    assert len(refused.stderr.strip().splitlines()) == 1
+    linked = subprocess.run([*run, "--link-solver"], capture_output=True, text=True,
+                            timeout=600)
+    assert linked.returncode == 0, linked.stderr
+    assert "links: DAQP" in linked.stdout
+    built = subprocess.run(["make", "-C", str(tmp_path / "c")], capture_output=True, text=True,
+                           timeout=600)
+    assert built.returncode == 0, built.stderr
+    assert (tmp_path / "c" / "libm.so").is_file()
+    other = subprocess.run([*run[:7], "adaptive", *run[8:], "--link-solver"],
+                           capture_output=True, text=True, timeout=600)
+    assert other.returncode != 0 and "calls no solver" in other.stderr

@@ -113,8 +113,9 @@ def generate(functions: list[ca.Function], *, prefix: str, precision: str) -> Ge
     bad = [h for h in includes if h not in ALLOWED_INCLUDES]
     if bad:
         why = ("; the step calls the DAQP QP solver, a library (the MPC: "
-               "controllers.mpc.export.export_step_c writes its step with a Makefile that links "
-               "DAQP and says so)" if "daqp/api.h" in bad else "")
+               "controllers.mpc.export.export_step_c, or microflight export --link-solver, "
+               "writes its step with a Makefile that links DAQP and says so)"
+               if "daqp/api.h" in bad else "")
         raise InvalidInput(f"the generated code includes {bad}; only {ALLOWED_INCLUDES} are "
                            f"allowed in exported code{why}")
     macros = _section(src, "/* Add prefix to internal symbols */\n",

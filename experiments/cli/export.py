@@ -43,6 +43,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "example with cc) or cortex-m4f (cross-compiles NAME.o/libNAME.a with "
                    "arm-none-eabi-gcc -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 "
                    "-mfloat-abi=hard -O2; `make run-host` runs the example here)")
+    p.add_argument("--link-solver", action="store_true",
+                   help="for a controller whose step calls a QP solver library (mpc): write the "
+                   "step as C with a Makefile and LINKS.txt that link the solver shipped with "
+                   "CasADi (host, double; not self-contained)")
     p.add_argument("--force", action="store_true",
                    help="overwrite files in DIR that an earlier export did not write (by "
                    "default such a file, e.g. your own Makefile, stops the export)")
@@ -97,6 +101,8 @@ def run(args: argparse.Namespace) -> int:
         controller = make_controller(args.controller, robot, gains=gains)
     if args.out.exists() and not args.out.is_dir():
         raise UserError(f"--out: {str(args.out)!r} exists and is not a directory")
+    if args.link_solver:
+        return _export_linked(controller, args)
     exported = export_c(controller, args.out, name=args.name,
                         precision="float" if args.float else "double", target=args.target,
                         force=args.force)
@@ -111,3 +117,24 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(f"build and run: make -C {exported.directory}")
     return 0
+
+
+def _export_linked(controller, args: argparse.Namespace) -> int:
+    """``--link-solver``: :func:`controllers.mpc.export.export_step_c` (the MPC's step, linking
+    its QP solver), printing the files and the library it links."""
+    from controllers.mpc import ModelPredictive
+    from controllers.mpc.export import export_step_c
+
+    if not isinstance(controller, ModelPredictive):
+        raise UserError(f"--link-solver: controller {args.controller!r} calls no solver "
+                        "library; its export is self-contained without the option")
+    if args.float or args.target != "host":
+        raise UserError("--link-solver: the solver library is the host's double-precision "
+                        "build shipped with CasADi; --float and --target cortex-m4f do not "
+                        "apply")
+    out = export_step_c(controller, args.out, name=args.name)
+    for key in ("source", "makefile", "links"):
+        print(out[key])
+    print(f"links: {out['library']}; build: make -C {args.out}")
+    return 0
+
