@@ -145,3 +145,19 @@ def test_report_prints_itself_as_the_cli_does(capsys):
                 if "Timings:" not in ln and " s; --verbose" not in ln]
 
     assert strip_timings(out) == strip_timings(f"{summary}\n{table}\n")
+
+
+def test_the_report_linearizes_the_mpc_beside_the_papers_controllers():
+    """The MPC's local law about hover is linear: the report gives its verdict and margins like
+    the other controllers' (``microflight stability`` prints them)."""
+    from controllers.stability.report import stability_report
+
+    robot = plant.robobee()
+    rep = stability_report(robot, seed=0, n_samples=100, roa_per_angle=0, latencies=(),
+                           latency_search=False, shortest=False)
+    lin = rep.linear["ModelPredictive"]
+    assert lin.stable and lin.margins
+    dm = min(m.delay_margin for m in lin.margins.values())
+    assert 0 < dm < 0.05
+    assert "ModelPredictive hover at 12 ms latency: STABLE" in rep.summary()
+    assert rep.to_dict()["linearization"]["ModelPredictive"]["verdict"] == lin.verdict

@@ -186,7 +186,7 @@ def stability_report(robot, *, Kq=None, Kw=None, bee_gains=None, single_loop_gai
                      seed: int = 0, n_samples: int = 2000, roa_per_angle: int = 12,
                      linear: bool = True, latencies=None, adaptive_logs=(),
                      shortest: bool = True, latency_search: bool = True,
-                     progress=None) -> StabilityReport:
+                     progress=None, mpc: bool = True) -> StabilityReport:
     """Run every stability check for ``robot``.
 
     Parameters
@@ -201,7 +201,7 @@ def stability_report(robot, *, Kq=None, Kw=None, bee_gains=None, single_loop_gai
     seed
         Seed of the one ``numpy.random.Generator`` used by every sampled check.
     linear
-        Linearize both controllers about hover (a few seconds per controller).
+        Linearize the controllers about hover (a few seconds per controller).
     latencies
         Latencies (s) of the sweep for the cascaded controller; default ``(0, L, 2 L)`` with L
         the robot's latency; ``()`` skips it.
@@ -218,8 +218,11 @@ def stability_report(robot, *, Kq=None, Kw=None, bee_gains=None, single_loop_gai
     progress
         Optional ``progress(stage)`` called with the name of each part as it starts (the whole
         report takes 15-60 s).
+    mpc : bool
+        With ``linear``, also linearize the model-predictive controller
+        (:class:`controllers.ModelPredictive`, designed weights) about hover.
     """
-    from controllers import BeeCascaded, SingleLoopAdaptive, default_gains
+    from controllers import BeeCascaded, ModelPredictive, SingleLoopAdaptive, default_gains
 
     rng = np.random.default_rng(seed)
     t: dict[str, float] = {}
@@ -278,6 +281,8 @@ def stability_report(robot, *, Kq=None, Kw=None, bee_gains=None, single_loop_gai
             lin["BeeCascaded"] = "skipped: BeeCascaded takes diagonal gains only"
         lin["SingleLoopAdaptive"] = linearize_hover(
             robot, SingleLoopAdaptive(robot, gains=single_loop_gains))
+        if mpc:  # its local law about hover, constraints inactive, is linear
+            lin["ModelPredictive"] = linearize_hover(robot, ModelPredictive(robot))
         t["linearization"] = time.perf_counter() - t0
         lats = (0.0, robot.sensing.latency, 2 * robot.sensing.latency) if latencies is None \
             else tuple(latencies)
