@@ -143,6 +143,43 @@ def initial_closed_loop_state(robot: Robot, controller, x_rb: np.ndarray, r0: np
     return np.concatenate([x_rb, robot.hover_actuator_state(), d0, [0.0], u0, s0, xc0])
 
 
+#: Length (s) of one block of noise: block ``b`` of a flight is drawn from its own generator,
+#: ``SeedSequence(seed, spawn_key=(NOISE_STREAM, b))``, so a longer flight starts exactly like a
+#: shorter one with the same seed.
+NOISE_BLOCK_SECONDS = 0.1
+#: Spawn keys of the initial-state stream and of the noise blocks.
+INITIAL_STREAM, NOISE_STREAM = 0, 1
+
+
+def _block_generator(seed: object, *key: int) -> np.random.Generator:
+    seeded_generator(seed)  # checks the seed
+    return np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=key))
+
+
+def initial_generator(seed: object) -> np.random.Generator:
+    """The generator of a flight's random initial state (the stationary random torque): a stream
+    of its own, independent of the noise blocks and of the duration."""
+    return _block_generator(seed, INITIAL_STREAM)
+
+
+def flight_noise(seed: object, rate: float, steps: int) -> np.ndarray:
+    """Standard-normal noise inputs ``(NOISE_DIM, steps)`` of the first ``steps`` controller steps
+    at ``rate`` Hz.
+
+    The steps are cut into blocks of ``NOISE_BLOCK_SECONDS`` (rounded to whole steps); block ``b``
+    is drawn from ``SeedSequence(seed, spawn_key=(NOISE_STREAM, b))``, step after step, so the
+    first ``n`` columns are the same whatever ``steps`` is: a seed fixes the realization and a
+    longer flight starts exactly like a shorter one, bit for bit.
+    """
+    per_block = max(1, int(round(float(rate) * NOISE_BLOCK_SECONDS)))
+    noise = np.empty((cl.NOISE_DIM, int(steps)))
+    for b, start in enumerate(range(0, int(steps), per_block)):
+        block = _block_generator(seed, NOISE_STREAM, b).standard_normal((per_block, cl.NOISE_DIM))
+        stop = min(start + per_block, int(steps))
+        noise[:, start:stop] = block[:stop - start].T
+    return noise
+
+
 def _layout_of(robot: Robot, controller, sensing) -> cl.ClosedLoopLayout:
     """The closed-loop layout without building anything (sizes for the memory estimate)."""
     return cl.ClosedLoopLayout(robot.n_actuator_state, sensing.state_dim,
@@ -207,11 +244,9 @@ def _prepare(robot, controller, reference, duration, seed, opts: SimOptions, fli
     key, step, layout = _step_and_layout(robot, controller, unit, opts, parametric=True)
     N = n_inner * n_log
     r0 = _reference_samples(reference, np.zeros(1))[0]
-    rng = seeded_generator(seed)
     x0 = initial_closed_loop_state(robot, controller, _initial_rigid_body(reference, opts), r0,
-                                   sensing, rng, opts.disturbances)
-    # The vertical-force row last, drawn after the others: every other stream is unchanged.
-    noise = np.vstack([rng.standard_normal((cl.NOISE_DIM - 1, N)), rng.standard_normal((1, N))])
+                                   sensing, initial_generator(seed), opts.disturbances)
+    noise = flight_noise(seed, rate, N)
     if not sensing.ideal:
         noise[0:3] *= sensing.position_noise
         noise[3:sen.NOISE_DIM] *= sensing.attitude_noise

@@ -164,7 +164,12 @@ def simulate(robot: Robot, controller, reference, duration: float, *, seed: int 
     duration : float
         Flight time (s), rounded up to whole log samples.
     seed : int
-        Seed of the ``numpy.random.Generator`` that draws every noise input: same seed, same log.
+        Seed of every random input (sensor noise, random torque and force): same seed, same
+        log.  A seed fixes the realization whatever the duration: the noise is drawn in blocks
+        of ``plant._flight_inputs.NOISE_BLOCK_SECONDS`` of flight, block ``b`` from
+        ``numpy.random.SeedSequence(seed, spawn_key=(1, b))`` (the random initial state from a
+        stream of its own), so a longer flight starts exactly like a shorter one with the same
+        seed, bit for bit (also in :func:`simulate_batch`).
     **options
         See :class:`SimOptions`.
 

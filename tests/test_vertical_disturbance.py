@@ -34,18 +34,26 @@ class _Hold:
 
 
 def test_vertical_force_is_a_gauss_markov_process_on_n3_only():
-    sd, tc = 2e-4, 0.05  # N, s
+    # Pooled over 4 seeds x 200 correlation times: the estimates' spread is a few times under
+    # the tolerances whatever the realization (one 20-correlation-time flight was not).
+    sd, tc = 2e-4, 0.005  # N, s
     d = plant.Disturbances(random_vertical_force_std=sd, random_torque_time=tc, parasitic=False)
-    log = plant.simulate(BEE, _Hold(), references.hover((0, 0, 0.5)), 1.0, sensing="ideal",
-                         disturbances=d, arena=1e6, seed=5, compile=False,
-                         initial_attitude=(0, 0, 0))
-    assert not log.crashed, log.crash_reason
-    # Level, hover thrust = weight: the vertical acceleration is f_z / m, sample by sample.
-    f = BEE.mass * np.diff(log.velocity[:, 2]) / np.diff(log.t)
-    assert np.all(np.abs(log.velocity[:, 0:2]) < 1e-12)
-    assert np.std(f[100:]) == pytest.approx(sd, rel=0.3)
-    lag = int(tc / (log.t[1] - log.t[0]))
-    assert np.corrcoef(f[:-lag], f[lag:])[0, 1] == pytest.approx(np.exp(-1), abs=0.2)
+    logs = plant.simulate_batch(BEE, _Hold(), references.hover((0, 0, 0.5)), 1.0,
+                                seeds=[5, 6, 7, 8], sensing="ideal", disturbances=d, arena=1e6,
+                                compile=False, initial_attitude=(0, 0, 0))
+    lag = int(round(tc / (logs[0].t[1] - logs[0].t[0])))
+    forces, pairs = [], []
+    for log in logs:
+        assert not log.crashed, log.crash_reason
+        # Level, hover thrust = weight: the vertical acceleration is f_z / m, sample by sample.
+        f = BEE.mass * np.diff(log.velocity[:, 2]) / np.diff(log.t)
+        assert np.all(np.abs(log.velocity[:, 0:2]) < 1e-12)
+        f = f[100:]  # the force starts at zero: 20 correlation times to become stationary
+        forces.append(f)
+        pairs.append(np.column_stack([f[:-lag], f[lag:]]))
+    assert np.std(np.concatenate(forces)) == pytest.approx(sd, rel=0.15)
+    pair = np.vstack(pairs)
+    assert np.corrcoef(pair[:, 0], pair[:, 1])[0, 1] == pytest.approx(np.exp(-1), abs=0.12)
 
 
 def test_off_by_default_and_zero_equals_off_bit_for_bit():
