@@ -38,10 +38,14 @@ from controllers.stability.lyapunov import (
     lyapunov_rate_function,
 )
 from controllers.stability.margins import (
+    Fragility,
     LoopMargins,
+    TorqueToAttitude,
+    fragility,
     loop_gain,
     loop_margins,
     sensitivity_response,
+    torque_to_attitude,
 )
 from controllers.stability.region import (
     AttitudeSimulation,
@@ -53,7 +57,11 @@ from controllers.stability.report import StabilityReport, stability_report
 
 __all__ = [
     "AdaptiveLyapunovCheck",
+    "Fragility",
     "StabilityReport",
+    "TorqueToAttitude",
+    "fragility",
+    "torque_to_attitude",
     "adaptive_lyapunov_check",
     "stability_report",
     "MAX_STEPS",

@@ -80,6 +80,10 @@ class ClosedLoopLinearization:
         Closed-loop hover state linearized about.
     verdict : str
         ``"asymptotically stable"``, ``"marginal (...)"`` or ``"unstable"``.
+    torque_input : (n, 3) array or None
+        ``∂Φ/∂τ``: how a body disturbance torque ``τ`` (N m, held over a capture period) enters
+        the lifted loop, for the disturbance-to-attitude gain
+        (:func:`controllers.stability.margins.torque_to_attitude`).
     """
 
     robot: str
@@ -95,6 +99,7 @@ class ClosedLoopLinearization:
     x_hover: np.ndarray
     fixed_point_residual: float
     verdict: str = ""
+    torque_input: np.ndarray | None = None
 
 
 def hover_reference(position=HOVER_POSITION) -> np.ndarray:
@@ -161,17 +166,28 @@ def _lifted_loop(robot, controller, sensing, substeps: int) -> _LiftedLoop:
     return _LiftedLoop(tick, free, lifted, n, layout, sens)
 
 
-def _lifted_jacobians(loop: _LiftedLoop, x: np.ndarray) -> tuple[np.ndarray, np.ndarray,
-                                                                 np.ndarray]:
+def _torque_column(loop: _LiftedLoop, Ak: np.ndarray) -> np.ndarray:
+    """``∂x+/∂τ`` of one step for a body disturbance torque ``τ``: the torque is
+    ``delta[0:3] + d`` (``plant._disturbances.disturbance_torque``) with ``d`` the random-torque
+    state, so it is ``∂x+/∂d`` without ``d``'s own update ``d+ = a d``."""
+    S = loop.layout.state_slices()["random_torque"]
+    B = Ak[:, S].copy()
+    B[S, :] = 0.0
+    return B
+
+
+def _lifted_jacobians(loop: _LiftedLoop, x: np.ndarray, torque: bool = False):
     """``Φ(x)``, ``∂Φ/∂x`` and ``∂Φ/∂d`` by the chain rule over the ``n`` steps of one capture
-    period (each factor CasADi's symbolic Jacobian of one step; ``n`` <= 20 matrix products)."""
+    period (each factor CasADi's symbolic Jacobian of one step; ``n`` <= 20 matrix products);
+    with ``torque``, also ``∂Φ/∂τ`` for a body disturbance torque held over the period."""
     xk, A, B = (np.array(m.full()) for m in loop.tick(x, np.zeros(6)))
     xk = xk.ravel()
+    T = _torque_column(loop, A)
     for _ in range(loop.n - 1):
         xk, Ak = (np.array(m.full()) for m in loop.free(xk))
         xk = xk.ravel()
-        A, B = Ak @ A, Ak @ B
-    return xk, A, B
+        A, B, T = Ak @ A, Ak @ B, Ak @ T + _torque_column(loop, Ak)
+    return (xk, A, B, T) if torque else (xk, A, B)
 
 
 def _hover_guess(robot, controller, sensing, layout) -> np.ndarray:
@@ -248,7 +264,7 @@ def linearize_hover(robot, controller, *, sensing=None, substeps: int = 1,
         step[keep] = np.linalg.lstsq((A - np.eye(x.size))[:, keep], fx - x, rcond=1e-12)[0]
         x = x - step
     x = best
-    fx, A, B = _lifted_jacobians(loop, x)
+    fx, A, B, B_torque = _lifted_jacobians(loop, x, torque=True)
     res = float(np.linalg.norm(fx - x) / max(1.0, np.linalg.norm(x)))
     rb0 = S["rigid_body"].start
     C = np.zeros((6, layout.n_state))
@@ -278,4 +294,5 @@ def linearize_hover(robot, controller, *, sensing=None, substeps: int = 1,
         robot=robot.name, controller=getattr(controller, "name", type(controller).__name__),
         latency=0.0 if sensing.ideal else sens.delay_samples / sens.rate, dt=dt, system=sys,
         poles=poles, spectral_radius=rho, stable=verdict == "asymptotically stable",
-        dominant=dominant, margins=margins, x_hover=x, fixed_point_residual=res, verdict=verdict)
+        dominant=dominant, margins=margins, x_hover=x, fixed_point_residual=res, verdict=verdict,
+        torque_input=B_torque)

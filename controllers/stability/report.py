@@ -23,6 +23,12 @@ from controllers.stability.equilibria import AttitudeEquilibrium, attitude_equil
 from controllers.stability.latency import LatencyLimit, latency_limit, latency_sweep
 from controllers.stability.linear import ClosedLoopLinearization, linearize_hover
 from controllers.stability.lyapunov import LyapunovCheck, lyapunov_check
+from controllers.stability.margins import (
+    Fragility,
+    TorqueToAttitude,
+    fragility,
+    torque_to_attitude,
+)
 from controllers.stability.region import RegionOfAttraction, region_of_attraction
 
 #: The two variants of eq. 8 every check is run for.
@@ -60,6 +66,12 @@ class StabilityReport:
         Controller -> :class:`LatencyLimit`.
     flights : dict
         Flights flown for the checks.
+    fragility : dict
+        Controller -> :class:`Fragility` of its hover loop when it has margins (against the
+        thresholds of :mod:`controllers.stability.margins`).
+    torque_gain : dict
+        Controller -> :class:`TorqueToAttitude` of its stable hover loop (with the RMS attitude
+        the robot's arena torque gives, when the robot has an arena).
     """
 
     robot: str
@@ -78,6 +90,8 @@ class StabilityReport:
     timings: dict[str, float] = field(default_factory=dict)
     latency_limits: dict[str, LatencyLimit] = field(default_factory=dict)
     flights: dict[str, dict] = field(default_factory=dict)
+    fragility: dict[str, Fragility] = field(default_factory=dict)
+    torque_gain: dict[str, TorqueToAttitude] = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         """JSON-ready nested dictionaries (complex numbers as ``[re, im]``; infinities and
@@ -96,6 +110,17 @@ class StabilityReport:
                               for k, v in self.latency.items()},
             "latency_limit": {k: dataclasses.asdict(v) for k, v in self.latency_limits.items()},
             "single_loop_lyapunov_eq24_28": _maybe_asdict(self.adaptive),
+            "fragility": {k: {"fragile": v.fragile, "flags": list(v.flags),
+                              "notes": list(v.notes),
+                              "smallest_phase_margin_deg": v.phase_margin.phase_margin,
+                              "smallest_gain_margin": v.gain_margin.gain_margin_min,
+                              "largest_sensitivity_peak": v.sensitivity_peak.sensitivity_peak}
+                          for k, v in self.fragility.items()},
+            "torque_to_attitude": {k: {"peak_rad_per_Nm": v.peak,
+                                       "peak_frequency_rad_s": v.peak_frequency,
+                                       "static_rad_per_Nm": v.static,
+                                       "arena_rms_attitude_rad": v.rms}
+                                   for k, v in self.torque_gain.items()},
             "timings_s": self.timings,
         })
 
@@ -143,6 +168,24 @@ def _jsonable(x):
         f = float(x)
         return f if math.isfinite(f) else None  # JSON has no inf: null, never the string "inf"
     return x
+
+
+def _robustness(robot, lin: dict) -> tuple[dict[str, Fragility], dict[str, TorqueToAttitude]]:
+    """Fragility of every loop with margins, disturbance-to-attitude gain of every asymptotically
+    stable one."""
+    frag, gain = {}, {}
+    arena = getattr(robot, "arena", None)
+    for name, v in lin.items():
+        if isinstance(v, str) or not v.margins:
+            continue
+        f = fragility(v.margins)
+        if f is not None:
+            frag[name] = f
+        if v.stable and v.torque_input is not None:  # a marginal pole: no stationary response
+            gain[name] = torque_to_attitude(
+                v, None if arena is None else arena.random_torque_std,
+                None if arena is None else arena.random_torque_time)
+    return frag, gain
 
 
 def _stage(progress, name: str) -> None:
@@ -263,6 +306,7 @@ def stability_report(robot, *, Kq=None, Kw=None, bee_gains=None, single_loop_gai
             limits["BeeCascaded"] = latency_limit(robot, lambda r: BeeCascaded(r, gains=gl))
             t["latency_limit"] = time.perf_counter() - t0
 
+    frag, gain = _robustness(robot, lin)
     _stage(progress, "single_loop_lyapunov")
     t0 = time.perf_counter()
     if robot.n_actuator_state == 0:
@@ -274,4 +318,4 @@ def stability_report(robot, *, Kq=None, Kw=None, bee_gains=None, single_loop_gai
                                            rng=rng, logs=adaptive_logs, n_samples=n_samples)
     t["single_loop_lyapunov"] = time.perf_counter() - t0
     return StabilityReport(robot.name, J, Kq, Kw, eqs, eqs_short, lyap, ref, region,
-                           region_short, lin, sweep, adaptive, t, limits, flights)
+                           region_short, lin, sweep, adaptive, t, limits, flights, frag, gain)

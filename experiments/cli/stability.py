@@ -47,6 +47,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="skip the closed-loop linearizations and margins")
     p.add_argument("--plot", type=Path, default=None, metavar="FILE",
                    help="write the margins-vs-latency figure(s) to FILE (one per robot)")
+    p.add_argument("--fly", type=int, default=0, metavar="N",
+                   help="also fly N seeds of `fly hover` (realistic sensing, the arena's "
+                   "disturbances) with each controller and these gains, and count the crashes")
+    p.add_argument("--check", action="store_true",
+                   help="exit 1 when a hover loop is unstable or a --fly flight crashes "
+                   "(for scripts and CI; fragile margins are reported, not failed)")
 
 
 def _load_gains(path: Path | None, robot):
@@ -246,8 +252,82 @@ def _best_margins(lin):
     return gm, pm, dm
 
 
-def _print_summary(rep, source: str) -> None:
+def _print_robustness(rep, name: str) -> None:
+    """Sensitivity peak, disturbance-to-attitude gain and the fragility flag of one loop."""
+    from controllers.stability.margins import (
+        FRAGILE_GAIN_MARGIN,
+        FRAGILE_PHASE_MARGIN,
+        FRAGILE_SENSITIVITY_PEAK,
+    )
+
+    f, g = rep.fragility.get(name), rep.torque_gain.get(name)
+    if f is not None:
+        sp = f.sensitivity_peak
+        print(f"    sensitivity peak Ms {sp.sensitivity_peak:.2f} ({sp.axis})")
+    if g is not None:
+        peak, held = (math.degrees(v) * 1e-7 for v in (g.peak, g.static))
+        print(f"    disturbance torque to attitude: {peak:.3g} deg per 0.1 uN m at "
+              f"{g.peak_frequency:.1f} rad/s (peak), {held:.3g} held constant")
+        if g.rms is not None and np.any(g.rms > 0):
+            r = np.degrees(g.rms)
+            print(f"    the arena's random torque gives RMS roll/pitch/yaw {r[0]:.1f} / {r[1]:.1f}"
+                  f" / {r[2]:.1f} deg (linearized; the flights add sensor noise)")
+    if f is None:
+        return
+    if f.fragile:
+        print(f"    FRAGILE: {'; '.join(f.flags)}")
+    else:
+        print(f"    margins not fragile (phase >= {FRAGILE_PHASE_MARGIN:g} deg, gain >= "
+              f"x{FRAGILE_GAIN_MARGIN:g}, Ms <= {FRAGILE_SENSITIVITY_PEAK:g})"
+              + (f"; {'; '.join(f.notes)}" if f.notes else ""))
+
+
+def _flights_line(res: dict) -> str:
+    """``"2 of 4 crashed (seeds 1, 3: ...)"`` for :func:`_arena_flights`' result."""
+    crashed = res["crashed"]
+    head = (f"{len(crashed)} of {res['n']} crashed in {res['duration']:g} s "
+            f"({res['conditions']})")
+    if not crashed:
+        return head
+    reasons = sorted(set(crashed.values()))
+    return (head + f": seed{'s' if len(crashed) > 1 else ''} "
+            + ", ".join(str(k) for k in crashed) + " (" + "; ".join(reasons) + ")")
+
+
+def _arena_flights(robot, rep, g, sl, n: int) -> dict[str, dict]:
+    """``fly hover`` (5 s, realistic sensing, the arena's disturbances) for seeds ``0..n-1`` with
+    both controllers and the report's gains (``BeeCascaded`` only for diagonal ``Kq``, ``Kw``):
+    which seeds crashed, and why."""
+    import plant
+    from controllers import BeeCascaded, SingleLoopAdaptive
+    from experiments.cli.fly import PATHS
+    from experiments.conditions import FlightConditions
+    from experiments.papers.bena import HOVER_POSITION
+    from trajgen import references as R
+
+    if n <= 0:
+        return {}
+    conditions = FlightConditions()
+    duration = PATHS["hover"][1]
+    make = {"SingleLoopAdaptive": lambda: SingleLoopAdaptive(robot, gains=sl)}
+    if np.allclose(rep.Kq, np.diag(np.diag(rep.Kq))) and np.allclose(rep.Kw,
+                                                                     np.diag(np.diag(rep.Kw))):
+        gl = g.replace(kq=tuple(np.diag(rep.Kq)), kw=tuple(np.diag(rep.Kw)))
+        make = {"BeeCascaded": lambda: BeeCascaded(robot, gains=gl), **make}
+    out = {}
+    for name, ctrl in make.items():
+        logs = plant.simulate_batch(robot, ctrl(), R.hover(HOVER_POSITION), duration,
+                                    seeds=list(range(n)), **conditions.simulate_options(robot))
+        out[name] = {"n": n, "duration": duration, "conditions": conditions.describe(),
+                     "crashed": {s: log.crash_reason for s, log in enumerate(logs)
+                                 if log.crashed}}
+    return out
+
+
+def _print_summary(rep, source: str, flights: dict | None = None,
+                   verbose: bool = False) -> None:
     """The answer first: stable or not, the margins that matter, the latency limit."""
+    flights = flights or {}
     print(f"== {rep.robot} ({source}) ==")
     for name, lin in rep.linear.items():
         if isinstance(lin, str):
@@ -267,6 +347,9 @@ def _print_summary(rep, source: str) -> None:
             print(f"    smallest margins: gain x{gm.gain_margin_up:.2f} ({gm.axis}), phase "
                   f"{pm.phase_margin:.1f} deg ({pm.axis}), delay {1e3 * dm.delay_margin:.1f} ms "
                   f"({dm.axis})")
+        _print_robustness(rep, name)
+    for name, res in flights.items():
+        print(f"  {name} arena hover: {_flights_line(res)}")
     for name, sw in rep.latency.items():
         bad = [f"{1e3 * lin.latency:.0f}" for lin in sw if not lin.margins]
         if bad:
@@ -286,8 +369,15 @@ def _print_summary(rep, source: str) -> None:
                        if rep.equilibria_shortest else ""))
     for label, c in rep.lyapunov.items():
         bad = [k for k, ok in c.assumptions.items() if not ok]
+        note = ""
+        if bad:
+            what = "assumption" if len(bad) == 1 else "assumptions"
+            verb = "is" if len(bad) == 1 else "are"
+            note = (f": holds here, although the paper's {what} ({'; '.join(bad)}) {verb} not met"
+                    if c.holds and c.identity_holds else
+                    f" (the paper's {what} not met here: {'; '.join(bad)})")
         print(f"  Lyapunov eq. 15 [{label}]: V' <= 0 {_yn(c.holds)}, eq. 17 {_yn(c.identity_holds)}"
-              + (f" (assumption not met: {'; '.join(bad)})" if bad else ""))
+              + note)
     if rep.region is not None:
         r = rep.region
         conv = r.fraction_converged.min()
@@ -303,7 +393,8 @@ def _print_summary(rep, source: str) -> None:
     else:
         print(f"  single-loop eqs. 24-28: V' <= 0 {_yn(a.holds)}, eq. 28 {_yn(a.eq28_holds)}"
               + ("" if a.eq28_holds else " (the printed identity; the sign of V' decides)"))
-    print(f"  ({sum(rep.timings.values()):.1f} s; --verbose for every table)\n")
+    hint = "" if verbose else "; --verbose for every table"
+    print(f"  ({sum(rep.timings.values()):.1f} s{hint})\n")
 
 
 def _yn(flag: bool) -> str:
@@ -369,7 +460,9 @@ def run(args: argparse.Namespace) -> int:
                             f"{args.latency!r}") from exc
         if any(not (x >= 0 and math.isfinite(x)) for x in lats):
             raise UserError("--latency: latencies must be finite and >= 0")
-    out = []
+    if args.fly < 0:
+        raise UserError(f"--fly: the number of seeds must be >= 0, got {args.fly}")
+    out, failed = [], []
     for name in names:
         robot = make_robot(name)
         g, sl, Kq, Kw = _load_gains(args.gains, robot)
@@ -384,12 +477,27 @@ def run(args: argparse.Namespace) -> int:
                 f"{args.plot.stem}_{name.replace('+', 'p')}{args.plot.suffix}")
             path.parent.mkdir(parents=True, exist_ok=True)
             plot_latency_sweep(rep.latency["BeeCascaded"], path)
+        flights = _arena_flights(robot, rep, g, sl, args.fly)
+        failed += _check_failures(rep, flights)
         if args.json:
-            out.append(rep.to_dict())
+            out.append({**rep.to_dict(), "arena_flights": flights})
         else:
-            _print_summary(rep, "default gains" if args.gains is None else f"gains {args.gains}")
+            _print_summary(rep, "default gains" if args.gains is None else f"gains {args.gains}",
+                           flights, verbose=args.verbose)
             if args.verbose:
                 _print_report(rep)
     if args.json:
         print(json.dumps(out, indent=1))
+    if args.check and failed:
+        print(f"check failed: {'; '.join(failed)}", file=sys.stderr)
+        return 1
     return 0
+
+
+def _check_failures(rep, flights: dict) -> list[str]:
+    """What ``--check`` fails on: an unstable hover loop, a crashed ``--fly`` flight."""
+    bad = [f"{rep.robot} {name} hover loop {lin.verdict}" for name, lin in rep.linear.items()
+           if not isinstance(lin, str) and lin.verdict == "unstable"]
+    bad += [f"{rep.robot} {name}: {len(res['crashed'])} of {res['n']} arena hovers crashed"
+            for name, res in flights.items() if res["crashed"]]
+    return bad
