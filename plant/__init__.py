@@ -11,7 +11,7 @@ from plant._sensing import Sensing
 from plant._sim_options import SimOptions
 from plant._simulator import closed_loop_layout, closed_loop_step, simulate, simulate_batch
 from plant.bee import BeePlusPlus, bee_plus_plus
-from plant.protocol import Controller
+from plant.protocol import Controller, initial_state_function
 from plant.robobee import RoboBee, robobee
 from plant.signals import GRAVITY, wrap_angle
 
@@ -27,6 +27,7 @@ __all__ = [
     "closed_loop_step",
     "flight_memory",
     "initial_closed_loop_state",
+    "initial_state_function",
     "simulate",
     "simulate_batch",
     "BeePlusPlus",

@@ -195,27 +195,56 @@ class FlightLog:
         }
 
     # -- export ---------------------------------------------------------------------------------
+    def _columns(self) -> list[tuple[str, str, np.ndarray]]:
+        """``(name, unit, values (K,))`` of every per-sample column of :meth:`to_frame` and
+        :meth:`to_csv`."""
+        out = [("t", "s", self.t)]
+        for name, arr, labels, unit in (
+            ("p", self.position, "xyz", "m"), ("v", self.velocity, "xyz", "m/s"),
+            ("q", self.quaternion, "wxyz", "1"), ("omega", self.angular_velocity, "123", "rad/s"),
+            ("euler", self.euler, ("roll", "pitch", "yaw"), "rad"),
+            ("p_ref", self.reference_position, "xyz", "m"),
+            ("yaw_ref", self.reference_yaw[:, None], [""], "rad"),
+            ("u", self.command, ("f", "tau1", "tau2", "tau3"), ("N", "N m", "N m", "N m")),
+            ("force", self.force, "123", "N"), ("torque", self.torque, "123", "N m"),
+            ("saturation", self.saturation[:, None], [""], "1"),
+        ):
+            units = (unit,) * len(labels) if isinstance(unit, str) else unit
+            for k, (label, u) in enumerate(zip(labels, units, strict=True)):
+                out.append((f"{name}_{label}".rstrip("_"), u, arr[:, k]))
+        return out
+
+    def to_frame(self):
+        """One row per sample as a ``pandas.DataFrame``: the columns of :meth:`to_csv` (time,
+        position, velocity, quaternion, body rates, Euler angles, reference, command, wrench,
+        saturation), SI units, listed per column in ``frame.attrs["units"]`` (``"t": "s"``,
+        ``"p_x": "m"``, ``"euler_roll": "rad"``, ...); ``frame.attrs`` also holds the robot,
+        controller and outcome (``crashed``, ``crash_reason``).
+
+        Returns
+        -------
+        pandas.DataFrame
+            K rows.
+        """
+        import pandas as pd
+
+        cols = self._columns()
+        frame = pd.DataFrame({name: values for name, _, values in cols})
+        frame.attrs.update(units={name: unit for name, unit, _ in cols},
+                           robot=self.robot_name, controller=self.controller_name,
+                           crashed=self.crashed, crash_reason=self.crash_reason)
+        return frame
+
     def to_csv(self, path: str | Path) -> Path:
-        """Write one row per sample (time, state, Euler angles, reference, command, wrench).
-        A folder is refused."""
+        """Write one row per sample (time, state, Euler angles, reference, command, wrench; the
+        columns and units of :meth:`to_frame`).  A folder is refused."""
         path = Path(path)
         if path.is_dir():
             raise InvalidInput(f"path: {path} is a folder; give a file name such as "
                                    f"{path / 'flight.csv'}")
-        cols = [("t", self.t[:, None])]
-        for name, arr, labels in (
-            ("p", self.position, "xyz"), ("v", self.velocity, "xyz"),
-            ("q", self.quaternion, "wxyz"), ("omega", self.angular_velocity, "123"),
-            ("euler", self.euler, ("roll", "pitch", "yaw")),
-            ("p_ref", self.reference_position, "xyz"),
-            ("yaw_ref", self.reference_yaw[:, None], [""]),
-            ("u", self.command, ("f", "tau1", "tau2", "tau3")), ("force", self.force, "123"),
-            ("torque", self.torque, "123"), ("saturation", self.saturation[:, None], [""]),
-        ):
-            cols.append(([f"{name}_{s}".rstrip("_") for s in labels], arr))
-        header = ",".join(c[0] if isinstance(c[0], str) else ",".join(c[0]) for c in cols)
-        np.savetxt(path, np.hstack([c[1] for c in cols]), delimiter=",", header=header,
-                   comments="")
+        cols = self._columns()
+        np.savetxt(path, np.column_stack([c[2] for c in cols]), delimiter=",",
+                   header=",".join(c[0] for c in cols), comments="")
         return path
 
     def to_npz(self, path: str | Path) -> Path:

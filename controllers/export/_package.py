@@ -104,12 +104,9 @@ def _jsonable(value: Any) -> Any:
 
 def _initial_state_function(controller) -> ca.Function:
     """The controller's CasADi initial state, checked against ``controller.initial_state``."""
-    getter = getattr(controller, "initial_state_function", None)
-    if getter is None:
-        raise InvalidInput(f"controller: {type(controller).__name__} has no "
-                               "initial_state_function() (a CasADi Function (y0, r0) -> xc0), "
-                               "so its initial state cannot be exported")
-    f = getter()
+    from plant.protocol import initial_state_function
+
+    f = initial_state_function(controller)  # the controller's own, or derived (n_state 0, traced)
     n = int(controller.n_state)
     if (not isinstance(f, ca.Function) or f.n_in() != 2 or f.n_out() != 1
             or f.size1_in(0) != sg.MEAS_DIM or f.size1_in(1) != sg.REF_DIM

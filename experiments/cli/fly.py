@@ -210,7 +210,10 @@ def run(args: argparse.Namespace) -> int:
         _check_yaw(ctrl_key, args.scenario, ref)
         nominal = make_robot(args.robot or DEFAULT_ROBOT)
         ctrl = make_controller(ctrl_key, nominal)
-        gains = C.load_gains(args.gains, ctrl.gains)
+        if args.gains is not None and getattr(ctrl, "gains", None) is None:
+            raise UserError(f"--gains: controller {ctrl_key!r} has no gains (a 'gains' "
+                            "dataclass with replace()) for a gains file to change")
+        gains = C.load_gains(args.gains, getattr(ctrl, "gains", None))
         if gains is not None:
             ctrl = make_controller(ctrl_key, nominal, gains=gains)
         # the controller is designed for the nominal robot; --latency changes what it flies
