@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from pathlib import Path
 
 from experiments.cli import FIGURE_SUFFIXES, UserError, check_output
@@ -56,6 +57,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--log", type=Path, default=None, metavar="FILE",
                    help="keep the flight: FILE.npz (every array; plant.FlightLog.load reads it) "
                    "or FILE.csv (one row per sample)")
+    p.add_argument("--fail-on-crash", action="store_true",
+                   help="exit 1 when the flight crashes (for scripts and CI)")
 
 
 def _reference(args):
@@ -105,7 +108,11 @@ def _percent(fraction: float) -> str:
     return "0 %" if fraction == 0 else f"{100 * fraction:.2g} %"
 
 
-def _print_log(log, label: str, robot=None) -> None:
+#: Next to the RMS yaw error of a controller that leaves yaw free (as ``compare`` says).
+YAW_FREE_NOTE = "(yaw left free by this controller)"
+
+
+def _print_log(log, label: str, robot=None, yaw_free: bool = False) -> None:
     from experiments import metrics as M
 
     e = log.rms_position_error() * 100
@@ -113,7 +120,8 @@ def _print_log(log, label: str, robot=None) -> None:
     print(f"  flight time      {log.t[-1]:.3f} s")
     print(f"  RMS error x/y/z  {e[0]:.2f} / {e[1]:.2f} / {e[2]:.2f} cm")
     print(f"  max pos. error   {100 * M.max_position_error(log):.2f} cm")
-    print(f"  RMS yaw error    {math.degrees(log.rms_yaw_error()):.2f} deg")
+    print(f"  RMS yaw error    {math.degrees(log.rms_yaw_error()):.2f} deg"
+          + (f" {YAW_FREE_NOTE}" if yaw_free else ""))
     rp = M.rms_roll_pitch(log)
     print(f"  RMS roll/pitch   {math.degrees(rp[0]):.2f} / {math.degrees(rp[1]):.2f} deg")
     print(f"  saturated        {_percent(log.saturation_fraction())} of the steps")
@@ -194,6 +202,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"  {m.name:22s} {m.ours:8.2f} {m.unit}{paper}")
     else:
         import plant
+        from experiments import registry
         from experiments.registry import make_controller, make_robot
 
         if args.trajectory is not None:
@@ -227,7 +236,8 @@ def run(args: argparse.Namespace) -> int:
             if v is not None)
         heading = (f"{label}: {robot.name} / {ctrl.name}, {conditions.sensing} sensing, "
                    f"seed {args.seed}{extra}")
-        _print_log(log, heading, robot)
+        _print_log(log, heading, robot,
+                   yaw_free=not registry.controller(ctrl_key).tracks_yaw)
     if args.plot is not None:
         from experiments.figures import plot_attitude, plot_path_3d, save
 
@@ -240,4 +250,8 @@ def run(args: argparse.Namespace) -> int:
     if args.log is not None:
         written = log.to_npz(args.log) if args.log.suffix == ".npz" else log.to_csv(args.log)
         print(f"log: {written}")
+    if args.fail_on_crash and log.crashed:
+        print(f"fly: the flight crashed ({log.crash_reason}) and --fail-on-crash is set",
+              file=sys.stderr)
+        return 1
     return 0
