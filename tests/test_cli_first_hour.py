@@ -504,7 +504,7 @@ def test_also_fly_log_wind_and_gains(tmp_path):
 
     npz = tmp_path / "out" / "flight.npz"
     proc = cli("fly", "hover", "--duration", "0.4", "--ideal", "--disturbances", "none",
-               "--wind", "1,0,0", "--log", npz)
+               "--wind", "1,0,0", "--log", npz, cwd=tmp_path)  # out/ is made inside the cwd
     assert proc.returncode == 0, proc.stderr
     assert f"log: {npz}" in proc.stdout and "wind 1,0,0 m/s" in proc.stdout
     log = plant.FlightLog.load(npz)

@@ -4,16 +4,26 @@ that leaves yaw free says so (L8)."""
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
+from pathlib import Path
 
 import controllers
 import plant
 
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _env() -> dict:
+    """This tree first on the path, whatever the working directory."""
+    path = os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])
+    return {**os.environ, "PYTHONPATH": path}
+
 
 def _fly(*args):
     return subprocess.run([sys.executable, "-m", "experiments.cli", "fly", "hover", *args],
-                          capture_output=True, text=True, timeout=300)
+                          capture_output=True, text=True, timeout=300, env=_env())
 
 
 def test_fail_on_crash_exits_1_with_one_line(tmp_path):

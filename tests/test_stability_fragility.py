@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import subprocess
 import sys
+from pathlib import Path
 
 import control
 import numpy as np
@@ -81,10 +83,19 @@ def test_torque_to_attitude_rms_is_the_analytic_ar_response(a):
     assert gain.peak == pytest.approx(1 / (1 - a), rel=1e-3)  # at the lowest frequency
 
 
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _env() -> dict:
+    """This tree first on the path, whatever the working directory."""
+    path = os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])
+    return {**os.environ, "PYTHONPATH": path}
+
+
 def _stability(*args, tmp_path=None):
     cmd = [sys.executable, "-m", "experiments.cli", "stability", "--robot", "bee++",
            "--samples", "50", "--roa-samples", "0", "--latency", "", *args]
-    return subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=_env())
 
 
 def test_check_exits_1_on_unstable_gains(tmp_path):

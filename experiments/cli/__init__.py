@@ -60,7 +60,8 @@ def check_output(path: Path | None, option: str, *, folder: bool = False,
     A file path must not be an existing folder and must end with one of ``suffixes`` (when
     given); a folder path must not be an existing file. The folder (the path itself or the
     file's parent) is created, and a scratch file is written and removed there to prove it is
-    writable.
+    writable.  Missing folders above it are created only inside the working directory: a typo
+    such as ``--out /nonexistent/x.json`` is one line, not a folder at the filesystem root.
 
     Parameters
     ----------
@@ -92,6 +93,7 @@ def check_output(path: Path | None, option: str, *, folder: bool = False,
         if path.is_dir():
             raise UserError(f"{option}: {path} is a folder; give a file name inside it")
         where = path.parent
+    _refuse_parents_outside_cwd(where if not folder else path.parent, option, path)
     try:
         where.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryFile(dir=where):
@@ -102,6 +104,20 @@ def check_output(path: Path | None, option: str, *, folder: bool = False,
             reason = "a file stands where a folder is needed"
         raise UserError(f"{option}: cannot write {path}: {reason}") from None
     return path
+
+
+def _refuse_parents_outside_cwd(folder: Path, option: str, path: Path) -> None:
+    """``folder`` exists, or lies inside the working directory (where it may be created)."""
+    if folder.exists():
+        return
+    cwd = Path.cwd().resolve()
+    missing = folder.absolute()
+    while not missing.parent.exists() and missing.parent != missing:
+        missing = missing.parent
+    if not missing.resolve().is_relative_to(cwd):
+        raise UserError(f"{option}: cannot write {path}: the folder {missing} does not exist "
+                        "(missing folders are created only inside the working directory); "
+                        "create it first, or check the path")
 
 
 class _OneLineParser(argparse.ArgumentParser):

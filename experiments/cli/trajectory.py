@@ -184,7 +184,8 @@ def check_waypoints(waypoints: np.ndarray, times: np.ndarray | None,
     Returns
     -------
     list of str
-        Warnings (a waypoint outside the arena).
+        Warnings: the waypoints outside the arena (all of them), consecutive identical
+        waypoints.
     """
     from plant.parameters import ARENA_HIGH, ARENA_LOW
 
@@ -208,14 +209,35 @@ def check_waypoints(waypoints: np.ndarray, times: np.ndarray | None,
             if not times[i] > times[i - 1]:
                 raise InvalidInput(f"--times: must be strictly increasing, but time {i + 1} "
                                        f"({times[i]:g} s) <= time {i} ({times[i - 1]:g} s)")
+    warnings = []
     low, high = np.array(ARENA_LOW), np.array(ARENA_HIGH)
-    out = (waypoints[:, :3] < low) | (waypoints[:, :3] > high)
-    if np.any(out):
-        i = int(np.argmax(out.any(axis=1)))
-        return [f"waypoint {i + 1} {np.round(waypoints[i, :3], 4).tolist()} m lies outside "
-                f"the arena x, y in [{low[0]:g}, {high[0]:g}] m, z in [{low[2]:g}, "
-                f"{high[2]:g}] m: a flight there ends as a crash"]
-    return []
+    out = np.flatnonzero(((waypoints[:, :3] < low) | (waypoints[:, :3] > high)).any(axis=1))
+    if out.size:
+        i = int(out[0])
+        which = (f"waypoint {i + 1} {np.round(waypoints[i, :3], 4).tolist()} m lies"
+                 if out.size == 1 else
+                 f"{out.size} of {waypoints.shape[0]} waypoints ({_ranges(out + 1)}) lie")
+        warnings.append(f"{which} outside the arena x, y in [{low[0]:g}, {high[0]:g}] m, z in "
+                        f"[{low[2]:g}, {high[2]:g}] m: a flight there ends as a crash")
+    same = np.flatnonzero(np.all(waypoints[1:] == waypoints[:-1], axis=1))
+    if same.size:
+        pairs = ", ".join(f"{i + 1} and {i + 2}" for i in same[:5])
+        more = f" (and {same.size - 5} more pairs)" if same.size > 5 else ""
+        warnings.append(f"waypoints {pairs}{more} are identical: the segment between them is a "
+                        "hover in place; drop the repeated waypoint unless the robot should "
+                        "stop there")
+    return warnings
+
+
+def _ranges(numbers: np.ndarray) -> str:
+    """``[3, 4, 5, 7]`` -> ``"3-5, 7"``."""
+    nums = [int(n) for n in numbers]
+    parts, start = [], nums[0]
+    for prev, cur in zip(nums, [*nums[1:], None], strict=True):
+        if cur is None or cur != prev + 1:
+            parts.append(f"{start}" if start == prev else f"{start}-{prev}")
+            start = cur
+    return ", ".join(parts)
 
 
 def parse_bounds(text: str) -> dict[int, float]:
@@ -284,24 +306,43 @@ def _check_limits(args: argparse.Namespace, file_times: bool) -> None:
             "choosing it; remove 'times' from the file, or bound each axis with --bounds v=VALUE")
 
 
+#: Relative width of the final bracket of the stretch bisection (as ``fastest_feasible``).
+STRETCH_RTOL = 1e-3
+
+
 def _solve(trajgen, waypoints, times, allocated: bool, **kw):
     """``minimum_derivative``; with allocated times and infeasible bounds, the times stretched
-    (x1.5 per try, at most :data:`MAX_STRETCH`) until the bounds are feasible."""
-    stretch = 1.0
-    while True:
+    (x1.5 per try, at most :data:`MAX_STRETCH`) until the bounds are feasible, then the stretch
+    bisected between the last infeasible and the first feasible factor to
+    :data:`STRETCH_RTOL` (feasibility is monotone: a slower copy of a feasible trajectory
+    meets every bound), so the bounds are (nearly) reached rather than met with room."""
+
+    def attempt(stretch):
         t = times[0] + stretch * (times - times[0])
         try:
-            return trajgen.minimum_derivative(waypoints, t, **kw), stretch
+            return trajgen.minimum_derivative(waypoints, t, **kw)
         except trajgen.InfeasibleError as exc:
-            if not allocated:
-                raise InvalidInput(
-                    f"--bounds: {exc}; the times are fixed (--times or the file): lengthen them, "
-                    "or drop them so that they are chosen to fit the bounds") from None
-            if stretch * 1.5 > MAX_STRETCH:
-                raise InvalidInput(
-                    f"--bounds: still infeasible with the times stretched {stretch:.0f}-fold "
-                    f"({exc}); loosen the bounds") from None
-            stretch *= 1.5
+            return exc
+
+    stretch, infeasible = 1.0, None
+    while isinstance(found := attempt(stretch), trajgen.InfeasibleError):
+        if not allocated:
+            raise InvalidInput(
+                f"--bounds: {found}; the times are fixed (--times or the file): lengthen them, "
+                "or drop them so that they are chosen to fit the bounds") from None
+        if stretch * 1.5 > MAX_STRETCH:
+            raise InvalidInput(
+                f"--bounds: still infeasible with the times stretched {stretch:.0f}-fold "
+                f"({found}); loosen the bounds") from None
+        infeasible, stretch = stretch, stretch * 1.5
+    while infeasible is not None and stretch / infeasible > 1 + STRETCH_RTOL:
+        mid = float(np.sqrt(infeasible * stretch))
+        trial = attempt(mid)
+        if isinstance(trial, trajgen.InfeasibleError):
+            infeasible = mid
+        else:
+            stretch, found = mid, trial
+    return found, stretch
 
 
 def _print_peaks(trajgen, traj, bounds: dict[int, float] | None) -> None:
@@ -319,6 +360,10 @@ def _print_peaks(trajgen, traj, bounds: dict[int, float] | None) -> None:
             ok = bool(np.all(peaks <= bounds[r] * (1 + 1e-6)))
             line += f"  (bound {bounds[r]:g} per axis: {'met' if ok else 'EXCEEDED'})"
         print(line)
+    if traj.dim == 4:  # the yaw column: its rate and acceleration, like the others
+        rate, acc = (float(trajgen.max_abs_derivative(traj, r)[3]) for r in (1, 2))
+        print(f"  peak yaw rate {rate:.4g} rad/s ({np.degrees(rate):.4g} deg/s), peak yaw "
+              f"acceleration {acc:.4g} rad/s^2 ({np.degrees(acc):.4g} deg/s^2)")
 
 
 def run(args: argparse.Namespace) -> int:
