@@ -148,23 +148,48 @@ def plot_yaw(log, *, title: str = "", t0: float | None = None):
     return fig
 
 
+#: Styles of :func:`plot_compare` (one meaning each; colours are the pairs).
+RMS_STYLE = dict(ls="-", marker="o", ms=4)
+MAX_STYLE = dict(ls=":", marker="", lw=1.2)
+THRESHOLD_STYLE = dict(ls="-.", lw=0.8, alpha=0.7)
+DEGRADES_MARKER = dict(marker="v", ms=10, mfc="none", mew=1.6, ls="none")
+BREAKS_MARKER = dict(marker="X", ms=10, ls="none")
+
+
+def _rows_first(groups: list[list], ncols: int) -> list:
+    """Legend handles that read row by row, each group starting on a row of its own (rows padded
+    with blank entries), reordered for a legend that fills column by column."""
+    from matplotlib.lines import Line2D
+
+    rows = []
+    for g in groups:
+        rows += [g[i:i + ncols] for i in range(0, len(g), ncols)]
+    blank = Line2D([], [], ls="none", label=" ")
+    rows = [r + [blank] * (ncols - len(r)) for r in rows]
+    return [r[c] for c in range(ncols) for r in rows]
+
+
 def plot_compare(result):
     """Errors, saturation and crash rate against aggressiveness, one column per path family.
 
-    Rows: mean RMS error (solid) and largest error (dotted), saturation fraction, control effort,
-    crash rate; one colour per (robot, controller) pair; a dash-dotted line is each pair's
-    degradation threshold, dotted and dashed vertical lines the levels where it degrades and
-    breaks down.
+    Rows: mean RMS error (solid, round markers) and largest error (dotted, no markers),
+    saturation fraction, control effort, crash rate; one colour per (robot, controller) pair; a
+    dash-dotted line is each pair's degradation threshold; an open triangle marks the level where
+    the pair degrades and a cross where it breaks down (>= 50 % crashes), on every row.  Two
+    legends below the panels, outside the data: the pairs (colours) and the styles.
 
     Parameters
     ----------
     result : CompareResult
         What :func:`experiments.compare` returned.
     """
+    from matplotlib.lines import Line2D
+
     fams = result.families
-    fig, axes = plt.subplots(4, len(fams), figsize=(max(4.2 * len(fams), 6.5), 9.0),
+    fig, axes = plt.subplots(4, len(fams), figsize=(max(4.2 * len(fams), 7.5), 9.6),
                              squeeze=False, sharex="col", layout="constrained")
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    pairs = []
     for j, f in enumerate(fams):
         fam = result.family(f)
         scale, unit = (DEG, "°") if fam.error == "yaw" else (CM, "cm")
@@ -174,20 +199,23 @@ def plot_compare(result):
                 continue
             x = np.array([p.aggressiveness for p in pts])
             col = colors[k % len(colors)]
-            lab = f"{r} / {c}"
-            axes[0, j].plot(x, [p.rms_error * scale for p in pts], "o-", color=col, label=lab)
-            axes[0, j].plot(x, [p.max_error * scale for p in pts], ":", color=col)
-            axes[1, j].plot(x, [100 * p.saturation for p in pts], "o-", color=col)
-            axes[2, j].plot(x, [p.effort for p in pts], "o-", color=col)
-            axes[3, j].plot(x, [100 * p.crash_rate for p in pts], "o-", color=col)
-            thr = result.threshold(r, c, f) * scale
-            axes[0, j].axhline(thr, color=col, ls="-.", lw=0.8, alpha=0.7)
-            for marks, style in ((result.breakdowns, "--"), (result.degradations, ":")):
+            if (r, c) not in [q for q, _ in pairs]:
+                pairs.append(((r, c), col))
+            rows = ([p.rms_error * scale for p in pts], [100 * p.saturation for p in pts],
+                    [p.effort for p in pts], [100 * p.crash_rate for p in pts])
+            axes[0, j].plot(x, [p.max_error * scale for p in pts], color=col, **MAX_STYLE)
+            for i, y in enumerate(rows):
+                axes[i, j].plot(x, y, color=col, **RMS_STYLE)
+            axes[0, j].axhline(result.threshold(r, c, f) * scale, color=col, **THRESHOLD_STYLE)
+            for marks, style in ((result.degradations, DEGRADES_MARKER),
+                                 (result.breakdowns, BREAKS_MARKER)):
                 lv = marks.get((r, c, f))
-                if lv is not None:
-                    xb = next(p.aggressiveness for p in pts if p.level == lv)
-                    for i in range(4):
-                        axes[i, j].axvline(xb, color=col, ls=style, lw=0.9, alpha=0.7)
+                if lv is None:
+                    continue
+                at = next(n for n, p in enumerate(pts) if p.level == lv)
+                for i, y in enumerate(rows):
+                    if np.isfinite(y[at]):
+                        axes[i, j].plot([x[at]], [y[at]], color=col, **style)
         axes[0, j].set_title(f"{f} ({fam.level_name.split(' (')[0]})")
         axes[0, j].set_ylabel(f"RMS / max error ({unit})")
         axes[0, j].set_yscale("log")
@@ -202,14 +230,19 @@ def plot_compare(result):
         axes[3, j].xaxis.set_minor_formatter(NullFormatter())
         for i in range(4):
             axes[i, j].grid(alpha=0.3)
-    axes[0, 0].legend(fontsize=8, loc="upper left")
-    width = int(11 * fig.get_figwidth())  # characters that fit at 10 pt: never clipped
-    head = ("Controllers on increasingly aggressive paths "
-            f"({len(result.seeds)} seed{'s' if len(result.seeds) != 1 else ''}, "
+    grey = "0.3"
+    styles = [Line2D([], [], color=grey, label="mean RMS error (and other rows)", **RMS_STYLE),
+              Line2D([], [], color=grey, label="largest error", **MAX_STYLE),
+              Line2D([], [], color=grey, label="degradation threshold", **THRESHOLD_STYLE),
+              Line2D([], [], color=grey, label="degrades", **DEGRADES_MARKER),
+              Line2D([], [], color=grey, label="breaks down (>= 50 % crashes)", **BREAKS_MARKER)]
+    colours = [Line2D([], [], color=col, lw=2.5, label=f"{r} / {c}") for (r, c), col in pairs]
+    fig.legend(handles=_rows_first([colours, styles], 3), ncols=3, fontsize=8,
+               loc="outside lower center")
+    n = len(result.seeds)
+    head = (f"Controllers vs path aggressiveness ({n} seed{'s' * (n != 1)}, "
             f"{result.sensing} sensing, disturbances: {result.disturbances})")
-    legend = ("dash-dot: degradation threshold, dotted: degrades, dashed: breaks down "
-              "(>= 50 % crashes)")
-    fig.suptitle(textwrap.fill(head, width) + "\n" + textwrap.fill(legend, width), fontsize=10)
+    fig.suptitle(textwrap.fill(head, int(11 * fig.get_figwidth())), fontsize=10)
     return fig
 
 
