@@ -33,3 +33,37 @@ def test_readme_snippet_runs(i, tmp_path, monkeypatch):
     # whatever the snippet says it writes under out/ exists afterwards
     for name in re.findall(r"\"(out/[^\"]+)\"", BLOCKS[i]):
         assert (tmp_path / name).exists(), name
+
+
+def _notebook(path: Path, source: str) -> Path:
+    import nbformat
+
+    nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(source)])
+    nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3",
+                                 "language": "python"}
+    nbformat.write(nb, path)
+    return path
+
+
+def test_readme_headless_notebook_command_runs(tmp_path):
+    # issue 27 L12: the command the README gives to run a notebook headless exists in the dev
+    # environment and does what the README says (runs the cells, fails on an error)
+    import shlex
+    import subprocess
+    import sys
+
+    pytest.importorskip("nbclient")
+    cmd = re.search(r"`(\.venv/bin/jupyter execute [^`]+\.ipynb)`", README.read_text())
+    assert cmd, "README: no `.venv/bin/jupyter execute ...` line"
+    argv = shlex.split(cmd.group(1))
+    jupyter = Path(sys.executable).parent / "jupyter"
+    assert jupyter.exists(), jupyter
+    (tmp_path / "notebooks").mkdir()
+    good = _notebook(tmp_path / "notebooks" / "good.ipynb",
+                     "from pathlib import Path\nPath('ran.txt').write_text(str(6 * 7))")
+    bad = _notebook(tmp_path / "notebooks" / "bad.ipynb", "raise RuntimeError('boom')")
+    for nb, ok in ((good, True), (bad, False)):
+        run = subprocess.run([str(jupyter), *argv[1:-1], str(nb)], cwd=nb.parent,
+                             capture_output=True, text=True, timeout=240)
+        assert (run.returncode == 0) == ok, run.stderr[-2000:]
+    assert (tmp_path / "notebooks" / "ran.txt").read_text() == "42"
