@@ -38,6 +38,7 @@ extensions = [
     "numpydoc",
     "myst_nb",
     "microflight_docs",
+    "quiet_kernels",
 ]
 
 templates_path = ["_templates"]

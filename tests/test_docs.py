@@ -41,3 +41,43 @@ def test_docs_build_quick_without_warnings(tmp_path):
     for name in ("trajgen.min_snap", "plant.simulate", "controllers.BeeCascaded",
                  "experiments.compare", "microflight.MicroflightError"):
         assert name in api, name
+
+
+_EXECUTE = """
+import sys
+sys.path.insert(0, sys.argv[2])
+import nbformat
+from jupyter_cache.executors.utils import single_nb_execution  # what myst-nb's cache mode runs
+if sys.argv[1] == "quiet":
+    import quiet_kernels
+    quiet_kernels.setup(None)
+nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell("print(6 * 7)")])
+nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+result = single_nb_execution(nb, cwd=sys.argv[3], timeout=120, allow_errors=False)
+assert result.err is None, result.exc_string
+print(nb.cells[0].outputs[0]["text"].strip())
+"""
+
+
+@pytest.mark.parametrize("mode", ["quiet", "default"])
+def test_notebook_execution_in_the_docs_build_is_quiet(mode, tmp_path):
+    # issue 27 L11: `make docs` printed one "[IPKernelApp] WARNING ... without encryption" line
+    # per executed notebook; the docs' kernels get manager-provisioned CurveZMQ keys, as the
+    # warning itself recommends
+    pytest.importorskip("jupyter_cache")
+    pytest.importorskip("ipykernel")
+    proc = subprocess.run([sys.executable, "-c", _EXECUTE, mode, str(ROOT / "docs" / "_ext"),
+                           str(tmp_path)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert proc.stdout.split()[-1] == "42"  # the cell ran, encrypted or not
+    if mode == "quiet":
+        import zmq
+
+        if not zmq.has("curve"):
+            pytest.skip("pyzmq without CurveZMQ: the kernels cannot be encrypted")
+        assert "WARNING" not in proc.stderr, proc.stderr
+    else:  # the control: the warning this fixes (absent from an ipykernel that never warned)
+        import ipykernel
+
+        if int(ipykernel.__version__.split(".")[0]) >= 7:
+            assert "without encryption" in proc.stderr
