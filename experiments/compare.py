@@ -122,6 +122,40 @@ def flyable_pairs(robots: Sequence[str], controllers: Sequence[str],
     return ok, skipped, baselines
 
 
+def flight_plan(pairs: Sequence[tuple[str, str]], families: Sequence,
+                levels: Mapping[str, Sequence[float]] | None = None,
+                seeds: Sequence[int] = DEFAULT_SEEDS) -> list[tuple[str, str, str, float, int]]:
+    """The flights :func:`compare` flies for these pairs, in its order, without flying any.
+
+    Every pair flies every level of every family with every seed, except the yaw families for a
+    controller that leaves the yaw angle free (its registry entry's ``tracks_yaw``).
+
+    Parameters
+    ----------
+    pairs : sequence of (str, str)
+        ``(robot, controller)`` registered names that passed the hover check.
+    families : sequence of PathFamily or str
+        Path families (names of :data:`experiments.paths.FAMILIES`, or the families).
+    levels : mapping, optional
+        ``family name -> levels`` overriding the families' ``default_levels``.
+    seeds : sequence of int
+        Seeds flown at every level.
+
+    Returns
+    -------
+    list of tuple
+        ``(robot, controller, family name, level, seed)`` per flight.
+    """
+    fams = [family(f) if isinstance(f, str) else f for f in families]
+    levels = levels or {}
+    return [(r, c, f.name, float(lv), int(s))
+            for r, c in pairs
+            for f in fams
+            if registry.controller(c).tracks_yaw or f.error != "yaw"
+            for lv in levels.get(f.name, f.default_levels)
+            for s in seeds]
+
+
 @accepts_conditions
 def compare(
     *,
@@ -236,14 +270,9 @@ def compare(
             skipped.append((r, c, "yaw family not flown: the controller leaves the yaw angle "
                                   "free (Chirarattananon et al. 2014, Sec. III)"))
     specs = [
-        FlightSpec(r, c, f.name, float(lv), s, conditions,
-                   perturbation=_latency_perturbation(r, latency), path=extra.get(f.name),
-                   gains=frozen.get(c, ()), wind=wind)
-        for r, c in pairs
-        for f in fams
-        if registry.controller(c).tracks_yaw or f.error != "yaw"
-        for lv in levels.get(f.name, f.default_levels)
-        for s in seeds
+        FlightSpec(r, c, f, lv, s, conditions, perturbation=_latency_perturbation(r, latency),
+                   path=extra.get(f), gains=frozen.get(c, ()), wind=wind)
+        for r, c, f, lv, s in flight_plan(pairs, fams, levels, seeds)
     ]
     if not specs:  # every pair skipped: say why instead of an empty table
         why = "; ".join(f"{r} / {c}: {w}" for r, c, w in skipped) or "no pair given"
