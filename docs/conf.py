@@ -70,6 +70,9 @@ autosummary_imported_members = False  # modules without __all__: only what they 
 autodoc_default_options = {"members": True, "inherited-members": False, "show-inheritance": True}
 autodoc_typehints = "none"  # types are written in the numpydoc sections
 autodoc_member_order = "bysource"
+# defaults as written (``families=FAMILIES``), not their repr (a dict of dataclasses that the
+# signature parser read as class names)
+autodoc_preserve_defaults = True
 numpydoc_show_class_members = False
 numpydoc_class_members_toctree = False
 numpydoc_xref_param_type = False

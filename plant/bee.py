@@ -16,7 +16,7 @@ misalignment ``(eps_x, eps_y)`` of the thrust from b3, the unknowns Chirarattana
 (Sec. III-C) identify on the RoboBee, carried here the same way (``plant.robobee``): the body
 force ``[f_x + eps_x f_z, f_y - eps_y f_z, f_z]`` and torque ``tau + tau_o``.  Bena et al. give
 no values for the Bee++; :data:`plant.parameters.BEE_TORQUE_OFFSET_RANGE` and
-:data:`plant.parameters.BEE_MISALIGNMENT_RANGE` size them from the assembly tolerances.
+``plant.parameters.BEE_MISALIGNMENT_RANGE`` size them from the assembly tolerances.
 """
 
 from __future__ import annotations

@@ -56,6 +56,7 @@ BEE_STROKE_MAX = math.radians(75.0)
 #: identify such offsets on every RoboBee and say they "vary considerably from robot to robot as a
 #: result of manufacturing imperfections" [Chir14, Sec. V-A].  Ranges from the assembly
 #: tolerances (stated, not fitted; ``experiments.papers.hypotheses`` flies their ends):
+#:
 #: * roll/pitch: the centre of mass 0.1-0.3 mm off the thrust line (as for the RoboBee below),
 #:   ``e m g`` = 0.9-2.8e-7 N m; a 5 % force mismatch of one wing gives the same order
 #:   (0.05 F_hover d1 = 1.1e-7 N m, F_hover = m g / (4 cos beta) = 0.23 mN);

@@ -258,7 +258,7 @@ def loop_margins(sys: control.StateSpace, n_freq: int = 400) -> dict[str, LoopMa
 #: Fragility thresholds of :func:`fragility`: a phase margin under 30°, a gain margin (up or
 #: down) under a factor 2 (6 dB), a sensitivity peak over 2.5.  Ms <= 2 is the usual design
 #: target (Skogestad & Postlethwaite 2005, Sec. 2.4.3; Astrom & Murray 2008, Sec. 12.5: 1.2-2),
-#: which the summary notes (:data:`TARGET_SENSITIVITY_PEAK`); the flag is half a unit past it
+#: which the summary notes (``TARGET_SENSITIVITY_PEAK``); the flag is half a unit past it
 #: (Ms 2.5 still guarantees GM >= 1.67 and PM >= 23°) because the designed Bee++ defaults sit
 #: at Ms 2.15 on x and y and fly the arena without a crash, while halving their kq (Ms 5.6,
 #: PM 10.6°) crashes it.

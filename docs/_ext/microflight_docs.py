@@ -174,6 +174,8 @@ def _api_page() -> str:
                 continue
             obj = getattr(pkg, name)
             kind = _kind(obj)
+            if _documented_by_other_package(obj, pkg_name):
+                continue  # e.g. trajgen.InfeasibleError is microflight.InfeasibleError: one page
             if kind == "module":
                 modules.add(obj.__name__)  # its real name: re-exported modules live elsewhere
             else:
@@ -216,6 +218,13 @@ def _reexported(obj) -> bool:
     name = getattr(obj, "__name__", None)
     return (pkg is not None and module != pkg.__name__ and name in getattr(pkg, "__all__", ())
             and getattr(pkg, name, None) is obj)
+
+
+def _documented_by_other_package(obj, pkg_name: str) -> bool:
+    """Whether ``obj`` is another top-level package's re-export, documented on its page there
+    (two pages would describe one object under one canonical name: a duplicate warning)."""
+    module = getattr(obj, "__module__", None) or ""
+    return module.split(".")[0] != pkg_name and _reexported(obj)
 
 
 def skip_reexported(app, what, name, obj, skip, options):
