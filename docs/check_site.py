@@ -6,7 +6,9 @@ Selenium through ``/usr/bin/chromedriver`` (never a browser downloaded at run ti
 
 * an image does not load (``naturalWidth == 0`` once the page has loaded),
 * the page logs a JavaScript error (the browser's console log at level SEVERE; a resource on
-  another host that an offline machine cannot reach, such as MathJax's CDN, is only noted),
+  another host that an offline machine cannot reach is only noted),
+* a formula is left as raw TeX: an element of class ``math`` that MathJax did not typeset (the
+  site ships its MathJax, ``docs/_ext/offline_math.py``, so this holds offline too),
 * the page's main text is empty.
 
 A screenshot of each page is saved under ``--screenshots`` (default ``docs/_build/screenshots``).
@@ -34,6 +36,19 @@ _IMAGES_JS = """
 return Array.from(document.images).map(function (im) {
     return [im.currentSrc || im.src, im.complete, im.naturalWidth];
 });
+"""
+# [formulas on the page, formulas typeset, error or null] once MathJax's start-up has finished
+_MATH_JS = """
+var done = arguments[arguments.length - 1];
+var maths = Array.from(document.querySelectorAll('.math'));
+if (!maths.length) { done([0, 0, null]); return; }
+if (!window.MathJax || !window.MathJax.startup || !window.MathJax.startup.promise) {
+    done([maths.length, 0, 'MathJax did not load']); return;
+}
+window.MathJax.startup.promise.then(function () {
+    done([maths.length, maths.filter(function (m) {
+        return m.querySelector('mjx-container') !== null; }).length, null]);
+}, function (e) { done([maths.length, 0, String(e)]); });
 """
 _MAIN_TEXT_JS = """
 var main = document.querySelector('main') || document.querySelector('article') || document.body;
@@ -68,8 +83,8 @@ def _driver(user_data_dir: str):
 def check_page(driver, url: str, shot: Path) -> tuple[list[str], list[str]]:
     """Problems found on the page at ``url`` (empty: fine) and notes; saves its screenshot.
 
-    A resource on another host that cannot be reached (MathJax from its CDN on an offline
-    machine) is a note, not a problem: the page itself is fine, the machine is offline.
+    A resource on another host that cannot be reached is a note, not a problem: the page itself
+    is fine, the machine is offline.  Formulas left as raw TeX are a problem.
     """
     notes: list[str] = []
     from selenium.webdriver.support.ui import WebDriverWait
@@ -84,6 +99,11 @@ def check_page(driver, url: str, shot: Path) -> tuple[list[str], list[str]]:
     driver.execute_script("window.scrollTo(0, 0);")
     problems = [f"image did not load: {src}" for src, _, w in driver.execute_script(_IMAGES_JS)
                 if w == 0]
+    driver.set_script_timeout(60)
+    n_math, n_typeset, math_error = driver.execute_async_script(_MATH_JS)
+    if n_typeset < n_math:
+        problems.append(f"{n_math - n_typeset} of {n_math} formulas shown as raw TeX"
+                        + (f" ({math_error})" if math_error else ""))
     base = url.split("/", 3)[:3]
     for e in driver.get_log("browser"):
         if e.get("level") != "SEVERE":

@@ -34,7 +34,7 @@ release = version = microflight.__version__
 extensions = [
     "sphinx.ext.autodoc",
     "sphinx.ext.autosummary",
-    "sphinx.ext.mathjax",
+    "offline_math",  # sphinx.ext.mathjax with a MathJax copied into the site (no CDN)
     "numpydoc",
     "myst_nb",
     "microflight_docs",

@@ -10,6 +10,7 @@ renamed function or a README section the guide includes that was renamed fails h
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -41,6 +42,34 @@ def test_docs_build_quick_without_warnings(tmp_path):
     for name in ("trajgen.min_snap", "plant.simulate", "controllers.BeeCascaded",
                  "experiments.compare", "microflight.MicroflightError"):
         assert name in api, name
+    # The formulas are typeset by the MathJax the site ships, not one from a CDN that an offline
+    # machine cannot reach (issue 27, L15: raw TeX offline); docs-check opens them in Chromium.
+    with_math = [p for p in html.rglob("*.html") if 'class="math' in p.read_text()]
+    assert html / "generated/notebooks/01_trajectories.html" in with_math
+    for page in with_math:
+        scripts = re.findall(r'<script[^>]*src="([^"]*mathjax[^"]*)"', page.read_text(), re.I)
+        assert scripts and all("://" not in s for s in scripts), (page, scripts)
+        local = (page.parent / scripts[0].split("?")[0]).resolve()
+        assert local == (html / "_static/mathjax/tex-chtml.js").resolve() and local.is_file()
+    fonts = html / "_static/mathjax/output/chtml/fonts/woff-v2"
+    assert (fonts / "MathJax_Main-Regular.woff").is_file()
+
+
+def test_docs_build_without_packaged_mathjax_names_the_install(monkeypatch):
+    """No fallback to the CDN: a missing MathJax package fails the build with its install line."""
+    pytest.importorskip("sphinx")
+    from importlib import metadata
+
+    monkeypatch.syspath_prepend(str(ROOT / "docs" / "_ext"))
+    import offline_math
+    from sphinx.errors import ExtensionError
+
+    def missing(name):
+        raise metadata.PackageNotFoundError(name)
+
+    monkeypatch.setattr(offline_math.metadata, "distribution", missing)
+    with pytest.raises(ExtensionError, match=r"sphinx-mathjax-offline.*pip install"):
+        offline_math.mathjax_static_dir()
 
 
 _EXECUTE = """
