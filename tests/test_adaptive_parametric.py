@@ -121,6 +121,7 @@ def test_parametric_step_is_the_step_at_every_gain_point(cls, robot_name, adapti
         assert moved == len(samples)  # the numbers do change the command
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize("cls", CLASSES, ids=lambda c: c.__name__)
 def test_flight_with_changed_gains_is_the_step_function_flight(cls, baked):
     from trajgen import references
@@ -141,6 +142,7 @@ def test_flight_with_changed_gains_is_the_step_function_flight(cls, baked):
     assert np.max(np.abs(other.position - log.position)) > 1e-6
 
 
+@pytest.mark.integration
 def test_adaptive_gain_grid_compiles_exactly_one_block(monkeypatch, tmp_path, baked):
     from experiments import campaign, metrics
     from experiments.paths import FAMILIES

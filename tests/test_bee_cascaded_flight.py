@@ -40,6 +40,7 @@ def _ok(log):
     assert np.all(np.isfinite(log.position))
 
 
+@pytest.mark.integration
 def test_hover_rms_below_paper(bee, track):
     """Sec. IV-C: hover at [0, 0, 15] cm, RMS 2.9 / 2.3 / 1.1 cm, yaw 9.6 deg."""
     log = simulate(bee, track, R.hover(HOVER), 8.0, seed=1)
@@ -57,6 +58,7 @@ def _rise_time(t, psi, t_step, start, target, t_end):
     return (t[m][reached[0]] - t_step if reached.size else np.inf), frac.max() - 1
 
 
+@pytest.mark.integration
 def test_yaw_steps_fast_with_little_overshoot(bee, track):
     """Sec. IV-D, Fig. 8(a): 0, 90, 0, -90 deg steps; 90 deg in ≈ 0.2 s, minor overshoot."""
     angles = np.radians([0.0, 90.0, 0.0, -90.0])
@@ -71,6 +73,7 @@ def test_yaw_steps_fast_with_little_overshoot(bee, track):
     assert np.all(log.rms_position_error(t0=0.5) < np.array([2.9, 2.3, 1.1]) * 1e-2)
 
 
+@pytest.mark.integration
 def test_yaw_sine_rms_below_paper(bee, track):
     """Sec. IV-D, eq. 19: psi_d = pi/4 sin 4t, RMS 7.1 deg."""
     log = simulate(bee, track, R.hover(HOVER, yaw=R.yaw_sine()), 6.0, seed=3)
@@ -78,6 +81,7 @@ def test_yaw_sine_rms_below_paper(bee, track):
     assert np.degrees(log.rms_yaw_error(t0=1.0)) < 7.1
 
 
+@pytest.mark.integration
 def test_yaw_pointing_rms_below_paper(bee, track):
     """Sec. IV-E, eq. 20: point b1 at [10, 0, 15] cm (from t = 0.5 s here), RMS 11 deg.
 
@@ -93,6 +97,7 @@ def test_yaw_pointing_rms_below_paper(bee, track):
     assert abs(log.euler[-1, 2]) < np.radians(2)
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize("mode,bound", [("off", (1.7, 1.9, 0.5)), ("track", (3.3, 3.5, 0.8))])
 def test_infinity_rms_below_table2(bee, track, off, mode, bound):
     """Sec. IV-F, eq. 21 and Table II, without and with yaw control."""
@@ -103,6 +108,7 @@ def test_infinity_rms_below_table2(bee, track, off, mode, bound):
     assert np.all(rms < np.array(bound) * 1e-2), rms
 
 
+@pytest.mark.integration
 def test_yaw_off_drifts_under_torque_while_track_holds(bee, track, off):
     """Fig. 7: with psi_d = psi a yaw torque disturbance makes yaw drift; tracking holds it.
 
@@ -121,6 +127,7 @@ def test_yaw_off_drifts_under_torque_while_track_holds(bee, track, off):
     assert np.max(np.abs(log_tr.euler[log_tr.t > 1.0, 2])) < np.radians(3)
 
 
+@pytest.mark.integration
 def test_real_time_configuration_of_the_paper(bee):
     """Sec. IV-A: gyroscopic term off and eq.-18 feedforward still track the yaw sine."""
     ctrl = BeeCascaded(bee, feedforward="yaw", gyroscopic=False)
@@ -129,6 +136,7 @@ def test_real_time_configuration_of_the_paper(bee):
     assert np.degrees(log.rms_yaw_error(t0=1.0)) < 7.1
 
 
+@pytest.mark.integration
 def test_flies_the_robobee():
     """Either controller flies either robot: BeeCascaded hovers the RoboBee and tracks ∞."""
     rb = plant.robobee()
@@ -147,6 +155,7 @@ def test_garbage_measurement_crashes_the_flight_loudly(bee, track):
         track.initial_state(y, np.zeros(22))
 
 
+@pytest.mark.integration
 def test_hover_in_the_laboratory_disturbances_within_paper_spread(bee, track):
     """With the Bee++'s arena model (``robot.arena``: random torques sized to the order of the
     paper's hover, ``plant.parameters.BEE_ARENA_TORQUE_STD``), the hover stays within the

@@ -130,6 +130,7 @@ angles = st.floats(-np.pi, np.pi, allow_nan=False)
 forces = st.lists(st.floats(-1e-2, 1e-2, allow_nan=False), min_size=3, max_size=3)
 
 
+@pytest.mark.integration
 @settings(max_examples=300, deadline=None)
 @given(f_a=forces, psi=angles)
 def test_desired_rotation_is_proper_everywhere(f_a, psi):

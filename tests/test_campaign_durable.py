@@ -69,6 +69,7 @@ def _spec():
 
 # --- D3: one writer per folder, a record created once, duplicates counted once -------------
 
+@pytest.mark.integration
 def test_d3_a_second_campaign_on_a_busy_folder_stops_with_the_writers_pid(tmp_path):
     from experiments.campaigns.run import FolderLock
 
@@ -88,6 +89,7 @@ def test_d3_a_second_campaign_on_a_busy_folder_stops_with_the_writers_pid(tmp_pa
     assert list(campaign("infinity", out=out, resume=True, **SMALL)["flight"]) == [0, 1, 2]
 
 
+@pytest.mark.integration
 def test_d3_two_campaigns_at_once_write_each_flight_once(tmp_path):
     """Two ``sweep --out D --resume`` started together: one flies, the other stops at the
     lock (before the fix: 88 rows for 60 flights)."""
@@ -138,6 +140,7 @@ def test_d3_campaign_json_is_created_whole_and_only_once(tmp_path):
 
 # --- D2: durable parts; an unreadable part is moved aside and flown again ------------------
 
+@pytest.mark.integration
 def test_d2_unreadable_parts_are_moved_aside_and_resume_flies_their_flights(tmp_path,
                                                                           monkeypatch):
     from experiments.campaigns import run
@@ -196,6 +199,7 @@ def test_d2_parts_are_fsynced_before_and_after_the_rename(tmp_path, monkeypatch)
 
 # --- D4: the record knows the trajectory file and the version -------------------------------
 
+@pytest.mark.integration
 def test_d4_resume_refuses_a_changed_trajectory_and_names_a_bad_record(tmp_path):
     import microflight
     from experiments.papers.chirarattananon import min_snap_trajectory
@@ -230,6 +234,7 @@ def test_d4_resume_refuses_a_changed_trajectory_and_names_a_bad_record(tmp_path)
 
 # --- D5: disk full, read-only folder --------------------------------------------------------
 
+@pytest.mark.integration
 def test_d5_a_failed_write_stops_with_the_rows_saved_and_resume_finishes(tmp_path,
                                                                        monkeypatch):
     import pyarrow.parquet as pq
@@ -280,6 +285,7 @@ def _shell(args: list[str]) -> str:
     return " ".join(shlex.quote(a) for a in [*MICROFLIGHT, *args])
 
 
+@pytest.mark.integration
 def test_d5_disk_full_is_one_line_with_the_rows_saved(tmp_path):
     out = tmp_path / "disk" / "c"
     script = (f"set -e; mkdir -p {tmp_path / 'disk'}; "
@@ -296,6 +302,7 @@ def test_d5_disk_full_is_one_line_with_the_rows_saved(tmp_path):
     assert "--resume" in line
 
 
+@pytest.mark.integration
 def test_d5_a_read_only_table_folder_is_refused_up_front(tmp_path):
     out = tmp_path / "c"
     campaign("infinity", out=out, **SMALL)
@@ -321,6 +328,7 @@ def test_d5_a_read_only_table_folder_is_refused_up_front(tmp_path):
 
 # --- M4: a crashed flight's errors are not mixed into the table's means ----------------------
 
+@pytest.mark.integration
 def test_m4_a_crashed_rows_errors_are_nan_and_kept_until_the_crash(tmp_path):
     import plant
     from experiments import metrics
@@ -352,6 +360,7 @@ def test_m4_a_crashed_rows_errors_are_nan_and_kept_until_the_crash(tmp_path):
 
 # --- M5: a hover family -------------------------------------------------------------------
 
+@pytest.mark.integration
 def test_m5_sweep_family_hover_flies_hovers(tmp_path):
     import plant
     from experiments import metrics
@@ -375,6 +384,7 @@ def test_m5_sweep_family_hover_flies_hovers(tmp_path):
                                                 rel=1e-9)
 
 
+@pytest.mark.integration
 def test_m5_campaign_hover_library_and_its_levels():
     from experiments.paths import CAMPAIGN_FAMILIES, FAMILIES
     from microflight import InvalidInput
@@ -407,6 +417,7 @@ def test_l7_crash_reasons_are_counted_kinds():
     assert counted_reasons(reasons) == [("attitude past 90°", 10), ("left the arena", 2)]
 
 
+@pytest.mark.integration
 def test_l7_sweep_grid_shows_units_and_counted_reasons():
     proc = _cli("sweep", "--family", "hover", "--workers", "1", "--duration", "1.5",
                 "--samples", "1", "--seed", "0", "--grid", "gain.kq=0.01,1",

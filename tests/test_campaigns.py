@@ -90,6 +90,7 @@ def cluster():
             _stop(p)
 
 
+@pytest.mark.integration
 def test_local_cluster_table_equals_in_process_bit_for_bit(in_process):
     on_cluster = campaign("infinity", workers=2, **SMALL)
     assert len(in_process) == 2 * 2 and in_process["error"].isna().all()
@@ -105,6 +106,7 @@ def test_local_cluster_table_equals_in_process_bit_for_bit(in_process):
     assert in_process["rms_position"].nunique() == 4
 
 
+@pytest.mark.integration
 def test_sweep_cli_on_a_real_scheduler_writes_every_row(cluster, in_process, tmp_path):
     address, _ = cluster
     out = tmp_path / "campaign"
@@ -124,6 +126,7 @@ def test_sweep_cli_on_a_real_scheduler_writes_every_row(cluster, in_process, tmp
     assert (out / "campaign.png").stat().st_size > 0
 
 
+@pytest.mark.integration
 def test_a_flight_past_the_timeout_is_an_error_row(cluster):
     address, _ = cluster
     start = time.monotonic()
@@ -134,6 +137,7 @@ def test_a_flight_past_the_timeout_is_an_error_row(cluster):
     assert frame["rms_position"].isna().all()
 
 
+@pytest.mark.integration
 def test_a_worker_killed_mid_campaign_loses_no_flight(cluster, tmp_path):
     address, workers = cluster
     import distributed
@@ -167,6 +171,7 @@ def test_a_worker_killed_mid_campaign_loses_no_flight(cluster, tmp_path):
     assert len(read_table(tmp_path / "c")) == n
 
 
+@pytest.mark.integration
 def test_sigint_keeps_finished_rows_and_resume_flies_only_the_rest(tmp_path):
     out = tmp_path / "c"
     # Enough flying left after the first part file (32 rows) for the signal to land mid-way:
@@ -204,6 +209,7 @@ def test_sigint_keeps_finished_rows_and_resume_flies_only_the_rest(tmp_path):
                                   .reset_index(drop=True), saved)
 
 
+@pytest.mark.integration
 def test_gain_and_noise_grid_compiles_exactly_one_block(monkeypatch, tmp_path, baked):
     import controllers
     import plant
@@ -244,6 +250,7 @@ def test_gain_and_noise_grid_compiles_exactly_one_block(monkeypatch, tmp_path, b
 
 
 
+@pytest.mark.integration
 def test_a_flight_that_raises_is_a_row_and_resume_checks_the_arguments(tmp_path):
     from microflight import MicroflightError
 
@@ -311,6 +318,7 @@ def test_sampled_reference_returns_the_references_own_samples():
     assert isinstance(flight_path_of("infinity", 1.0).reference, SampledReference)
 
 
+@pytest.mark.integration
 def test_workers_tune_the_allocator_and_the_calling_process_is_left_alone(cluster):
     """Dask starts workers with MALLOC_TRIM_THRESHOLD_=65536, which made every flight array a
     fresh mmap (flights 25-40 % slower in a worker than in the calling process): every task

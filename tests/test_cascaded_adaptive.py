@@ -114,6 +114,7 @@ def test_on_the_surface_thrust_turns_toward_set_point_first_order(loop):
         assert np.allclose([rate @ x, rate @ y], [want @ x, want @ y], rtol=1e-9, atol=1e-12)
 
 
+@pytest.mark.integration
 def test_gains_same_lateral_polynomial_and_both_pass_delayed_loop_check():
     robot = plant.robobee()
     c = CascadedAdaptive(robot)
@@ -137,6 +138,7 @@ def test_gains_same_lateral_polynomial_and_both_pass_delayed_loop_check():
 WAYPOINTS = np.array([[0.0, 0.0, 0.10], [0.05, 0.05, 0.12], [0.10, 0.0, 0.10]])
 
 
+@pytest.mark.integration
 def test_hover_converges_and_estimates_reach_true_offsets():
     robot = plant.robobee()
     ctrl = CascadedAdaptive(robot)
@@ -150,6 +152,7 @@ def test_hover_converges_and_estimates_reach_true_offsets():
     assert est["torque_offset"] == pytest.approx(np.array(robot.torque_offset), rel=0.05)
 
 
+@pytest.mark.integration
 def test_single_loop_tracks_the_fast_trajectory_better_the_papers_claim():
     """Chirarattananon et al. 2014, Sec. II-C: on the 1.0-s three-waypoint flight the single-loop
     controller's lateral RMS error is below the cascade's (both start from true estimates)."""

@@ -26,6 +26,7 @@ def test_every_subcommand_has_help(command, capsys):
     assert "usage: microflight " + command in capsys.readouterr().out
 
 
+@pytest.mark.integration
 def test_reproduce_json_rows(capsys):
     code, out, _ = _run(capsys, "reproduce", "--json", "--quick", "--only", "bena_yaw_sine")
     assert code == 0
@@ -36,6 +37,7 @@ def test_reproduce_json_rows(capsys):
     assert sine["paper"] == 7.1 and sine["unit"] == "deg" and sine["ours"] > 0
 
 
+@pytest.mark.integration
 def test_reproduce_table_and_figures(capsys, tmp_path):
     code, out, _ = _run(capsys, "reproduce", "--quick", "--only", "robobee_trajectory_2.0s",
                         "--figures", str(tmp_path))
@@ -44,6 +46,7 @@ def test_reproduce_table_and_figures(capsys, tmp_path):
     assert (tmp_path / "robobee_trajectory_2.0s_path.png").stat().st_size > 0
 
 
+@pytest.mark.integration
 def test_compare_tiny(capsys, tmp_path):
     code, out, _ = _run(capsys, "compare", "--robots", "bee++", "--controllers", "cascaded",
                         "--families", "infinity", "--levels", "infinity=2,6", "--seeds", "1",
@@ -55,6 +58,7 @@ def test_compare_tiny(capsys, tmp_path):
     assert (tmp_path / "compare.png").stat().st_size > 0
 
 
+@pytest.mark.integration
 def test_fly_path_and_plot(capsys, tmp_path):
     plot = tmp_path / "hover.png"
     code, out, _ = _run(capsys, "fly", "hover", "--duration", "1", "--plot", str(plot))
@@ -63,6 +67,7 @@ def test_fly_path_and_plot(capsys, tmp_path):
     assert plot.exists() and (tmp_path / "hover_attitude.png").exists()
 
 
+@pytest.mark.integration
 def test_fly_trajectory_file(capsys, tmp_path):
     from experiments.papers.chirarattananon import min_snap_trajectory
 
@@ -73,6 +78,7 @@ def test_fly_trajectory_file(capsys, tmp_path):
     assert code == 0 and "RMS error" in out
 
 
+@pytest.mark.integration
 def test_sweep_tiny(capsys, tmp_path):
     out_json = tmp_path / "sweep.json"
     code, out, err = _run(capsys, "sweep", "--family", "infinity", "--level", "1", "--samples",

@@ -49,6 +49,7 @@ def test_version():
     assert proc.stdout.strip() == f"microflight {microflight.__version__}"
 
 
+@pytest.mark.integration
 def test_ctrl_c_is_one_line_exit_130_at_once(tmp_path):
     """M1: Ctrl-C in a multi-process `reproduce` stops at once (workers ended, not awaited)."""
     # stderr to a file, and wait for the process itself: a C compiler started by a worker for a
@@ -88,6 +89,7 @@ def _limit_memory(limit_bytes: int = 3 << 30):
     return apply
 
 
+@pytest.mark.integration
 def test_h1_stability_of_a_loop_too_slow_to_analyse_is_one_line_under_a_memory_limit(tmp_path):
     """H1: positive, finite gains with almost no damping once needed ~1e8 RK4 steps (23 GB)."""
     gains = tmp_path / "g.json"
@@ -114,6 +116,7 @@ def test_h1_step_cap_in_the_api():
     assert sim.x_final.shape == (1, 7)
 
 
+@pytest.mark.integration
 def test_h2_a_command_far_beyond_the_actuators_is_reported_as_saturation(tmp_path):
     """H2 (flight metrics): a 2-ms segment commands ~1e5 x the torque limit; the printout must
     say so instead of an RMS torque command of 1e20 uN m and "saturated 0.0 %"."""
@@ -157,6 +160,7 @@ def _load(path):
     return trajgen.PiecewisePolynomial.load(path)
 
 
+@pytest.mark.integration
 def test_m2_a_limit_fixed_times_cannot_meet_is_refused(tmp_path):
     proc = cli("trajectory", "--waypoints", "0,0,0; 0.1,0,0; 0.2,0,0", "--times", "0,0.5,1",
                "--a-max", "0.1")
@@ -166,6 +170,7 @@ def test_m2_a_limit_fixed_times_cannot_meet_is_refused(tmp_path):
     one_line_error(cli("trajectory", "--waypoints", wp, "--v-max", "0.5"), "--v-max:")
 
 
+@pytest.mark.integration
 def test_m2_m3_bounds_and_norm_limits_all_hold(tmp_path):
     """M3: bounds infeasible on the allocated times stretch them, peaks per axis next to the
     bounds; M2: --a-max (a norm) holds together with --bounds."""
@@ -195,6 +200,7 @@ def np_all_le(values, bound) -> bool:
     return all(v <= bound * (1 + 1e-6) for v in values)
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize("argv, needle", [
     (["trajectory", "--out", "{file}/x.json"], "--out: cannot write"),
     (["trajectory", "--plot", "{file}/x.png"], "--plot: cannot write"),
@@ -213,6 +219,7 @@ def test_m4_m5_output_paths_are_checked_first_in_one_line(argv, needle, tmp_path
     assert proc.stdout == ""  # nothing was computed
 
 
+@pytest.mark.integration
 def test_m4_any_oserror_on_a_users_path_is_one_line(tmp_path):
     """M4: an OSError the checks do not foresee, on a path the user gave (a folder given as
     the waypoint file), is still one line."""
@@ -243,6 +250,7 @@ def test_l1_flightlog_refuses_a_folder_and_names_the_real_file(tmp_path):
     assert written == tmp_path / "flight.npz" and written.is_file()
 
 
+@pytest.mark.integration
 def test_m9_compare_flies_ones_own_trajectory_faster_and_faster(tmp_path):
     """M9: `compare --trajectory FILE --speeds`: time scaling by s multiplies the peak
     acceleration by s^2 (independent truth: the chain rule)."""
@@ -279,12 +287,14 @@ def test_m9_trajectory_family_is_time_scaling():
                                2 * traj(2 * s, derivative=1), atol=1e-12)
 
 
+@pytest.mark.integration
 def test_l7_compare_with_nothing_to_fly_is_refused(tmp_path):
     proc = cli("compare", "--robots", "bee++", "--controllers", "adaptive", "--families",
                "yaw_sine", "--seeds", "1", cwd=tmp_path)
     one_line_error(proc, "nothing to fly")
 
 
+@pytest.mark.integration
 def test_m8_m11_stability_summary_first_and_no_margins_for_an_unstable_loop(tmp_path):
     """M11: a short summary (verdict, margins that matter, latency limit) unless --verbose;
     M8: at 24 ms the RoboBee hover loop is unstable: "UNSTABLE (no margins)", never -42 deg."""
@@ -302,6 +312,7 @@ def test_m8_m11_stability_summary_first_and_no_margins_for_an_unstable_loop(tmp_
     assert (tmp_path / "m.png").stat().st_size > 0
 
 
+@pytest.mark.integration
 def test_m8_unstable_linearization_has_no_margins_and_json_null():
     import dataclasses
     import json
@@ -323,6 +334,7 @@ def test_m8_unstable_linearization_has_no_margins_and_json_null():
     assert text == '{"gm": null, "x": [null, 1.0]}'
 
 
+@pytest.mark.integration
 def test_m6_stability_progress_on_a_terminal(tmp_path):
     """M6: progress of the slow parts on stderr when it is a terminal."""
     import fcntl
@@ -356,6 +368,7 @@ WP6_ARRAY = [[0, 0, 0.15], [0.1, 0.05, 0.2], [0.2, 0, 0.15], [0.1, -0.05, 0.1], 
              [0.05, 0.05, 0.15]]
 
 
+@pytest.mark.integration
 def test_m6_fastest_feasible_is_bounded_in_time_with_a_clear_answer():
     """M6: six Bee++ waypoints took > 12 min; a time limit ends it with what is known."""
     import plant
@@ -367,6 +380,7 @@ def test_m6_fastest_feasible_is_bounded_in_time_with_a_clear_answer():
     assert len(info.value.bracket) == 2
 
 
+@pytest.mark.integration
 def test_m6_fastest_feasible_stops_on_ctrl_c(tmp_path):
     script = tmp_path / "ff.py"
     script.write_text(
@@ -383,6 +397,7 @@ def test_m6_fastest_feasible_stops_on_ctrl_c(tmp_path):
     assert out.strip() == "interrupted"
 
 
+@pytest.mark.integration
 def test_m10_notebook_01_shows_figures_inline_and_writes_only_under_out(tmp_path):
     nbformat = pytest.importorskip("nbformat")
     nbclient = pytest.importorskip("nbclient")
@@ -410,6 +425,7 @@ def _write(tmp_path, name, text):
     return p
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize("make, needle", [
     (lambda d: ["--times", "0,1,1", "--waypoints", "0,0,0.1; 0.1,0,0.1; 0.2,0,0.1"],
      "--times: must be strictly increasing, but time 3 (1 s) <= time 2 (1 s)"),
@@ -433,6 +449,7 @@ def test_l2_l4_waypoint_errors_name_the_file_and_line(make, needle, tmp_path):
     assert "array(" not in line and "np.float64" not in line  # no NumPy reprs
 
 
+@pytest.mark.integration
 def test_l2_l4_header_row_accepted_and_outside_the_arena_warned(tmp_path):
     csv = _write(tmp_path, "h.csv", "x,y,z\n0,0,0.15\n0.1,0,0.15\n")
     proc = cli("trajectory", "--waypoints", csv)
@@ -442,6 +459,7 @@ def test_l2_l4_header_row_accepted_and_outside_the_arena_warned(tmp_path):
     assert "warning: waypoint 2 [10.0, 0.0, 0.15] m lies outside the arena" in proc.stderr
 
 
+@pytest.mark.integration
 def test_l11_trajectory_file_of_an_unknown_version_is_refused(tmp_path):
     import json
 
@@ -484,6 +502,7 @@ def test_l11_long_time_lists_are_abridged():
     assert text.count(",") < 12 and "(992 more)" in text and text.endswith("999]")
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize("argv, needle", [
     (["fly", "yaw-sine", "--controller", "adaptive", "--duration", "0.2"],
      "--controller adaptive: it leaves the yaw angle free"),
@@ -496,6 +515,7 @@ def test_l7_meaningless_requests_are_explained(argv, needle, tmp_path):
     assert not (tmp_path / "m.png").exists()
 
 
+@pytest.mark.integration
 def test_also_fly_log_wind_and_gains(tmp_path):
     """fly --log keeps the flight (npz: every array; csv: a row per sample); --wind pushes the
     robot downwind (F = drag (wind - v), +x here); --gains FILE is applied and checked."""
@@ -529,6 +549,7 @@ def test_also_fly_log_wind_and_gains(tmp_path):
     one_line_error(cli("fly", "hover", "--log", tmp_path / "f.txt"), "--log:")
 
 
+@pytest.mark.integration
 def test_also_compare_latency_replaces_the_robots_latency():
     from experiments.batch import perturbed_robot
     from experiments.compare import _latency_perturbation
@@ -540,6 +561,7 @@ def test_also_compare_latency_replaces_the_robots_latency():
     assert "--latency MS" in cli("compare", "--help").stdout
 
 
+@pytest.mark.integration
 def test_also_compare_gains_and_wind_change_the_flights(tmp_path):
     """compare --gains FILE / --wind (issue 17): each controller takes the file's section of its
     own gain fields (a `stability` file: BeeCascadedGains at the top, SingleLoopGains under
@@ -581,6 +603,7 @@ def test_also_compare_gains_and_wind_change_the_flights(tmp_path):
     assert "--gains FILE" in helped and "--wind VX,VY,VZ" in helped
 
 
+@pytest.mark.integration
 def test_also_notebooks_extra_and_make_target():
     import shutil
     import tomllib
@@ -629,6 +652,7 @@ def _fake_compare_result():
                          degradations={(*key, "infinity"): None})
 
 
+@pytest.mark.integration
 def test_l10_flight_and_compare_titles_name_everything_and_fit():
     import matplotlib
 

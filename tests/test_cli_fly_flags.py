@@ -9,6 +9,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 import controllers
 import plant
 
@@ -26,6 +28,7 @@ def _fly(*args):
                           capture_output=True, text=True, timeout=300, env=_env())
 
 
+@pytest.mark.integration
 def test_fail_on_crash_exits_1_with_one_line(tmp_path):
     g = controllers.default_gains(plant.bee_plus_plus())
     gains = tmp_path / "g.json"
@@ -39,6 +42,7 @@ def test_fail_on_crash_exits_1_with_one_line(tmp_path):
     assert line.startswith("fly: the flight crashed (attitude past 90 deg")
 
 
+@pytest.mark.integration
 def test_adaptive_yaw_error_is_marked_free_and_a_good_flight_exits_0():
     p = _fly("--controller", "adaptive", "--duration", "0.2", "--fail-on-crash")
     assert p.returncode == 0, p.stderr

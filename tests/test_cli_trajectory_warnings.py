@@ -30,6 +30,7 @@ def _trajectory(*args, cwd):
                           capture_output=True, text=True, timeout=300, env=_env(), cwd=cwd)
 
 
+@pytest.mark.integration
 def test_warnings_name_every_waypoint_outside_and_the_repeated_ones_and_yaw_peaks(tmp_path):
     rows = [[0, 0, 0.15, 0], [0.1, 0, 0.15, 0.5], [0.1, 0, 0.15, 0.5], [0.9, 0, 0.15, 0],
             [0.9, 0, 1.5, 1], [0.9, 0.2, 1.5, 0], [0.1, 0, 0.2, 0], [0.8, 0, 0.2, 0]]
@@ -49,6 +50,7 @@ def test_warnings_name_every_waypoint_outside_and_the_repeated_ones_and_yaw_peak
     assert acc == pytest.approx(np.abs(traj(t, 2)[:, 3]).max(), rel=1e-3)
 
 
+@pytest.mark.integration
 def test_out_creates_missing_folders_only_inside_the_working_directory(tmp_path):
     far = Path("/nonexistent-microflight-l5") / "x.json"
     assert not far.parent.exists()
@@ -62,6 +64,7 @@ def test_out_creates_missing_folders_only_inside_the_working_directory(tmp_path)
     assert (tmp_path / "sub" / "dir" / "x.json").is_file()
 
 
+@pytest.mark.integration
 def test_bounds_stretch_is_bisected_to_the_shortest_feasible_times(tmp_path):
     (tmp_path / "hop.csv").write_text("x,y,z\n0,0,0.15\n0.05,0,0.2\n0.1,0,0.15\n")
     bounds = {1: 0.02, 2: 0.1, 3: 1.0}

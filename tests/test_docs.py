@@ -20,6 +20,7 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 
 
+@pytest.mark.integration
 def test_docs_build_quick_without_warnings(tmp_path):
     pytest.importorskip("sphinx")
     pytest.importorskip("myst_nb")
@@ -88,6 +89,7 @@ print(nb.cells[0].outputs[0]["text"].strip())
 """
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize("mode", ["quiet", "default"])
 def test_notebook_execution_in_the_docs_build_is_quiet(mode, tmp_path):
     # issue 27 L11: `make docs` printed one "[IPKernelApp] WARNING ... without encryption" line

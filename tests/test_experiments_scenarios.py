@@ -43,6 +43,7 @@ def test_hover_rows_carry_every_paper_metric(hover_result):
         assert by_metric[name]["ours"] == pytest.approx(hover_result.metrics[name].ours)
 
 
+@pytest.mark.integration
 def test_without_disturbances_the_error_is_sensing_alone(hover_result):
     quiet = bena.hover(duration=2.0, seeds=(0,), disturbances="none")
     ideal = bena.hover(duration=2.0, seeds=(0,), sensing="ideal", disturbances="none")
@@ -105,6 +106,7 @@ def test_infinity_yaw_on_and_off_both_fly():
         bena.infinity(yaw="sideways")
 
 
+@pytest.mark.integration
 def test_robobee_hover_and_trajectory():
     h = chirarattananon.hover(flight=1, duration=3.0, settle=1.0)
     assert not h.crashed and h.robot == "robobee"
@@ -117,6 +119,7 @@ def test_robobee_hover_and_trajectory():
         chirarattananon.hover(flight=3)
 
 
+@pytest.mark.integration
 def test_robobee_minimum_torque_trajectory_meets_the_end_conditions_and_flies():
     traj = chirarattananon.paper_trajectory(1.5, "min_torque")
     np.testing.assert_allclose(traj(traj.times), chirarattananon.WAYPOINTS, atol=1e-6)
@@ -133,6 +136,7 @@ def test_every_paper_table_has_a_scenario():
     assert set(PAPER) <= set(SCENARIOS)
 
 
+@pytest.mark.integration
 def test_compare_api_reports_breakdowns_and_skips_untracked_yaw():
     from experiments.compare import compare
 
@@ -160,6 +164,7 @@ def test_compare_defaults_to_every_registered_controller():
     assert controller("cascaded-adaptive").tracks_yaw is False
 
 
+@pytest.mark.integration
 def test_sweep_is_reproducible_and_perturbs_the_robot():
     from experiments.sweep import sweep
 

@@ -213,6 +213,7 @@ def _scenarios(robot):
     return [min_snap_trajectory(1.5)]
 
 
+@pytest.mark.integration
 def test_closed_loop_flight_of_the_exported_c_equals_the_python_flight(case):
     step = load_external(case.exported, "step", library=case.lib)
     init = load_external(case.exported, "initial_state", library=case.lib)
@@ -229,6 +230,7 @@ def test_closed_loop_flight_of_the_exported_c_equals_the_python_flight(case):
         assert np.abs(p_c - log.position).max() < 1e-9
 
 
+@pytest.mark.integration
 def test_float_export_flies_within_a_micrometre_of_double(tmp_path):
     """20-s Bee++ infinity flight, cascaded controller exported in float vs the double flight.
 
@@ -258,6 +260,7 @@ def test_float_export_flies_within_a_micrometre_of_double(tmp_path):
         r"/\*.*?\*/", "", exported.header.read_text(), flags=re.S)
 
 
+@pytest.mark.integration
 def test_cli_export_then_make_runs_the_example(tmp_path, capsys):
     gains = tmp_path / "gains.json"  # a `microflight stability` gains file: its section is used
     gains.write_text(json.dumps({"kp": [4e-3, 4e-3, 6e-3], "single_loop": {"k_gamma": 9.0}}))

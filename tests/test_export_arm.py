@@ -98,6 +98,7 @@ def case(request, tmp_path_factory):
     return SimpleNamespace(robot=robot, ctrl=ctrl, d=d, single=single)
 
 
+@pytest.mark.integration
 def test_float_source_is_single_precision_throughout(case):
     """No double type, math call or literal in NAME.c / NAME.h; gcc finds no promotion."""
     for path in (case.single.source, case.single.header):
@@ -115,6 +116,7 @@ def test_float_source_is_single_precision_throughout(case):
     assert done.returncode == 0, done.stderr
 
 
+@pytest.mark.integration
 def test_cortex_m4f_makefile_builds_an_object_without_double_routines(case):
     """The export's own --target cortex-m4f Makefile: a warning-free M4F object with no data,
     whose only calls are float routines; `make run-host` still runs the example here."""
@@ -140,6 +142,7 @@ def test_cortex_m4f_makefile_builds_an_object_without_double_routines(case):
     np.testing.assert_allclose(u, [case.robot.hover_thrust, 0, 0, 0], rtol=1e-6, atol=1e-12)
 
 
+@pytest.mark.integration
 def test_emulated_arm_equals_casadi_on_recorded_flight_inputs(case):
     """Double on armhf to 1e-12; the M4F float object to the host float build and to float's
     precision of the CasADi step; every entry point, and status 1 on a NaN input."""

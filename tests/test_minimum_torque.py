@@ -91,6 +91,7 @@ def _smoothstep9(s):
     return 126 * s**5 - 420 * s**6 + 540 * s**7 - 315 * s**8 + 70 * s**9
 
 
+@pytest.mark.integration
 def test_single_segment_matches_planar_discretization(robobee):
     """Rest-to-rest along x, degree 13: four free coefficients each for x and z."""
     L, T, deg = 0.08, 0.6, 13
@@ -166,6 +167,7 @@ def test_limits_hold_on_dense_grid_where_min_snap_violates(robobee):
     assert feedforward(snap, robobee).min_margin > 0
 
 
+@pytest.mark.integration
 def test_infeasible_raises_with_binding_limit(robobee):
     with pytest.raises(InfeasibleError) as info:
         minimum_torque(WP3, np.array([0.0, 0.15, 0.3]), robobee)
@@ -174,6 +176,7 @@ def test_infeasible_raises_with_binding_limit(robobee):
     assert isinstance(err.status, str) and err.margin < 0
 
 
+@pytest.mark.integration
 def test_fastest_feasible_is_on_the_limit(robobee):
     """Single segment of degree 11: two free coefficients per axis."""
     wp = np.array([[0.0, 0.0, 0.1], [0.06, 0.0, 0.1]])

@@ -14,6 +14,7 @@ from experiments.papers.scenarios import SCENARIOS
 from microflight import MicroflightError
 
 
+@pytest.mark.integration
 def test_claim_scenario_single_loop_wins_slow_and_breaks_first_fast(tmp_path):
     from experiments.figures import save, scenario_figures
 

@@ -104,6 +104,7 @@ def test_bad_folder_raises(tmp_path):
         _log().animate(tmp_path / "d.gif", fps=5)
 
 
+@pytest.mark.integration
 def test_cli_fly_animate(tmp_path, capsys):
     from experiments.cli import main
 

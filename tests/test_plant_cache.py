@@ -98,6 +98,7 @@ def _corrupt(lib: Path, how: str, other: Path | None) -> None:
         manifest.write_text(json.dumps(meta))
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize("how", ["truncated", "garbage", "empty", "another block"])
 def test_broken_library_is_rebuilt_and_the_flight_is_the_clean_one(clean, tmp_path, how):
     clean_dir, expected = clean
@@ -124,6 +125,7 @@ def test_broken_library_is_rebuilt_and_the_flight_is_the_clean_one(clean, tmp_pa
     assert "COMPILES 0" in proc.stdout and "WARNING" not in proc.stdout
 
 
+@pytest.mark.integration
 def test_hanging_compiler_is_killed_into_a_warned_fallback(tmp_path):
     """A ``gcc`` that answers ``--version`` but sleeps on a compile: after the timeout it is
     killed, the default flies interpreted with a warning saying why, ``compile=True`` raises."""
@@ -156,6 +158,7 @@ def test_hanging_compiler_is_killed_into_a_warned_fallback(tmp_path):
     assert not list((tmp_path / "cache").glob(".build_*"))  # the killed build left nothing
 
 
+@pytest.mark.integration
 def test_four_processes_on_an_empty_cache_compile_once(tmp_path):
     bin_dir = tmp_path / "bin"
     bin_dir.mkdir()
@@ -244,6 +247,7 @@ def _cli(cache_dir: Path, *argv: str, **env) -> subprocess.CompletedProcess:
                           capture_output=True, env=_env(cache_dir, **env), timeout=120)
 
 
+@pytest.mark.integration
 def test_cache_info_prune_clear_from_the_command_line(tmp_path, monkeypatch):
     monkeypatch.setenv("MICROFLIGHT_CACHE_DIR", str(tmp_path))
     monkeypatch.setattr(compiled, "_LOADED", {})
@@ -310,6 +314,7 @@ def test_a_compiler_that_builds_garbage_gives_a_compile_error_not_a_crash(tmp_pa
     assert _entries(tmp_path / "cache") == []
 
 
+@pytest.mark.integration
 def test_cache_info_says_what_each_entry_flies(clean, tmp_path, monkeypatch):
     """Issue 27 L13: robot, controller, latency, size and last use per entry, not bare hashes;
     an entry written before manifests said shows "unknown"."""

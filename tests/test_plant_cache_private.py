@@ -129,6 +129,7 @@ def test_umask_002_still_gives_a_private_cache(tmp_path, monkeypatch, fresh):
     assert _mode(d / f"{name}.json") == _mode(d / f"{name}.lock") == 0o600
 
 
+@pytest.mark.integration
 @AS_ROOT
 def test_another_users_world_writable_cache_is_never_loaded(area, monkeypatch, fresh):
     """S3 and S4: uid 65534 makes the cache folder (mode 777), plants a library with a matching
@@ -171,6 +172,7 @@ def test_another_users_world_writable_cache_is_never_loaded(area, monkeypatch, f
     assert sorted(os.listdir(folder)) == planted
 
 
+@pytest.mark.integration
 @AS_ROOT
 def test_own_cache_writable_by_others_is_refused(area, monkeypatch, fresh):
     """S3: the victim's own folder, mode 777 (a loose umask or chmod): uid 65534 plants a

@@ -52,6 +52,7 @@ def test_metrics_against_direct_formulas():
         log.rms_position_error(5.0, 6.0)
 
 
+@pytest.mark.integration
 def test_export_roundtrip_and_plot(tmp_path):
     log = plant.simulate(BEE, HOVER_BEE, HoverRef(yaw=0.3), 0.2, compile=False)
     path = log.to_npz(tmp_path / "f.npz")
@@ -70,6 +71,7 @@ def test_export_roundtrip_and_plot(tmp_path):
     assert (tmp_path / "f.png").stat().st_size > 10_000 and len(fig.axes) == 7
 
 
+@pytest.mark.integration
 def test_mocap_noise_and_filtered_velocity_statistics():
     """The robot hovers exactly still (exact hover command, no disturbance): the measurement
     error is the noise.  Position noise std = sigma_p; the filtered difference of white noise

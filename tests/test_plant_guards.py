@@ -138,6 +138,7 @@ def test_batch_arguments_are_checked():
         plant.simulate_batch(BEE, HOVER_BEE, HoverRef(), 0.01, parallelization="gpu")
 
 
+@pytest.mark.integration
 def test_cli_reports_a_refused_flight_as_one_line():
     code = ("import sys; from experiments.cli import main; "
             "sys.exit(main(['fly', 'hover', '--duration', '1e7', '--ideal']))")
@@ -192,6 +193,7 @@ def test_robot_rests_on_the_floor_and_takes_off():
     assert np.allclose(up.position[:, 2], GRAVITY * up.t**2 / 4, rtol=0, atol=1e-12)
 
 
+@pytest.mark.integration
 def test_closed_loop_take_off_from_rest_on_the_floor():
     """The hover controller, started at rest on the floor with its target 5 cm up, flies."""
     log = plant.simulate(BEE, HOVER_BEE, HoverRef((0.0, 0.0, 0.05)), 1.5,

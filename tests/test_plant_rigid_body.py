@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import casadi as ca
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
@@ -47,6 +48,7 @@ def test_torque_free_conserves_momentum_and_energy():
     assert np.ptp(w[:, 1]) > 1.0
 
 
+@pytest.mark.integration
 def test_quaternion_norm_drift_is_small_and_normalization_removes_it():
     x0 = state_vector(angular_velocity=[20.0, -15.0, 10.0])
     raw = _integrate_rk4(x0, np.zeros(9), 5e-4, 40000)

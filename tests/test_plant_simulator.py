@@ -93,6 +93,7 @@ BEE = plant.bee_plus_plus()
 RB = plant.robobee()
 
 
+@pytest.mark.integration
 def test_hover_ideal_sensing_holds_position():
     log = plant.simulate(BEE, HoverController(BEE), HoverRef(), 2.0, sensing="ideal")
     assert not log.crashed
@@ -170,6 +171,7 @@ def test_delay_line_sample_and_hold_and_filtered_derivatives_in_free_fall():
     assert np.allclose(y[late, 8], -GRAVITY, atol=1e-3)
 
 
+@pytest.mark.integration
 def test_crash_ground_contact_truncates_log():
     log = plant.simulate(BEE, ZERO, HoverRef((0, 0, 0.15)), 1.0, compile=False)
     assert log.crashed and log.crash_reason.startswith("ground contact")
@@ -179,6 +181,7 @@ def test_crash_ground_contact_truncates_log():
     assert np.all(np.isfinite(log.position))
 
 
+@pytest.mark.integration
 def test_crash_attitude_arena_and_non_finite():
     hov = ConstantController([BEE.hover_thrust, 0, 0, 0])
     log = plant.simulate(BEE, hov, HoverRef(), 1.0, initial_angular_velocity=(20.0, 0, 0),
@@ -209,6 +212,7 @@ def test_disturbance_force_and_drag_in_free_fall():
     assert np.allclose(log.velocity[:, 1], w * (1 - np.exp(-b / m * log.t)), atol=1e-8)
 
 
+@pytest.mark.integration
 def test_random_torque_statistics():
     sd, tc = 2e-8, 0.05
     d = plant.Disturbances(random_torque_std=(sd, 0, sd), random_torque_time=tc)
@@ -234,6 +238,7 @@ def test_parasitic_isp_force_switch():
     assert np.allclose(on.torque[0], [0, 2e-7, 0], atol=1e-16)
 
 
+@pytest.mark.integration
 def test_substeps_do_not_change_the_flight():
     a = plant.simulate(BEE, HOVER_BEE, HoverRef(), 1.0, position_offset=(0.01, -0.01, 0.005),
                        compile=False)
@@ -242,6 +247,7 @@ def test_substeps_do_not_change_the_flight():
     assert np.max(np.abs(a.position - b.position)) < 1e-6
 
 
+@pytest.mark.integration
 def test_flat_inputs_flown_open_loop_follow_the_trajectory():
     from test_plant_flatness import figure_eight
 
@@ -297,6 +303,7 @@ def test_built_flight_is_cached():
     assert len(builds._FLIGHT_CACHE) == n
 
 
+@pytest.mark.integration
 def test_robobee_hover_with_thrust_lag_and_offsets():
     """Without the unknowns our plain PID hovers tightly; the true offsets of the default
     RoboBee push it away (what the adaptive controller is for), in the predicted direction."""
@@ -353,6 +360,7 @@ _LOGGED = ("position", "velocity", "quaternion", "angular_velocity", "command", 
            "measurement", "controller_state", "saturation")
 
 
+@pytest.mark.integration
 @NEEDS_CC
 def test_compiled_flight_equals_interpreted(tmp_path, monkeypatch):
     """The compiled block and CasADi's interpreter evaluate the same expression graph."""
@@ -384,6 +392,7 @@ def test_default_start_at_rest_and_ideal_measurement_is_the_true_state():
     assert np.max(np.abs(acc_fd[5:-5] - y[5:-5, 6:9])) < 0.05 * np.max(np.abs(y[:, 6:9]))
 
 
+@pytest.mark.integration
 @NEEDS_CC
 def test_default_is_compiled_and_falls_back_with_a_warning(tmp_path, monkeypatch):
     from plant import _builds as builds
@@ -412,6 +421,7 @@ def test_default_is_compiled_and_falls_back_with_a_warning(tmp_path, monkeypatch
         plant.simulate(BEE, HoverController(BEE, w_pos=6.0), ref, 0.02, compile=True)
 
 
+@pytest.mark.integration
 @NEEDS_CC
 def test_compiled_block_is_loaded_from_the_disk_cache(tmp_path, monkeypatch):
     """A second build (in-memory caches cleared, as in a new process) compiles nothing and

@@ -57,6 +57,7 @@ def test_entry_points_are_found_by_importlib_metadata(heavybee):
     assert robot.arena_disturbances().random_torque_std[0] == pytest.approx(1.3 * 3.0e-7)
 
 
+@pytest.mark.integration
 def test_the_plugin_robot_and_controller_fly_through_plant_simulate(heavybee):
     robot = registry.make_robot("heavybee")
     ctrl = registry.make_controller("hover-pd", robot)
@@ -81,6 +82,7 @@ def test_default_gains_for_the_plugin_class_are_the_plugins(heavybee):
     assert BeeCascaded(robot).gains == g
 
 
+@pytest.mark.integration
 def test_compare_and_sweep_fly_the_plugin_pair_next_to_the_papers_controller(heavybee):
     from experiments import compare, sweep
 
@@ -124,6 +126,7 @@ def _microflight() -> list[str]:
     return [sys.executable, "-c", "import sys; from experiments.cli import main; sys.exit(main())"]
 
 
+@pytest.mark.integration
 def test_microflight_compare_cli_flies_the_plugin(tmp_path):
     """``microflight compare --robots heavybee --controllers hover-pd --quick`` in a new process
     that finds the plugin only through its entry points."""

@@ -20,6 +20,7 @@ def test_readme_has_python_snippets():
     assert len(BLOCKS) >= 4
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize("i", range(len(BLOCKS)))
 def test_readme_snippet_runs(i, tmp_path, monkeypatch):
     import matplotlib.pyplot as plt
@@ -45,6 +46,7 @@ def _notebook(path: Path, source: str) -> Path:
     return path
 
 
+@pytest.mark.integration
 def test_readme_headless_notebook_command_runs(tmp_path):
     # issue 27 L12: the command the README gives to run a notebook headless exists in the dev
     # environment and does what the README says (runs the cells, fails on an error)

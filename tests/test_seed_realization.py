@@ -26,6 +26,7 @@ def _same_start(short, long):
         assert np.array_equal(getattr(short, name), getattr(long, name)[:n]), name
 
 
+@pytest.mark.integration
 def test_a_longer_flight_starts_exactly_like_the_shorter_one():
     ctrl = controllers.BeeCascaded(BEE)
     arena = BEE.arena

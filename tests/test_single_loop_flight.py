@@ -54,6 +54,7 @@ def _min_snap(duration):
     return trajgen.min_snap(WAYPOINTS, times, end_derivatives=4, degree=9)
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize(
     "offsets",
     [None, dict(torque_offset=(-1.0e-7, 1.2e-7, -4e-8), misalignment=(-0.02, 0.035),
@@ -73,6 +74,7 @@ def test_hover_table1_and_estimates_converge(controller, offsets):
     assert est["torque_offset"] == pytest.approx(np.array(robot.torque_offset), rel=0.05)
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize("duration", [2.0, 1.5, 1.0])
 def test_three_waypoint_trajectory_table1(robobee, controller, duration):
     log = _simulate(robobee, controller, _min_snap(duration), duration + 2 * PAD, seed=0)
@@ -84,6 +86,7 @@ def test_three_waypoint_trajectory_table1(robobee, controller, duration):
     assert np.linalg.norm(log.position[k] - WAYPOINTS[1]) < 0.01
 
 
+@pytest.mark.integration
 def test_yaw_rate_driven_to_zero_yaw_angle_not_regulated(controller, robobee):
     """S_tau,3 = w_z: an initial yaw of 0.5 rad (reference 0) and yaw rate 2 rad/s are not undone;
     the yaw rate decays and the yaw angle settles wherever the rate reached zero."""
@@ -98,6 +101,7 @@ def test_yaw_rate_driven_to_zero_yaw_angle_not_regulated(controller, robobee):
     assert np.all(100 * log.rms_position_error(1.0, 2.0) < 1.0)
 
 
+@pytest.mark.integration
 def test_warm_start_from_previous_flight(controller, robobee):
     log = _simulate(robobee, controller, references.hover(WAYPOINTS[0]), 3.0, seed=2)
     warm = controller.with_estimates(controller.estimates(log.controller_state[-1]))
@@ -108,6 +112,7 @@ def test_warm_start_from_previous_flight(controller, robobee):
         controller.with_estimates({"thrust_offset": 0.1})
 
 
+@pytest.mark.integration
 def test_delay_margin_of_default_gains():
     """The design claim of controllers.single_loop.gains: the RoboBee loop still flies with the
     12-ms latency raised by 50 % (arena torque disturbance of experiments.lab included)."""
@@ -119,6 +124,7 @@ def test_delay_margin_of_default_gains():
     assert np.all(100 * log.rms_position_error(1.0, 3.0) < 1.5)
 
 
+@pytest.mark.integration
 def test_flies_bee_plus_plus():
     bee = plant.bee_plus_plus()
     ctrl = SingleLoopAdaptive(bee)
@@ -128,6 +134,7 @@ def test_flies_bee_plus_plus():
     assert np.all(100 * log.rms_position_error() < 1.0)
 
 
+@pytest.mark.integration
 def test_non_adaptive_law_on_an_exact_robot(robobee):
     """Sec. III-A/B: with no offsets in the robot the non-adaptive law holds the set point;
     with the RoboBee's offsets it still flies (no crash) but drifts (no integral action)."""
@@ -143,6 +150,7 @@ def test_non_adaptive_law_on_an_exact_robot(robobee):
     assert 100 * np.max(log.rms_position_error()) > 1.0
 
 
+@pytest.mark.integration
 def test_lyapunov_decreases_with_ideal_sensing(robobee, controller):
     """Eq. (24)-(28): along an ideal-sensing flight V (with the true offsets) never increases
     (sampled every 10 ms), collapses, and the estimates reach the true offsets."""

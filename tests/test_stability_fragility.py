@@ -33,6 +33,7 @@ def lins():
             for label, g in (("default", GAINS), ("half kq", HALF_KQ))}
 
 
+@pytest.mark.integration
 def test_halved_kq_is_flagged_fragile_and_the_defaults_are_not(lins):
     default, half = (fragility(lins[k].margins) for k in ("default", "half kq"))
     assert lins["half kq"].stable and lins["default"].stable  # both "STABLE" by the poles
@@ -46,6 +47,7 @@ def test_halved_kq_is_flagged_fragile_and_the_defaults_are_not(lins):
         assert m.sensitivity_peak >= 1 / (1 - 1 / m.gain_margin_up) - 1e-6
 
 
+@pytest.mark.integration
 def test_torque_to_attitude_static_gain_is_the_attitude_law_balance(lins):
     """Under a constant yaw torque the yaw error settles where the law's torque balances it:
     kq_z vec(q_e)_z = tau_z, so the rotation angle is 2 tau_z / kq_z (Bena et al. eq. 8)."""
@@ -70,6 +72,7 @@ class _Lin:
         self.torque_input = np.eye(n)
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize("a", [0.0, 0.9])
 def test_torque_to_attitude_rms_is_the_analytic_ar_response(a):
     """x+ = a x + tau with tau a Gauss-Markov process (alpha, sigma): Var x =
@@ -98,6 +101,7 @@ def _stability(*args, tmp_path=None):
     return subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=_env())
 
 
+@pytest.mark.integration
 def test_check_exits_1_on_unstable_gains(tmp_path):
     gains = tmp_path / "gains.json"
     gains.write_text(json.dumps({"kp": [10 * k for k in GAINS.kp]}))
@@ -109,6 +113,7 @@ def test_check_exits_1_on_unstable_gains(tmp_path):
                                                         "loop unstable")
 
 
+@pytest.mark.integration
 def test_default_verdict_flies_and_reads_well():
     p = _stability("--check", "--fly", "1", "--verbose")
     assert p.returncode == 0, p.stderr

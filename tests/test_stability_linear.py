@@ -77,6 +77,7 @@ def test_sensitivity_identity(bee_lin):
     np.testing.assert_allclose(S[:, 2, 2], 1 / (1 + Lw), rtol=1e-6)
 
 
+@pytest.mark.integration
 def test_latency_costs_altitude_phase_exactly():
     robot = bee_plus_plus()
     sweep = stability.latency_sweep(robot, controllers.BeeCascaded, [0.0, 0.01])
@@ -88,6 +89,7 @@ def test_latency_costs_altitude_phase_exactly():
     assert m1.delay_margin == pytest.approx(m0.delay_margin - 0.01, abs=2e-4)
 
 
+@pytest.mark.integration
 def test_single_loop_has_marginal_estimate_direction():
     """Unexcited adaptive estimates at hover: a pole on the unit circle (a continuum of
     hover states), reported as marginal rather than stable."""
@@ -98,6 +100,7 @@ def test_single_loop_has_marginal_estimate_direction():
     assert not lin.stable
 
 
+@pytest.mark.integration
 def test_latency_limit_agrees_with_nonlinear_flights(bee_lin):
     """Second method: the full nonlinear simulator hovers just below the linear latency limit
     and loses the hover just above it.  Third: the inner attitude loop's delay margin (position

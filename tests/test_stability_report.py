@@ -28,6 +28,7 @@ def robobee_loop():
     return robot, controllers.SingleLoopAdaptive(robot)
 
 
+@pytest.mark.integration
 def test_adaptive_vdot_vanishes_at_the_hover_fixed_point(robobee_loop):
     """At a fixed point of the closed loop every state derivative is 0, so V̇ = ∇V · 0 = 0."""
     robot, ctrl = robobee_loop
@@ -82,6 +83,7 @@ def test_adaptive_check_rejects_direct_thrust():
         adaptive_lyapunov_rate_function(robot, controllers.SingleLoopAdaptive(robot))
 
 
+@pytest.mark.integration
 def test_gain_margin_puts_a_pole_on_the_unit_circle():
     robot = plant.bee_plus_plus()
     lin = linear.linearize_hover(robot, controllers.BeeCascaded(robot))
@@ -96,6 +98,7 @@ def test_gain_margin_puts_a_pole_on_the_unit_circle():
         assert rho(0.97 * gm) < 1 < rho(1.03 * gm)
 
 
+@pytest.mark.integration
 def test_cli_stability_table_and_json(capsys, tmp_path):
     gains = tmp_path / "g.json"
     gains.write_text(json.dumps({"kq": [[4.5e-6, 0, 1e-6], [0, 4.5e-6, 0], [1e-6, 0, 1.6e-6]]}))

@@ -131,6 +131,7 @@ def _yaw_off_flight(tether, duration=0.6, torque=(0.0, 0.0, 0.0), random=(3e-7, 
                           disturbances=d, compile=False)
 
 
+@pytest.mark.integration
 def test_weightless_stiffless_tether_flies_bit_for_bit_as_none():
     zero = plant.Tether(youngs_modulus=0.0, shear_modulus=0.0, density=0.0)
     a, b = _yaw_off_flight(None), _yaw_off_flight(zero)
@@ -138,6 +139,7 @@ def test_weightless_stiffless_tether_flies_bit_for_bit_as_none():
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
 
 
+@pytest.mark.integration
 def test_twist_accumulates_with_yaw_over_several_turns():
     """A steady yaw torque with yaw control off spins the robot past 2 pi: the tether's torque
     is -k (unwrapped yaw change), not of the wrapped angle."""

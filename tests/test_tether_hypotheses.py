@@ -7,12 +7,15 @@ from __future__ import annotations
 import json
 import math
 
+import pytest
+
 from experiments.cli import main
 from experiments.papers import hypotheses as H
 from experiments.papers.paper_values import CALIBRATED
 from experiments.results import prediction_summary
 
 
+@pytest.mark.integration
 def test_every_candidate_flies_in_quick_and_stays_out_of_the_count(capsys):
     calibrated = dict(CALIBRATED)
     code = main(["reproduce", "--quick", "--hypotheses", "--json", "--workers", "1"])

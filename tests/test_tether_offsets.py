@@ -37,6 +37,7 @@ def test_bad_offsets_name_the_field():
         plant.bee_plus_plus(misalignment=(0.1,))
 
 
+@pytest.mark.integration
 def test_integral_action_holds_the_set_point_against_the_offsets():
     from experiments.flights import nominal_controller
 

@@ -97,6 +97,7 @@ def test_save_load_round_trips_exactly(tmp_path, suffix):
     assert np.array_equal(back.coefficients, traj.coefficients)
 
 
+@pytest.mark.integration
 def test_sample_and_plot(tmp_path):
     import matplotlib
 

@@ -58,6 +58,7 @@ def test_objective_gradient_equals_central_differences(robot, controller, fields
         assert grad[i] == pytest.approx(fd, rel=1e-4, abs=1e-9 * abs(res.cost)), (i, grad[i], fd)
 
 
+@pytest.mark.integration
 def test_flight_gradient_of_a_quadratic_cost_matches_the_simulated_log():
     """The cost is computed from the same flight plant.simulate flies: the mean squared
     position error from the log equals the value, and the value has a gradient."""
@@ -98,6 +99,7 @@ def test_a_crashed_flight_costs_its_charge_and_is_differentiable_before_it():
     assert res.cost > 10 and np.all(np.isfinite(res.gradient))
 
 
+@pytest.mark.integration
 def test_gradient_tuning_improves_a_detuned_start_and_passes_the_gate():
     g0 = TuneSetup("bee++", "cascaded").make().gains
     start = {"kp": (0.4 * np.asarray(g0.kp)).tolist(), "kd": (0.4 * np.asarray(g0.kd)).tolist()}
@@ -118,6 +120,7 @@ def test_gradient_tuning_improves_a_detuned_start_and_passes_the_gate():
     assert res.held_out is not None and res.held_out.flights == 1
 
 
+@pytest.mark.integration
 def test_bayes_tuning_runs_on_a_local_cluster():
     res = tune("bee++", "cascaded", [_offset_path(0.5)], parameters=["kp"], method="bayes",
                budget=4, seeds=(0,), conditions=QUIET, workers=2)
@@ -126,6 +129,7 @@ def test_bayes_tuning_runs_on_a_local_cluster():
     assert res.verdict.passes("robust")
 
 
+@pytest.mark.integration
 def test_tuned_gains_file_round_trips_through_the_gains_options(tmp_path):
     out = tmp_path / "tuned.json"
     res = tune("bee++", "cascaded", [_offset_path(0.5)], parameters=["kp"], budget=2,

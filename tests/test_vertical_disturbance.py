@@ -33,6 +33,7 @@ class _Hold:
         return np.zeros(0)
 
 
+@pytest.mark.integration
 def test_vertical_force_is_a_gauss_markov_process_on_n3_only():
     # Pooled over 4 seeds x 200 correlation times: the estimates' spread is a few times under
     # the tolerances whatever the realization (one 20-correlation-time flight was not).
