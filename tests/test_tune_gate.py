@@ -42,6 +42,7 @@ def test_a_fragile_reference_relaxes_each_bound_to_the_designs_own_margin():
     assert _verdict(5.0, 0.001).passes("stable")
 
 
+@pytest.mark.integration
 def test_robobee_adaptive_design_tunes_under_the_robust_gate_no_more_fragile_than_it():
     setup = TuneSetup("robobee", "adaptive", conditions=FlightConditions(disturbances="none"))
     design = stability_verdict(setup.robot_object(), setup.with_gains({}))
@@ -57,6 +58,7 @@ def test_robobee_adaptive_design_tunes_under_the_robust_gate_no_more_fragile_tha
     assert math.isfinite(res.train.value)
 
 
+@pytest.mark.integration
 def test_a_users_start_is_judged_against_the_design_not_against_itself():
     design = TuneSetup("robobee", "adaptive").make().gains
     path = FlightPath(references.infinity(), 0.2, 0.0, 0.2)
