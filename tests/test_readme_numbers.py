@@ -78,3 +78,97 @@ def test_readme_block_accelerations_are_the_levels(which):
         fam = family(row[2])
         assert float(level) in fam.default_levels, row
         assert f"{fam.aggressiveness(float(level)):.3g}" == acc, row
+
+
+# -- the reproduce table ------------------------------------------------------------------------
+# The README's table comes from a full `microflight reproduce` (minutes of flights); what in it does
+# not depend on the flights -- its rows, the paper column, the calibrated flags, the counts in the
+# text -- is checked against the code and the pinned quick run (tests/data/reproduce_quick.json,
+# the same rows with shortened flights); the count of predictions within 30 % against the table's
+# own numbers.
+REPRO = re.search(r"Output of `\.venv/bin/microflight reproduce` \((\d+) scenarios.*?the (\d+) "
+                  r"`robobee_claim` rows, elided here.*?\n```\n(.*?)```", README, flags=re.S)
+PINNED = Path(__file__).resolve().parent / "data" / "reproduce_quick.json"
+
+
+def _reproduce_table() -> tuple[list[dict], str]:
+    """The README's reproduce rows (claim rows elided) and the block's last line."""
+    assert REPRO, "README: the reproduce output block is missing"
+    lines = REPRO.group(3).rstrip("\n").splitlines()
+    head, dashes = lines[0], lines[1]
+    spans = [m.span() for m in re.finditer(r"-+", dashes)]
+    names = [head[a:b].strip() for a, b in spans]
+    rows = []
+    for line in lines[2:]:
+        if line.startswith(("...", " ", "-", "maneuver")) or not line.strip():
+            if line.startswith("..."):
+                break
+            continue
+        cells = [line[a:b if i < len(spans) - 1 else None].strip()
+                 for i, (a, b) in enumerate(spans)]
+        row = dict(zip(names, cells, strict=True))
+        rows.append(row)
+    return rows, lines[-1].strip()
+
+
+def _number(cell: str) -> float | None:
+    return None if cell == "-" else float(cell)
+
+
+def test_readme_reproduce_rows_paper_values_and_flags_are_the_codes():
+    import json
+
+    rows, _ = _reproduce_table()
+    pinned = [r for r in json.loads(PINNED.read_text()) if r["scenario"] != "robobee_claim"]
+    keys = ("scenario", "robot", "controller", "metric", "unit")
+    assert [tuple(r[k] for k in keys) for r in rows] == [tuple(r[k] for k in keys)
+                                                        for r in pinned]
+    for ours, code in zip(rows, pinned, strict=True):
+        assert _number(ours["paper"]) == (None if code["paper"] is None
+                                          else round(code["paper"], 2)), ours
+        assert (ours["calibrated"] == "yes") == code["calibrated"], ours
+
+
+def test_readme_reproduce_counts_are_the_codes():
+    import json
+
+    from experiments.papers import SCENARIOS
+    from experiments.papers import claim as claim_module
+
+    assert int(REPRO.group(1)) == len(SCENARIOS)
+    quick = [r for r in json.loads(PINNED.read_text()) if r["scenario"] == "robobee_claim"]
+
+    def per_duration(metric: str) -> bool:
+        head, _, tail = metric.rpartition("_")
+        return bool(head) and re.fullmatch(r"\d+(\.\d+)?s", tail) is not None
+
+    per = {r["metric"].rpartition("_")[0] for r in quick if per_duration(r["metric"])}
+    summary = [r for r in quick if not per_duration(r["metric"])]
+    assert int(REPRO.group(2)) == len(per) * len(claim_module.DURATIONS) + len(summary)
+    flights = re.search(r"the claim scenario's (\d+) flights", README)
+    # each duration: every seed, the single loop and the cascade
+    assert int(flights.group(1)) == len(claim_module.DURATIONS) * len(claim_module.SEEDS) * 2
+
+
+def test_readme_prediction_count_follows_from_its_table():
+    """The count the table ends with (and the text repeats) is what its rows give, up to the
+    rounding of the printed "ours" (a row within half a printed digit of the 30 % edge may go
+    either way)."""
+    rows, last = _reproduce_table()
+    counted = re.fullmatch(r"(\d+) of (\d+) predictions .*", last)
+    assert counted, last
+    within, n = map(int, counted.groups())
+    assert f"**{within} of the {n} predictions lie within ± 30 %" in README
+    preds = [r for r in rows if r["paper"] != "-" and r["calibrated"] != "yes"]
+    assert len(preds) == n
+    sure = maybe = 0
+    for r in preds:
+        paper = float(r["paper"])
+        if r["ours"] == "-":
+            continue
+        ours, digits = float(r["ours"]), len(r["ours"].partition(".")[2])
+        half = 0.5 * 10.0 ** -digits
+        far, near = abs(ours - paper) + half, max(abs(ours - paper) - half, 0.0)
+        sure += far <= 0.3 * abs(paper)
+        maybe += near <= 0.3 * abs(paper)
+    assert sure <= within <= maybe, (sure, within, maybe)
