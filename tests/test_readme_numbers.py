@@ -99,15 +99,10 @@ def _reproduce_table() -> tuple[list[dict], str]:
     spans = [m.span() for m in re.finditer(r"-+", dashes)]
     names = [head[a:b].strip() for a, b in spans]
     rows = []
-    for line in lines[2:]:
-        if line.startswith(("...", " ", "-", "maneuver")) or not line.strip():
-            if line.startswith("..."):
-                break
-            continue
+    for line in lines[2:lines.index("...")]:  # the claim rows and table follow the "..."
         cells = [line[a:b if i < len(spans) - 1 else None].strip()
                  for i, (a, b) in enumerate(spans)]
-        row = dict(zip(names, cells, strict=True))
-        rows.append(row)
+        rows.append(dict(zip(names, cells, strict=True)))
     return rows, lines[-1].strip()
 
 
