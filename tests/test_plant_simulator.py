@@ -402,7 +402,8 @@ def test_default_is_compiled_and_falls_back_with_a_warning(tmp_path, monkeypatch
     ref = HoverRef((0, 0, 0.12))
     ctrl = HoverController(BEE, w_pos=4.0)
     log = plant.simulate(BEE, ctrl, ref, 0.05)
-    kinds = {k[-1] for k in builds._FLIGHT_CACHE if len(k) == 4 and k[0][1] ==
+    # piece keys: (step key, inner steps, log samples, compiled, reverse derivative)
+    kinds = {k[3] for k in builds._FLIGHT_CACHE if len(k) == 5 and k[0][1] ==
              id(ctrl.step_function())}
     assert kinds == {True}
     assert list((tmp_path / "cache").glob("*.so"))  # the compiled block went to the cache
