@@ -92,9 +92,27 @@ def run_gradient(setup: TuneSetup, space: GainSpace, paths: Sequence[Path],
                  seeds: Sequence[int], evaluations: int, gate: str,
                  iterations: int | None = None, *,
                  reference: StabilityVerdict | None = None) -> _Recorder:
-    """L-BFGS-B with exact gradients (module docstring); at most ``evaluations`` flown
-    candidates and ``iterations`` iterations (default as many as evaluations); ``reference``
-    as for :meth:`StabilityVerdict.passes`."""
+    """L-BFGS-B with exact gradients (module docstring).
+
+    Parameters
+    ----------
+    setup : TuneSetup
+        Robot, controller and objective.
+    space : GainSpace
+        The tuned gain fields and their bounds.
+    paths : sequence of Path
+        The training paths.
+    seeds : sequence of int
+        Seeds flown on every path.
+    evaluations : int
+        At most this many flown candidates.
+    gate : str
+        The stability gate, one of ``experiments.tuning.gate.GATES``.
+    iterations : int, optional
+        At most this many iterations (default: as many as ``evaluations``).
+    reference : StabilityVerdict, optional
+        As for :meth:`StabilityVerdict.passes`.
+    """
     from scipy.optimize import minimize
 
     rec = _Recorder()
@@ -150,8 +168,31 @@ def run_bayes(setup: TuneSetup, space: GainSpace, paths: Sequence[Path], seeds: 
               evaluations: int, gate: str, *, workers: int | None = None,
               scheduler: str | None = None, seed: int = 0,
               reference: StabilityVerdict | None = None) -> _Recorder:
-    """Optuna TPE with trials flown on the Dask engine (module docstring); at most
-    ``evaluations`` flown trials; ``reference`` as for :meth:`StabilityVerdict.passes`."""
+    """Optuna TPE with trials flown on the Dask engine (module docstring).
+
+    Parameters
+    ----------
+    setup : TuneSetup
+        Robot, controller and objective.
+    space : GainSpace
+        The tuned gain fields and their bounds.
+    paths : sequence of Path
+        The training paths.
+    seeds : sequence of int
+        Seeds flown on every path.
+    evaluations : int
+        At most this many flown trials.
+    gate : str
+        The stability gate, one of ``experiments.tuning.gate.GATES``.
+    workers : int, optional
+        Local worker processes (default: all cores).
+    scheduler : str, optional
+        Address of an existing Dask scheduler instead of local workers.
+    seed : int
+        Seed of the TPE sampler.
+    reference : StabilityVerdict, optional
+        As for :meth:`StabilityVerdict.passes`.
+    """
     import logging
 
     import optuna
