@@ -252,8 +252,9 @@ def _best_margins(lin):
     return gm, pm, dm
 
 
-def _print_robustness(rep, name: str) -> None:
-    """Sensitivity peak, disturbance-to-attitude gain and the fragility flag of one loop."""
+def _print_robustness(rep, name: str, with_ms: bool = True) -> None:
+    """Sensitivity peak (unless ``with_ms`` is False: the margins line has it),
+    disturbance-to-attitude gain and the fragility flag of one loop."""
     from controllers.stability.margins import (
         FRAGILE_GAIN_MARGIN,
         FRAGILE_PHASE_MARGIN,
@@ -261,7 +262,7 @@ def _print_robustness(rep, name: str) -> None:
     )
 
     f, g = rep.fragility.get(name), rep.torque_gain.get(name)
-    if f is not None:
+    if f is not None and with_ms:
         sp = f.sensitivity_peak
         print(f"    sensitivity peak Ms {sp.sensitivity_peak:.2f} ({sp.axis})")
     if g is not None:
@@ -344,10 +345,14 @@ def _print_summary(rep, source: str, flights: dict | None = None,
             print("    no margins: the loop is unstable")
         elif best is not None:
             gm, pm, dm = best
+            frag = rep.fragility.get(name)
+            # the sensitivity peak on the same line: the summary stays short (issue 27 M3, M11)
+            ms = ("" if frag is None else f"; sensitivity peak Ms "
+                  f"{frag.sensitivity_peak.sensitivity_peak:.2f} ({frag.sensitivity_peak.axis})")
             print(f"    smallest margins: gain x{gm.gain_margin_up:.2f} ({gm.axis}), phase "
                   f"{pm.phase_margin:.1f} deg ({pm.axis}), delay {1e3 * dm.delay_margin:.1f} ms "
-                  f"({dm.axis})")
-        _print_robustness(rep, name)
+                  f"({dm.axis}){ms}")
+        _print_robustness(rep, name, with_ms=best is None)
     for name, res in flights.items():
         print(f"  {name} arena hover: {_flights_line(res)}")
     for name, sw in rep.latency.items():
