@@ -32,6 +32,7 @@ from plant import (
     closed_loop_step,
     initial_closed_loop_state,
 )
+from plant._flight_inputs import flight_noise, initial_generator
 from plant.quaternion import quat_from_euler_zyx
 from plant.rigid_body import state_vector
 from plant.signals import CMD_DIM, MEAS_DIM, REF_DIM
@@ -247,17 +248,19 @@ def fly_exported(robot, controller, reference, duration: float, *, step: ca.Func
     R = np.asarray(reference.reference_samples(t), dtype=float)
     ratio = 1 if sens.ideal else int(round(rate / sens.rate))
     ticks = (np.arange(N) % ratio == 0).astype(float)[None, :]
-    rng = np.random.default_rng(seed)
     yaw0 = float(reference.initial_yaw())
     q0 = np.array(ca.evalf(quat_from_euler_zyx(0.0, 0.0, yaw0))).ravel()
     x_rb = state_vector(np.asarray(reference.initial_position(), float), np.zeros(3), q0,
                         np.zeros(3))
-    x0 = initial_closed_loop_state(robot, controller, x_rb, R[0], sens, rng, disturbances)
+    # the random inputs as plant.simulate draws them (per-block noise, the initial state from a
+    # stream of its own), so the exported flight is the simulated one with the same seed
+    x0 = initial_closed_loop_state(robot, controller, x_rb, R[0], sens, initial_generator(seed),
+                                   disturbances)
     if initial_state is not None:
         y0 = (np.concatenate([x_rb[0:6], np.zeros(3), x_rb[6:13]]) if sens.ideal
               else x0[S["sensor"]][-MEAS_DIM:])
         x0 = np.concatenate([x0[:n_base], np.asarray(initial_state(y0, R[0]), float).ravel()])
-    noise = rng.standard_normal((F.size1_in(3), N))
+    noise = flight_noise(seed, rate, N)
     theta, delta = closed_loop_parameters(robot, controller, disturbances)
 
     Z = ca.MX.sym("z", n_base + n_c)
