@@ -105,9 +105,10 @@ def test_bad_folder_raises(tmp_path):
 
 
 @pytest.mark.integration
-def test_cli_fly_animate(tmp_path, capsys):
+def test_cli_fly_animate(tmp_path, capsys, monkeypatch):
     from experiments.cli import main
 
+    monkeypatch.chdir(tmp_path)  # the CLI creates a missing out/ only inside the working folder
     path = tmp_path / "out" / "flight.gif"
     assert main(["fly", "hover", "--duration", "0.6", "--ideal", "--animate", str(path)]) == 0
     assert f"animation: {path}" in capsys.readouterr().out
