@@ -104,9 +104,11 @@ def test_bad_folder_raises(tmp_path):
         _log().animate(tmp_path / "d.gif", fps=5)
 
 
-def test_cli_fly_animate(tmp_path, capsys):
+@pytest.mark.integration
+def test_cli_fly_animate(tmp_path, capsys, monkeypatch):
     from experiments.cli import main
 
+    monkeypatch.chdir(tmp_path)  # the CLI creates a missing out/ only inside the working folder
     path = tmp_path / "out" / "flight.gif"
     assert main(["fly", "hover", "--duration", "0.6", "--ideal", "--animate", str(path)]) == 0
     assert f"animation: {path}" in capsys.readouterr().out

@@ -192,9 +192,56 @@ def _best_margins(lin):
     return gm, pm, dm
 
 
-def summary_text(rep, source: str = "default gains") -> str:
-    """The answer first: stable or not, the margins that matter, the latency limit, the
-    attitude and Lyapunov verdicts, the region of attraction and the single-loop check.
+def _robustness_lines(rep, name: str, with_ms: bool = True) -> list[str]:
+    """Sensitivity peak (unless ``with_ms`` is False: the margins line has it),
+    disturbance-to-attitude gain and the fragility flag of one loop, as lines."""
+    from controllers.stability.margins import (
+        FRAGILE_GAIN_MARGIN,
+        FRAGILE_PHASE_MARGIN,
+        FRAGILE_SENSITIVITY_PEAK,
+    )
+
+    out: list[str] = []
+    f, g = rep.fragility.get(name), rep.torque_gain.get(name)
+    if f is not None and with_ms:
+        sp = f.sensitivity_peak
+        out.append(f"    sensitivity peak Ms {sp.sensitivity_peak:.2f} ({sp.axis})")
+    if g is not None:
+        peak, held = (math.degrees(v) * 1e-7 for v in (g.peak, g.static))
+        out.append(f"    disturbance torque to attitude: {peak:.3g} deg per 0.1 uN m at "
+                   f"{g.peak_frequency:.1f} rad/s (peak), {held:.3g} held constant")
+        if g.rms is not None and np.any(g.rms > 0):
+            r = np.degrees(g.rms)
+            out.append(f"    the arena's random torque gives RMS roll/pitch/yaw {r[0]:.1f} / "
+                       f"{r[1]:.1f} / {r[2]:.1f} deg (linearized; the flights add sensor noise)")
+    if f is None:
+        return out
+    if f.fragile:
+        out.append(f"    FRAGILE: {'; '.join(f.flags)}")
+    else:
+        out.append(f"    margins not fragile (phase >= {FRAGILE_PHASE_MARGIN:g} deg, gain >= "
+                   f"x{FRAGILE_GAIN_MARGIN:g}, Ms <= {FRAGILE_SENSITIVITY_PEAK:g})"
+                   + (f"; {'; '.join(f.notes)}" if f.notes else ""))
+    return out
+
+
+def _flights_line(res: dict) -> str:
+    """``"2 of 4 crashed (seeds 1, 3: ...)"`` for one controller's arena hovers."""
+    crashed = res["crashed"]
+    head = (f"{len(crashed)} of {res['n']} crashed in {res['duration']:g} s "
+            f"({res['conditions']})")
+    if not crashed:
+        return head
+    reasons = sorted(set(crashed.values()))
+    return (head + f": seed{'s' if len(crashed) > 1 else ''} "
+            + ", ".join(str(k) for k in crashed) + " (" + "; ".join(reasons) + ")")
+
+
+def summary_text(rep, source: str = "default gains", flights: dict | None = None,
+                 verbose: bool = False) -> str:
+    """The answer first: stable or not, the margins that matter and how fragile they are, the
+    arena hovers flown, the latency limit, the attitude and Lyapunov verdicts, the region of
+    attraction and the single-loop check.
 
     Parameters
     ----------
@@ -202,12 +249,18 @@ def summary_text(rep, source: str = "default gains") -> str:
         The report.
     source : str
         Where the gains came from (shown in the heading).
+    flights : dict, optional
+        Controller name -> arena hovers flown (``microflight stability --fly``: ``n``,
+        ``duration``, ``conditions``, ``crashed`` mapping seed -> reason).
+    verbose : bool
+        The tables follow (no hint pointing at ``--verbose``).
 
     Returns
     -------
     str
         The text, lines separated by newlines.
     """
+    flights = flights or {}
     out: list[str] = []
     line = out.append
     line(f"== {rep.robot} ({source}) ==")
@@ -226,9 +279,16 @@ def summary_text(rep, source: str = "default gains") -> str:
             line("    no margins: the loop is unstable")
         elif best is not None:
             gm, pm, dm = best
+            frag = rep.fragility.get(name)
+            # the sensitivity peak on the same line: the summary stays short (issue 27 M3, M11)
+            ms = ("" if frag is None else f"; sensitivity peak Ms "
+                  f"{frag.sensitivity_peak.sensitivity_peak:.2f} ({frag.sensitivity_peak.axis})")
             line(f"    smallest margins: gain x{gm.gain_margin_up:.2f} ({gm.axis}), phase "
                   f"{pm.phase_margin:.1f} deg ({pm.axis}), delay {1e3 * dm.delay_margin:.1f} ms "
-                  f"({dm.axis})")
+                  f"({dm.axis}){ms}")
+        out.extend(_robustness_lines(rep, name, with_ms=best is None))
+    for name, res in flights.items():
+        line(f"  {name} arena hover: {_flights_line(res)}")
     for name, sw in rep.latency.items():
         bad = [f"{1e3 * lin.latency:.0f}" for lin in sw if not lin.margins]
         if bad:
@@ -248,8 +308,15 @@ def summary_text(rep, source: str = "default gains") -> str:
                        if rep.equilibria_shortest else ""))
     for label, c in rep.lyapunov.items():
         bad = [k for k, ok in c.assumptions.items() if not ok]
+        note = ""
+        if bad:
+            what = "assumption" if len(bad) == 1 else "assumptions"
+            verb = "is" if len(bad) == 1 else "are"
+            note = (f": holds here, although the paper's {what} ({'; '.join(bad)}) {verb} not met"
+                    if c.holds and c.identity_holds else
+                    f" (the paper's {what} not met here: {'; '.join(bad)})")
         line(f"  Lyapunov eq. 15 [{label}]: V' <= 0 {_yn(c.holds)}, eq. 17 {_yn(c.identity_holds)}"
-              + (f" (assumption not met: {'; '.join(bad)})" if bad else ""))
+              + note)
     if rep.region is not None:
         r = rep.region
         conv = r.fraction_converged.min()
@@ -265,7 +332,8 @@ def summary_text(rep, source: str = "default gains") -> str:
     else:
         line(f"  single-loop eqs. 24-28: V' <= 0 {_yn(a.holds)}, eq. 28 {_yn(a.eq28_holds)}"
               + ("" if a.eq28_holds else " (the printed identity; the sign of V' decides)"))
-    line(f"  ({sum(rep.timings.values()):.1f} s; --verbose for every table)\n")
+    hint = "" if verbose else "; --verbose for every table"
+    line(f"  ({sum(rep.timings.values()):.1f} s{hint})\n")
     return "\n".join(out)
 
 

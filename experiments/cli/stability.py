@@ -47,6 +47,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="skip the closed-loop linearizations and margins")
     p.add_argument("--plot", type=Path, default=None, metavar="FILE",
                    help="write the margins-vs-latency figure(s) to FILE (one per robot)")
+    p.add_argument("--fly", type=int, default=0, metavar="N",
+                   help="also fly N seeds of `fly hover` (realistic sensing, the arena's "
+                   "disturbances) with each controller and these gains, and count the crashes")
+    p.add_argument("--check", action="store_true",
+                   help="exit 1 when a hover loop is unstable or a --fly flight crashes "
+                   "(for scripts and CI; fragile margins are reported, not failed)")
 
 
 def _load_gains(path: Path | None, robot):
@@ -78,6 +84,36 @@ def _load_gains(path: Path | None, robot):
     except (TypeError, ValueError) as exc:
         raise UserError(f"--gains: {exc}") from exc
     return g, sl, Kq, Kw
+
+
+def _arena_flights(robot, rep, g, sl, n: int) -> dict[str, dict]:
+    """``fly hover`` (5 s, realistic sensing, the arena's disturbances) for seeds ``0..n-1`` with
+    both controllers and the report's gains (``BeeCascaded`` only for diagonal ``Kq``, ``Kw``):
+    which seeds crashed, and why."""
+    import plant
+    from controllers import BeeCascaded, SingleLoopAdaptive
+    from experiments.cli.fly import PATHS
+    from experiments.conditions import FlightConditions
+    from experiments.papers.bena import HOVER_POSITION
+    from trajgen import references as R
+
+    if n <= 0:
+        return {}
+    conditions = FlightConditions()
+    duration = PATHS["hover"][1]
+    make = {"SingleLoopAdaptive": lambda: SingleLoopAdaptive(robot, gains=sl)}
+    if np.allclose(rep.Kq, np.diag(np.diag(rep.Kq))) and np.allclose(rep.Kw,
+                                                                     np.diag(np.diag(rep.Kw))):
+        gl = g.replace(kq=tuple(np.diag(rep.Kq)), kw=tuple(np.diag(rep.Kw)))
+        make = {"BeeCascaded": lambda: BeeCascaded(robot, gains=gl), **make}
+    out = {}
+    for name, ctrl in make.items():
+        logs = plant.simulate_batch(robot, ctrl(), R.hover(HOVER_POSITION), duration,
+                                    seeds=list(range(n)), **conditions.simulate_options(robot))
+        out[name] = {"n": n, "duration": duration, "conditions": conditions.describe(),
+                     "crashed": {s: log.crash_reason for s, log in enumerate(logs)
+                                 if log.crashed}}
+    return out
 
 
 def _adaptive_logs(robot):
@@ -139,7 +175,9 @@ def run(args: argparse.Namespace) -> int:
                             f"{args.latency!r}") from exc
         if any(not (x >= 0 and math.isfinite(x)) for x in lats):
             raise UserError("--latency: latencies must be finite and >= 0")
-    out = []
+    if args.fly < 0:
+        raise UserError(f"--fly: the number of seeds must be >= 0, got {args.fly}")
+    out, failed = [], []
     for name in names:
         robot = make_robot(name)
         g, sl, Kq, Kw = _load_gains(args.gains, robot)
@@ -154,12 +192,27 @@ def run(args: argparse.Namespace) -> int:
                 f"{args.plot.stem}_{name.replace('+', 'p')}{args.plot.suffix}")
             path.parent.mkdir(parents=True, exist_ok=True)
             plot_latency_sweep(rep.latency["BeeCascaded"], path)
+        flights = _arena_flights(robot, rep, g, sl, args.fly)
+        failed += _check_failures(rep, flights)
         if args.json:
-            out.append(rep.to_dict())
+            out.append({**rep.to_dict(), "arena_flights": flights})
         else:
-            print(rep.summary("default gains" if args.gains is None else f"gains {args.gains}"))
+            print(rep.summary("default gains" if args.gains is None else f"gains {args.gains}",
+                              flights, verbose=args.verbose))
             if args.verbose:
                 print(rep.table())
     if args.json:
         print(json.dumps(out, indent=1))
+    if args.check and failed:
+        print(f"check failed: {'; '.join(failed)}", file=sys.stderr)
+        return 1
     return 0
+
+
+def _check_failures(rep, flights: dict) -> list[str]:
+    """What ``--check`` fails on: an unstable hover loop, a crashed ``--fly`` flight."""
+    bad = [f"{rep.robot} {name} hover loop {lin.verdict}" for name, lin in rep.linear.items()
+           if not isinstance(lin, str) and lin.verdict == "unstable"]
+    bad += [f"{rep.robot} {name}: {len(res['crashed'])} of {res['n']} arena hovers crashed"
+            for name, res in flights.items() if res["crashed"]]
+    return bad
