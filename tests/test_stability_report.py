@@ -10,6 +10,7 @@ measurement moves a closed-loop pole onto the unit circle.
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -133,7 +134,7 @@ def test_report_prints_itself_as_the_cli_does(capsys):
 
     robot = plant.bee_plus_plus()
     rep = stability_report(robot, seed=0, n_samples=200, roa_per_angle=1, linear=False)
-    summary, table = rep.summary(), rep.table()
+    summary, table = rep.summary(verbose=True), rep.table()
     assert summary.startswith("== Bee++ (default gains) ==")
     stable = sum(e.stable for e in rep.equilibria)
     assert f"{stable} of {len(rep.equilibria)} equilibria stable" in summary
@@ -145,7 +146,7 @@ def test_report_prints_itself_as_the_cli_does(capsys):
 
     def strip_timings(text: str) -> list[str]:  # wall-clock times differ from run to run
         return [ln for ln in text.splitlines()
-                if "Timings:" not in ln and " s; --verbose" not in ln]
+                if "Timings:" not in ln and not re.fullmatch(r"  \([\d.]+ s\)", ln)]
 
     assert strip_timings(out) == strip_timings(f"{summary}\n{table}\n")
 

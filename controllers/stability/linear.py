@@ -208,8 +208,9 @@ def _hover_guess(robot, controller, sensing, layout) -> np.ndarray:
     return x
 
 
-def _without_bookkeeping(controller, offset: int, A, B, C):
-    """``(A, B, C)`` without the controller's bookkeeping states.
+def _without_bookkeeping(controller, offset: int, A, B, C, B_torque=None):
+    """``(A, B, C, B_torque)`` without the controller's bookkeeping states (``B_torque``, the
+    disturbance-torque input, may be None).
 
     A controller may name states that only count (``controller.bookkeeping_states``, e.g. the
     MPC's QP-fallback counter): carried unchanged and read by nothing, each is a decoupled mode
@@ -218,7 +219,7 @@ def _without_bookkeeping(controller, offset: int, A, B, C):
     """
     names = list(getattr(controller, "bookkeeping_states", ()) or ())
     if not names:
-        return A, B, C
+        return A, B, C, B_torque
     all_names = list(controller.state_names)
     idx = [offset + all_names.index(n) for n in names]
     for j in idx:
@@ -230,7 +231,8 @@ def _without_bookkeeping(controller, offset: int, A, B, C):
             raise InvalidInput(f"controller: its bookkeeping state {all_names[j - offset]!r} is "
                                "not decoupled from the loop")
     keep = np.setdiff1d(np.arange(A.shape[0]), idx)
-    return A[np.ix_(keep, keep)], B[keep], C[:, keep]
+    return (A[np.ix_(keep, keep)], B[keep], C[:, keep],
+            None if B_torque is None else B_torque[keep])
 
 
 def linearize_hover(robot, controller, *, sensing=None, substeps: int = 1,
@@ -296,7 +298,10 @@ def linearize_hover(robot, controller, *, sensing=None, substeps: int = 1,
     C[0:3, rb0:rb0 + 3] = np.eye(3)
     # Attitude rotation vector 2 vec(q) about the hover attitude (q ≈ [1, 0, 0, 0]).
     C[3:6, rb0 + 7:rb0 + 10] = 2 * np.eye(3)
-    A, B, C = _without_bookkeeping(controller, S["controller"].start, A, B, C)
+    # the disturbance-torque input loses the same rows (a (n+1)-row input against an n-state A
+    # broke the torque-to-attitude gain of the MPC)
+    A, B, C, B_torque = _without_bookkeeping(controller, S["controller"].start, A, B, C,
+                                             B_torque)
     sys = control.StateSpace(A, B, C, np.eye(6), dt)
     poles = np.linalg.eigvals(A)
     nz = poles[np.abs(poles) > 1e-12]
