@@ -26,6 +26,8 @@ def _rows():
     assert HEAD and BLOCK, "README: the default run's degradation block is missing"
     rows, skipped = [], []
     for line in BLOCK.group(1).splitlines():
+        if line.startswith("actuator limits"):  # the limits summary follows the rows
+            break
         m = ROW.match(line)
         if m:
             rows.append(m.groups())
