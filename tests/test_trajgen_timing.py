@@ -110,3 +110,24 @@ def test_repeated_waypoint_gets_a_dwell_not_a_vanishing_segment(kwargs):
     dist = np.linalg.norm(np.diff(w, axis=0), axis=1)
     rest_to_rest = 7.5132 * dist[moving] / h[moving] ** 2
     assert trajgen.max_norm_derivative(traj, 2) <= rest_to_rest.max()
+
+
+def test_cost_and_gradient_keep_their_digits_on_a_long_path():
+    """A long path of short steps (20 000 collinear waypoints 1 cm apart, 200 m in all): the
+    cost agrees with the integral of the squared snap computed from the coefficients and with
+    that of the time-reversed path, and the gradient far from both ends vanishes (the optimal
+    knot derivatives there are those of a constant speed: zero snap).  Taking positions
+    relative to the first waypoint made each segment's terms as large as its squared distance
+    from it (up to 4e4 m^2 for a 1e-4 m^2 step), so the cost lost 6 digits here, and at 10^6
+    waypoints went negative and the allocation failed with non-increasing times."""
+    n = 20_000
+    w = np.zeros((n, 3))
+    w[:, 0] = 0.01 * np.arange(n)
+    w[:, 2] = 0.15
+    t = 0.1 * np.arange(n)
+    cost, grad = trajgen.cost_gradient(w, t)
+    reversed_cost, reversed_grad = trajgen.cost_gradient(w[::-1], t)
+    assert cost == pytest.approx(trajgen.min_snap(w, t).cost(4), rel=1e-9)
+    assert cost == pytest.approx(reversed_cost, rel=1e-10)
+    np.testing.assert_allclose(grad, reversed_grad[::-1], rtol=1e-7, atol=1e-10 * abs(grad[0]))
+    assert np.abs(grad[n // 4 : 3 * n // 4]).max() < 1e-10 * abs(grad[0])

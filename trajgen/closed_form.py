@@ -330,8 +330,14 @@ def hermite_cost_gradient(spec: ProblemSpec, z: np.ndarray) -> tuple[float, np.n
     _, g = hermite_matrices(m)
     r = np.concatenate([np.arange(m), np.arange(m)])
     p = 1 - 2 * m + r[:, None] + r[None, :]
-    zc = z - np.concatenate([z[:1, :1], np.zeros_like(z[:1, 1:])], axis=1)  # shift-invariant
-    zl = np.concatenate([zc[:-1], zc[1:]], axis=1)  # (N, 2m, D)
+    # Each segment's cost is invariant to a shift of its two positions, so every segment is
+    # taken relative to its own first position: its position entries are then 0 and the step
+    # w_{i+1} - w_i.  Absolute positions (relative to one point of the whole path) would make
+    # the products below as large as (distance from that point)^2 and lose the cost to
+    # cancellation on long paths (10^6 waypoints 1 cm apart: a negative "cost").
+    zl = np.concatenate([z[:-1], z[1:]], axis=1)  # (N, 2m, D)
+    zl[:, m] -= zl[:, 0]
+    zl[:, 0] = 0.0
     zz = np.einsum("nad,nbd->nab", zl, zl)
     ap = alpha[:, None, None] ** p[None]
     cost = ts ** (1 - 2 * m) * float(np.einsum("ab,nab,nab->", g, ap, zz))
