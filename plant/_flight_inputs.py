@@ -123,7 +123,8 @@ def initial_closed_loop_state(robot: Robot, controller, x_rb: np.ndarray, r0: np
                               disturbances: Disturbances | None = None) -> np.ndarray:
     """Closed-loop state at t = 0: actuator at hover, hover command, sensor filled with the
     initial pose, controller from ``controller.initial_state(y0, r0)``; the random torque is
-    drawn from its stationary distribution when ``rng`` is given."""
+    drawn from its stationary distribution when ``rng`` is given; a tether's twist (last,
+    ``disturbances.tether``) starts at zero."""
     d0 = np.zeros(3)
     if rng is not None and disturbances is not None:
         d0 = np.asarray(disturbances.random_torque_std) * rng.standard_normal(3)
@@ -140,7 +141,8 @@ def initial_closed_loop_state(robot: Robot, controller, x_rb: np.ndarray, r0: np
     if xc0.size != int(controller.n_state):
         raise InvalidInput(f"controller.initial_state returned {xc0.size} values, n_state is "
                                f"{controller.n_state}")
-    return np.concatenate([x_rb, robot.hover_actuator_state(), d0, [0.0], u0, s0, xc0])
+    twist = np.zeros(0 if disturbances is None or disturbances.tether is None else 1)
+    return np.concatenate([x_rb, robot.hover_actuator_state(), d0, [0.0], u0, s0, xc0, twist])
 
 
 def _layout_of(robot: Robot, controller, sensing) -> cl.ClosedLoopLayout:
@@ -192,7 +194,8 @@ def _guard_memory(layout, n_inner: int, n_log: int, flights: int, opts: SimOptio
                         f"log_rate {opts.log_rate:g} Hz)", ways, opts.memory_limit)
 
 
-def _prepare(robot, controller, reference, duration, seed, opts: SimOptions, flights: int = 1):
+def _prepare(robot, controller, reference, duration, seed, opts: SimOptions, flights: int = 1,
+             reverse: bool = False):
     if not isinstance(robot, Robot):
         raise InvalidInput(f"robot must be a plant.Robot, got {type(robot).__name__}")
     _check_controller(controller)
@@ -220,11 +223,12 @@ def _prepare(robot, controller, reference, duration, seed, opts: SimOptions, fli
         theta = np.concatenate([theta, np.asarray(controller.parameter_vector(),
                                                   dtype=float).ravel()])
     use_c = _use_compiled(opts.compile)
-    block = _block(key, step, layout, n_inner, use_c, strict=opts.compile is not None)
+    block = _block(key, step, layout, n_inner, use_c, strict=opts.compile is not None,
+                   reverse=reverse)
     if block is None:  # compile=None and the compiled block failed: interpreted
         use_c = False
         block = _block(key, step, layout, n_inner, False, strict=True)
-    fkey = (key, n_inner, n_log, use_c)
+    fkey = (key, n_inner, n_log, use_c, reverse)
     args = dict(x0=x0, noise=noise, theta=theta, delta=delta, reference=reference,
                 block=block, ratio=ratio, n_inner=n_inner, n_log=n_log)
     meta = dict(t=np.arange(0, N, n_inner) / rate, layout=layout, sensing=sensing, opts=opts,

@@ -24,6 +24,7 @@ import plant
 from microflight import MicroflightError
 from plant import _builds as builds
 from plant import _compiled as compiled
+from plant import _entries as entries
 from plant import cache
 
 pytestmark = pytest.mark.skipif(not compiled.compiler_available(), reason="no C compiler")
@@ -93,7 +94,7 @@ def _corrupt(lib: Path, how: str, other: Path | None) -> None:
         lib.write_bytes(other.read_bytes())
         manifest = lib.with_suffix(".json")
         meta = json.loads(manifest.read_text())
-        meta.update(sha256=compiled.sha256_file(lib), size=lib.stat().st_size)
+        meta.update(sha256=entries.sha256_file(lib), size=lib.stat().st_size)
         manifest.write_text(json.dumps(meta))
 
 
@@ -117,7 +118,7 @@ def test_broken_library_is_rebuilt_and_the_flight_is_the_clean_one(clean, tmp_pa
     again = np.load(tmp_path / "again.npz")
     for key, value in expected.items():
         assert np.array_equal(again[key], value), key
-    assert compiled.verify(d, name) is None
+    assert entries.verify(d, name) is None
     # and a third process finds a good library: nothing to compile, nothing to say
     proc = _fly_in_subprocess(d, tmp_path / "third.npz")
     assert "COMPILES 0" in proc.stdout and "WARNING" not in proc.stdout
@@ -307,3 +308,36 @@ def test_a_compiler_that_builds_garbage_gives_a_compile_error_not_a_crash(tmp_pa
     with pytest.raises(compiled.CompileError, match="freshly built library .* cannot be loaded"):
         compiled.cached_external(_tiny(9.0))
     assert _entries(tmp_path / "cache") == []
+
+
+def test_cache_info_says_what_each_entry_flies(clean, tmp_path, monkeypatch):
+    """Issue 27 L13: robot, controller, latency, size and last use per entry, not bare hashes;
+    an entry written before manifests said shows "unknown"."""
+    d = tmp_path / "cache"
+    shutil.copytree(clean[0], d)
+    monkeypatch.setenv("MICROFLIGHT_CACHE_DIR", str(d))
+    (name,) = _entries(d)
+    out = _cli(d, "info")
+    assert out.returncode == 0, out.stderr
+    (row,) = [line for line in out.stdout.splitlines() if name in line]
+    size = (d / f"{name}.so").stat().st_size + (d / f"{name}.json").stat().st_size
+    used = time.strftime("%Y-%m-%d %H:%M", time.gmtime((d / f"{name}.json").stat().st_mtime))
+    assert row.split()[:4] == ["bee++", "TestHover", "ideal", "sensing"]
+    assert f"{size / 1000:.1f} kB" in row and used in row
+    (entry,) = cache.info().entries
+    assert (entry.robot, entry.controller, entry.latency) == ("bee++", "TestHover",
+                                                             "ideal sensing")
+    manifest = d / f"{name}.json"  # as the previous version wrote it
+    meta = json.loads(manifest.read_text())
+    manifest.write_text(json.dumps({k: v for k, v in meta.items()
+                                    if k not in ("robot", "controller", "latency")}))
+    out = _cli(d, "info")
+    (row,) = [line for line in out.stdout.splitlines() if name in line]
+    assert row.split()[:3] == ["unknown"] * 3 and "invalid" not in row
+
+
+def test_a_block_label_names_the_latency_in_milliseconds():
+    from test_plant_simulator import BEE, HoverController
+
+    label = builds._label(BEE, HoverController(BEE), plant.Sensing(latency=0.006))
+    assert label == dict(robot="bee++", controller="TestHover", latency="6 ms")
