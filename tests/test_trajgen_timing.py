@@ -131,3 +131,21 @@ def test_cost_and_gradient_keep_their_digits_on_a_long_path():
     assert cost == pytest.approx(reversed_cost, rel=1e-10)
     np.testing.assert_allclose(grad, reversed_grad[::-1], rtol=1e-7, atol=1e-10 * abs(grad[0]))
     assert np.abs(grad[n // 4 : 3 * n // 4]).max() < 1e-10 * abs(grad[0])
+
+
+def test_an_optimizer_gone_astray_leaves_the_heuristic_times(monkeypatch):
+    """Should the optimizer return durations that vanish in the sum (here: one free part
+    e^800 times the others, so they underflow to 0 beside it), the allocation keeps the
+    heuristic guess rather than return times that are not increasing."""
+    import scipy.optimize
+
+    import trajgen.timing as timing
+
+    w = np.array([[0.0, 0, 0], [1.0, 0, 0], [2.0, 0, 0], [3.0, 0, 0]])
+
+    def astray(fun, x0, **kwargs):
+        return scipy.optimize.OptimizeResult(x=np.array([800.0, 0.0, 0.0]))
+
+    monkeypatch.setattr(timing, "minimize", astray)
+    t = trajgen.allocate_times(w, v_max=1.0)
+    np.testing.assert_allclose(t, trajgen.allocate_times(w, v_max=1.0, optimize=False))

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from microflight import InvalidInput
+from microflight.inputs import MAX_DATA_BYTES, parse_json, read_text
 
 #: Format tag written into every trajectory file (and ``to_dict``'s ``"format"``).
 FORMAT = "microflight.PiecewisePolynomial/1"
@@ -61,7 +62,8 @@ def load(cls, path: str | Path):
     """A ``cls`` read from a file :func:`save` wrote."""
     p = Path(path)
     if p.suffix == ".json":
-        return cls.from_dict(json.loads(p.read_text()))
+        what = f"path: {p}"
+        return cls.from_dict(parse_json(read_text(p, what, max_bytes=MAX_DATA_BYTES), what))
     if p.suffix == ".npz":
         with np.load(p) as z:
             check_format(str(z["format"]) if "format" in z.files else FORMAT)

@@ -8,9 +8,14 @@ import numpy as np
 
 from microflight import InvalidInput
 
+#: Largest waypoint time accepted (s), about 116 days: far beyond any flight, and small enough
+#: that a double still resolves 2 ns at it (a segment's own clock keeps its digits).
+MAX_TIME = 1e7
+
 
 def as_times(times: object, name: str = "times", min_size: int = 2) -> np.ndarray:
-    """(N+1,) float array, finite, strictly increasing, at least ``min_size`` entries."""
+    """(N+1,) float array, finite, within +-:data:`MAX_TIME`, strictly increasing, at least
+    ``min_size`` entries."""
     try:
         t = np.array(times, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -21,6 +26,10 @@ def as_times(times: object, name: str = "times", min_size: int = 2) -> np.ndarra
         raise InvalidInput(f"{name}: need at least {min_size} entries, got {t.size}")
     if not np.all(np.isfinite(t)):
         raise InvalidInput(f"{name}: contains non-finite values")
+    if np.any(np.abs(t) > MAX_TIME):
+        i = int(np.argmax(np.abs(t) > MAX_TIME))
+        raise InvalidInput(f"{name}: {name}[{i}] = {float(t[i]):g} s lies beyond the longest "
+                           f"time accepted, {MAX_TIME:g} s")
     dt = np.diff(t)
     if np.any(dt <= 0):
         i = int(np.argmax(dt <= 0))

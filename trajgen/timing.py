@@ -13,7 +13,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from microflight import InvalidInput
-from trajgen._validate import as_positive, as_waypoints, problem_spec
+from trajgen._validate import MAX_TIME, as_positive, as_waypoints, problem_spec
 from trajgen.closed_form import hermite_cost_gradient, solve_hermite
 from trajgen.extrema import max_norm_derivative
 from trajgen.polynomial import PiecewisePolynomial
@@ -146,6 +146,8 @@ def allocate_times(
     h0 = heuristic_durations(w, v_max, a_max)
     if total_time is not None:
         h0 = h0 * as_positive(total_time, "total_time") / h0.sum()
+    _check_end(start_time + float(h0.sum()), "total_time" if total_time is not None else
+               "v_max" if a_max is None else "v_max, a_max")
     if time_weight is not None:
         tw = float(time_weight)
         if not np.isfinite(tw) or tw <= 0:
@@ -184,8 +186,12 @@ def allocate_times(
         method="L-BFGS-B",
         options={"maxiter": 1000, "ftol": 1e-15, "gtol": 1e-10},
     )
-    h = durations(res.x if np.all(np.isfinite(res.x)) else u0)
-    return start_time + np.concatenate([[0.0], np.cumsum(h)])
+    times = start_time + np.concatenate([[0.0], np.cumsum(durations(res.x))])
+    if not (np.all(np.isfinite(times)) and np.all(np.diff(times) > 0)):
+        # an optimizer gone astray (durations underflowing to 0 beside a few that took the
+        # whole spare time) is the allocation's failure, not the user's: keep the guess
+        times = start_time + np.concatenate([[0.0], np.cumsum(h0)])
+    return times
 
 
 def scale_to_limits(
@@ -240,4 +246,14 @@ def scale_to_limits(
         return traj
     if not shrink:
         factor = max(factor, 1.0)
+    _check_end(float(traj.times[0]) + factor * traj.duration, ", ".join(
+        name for name, v in zip(("v_max", "a_max", "j_max"), (v_max, a_max, j_max), strict=True)
+        if v is not None))
     return traj.scaled(factor)
+
+
+def _check_end(end: float, names: str) -> None:
+    """Refuse limits that put the last waypoint beyond :data:`trajgen._validate.MAX_TIME`."""
+    if not end <= MAX_TIME:
+        raise InvalidInput(f"{names}: the path would last until t = {end:.3g} s, beyond the "
+                           f"longest time accepted ({MAX_TIME:g} s); raise the limits")

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import sys
 from pathlib import Path
 
@@ -50,15 +49,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def _gain_overrides(path: Path, gains) -> dict:
     """The entries of the gains file that are fields of ``gains`` (a gains dataclass)."""
-    if not path.is_file():
-        raise UserError(f"--gains: no such file {str(path)!r}")
-    try:
-        data = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise UserError(f"--gains: {path} is not valid JSON ({exc})") from None
-    if not isinstance(data, dict):
-        raise UserError("--gains: the file must hold a JSON object")
-    from experiments.cli.flight_options import gain_sections
+    from experiments.cli.flight_options import gain_sections, read_gains_file
+
+    data = read_gains_file(path)
 
     fields = {f.name for f in dataclasses.fields(gains)}
     matching = gain_sections(data, gains)
@@ -90,8 +83,9 @@ def run(args: argparse.Namespace) -> int:
         gains = getattr(controller, "gains", None)
         if gains is None or not dataclasses.is_dataclass(gains) or not hasattr(gains, "replace"):
             raise UserError(f"--gains: controller {args.controller!r} has no gains dataclass")
+        overrides = _gain_overrides(args.gains, gains)
         try:
-            gains = gains.replace(**_gain_overrides(args.gains, gains))
+            gains = gains.replace(**overrides)
         except (TypeError, ValueError) as exc:
             raise UserError(f"--gains: {exc}") from None
         controller = make_controller(args.controller, robot, gains=gains)

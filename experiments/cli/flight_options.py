@@ -12,12 +12,12 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import math
 from pathlib import Path
 
 from experiments.cli import UserError, positive_int
 from experiments.conditions import DISTURBANCES, FlightConditions, with_wind
+from microflight.inputs import read_json
 
 __all__ = ["add_flight_options", "flight_conditions", "gain_sections", "latency_seconds",
            "load_gains", "read_gains_file", "wind_vector", "with_latency", "with_wind"]
@@ -222,16 +222,13 @@ def read_gains_file(path: Path) -> dict:
 
     Raises
     ------
-    UserError
-        No such file, not valid JSON, or not a JSON object.
+    microflight.InvalidInput
+        No such file, not a JSON object, or a file :func:`microflight.inputs.read_json`
+        refuses (too large, not text, not valid JSON, nested too deep, a number too long).
     """
     if not path.is_file():
         raise UserError(f"--gains: no such file {str(path)!r}")
-    try:
-        data = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise UserError(f"--gains: {path}, line {exc.lineno}: not valid JSON ({exc.msg})") \
-            from None
+    data = read_json(path, f"--gains: {path}")
     if not isinstance(data, dict):
         raise UserError(f"--gains: {path} must hold a JSON object of gain fields")
     return data

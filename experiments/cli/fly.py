@@ -82,11 +82,27 @@ def _reference(args):
     return min_snap_trajectory(1.5)
 
 
+def _check_trajectory_size(path: Path) -> None:
+    """Refuse, before reading it, a trajectory file whose reading would exceed the flights'
+    memory limit (``MICROFLIGHT_MEMORY_LIMIT`` or half the available memory): a JSON file takes
+    :data:`microflight.inputs.JSON_MEMORY_PER_BYTE` times its size to parse, an .npz file at
+    least its size."""
+    from microflight.inputs import JSON_MEMORY_PER_BYTE
+    from plant._sim_options import check_memory
+
+    size = path.stat().st_size
+    need = size * (JSON_MEMORY_PER_BYTE if path.suffix == ".json" else 1)
+    check_memory(need, f"--trajectory: {path} ({size / 1e9:.3g} GB) needs about "
+                 f"{need / 1e9:.3g} GB to read", "split the path into shorter ones, or raise "
+                 "MICROFLIGHT_MEMORY_LIMIT")
+
+
 def _load_trajectory(path: Path):
     import trajgen
 
     if not path.is_file():
         raise UserError(f"--trajectory: no such file {str(path)!r}")
+    _check_trajectory_size(path)
     try:
         traj = trajgen.PiecewisePolynomial.load(path)
     except (ValueError, KeyError, TypeError) as exc:

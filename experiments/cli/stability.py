@@ -56,13 +56,9 @@ def _load_gains(path: Path | None, robot):
     g, sl, Kq, Kw = default_gains(robot), None, None, None
     if path is None:
         return g, sl, Kq, Kw
-    try:
-        data = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise UserError(f"--gains: {path} is not valid JSON ({exc})") from exc
-    if not isinstance(data, dict):
-        raise UserError("--gains: the file must hold a JSON object")
-    data = dict(data)
+    from experiments.cli.flight_options import read_gains_file
+
+    data = dict(read_gains_file(path))
     sl_over = data.pop("single_loop", None)
     for key in ("kq", "kw"):
         if key in data and np.asarray(data[key], float).shape == (3, 3):

@@ -8,7 +8,6 @@ at hover height) with times allocated for a 0.1 m/s cruise.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -16,6 +15,7 @@ import numpy as np
 
 from experiments.cli import FIGURE_SUFFIXES, check_output
 from microflight import InvalidInput
+from microflight.inputs import MAX_NUMBER_LENGTH
 
 HELP = "generate a minimum-snap (or -jerk, ...) trajectory through waypoints; plot and save it"
 
@@ -63,10 +63,28 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _number(text: str, where: str) -> float:
+    if len(text) > MAX_NUMBER_LENGTH:
+        raise InvalidInput(f"{where}: {_excerpt(text)} ({len(text)} characters) is not a "
+                           f"number; at most {MAX_NUMBER_LENGTH} characters are accepted")
     try:
         return float(text)
     except ValueError:
-        raise InvalidInput(f"{where}: {text!r} is not a number") from None
+        raise InvalidInput(f"{where}: {_excerpt(text)} is not a number") from None
+
+
+def _excerpt(text: str, width: int = 40) -> str:
+    """``repr(text)``, cut to about ``width`` characters: a message quotes, never echoes, a long
+    argument."""
+    return repr(text) if len(text) <= width else repr(text[:width]) + "..."
+
+
+def _is_file_name(spec: str) -> bool:
+    """Whether ``spec`` names an existing file system entry (a name too long for the file
+    system, or otherwise impossible, names none: it is inline waypoints)."""
+    try:
+        return Path(spec).exists()
+    except (OSError, ValueError):
+        return False
 
 
 def _parse_rows(text: str, name: str) -> np.ndarray:
@@ -89,11 +107,57 @@ def _check_rows(rows: list[list[float]], where: str, unit: str, lines=None) -> N
                                    f"{lines[0]} has {len(rows[0])}")
 
 
+#: Memory one waypoint takes through ``microflight trajectory`` (allocation, solve, peaks), in
+#: bytes: measured 2.2 kB per waypoint at 10^5 waypoints (340 MB peak RSS, 119 MB without them),
+#: rounded up.  A waypoint file is sized with it before it is parsed.
+BYTES_PER_WAYPOINT = 2500
+
+
+def _read_waypoint_file(path: Path, rows_of) -> str:
+    """The text of a waypoint file, refused before parsing when the file, or the trajectory of
+    the most waypoints it can hold (``rows_of(text)``), would exceed the flights' memory limit
+    (:func:`plant._sim_options.memory_limit`: ``MICROFLIGHT_MEMORY_LIMIT`` or half the
+    available memory)."""
+    from microflight.inputs import read_text
+    from plant._sim_options import check_memory, memory_limit
+
+    what = f"--waypoints: {path}"
+    ways = "split the path into shorter ones, or raise MICROFLIGHT_MEMORY_LIMIT"
+    size = path.stat().st_size
+    check_memory(size, f"{what} is {size / 1e9:.3g} GB", ways)
+    text = read_text(path, what, max_bytes=max(int(memory_limit()[0]), 1))
+    rows = rows_of(text)
+    check_memory(rows * BYTES_PER_WAYPOINT, f"{what} holds up to {rows} waypoints, whose "
+                 f"trajectory needs about {rows * BYTES_PER_WAYPOINT / 1e9:.3g} GB", ways)
+    return text
+
+
 def _read_table(path: Path) -> np.ndarray:
     """Rows of numbers from a .csv/.txt file; '#' comments and one header line of names are
-    skipped; messages name the file and the line."""
+    skipped; messages name the file and the line.  NumPy parses the rows; only a file it
+    refuses is read again line by line, for the message."""
+    text = _read_waypoint_file(path, lambda t: t.count("\n") + 1)
+    lines = text.splitlines(keepends=True)
+    first = next((i for i, ln in enumerate(lines) if ln.split("#", 1)[0].strip()), None)
+    if first is not None:
+        cells = lines[first].split("#", 1)[0].replace(",", " ").split()
+        body = lines[first + 1:] if all(_is_name(c) for c in cells) else lines[first:]
+        try:
+            if not any(ln.split("#", 1)[0].strip() for ln in body):
+                raise ValueError("a header and no rows")
+            rows = np.loadtxt([ln.replace(",", " ") for ln in body], comments="#", ndmin=2)
+        except ValueError:
+            pass
+        else:
+            if rows.size:
+                return rows
+    return _read_table_lines(path, lines)
+
+
+def _read_table_lines(path: Path, text_lines: list[str]) -> np.ndarray:
+    """:func:`_read_table` line by line, whose messages name the line at fault."""
     rows, lines = [], []
-    for ln, line in enumerate(path.read_text().splitlines(), start=1):
+    for ln, line in enumerate(text_lines, start=1):
         line = line.split("#", 1)[0].strip()
         if not line:
             continue
@@ -119,11 +183,10 @@ def _is_name(cell: str) -> bool:
 
 
 def _read_json(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
-    try:
-        data = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise InvalidInput(f"--waypoints: {path}, line {exc.lineno}: not valid JSON "
-                               f"({exc.msg})") from None
+    from microflight.inputs import parse_json
+
+    text = _read_waypoint_file(path, lambda t: t.count("["))
+    data = parse_json(text, f"--waypoints: {path}")
     times = None
     if isinstance(data, dict):
         if "waypoints" not in data:
@@ -157,11 +220,11 @@ def read_waypoints(spec: str) -> tuple[np.ndarray, np.ndarray | None]:
     if not spec.strip():
         raise InvalidInput("--waypoints: empty; give \"x,y,z; x,y,z; ...\" or a file")
     path = Path(spec)
-    if path.suffix in {".json", ".csv", ".txt"} or path.exists():
+    if path.suffix in {".json", ".csv", ".txt"} or _is_file_name(spec):
         if path.is_dir():
             raise InvalidInput(f"--waypoints: {spec} is a folder, not a waypoint file")
         if not path.exists():
-            raise InvalidInput(f"--waypoints: no such file {spec!r}")
+            raise InvalidInput(f"--waypoints: no such file {_excerpt(spec, 200)}")
         if path.suffix == ".json":
             return _read_json(path)
         return _read_table(path), None
@@ -204,10 +267,11 @@ def check_waypoints(waypoints: np.ndarray, times: np.ndarray | None,
         if times[0] < 0:
             raise InvalidInput(f"--times: starts at {times[0]:g} s; a flight starts at "
                                    "t = 0, so the times must be >= 0")
-        for i in range(1, times.size):
-            if not times[i] > times[i - 1]:
-                raise InvalidInput(f"--times: must be strictly increasing, but time {i + 1} "
-                                       f"({times[i]:g} s) <= time {i} ({times[i - 1]:g} s)")
+        bad = np.flatnonzero(~(np.diff(times) > 0))
+        if bad.size:
+            i = int(bad[0]) + 1
+            raise InvalidInput(f"--times: must be strictly increasing, but time {i + 1} "
+                               f"({times[i]:g} s) <= time {i} ({times[i - 1]:g} s)")
     low, high = np.array(ARENA_LOW), np.array(ARENA_HIGH)
     out = (waypoints[:, :3] < low) | (waypoints[:, :3] > high)
     if np.any(out):
@@ -341,7 +405,7 @@ def run(args: argparse.Namespace) -> int:
     order = _order(args.order)
     if args.times is not None:
         times = _parse_rows(args.times, "--times").ravel()
-    source = "--waypoints" if args.waypoints is None or not Path(args.waypoints).is_file() \
+    source = "--waypoints" if args.waypoints is None or not _is_file_name(args.waypoints) \
         else f"--waypoints: {args.waypoints}"
     for warning in check_waypoints(np.asarray(waypoints, float), times, source):
         print(f"microflight trajectory: warning: {warning}", file=sys.stderr)
