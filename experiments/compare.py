@@ -1,4 +1,4 @@
-"""Compare controllers on paths made more aggressive step by step (issue #6, part 2).
+"""Compare controllers on paths made more aggressive step by step.
 
 :func:`compare` flies every (robot, controller) pair over every level of every path family
 (:mod:`experiments.paths`) with several seeds, and returns a :class:`CompareResult`: per level the
@@ -29,13 +29,8 @@ import numpy as np
 
 from experiments import registry
 from experiments.batch import FlightSpec, frozen_gains, run_specs, spec_controller
-
-# ComparePoint and the threshold floors are re-exported: importable from here as before
-from experiments.compare_result import MIN_POSITION_THRESHOLD as MIN_POSITION_THRESHOLD
-from experiments.compare_result import MIN_YAW_THRESHOLD as MIN_YAW_THRESHOLD
-from experiments.compare_result import ComparePoint as ComparePoint
 from experiments.compare_result import CompareResult, _aggregate, _first_level
-from experiments.conditions import FlightConditions, accepts_conditions, with_wind
+from experiments.conditions import FlightConditions, with_wind
 from experiments.flights import nominal_controller
 from experiments.paths import DEFAULT_SPEEDS, FAMILIES, family, trajectory_family
 from experiments.registry import controller_names, make_robot, robot_names
@@ -122,7 +117,6 @@ def flyable_pairs(robots: Sequence[str], controllers: Sequence[str],
     return ok, skipped, baselines
 
 
-@accepts_conditions
 def compare(
     *,
     robots: Sequence[str] | None = None,
@@ -155,8 +149,7 @@ def compare(
     seeds : sequence of int
         Seeds flown at every level.
     conditions : FlightConditions
-        Sensing and the robots' arena disturbances (the old ``sensing="realistic"|"ideal"`` and
-        ``disturbances="lab"|"none"`` keyword arguments are accepted too).
+        Sensing and the robots' arena disturbances.
     workers : int or None
         Worker processes (``None``: all local cores).
     factor : float

@@ -13,28 +13,22 @@ Every experiment (a paper scenario, ``compare``, ``sweep``, a campaign) flies un
     ``"lab"``: the robot's arena model (``Robot.arena``, a :class:`plant.Disturbances` sized
     for that robot); ``"none"``: still air, so the controller and sensing alone show.
 
-The public experiment functions take ``conditions=FlightConditions(...)``; for compatibility
-they also accept the two strings as ``sensing=...`` / ``disturbances=...`` keyword arguments
-(:func:`accepts_conditions`), which build the same :class:`FlightConditions`.
+The public experiment functions take ``conditions=FlightConditions(...)``.
 """
 
 from __future__ import annotations
 
-import functools
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, TypeVar
+from typing import Any
 
 from microflight import InvalidInput
 
-__all__ = ["DISTURBANCES", "SENSING", "FlightConditions", "accepts_conditions", "with_wind"]
+__all__ = ["DISTURBANCES", "SENSING", "FlightConditions", "with_wind"]
 
 #: Allowed values of :attr:`FlightConditions.sensing`.
 SENSING = ("realistic", "ideal")
 #: Allowed values of :attr:`FlightConditions.disturbances`.
 DISTURBANCES = ("lab", "none")
-
-F = TypeVar("F", bound=Callable[..., Any])
 
 
 @dataclass(frozen=True)
@@ -59,34 +53,6 @@ class FlightConditions:
         if self.disturbances not in DISTURBANCES:
             raise InvalidInput(f"disturbances: must be 'lab' or 'none', not "
                                    f"{self.disturbances!r}")
-
-    @classmethod
-    def of(cls, conditions: FlightConditions | None = None, *, sensing: str | None = None,
-           disturbances: str | None = None) -> FlightConditions:
-        """``conditions``, or the conditions the two strings describe (defaults for the rest).
-
-        Parameters
-        ----------
-        conditions : FlightConditions or None
-            Returned as it is when given.
-        sensing, disturbances : str or None
-            The old keyword arguments; giving them together with ``conditions`` is an error.
-
-        Returns
-        -------
-        FlightConditions
-            The validated conditions.
-        """
-        if conditions is not None:
-            if not isinstance(conditions, FlightConditions):
-                raise InvalidInput(f"conditions: must be a FlightConditions, got "
-                                       f"{type(conditions).__name__}")
-            if sensing is not None or disturbances is not None:
-                raise InvalidInput("conditions: give conditions=FlightConditions(...) or "
-                                       "sensing=/disturbances=, not both")
-            return conditions
-        return cls(sensing="realistic" if sensing is None else sensing,
-                   disturbances="lab" if disturbances is None else disturbances)
 
     @property
     def ideal(self) -> bool:
@@ -157,31 +123,3 @@ def with_wind(disturbances: Any, wind: Any) -> Any:
 
     return dataclasses.replace(disturbances, wind=tuple(float(w) for w in wind),
                                drag=FLAPPING_DRAG)
-
-
-def accepts_conditions(func: F) -> F:
-    """Let ``func(..., conditions=FlightConditions(...))`` also take ``sensing=``/``disturbances=``.
-
-    The wrapped function has a keyword parameter ``conditions``; the wrapper turns the old
-    string keyword arguments into a :class:`FlightConditions` (:meth:`FlightConditions.of`), so
-    the strings are validated once, here, and never travel further.
-
-    Parameters
-    ----------
-    func : callable
-        A function with a keyword parameter ``conditions: FlightConditions``.
-
-    Returns
-    -------
-    callable
-        The wrapper (same name, docstring and signature).
-    """
-
-    @functools.wraps(func)
-    def wrapper(*args: Any, sensing: str | None = None, disturbances: str | None = None,
-                **kwargs: Any) -> Any:
-        kwargs["conditions"] = FlightConditions.of(kwargs.get("conditions"), sensing=sensing,
-                                                   disturbances=disturbances)
-        return func(*args, **kwargs)
-
-    return wrapper  # type: ignore[return-value]

@@ -18,9 +18,7 @@ from __future__ import annotations
 from typing import Any
 
 import plant
-from experiments.conditions import DISTURBANCES, FlightConditions
-
-DISTURBANCE_MODES = DISTURBANCES
+from experiments.conditions import FlightConditions
 
 
 def disturbances(robot: Any, mode: str = "lab") -> plant.Disturbances:

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from experiments.batch import FlightSpec, FlightSummary
-from experiments.conditions import FlightConditions, accepts_conditions
+from experiments.conditions import FlightConditions
 from experiments.paths import CAMPAIGN_FAMILIES, family
 from experiments.registry import DEFAULT_CONTROLLER, DEFAULT_ROBOT
 
@@ -111,7 +111,6 @@ class SweepResult:
                 "flights": [s.as_dict() for s in self.summaries], "wall_time_s": self.wall_time}
 
 
-@accepts_conditions
 def sweep(
     *,
     robot: str = DEFAULT_ROBOT,
@@ -145,8 +144,7 @@ def sweep(
     seed : int
         Base seed.
     conditions : FlightConditions
-        Sensing and the robot's arena disturbances (``sensing=``/``disturbances=`` strings are
-        accepted too).
+        Sensing and the robot's arena disturbances.
     workers : int or None
         Local worker processes (``None``: all local cores; ``1``: this process).
     scheduler : str, optional

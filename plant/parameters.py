@@ -7,8 +7,8 @@ the line that defines the constant).  The robot factories (:func:`plant.bee_plus
 
 References
 ----------
-* [Bena22] Bena, Yang, Calderon, Perez-Arancibia, IEEE T-RO 2022 (seed 000).
-* [Chir14] Chirarattananon, Ma, Wood, IEEE ICRA 2014 (seed 002).
+* [Bena22] Bena, Yang, Calderon, Perez-Arancibia, IEEE T-RO 2022.
+* [Chir14] Chirarattananon, Ma, Wood, IEEE ICRA 2014.
 * [Ma13] Ma, Chirarattananon, Fuller, Wood, "Controlled flight of a biologically inspired,
   insect-scale robot", Science 340, 2013 (supplementary: RoboBee inertia).
 * [Full14] Fuller, Helbling, Chirarattananon, Wood, "Using a MEMS gyroscope to stabilize the

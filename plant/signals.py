@@ -25,7 +25,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-#: Gravitational acceleration (m/s^2); gravity is -GRAVITY n3 (DESIGN.md conventions).
+#: Gravitational acceleration (m/s^2); gravity is -GRAVITY n3 (n3 up; Bena et al. 2022, eq. 3).
 GRAVITY = 9.81
 
 MEAS_DIM = 16

@@ -142,7 +142,7 @@ def test_flight_with_changed_gains_is_the_step_function_flight(cls, baked):
 
 
 def test_adaptive_gain_grid_compiles_exactly_one_block(monkeypatch, tmp_path, baked):
-    from experiments import campaign, metrics
+    from experiments import FlightConditions, campaign, metrics
     from experiments.paths import FAMILIES
     from plant import _compiled
 
@@ -152,7 +152,8 @@ def test_adaptive_gain_grid_compiles_exactly_one_block(monkeypatch, tmp_path, ba
     grid = {"gain.lam": [0.8, 1.25], "gain.k_tau": [1.0, 1.2]}
     try:
         frame = campaign("infinity", robot="robobee", controller="adaptive", duration=0.6,
-                         grid=grid, samples=1, workers=1, disturbances="none")
+                         grid=grid, samples=1, workers=1,
+                         conditions=FlightConditions(disturbances="none"))
     finally:
         plant.clear_caches()  # forget the libraries of the temporary cache
     assert _compiled.COMPILES[0] - before == 1

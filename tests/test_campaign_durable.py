@@ -21,6 +21,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from experiments import FlightConditions
 from experiments.campaigns import campaign, read_table
 
 MICROFLIGHT = [sys.executable, "-c", "import sys; from experiments.cli import main; "
@@ -386,8 +387,8 @@ def test_m5_campaign_hover_library_and_its_levels():
     assert "hover" not in FAMILIES  # not a family of the comparison: nothing gets harder
     with pytest.raises(InvalidInput, match="longer than"):
         hover.build(0.4)
-    frame = campaign("hover", duration=0.6, samples=1, workers=1, sensing="ideal",
-                     disturbances="none")
+    frame = campaign("hover", duration=0.6, samples=1, workers=1,
+                     conditions=FlightConditions(sensing="ideal", disturbances="none"))
     assert frame["level"].iloc[0] == hover.default_levels[0]
     assert np.isfinite(frame["rms_position"].iloc[0])
 

@@ -21,6 +21,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from experiments import FlightConditions
 from experiments.campaigns import campaign, read_table
 
 #: The ``microflight`` command in this interpreter.
@@ -216,7 +217,7 @@ def test_gain_and_noise_grid_compiles_exactly_one_block(monkeypatch, tmp_path, b
     grid = {"gain.kq": [0.5, 1.0, 2.0], "gain.kp": [0.8, 1.25], "position_noise": [1e-4, 4e-4]}
     try:
         frame = campaign("infinity", duration=1.0, grid=grid, samples=1, workers=1,
-                         disturbances="none")
+                         conditions=FlightConditions(disturbances="none"))
     finally:
         plant.clear_caches()  # forget the libraries of the temporary cache
     assert _compiled.COMPILES[0] - before == 1

@@ -1,4 +1,4 @@
-"""The first hour of a new user (issue 17): every command answers in one line, never a traceback.
+"""The first hour of a new user: every command answers in one line, never a traceback.
 
 Each test runs the real ``microflight`` command in a subprocess (``python -m experiments.cli``)
 and checks the exit status, that stderr has no traceback, and the one-line message.
@@ -298,7 +298,7 @@ def test_m8_m11_stability_summary_first_and_no_margins_for_an_unstable_loop(tmp_
     assert any("at 24 ms latency: UNSTABLE (no margins)" in ln for ln in lines)
     assert any("latency limit: stable up to" in ln for ln in lines)
     assert any("marginal: a pole on the unit circle" in ln for ln in lines)
-    assert "\r" not in proc.stderr  # progress only on a terminal (L11, M6)
+    assert "\r" not in proc.stderr  # progress only on a terminal
     assert (tmp_path / "m.png").stat().st_size > 0
 
 
@@ -458,7 +458,7 @@ def test_l11_trajectory_file_of_an_unknown_version_is_refused(tmp_path):
     with pytest.raises(MicroflightError, match="not a trajectory format this version reads"):
         trajgen.PiecewisePolynomial.load(bad)
     one_line_error(cli("fly", "--trajectory", bad), "PiecewisePolynomial/99")
-    # times before 0 (L4): refused up front instead of a negative duration later
+    # times before 0: refused up front instead of a negative duration later
     early = tmp_path / "early.json"
     traj.shifted(-5.0).save(early)
     one_line_error(cli("fly", "--trajectory", early), "starts at t = -5 s")
@@ -541,7 +541,7 @@ def test_also_compare_latency_replaces_the_robots_latency():
 
 
 def test_also_compare_gains_and_wind_change_the_flights(tmp_path):
-    """compare --gains FILE / --wind (issue 17): each controller takes the file's section of its
+    """compare --gains FILE / --wind: each controller takes the file's section of its
     own gain fields (a `stability` file: BeeCascadedGains at the top, SingleLoopGains under
     "single_loop"), the wind blows on every flight; both change what is flown."""
     import json
@@ -615,7 +615,7 @@ def test_l10_trajectory_figure_units_and_yaw_on_its_own_axis():
 
 
 def _fake_compare_result():
-    from experiments.compare import ComparePoint, CompareResult
+    from experiments.compare_result import ComparePoint, CompareResult
 
     key = ("bee++", "cascaded")
     pts = [ComparePoint("bee++", "cascaded", "infinity", lv, 0.1 * lv, 0.02, 0.03, 0.0, 0.1, 0.0, 1)

@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from experiments import metrics as M
-from experiments.compare import ComparePoint, _first_level
+from experiments.compare_result import ComparePoint, _first_level
 from experiments.papers.paper_values import PAPER
 from experiments.paths import FAMILIES
 

@@ -7,9 +7,14 @@ import math
 import numpy as np
 import pytest
 
+from experiments import FlightConditions
 from experiments.papers import bena, chirarattananon
 from experiments.papers.paper_values import PAPER
 from experiments.papers.scenarios import SCENARIOS, reproduce_rows
+
+#: Still air; still air and the true state.
+STILL = FlightConditions(disturbances="none")
+IDEAL = FlightConditions(sensing="ideal", disturbances="none")
 
 CM, DEG = 100.0, 180.0 / math.pi
 
@@ -44,8 +49,8 @@ def test_hover_rows_carry_every_paper_metric(hover_result):
 
 
 def test_without_disturbances_the_error_is_sensing_alone(hover_result):
-    quiet = bena.hover(duration=2.0, seeds=(0,), disturbances="none")
-    ideal = bena.hover(duration=2.0, seeds=(0,), sensing="ideal", disturbances="none")
+    quiet = bena.hover(duration=2.0, seeds=(0,), conditions=STILL)
+    ideal = bena.hover(duration=2.0, seeds=(0,), conditions=IDEAL)
     assert ideal.sensing == "ideal"
     err = lambda r: np.linalg.norm([r.metrics[f"rms_{a}"].value for a in "xyz"])  # noqa: E731
     # Starting at rest on the set point, a perfect measurement leaves nothing to correct.
@@ -55,7 +60,7 @@ def test_without_disturbances_the_error_is_sensing_alone(hover_result):
 
 def test_yaw_steps_are_fast_and_within_the_torque_limit():
     # Without the arena's random torque the physics bound below is exact.
-    r = bena.yaw_steps(hold=1.0, disturbances="none")
+    r = bena.yaw_steps(hold=1.0, conditions=STILL)
     assert not r.crashed
     m = r.metrics
     # Paper: ~200 ms per 90-deg turn. Bound: well under the 1-s hold, slower than instantaneous.

@@ -1,4 +1,4 @@
-"""What the export refuses, and the status every entry point returns (Issue 21: D6, R5).
+"""What the export refuses, and the status every entry point returns.
 
 * ``--out DIR`` never replaces a file the export did not write (the user's ``Makefile``,
   a symlink) unless ``--force``; a file of an earlier export is replaced silently.

@@ -1,5 +1,6 @@
-"""Issue 16: the RoboBee paper's claim scenario, the as-flown Bee++ set-up, the paper's numbers
-compared like for like, and which reproduce rows are calibrations rather than predictions."""
+"""The RoboBee paper's claim scenario (Chirarattananon et al. 2014), the as-flown Bee++ set-up
+(Bena et al. 2022), the paper's numbers compared like for like, and which reproduce rows are
+calibrations rather than predictions."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import math
 import numpy as np
 import pytest
 
+from experiments import FlightConditions
 from experiments.papers import bena, claim
 from experiments.papers.paper_values import CALIBRATED, PAPER, paper_value
 from experiments.papers.scenarios import SCENARIOS
@@ -53,7 +55,8 @@ def test_as_flown_bee_configuration_is_the_default():
 
 
 def test_yaw_step_numbers_are_like_the_papers():
-    r = bena.yaw_steps(hold=1.0, disturbances="none", seeds=(0,))
+    r = bena.yaw_steps(hold=1.0, conditions=FlightConditions(disturbances="none"),
+                       seeds=(0,))
     m = r.metrics
     # average rate over a turn = step / turn time, below the peak rate
     assert m["avg_yaw_rate"].value == pytest.approx(

@@ -311,7 +311,7 @@ def test_a_compiler_that_builds_garbage_gives_a_compile_error_not_a_crash(tmp_pa
 
 
 def test_cache_info_says_what_each_entry_flies(clean, tmp_path, monkeypatch):
-    """Issue 27 L13: robot, controller, latency, size and last use per entry, not bare hashes;
+    """Cache info names robot, controller, latency, size and last use per entry, not bare hashes;
     an entry written before manifests said shows "unknown"."""
     d = tmp_path / "cache"
     shutil.copytree(clean[0], d)

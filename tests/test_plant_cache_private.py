@@ -1,6 +1,6 @@
 """The compile cache is its user's alone: nothing another user could write is ever loaded.
 
-Issue 21, rows S3-S5.  The attacker plants a library whose constructor writes a marker file (its
+The attacker plants a library whose constructor writes a marker file (its
 code running as the victim is the attack), with a manifest carrying its own SHA-256 and size.
 "Another user" is uid 65534 (nobody), made with ``setpriv`` (the tests run as root here and in
 CI; they skip where that is impossible), or a file handed to it with ``os.chown``; the victim is

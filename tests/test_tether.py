@@ -1,4 +1,4 @@
-"""The power tether (plant.tether, issue 25) against closed-form beam and torsion results, at rest,
+"""The power tether (plant.tether) against closed-form beam and torsion results, at rest,
 and in flight: off changes nothing, a stiffness-free weightless tether changes nothing, and the
 twist accumulates with yaw over several turns."""
 

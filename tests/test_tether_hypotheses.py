@@ -1,4 +1,4 @@
-"""The hypothesis section of ``microflight reproduce`` (issue 25): every candidate flies the
+"""The hypothesis section of ``microflight reproduce``: every candidate flies the
 paper's scenarios in --quick, its rows stay out of the prediction count, and the verdict applies
 the ± 30 % rule to the paper's numbers."""
 

@@ -1,4 +1,4 @@
-"""The Bee++'s trim offsets (issue 25): the wrench they add, that zero offsets change nothing, and
+"""The Bee++'s trim offsets: the wrench they add, that zero offsets change nothing, and
 that the cascaded controller's integral action holds position against them."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Bounded minimum-derivative trajectories (issue 13): the defaults work with bounds, bounds are
+"""Bounded minimum-derivative trajectories: the defaults work with bounds, bounds are
 never exceeded and an active one is reached to 0.1 %, problems without freedom return their
 unique answer, every QP backend agrees, and no solver writes to the terminal.
 

@@ -250,9 +250,9 @@ def test_infeasible_bounds_raise_infeasible_error_naming_solver_and_status():
 
 
 def test_bounds_without_freedom_name_the_binding_derivative():
-    """Contract change (issue 13): with bounds and default continuity the problem has room, so
-    the old "the equality constraints alone fix the trajectory" case needs an explicit
-    continuity; its unique answer is checked against the bounds."""
+    """With bounds and default continuity the problem has room, so the "the equality
+    constraints alone fix the trajectory" case needs an explicit continuity; its unique
+    answer is checked against the bounds."""
     with pytest.raises(trajgen.InfeasibleError, match=r"bounds\[1\].*velocity.*axis 0"):
         trajgen.min_snap(
             [[0.0], [1.0], [2.0]], [0.0, 1.0, 2.0], degree=7, continuity=6, bounds={1: 0.5}

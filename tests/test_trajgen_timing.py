@@ -93,7 +93,7 @@ def test_allocate_times_rejects_bad_input(kwargs, match):
 
 @pytest.mark.parametrize("kwargs", [{}, {"time_weight": 1e-3}, {"total_time": 10.0}])
 def test_repeated_waypoint_gets_a_dwell_not_a_vanishing_segment(kwargs):
-    """Issue 17 row H2: a repeated waypoint (hover) got a 3.4e-11 s segment (or a crash on
+    """A repeated waypoint (hover) used to get a 3.4e-11 s segment (or a crash on
     non-increasing times).  Its dwell is at least the documented minimum, and the peak
     acceleration stays below that of stopping at rest on the shortest moving leg (the
     analytic rest-to-rest minimum-snap peak, 7.5132 d / T^2, of the profile

@@ -1,4 +1,4 @@
-"""The random vertical force of ``plant.Disturbances`` (issue 16): its statistics against the
+"""The random vertical force of ``plant.Disturbances``: its statistics against the
 Gauss-Markov process it is defined as, and that with it off every flight is unchanged."""
 
 from __future__ import annotations

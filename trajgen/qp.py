@@ -44,13 +44,7 @@ from trajgen.closed_form import HERMITE_MAX_ORDER
 from trajgen.constraints import constraints_from_spec
 from trajgen.errors import InfeasibleError
 from trajgen.qp_hermite import coefficients_from_knots, hermite_qp_matrices
-from trajgen.qp_solve import (  # noqa: F401  (CUT_*, OSQP_*: re-exported, their old home)
-    CUT_MARGIN,
-    CUT_ROUNDS,
-    OSQP_LADDER,
-    OSQP_SETTINGS,
-    _run,
-)
+from trajgen.qp_solve import _run
 
 #: An infeasible bounded QP is retried with every sub-interval halved until they are this fine
 #: (1/FINEST_RETRY of a segment).
@@ -240,9 +234,7 @@ def _solve_hermite_qp(spec, bounds, solver, subdivisions, ts, offset, length) ->
     z = np.zeros((n + 1, m, dim))
     for j in range(dim):
         w = (spec.waypoints[:, j] - offset[j]) / length[j]
-        P, q, _, _, _, A, b, keep = hermite_qp_matrices(
-            spec, w, {}, subdivisions, ts, float(offset[j]), float(length[j])
-        )
+        P, q, A, b, keep = hermite_qp_matrices(spec, w, ts)
         P = P.tocsc()[keep][:, keep]
         dsc = 1.0 / np.sqrt(P.diagonal())
         D = sp.diags(dsc)

@@ -5,7 +5,7 @@ Unknowns are the scaled knot derivatives ``z[k, r] = T^r d^r p/dt^r / L`` (r = 1
 ``m - 1`` holds by construction, and the cost matrix is the same banded positive-definite
 matrix as the closed form (Jacobi scaled), so there are equality rows only for continuity
 ``m .. continuity`` and OSQP meets tight tolerances in a few hundred iterations.  Bounds are the
-Bernstein rows of :mod:`trajgen.qp`, mapped through ``c_i = Binv S_i [z_i; z_{i+1}]``.
+Bernstein rows of :mod:`trajgen._bounds`, added by :mod:`trajgen.qp` round after round.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from trajgen._basis import bound_rows, boundary_rows, hermite_matrices
+from trajgen._basis import boundary_rows, hermite_matrices
 from trajgen._validate import ProblemSpec
 
 
@@ -41,20 +41,13 @@ def _segment_rows(
     )
 
 
-def hermite_qp_matrices(
-    spec: ProblemSpec,
-    w: np.ndarray,
-    bounds: dict[int, float],
-    subdivisions: int,
-    ts: float,
-    offset: float,
-    length: float,
-):
-    """``(P, q, G, hu, hl, A, b, keep)`` for one axis with centred, scaled waypoints ``w`` (N+1,).
+def hermite_qp_matrices(spec: ProblemSpec, w: np.ndarray, ts: float):
+    """``(P, q, A, b, keep)`` for one axis with centred, scaled waypoints ``w`` (N+1,).
 
     The unknowns ``x`` ((N+1)*(m-1),) are the scaled knot derivatives
     ``z[k, r] = T^r d^r p/dt^r / L``, r = 1..m-1, knot after knot (``x[k*(m-1) + r - 1]``);
-    the cost of the axis is proportional to ``0.5 x^T P x + q^T x`` plus a constant.
+    the cost of the axis is proportional to ``0.5 x^T P x + q^T x`` plus a constant.  Bound
+    rows are not built here: :mod:`trajgen._bounds` adds them to the QP round after round.
 
     Parameters
     ----------
@@ -62,19 +55,9 @@ def hermite_qp_matrices(
         The checked Hermite-type problem (``trajgen._validate.ProblemSpec``): times (N+1,) in
         s, order ``m``, continuity and end derivatives.
     w : (N+1,) array
-        The axis's waypoints, centred and scaled: ``(waypoints[:, j] - offset) / length``.
-    bounds : dict
-        ``{derivative r: B}``: the largest allowed ``abs(d^r p/dt^r)`` on this axis (length
-        unit / s^r, r = 0 bounds the position); empty for no inequality rows.
-    subdivisions : int
-        Equal sub-intervals per segment on which the Bernstein bound rows are taken.
+        The axis's waypoints, centred and scaled: ``(waypoints[:, j] - offset) / L``.
     ts : float
         Time unit ``T`` (s), usually the mean segment duration; ``alpha_i = h_i / T``.
-    offset : float
-        The centre subtracted from the axis's waypoints (length unit); shifts the position
-        bound rows.
-    length : float
-        ``L``, the scale the centred waypoints were divided by (length unit).
 
     Returns
     -------
@@ -82,10 +65,6 @@ def hermite_qp_matrices(
         ((N+1)*(m-1), (N+1)*(m-1)) banded, symmetric positive-semidefinite cost matrix.
     q : ((N+1)*(m-1),) array
         Linear cost term from the fixed waypoints.
-    G : scipy.sparse.csr_matrix
-        Bound rows, ``-hl <= G x <= hu`` (zero rows without bounds).
-    hu, hl : arrays
-        Upper and (negated) lower limits of the rows of ``G``.
     A : scipy.sparse.csr_matrix or None
         Equality rows ``A x = b`` for continuity of derivatives ``m .. continuity`` at the
         interior knots, each scaled by its largest entry; None when there are none.
@@ -114,29 +93,6 @@ def hermite_qp_matrices(
         qa = g[a, 0] * alpha ** expo[a, 0] * w[:-1] + g[a, m] * alpha ** expo[a, m] * w[1:]
         np.add.at(q, np.arange(n) * k + ia, qa)
     P = sp.csr_matrix((np.concatenate(pv), (np.concatenate(pr), np.concatenate(pc))), (nv, nv))
-    # inequality rows
-    gr, gc, gv, hu, hl = [], [], [], [], []
-    nrow = 0
-    for r, bnd in sorted(bounds.items()):
-        base = bound_rows(2 * m - 1, r, subdivisions) @ binv  # (nr, 2m)
-        nr = base.shape[0]
-        ro = nrow + np.arange(n)[:, None] * nr + np.arange(nr)[None, :]
-        rr, cc, vv, shift = _segment_rows(base, alpha, m, w, ro)
-        lim = bnd * ts**r * alpha[:, None] ** r / length * np.ones((1, nr))
-        off = offset / length if r == 0 else 0.0
-        gr.append(rr)
-        gc.append(cc)
-        gv.append(vv)
-        hu.append((lim - off - shift).ravel())
-        hl.append((lim + off + shift).ravel())
-        nrow += n * nr
-    if nrow:
-        G = sp.csr_matrix(
-            (np.concatenate(gv), (np.concatenate(gr), np.concatenate(gc))), (nrow, nv)
-        )
-        hu, hl = np.concatenate(hu), np.concatenate(hl)
-    else:
-        G, hu, hl = sp.csr_matrix((0, nv)), np.zeros(0), np.zeros(0)
     # equality rows: continuity of derivatives m..continuity at interior knots
     ar, ac, av, bb = [], [], [], []
     mrow = 0
@@ -169,7 +125,7 @@ def hermite_qp_matrices(
     keep = np.ones(nv, dtype=bool)
     keep[: spec.end_derivatives] = False
     keep[n * k : n * k + spec.end_derivatives] = False
-    return P, q, G, hu, hl, A, b, keep
+    return P, q, A, b, keep
 
 
 def coefficients_from_knots(z: np.ndarray, alpha: np.ndarray, order: int) -> np.ndarray:

@@ -3,8 +3,8 @@
 Every function here is CasADi-only (SX, MX or DM in, the same out) and is the one definition of
 its equation: the controller step, the stability tools and the tests all call these.
 
-Frames (DESIGN.md): inertial N with n3 up; body B; the desired frame D = {b1d, b2d, b3d} of eq. 6.
-Quaternions are Hamilton ``[w, x, y, z]``, body -> inertial.
+Frames (Bena et al. 2022, Fig. 2(a) and eq. 3): inertial N with n3 up; body B; the desired
+frame D = {b1d, b2d, b3d} of eq. 6.  Quaternions are Hamilton ``[w, x, y, z]``, body -> inertial.
 """
 
 from __future__ import annotations

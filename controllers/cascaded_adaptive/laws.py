@@ -1,6 +1,6 @@
 """The equations of the cascaded adaptive controller that are not the single-loop controller's.
 
-Chirarattananon, Ma, Wood (ICRA 2014, seed 002), Sec. II-C and Fig. 3, describe the controller of
+Chirarattananon, Ma, Wood (ICRA 2014), Sec. II-C and Fig. 3, describe the controller of
 their ref. [10] (Chirarattananon et al., IROS 2013): "the lateral position of the robot is
 regulated by changing the attitude setpoint of the robot, while the altitude is controlled
 separately", the lateral controller assumes the closed-loop attitude dynamics are "a first order

@@ -1,6 +1,6 @@
 """Regressors, predictor, adaptive laws and Lyapunov function of the single-loop controller.
 
-Chirarattananon, Ma, Wood, ICRA 2014 (seed 002), Sec. III: the regressors ``Y_Gamma``, ``Y_tau``
+Chirarattananon, Ma, Wood, ICRA 2014, Sec. III: the regressors ``Y_Gamma``, ``Y_tau``
 through which the estimation errors enter the closed-loop sliding dynamics (eqs. 15, 20), the
 predictor of the filtered acceleration (eqs. 21-23), the composite adaptive law (eqs. 26-27), the
 torque-offset law (after eq. 25) and the Lyapunov function candidate (eq. 24) whose derivative

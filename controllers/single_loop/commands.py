@@ -1,6 +1,6 @@
 """The thrust and torque commands of the single-loop adaptive controller.
 
-Chirarattananon, Ma, Wood, ICRA 2014 (seed 002), Sec. III: the altitude law of eqs. (13)-(14)
+Chirarattananon, Ma, Wood, ICRA 2014, Sec. III: the altitude law of eqs. (13)-(14)
 (vertical component ``c^`` of the estimated thrust direction, feedforward ``mu``, commanded
 thrust ``T_c``) and the torque law after eq. (19), which drives the lateral sliding variable of
 :mod:`controllers.single_loop.surfaces` to zero.  With the estimates at zero they are the

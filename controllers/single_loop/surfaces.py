@@ -1,6 +1,6 @@
 """The sliding surfaces of the single-loop adaptive controller and the references they are built on.
 
-Chirarattananon, Ma, Wood, ICRA 2014 (seed 002), Sec. III: the altitude surface ``S_Gamma`` of
+Chirarattananon, Ma, Wood, ICRA 2014, Sec. III: the altitude surface ``S_Gamma`` of
 eq. (6) and the lateral surface ``S^_tau`` of eqs. (8)-(10), (16)-(17), built on the third
 derivative of position, with the jerk estimate (eqs. 9, 16) and the estimated rate of the
 reference jerk (eq. 18) that the torque law needs.  The thrust and torque laws are in

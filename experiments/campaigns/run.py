@@ -31,7 +31,7 @@ from experiments.campaigns.table import (
     read_table,
     table_dir,
 )
-from experiments.conditions import FlightConditions, accepts_conditions
+from experiments.conditions import FlightConditions
 from experiments.engine import run_tasks
 from microflight import InvalidInput, MicroflightError
 
@@ -241,7 +241,6 @@ def _write_failed(exc: TableWriteError, saved: int, total: int, out: Path) -> Mi
                             "make room (or make it writable), then --resume to fly the rest")
 
 
-@accepts_conditions
 def campaign(
     path: str | Path = "infinity",
     *,
@@ -289,8 +288,7 @@ def campaign(
     seed : int
         Base seed: the same arguments give the same rows, bit for bit, wherever they run.
     conditions : FlightConditions
-        Sensing and the robot's arena disturbances (``sensing=``/``disturbances=`` strings are
-        accepted too).
+        Sensing and the robot's arena disturbances.
     workers : int or None
         Local worker processes (``None``: the local cores; ``1``: in this process).
     scheduler : str, optional

@@ -233,7 +233,7 @@ def read_waypoints(spec: str) -> tuple[np.ndarray, np.ndarray | None]:
 
 def check_waypoints(waypoints: np.ndarray, times: np.ndarray | None,
                     source: str = "--waypoints") -> list[str]:
-    """Validate up front (L4): columns x, y, z[, yaw], times matching, starting at t >= 0.
+    """Validate up front: columns x, y, z[, yaw], times matching, starting at t >= 0.
 
     Parameters
     ----------
@@ -444,7 +444,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _fmt_times(t: np.ndarray, edge: int = 4) -> str:
-    """The waypoint times, the first and last few only when there are many (L11)."""
+    """The waypoint times, the first and last few only when there are many."""
     cells = [f"{x:.4g}" for x in t]
     if len(cells) > 2 * edge + 1:
         cells = [*cells[:edge], f"... ({len(cells) - 2 * edge} more)", *cells[-edge:]]

@@ -34,7 +34,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from experiments import metrics as M
-from experiments.conditions import FlightConditions, accepts_conditions
+from experiments.conditions import FlightConditions
 from experiments.flights import fly_seeds, nominal_controller
 from experiments.results import ScenarioResult, scenario_result
 from microflight import InvalidInput
@@ -92,7 +92,6 @@ def _result(name, description, logs, values, seeds, conditions, controller, star
                            start=start, extra=extra)
 
 
-@accepts_conditions
 def hover(
     *, duration: float = 20.0, seeds: Sequence[int] = (0, 1, 2, 3, 4),
     conditions: FlightConditions = FlightConditions(),
@@ -111,7 +110,7 @@ def hover(
     seeds : sequence of int
         One flight per seed.
     conditions : FlightConditions
-        Sensing and disturbances (``sensing=``/``disturbances=`` strings are accepted too).
+        Sensing and disturbances.
     configuration : {"as-flown", "full"}
         Controller set-up (module docstring): Sec. IV-A's as flown (default) or eq. (8) as
         printed with the full flatness feedforward.
@@ -137,7 +136,6 @@ def hover(
     )
 
 
-@accepts_conditions
 def yaw_off(
     *, duration: float = 20.0, seeds: Sequence[int] = (0,),
     conditions: FlightConditions = FlightConditions(),
@@ -158,7 +156,7 @@ def yaw_off(
     seeds : sequence of int
         One flight per seed.
     conditions : FlightConditions
-        Sensing and disturbances (``sensing=``/``disturbances=`` strings are accepted too).
+        Sensing and disturbances.
     configuration : {"as-flown", "full"}
         Controller set-up (module docstring): Sec. IV-A's as flown (default) or eq. (8) as
         printed with the full flatness feedforward.
@@ -192,7 +190,6 @@ def yaw_off(
     )
 
 
-@accepts_conditions
 def yaw_steps(
     *, seeds: Sequence[int] = (0, 1, 2), conditions: FlightConditions = FlightConditions(),
     hold: float = 2.0, configuration: str = "as-flown",
@@ -210,7 +207,7 @@ def yaw_steps(
     seeds : sequence of int
         One flight per seed.
     conditions : FlightConditions
-        Sensing and disturbances (``sensing=``/``disturbances=`` strings are accepted too).
+        Sensing and disturbances.
     hold : float
         Time each set point is held (s).
     configuration : {"as-flown", "full"}
@@ -267,7 +264,6 @@ def yaw_steps(
     )
 
 
-@accepts_conditions
 def yaw_sine(
     *, duration: float = 20.0, seeds: Sequence[int] = (0,),
     conditions: FlightConditions = FlightConditions(),
@@ -285,7 +281,7 @@ def yaw_sine(
     seeds : sequence of int
         One flight per seed.
     conditions : FlightConditions
-        Sensing and disturbances (``sensing=``/``disturbances=`` strings are accepted too).
+        Sensing and disturbances.
     configuration : {"as-flown", "full"}
         Controller set-up (module docstring): Sec. IV-A's as flown (default) or eq. (8) as
         printed with the full flatness feedforward.
@@ -307,7 +303,6 @@ def yaw_sine(
     )
 
 
-@accepts_conditions
 def yaw_pointing(
     *, duration: float = 20.0, t_on: float = 2.0, seeds: Sequence[int] = (0,),
     conditions: FlightConditions = FlightConditions(),
@@ -328,7 +323,7 @@ def yaw_pointing(
     seeds : sequence of int
         One flight per seed.
     conditions : FlightConditions
-        Sensing and disturbances (``sensing=``/``disturbances=`` strings are accepted too).
+        Sensing and disturbances.
     configuration : {"as-flown", "full"}
         Controller set-up (module docstring): Sec. IV-A's as flown (default) or eq. (8) as
         printed with the full flatness feedforward.
@@ -357,7 +352,6 @@ def yaw_pointing(
     )
 
 
-@accepts_conditions
 def infinity(
     *, yaw: str = "track", duration: float = 20.0, seeds: Sequence[int] = (0,),
     conditions: FlightConditions = FlightConditions(), omega: float = 1.0,
@@ -378,7 +372,7 @@ def infinity(
     seeds : sequence of int
         One flight per seed.
     conditions : FlightConditions
-        Sensing and disturbances (``sensing=``/``disturbances=`` strings are accepted too).
+        Sensing and disturbances.
     omega : float
         Angular frequency of eq. (21) (rad/s).
     configuration : {"as-flown", "full"}

@@ -33,7 +33,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from experiments.conditions import FlightConditions, accepts_conditions
+from experiments.conditions import FlightConditions
 from experiments.flights import fly_seeds, nominal_controller
 from experiments.results import ScenarioResult, scenario_result
 from microflight import InvalidInput
@@ -58,7 +58,6 @@ TRIM_SEED = 1000
 _TRIMMED: dict[tuple[FlightConditions, str], object] = {}
 
 
-@accepts_conditions
 def trimmed_controller(*, conditions: FlightConditions = FlightConditions(),
                        controller: str = CONTROLLER):
     """The adaptive controller warm-started from a 5-s trimming hover (Chirarattananon Sec. V-B).
@@ -164,7 +163,6 @@ def _result(name, description, logs, t0, t1, seeds, conditions, ctrl, start, ext
                            extra=extra)
 
 
-@accepts_conditions
 def hover(
     *, flight: int = 1, duration: float = 10.0, settle: float = 2.0, seed: int | None = None,
     conditions: FlightConditions = FlightConditions(),
@@ -185,7 +183,7 @@ def hover(
     seed : int, optional
         Seed; default ``flight - 1``.
     conditions : FlightConditions
-        Sensing and disturbances (``sensing=``/``disturbances=`` strings are accepted too).
+        Sensing and disturbances.
     """
     from trajgen import references
 
@@ -204,7 +202,6 @@ def hover(
     )
 
 
-@accepts_conditions
 def trajectory(
     duration: float, *, method: str = "min_snap", seeds: Sequence[int] = (0,),
     conditions: FlightConditions = FlightConditions(),
@@ -224,7 +221,7 @@ def trajectory(
     seeds : sequence of int
         One flight per seed.
     conditions : FlightConditions
-        Sensing and disturbances (``sensing=``/``disturbances=`` strings are accepted too).
+        Sensing and disturbances.
     """
     start = time.perf_counter()
     traj = paper_trajectory(duration, method)

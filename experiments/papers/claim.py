@@ -31,7 +31,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from experiments.conditions import FlightConditions, accepts_conditions
+from experiments.conditions import FlightConditions
 from experiments.flights import fly_seeds
 from experiments.papers import chirarattananon as C
 from experiments.results import ScenarioResult, scenario_result
@@ -48,7 +48,6 @@ def _lateral_rms(log, duration: float) -> float:
     return float(np.hypot(e[0], e[1]))
 
 
-@accepts_conditions
 def claim(
     *, durations: Sequence[float] = DURATIONS, seeds: Sequence[int] = SEEDS,
     conditions: FlightConditions = FlightConditions(),
@@ -62,7 +61,7 @@ def claim(
     seeds : sequence of int
         Seeds flown per controller and duration.
     conditions : FlightConditions
-        Sensing and disturbances (``sensing=``/``disturbances=`` strings are accepted too).
+        Sensing and disturbances.
 
     Returns
     -------

@@ -39,7 +39,7 @@ from functools import partial
 import numpy as np
 
 import plant
-from experiments.conditions import FlightConditions, accepts_conditions
+from experiments.conditions import FlightConditions
 from experiments.papers import bena
 from experiments.papers.paper_values import PAPER
 from microflight import InvalidInput
@@ -208,7 +208,6 @@ def _fly_named(name: str, conditions: FlightConditions, quick: bool) -> dict[str
     return _fly(h, conditions, **(QUICK if quick else FULL))
 
 
-@accepts_conditions
 def hypotheses(*, quick: bool = False, conditions: FlightConditions = FlightConditions(),
                names: Sequence[str] | None = None, workers: int | None = 1,
                scheduler: str | None = None) -> dict:

@@ -13,7 +13,7 @@ import uuid
 from collections.abc import Callable, Iterable
 from functools import partial
 
-from experiments.conditions import FlightConditions, accepts_conditions
+from experiments.conditions import FlightConditions
 from experiments.papers import bena, chirarattananon, claim
 from experiments.results import ScenarioResult
 from microflight import InvalidInput
@@ -81,7 +81,6 @@ SCENARIOS: dict[str, Callable[..., ScenarioResult]] = {
 }
 
 
-@accepts_conditions
 def run_scenario(
     name: str, *, conditions: FlightConditions = FlightConditions(), quick: bool = False
 ) -> ScenarioResult:
@@ -92,7 +91,7 @@ def run_scenario(
     name : str
         Scenario name.
     conditions : FlightConditions
-        Sensing and disturbances (``sensing=``/``disturbances=`` strings are accepted too).
+        Sensing and disturbances.
     quick : bool
         Shortened flights (numbers not comparable to the papers').
 
@@ -108,7 +107,6 @@ def run_scenario(
     return SCENARIOS[name](conditions=conditions, quick=quick)
 
 
-@accepts_conditions
 def run_scenarios(
     names: Iterable[str] | None = None, *, conditions: FlightConditions = FlightConditions(),
     quick: bool = False, workers: int | None = 1, scheduler: str | None = None,
@@ -120,7 +118,7 @@ def run_scenarios(
     names : iterable of str, optional
         Scenario names; default all of :data:`SCENARIOS`.
     conditions : FlightConditions
-        Sensing and disturbances (``sensing=``/``disturbances=`` strings are accepted too).
+        Sensing and disturbances.
     quick : bool
         Shortened flights.
     workers : int or None
