@@ -7,6 +7,15 @@ classes define), each parameter of the signature must appear in the numpydoc ``P
 documented as ``Attributes`` (a dataclass's fields are its attributes). ``*args``/``**kwargs``
 count as documented when ``*args``/``**kwargs`` (or the bare name) is listed; grouped entries
 (``a, b : float``) document each name. Parsing is numpydoc's ``docscrape``.
+
+An implementation of a protocol or an override need not copy the docstring it implements:
+
+* a method without a docstring has its base class's (Sphinx's inherited docstrings, what
+  ``inspect.getdoc`` and ``autodoc_inherit_docstrings`` show);
+* a docstring that opens with ``As :meth:`target``` (or ``:func:``), e.g. ``As
+  :meth:`plant.Controller.initial_state`; here the integral starts at zero.``, documents the
+  parameters the target's docstring documents (its own sections add to them).  The target must
+  resolve (module path, then attributes), so a renamed protocol method fails here.
 """
 
 from __future__ import annotations
@@ -49,6 +58,43 @@ def _documented(doc: str | None, sections: tuple[str, ...]) -> set[str]:
     return names
 
 
+#: A docstring that documents its parameters by reference: "As :meth:`plant.Controller.step`".
+_AS = re.compile(r"\s*As :(?:meth|func):`~?([\w.]+)`")
+
+
+def _resolve(path: str):
+    """The object a dotted ``path`` names: the longest importable module, then attributes."""
+    parts = path.split(".")
+    for i in range(len(parts), 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:i]))
+        except ImportError:
+            continue
+        for part in parts[i:]:
+            obj = getattr(obj, part)
+        return obj
+    raise ImportError(f"no module in {path!r}")
+
+
+def _docstrings(func, owner: type | None = None) -> list[str]:
+    """The docstrings that document ``func`` (a method of ``owner``, or a function): its own,
+    that of the target it refers to with "As :meth:`...`", or, with none of its own, that of the
+    same method of the first base class that has one."""
+    doc = func.__doc__
+    if not doc:
+        for base in (owner.__mro__[1:] if owner is not None else ()):
+            inherited = vars(base).get(func.__name__)
+            inherited = getattr(inherited, "__func__", inherited)
+            if inherited is not None and inherited.__doc__:
+                return _docstrings(inherited, base)
+        return []
+    match = _AS.match(doc)
+    if match is None:
+        return [doc]
+    target = _resolve(match.group(1))
+    return [doc, *_docstrings(getattr(target, "__func__", target))]
+
+
 def _parameters(func) -> list[str]:
     try:
         sig = inspect.signature(func)
@@ -89,7 +135,7 @@ def _targets():
                     if isinstance(member, classmethod | staticmethod):
                         func = member.__func__
                     if inspect.isfunction(func):
-                        yield (f"{mod.__name__}.{name}.{mname}", func,
+                        yield (f"{mod.__name__}.{name}.{mname}", (func, obj),
                                ("Parameters", "Other Parameters"))
 
 
@@ -98,7 +144,11 @@ TARGETS = sorted(_targets(), key=lambda t: t[0])
 
 @pytest.mark.parametrize(("qualname", "obj", "sections"), TARGETS, ids=[t[0] for t in TARGETS])
 def test_every_parameter_is_documented(qualname, obj, sections):
-    if isinstance(obj, tuple):  # a class: its constructor's parameters, in the class docstring
+    if isinstance(obj, tuple) and inspect.isfunction(obj[0]):  # a method of class obj[1]
+        func, owner = obj
+        params = _parameters(func)
+        params_doc = set().union(*(_documented(d, sections) for d in _docstrings(func, owner)))
+    elif isinstance(obj, tuple):  # a class: its constructor's parameters, in the class docstring
         cls, init = obj
         params = _parameters(init)
         # a subclass inherits its bases' documented fields (a dataclass's inherited fields)
@@ -132,3 +182,43 @@ def test_the_check_finds_an_undocumented_parameter():
     documented = _documented(f.__doc__, ("Parameters",))
     assert [p for p in _parameters(f) if p not in documented] == ["c"]
     assert len(TARGETS) > 200  # the walk really reaches the packages
+
+
+def test_implementations_refer_to_or_inherit_the_docstring_they_implement():
+    """"As :meth:`...`" documents the target's parameters, an undocumented override inherits
+    its base's, and a reference that does not resolve is an error, not a pass."""
+
+    class Base:
+        def step(self, x, y):
+            """Step.
+
+            Parameters
+            ----------
+            x, y : float
+                Inputs.
+            """
+
+    class Override(Base):
+        def step(self, x, y):
+            pass
+
+    class Structural:
+        def yaw_samples(self, t, extra):
+            """As :meth:`trajgen.yaw_references.YawReference.yaw_samples`.
+
+            Parameters
+            ----------
+            extra : int
+                Not in the protocol.
+            """
+
+        def broken(self, t):
+            """As :meth:`trajgen.yaw_references.YawReference.no_such_method`."""
+
+    def documented(func, owner):
+        return set().union(*(_documented(d, ("Parameters",)) for d in _docstrings(func, owner)))
+
+    assert {"x", "y"} <= documented(Override.step, Override)
+    assert {"t", "extra"} <= documented(Structural.yaw_samples, Structural)
+    with pytest.raises(AttributeError, match="no_such_method"):
+        documented(Structural.broken, Structural)

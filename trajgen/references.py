@@ -69,7 +69,13 @@ class _PositionReference:
     yaw: YawReference = field(default_factory=YawConstant)
 
     def position_derivatives(self, t: np.ndarray) -> np.ndarray:
-        """Desired position and its derivatives up to snap at times ``t``: (5, K, 3)."""
+        """Desired position and its derivatives up to snap at times ``t``: (5, K, 3).
+
+        Parameters
+        ----------
+        t : float or (K,) array
+            Times (s).
+        """
         raise NotImplementedError
 
     def reference_samples(self, t: np.ndarray) -> np.ndarray:
@@ -101,13 +107,6 @@ class Hover(_PositionReference):
     position: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 0.15]))
 
     def position_derivatives(self, t: np.ndarray) -> np.ndarray:
-        """Desired position and its derivatives up to snap at times ``t``: (5, K, 3).
-
-        Parameters
-        ----------
-        t : float or (K,) array
-            Times (s).
-        """
         tt = as_sample_times(t)
         out = np.zeros((POSITION_DERIVATIVES, tt.size, 3))
         out[0] = self.position
@@ -136,13 +135,6 @@ class Infinity(_PositionReference):
     amplitudes: tuple[float, float] = (0.1, 0.05)
 
     def position_derivatives(self, t: np.ndarray) -> np.ndarray:
-        """Desired position and its derivatives up to snap at times ``t``: (5, K, 3).
-
-        Parameters
-        ----------
-        t : float or (K,) array
-            Times (s).
-        """
         tt = as_sample_times(t)
         k = np.arange(POSITION_DERIVATIVES)[:, None]
         w = self.omega

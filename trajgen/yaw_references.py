@@ -66,38 +66,18 @@ class YawConstant:
     angle: float = 0.0
 
     def yaw_samples(self, t: np.ndarray) -> np.ndarray:
-        """Desired yaw (rad) and its first two derivatives at times ``t``: (K, 3).
-
-        Parameters
-        ----------
-        t : float or (K,) array
-            Times (s).
-        """
+        """As :meth:`~trajgen.yaw_references.YawReference.yaw_samples`."""
         tt = as_sample_times(t)
         out = np.zeros((tt.size, 3))
         out[:, 0] = self.angle
         return out
 
     def pointing_samples(self, t: np.ndarray) -> np.ndarray:
-        """Pointing flag and look-at point of eq. 20 at times ``t``: (K, 4).
-
-        Parameters
-        ----------
-        t : float or (K,) array
-            Times (s).
-        """
+        """As :meth:`~trajgen.yaw_references.YawReference.pointing_samples`."""
         return np.zeros((as_sample_times(t).size, 4))
 
     def initial_yaw(self, position: np.ndarray, t0: float = 0.0) -> float:
-        """Yaw (rad) at ``t0`` for a robot at ``position``.
-
-        Parameters
-        ----------
-        position : (3,) array
-            Robot position (m) at the start.
-        t0 : float
-            Start time (s).
-        """
+        """As :meth:`~trajgen.yaw_references.YawReference.initial_yaw`."""
         return float(self.angle)
 
 
@@ -117,13 +97,7 @@ class YawSteps:
     angles: np.ndarray
 
     def yaw_samples(self, t: np.ndarray) -> np.ndarray:
-        """Desired yaw (rad) and its first two derivatives at times ``t``: (K, 3).
-
-        Parameters
-        ----------
-        t : float or (K,) array
-            Times (s).
-        """
+        """As :meth:`~trajgen.yaw_references.YawReference.yaw_samples`."""
         tt = as_sample_times(t)
         i = np.clip(np.searchsorted(self.times, tt, side="right") - 1, 0, self.times.size - 1)
         out = np.zeros((tt.size, 3))
@@ -131,25 +105,11 @@ class YawSteps:
         return out
 
     def pointing_samples(self, t: np.ndarray) -> np.ndarray:
-        """Pointing flag and look-at point of eq. 20 at times ``t``: (K, 4).
-
-        Parameters
-        ----------
-        t : float or (K,) array
-            Times (s).
-        """
+        """As :meth:`~trajgen.yaw_references.YawReference.pointing_samples`."""
         return np.zeros((as_sample_times(t).size, 4))
 
     def initial_yaw(self, position: np.ndarray, t0: float = 0.0) -> float:
-        """Yaw (rad) at ``t0`` for a robot at ``position``.
-
-        Parameters
-        ----------
-        position : (3,) array
-            Robot position (m) at the start.
-        t0 : float
-            Start time (s).
-        """
+        """As :meth:`~trajgen.yaw_references.YawReference.initial_yaw`."""
         return float(self.yaw_samples(np.array([t0]))[0, 0])
 
 
@@ -188,35 +148,15 @@ class YawSine:
         return sine_yaw_derivatives(as_sample_times(t), self.amplitude, self.omega, count)
 
     def yaw_samples(self, t: np.ndarray) -> np.ndarray:
-        """Desired yaw (rad) and its first two derivatives at times ``t``: (K, 3).
-
-        Parameters
-        ----------
-        t : float or (K,) array
-            Times (s).
-        """
+        """As :meth:`~trajgen.yaw_references.YawReference.yaw_samples`."""
         return self.yaw_derivatives(t, 3)
 
     def pointing_samples(self, t: np.ndarray) -> np.ndarray:
-        """Pointing flag and look-at point of eq. 20 at times ``t``: (K, 4).
-
-        Parameters
-        ----------
-        t : float or (K,) array
-            Times (s).
-        """
+        """As :meth:`~trajgen.yaw_references.YawReference.pointing_samples`."""
         return np.zeros((as_sample_times(t).size, 4))
 
     def initial_yaw(self, position: np.ndarray, t0: float = 0.0) -> float:
-        """Yaw (rad) at ``t0`` for a robot at ``position``.
-
-        Parameters
-        ----------
-        position : (3,) array
-            Robot position (m) at the start.
-        t0 : float
-            Start time (s).
-        """
+        """As :meth:`~trajgen.yaw_references.YawReference.initial_yaw`."""
         return float(self.yaw_samples(np.array([t0]))[0, 0])
 
 
@@ -244,26 +184,14 @@ class YawPointing:
     yaw_before: float = 0.0
 
     def yaw_samples(self, t: np.ndarray) -> np.ndarray:
-        """Desired yaw (rad) and its first two derivatives at times ``t``: (K, 3).
-
-        Parameters
-        ----------
-        t : float or (K,) array
-            Times (s).
-        """
+        """As :meth:`~trajgen.yaw_references.YawReference.yaw_samples`."""
         tt = as_sample_times(t)
         out = np.zeros((tt.size, 3))
         out[:, 0] = self.yaw_before
         return out
 
     def pointing_samples(self, t: np.ndarray) -> np.ndarray:
-        """Pointing flag and look-at point of eq. 20 at times ``t``: (K, 4).
-
-        Parameters
-        ----------
-        t : float or (K,) array
-            Times (s).
-        """
+        """As :meth:`~trajgen.yaw_references.YawReference.pointing_samples`."""
         tt = as_sample_times(t)
         out = np.zeros((tt.size, 4))
         out[:, 0] = (tt >= self.t_on).astype(float)
@@ -271,15 +199,8 @@ class YawPointing:
         return out
 
     def initial_yaw(self, position: np.ndarray, t0: float = 0.0) -> float:
-        """Yaw (rad) at ``t0`` for a robot at ``position``.
-
-        Parameters
-        ----------
-        position : (3,) array
-            Robot position (m) at the start.
-        t0 : float
-            Start time (s).
-        """
+        """As :meth:`~trajgen.yaw_references.YawReference.initial_yaw`; directly above the
+        point, where eq. 20 is undefined, ``yaw_before``."""
         if t0 < self.t_on:
             return float(self.yaw_before)
         p = np.asarray(position, dtype=float)

@@ -230,14 +230,8 @@ class BeeCascaded:
                 f"feedforward={self.feedforward!r}, gyroscopic={self.gyroscopic})")
 
     def initial_state(self, y0: np.ndarray, r0: np.ndarray) -> np.ndarray:
-        """Zero integral (:meth:`initial_state_function`).
-
-        Parameters
-        ----------
-        y0 : (16,) array_like
-            First measurement (:mod:`plant.signals` layout).
-        r0 : (22,) array_like
-            First reference sample.
+        """As :meth:`plant.Controller.initial_state`: the zero integral
+        (:meth:`initial_state_function`).
 
         Raises :class:`microflight.MicroflightError` for a malformed or non-finite ``y0`` or
         ``r0``.

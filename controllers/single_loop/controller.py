@@ -154,14 +154,8 @@ class SingleLoopAdaptive(parametric.ParametricStep, estimates.StateEstimates):
         return names
 
     def initial_state(self, y0: np.ndarray, r0: np.ndarray) -> np.ndarray:
-        """State at t = 0 (:meth:`initial_state_function`) with input validation.
-
-        Parameters
-        ----------
-        y0 : (16,) array_like
-            First measurement (:mod:`plant.signals` layout).
-        r0 : (22,) array_like
-            First reference sample.
+        """As :meth:`plant.Controller.initial_state`: :meth:`initial_state_function` with input
+        validation.
 
         Raises :class:`microflight.MicroflightError` for a malformed or non-finite ``y0`` or
         ``r0``.
