@@ -7,7 +7,7 @@ export MPLBACKEND := Agg
 # One BLAS thread: the matrices here are small, and threaded OpenBLAS on 2 busy cores is far slower.
 export OPENBLAS_NUM_THREADS := 1
 
-.PHONY: test demo lint bench clean docs docs-check notebooks
+.PHONY: test demo lint bench bench-full clean docs docs-check notebooks
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -41,8 +41,19 @@ demo: $(VENV)/.installed
 lint: $(VENV)/.dev-installed
 	$(BIN)/ruff check .
 
+# Every benchmark (benchmarks/NAME.py, see benchmarks/_harness.py) in its short --quick run; each
+# also writes its figures, baselines and the machine to out/bench/NAME.json.  `make bench-full`
+# runs them at their full sizes (tens of minutes; the figures quoted in the README).
+BENCHMARKS := $(sort $(filter-out benchmarks/_%,$(wildcard benchmarks/*.py)))
 bench: $(VENV)/.installed
-	$(BIN)/python benchmarks/trajgen_scaling.py
+	@mkdir -p out/bench
+	@set -e; for b in $(BENCHMARKS); do n=$$(basename $$b .py); echo "== $$n --quick"; \
+	  $(BIN)/python $$b --quick --json out/bench/$$n.json; done
+
+bench-full: $(VENV)/.installed
+	@mkdir -p out/bench
+	@set -e; for b in $(BENCHMARKS); do n=$$(basename $$b .py); echo "== $$n"; \
+	  $(BIN)/python $$b --json out/bench/$$n.json; done
 
 # The documentation site: warnings are errors, every cross-reference must resolve (-W -n).
 # Notebooks are executed through jupyter-cache (docs/_build/.jupyter_cache); the reproduce table,

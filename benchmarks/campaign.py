@@ -1,7 +1,8 @@
 """Campaign throughput on Dask, every figure against a baseline measured in the same run.
 
-    python benchmarks/campaign.py                      # the full benchmark (1000 flights)
-    python benchmarks/campaign.py --flights 40 --ratio-flights 10 --grid-points 9   # a check
+    .venv/bin/python benchmarks/campaign.py            # the full benchmark (1000 flights)
+    .venv/bin/python benchmarks/campaign.py --quick    # a check: 2-s flights, a few of each
+    .venv/bin/python benchmarks/campaign.py --json FILE   # also the figures as JSON
 
 Prints, for 20-s Bee++ flights with realistic sensing and perturbed mass and inertia:
 
@@ -18,7 +19,6 @@ Prints, for 20-s Bee++ flights with realistic sensing and perturbed mass and ine
 
 from __future__ import annotations
 
-import argparse
 import math
 import os
 import sys
@@ -27,6 +27,8 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _harness import Record, parser  # noqa: E402
 
 VARY = {"mass": 0.1, "inertia": 0.1}
 
@@ -126,15 +128,24 @@ def gain_grid_compiles(points: int, duration: float, robot: str, controller: str
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--flights", type=int, default=1000, help="flights of the 2-worker run")
-    ap.add_argument("--ratio-flights", type=int, default=40,
-                    help="flights of each run of figures 1 and 2 (default 40)")
-    ap.add_argument("--duration", type=float, default=20.0, help="flight time, s (default 20)")
-    ap.add_argument("--grid-points", type=int, default=100, help="gain grid points (100)")
+    ap = parser(__doc__)
+    ap.add_argument("--flights", type=int, default=None,
+                    help="flights of the 2-worker run (1000; --quick: 8)")
+    ap.add_argument("--ratio-flights", type=int, default=None,
+                    help="flights of each run of figures 1 and 2 (40; --quick: 4)")
+    ap.add_argument("--duration", type=float, default=None,
+                    help="flight time, s (20; --quick: 2)")
+    ap.add_argument("--grid-points", type=int, default=None,
+                    help="gain grid points (100; --quick: 4)")
     ap.add_argument("--grid-duration", type=float, default=0.5,
                     help="flight time of the gain grid, s (default 0.5)")
     args = ap.parse_args(argv)
+    quick = {"flights": 8, "ratio_flights": 4, "duration": 2.0, "grid_points": 4}
+    full = {"flights": 1000, "ratio_flights": 40, "duration": 20.0, "grid_points": 100}
+    for key, value in (quick if args.quick else full).items():
+        if getattr(args, key) is None:
+            setattr(args, key, value)
+    record = Record("campaign", args)
     n, d = args.ratio_flights, args.duration
     print(f"# campaign benchmark: Bee++ / cascaded, infinity, {d:g}-s flights, realistic "
           f"sensing, lab disturbances, vary {VARY}; {os.cpu_count()} CPUs")
@@ -146,21 +157,31 @@ def main(argv=None) -> int:
           f"(in-process, {n} flights): fastest row {row:.3f} s = {row / single:.2f}x, "
           f"median row {frame['wall_time'].median() / single:.2f}x, campaign wall/flight "
           f"{wall1 / n:.3f} s = {wall1 / n / single:.2f}x  (target <= 1.2)")
+    record.figure("single_flight_s", single, "s")
+    record.figure("fastest_row_s", row, "s", baseline="single_flight_s")
+    record.figure("median_row_s", float(frame["wall_time"].median()), "s",
+                  baseline="single_flight_s")
+    record.figure("campaign_wall_per_flight_s", wall1 / n, "s", baseline="single_flight_s")
 
     f1 = throughput(1, n, d)
     f2 = throughput(2, n, d)
     print(f"2. flights/s: 1 worker {f1:.2f}, 2 workers {f2:.2f}: {f2 / f1:.2f}x  "
           f"(target >= 1.7)")
+    record.figure("flights_per_s_1_worker", f1, "1/s")
+    record.figure("flights_per_s_2_workers", f2, "1/s", baseline="flights_per_s_1_worker")
 
     for robot, controller, fields in GRIDS:
         compiles, flights, gwall = gain_grid_compiles(args.grid_points, args.grid_duration,
                                                       robot, controller, fields)
         print(f"3. {robot} / {controller}: gain grid of {flights} points ({' x '.join(fields)}, "
               f"fresh cache): {compiles} compilation(s), {gwall:.1f} s  (target: 1)")
+        record.figure(f"{robot}_{controller}_grid_compilations", compiles, "compilations")
 
     wall, _ = timed_campaign(args.flights, d, 2, workers=2)
     print(f"4. {args.flights} flights on 2 local workers: {wall:.1f} s wall (cluster start "
           f"included), {args.flights / wall:.1f} flights/s  (goal <= 60 s for 1000)")
+    record.figure("two_worker_run_wall_s", wall, "s")
+    record.write()
     return 0
 
 

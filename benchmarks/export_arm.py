@@ -1,6 +1,8 @@
 """Cost of the exported controllers on a Cortex-M4F: object size and instructions per step.
 
-Run:  .venv/bin/python benchmarks/export_arm.py [--calls 5] [--mhz 168]
+Run:  .venv/bin/python benchmarks/export_arm.py [--quick] [--json FILE] [--calls 5] [--mhz 168]
+(``--quick``: the Bee++ cascade only, one call per sample; without the toolchain it says so and
+stops with status 0, so that ``make bench`` runs where the ARM tools are not installed.)
 
 Needs Debian's ``gcc-arm-none-eabi libnewlib-arm-none-eabi gcc-arm-linux-gnueabihf
 libc6-dev-armhf-cross qemu-user``.  For each controller (BeeCascaded, SingleLoopAdaptive) on
@@ -23,7 +25,6 @@ Chirarattananon et al. 2014), and time the step on the board before flying.
 
 from __future__ import annotations
 
-import argparse
 import os
 import re
 import subprocess
@@ -40,6 +41,9 @@ from controllers.export import _arm  # noqa: E402
 from experiments.papers.chirarattananon import min_snap_trajectory  # noqa: E402
 from experiments.registry import make_controller, make_robot  # noqa: E402
 from trajgen import references as R  # noqa: E402
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _harness import Record, parser  # noqa: E402
 
 CASES = [("bee++", "cascaded"), ("bee++", "adaptive"), ("robobee", "cascaded"),
          ("robobee", "adaptive")]
@@ -64,13 +68,20 @@ def _size(directory: Path, name: str) -> tuple[int, int, int]:
 
 def main() -> None:
     """Print the size and instruction table."""
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--calls", type=int, default=5, help="calls counted per sample")
+    ap = parser(__doc__)
+    ap.add_argument("--calls", type=int, default=None,
+                    help="calls counted per sample (5; --quick: 1)")
     ap.add_argument("--mhz", type=float, default=168.0, help="clock of the estimate (MHz)")
     args = ap.parse_args()
+    args.calls = args.calls or (1 if args.quick else 5)
+    record = Record("export_arm", args)
     missing = _arm.missing_tools(_arm.CROSS_CC, _arm.EMULATOR, _arm.M_CC, "arm-none-eabi-size")
     if missing:
-        sys.exit(f"needs {', '.join(missing)}: {_arm.APT_LINE}")
+        message = f"needs {', '.join(missing)}: {_arm.APT_LINE}"
+        if args.quick:
+            print(f"export_arm skipped: {message}")
+            return
+        sys.exit(message)
     print(f"Cortex-M4F (arm-none-eabi-gcc -O2), instructions counted under qemu-arm; time = "
           f"instructions / {args.mhz:g} MHz, an ESTIMATE (1 instruction per cycle: a lower "
           "bound)\n")
@@ -78,7 +89,7 @@ def main() -> None:
           "| est. time at clock | period | share | NAME_actuator_map instructions |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     with tempfile.TemporaryDirectory(prefix="mf-bench-arm-") as tmp:
-        for robot_name, ctrl_name in CASES:
+        for robot_name, ctrl_name in CASES[:1] if args.quick else CASES:
             robot = make_robot(robot_name)
             ctrl = make_controller(ctrl_name, robot)
             xc, y, r, u = _samples(robot, ctrl)
@@ -103,6 +114,12 @@ def main() -> None:
                 print(f"| {robot.name} | {type(ctrl).__name__} | {precision} | {text} / {data} "
                       f"/ {bss} | {steps:.0f}{ratio} | {us:.1f} us | {period:.0f} us | "
                       f"{100 * us / period:.1f} % | {amap} |", flush=True)
+                key = f"{robot.name}_{type(ctrl).__name__}"
+                record.figure(f"{key}_{precision}_step_instructions", steps, "instructions",
+                              baseline=None if precision == "float"
+                              else f"{key}_float_step_instructions")
+                record.figure(f"{key}_{precision}_text_bytes", text, "bytes")
+    record.write()
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
 """Benchmark of the exported C controllers: time per step, object size, float vs double flight.
 
-Run:  .venv/bin/python benchmarks/export_timing.py [--calls 200000] [--no-flights]
+Run:  .venv/bin/python benchmarks/export_timing.py [--quick] [--json FILE] [--calls 200000]
+      [--no-flights]   (--quick: 20 000 calls, no flights)
 
 For each controller (BeeCascaded, SingleLoopAdaptive) on each robot (Bee++, RoboBee) the
 controller is exported with ``controllers.export_c`` and timed by a C harness compiled here with
@@ -17,7 +18,6 @@ hover) with the ``float`` export in the loop, from the flight with the ``double`
 
 from __future__ import annotations
 
-import argparse
 import os
 import subprocess
 import sys
@@ -35,6 +35,9 @@ from controllers.export._in_loop import compile_shared  # noqa: E402
 from experiments.papers.chirarattananon import min_snap_trajectory  # noqa: E402
 from plant import signals as sg  # noqa: E402
 from trajgen import references as R  # noqa: E402
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _harness import Record, parser  # noqa: E402
 
 N_INPUTS = 64
 BUDGET_US = {"Bee++": 500.0, "RoboBee": 100.0}
@@ -168,10 +171,14 @@ def _float_rms(robot, ctrl, tmp: Path) -> float:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--calls", type=int, default=200_000, help="calls per timing repeat")
+    ap = parser(__doc__)
+    ap.add_argument("--calls", type=int, default=None,
+                    help="calls per timing repeat (default 200 000; --quick: 20 000)")
     ap.add_argument("--no-flights", action="store_true", help="skip the float-vs-double flights")
     args = ap.parse_args()
+    args.calls = args.calls or (20_000 if args.quick else 200_000)
+    args.no_flights = args.no_flights or args.quick
+    record = Record("export_timing", args)
     rng = np.random.default_rng(0)
     gcc = subprocess.run(["gcc", "--version"], capture_output=True, text=True).stdout
     print(f"gcc: {gcc.splitlines()[0]}; {os.cpu_count()} CPUs; calls per repeat {args.calls}")
@@ -196,6 +203,11 @@ def main() -> None:
                       f"{vm / c['step_us']:6.1f} {budget:7.0f} "
                       f"{100 * c['step_us'] / budget:7.3f} {c['map_us']:7.3f} {t2:11d} "
                       f"{ts:11d} {d2 + b2:8d} {rms:12.3g}", flush=True)
+                key = f"{robot.name}_{ctrl.name}"
+                record.figure(f"{key}_vm_step_us", vm, "us")
+                record.figure(f"{key}_c_step_us", c["step_us"], "us", baseline=f"{key}_vm_step_us")
+                record.figure(f"{key}_text_O2_bytes", t2, "bytes")
+    record.write()
 
 
 if __name__ == "__main__":

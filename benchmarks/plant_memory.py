@@ -1,6 +1,6 @@
 """Benchmark of the memory a long flight needs: streamed per-step inputs vs all at once.
 
-Run:  .venv/bin/python benchmarks/plant_memory.py [--duration 60]
+Run:  .venv/bin/python benchmarks/plant_memory.py [--quick] [--json FILE] [--duration 60]
 
 A RoboBee flight (SingleLoopAdaptive, 10-kHz control, realistic sensing, 1-kHz log) is flown
 twice: as ``plant.simulate`` does it (the reference samples and capture ticks made one outer
@@ -12,7 +12,6 @@ peak NumPy memory of each (``tracemalloc``) as a ratio to the size of the log, t
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
 import tracemalloc
@@ -25,6 +24,9 @@ from controllers.single_loop import SingleLoopAdaptive  # noqa: E402
 from plant import _closed_loop as closed_loop  # noqa: E402
 from trajgen import references  # noqa: E402
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _harness import Record, parser  # noqa: E402
+
 
 def fly(robot, ctrl, duration: float):
     tracemalloc.start()
@@ -35,9 +37,13 @@ def fly(robot, ctrl, duration: float):
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--duration", type=float, default=60.0, help="flight time, s (default 60)")
+    ap = parser(__doc__)
+    ap.add_argument("--duration", type=float, default=None,
+                    help="flight time, s (default 60; --quick: 12)")
     args = ap.parse_args()
+    if args.duration is None:
+        args.duration = 12.0 if args.quick else 60.0
+    record = Record("plant_memory", args)
     robot = plant.robobee()
     ctrl = SingleLoopAdaptive(robot)
     plant.simulate(robot, ctrl, references.hover((0, 0, 0.15)), 0.01)  # build, compile once
@@ -61,6 +67,12 @@ def main() -> None:
           f"{peak_w / log_bytes:4.1f} x the log")
     print(f"  plant.flight_memory estimate (streamed):     {est / 1e6:7.1f} MB")
     print(f"  same flight bit for bit: {same}")
+    record.figure("log_MB", log_bytes / 1e6, "MB")
+    record.figure("streamed_peak_MB", peak_s / 1e6, "MB", baseline="log_MB")
+    record.figure("whole_peak_MB", peak_w / 1e6, "MB", baseline="log_MB")
+    record.figure("estimate_MB", est / 1e6, "MB", baseline="streamed_peak_MB")
+    record.figure("bit_for_bit", float(same), "bool")
+    record.write()
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
 """Benchmark of plant.simulate: build time, per-flight time, batch throughput, log memory.
 
-Run:  .venv/bin/python benchmarks/plant_simulate.py [--flights 100] [--robobee] [--cache-dir D]
+Run:  .venv/bin/python benchmarks/plant_simulate.py [--quick] [--json FILE] [--flights 100]
+      [--robobee] [--cache-dir D]   (--quick: 3-s flights, batches of 8)
 
 A 20-s Bee++ flight at 2 kHz control (40 000 steps) with realistic sensing (500 Hz motion
 capture, 6 ms latency, noise, filtered derivatives), flown by controllers.BeeCascaded when that
@@ -13,7 +14,6 @@ in-memory cache, in a new Python process, and the built flight.
 
 from __future__ import annotations
 
-import argparse
 import os
 import subprocess
 import sys
@@ -32,6 +32,9 @@ from plant.quaternion import (  # noqa: E402
     rotation_matrix,
 )
 from plant.signals import GRAVITY, REF_DIM  # noqa: E402
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _harness import Record, parser  # noqa: E402
 
 
 class Hover:
@@ -123,7 +126,7 @@ def one_flight(robot_flag: str, T: float):
     return plant.simulate(robot, controller_for(robot), Hover(), T)
 
 
-def bench_robot(robot, T: float, flights: int, batch: bool) -> None:
+def bench_robot(robot, T: float, flights: int, batch: bool, record: Record) -> None:
     from plant import _compiled as compiled
 
     ctrl = controller_for(robot)
@@ -157,6 +160,8 @@ def bench_robot(robot, T: float, flights: int, batch: bool) -> None:
         rms = np.round(log.rms_position_error(2.0) * 100, 3)
         print(f"  {label:11s} built flight: {wall:.3f} s wall (best of 3), {cpu:.3f} s CPU = "
               f"{T / wall:.0f}x real time; crashed={log.crashed}, RMS xyz {rms} cm")
+        record.figure(f"{robot.name}_{label}_flight_s", wall, "s",
+                      baseline=None if comp is False else f"{robot.name}_interpreted_flight_s")
     print(f"  log: {log.t.size} samples at 1 kHz, {log_bytes(log) / 2**20:.1f} MiB in memory")
     if not batch:
         return
@@ -167,23 +172,29 @@ def bench_robot(robot, T: float, flights: int, batch: bool) -> None:
             robot, ctrl, ref, T, seeds=seeds, parallelization=p))
         print(f"  batch of {flights} ({par} map, built): {wall:.2f} s wall, {cpu:.2f} s CPU = "
               f"{flights / wall:.1f} flights/s; crashed {sum(g.crashed for g in logs)}")
+        record.figure(f"{robot.name}_batch_{par}_per_flight_s", wall / flights, "s",
+                      baseline=f"{robot.name}_default_flight_s")
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--flights", type=int, default=100, help="batch size (default 100)")
-    ap.add_argument("--duration", type=float, default=20.0)
+    ap = parser(__doc__)
+    ap.add_argument("--flights", type=int, default=None, help="batch size (100; --quick: 8)")
+    ap.add_argument("--duration", type=float, default=None, help="flight time, s (20; --quick: 3)")
     ap.add_argument("--robobee", action="store_true", help="also time a RoboBee flight")
     ap.add_argument("--cache-dir", default=None,
                     help="compiled-block cache (default: a new empty temporary directory)")
     args = ap.parse_args()
+    args.flights = args.flights or (8 if args.quick else 100)
+    args.duration = args.duration or (3.0 if args.quick else 20.0)
+    record = Record("plant_simulate", args)
     os.environ["MICROFLIGHT_CACHE_DIR"] = args.cache_dir or tempfile.mkdtemp(prefix="mf_bench_")
     print(f"cache directory {os.environ['MICROFLIGHT_CACHE_DIR']}")
     print(f"casadi {ca.__version__}, load average {os.getloadavg()[0]:.1f} "
           f"on {os.cpu_count()} cores")
-    bench_robot(plant.bee_plus_plus(), args.duration, args.flights, batch=True)
+    bench_robot(plant.bee_plus_plus(), args.duration, args.flights, batch=True, record=record)
     if args.robobee:
-        bench_robot(plant.robobee(), args.duration, args.flights, batch=False)
+        bench_robot(plant.robobee(), args.duration, args.flights, batch=False, record=record)
+    record.write()
     return 0
 
 

@@ -1,6 +1,6 @@
 """How the trajgen solvers scale with the number of pieces.
 
-Run:  .venv/bin/python benchmarks/trajgen_scaling.py [--max-pieces 1000000]
+Run:  .venv/bin/python benchmarks/trajgen_scaling.py [--quick] [--json FILE] [--max-pieces 1000000]
       [--competitor-python /tmp/msvenv/bin/python]
 
 * closed form (banded Hermite solve), minimum snap in 3-D, 10 -> 1,000,000 pieces: wall and CPU
@@ -31,7 +31,6 @@ in the same run mean anything.
 
 from __future__ import annotations
 
-import argparse
 import json
 import subprocess
 import sys
@@ -44,6 +43,10 @@ import numpy as np
 import trajgen
 from trajgen._validate import problem_spec
 from trajgen.closed_form import solve_kkt
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _harness import Record  # noqa: E402
+from _harness import parser as harness_parser  # noqa: E402
 
 CPP_DRIVER = r"""
 // times min_snap::SnapOpt (reset + generate + getTraj) on a problem read from a file
@@ -316,28 +319,29 @@ def cpp_rows(include: Path | None, sizes=(1000, 1_000_000), rounds: int = 3) -> 
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--max-pieces", type=int, default=1_000_000)
+    parser = harness_parser(__doc__)
+    parser.add_argument("--max-pieces", type=int, default=None,
+                        help="largest closed-form problem (default 10^6; --quick: 10^4)")
     parser.add_argument("--competitor-python", default=None)
     parser.add_argument("--cpp-include", type=Path, default=None,
                         help="include/ folder of a large_scale_traj_optimizer checkout")
     parser.add_argument("--only-cpp", action="store_true", help="only the C++ comparison")
-    parser.add_argument("--json", type=Path, default=None, help="also write the rows here")
     args = parser.parse_args(argv)
+    if args.max_pieces is None:
+        args.max_pieces = 10_000 if args.quick else 1_000_000
+    record = Record("trajgen_scaling", args)
     if args.only_cpp:
-        out = {"cpp": cpp_rows(args.cpp_include)}
-        if args.json is not None:
-            args.json.write_text(json.dumps(out, indent=1))
+        record.data["cpp"] = cpp_rows(args.cpp_include)
+        record.write()
         return 0
-    out = {
+    record.data.update({
         "cpp": cpp_rows(args.cpp_include),
         "closed_form": closed_form_rows(args.max_pieces),
-        "sparse_kkt": general_rows(min(args.max_pieces, 100_000)),
-        "qp": qp_rows(),
+        "sparse_kkt": general_rows(min(args.max_pieces, 1000 if args.quick else 100_000)),
+        "qp": qp_rows(100 if args.quick else 1000),
         "competitor": competitor_rows(args.competitor_python),
-    }
-    if args.json is not None:
-        args.json.write_text(json.dumps(out, indent=1))
+    })
+    record.write()
     return 0
 
 

@@ -2,6 +2,7 @@
 
     .venv/bin/python benchmarks/tuning.py            # all three parts
     .venv/bin/python benchmarks/tuning.py --quick    # fewer repeats and a smaller budget
+    .venv/bin/python benchmarks/tuning.py --json FILE   # also the figures as JSON
 
 Prints
 
@@ -19,7 +20,6 @@ Prints
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from pathlib import Path
@@ -27,6 +27,8 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _harness import Record, parser  # noqa: E402
 
 TRAIN = [("waypoints", 1.0), ("waypoints", 0.5)]
 HELD_OUT = [("waypoints", 0.7), ("infinity", 2.0)]
@@ -103,8 +105,7 @@ def equal_budget(budget: int) -> None:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="fewer repeats, smaller budget")
+    ap = parser(__doc__)
     ap.add_argument("--repeats", type=int, default=None)
     ap.add_argument("--budget", type=int, default=None, help="flights of part 3")
     ap.add_argument("--parts", default="1,2,3")
@@ -112,6 +113,7 @@ def main() -> None:
     repeats = args.repeats or (3 if args.quick else 7)
     budget = args.budget or (24 if args.quick else 80)
     parts = {int(p) for p in args.parts.split(",")}
+    record = Record("tuning", args)
     import os
 
     print(f"# tuning benchmark; {os.cpu_count()} CPUs")
@@ -121,6 +123,9 @@ def main() -> None:
                                        ("robobee", "cascaded-adaptive", ["lam", "k_tau"])):
             for fields in (few, None):
                 ev, gr, n = gradient_cost(robot, controller, fields, repeats)
+                key = f"{robot}_{controller}_{n}_gains"
+                record.figure(f"{key}_evaluation_s", ev, "s")
+                record.figure(f"{key}_gradient_s", gr, "s", baseline=f"{key}_evaluation_s")
                 print(f"1. {robot} / {controller}: {n} gain elements: evaluation {1e3 * ev:.1f} "
                       f"ms, gradient {1e3 * gr:.1f} ms = {gr / ev:.2f}x (target <= 3)")
     if 2 in parts:
@@ -128,6 +133,7 @@ def main() -> None:
             headline(10, gate)
     if 3 in parts:
         equal_budget(budget)
+    record.write()
 
 
 if __name__ == "__main__":

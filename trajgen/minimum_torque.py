@@ -370,6 +370,6 @@ def minimum_torque(
     -21 % objective, thrust 0.70-1.40 m g, a higher peak torque and several centimetres of
     altitude excursion).  A small thrust-rate weight, ``weights={"thrust_rate": 1e-4}``, removes
     the swings and gives trajectories close to minimum snap, as Chirarattananon et al. report
-    ("appear similar"), with lower peak torque (see ``benchmarks/minimum_torque_benchmark.py``).
+    ("appear similar"), with lower peak torque (see ``benchmarks/minimum_torque.py``).
     """
     return minimum_torque_solve(waypoints, times, robot, options, **fields).trajectory
