@@ -292,8 +292,8 @@ def test_parametric_step_at_the_controllers_numbers_is_its_step():
 def test_sampled_reference_returns_the_references_own_samples():
     """A campaign's path keeps its samples per time grid: a hit is exactly the wrapped
     reference's samples, read-only; other grids are sampled anew; the rest is delegated."""
-    from experiments.campaigns.flight import SampledReference, flight_path_of
     from experiments.paths import FAMILIES
+    from experiments.pipeline.path import SampledReference, flight_path_of
 
     ref = FAMILIES["infinity"].build(1.0).reference
     cached = SampledReference(ref, keep=2)
@@ -336,3 +336,23 @@ def test_workers_tune_the_allocator_and_the_calling_process_is_left_alone(cluste
                          "print(tune_allocator())"], env=_env(), capture_output=True, text=True,
                         timeout=120)
     assert ok.stdout.strip() == "True", ok.stderr
+
+
+def test_a_local_cluster_beside_another_dashboard_warns_nothing(recwarn):
+    """With port 8787 taken (another Dask cluster's dashboard, a shared machine), starting the
+    local workers printed distributed's 'Port 8787 is already in use' UserWarning on the user's
+    terminal (and broke ``reproduce``'s one-line Ctrl-C); the scheduler now takes a free port."""
+    from experiments.engine import run_tasks
+
+    taken = socket.socket()
+    try:
+        taken.bind(("127.0.0.1", 8787))
+        taken.listen()
+    except OSError:
+        pass  # already taken by someone else: the same situation
+    try:
+        results = sorted((i, r) for i, r, e in run_tasks(abs, [-1, -2], workers=2))
+    finally:
+        taken.close()
+    assert results == [(0, 1), (1, 2)]
+    assert not [w for w in recwarn if "already in use" in str(w.message)]
