@@ -118,8 +118,13 @@ class CampaignSpec:
 
     @classmethod
     def from_json(cls, record: Mapping) -> CampaignSpec:
-        """The spec whose :meth:`to_json` is ``record`` (``campaign.json``, or a frame's
-        ``attrs["campaign"]``; other keys are ignored)."""
+        """The spec whose :meth:`to_json` is ``record``.
+
+        Parameters
+        ----------
+        record : mapping
+            ``campaign.json``, or a frame's ``attrs["campaign"]``; other keys are ignored.
+        """
         names = [f.name for f in dataclasses.fields(cls)]
         d = {k: record[k] for k in names if k != "gains"}
         d["gains"] = frozen_gains(record.get("gains"))

@@ -107,7 +107,13 @@ def _paths(args: argparse.Namespace) -> tuple[list, list]:
 
 
 def check_file(path: Path) -> Path:
-    """``path`` if it is a file, else a one-line error."""
+    """``path`` if it is a file, else a one-line error.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        A ``--trajectory`` file.
+    """
     if not path.is_file():
         raise UserError(f"--trajectory: no such file {str(path)!r}")
     return path
@@ -152,7 +158,13 @@ def run(args: argparse.Namespace) -> int:
 
 
 def res_json(res) -> dict:
-    """The result as a JSON-ready object (scores in m, the history's curve)."""
+    """The result as a JSON-ready object (scores in m, the history's curve).
+
+    Parameters
+    ----------
+    res : experiments.TuneResult
+        What :func:`experiments.tune` returned.
+    """
     import dataclasses
 
     def scores(s):

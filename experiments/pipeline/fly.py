@@ -27,7 +27,13 @@ def worker_name() -> str:
 
 
 def error_text(exc: BaseException) -> str:
-    """``"Kind: message (file:line)"`` of an exception: the ``error`` of its flight."""
+    """``"Kind: message (file:line)"`` of an exception: the ``error`` of its flight.
+
+    Parameters
+    ----------
+    exc : BaseException
+        The exception the flight raised.
+    """
     last = traceback.extract_tb(exc.__traceback__)[-1:]
     where = f" ({last[0].filename.rsplit('/', 1)[-1]}:{last[0].lineno})" if last else ""
     return f"{type(exc).__name__}: {exc}{where}"

@@ -97,8 +97,14 @@ max_yaw_until_crash, saturation_until_crash, effort_until_crash : float
         return self.crash_reason if self.crash_reason is not None else self.error
 
     def flown(self, metric: str) -> float:
-        """``metric`` (a name of :data:`METRICS`) over the part of the window flown: the
-        window's value, or up to the crash for a flight that crashed inside it."""
+        """A metric over the part of the window flown: the window's value, or up to the crash
+        for a flight that crashed inside it.
+
+        Parameters
+        ----------
+        metric : str
+            A name of :data:`METRICS`.
+        """
         value = getattr(self, metric)
         return getattr(self, f"{metric}_until_crash") if self.crashed else value
 

@@ -64,7 +64,13 @@ class TuneSetup:
         return _ROBOTS[self.robot]
 
     def make(self, gains: Any = None) -> Any:
-        """The controller with ``gains`` (a gains dataclass; ``None``: its designed gains)."""
+        """The controller with ``gains``.
+
+        Parameters
+        ----------
+        gains : gains dataclass or None
+            The controller's gains; ``None``: its designed gains.
+        """
         from experiments.registry import make_controller
 
         key = (self.robot, self.controller, self.options, _gains_key(gains))
@@ -79,7 +85,13 @@ class TuneSetup:
 
     def with_gains(self, values: dict[str, list[float]]) -> Any:
         """The controller whose designed gains have the fields of :attr:`start`, then
-        ``values``, replaced."""
+        ``values``, replaced.
+
+        Parameters
+        ----------
+        values : dict
+            ``{field: values}``, a field's entries as a list.
+        """
         g0 = self.make().gains
         merged = {**dict(self.start), **values}
         shaped = {k: (v[0] if np.ndim(getattr(g0, k)) == 0 and np.ndim(v) else v)
@@ -94,7 +106,13 @@ class TuneSetup:
         return bool(controller(self.controller).tracks_yaw)
 
     def cost(self, path: Path) -> FlightCost:
-        """The cost of one flight along ``path`` (its measuring window)."""
+        """The cost of one flight along ``path`` (its measuring window).
+
+        Parameters
+        ----------
+        path : experiments.paths.Path
+            The path flown.
+        """
         from plant._sim_options import make_options, resolve_arena
 
         robot = self.robot_object()
@@ -217,7 +235,13 @@ class Evaluation:
 
 
 def combine(scores: Sequence[FlightScore]) -> Evaluation:
-    """The mean over flights (:class:`Evaluation`)."""
+    """The mean over flights (:class:`Evaluation`).
+
+    Parameters
+    ----------
+    scores : sequence of FlightScore
+        One per flight.
+    """
     rms = [s.rms_position for s in scores if not s.crashed]
     grads = [s.gradient for s in scores if s.gradient is not None]
     return Evaluation(value=float(np.mean([s.cost for s in scores])),

@@ -54,14 +54,28 @@ class FairComparison:
 
     def held_out_error(self, controller: str, tuned: bool) -> float:
         """Mean over the held-out levels of the mean RMS error (m, or rad for a yaw family);
-        NaN when a level crashed every flight."""
+        NaN when a level crashed every flight.
+
+        Parameters
+        ----------
+        controller : str
+            A registered controller name of the comparison.
+        tuned : bool
+            With the tuned gains (else the designed ones).
+        """
         res = self.after if tuned else self.designed
         pts = res.series(self.robot, controller, self.family)
         vals = [p.rms_error for p in pts]
         return float(np.mean(vals)) if vals and all(np.isfinite(vals)) else math.nan
 
     def ranking(self, tuned: bool) -> list[str]:
-        """The controllers from the lowest held-out error to the highest (crashed last)."""
+        """The controllers from the lowest held-out error to the highest (crashed last).
+
+        Parameters
+        ----------
+        tuned : bool
+            With the tuned gains (else the designed ones).
+        """
         def key(c: str) -> float:
             e = self.held_out_error(c, tuned)
             return math.inf if math.isnan(e) else e

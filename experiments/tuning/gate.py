@@ -102,7 +102,13 @@ class StabilityVerdict:
 
 
 def check_gate(gate: str) -> str:
-    """``gate`` checked against :data:`GATES`."""
+    """``gate`` checked against :data:`GATES`.
+
+    Parameters
+    ----------
+    gate : str
+        ``"robust"`` or ``"stable"``.
+    """
     if gate not in GATES:
         raise InvalidInput(f"gate: must be one of {', '.join(GATES)}, got {gate!r}")
     return gate

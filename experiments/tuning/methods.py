@@ -92,9 +92,27 @@ def run_gradient(setup: TuneSetup, space: GainSpace, paths: Sequence[Path],
                  seeds: Sequence[int], evaluations: int, gate: str,
                  iterations: int | None = None, *,
                  reference: StabilityVerdict | None = None) -> _Recorder:
-    """L-BFGS-B with exact gradients (module docstring); at most ``evaluations`` flown
-    candidates and ``iterations`` iterations (default as many as evaluations); ``reference``
-    as for :meth:`StabilityVerdict.passes`."""
+    """L-BFGS-B with exact gradients (module docstring).
+
+    Parameters
+    ----------
+    setup : TuneSetup
+        What is tuned.
+    space : GainSpace
+        The tuned gains and their bounds.
+    paths : sequence of experiments.paths.Path
+        The training paths.
+    seeds : sequence of int
+        The seeds (the same for every candidate).
+    evaluations : int
+        Most candidates flown.
+    gate : str
+        ``"robust"`` or ``"stable"`` (:data:`~experiments.tuning.gate.GATES`).
+    iterations : int or None
+        Most iterations (default as many as evaluations).
+    reference : StabilityVerdict or None
+        As for :meth:`StabilityVerdict.passes`.
+    """
     from scipy.optimize import minimize
 
     rec = _Recorder()
@@ -150,8 +168,31 @@ def run_bayes(setup: TuneSetup, space: GainSpace, paths: Sequence[Path], seeds: 
               evaluations: int, gate: str, *, workers: int | None = None,
               scheduler: str | None = None, seed: int = 0,
               reference: StabilityVerdict | None = None) -> _Recorder:
-    """Optuna TPE with trials flown on the Dask engine (module docstring); at most
-    ``evaluations`` flown trials; ``reference`` as for :meth:`StabilityVerdict.passes`."""
+    """Optuna TPE with trials flown on the Dask engine (module docstring).
+
+    Parameters
+    ----------
+    setup : TuneSetup
+        What is tuned.
+    space : GainSpace
+        The tuned gains and their bounds.
+    paths : sequence of experiments.paths.Path
+        The training paths.
+    seeds : sequence of int
+        The seeds (the same for every candidate).
+    evaluations : int
+        Most candidates flown.
+    gate : str
+        ``"robust"`` or ``"stable"`` (:data:`~experiments.tuning.gate.GATES`).
+    workers : int or None
+        Local worker processes (``None``: the local cores).
+    scheduler : str or None
+        A Dask scheduler's address instead of local workers.
+    seed : int
+        The sampler's seed.
+    reference : StabilityVerdict or None
+        As for :meth:`StabilityVerdict.passes`.
+    """
     import logging
 
     import optuna

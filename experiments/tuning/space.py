@@ -200,7 +200,15 @@ def gain_space(controller: Any, make: Callable[[Any], Any],
 
 
 def check_budget(budget: Any, per_evaluation: int) -> int:
-    """Evaluations a budget of ``budget`` flights allows (each costs ``per_evaluation``)."""
+    """Evaluations a budget of flights allows.
+
+    Parameters
+    ----------
+    budget : int
+        Flights, at least 1.
+    per_evaluation : int
+        Flights one evaluation of the objective takes (paths x seeds).
+    """
     if isinstance(budget, bool) or not isinstance(budget, int | np.integer) or budget < 1:
         raise InvalidInput(f"budget: must be a whole number of flights >= 1, got {budget!r}")
     n = int(budget) // per_evaluation
