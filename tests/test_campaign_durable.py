@@ -70,7 +70,7 @@ def _spec():
 
 # --- D3: one writer per folder, a record created once, duplicates counted once -------------
 
-def test_d3_a_second_campaign_on_a_busy_folder_stops_with_the_writers_pid(tmp_path):
+def test_a_second_campaign_on_a_busy_folder_stops_with_the_writers_pid(tmp_path):
     from experiments.campaigns.run import FolderLock
 
     out = tmp_path / "c"
@@ -89,7 +89,7 @@ def test_d3_a_second_campaign_on_a_busy_folder_stops_with_the_writers_pid(tmp_pa
     assert list(campaign("infinity", out=out, resume=True, **SMALL)["flight"]) == [0, 1, 2]
 
 
-def test_d3_two_campaigns_at_once_write_each_flight_once(tmp_path):
+def test_two_campaigns_at_once_write_each_flight_once(tmp_path):
     """Two ``sweep --out D --resume`` started together: one flies, the other stops at the
     lock (before the fix: 88 rows for 60 flights)."""
     out = tmp_path / "c"
@@ -107,7 +107,7 @@ def test_d3_two_campaigns_at_once_write_each_flight_once(tmp_path):
         assert codes == [0, 0], results
 
 
-def test_d3_duplicate_rows_count_once_keeping_the_first(tmp_path):
+def test_duplicate_rows_count_once_keeping_the_first(tmp_path):
     from experiments.campaigns.table import RowWriter
 
     spec = _spec()
@@ -125,7 +125,7 @@ def test_d3_duplicate_rows_count_once_keeping_the_first(tmp_path):
     assert list(frame["wall_time"]) == [1.0, 1.0, 2.0]
 
 
-def test_d3_campaign_json_is_created_whole_and_only_once(tmp_path):
+def test_campaign_json_is_created_whole_and_only_once(tmp_path):
     from experiments.campaigns.run import _create_record
 
     f = tmp_path / "campaign.json"
@@ -139,7 +139,7 @@ def test_d3_campaign_json_is_created_whole_and_only_once(tmp_path):
 
 # --- D2: durable parts; an unreadable part is moved aside and flown again ------------------
 
-def test_d2_unreadable_parts_are_moved_aside_and_resume_flies_their_flights(tmp_path,
+def test_unreadable_parts_are_moved_aside_and_resume_flies_their_flights(tmp_path,
                                                                           monkeypatch):
     from experiments.campaigns import run
 
@@ -173,7 +173,7 @@ def test_d2_unreadable_parts_are_moved_aside_and_resume_flies_their_flights(tmp_
     pd.testing.assert_frame_equal(_results(read_table(out)), _results(whole))
 
 
-def test_d2_parts_are_fsynced_before_and_after_the_rename(tmp_path, monkeypatch):
+def test_parts_are_fsynced_before_and_after_the_rename(tmp_path, monkeypatch):
     from experiments.campaigns.table import RowWriter
 
     calls: list[str] = []
@@ -197,7 +197,7 @@ def test_d2_parts_are_fsynced_before_and_after_the_rename(tmp_path, monkeypatch)
 
 # --- D4: the record knows the trajectory file and the version -------------------------------
 
-def test_d4_resume_refuses_a_changed_trajectory_and_names_a_bad_record(tmp_path):
+def test_resume_refuses_a_changed_trajectory_and_names_a_bad_record(tmp_path):
     import microflight
     from experiments.papers.chirarattananon import min_snap_trajectory
 
@@ -231,7 +231,7 @@ def test_d4_resume_refuses_a_changed_trajectory_and_names_a_bad_record(tmp_path)
 
 # --- D5: disk full, read-only folder --------------------------------------------------------
 
-def test_d5_a_failed_write_stops_with_the_rows_saved_and_resume_finishes(tmp_path,
+def test_a_failed_write_stops_with_the_rows_saved_and_resume_finishes(tmp_path,
                                                                        monkeypatch):
     import pyarrow.parquet as pq
 
@@ -281,7 +281,7 @@ def _shell(args: list[str]) -> str:
     return " ".join(shlex.quote(a) for a in [*MICROFLIGHT, *args])
 
 
-def test_d5_disk_full_is_one_line_with_the_rows_saved(tmp_path):
+def test_disk_full_is_one_line_with_the_rows_saved(tmp_path):
     out = tmp_path / "disk" / "c"
     script = (f"set -e; mkdir -p {tmp_path / 'disk'}; "
               f"mount -t tmpfs -o size=64k tmpfs {tmp_path / 'disk'}; "
@@ -297,7 +297,7 @@ def test_d5_disk_full_is_one_line_with_the_rows_saved(tmp_path):
     assert "--resume" in line
 
 
-def test_d5_a_read_only_table_folder_is_refused_up_front(tmp_path):
+def test_a_read_only_table_folder_is_refused_up_front(tmp_path):
     out = tmp_path / "c"
     campaign("infinity", out=out, **SMALL)
     for p in (out / "flights").glob("part-*"):  # rows still to fly on --resume
@@ -322,7 +322,7 @@ def test_d5_a_read_only_table_folder_is_refused_up_front(tmp_path):
 
 # --- M4: a crashed flight's errors are not mixed into the table's means ----------------------
 
-def test_m4_a_crashed_rows_errors_are_nan_and_kept_until_the_crash(tmp_path):
+def test_a_crashed_rows_errors_are_nan_and_kept_until_the_crash(tmp_path):
     import plant
     from experiments import metrics
     from experiments.campaigns.spec import make_spec
@@ -353,7 +353,7 @@ def test_m4_a_crashed_rows_errors_are_nan_and_kept_until_the_crash(tmp_path):
 
 # --- M5: a hover family -------------------------------------------------------------------
 
-def test_m5_sweep_family_hover_flies_hovers(tmp_path):
+def test_sweep_family_hover_flies_hovers(tmp_path):
     import plant
     from experiments import metrics
     from experiments.papers.chirarattananon import HOVER_POSITION
@@ -376,7 +376,7 @@ def test_m5_sweep_family_hover_flies_hovers(tmp_path):
                                                 rel=1e-9)
 
 
-def test_m5_campaign_hover_library_and_its_levels():
+def test_campaign_hover_library_and_its_levels():
     from experiments.paths import CAMPAIGN_FAMILIES, FAMILIES
     from microflight import InvalidInput
 
@@ -395,7 +395,7 @@ def test_m5_campaign_hover_library_and_its_levels():
 
 # --- L7: units and counted reasons ---------------------------------------------------------
 
-def test_l7_crash_reasons_are_counted_kinds():
+def test_crash_reasons_are_counted_kinds():
     from experiments.sweep import counted_reasons, crash_kind
 
     assert crash_kind("attitude past 90 deg at t = 1.2345 s") == "attitude past 90°"
@@ -408,7 +408,7 @@ def test_l7_crash_reasons_are_counted_kinds():
     assert counted_reasons(reasons) == [("attitude past 90°", 10), ("left the arena", 2)]
 
 
-def test_l7_sweep_grid_shows_units_and_counted_reasons():
+def test_sweep_grid_shows_units_and_counted_reasons():
     proc = _cli("sweep", "--family", "hover", "--workers", "1", "--duration", "1.5",
                 "--samples", "1", "--seed", "0", "--grid", "gain.kq=0.01,1",
                 "--grid", "mass=90e-6,100e-6")

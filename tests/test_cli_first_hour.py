@@ -88,7 +88,7 @@ def _limit_memory(limit_bytes: int = 3 << 30):
     return apply
 
 
-def test_h1_stability_of_a_loop_too_slow_to_analyse_is_one_line_under_a_memory_limit(tmp_path):
+def test_stability_of_a_loop_too_slow_to_analyse_is_one_line_under_a_memory_limit(tmp_path):
     """H1: positive, finite gains with almost no damping once needed ~1e8 RK4 steps (23 GB)."""
     gains = tmp_path / "g.json"
     gains.write_text('{"kq": [4.5e-6, 4.5e-6, 4.6e-6], "kw": 1e-12}')
@@ -100,7 +100,7 @@ def test_h1_stability_of_a_loop_too_slow_to_analyse_is_one_line_under_a_memory_l
     assert "bad_alloc" not in proc.stderr
 
 
-def test_h1_step_cap_in_the_api():
+def test_step_cap_in_the_api():
     import numpy as np
 
     from controllers.stability import TooSlowToAnalyse, simulate_attitude_error
@@ -114,7 +114,7 @@ def test_h1_step_cap_in_the_api():
     assert sim.x_final.shape == (1, 7)
 
 
-def test_h2_a_command_far_beyond_the_actuators_is_reported_as_saturation(tmp_path):
+def test_a_command_far_beyond_the_actuators_is_reported_as_saturation(tmp_path):
     """H2 (flight metrics): a 2-ms segment commands ~1e5 x the torque limit; the printout must
     say so instead of an RMS torque command of 1e20 uN m and "saturated 0.0 %"."""
     traj = tmp_path / "short.json"
@@ -157,7 +157,7 @@ def _load(path):
     return trajgen.PiecewisePolynomial.load(path)
 
 
-def test_m2_a_limit_fixed_times_cannot_meet_is_refused(tmp_path):
+def test_a_limit_fixed_times_cannot_meet_is_refused(tmp_path):
     proc = cli("trajectory", "--waypoints", "0,0,0; 0.1,0,0; 0.2,0,0", "--times", "0,0.5,1",
                "--a-max", "0.1")
     one_line_error(proc, "--a-max: the timing is fixed by --times")
@@ -166,7 +166,7 @@ def test_m2_a_limit_fixed_times_cannot_meet_is_refused(tmp_path):
     one_line_error(cli("trajectory", "--waypoints", wp, "--v-max", "0.5"), "--v-max:")
 
 
-def test_m2_m3_bounds_and_norm_limits_all_hold(tmp_path):
+def test_bounds_and_norm_limits_all_hold(tmp_path):
     """M3: bounds infeasible on the allocated times stretch them, peaks per axis next to the
     bounds; M2: --a-max (a norm) holds together with --bounds."""
     import trajgen
@@ -204,7 +204,7 @@ def np_all_le(values, bound) -> bool:
     (["fly", "hover", "--duration", "0.2", "--plot", "{file}/p.png"], "--plot: cannot write"),
     (["stability", "--plot", "{file}/m.png"], "--plot: cannot write"),
 ])
-def test_m4_m5_output_paths_are_checked_first_in_one_line(argv, needle, tmp_path):
+def test_output_paths_are_checked_first_in_one_line(argv, needle, tmp_path):
     """M4/M5: an output path under an existing file fails at once, before any flight."""
     blocker = tmp_path / "a_file"
     blocker.write_text("")
@@ -213,7 +213,7 @@ def test_m4_m5_output_paths_are_checked_first_in_one_line(argv, needle, tmp_path
     assert proc.stdout == ""  # nothing was computed
 
 
-def test_m4_any_oserror_on_a_users_path_is_one_line(tmp_path):
+def test_any_oserror_on_a_users_path_is_one_line(tmp_path):
     """M4: an OSError the checks do not foresee, on a path the user gave (a folder given as
     the waypoint file), is still one line."""
     proc = cli("trajectory", "--waypoints", tmp_path, cwd=tmp_path)
@@ -221,12 +221,12 @@ def test_m4_any_oserror_on_a_users_path_is_one_line(tmp_path):
 
 
 @pytest.mark.parametrize("argv", [["trajectory", "--plot", "."], ["fly", "hover", "--plot", "."]])
-def test_l1_a_folder_as_an_output_file_is_refused(argv, tmp_path):
+def test_a_folder_as_an_output_file_is_refused(argv, tmp_path):
     one_line_error(cli(*argv, cwd=tmp_path), "is a folder")
     assert list(tmp_path.iterdir()) == []
 
 
-def test_l1_flightlog_refuses_a_folder_and_names_the_real_file(tmp_path):
+def test_flightlog_refuses_a_folder_and_names_the_real_file(tmp_path):
     import plant
     from controllers import BeeCascaded
     from microflight import MicroflightError
@@ -243,7 +243,7 @@ def test_l1_flightlog_refuses_a_folder_and_names_the_real_file(tmp_path):
     assert written == tmp_path / "flight.npz" and written.is_file()
 
 
-def test_m9_compare_flies_ones_own_trajectory_faster_and_faster(tmp_path):
+def test_compare_flies_ones_own_trajectory_faster_and_faster(tmp_path):
     """M9: `compare --trajectory FILE --speeds`: time scaling by s multiplies the peak
     acceleration by s^2 (independent truth: the chain rule)."""
     import json
@@ -263,7 +263,7 @@ def test_m9_compare_flies_ones_own_trajectory_faster_and_faster(tmp_path):
     one_line_error(cli("compare", "--speeds", "1,2", cwd=tmp_path), "--speeds: give --trajectory")
 
 
-def test_m9_trajectory_family_is_time_scaling():
+def test_trajectory_family_is_time_scaling():
     import numpy as np
 
     import trajgen
@@ -279,13 +279,13 @@ def test_m9_trajectory_family_is_time_scaling():
                                2 * traj(2 * s, derivative=1), atol=1e-12)
 
 
-def test_l7_compare_with_nothing_to_fly_is_refused(tmp_path):
+def test_compare_with_nothing_to_fly_is_refused(tmp_path):
     proc = cli("compare", "--robots", "bee++", "--controllers", "adaptive", "--families",
                "yaw_sine", "--seeds", "1", cwd=tmp_path)
     one_line_error(proc, "nothing to fly")
 
 
-def test_m8_m11_stability_summary_first_and_no_margins_for_an_unstable_loop(tmp_path):
+def test_stability_summary_first_and_no_margins_for_an_unstable_loop(tmp_path):
     """M11: a short summary (verdict, margins that matter, latency limit) unless --verbose;
     M8: at 24 ms the RoboBee hover loop is unstable: "UNSTABLE (no margins)", never -42 deg."""
     proc = cli("stability", "--robot", "robobee", "--latency", "24", "--samples", "50",
@@ -302,7 +302,7 @@ def test_m8_m11_stability_summary_first_and_no_margins_for_an_unstable_loop(tmp_
     assert (tmp_path / "m.png").stat().st_size > 0
 
 
-def test_m8_unstable_linearization_has_no_margins_and_json_null():
+def test_unstable_linearization_has_no_margins_and_json_null():
     import dataclasses
     import json
     import math
@@ -323,7 +323,7 @@ def test_m8_unstable_linearization_has_no_margins_and_json_null():
     assert text == '{"gm": null, "x": [null, 1.0]}'
 
 
-def test_m6_stability_progress_on_a_terminal(tmp_path):
+def test_stability_progress_on_a_terminal(tmp_path):
     """M6: progress of the slow parts on stderr when it is a terminal."""
     import fcntl
     import pty
@@ -356,7 +356,7 @@ WP6_ARRAY = [[0, 0, 0.15], [0.1, 0.05, 0.2], [0.2, 0, 0.15], [0.1, -0.05, 0.1], 
              [0.05, 0.05, 0.15]]
 
 
-def test_m6_fastest_feasible_is_bounded_in_time_with_a_clear_answer():
+def test_fastest_feasible_is_bounded_in_time_with_a_clear_answer():
     """M6: six Bee++ waypoints took > 12 min; a time limit ends it with what is known."""
     import plant
     import trajgen
@@ -367,7 +367,7 @@ def test_m6_fastest_feasible_is_bounded_in_time_with_a_clear_answer():
     assert len(info.value.bracket) == 2
 
 
-def test_m6_fastest_feasible_stops_on_ctrl_c(tmp_path):
+def test_fastest_feasible_stops_on_ctrl_c(tmp_path):
     script = tmp_path / "ff.py"
     script.write_text(
         "import plant, trajgen\n"
@@ -383,7 +383,7 @@ def test_m6_fastest_feasible_stops_on_ctrl_c(tmp_path):
     assert out.strip() == "interrupted"
 
 
-def test_m10_notebook_01_shows_figures_inline_and_writes_only_under_out(tmp_path):
+def test_notebook_01_shows_figures_inline_and_writes_only_under_out(tmp_path):
     nbformat = pytest.importorskip("nbformat")
     nbclient = pytest.importorskip("nbclient")
     path = ROOT / "notebooks" / "01_trajectories.ipynb"
@@ -428,12 +428,12 @@ def _write(tmp_path, name, text):
      "--times: starts at -5 s"),
     (lambda d: ["--waypoints", d], "is a folder, not a waypoint file"),
 ])
-def test_l2_l4_waypoint_errors_name_the_file_and_line(make, needle, tmp_path):
+def test_waypoint_errors_name_the_file_and_line(make, needle, tmp_path):
     line = one_line_error(cli("trajectory", *make(tmp_path)), needle)
     assert "array(" not in line and "np.float64" not in line  # no NumPy reprs
 
 
-def test_l2_l4_header_row_accepted_and_outside_the_arena_warned(tmp_path):
+def test_header_row_accepted_and_outside_the_arena_warned(tmp_path):
     csv = _write(tmp_path, "h.csv", "x,y,z\n0,0,0.15\n0.1,0,0.15\n")
     proc = cli("trajectory", "--waypoints", csv)
     assert proc.returncode == 0 and proc.stderr == ""
@@ -442,7 +442,7 @@ def test_l2_l4_header_row_accepted_and_outside_the_arena_warned(tmp_path):
     assert "warning: waypoint 2 [10.0, 0.0, 0.15] m lies outside the arena" in proc.stderr
 
 
-def test_l11_trajectory_file_of_an_unknown_version_is_refused(tmp_path):
+def test_trajectory_file_of_an_unknown_version_is_refused(tmp_path):
     import json
 
     import trajgen
@@ -464,7 +464,7 @@ def test_l11_trajectory_file_of_an_unknown_version_is_refused(tmp_path):
     one_line_error(cli("fly", "--trajectory", early), "starts at t = -5 s")
 
 
-def test_l11_flightlog_repr_is_one_short_line():
+def test_flightlog_repr_is_one_short_line():
     import plant
     from controllers import BeeCascaded
     from trajgen import references as R
@@ -477,7 +477,7 @@ def test_l11_flightlog_repr_is_one_short_line():
     assert text.startswith("FlightLog(Bee++ / BeeCascaded, ") and "not crashed" in text
 
 
-def test_l11_long_time_lists_are_abridged():
+def test_long_time_lists_are_abridged():
     from experiments.cli.trajectory import _fmt_times
 
     text = _fmt_times([float(i) for i in range(1000)])
@@ -491,7 +491,7 @@ def test_l11_long_time_lists_are_abridged():
      "--controller adaptive: it leaves the yaw angle free"),
     (["stability", "--plot", "m.png", "--no-linear"], "--plot: the figure shows the margins"),
 ])
-def test_l7_meaningless_requests_are_explained(argv, needle, tmp_path):
+def test_meaningless_requests_are_explained(argv, needle, tmp_path):
     one_line_error(cli(*argv, cwd=tmp_path), needle)
     assert not (tmp_path / "m.png").exists()
 
@@ -597,7 +597,7 @@ def test_also_notebooks_extra_and_make_target():
     assert "env -u MPLBACKEND" in dry.stdout and "jupyter lab notebooks/" in dry.stdout
 
 
-def test_l10_trajectory_figure_units_and_yaw_on_its_own_axis():
+def test_trajectory_figure_units_and_yaw_on_its_own_axis():
     import matplotlib
 
     matplotlib.use("Agg")
@@ -630,7 +630,7 @@ def _fake_compare_result():
                          degradations={(*key, "infinity"): None})
 
 
-def test_l10_flight_and_compare_titles_name_everything_and_fit():
+def test_flight_and_compare_titles_name_everything_and_fit():
     import matplotlib
 
     matplotlib.use("Agg")
