@@ -56,6 +56,7 @@ BEE_STROKE_MAX = math.radians(75.0)
 #: identify such offsets on every RoboBee and say they "vary considerably from robot to robot as a
 #: result of manufacturing imperfections" [Chir14, Sec. V-A].  Ranges from the assembly
 #: tolerances (stated, not fitted; ``experiments.papers.hypotheses`` flies their ends):
+#:
 #: * roll/pitch: the centre of mass 0.1-0.3 mm off the thrust line (as for the RoboBee below),
 #:   ``e m g`` = 0.9-2.8e-7 N m; a 5 % force mismatch of one wing gives the same order
 #:   (0.05 F_hover d1 = 1.1e-7 N m, F_hover = m g / (4 cos beta) = 0.23 mN);
@@ -65,6 +66,8 @@ BEE_STROKE_MAX = math.radians(75.0)
 #: * thrust misalignment: a 0.5-2 deg tilt of the mean stroke plane, 0.01-0.035 rad (the RoboBee's
 #:   1-2 deg, below).
 BEE_TORQUE_OFFSET_RANGE = ((0.9e-7, 2.8e-7), (0.9e-7, 2.8e-7), (1.9e-8, 1.5e-7))
+#: The thrust misalignment range of :data:`BEE_TORQUE_OFFSET_RANGE`'s last item (rad, about the
+#: body x and y axes): a 0.5-2 deg tilt of the Bee++'s mean stroke plane.
 BEE_MISALIGNMENT_RANGE = ((0.01, 0.035), (0.01, 0.035))
 #: Bena et al. run the controller at 2 kHz [Bena22, Sec. IV-A].
 BEE_CONTROLLER_RATE = 2000.0

@@ -131,7 +131,7 @@ class Tether:
         True: the anchor is above the robot (``a = -n3``); False: below (``a = +n3``).
     attachment : (3,) array_like or None
         Where the bundle is clamped to the robot (m, body frame, from the centre of mass);
-        default :data:`ATTACHMENT_OFFSET` along b3 on the anchor's side.
+        default ``plant.tether.ATTACHMENT_OFFSET`` (5 mm) along b3 on the anchor's side.
     hanging_length : float or None
         Length of bundle whose weight the robot carries (m), between 0 and ``free_length``;
         default half the free length.
@@ -326,7 +326,7 @@ def tether_wrench(x_rb, twist, tp):
 
 
 def tether_twist_rate(x_rb, tp):
-    """``phi' = a . (R omega)``: the robot's angular velocity about the tether axis (rad/s).
+    """The robot's angular velocity about the tether axis, ``phi' = a^T R omega`` (rad/s).
 
     Parameters
     ----------

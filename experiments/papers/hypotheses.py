@@ -18,7 +18,7 @@ The candidates (:data:`HYPOTHESES`)
   baseline every other candidate adds to.
 * ``tether-short`` / ``tether-long``: plus the power tether of five 52-gauge copper wires
   (Sec. IV-A) hanging from above, at rest at the hover point, free length at the stiff (0.1 m)
-  and soft (0.5 m) ends of :data:`plant.tether.FREE_LENGTH_RANGE`.
+  and soft (0.5 m) ends of ``plant.tether.FREE_LENGTH_RANGE``.
 * ``offsets-low`` / ``offsets-high``: plus trim offsets at the two ends of their ranges, put on
   the roll and yaw axes only (roll torque and a roll-tilting misalignment, the yaw offset negative
   as Fig. 7's drift): the placement most favourable to the roll/pitch asymmetry.
