@@ -34,7 +34,7 @@ from experiments.campaigns.table import (
 from experiments.conditions import FlightConditions
 from experiments.engine import run_tasks
 from experiments.pipeline import FlightSummary, fly
-from microflight import InvalidInput, MicroflightError
+from microflight import ClusterLost, InvalidInput, MicroflightError
 
 #: The campaign's arguments, written next to its table (``--resume`` checks them).
 SPEC_FILE = "campaign.json"
@@ -318,6 +318,9 @@ def campaign(
     ------
     CampaignInterrupted
         On Ctrl-C, after cancelling the pending flights; the finished rows are in ``out``.
+    microflight.ClusterLost
+        When flights were lost to the cluster (scheduler gone, cancelled, ``KilledWorker``),
+        after the others finished: no row is written for them, so ``resume`` flies them.
     MicroflightError
         When another campaign is writing ``out``; when a part file cannot be written (disk
         full, read-only folder: the message says how many rows are saved); ``InvalidInput``
@@ -363,15 +366,12 @@ def campaign(
 
             campaign_figure(frame, out_dir / FIGURE_FILE)
     except KeyboardInterrupt:
-        saved = len(done) + len(rows)
-        if writer is not None:
-            try:
-                writer.close()
-            except TableWriteError as exc:
-                raise _write_failed(exc, len(done) + writer.written, len(plans),
-                                    out_dir) from None
-            saved = len(done) + writer.written
+        saved = _close_and_count(writer, len(done), len(rows), len(plans), out_dir)
         raise CampaignInterrupted(saved, len(plans), out_dir) from None
+    except ClusterLost as lost:  # lost flights are no rows: --resume flies them
+        saved = _close_and_count(writer, len(done), len(rows), len(plans), out_dir)
+        flights = tuple(todo[i].index for i in lost.lost)
+        raise _campaign_lost(lost, flights, saved, len(plans), out_dir) from None
     except TableWriteError as exc:
         raise _write_failed(exc, len(done) + writer.written, len(plans), out_dir) from None
     finally:
@@ -381,6 +381,29 @@ def campaign(
         if lock is not None:
             lock.release()
     return frame
+
+
+def _close_and_count(writer: RowWriter | None, done: int, rows: int, total: int,
+                     out: Path | None) -> int:
+    """Flush ``writer`` after a stopped run and return the flights saved (``done`` before it,
+    plus the rows it wrote; ``rows`` without a writer); a failed flush is its one line."""
+    if writer is None:
+        return done + rows
+    try:
+        writer.close()
+    except TableWriteError as exc:
+        raise _write_failed(exc, done + writer.written, total, out) from None
+    return done + writer.written
+
+
+def _campaign_lost(lost: ClusterLost, flights: tuple[int, ...], saved: int, total: int,
+                   out: Path | None) -> ClusterLost:
+    """The engine's :class:`ClusterLost` told as the campaign's: the rows saved and the way on
+    (``lost``: the lost flights' numbers)."""
+    where = ("; --resume to finish" if out is not None
+             else " (no --out: nothing saved); run it again")
+    return ClusterLost(f"{lost.reason}: {saved} of {total} flights saved{where}", lost.reason,
+                       flights)
 
 
 def _frame(rows: list[dict], spec: CampaignSpec, out_dir: Path | None) -> pd.DataFrame:

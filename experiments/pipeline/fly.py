@@ -65,7 +65,7 @@ def fly(spec: FlightSpec, *, catch: bool = False) -> FlightSummary:
         robot, ctrl, options = flight_setup(spec)
         reference, duration, t0, t1 = flight_path(spec)
         log = plant.simulate(robot, ctrl, reference, duration, seed=spec.seed, **options)
-        summary = summarize(log, spec, robot, t0, t1)
+        summary = summarize(log, spec, robot, t0, t1, ctrl)
     except Exception as exc:
         if not catch:
             raise

@@ -64,6 +64,12 @@ max_yaw_until_crash, saturation_until_crash, effort_until_crash : float
         Wall-clock time of setting up, flying and summarizing it, s.
     worker : str or None
         The process that flew it (a Dask worker's address, else ``host:pid``).
+    limit_excess : float
+        Largest relative excess of a command over the robot's actuator limits over the whole
+        flight (:func:`experiments.metrics.limit_excess`; 0: every command within every limit).
+    qp_fallbacks : float
+        Steps where the controller's QP failed and it fell back, for a controller with a
+        fallback counter in its state (``n_fallback``: the MPC); NaN for the others.
     """
 
     spec: FlightSpec
@@ -85,6 +91,8 @@ max_yaw_until_crash, saturation_until_crash, effort_until_crash : float
     flight_time: float = NAN
     wall_time: float = NAN
     worker: str | None = None
+    limit_excess: float = NAN
+    qp_fallbacks: float = NAN
 
     @property
     def failed(self) -> bool:
@@ -180,8 +188,31 @@ def normalized_effort(log, robot, t0=None, t1=None) -> float:
     return float(np.linalg.norm(rms_tau / robot.max_torque) / math.sqrt(3.0))
 
 
+def limit_numbers(log, robot, controller=None) -> dict[str, float]:
+    """``limit_excess`` and ``qp_fallbacks`` of a flight (:class:`FlightSummary`).
+
+    Parameters
+    ----------
+    log : plant.FlightLog
+        The flight.
+    robot : plant.Robot
+        The robot flown.
+    controller : optional
+        The controller flown (its ``state_names``).
+
+    Returns
+    -------
+    dict
+    """
+    out = {"limit_excess": M.limit_excess(log, robot)}
+    names = list(getattr(controller, "state_names", ()) or ())
+    if "n_fallback" in names and log.controller_state.shape[0]:
+        out["qp_fallbacks"] = float(log.controller_state[-1, names.index("n_fallback")])
+    return out
+
+
 def summarize(log, spec: FlightSpec, robot, t0: float | None = None,
-              t1: float | None = None) -> FlightSummary:
+              t1: float | None = None, controller=None) -> FlightSummary:
     """A :class:`FlightSummary` of ``log`` (flown by ``robot``) over ``[t0, t1]``.
 
     A flight that crashed before ``t0`` has no errors to measure: every metric is NaN and the
@@ -199,6 +230,8 @@ def summarize(log, spec: FlightSpec, robot, t0: float | None = None,
     t0, t1 : float, optional
         Start and end of the scored window, s (default: the whole flight; ``t1`` is clipped to
         the end of a shorter flight).
+    controller : optional
+        The controller flown (its QP-fallback counter, :func:`limit_numbers`).
 
     Returns
     -------
@@ -207,7 +240,8 @@ def summarize(log, spec: FlightSpec, robot, t0: float | None = None,
     """
     t_end = float(log.t[-1])
     crashed = bool(log.crashed)
-    base = {"crashed": crashed, "crash_reason": log.crash_reason, "flight_time": t_end}
+    base = {"crashed": crashed, "crash_reason": log.crash_reason, "flight_time": t_end,
+            **limit_numbers(log, robot, controller)}
     if t0 is not None and t_end < t0:
         return FlightSummary(spec, **base)
     t1 = t_end if t1 is None else min(t1, t_end)
