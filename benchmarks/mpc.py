@@ -1,7 +1,8 @@
 """Benchmark of the model-predictive controller: the compiled C step against the control period,
 the same QP with CasADi Opti + IPOPT as the baseline, and a 20-s flight against a cascaded one.
 
-Run:  .venv/bin/python benchmarks/mpc.py [--calls 10000] [--ipopt 300] [--seconds 5]
+Run:  .venv/bin/python benchmarks/mpc.py [--quick] [--json FILE] [--calls 10000] [--ipopt 300]
+      [--seconds 5]   (--quick: 1000 calls, 20 IPOPT solves, 1-s recorded and 2-s timed flights)
 
 For each robot (Bee++, RoboBee), ``controllers.ModelPredictive`` (defaults: horizon 10, QP at the
 500-Hz capture rate, DAQP) flies two flights in the compiled simulator with every controller step
@@ -25,7 +26,6 @@ cascaded controller (``controllers.BeeCascaded``) on the same path, both compile
 
 from __future__ import annotations
 
-import argparse
 import os
 import subprocess
 import sys
@@ -43,6 +43,9 @@ from controllers.mpc.export import export_step_c  # noqa: E402
 from experiments.pipeline import FlightSpec  # noqa: E402
 from experiments.pipeline.path import flight_path_of  # noqa: E402
 from plant import _compiled  # noqa: E402
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _harness import Record, parser  # noqa: E402
 
 BUDGET_US = {"Bee++": 500.0, "RoboBee": 100.0}
 #: Most aggressive infinity level each MPC flies (experiments/paths.py; the comparison: the
@@ -188,12 +191,22 @@ def _us(t: np.ndarray) -> str:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--calls", type=int, default=10_000, help="timed C calls per case")
-    ap.add_argument("--ipopt", type=int, default=300, help="QPs solved by Opti + IPOPT")
-    ap.add_argument("--seconds", type=float, default=5.0, help="recorded flight length (s)")
-    ap.add_argument("--flight", type=float, default=20.0, help="timed flight length (s)")
+    ap = parser(__doc__)
+    ap.add_argument("--calls", type=int, default=None,
+                    help="timed C calls per case (10 000; --quick: 1000)")
+    ap.add_argument("--ipopt", type=int, default=None,
+                    help="QPs solved by Opti + IPOPT (300; --quick: 20)")
+    ap.add_argument("--seconds", type=float, default=None,
+                    help="recorded flight length, s (5; --quick: 1)")
+    ap.add_argument("--flight", type=float, default=None,
+                    help="timed flight length, s (20; --quick: 2)")
     args = ap.parse_args()
+    sizes = {"calls": 1000, "ipopt": 20, "seconds": 1.0, "flight": 2.0} if args.quick else {
+        "calls": 10_000, "ipopt": 300, "seconds": 5.0, "flight": 20.0}
+    for key, value in sizes.items():
+        if getattr(args, key) is None:
+            setattr(args, key, value)
+    record = Record("mpc", args)
     if not _compiled.compiler_available():
         sys.exit("benchmarks/mpc.py needs a C compiler")
     from trajgen import references
@@ -245,6 +258,9 @@ def main() -> None:
             t_solve, t_fun, gap = _ipopt(ctrl, qps_all, args.ipopt)
             print(f"  Opti + IPOPT, {len(t_solve)} of those QPs: opti.solve() {_us(t_solve)}; "
                   f"to_function {_us(t_fun)}; first-move gap to DAQP {gap:.2e}")
+            record.figure(f"{robot.name}_ipopt_solve_median_s", float(np.median(t_solve)), "s")
+            record.figure(f"{robot.name}_c_solve_median_s", c_solve_med, "s",
+                          baseline=f"{robot.name}_ipopt_solve_median_s")
             print(f"  speed-up of the C step (aggressive) over IPOPT: "
                   f"{np.median(t_solve) / c_solve_med:7.0f}x (opti.solve), "
                   f"{np.median(t_fun) / c_solve_med:7.0f}x (to_function)")
@@ -253,6 +269,10 @@ def main() -> None:
         t_cas = _flight_time(robot, BeeCascaded(robot), path, args.flight)
         print(f"  {args.flight:g}-s flight (infinity omega=1), compiled: MPC {t_mpc:.2f} s, "
               f"cascaded {t_cas:.2f} s, ratio {t_mpc / t_cas:.1f}x")
+        record.figure(f"{robot.name}_cascaded_flight_s", t_cas, "s")
+        record.figure(f"{robot.name}_mpc_flight_s", t_mpc, "s",
+                      baseline=f"{robot.name}_cascaded_flight_s")
+    record.write()
 
 
 if __name__ == "__main__":

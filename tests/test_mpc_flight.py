@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 
 import plant
 from controllers import ModelPredictive
+from experiments import FlightConditions
 from experiments.campaigns import campaign
 from experiments.pipeline import FlightSpec, fly
 from experiments.pipeline.path import flight_path_of
@@ -118,7 +119,7 @@ def test_weight_grid_compiles_one_block_and_each_point_is_its_baked_flight(
     grid = {"gain.position": [0.5, 1.0, 2.0], "gain.velocity": [0.5, 2.0]}
     try:
         frame = campaign("infinity", controller="mpc", duration=0.6, grid=grid, samples=1,
-                         workers=1, disturbances="none")
+                         workers=1, conditions=FlightConditions(disturbances="none"))
     finally:
         plant.clear_caches()
     assert _compiled.COMPILES[0] - before == 1

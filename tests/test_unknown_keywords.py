@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 import controllers
+import controllers.mpc.weights
 import plant
 import trajgen
 from controllers.stability import attitude, equilibria, lyapunov, region
@@ -51,6 +52,8 @@ def _single_loop_gains():
 #: How to call each public function with ``**kwargs``, given the bad keyword as ``{BAD: 1}``.
 CALLS: dict[str, Callable[[dict], object]] = {
     "controllers.cascaded.gains.BeeCascadedGains.replace": lambda kw: _bee_gains().replace(**kw),
+    "controllers.mpc.weights.MPCWeights.replace":
+        lambda kw: controllers.mpc.weights.default_weights(plant.bee_plus_plus()).replace(**kw),
     "controllers.single_loop.gains.SingleLoopGains.replace":
         lambda kw: _single_loop_gains().replace(**kw),
     "controllers.stability.attitude.attitude_error_dynamics":

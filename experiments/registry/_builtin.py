@@ -58,4 +58,4 @@ register_controller("cascaded-adaptive", _cascaded_adaptive, display_name="casca
                     tracks_yaw=False, description="Chirarattananon et al. 2014, ref. [10], Fig. 3")
 register_controller("mpc", _model_predictive, display_name="model-predictive (linear MPC)",
                     tracks_yaw=True, description="linear MPC on the hover linearization, "
-                    "actuator limits as QP constraints (issue 23)")
+                    "actuator limits as QP constraints")
