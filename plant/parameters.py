@@ -7,8 +7,8 @@ the line that defines the constant).  The robot factories (:func:`plant.bee_plus
 
 References
 ----------
-* [Bena22] Bena, Yang, Calderon, Perez-Arancibia, IEEE T-RO 2022 (seed 000).
-* [Chir14] Chirarattananon, Ma, Wood, IEEE ICRA 2014 (seed 002).
+* [Bena22] Bena, Yang, Calderon, Perez-Arancibia, IEEE T-RO 2022.
+* [Chir14] Chirarattananon, Ma, Wood, IEEE ICRA 2014.
 * [Ma13] Ma, Chirarattananon, Fuller, Wood, "Controlled flight of a biologically inspired,
   insect-scale robot", Science 340, 2013 (supplementary: RoboBee inertia).
 * [Full14] Fuller, Helbling, Chirarattananon, Wood, "Using a MEMS gyroscope to stabilize the
@@ -66,6 +66,8 @@ BEE_STROKE_MAX = math.radians(75.0)
 #: * thrust misalignment: a 0.5-2 deg tilt of the mean stroke plane, 0.01-0.035 rad (the RoboBee's
 #:   1-2 deg, below).
 BEE_TORQUE_OFFSET_RANGE = ((0.9e-7, 2.8e-7), (0.9e-7, 2.8e-7), (1.9e-8, 1.5e-7))
+#: The thrust misalignment range of :data:`BEE_TORQUE_OFFSET_RANGE`'s last item (rad, about the
+#: body x and y axes): a 0.5-2 deg tilt of the Bee++'s mean stroke plane.
 BEE_MISALIGNMENT_RANGE = ((0.01, 0.035), (0.01, 0.035))
 #: Bena et al. run the controller at 2 kHz [Bena22, Sec. IV-A].
 BEE_CONTROLLER_RATE = 2000.0

@@ -1,4 +1,4 @@
-"""The first hour of a new user (issue 17): every command answers in one line, never a traceback.
+"""The first hour of a new user: every command answers in one line, never a traceback.
 
 Each test runs the real ``microflight`` command in a subprocess (``python -m experiments.cli``)
 and checks the exit status, that stderr has no traceback, and the one-line message.
@@ -90,7 +90,7 @@ def _limit_memory(limit_bytes: int = 3 << 30):
 
 
 @pytest.mark.integration
-def test_h1_stability_of_a_loop_too_slow_to_analyse_is_one_line_under_a_memory_limit(tmp_path):
+def test_stability_of_a_loop_too_slow_to_analyse_is_one_line_under_a_memory_limit(tmp_path):
     """H1: positive, finite gains with almost no damping once needed ~1e8 RK4 steps (23 GB)."""
     gains = tmp_path / "g.json"
     gains.write_text('{"kq": [4.5e-6, 4.5e-6, 4.6e-6], "kw": 1e-12}')
@@ -102,7 +102,7 @@ def test_h1_stability_of_a_loop_too_slow_to_analyse_is_one_line_under_a_memory_l
     assert "bad_alloc" not in proc.stderr
 
 
-def test_h1_step_cap_in_the_api():
+def test_step_cap_in_the_api():
     import numpy as np
 
     from controllers.stability import TooSlowToAnalyse, simulate_attitude_error
@@ -117,7 +117,7 @@ def test_h1_step_cap_in_the_api():
 
 
 @pytest.mark.integration
-def test_h2_a_command_far_beyond_the_actuators_is_reported_as_saturation(tmp_path):
+def test_a_command_far_beyond_the_actuators_is_reported_as_saturation(tmp_path):
     """H2 (flight metrics): a 2-ms segment commands ~1e5 x the torque limit; the printout must
     say so instead of an RMS torque command of 1e20 uN m and "saturated 0.0 %"."""
     traj = tmp_path / "short.json"
@@ -161,7 +161,7 @@ def _load(path):
 
 
 @pytest.mark.integration
-def test_m2_a_limit_fixed_times_cannot_meet_is_refused(tmp_path):
+def test_a_limit_fixed_times_cannot_meet_is_refused(tmp_path):
     proc = cli("trajectory", "--waypoints", "0,0,0; 0.1,0,0; 0.2,0,0", "--times", "0,0.5,1",
                "--a-max", "0.1")
     one_line_error(proc, "--a-max: the timing is fixed by --times")
@@ -171,7 +171,7 @@ def test_m2_a_limit_fixed_times_cannot_meet_is_refused(tmp_path):
 
 
 @pytest.mark.integration
-def test_m2_m3_bounds_and_norm_limits_all_hold(tmp_path):
+def test_bounds_and_norm_limits_all_hold(tmp_path):
     """M3: bounds infeasible on the allocated times stretch them, peaks per axis next to the
     bounds; M2: --a-max (a norm) holds together with --bounds."""
     import trajgen
@@ -210,7 +210,7 @@ def np_all_le(values, bound) -> bool:
     (["fly", "hover", "--duration", "0.2", "--plot", "{file}/p.png"], "--plot: cannot write"),
     (["stability", "--plot", "{file}/m.png"], "--plot: cannot write"),
 ])
-def test_m4_m5_output_paths_are_checked_first_in_one_line(argv, needle, tmp_path):
+def test_output_paths_are_checked_first_in_one_line(argv, needle, tmp_path):
     """M4/M5: an output path under an existing file fails at once, before any flight."""
     blocker = tmp_path / "a_file"
     blocker.write_text("")
@@ -220,7 +220,7 @@ def test_m4_m5_output_paths_are_checked_first_in_one_line(argv, needle, tmp_path
 
 
 @pytest.mark.integration
-def test_m4_any_oserror_on_a_users_path_is_one_line(tmp_path):
+def test_any_oserror_on_a_users_path_is_one_line(tmp_path):
     """M4: an OSError the checks do not foresee, on a path the user gave (a folder given as
     the waypoint file), is still one line."""
     proc = cli("trajectory", "--waypoints", tmp_path, cwd=tmp_path)
@@ -228,12 +228,12 @@ def test_m4_any_oserror_on_a_users_path_is_one_line(tmp_path):
 
 
 @pytest.mark.parametrize("argv", [["trajectory", "--plot", "."], ["fly", "hover", "--plot", "."]])
-def test_l1_a_folder_as_an_output_file_is_refused(argv, tmp_path):
+def test_a_folder_as_an_output_file_is_refused(argv, tmp_path):
     one_line_error(cli(*argv, cwd=tmp_path), "is a folder")
     assert list(tmp_path.iterdir()) == []
 
 
-def test_l1_flightlog_refuses_a_folder_and_names_the_real_file(tmp_path):
+def test_flightlog_refuses_a_folder_and_names_the_real_file(tmp_path):
     import plant
     from controllers import BeeCascaded
     from microflight import MicroflightError
@@ -251,7 +251,7 @@ def test_l1_flightlog_refuses_a_folder_and_names_the_real_file(tmp_path):
 
 
 @pytest.mark.integration
-def test_m9_compare_flies_ones_own_trajectory_faster_and_faster(tmp_path):
+def test_compare_flies_ones_own_trajectory_faster_and_faster(tmp_path):
     """M9: `compare --trajectory FILE --speeds`: time scaling by s multiplies the peak
     acceleration by s^2 (independent truth: the chain rule)."""
     import json
@@ -271,7 +271,7 @@ def test_m9_compare_flies_ones_own_trajectory_faster_and_faster(tmp_path):
     one_line_error(cli("compare", "--speeds", "1,2", cwd=tmp_path), "--speeds: give --trajectory")
 
 
-def test_m9_trajectory_family_is_time_scaling():
+def test_trajectory_family_is_time_scaling():
     import numpy as np
 
     import trajgen
@@ -288,14 +288,14 @@ def test_m9_trajectory_family_is_time_scaling():
 
 
 @pytest.mark.integration
-def test_l7_compare_with_nothing_to_fly_is_refused(tmp_path):
+def test_compare_with_nothing_to_fly_is_refused(tmp_path):
     proc = cli("compare", "--robots", "bee++", "--controllers", "adaptive", "--families",
                "yaw_sine", "--seeds", "1", cwd=tmp_path)
     one_line_error(proc, "nothing to fly")
 
 
 @pytest.mark.integration
-def test_m8_m11_stability_summary_first_and_no_margins_for_an_unstable_loop(tmp_path):
+def test_stability_summary_first_and_no_margins_for_an_unstable_loop(tmp_path):
     """M11: a short summary (verdict, margins that matter, latency limit) unless --verbose;
     M8: at 24 ms the RoboBee hover loop is unstable: "UNSTABLE (no margins)", never -42 deg."""
     proc = cli("stability", "--robot", "robobee", "--latency", "24", "--samples", "50",
@@ -308,12 +308,12 @@ def test_m8_m11_stability_summary_first_and_no_margins_for_an_unstable_loop(tmp_
     assert any("at 24 ms latency: UNSTABLE (no margins)" in ln for ln in lines)
     assert any("latency limit: stable up to" in ln for ln in lines)
     assert any("marginal: a pole on the unit circle" in ln for ln in lines)
-    assert "\r" not in proc.stderr  # progress only on a terminal (L11, M6)
+    assert "\r" not in proc.stderr  # progress only on a terminal
     assert (tmp_path / "m.png").stat().st_size > 0
 
 
 @pytest.mark.integration
-def test_m8_unstable_linearization_has_no_margins_and_json_null():
+def test_unstable_linearization_has_no_margins_and_json_null():
     import dataclasses
     import json
     import math
@@ -335,7 +335,7 @@ def test_m8_unstable_linearization_has_no_margins_and_json_null():
 
 
 @pytest.mark.integration
-def test_m6_stability_progress_on_a_terminal(tmp_path):
+def test_stability_progress_on_a_terminal(tmp_path):
     """M6: progress of the slow parts on stderr when it is a terminal."""
     import fcntl
     import pty
@@ -369,7 +369,7 @@ WP6_ARRAY = [[0, 0, 0.15], [0.1, 0.05, 0.2], [0.2, 0, 0.15], [0.1, -0.05, 0.1], 
 
 
 @pytest.mark.integration
-def test_m6_fastest_feasible_is_bounded_in_time_with_a_clear_answer():
+def test_fastest_feasible_is_bounded_in_time_with_a_clear_answer():
     """M6: six Bee++ waypoints took > 12 min; a time limit ends it with what is known."""
     import plant
     import trajgen
@@ -381,7 +381,7 @@ def test_m6_fastest_feasible_is_bounded_in_time_with_a_clear_answer():
 
 
 @pytest.mark.integration
-def test_m6_fastest_feasible_stops_on_ctrl_c(tmp_path):
+def test_fastest_feasible_stops_on_ctrl_c(tmp_path):
     script = tmp_path / "ff.py"
     script.write_text(
         "import plant, trajgen\n"
@@ -398,7 +398,7 @@ def test_m6_fastest_feasible_stops_on_ctrl_c(tmp_path):
 
 
 @pytest.mark.integration
-def test_m10_notebook_01_shows_figures_inline_and_writes_only_under_out(tmp_path):
+def test_notebook_01_shows_figures_inline_and_writes_only_under_out(tmp_path):
     nbformat = pytest.importorskip("nbformat")
     nbclient = pytest.importorskip("nbclient")
     path = ROOT / "notebooks" / "01_trajectories.ipynb"
@@ -444,13 +444,13 @@ def _write(tmp_path, name, text):
      "--times: starts at -5 s"),
     (lambda d: ["--waypoints", d], "is a folder, not a waypoint file"),
 ])
-def test_l2_l4_waypoint_errors_name_the_file_and_line(make, needle, tmp_path):
+def test_waypoint_errors_name_the_file_and_line(make, needle, tmp_path):
     line = one_line_error(cli("trajectory", *make(tmp_path)), needle)
     assert "array(" not in line and "np.float64" not in line  # no NumPy reprs
 
 
 @pytest.mark.integration
-def test_l2_l4_header_row_accepted_and_outside_the_arena_warned(tmp_path):
+def test_header_row_accepted_and_outside_the_arena_warned(tmp_path):
     csv = _write(tmp_path, "h.csv", "x,y,z\n0,0,0.15\n0.1,0,0.15\n")
     proc = cli("trajectory", "--waypoints", csv)
     assert proc.returncode == 0 and proc.stderr == ""
@@ -460,7 +460,7 @@ def test_l2_l4_header_row_accepted_and_outside_the_arena_warned(tmp_path):
 
 
 @pytest.mark.integration
-def test_l11_trajectory_file_of_an_unknown_version_is_refused(tmp_path):
+def test_trajectory_file_of_an_unknown_version_is_refused(tmp_path):
     import json
 
     import trajgen
@@ -476,13 +476,13 @@ def test_l11_trajectory_file_of_an_unknown_version_is_refused(tmp_path):
     with pytest.raises(MicroflightError, match="not a trajectory format this version reads"):
         trajgen.PiecewisePolynomial.load(bad)
     one_line_error(cli("fly", "--trajectory", bad), "PiecewisePolynomial/99")
-    # times before 0 (L4): refused up front instead of a negative duration later
+    # times before 0: refused up front instead of a negative duration later
     early = tmp_path / "early.json"
     traj.shifted(-5.0).save(early)
     one_line_error(cli("fly", "--trajectory", early), "starts at t = -5 s")
 
 
-def test_l11_flightlog_repr_is_one_short_line():
+def test_flightlog_repr_is_one_short_line():
     import plant
     from controllers import BeeCascaded
     from trajgen import references as R
@@ -495,7 +495,7 @@ def test_l11_flightlog_repr_is_one_short_line():
     assert text.startswith("FlightLog(Bee++ / BeeCascaded, ") and "not crashed" in text
 
 
-def test_l11_long_time_lists_are_abridged():
+def test_long_time_lists_are_abridged():
     from experiments.cli.trajectory import _fmt_times
 
     text = _fmt_times([float(i) for i in range(1000)])
@@ -510,7 +510,7 @@ def test_l11_long_time_lists_are_abridged():
      "--controller adaptive: it leaves the yaw angle free"),
     (["stability", "--plot", "m.png", "--no-linear"], "--plot: the figure shows the margins"),
 ])
-def test_l7_meaningless_requests_are_explained(argv, needle, tmp_path):
+def test_meaningless_requests_are_explained(argv, needle, tmp_path):
     one_line_error(cli(*argv, cwd=tmp_path), needle)
     assert not (tmp_path / "m.png").exists()
 
@@ -564,7 +564,7 @@ def test_also_compare_latency_replaces_the_robots_latency():
 
 @pytest.mark.integration
 def test_also_compare_gains_and_wind_change_the_flights(tmp_path):
-    """compare --gains FILE / --wind (issue 17): each controller takes the file's section of its
+    """compare --gains FILE / --wind: each controller takes the file's section of its
     own gain fields (a `stability` file: BeeCascadedGains at the top, SingleLoopGains under
     "single_loop"), the wind blows on every flight; both change what is flown."""
     import json
@@ -620,7 +620,7 @@ def test_also_notebooks_extra_and_make_target():
     assert "env -u MPLBACKEND" in dry.stdout and "jupyter lab notebooks/" in dry.stdout
 
 
-def test_l10_trajectory_figure_units_and_yaw_on_its_own_axis():
+def test_trajectory_figure_units_and_yaw_on_its_own_axis():
     import matplotlib
 
     matplotlib.use("Agg")
@@ -639,7 +639,7 @@ def test_l10_trajectory_figure_units_and_yaw_on_its_own_axis():
 
 
 def _fake_compare_result():
-    from experiments.compare import ComparePoint, CompareResult
+    from experiments.compare_result import ComparePoint, CompareResult
 
     key = ("bee++", "cascaded")
     pts = [ComparePoint("bee++", "cascaded", "infinity", lv, 0.1 * lv, 0.02, 0.03, 0.0, 0.1, 0.0, 1)
@@ -654,7 +654,7 @@ def _fake_compare_result():
 
 
 @pytest.mark.integration
-def test_l10_flight_and_compare_titles_name_everything_and_fit():
+def test_flight_and_compare_titles_name_everything_and_fit():
     import matplotlib
 
     matplotlib.use("Agg")

@@ -93,7 +93,7 @@ def test_allocate_times_rejects_bad_input(kwargs, match):
 
 @pytest.mark.parametrize("kwargs", [{}, {"time_weight": 1e-3}, {"total_time": 10.0}])
 def test_repeated_waypoint_gets_a_dwell_not_a_vanishing_segment(kwargs):
-    """Issue 17 row H2: a repeated waypoint (hover) got a 3.4e-11 s segment (or a crash on
+    """A repeated waypoint (hover) used to get a 3.4e-11 s segment (or a crash on
     non-increasing times).  Its dwell is at least the documented minimum, and the peak
     acceleration stays below that of stopping at rest on the shortest moving leg (the
     analytic rest-to-rest minimum-snap peak, 7.5132 d / T^2, of the profile
@@ -110,3 +110,42 @@ def test_repeated_waypoint_gets_a_dwell_not_a_vanishing_segment(kwargs):
     dist = np.linalg.norm(np.diff(w, axis=0), axis=1)
     rest_to_rest = 7.5132 * dist[moving] / h[moving] ** 2
     assert trajgen.max_norm_derivative(traj, 2) <= rest_to_rest.max()
+
+
+def test_cost_and_gradient_keep_their_digits_on_a_long_path():
+    """A long path of short steps (20 000 collinear waypoints 1 cm apart, 200 m in all): the
+    cost agrees with the integral of the squared snap computed from the coefficients and with
+    that of the time-reversed path, and the gradient far from both ends vanishes (the optimal
+    knot derivatives there are those of a constant speed: zero snap).  Taking positions
+    relative to the first waypoint made each segment's terms as large as its squared distance
+    from it (up to 4e4 m^2 for a 1e-4 m^2 step), so the cost lost 6 digits here, and at 10^6
+    waypoints went negative and the allocation failed with non-increasing times."""
+    n = 20_000
+    w = np.zeros((n, 3))
+    w[:, 0] = 0.01 * np.arange(n)
+    w[:, 2] = 0.15
+    t = 0.1 * np.arange(n)
+    cost, grad = trajgen.cost_gradient(w, t)
+    reversed_cost, reversed_grad = trajgen.cost_gradient(w[::-1], t)
+    assert cost == pytest.approx(trajgen.min_snap(w, t).cost(4), rel=1e-9)
+    assert cost == pytest.approx(reversed_cost, rel=1e-10)
+    np.testing.assert_allclose(grad, reversed_grad[::-1], rtol=1e-7, atol=1e-10 * abs(grad[0]))
+    assert np.abs(grad[n // 4 : 3 * n // 4]).max() < 1e-10 * abs(grad[0])
+
+
+def test_an_optimizer_gone_astray_leaves_the_heuristic_times(monkeypatch):
+    """Should the optimizer return durations that vanish in the sum (here: one free part
+    e^800 times the others, so they underflow to 0 beside it), the allocation keeps the
+    heuristic guess rather than return times that are not increasing."""
+    import scipy.optimize
+
+    import trajgen.timing as timing
+
+    w = np.array([[0.0, 0, 0], [1.0, 0, 0], [2.0, 0, 0], [3.0, 0, 0]])
+
+    def astray(fun, x0, **kwargs):
+        return scipy.optimize.OptimizeResult(x=np.array([800.0, 0.0, 0.0]))
+
+    monkeypatch.setattr(timing, "minimize", astray)
+    t = trajgen.allocate_times(w, v_max=1.0)
+    np.testing.assert_allclose(t, trajgen.allocate_times(w, v_max=1.0, optimize=False))

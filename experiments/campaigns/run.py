@@ -31,7 +31,7 @@ from experiments.campaigns.table import (
     read_table,
     table_dir,
 )
-from experiments.conditions import FlightConditions, accepts_conditions
+from experiments.conditions import FlightConditions
 from experiments.engine import run_tasks
 from experiments.pipeline import FlightSummary, fly
 from microflight import ClusterLost, InvalidInput, MicroflightError
@@ -234,7 +234,6 @@ def _write_failed(exc: TableWriteError, saved: int, total: int, out: Path) -> Mi
                             "make room (or make it writable), then --resume to fly the rest")
 
 
-@accepts_conditions
 def campaign(
     path: str | Path = "infinity",
     *,
@@ -283,8 +282,7 @@ def campaign(
     seed : int
         Base seed: the same arguments give the same rows, bit for bit, wherever they run.
     conditions : FlightConditions
-        Sensing and the robot's arena disturbances (``sensing=``/``disturbances=`` strings are
-        accepted too).
+        Sensing and the robot's arena disturbances.
     gains : mapping, optional
         Gain fields set on the controller before any ``gain.<field>`` factor (``{field:
         value}`` in the field's own units, e.g. the object of a ``microflight tune --out``
