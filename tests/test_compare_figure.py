@@ -7,7 +7,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-from experiments.compare import ComparePoint, CompareResult  # noqa: E402
+from experiments.compare_result import ComparePoint, CompareResult  # noqa: E402
 from experiments.conditions import FlightConditions  # noqa: E402
 from experiments.figures import plot_compare  # noqa: E402
 
