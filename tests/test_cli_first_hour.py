@@ -304,7 +304,10 @@ def test_stability_summary_first_and_no_margins_for_an_unstable_loop(tmp_path):
     lines = proc.stdout.strip().splitlines()
     assert lines[0] == "== RoboBee (default gains) =="
     assert "STABLE" in lines[1] and "latency" in lines[1]
-    assert len(lines) < 20 and "--verbose" in lines[-1]
+    # short: at most six lines per controller's loop and ten for the rest (three controllers:
+    # the papers' two and the MPC)
+    loops = [ln for ln in lines if " hover at " in ln and "latency:" in ln]
+    assert len(loops) == 3 and len(lines) <= 6 * len(loops) + 10 and "--verbose" in lines[-1]
     assert any("at 24 ms latency: UNSTABLE (no margins)" in ln for ln in lines)
     assert any("latency limit: stable up to" in ln for ln in lines)
     assert any("marginal: a pole on the unit circle" in ln for ln in lines)

@@ -512,8 +512,9 @@ def _flying(pid: int) -> bool:
 
 
 @pytest.mark.parametrize("args", [
-    ["compare", "--workers", "2", "--quick", "--robots", "bee++", "--controllers", "cascaded",
-     "--families", "infinity", "--no-figure"],
+    # 40 flights: still flying a second after the first compiled flight (--quick's 2 had ended)
+    ["compare", "--workers", "2", "--seeds", "8", "--robots", "bee++", "--controllers",
+     "cascaded", "--families", "infinity", "--no-figure"],
     ["reproduce", "--workers", "2", "--quick", "--only", "bena_hover", "robobee_hover_1"],
 ], ids=["compare", "reproduce"])
 def test_ctrl_c_on_the_local_cluster_is_one_line_and_exit_130(args, tmp_path):

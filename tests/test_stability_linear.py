@@ -142,3 +142,22 @@ def test_split_modules_export_through_the_package_without_a_shim():
     assert stability.adaptive_lyapunov_check is adaptive.adaptive_lyapunov_check
     assert {"stability_report", "StabilityReport", "adaptive_lyapunov_check"} <= set(
         stability.__all__)
+
+
+def test_a_hover_that_diverges_is_named_unstable_not_a_linear_algebra_error():
+    """A candidate whose noise-free hover leaves the finite numbers (a tuner's extreme gains in
+    notebook 07) reached a least-squares step with NaN and raised LinAlgError; it is refused as
+    unstable, and the tuning gate counts it so."""
+    from controllers.stability import linearize_hover
+    from experiments.tuning.gate import stability_verdict
+    from microflight import InvalidInput
+
+    class NanStart(controllers.BeeCascaded):
+        def initial_state(self, y, r):
+            return np.full(np.shape(super().initial_state(y, r)), np.nan)
+
+    robot = plant.bee_plus_plus()
+    ctrl = NanStart(robot)
+    with pytest.raises(InvalidInput, match="diverged"):
+        linearize_hover(robot, ctrl)
+    assert not stability_verdict(robot, ctrl).stable

@@ -132,7 +132,7 @@ def stability_verdict(robot, controller) -> StabilityVerdict:
 
     try:
         lin = linearize_hover(robot, controller)
-    except InvalidInput:  # too slow to analyse: the loop is nearly undamped
+    except InvalidInput:  # too slow to analyse (nearly undamped), or its hover diverged
         return StabilityVerdict(False, True, math.inf, -math.inf, 0.0,
                                 float(robot.sensing.latency))
     latency = float(getattr(lin, "latency", robot.sensing.latency))
