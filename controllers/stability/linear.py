@@ -183,10 +183,11 @@ def _lifted_jacobians(loop: _LiftedLoop, x: np.ndarray, torque: bool = False):
     xk, A, B = (np.array(m.full()) for m in loop.tick(x, np.zeros(6)))
     xk = xk.ravel()
     T = _torque_column(loop, A)
-    for _ in range(loop.n - 1):
-        xk, Ak = (np.array(m.full()) for m in loop.free(xk))
-        xk = xk.ravel()
-        A, B, T = Ak @ A, Ak @ B, Ak @ T + _torque_column(loop, Ak)
+    with np.errstate(invalid="ignore", over="ignore"):  # checked by _check_finite after it
+        for _ in range(loop.n - 1):
+            xk, Ak = (np.array(m.full()) for m in loop.free(xk))
+            xk = xk.ravel()
+            A, B, T = Ak @ A, Ak @ B, Ak @ T + _torque_column(loop, Ak)
     return (xk, A, B, T) if torque else (xk, A, B)
 
 
@@ -206,6 +207,15 @@ def _hover_guess(robot, controller, sensing, layout) -> np.ndarray:
     y0 = np.concatenate([p0, np.zeros(6), q0, np.zeros(3)])
     x[S["controller"]] = controller.initial_state(y0, hover_reference())
     return x
+
+
+def _check_finite(*arrays) -> None:
+    """Refuse a hover map or Jacobian with non-finite entries (the least-squares and
+    eigenvalue steps after it would meet NaN): extreme gains overflow the lifted loop."""
+    if not all(np.all(np.isfinite(a)) for a in arrays):
+        raise InvalidInput("controller: the hover map or its Jacobian is not finite at the hover "
+                           "(the loop diverged or overflowed), so there is no linearization "
+                           "(the loop is unstable)")
 
 
 def _without_bookkeeping(controller, offset: int, A, B, C, B_torque=None):
@@ -281,6 +291,7 @@ def linearize_hover(robot, controller, *, sensing=None, substeps: int = 1,
     last, best = np.inf, x
     for _ in range(8):
         fx, A, _ = _lifted_jacobians(loop, x)
+        _check_finite(fx, A)
         r = np.linalg.norm(fx - x)
         if r < last:
             best = x
@@ -296,6 +307,7 @@ def linearize_hover(robot, controller, *, sensing=None, substeps: int = 1,
         x = x - step
     x = best
     fx, A, B, B_torque = _lifted_jacobians(loop, x, torque=True)
+    _check_finite(fx, A, B)
     res = float(np.linalg.norm(fx - x) / max(1.0, np.linalg.norm(x)))
     rb0 = S["rigid_body"].start
     C = np.zeros((6, layout.n_state))
