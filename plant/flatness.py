@@ -110,7 +110,7 @@ def flat_rotation(a, psi):
 def _time_derivative(expr, z, dz):
     """``d expr / dt`` along ``z' = dz`` (symbolic chain rule): one forward directional
     derivative (``jtimes``), not the whole Jacobian times ``dz`` -- the same numbers (to
-    2e-15 relative on random flat outputs, ``tests/test_plant_flatness.py``) in a quarter of
+    2e-15 relative on random flat outputs, ``tests/plant/test_plant_flatness.py``) in a quarter of
     the instructions (omega and its derivative: 3815 -> 903; the Bee++ cascaded step with
     flatness feedforward 4696 -> about 1800), which is most of a flight's cost."""
     return ca.reshape(ca.jtimes(ca.vec(expr), z, dz), expr.shape[0], expr.shape[1])

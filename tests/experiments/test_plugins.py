@@ -25,8 +25,8 @@ from experiments import registry
 from microflight import MicroflightError
 from trajgen import references
 
-PLUGIN_DIR = Path(__file__).parent / "plugins" / "heavybee"
-ROOT = Path(__file__).resolve().parents[1]
+PLUGIN_DIR = Path(__file__).resolve().parents[1] / "plugins" / "heavybee"
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture()

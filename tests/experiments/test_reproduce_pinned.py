@@ -24,7 +24,7 @@ from pathlib import Path
 
 import pytest
 
-PINNED = Path(__file__).resolve().parent / "data" / "reproduce_quick.json"
+PINNED = Path(__file__).resolve().parents[1] / "data" / "reproduce_quick.json"
 REGENERATE = ".venv/bin/microflight reproduce --quick --json --workers 1 > " \
              "tests/data/reproduce_quick.json"
 REL_TOL, ABS_TOL = 1e-6, 1e-9

@@ -86,7 +86,7 @@ def test_torque_to_attitude_rms_is_the_analytic_ar_response(a):
     assert gain.peak == pytest.approx(1 / (1 - a), rel=1e-3)  # at the lowest frequency
 
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _env() -> dict:

@@ -28,7 +28,7 @@ from plant import _entries as entries
 from plant import cache
 
 pytestmark = pytest.mark.skipif(not compiled.compiler_available(), reason="no C compiler")
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 GCC = shutil.which("gcc") or shutil.which("cc")
 
 #: A short compiled flight with a tiny controller (ideal sensing: a small block, fast to compile).
@@ -61,8 +61,8 @@ def _env(cache_dir: Path, **extra) -> dict:
 
 def _fly_in_subprocess(cache_dir: Path, out: Path, w_pos: float = 4.2, compile: object = True,
                        sensing: str = "ideal", **env) -> subprocess.CompletedProcess:
-    code = FLIGHT.format(tests=str(ROOT / "tests"), w_pos=w_pos, compile=compile, out=str(out),
-                         sensing=sensing)
+    code = FLIGHT.format(tests=str(ROOT / "tests" / "plant"), w_pos=w_pos, compile=compile,
+                         out=str(out), sensing=sensing)
     return subprocess.run([sys.executable, "-c", code], env=_env(cache_dir, **env),
                           capture_output=True, text=True, timeout=300)
 
@@ -171,7 +171,7 @@ def test_four_processes_on_an_empty_cache_compile_once(tmp_path):
     env = _env(tmp_path / "cache", PATH=f"{bin_dir}{os.pathsep}{os.environ['PATH']}")
     procs = []
     for i in range(4):
-        code = FLIGHT.format(tests=str(ROOT / "tests"), w_pos=5.3, compile=True,
+        code = FLIGHT.format(tests=str(ROOT / "tests" / "plant"), w_pos=5.3, compile=True,
                              out=str(tmp_path / f"f{i}.npz"), sensing="ideal")
         procs.append(subprocess.Popen([sys.executable, "-c", code], env=env, text=True,
                                       stdout=subprocess.PIPE, stderr=subprocess.PIPE))

@@ -28,7 +28,7 @@ from plant import _builds as builds
 from plant import _closed_loop as closed_loop
 from plant.signals import GRAVITY, REF_DIM
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_oversized_flights_are_refused_before_allocating():
@@ -38,7 +38,7 @@ def test_oversized_flights_are_refused_before_allocating():
     code = textwrap.dedent(f"""
         import resource, sys
         resource.setrlimit(resource.RLIMIT_AS, (1500 * 2**20, resource.RLIM_INFINITY))
-        sys.path.insert(0, {str(ROOT / "tests")!r})
+        sys.path.insert(0, {str(ROOT / "tests" / "plant")!r})
         import plant
         from microflight import MicroflightError
         from test_plant_simulator import BEE, RB, HoverController, HoverRef

@@ -41,7 +41,7 @@ BOUND = 240
 
 def _env() -> dict:
     env = dict(os.environ)
-    root = str(Path(__file__).resolve().parents[1])
+    root = str(Path(__file__).resolve().parents[2])
     env["PYTHONPATH"] = root + os.pathsep + env.get("PYTHONPATH", "")
     return env
 
@@ -334,7 +334,7 @@ def _certificates(folder: Path) -> dict[str, Path]:
     return files
 
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+README = Path(__file__).resolve().parents[2] / "README.md"
 
 
 def _readme_cluster_set_up() -> tuple[str, dict[str, str]]:

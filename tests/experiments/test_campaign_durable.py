@@ -34,7 +34,7 @@ SMALL_CLI = ["sweep", "--workers", "1", "--duration", "0.6", "--samples", "3", "
 
 def _env() -> dict:
     env = dict(os.environ)
-    root = str(Path(__file__).resolve().parents[1])
+    root = str(Path(__file__).resolve().parents[2])
     env["PYTHONPATH"] = root + os.pathsep + env.get("PYTHONPATH", "")
     return env
 

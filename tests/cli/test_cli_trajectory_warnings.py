@@ -16,7 +16,7 @@ import pytest
 
 import trajgen
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _env() -> dict:

@@ -34,7 +34,7 @@ from plant import _entries as entries
 from plant import _private as private
 from plant import cache
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 GCC = shutil.which("gcc") or shutil.which("cc")
 NOBODY = 65534
 pytestmark = pytest.mark.skipif(GCC is None, reason="no C compiler")
