@@ -141,7 +141,8 @@ def attitude_torque(
         ``q_e' = 1/2 [0, omega_e] ⊗ q_e`` with ``omega_e = omega_d - omega``, holds exactly
         (derivation: ``d/dt(q^-1 ⊗ q_d) = -1/2 [0, omega] ⊗ q_e + 1/2 q^-1 ⊗ q_d ⊗ [0,
         omega_d^D]`` and ``q^-1 ⊗ q_d ⊗ [0, omega_d^D] = [0, R_e omega_d^D] ⊗ q_e`` with
-        ``R_e = R(q_e) = R^T R_d``; checked symbolically in tests/controllers/test_bee_cascaded_symbolic.py).
+        ``R_e = R(q_e) = R^T R_d``; checked symbolically in
+        tests/controllers/test_bee_cascaded_symbolic.py).
     domega_d
         Time derivative of the B-frame components of ``omega_d``:
         ``d/dt (R^T omega_d^N) = R^T domega_d^N - omega x omega_d``.  With this, eq. 8 in eq. 3

@@ -18,7 +18,8 @@ laws of :mod:`controllers.cascaded_adaptive.laws`:
 * ``rho' = -Lambda_R d/dt(Gamma d^)`` with ``z_d`` held constant (no rate feedforward),
 * ``Y_tau = 0`` (the inner loop uses the estimated thrust direction only).
 
-Consequences (checked in ``tests/controllers/test_cascaded_adaptive.py``): with the set-point held constant,
+Consequences (checked in ``tests/controllers/test_cascaded_adaptive.py``): with the set-point
+held constant,
 ``J S' = -K S - S x J w - B tau~_o`` and the Lyapunov function of eq. (24) has
 ``V' = -K_G S_G^2 - S^T K S - a~^T Delta a~`` (eq. 28) along the model; in hover both controllers
 are the same linear loop up to the outer loop's derivative terms.  Yaw: rate driven to zero, angle

@@ -3,7 +3,8 @@
 Chirarattananon, Ma, Wood, "Single-Loop Control and Trajectory Following of a Flapping-Wing
 Microrobot", IEEE ICRA 2014, Sec. III, eqs. (6)-(27).  Every function takes and returns
 CasADi expressions (SX, MX or DM); :mod:`controllers.single_loop` composes them into the discrete
-controller step, and ``tests/controllers/test_single_loop_symbolic.py`` checks, by differentiating the
+controller step, and ``tests/controllers/test_single_loop_symbolic.py`` checks, by
+differentiating the
 sliding variables along the closed-loop vector field, that the laws give exactly the closed-loop
 identities the paper claims.
 

@@ -1,6 +1,7 @@
 """The cascaded adaptive baseline (ref. [10] of Chirarattananon et al. 2014, Sec. II-C, Fig. 3).
 
-Symbolic checks as ``tests/controllers/test_single_loop_symbolic.py`` does, along the plant's RoboBee model,
+Symbolic checks as ``tests/controllers/test_single_loop_symbolic.py`` does, along the plant's
+RoboBee model,
 with the attitude set-point held constant (the cascade's own assumption, Sec. II-C):
 
 * inner loop: J S' = -K S - S x J w - B tau~_o (no eps~ term: Y_tau = 0),

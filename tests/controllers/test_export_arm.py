@@ -6,7 +6,8 @@
   Makefile) calls no double routine or conversion (``arm-none-eabi-nm -u``).
 * On recorded flight inputs, the export built for 32-bit ARM and run under ``qemu-arm`` equals
   the CasADi step: double (``arm-linux-gnueabihf-gcc -static``) to 1e-12; float (the M4F object
-  itself, with newlib's libm) equals the host float build, which ``tests/controllers/test_export.py`` flies
+  itself, with newlib's libm) equals the host float build, which
+  ``tests/controllers/test_export.py`` flies
   within 1 um of the double flight, and the CasADi step within float's precision.
 
 Without the toolchain these tests skip, the install line as their reason.
