@@ -211,7 +211,8 @@ def _hover_guess(robot, controller, sensing, layout) -> np.ndarray:
 
 def _check_finite(*arrays) -> None:
     """Refuse a hover map or Jacobian with non-finite entries (the least-squares and
-    eigenvalue steps after it would meet NaN): extreme gains overflow the lifted loop."""
+    eigenvalue steps after it would meet NaN): a settle that diverged, or extreme gains that
+    overflow the lifted loop."""
     if not all(np.all(np.isfinite(a)) for a in arrays):
         raise InvalidInput("controller: the hover map or its Jacobian is not finite at the hover "
                            "(the loop diverged or overflowed), so there is no linearization "
@@ -278,10 +279,6 @@ def linearize_hover(robot, controller, *, sensing=None, substeps: int = 1,
     x = _hover_guess(robot, controller, sens, layout)
     n_settle = max(1, int(round(settle_time / dt)))
     x = np.array(loop.lifted.fold(n_settle)(x).full()).ravel()
-    if not np.all(np.isfinite(x)):  # the lstsq below would meet NaN (LinAlgError)
-        raise InvalidInput(f"controller: its noise-free hover diverged within {settle_time:g} s "
-                           "of the nominal hover, so there is no hover to linearize about (the "
-                           "loop is unstable)")
     # Newton on Φ(x) = x; least squares when I - ∂Φ/∂x is singular (a continuum of hover
     # states, e.g. adaptive estimates that hover does not excite): the minimum-norm step.
     S = layout.state_slices()
