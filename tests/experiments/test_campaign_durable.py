@@ -15,11 +15,11 @@ import os
 import shutil
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
+from _processes import _env
 
 from experiments import FlightConditions
 from experiments.campaigns import campaign, read_table
@@ -30,13 +30,6 @@ RUN_COLUMNS = ("wall_time", "worker")
 #: Three 0.6-s flights (metrics measured from 0.5 s on).
 SMALL = dict(duration=0.6, samples=3, seed=3, workers=1, figure=False)
 SMALL_CLI = ["sweep", "--workers", "1", "--duration", "0.6", "--samples", "3", "--seed", "3"]
-
-
-def _env() -> dict:
-    env = dict(os.environ)
-    root = str(Path(__file__).resolve().parents[2])
-    env["PYTHONPATH"] = root + os.pathsep + env.get("PYTHONPATH", "")
-    return env
 
 
 def _cli(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:

@@ -15,11 +15,11 @@ import subprocess
 import sys
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
+from _processes import _env, _free_port, _stop
 
 from experiments import FlightConditions
 from experiments.campaigns import campaign, read_table
@@ -35,29 +35,6 @@ SMALL = dict(duration=1.0, grid={"mass": [0.09e-3, 0.1e-3]}, vary={"inertia": 0.
 
 def _spec_and_results(frame: pd.DataFrame) -> pd.DataFrame:
     return frame.drop(columns=list(RUN_COLUMNS)).reset_index(drop=True)
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _env() -> dict:
-    env = dict(os.environ)
-    root = str(Path(__file__).resolve().parents[2])
-    env["PYTHONPATH"] = root + os.pathsep + env.get("PYTHONPATH", "")
-    return env
-
-
-def _stop(proc: subprocess.Popen) -> None:
-    if proc.poll() is None:
-        proc.terminate()
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(timeout=10)
 
 
 @pytest.fixture(scope="module")

@@ -28,6 +28,7 @@ import warnings
 from pathlib import Path
 
 import pytest
+from _processes import _env, _free_port, _stop
 
 from experiments.campaigns import read_table
 from experiments.cluster import client_for
@@ -37,29 +38,6 @@ MICROFLIGHT = [sys.executable, "-c", "import sys; from experiments.cli import ma
                "sys.exit(main())"]
 #: Seconds any one cluster process or command of these tests may take.
 BOUND = 240
-
-
-def _env() -> dict:
-    env = dict(os.environ)
-    root = str(Path(__file__).resolve().parents[2])
-    env["PYTHONPATH"] = root + os.pathsep + env.get("PYTHONPATH", "")
-    return env
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _stop(proc: subprocess.Popen) -> None:
-    if proc.poll() is None:
-        proc.terminate()
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(timeout=10)
 
 
 def _dask(*args: str, cwd: Path | None = None) -> subprocess.Popen:
